@@ -1,0 +1,1 @@
+"""Diagram builders and experiment scenarios. Installed as :mod:`seds_drake.diagrams`."""

@@ -1,0 +1,12 @@
+"""Benchmarks, run as ``seds-drake bench TOPIC``.
+
+Each topic is a module here with ``add_arguments(parser)`` and
+``run(args) -> dict``; the command prints the numbers and can write them as
+JSON.  Benchmarks pin BLAS to one thread (``OMP_NUM_THREADS=1``) because
+numpy's threads fight over this machine's two cores and make timings
+unstable; each report says so.
+"""
+
+TOPICS: dict[str, str] = {
+    # topic name -> module path; modules are imported only when run
+}

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``seds-drake`` command line, one module each."""
