@@ -1,0 +1,202 @@
+"""The elastic-joint arm's rigid-link plant: the URDF loaded into a continuous MultibodyPlant.
+
+The links are a continuous ``MultibodyPlant`` (time_step = 0) with zero rotor
+inertia and one actuator per free joint; the motors and springs are not in the
+plant but in :class:`seds_drake.systems.elastic_joints.ElasticJoints`, whose
+spring-torque output drives the plant's actuation input.  Gravity is on
+(Drake's default, -9.81 m/s^2 along world z).
+
+The 5-DoF arm of the thesis's experiments (5.2: joints 6 and 7 kept constant)
+is made by loading the URDF text with ``joint6`` and ``joint7`` turned into
+``fixed`` joints at zero angle and their transmissions removed, so the plant
+has 5 positions, 5 velocities and 5 actuators.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import Frame, JointActuatorIndex, ModelInstanceIndex
+from pydrake.systems.framework import Context, DiagramBuilder
+from seds_drake.models import urdf_path
+
+#: The URDF file of the arm, in models/urdf/.
+ARM_URDF = "arm7.urdf"
+
+#: Joint names of the 7-DoF arm, proximal to distal.
+JOINT_NAMES_7DOF = tuple(f"joint{i}" for i in range(1, 8))
+
+#: Joints locked (made fixed at zero) in the 5-DoF variant (thesis 5.2).
+LOCKED_JOINTS_5DOF = ("joint6", "joint7")
+
+#: Name of the tool-centre-point frame (a massless link welded to the hand).
+TCP_FRAME_NAME = "tcp"
+
+
+@dataclass(frozen=True)
+class ArmPlant:
+    """What :func:`add_arm_plant` added: the plant and the handles other builders need.
+
+    Attributes
+    ----------
+    plant : MultibodyPlant
+        The finalized continuous plant (n positions, n velocities, n actuators).
+    scene_graph : SceneGraph
+        The scene graph the plant registers its (visual) geometry with.
+    model_instance : ModelInstanceIndex
+        The arm's model instance.
+    tcp_frame : Frame
+        The tool-centre-point frame ``tcp``.
+    n_dof : int
+        Number of free joints, 7 or 5.
+    joint_names : tuple of str
+        Names of the free joints in the plant's position/velocity/actuation order.
+    """
+
+    plant: MultibodyPlant
+    scene_graph: object
+    model_instance: ModelInstanceIndex
+    tcp_frame: Frame
+    n_dof: int
+    joint_names: tuple[str, ...]
+
+
+def arm_urdf_text(n_dof: int = 7) -> str:
+    """URDF text of the arm with ``n_dof`` free joints.
+
+    Parameters
+    ----------
+    n_dof : {7, 5}
+        7 for the full arm; 5 locks joints 6 and 7 (fixed at zero angle) and
+        drops their transmissions.
+
+    Returns
+    -------
+    str
+        The URDF document.
+    """
+    if n_dof not in (5, 7):
+        raise ValueError(f"n_dof must be 7 or 5, got {n_dof!r}")
+    text = urdf_path(ARM_URDF).read_text()
+    if n_dof == 5:
+        for name in LOCKED_JOINTS_5DOF:
+            revolute = f'<joint name="{name}" type="revolute">'
+            text, count = re.subn(revolute, revolute.replace("revolute", "fixed"), text)
+            if count != 1:
+                raise RuntimeError(f"{ARM_URDF}: joint {name} not found as a revolute joint")
+            text, count = re.subn(
+                rf'<transmission name="{name}_transmission">.*?</transmission>',
+                "",
+                text,
+                flags=re.DOTALL,
+            )
+            if count != 1:
+                raise RuntimeError(f"{ARM_URDF}: transmission of {name} not found")
+    return text
+
+
+def _joint_position_order(plant: MultibodyPlant, names: tuple[str, ...]) -> tuple[str, ...]:
+    by_index = sorted(names, key=lambda n: plant.GetJointByName(n).position_start())
+    return tuple(by_index)
+
+
+def add_arm_plant(builder: DiagramBuilder, n_dof: int = 7, time_step: float = 0.0) -> ArmPlant:
+    """Add the arm (and a scene graph) to ``builder`` and finalize the plant.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The builder to add the plant and scene graph to.
+    n_dof : {7, 5}
+        7 for the full arm, 5 for the thesis's arm with joints 6 and 7 locked.
+    time_step : float
+        Plant time step in seconds; 0 (the default) gives the continuous plant
+        the elastic-joint model is meant for.
+
+    Returns
+    -------
+    ArmPlant
+        The finalized plant, its scene graph and handles.
+    """
+    if n_dof not in (5, 7):
+        raise ValueError(f"n_dof must be 7 or 5, got {n_dof!r}")
+    if not time_step >= 0.0:
+        raise ValueError(f"time_step must be >= 0, got {time_step!r}")
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    parser = Parser(plant)
+    (model_instance,) = parser.AddModelsFromString(arm_urdf_text(n_dof), "urdf")
+    # The actuators carry spring torques, not motor torques: a continuous plant
+    # clamps actuation to the effort limit, which would cut the spring.  The
+    # URDF's effort values are the motors' nominal limits (motor_effort_limits).
+    for i in range(plant.num_actuators()):
+        plant.get_mutable_joint_actuator(JointActuatorIndex(i)).set_effort_limit(np.inf)
+    plant.Finalize()
+    free = JOINT_NAMES_7DOF[:n_dof]
+    names = _joint_position_order(plant, free)
+    if plant.num_positions() != n_dof or plant.num_actuators() != n_dof:
+        raise RuntimeError(
+            f"arm plant has {plant.num_positions()} positions and {plant.num_actuators()} "
+            f"actuators, expected {n_dof}"
+        )
+    for i, name in enumerate(names):
+        # Spring torque i must reach joint i: actuation order == velocity order.
+        joint = plant.GetJointByName(name)
+        actuator = plant.GetJointActuatorByName(f"{name}_actuator")
+        if joint.velocity_start() != i or actuator.input_start() != i:
+            raise RuntimeError(f"arm plant: joint {name} is not at index {i}")
+    return ArmPlant(
+        plant=plant,
+        scene_graph=scene_graph,
+        model_instance=model_instance,
+        tcp_frame=plant.GetFrameByName(TCP_FRAME_NAME),
+        n_dof=n_dof,
+        joint_names=names,
+    )
+
+
+def motor_effort_limits(arm: ArmPlant) -> np.ndarray:
+    """The motors' nominal torque limits, Nm, from the URDF's ``effort`` values.
+
+    Returns
+    -------
+    ndarray of shape (n_dof,)
+        Limits in joint order (the plant's own actuators are unlimited).
+    """
+    text = urdf_path(ARM_URDF).read_text()
+    limits = []
+    for name in arm.joint_names:
+        match = re.search(rf'<joint name="{name}".*?effort="([0-9.eE+-]+)"', text, flags=re.DOTALL)
+        if match is None:
+            raise RuntimeError(f"{ARM_URDF}: no effort limit for {name}")
+        limits.append(float(match.group(1)))
+    return np.array(limits)
+
+
+def make_arm_plant(n_dof: int = 7) -> tuple[ArmPlant, Context]:
+    """A standalone finalized arm plant and a default context of it, for computations and tests.
+
+    Parameters
+    ----------
+    n_dof : {7, 5}
+        Number of free joints.
+
+    Returns
+    -------
+    arm : ArmPlant
+        The plant (inside a built diagram that owns it).
+    context : Context
+        A context of ``arm.plant`` (zero positions and velocities).
+    """
+    builder = DiagramBuilder()
+    arm = add_arm_plant(builder, n_dof=n_dof)
+    diagram = builder.Build()
+    # The diagram owns the plant; keep it alive for as long as the plant is used.
+    object.__setattr__(arm, "_diagram", diagram)
+    diagram_context = diagram.CreateDefaultContext()
+    context = arm.plant.GetMyMutableContextFromRoot(diagram_context)
+    object.__setattr__(arm, "_diagram_context", diagram_context)
+    return arm, context
