@@ -1,0 +1,365 @@
+"""Cartesian-to-joint reference mapping with a damped least-squares inverse (thesis 5.2.1).
+
+The motion generator gives Cartesian references x' (and x'', x''', x''''),
+the ESP controller wants joint references.  This module holds the math of
+(5.1)-(5.6), with no Drake in it:
+
+- the damped least-squares (DLS) pseudo-inverse ``J# = J^T Z^-1`` with
+  ``Z = J J^T + eps I`` (5.2 and its footnote) and its first three time
+  derivatives (5.4)-(5.5), the third being our extension for the snap level;
+- the task-space mapping (5.1), extended to snap;
+- the null-space terms (5.3), extended to snap;
+- the null-space PD (5.6).
+
+Time derivatives of J enter as a sequence ``[J, J', J'', J''']``; they are
+derivatives along the *measured* link motion (see
+:mod:`seds_drake.kinematics`).  Matrices are ``(m, n)`` with ``m = 3``
+(position task) or ``m = 6`` (full pose, Drake's spatial order
+[angular; translational]) and ``n`` joints.
+
+On (5.3): differentiating ``q'_ref = q'_d + N q'_null`` with
+``N = I - J# J`` gives ``N' = -(J#' J + J# J')`` and
+``N'' = -(J#'' J + 2 J#' J' + J# J'')``.  The thesis's printed (5.3b) and
+(5.3c) are exactly these (its (5.3c) lists ``J#' J'`` twice, which is the
+``2 J#' J'`` term), so they are implemented as printed; the snap level adds
+``3 N' q'''_null + 3 N'' q''_null + N''' q'_null`` with
+``N''' = -(J#''' J + 3 J#'' J' + 3 J#' J'' + J# J''')``.
+
+On (5.1): the thesis's (5.1b)-(5.1c) are *not* the time derivatives of
+(5.1a) for a redundant arm.  They are the minimum-norm solutions of the
+differentiated task equation ``x^(k+1) = sum_m C(k, m) J^(m) q^(k+1-m)``,
+i.e. ``J# x''`` minus the velocity-product terms, whereas
+``d/dt (J# x') = J# x'' + J#' x'`` also contains the null-space component
+``(I - J# J) J'^T Z^-1 x'``.  Both are consistent in task space.  ``form=
+"thesis"`` (the default) implements (5.1); ``form="derivative"`` gives the
+exact time derivatives of ``q'_ref = J# x' + N q'_null`` along the measured
+motion, so that every order is the derivative of the one below.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from math import comb
+
+import numpy as np
+
+from seds_drake.constants import DLS_EPSILON
+
+__all__ = [
+    "FORMS",
+    "dls_pseudo_inverse",
+    "dls_pseudo_inverse_derivatives",
+    "null_space_projector_derivatives",
+    "map_cartesian_references",
+    "null_space_pd",
+]
+
+#: The two supported forms of the task-space mapping (see the module docstring).
+FORMS = ("thesis", "derivative")
+
+MAX_ORDER = 4
+
+
+def _check_epsilon(epsilon: float) -> float:
+    epsilon = float(epsilon)
+    if not np.isfinite(epsilon) or epsilon <= 0.0:
+        raise ValueError(f"DLS damping epsilon must be finite and > 0, got {epsilon}")
+    return epsilon
+
+
+def _check_jacobians(J_derivatives: Sequence[np.ndarray]) -> list[np.ndarray]:
+    if len(J_derivatives) < 1 or len(J_derivatives) > MAX_ORDER:
+        raise ValueError(
+            f"expected 1 to {MAX_ORDER} Jacobian derivatives [J, J', ...], got {len(J_derivatives)}"
+        )
+    out = []
+    for k, Jk in enumerate(J_derivatives):
+        Jk = np.asarray(Jk, dtype=float)
+        if Jk.ndim != 2:
+            raise ValueError(
+                f"Jacobian derivative {k} must be a 2-D (m, n) array, got shape {Jk.shape}"
+            )
+        if out and Jk.shape != out[0].shape:
+            raise ValueError(f"Jacobian derivative {k} has shape {Jk.shape}, J has {out[0].shape}")
+        if not np.all(np.isfinite(Jk)):
+            raise ValueError(f"Jacobian derivative {k} contains NaN or inf")
+        out.append(Jk)
+    m, n = out[0].shape
+    if m < 1 or n < 1:
+        raise ValueError(f"Jacobian must be non-empty, got shape {out[0].shape}")
+    return out
+
+
+def _check_vectors(name: str, vectors: Sequence[np.ndarray], size: int) -> list[np.ndarray]:
+    out = []
+    for k, v in enumerate(vectors):
+        v = np.asarray(v, dtype=float)
+        if v.shape != (size,):
+            raise ValueError(f"{name}[{k}] must have shape ({size},), got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name}[{k}] contains NaN or inf")
+        out.append(v)
+    return out
+
+
+def dls_pseudo_inverse(J: np.ndarray, epsilon: float = DLS_EPSILON) -> np.ndarray:
+    """Damped least-squares right inverse ``J# = J^T (J J^T + eps I)^-1`` (5.2, footnote).
+
+    Parameters
+    ----------
+    J : array of shape (m, n)
+        Task Jacobian.
+    epsilon : float
+        Damping, > 0.  The thesis uses 1e-4.
+
+    Returns
+    -------
+    J_pinv : array of shape (n, m)
+    """
+    return dls_pseudo_inverse_derivatives([J], epsilon)[0]
+
+
+def _pinv_derivatives(J: list[np.ndarray], epsilon: float) -> list[np.ndarray]:
+    """Unchecked core of :func:`dls_pseudo_inverse_derivatives`."""
+    order = len(J)
+    m = J[0].shape[0]
+    # Z^(k) = sum_l C(k, l) J^(l) J^(k-l)^T; Z^(0) carries the damping.
+    Z = []
+    for k in range(order):
+        Zk = sum(comb(k, l) * (J[l] @ J[k - l].T) for l in range(k + 1))
+        Z.append(Zk)
+    Z[0] = Z[0] + epsilon * np.eye(m)
+    W0 = np.linalg.inv(Z[0])
+    # W = Z^-1; from Z W = I: W^(k) = -W sum_{l=1..k} C(k, l) Z^(l) W^(k-l)  (5.4 and beyond).
+    W = [W0]
+    for k in range(1, order):
+        acc = sum(comb(k, l) * (Z[l] @ W[k - l]) for l in range(1, k + 1))
+        W.append(-W0 @ acc)
+    # J#^(k) = sum_l C(k, l) J^(l)^T W^(k-l)  (5.5).
+    return [sum(comb(k, l) * (J[l].T @ W[k - l]) for l in range(k + 1)) for k in range(order)]
+
+
+def dls_pseudo_inverse_derivatives(
+    J_derivatives: Sequence[np.ndarray], epsilon: float = DLS_EPSILON
+) -> list[np.ndarray]:
+    """The DLS pseudo-inverse and its time derivatives, (5.4)-(5.5) and one order beyond.
+
+    With ``Z = J J^T + eps I`` and ``W = Z^-1``, ``W' = -W Z' W`` (5.4a),
+    ``W''`` as (5.4b) and in general ``W^(k) = -W sum_{l>=1} C(k, l) Z^(l) W^(k-l)``
+    (from ``Z W = I``); then ``J#^(k) = sum_l C(k, l) J^(l)^T W^(k-l)`` (5.5a-b,
+    and the third derivative for the snap level, our extension).
+
+    Parameters
+    ----------
+    J_derivatives : sequence of 1 to 4 arrays of shape (m, n)
+        ``[J, J', J'', J''']`` (a prefix of it).
+    epsilon : float
+        DLS damping, > 0.
+
+    Returns
+    -------
+    list of arrays of shape (n, m)
+        ``[J#, J#', ...]``, as many as Jacobian derivatives were given.
+    """
+    J = _check_jacobians(J_derivatives)
+    return _pinv_derivatives(J, _check_epsilon(epsilon))
+
+
+def _projector_derivatives(J: list[np.ndarray], P: list[np.ndarray]) -> list[np.ndarray]:
+    n = J[0].shape[1]
+    N = [np.eye(n) - P[0] @ J[0]]
+    for k in range(1, len(J)):
+        N.append(-sum(comb(k, l) * (P[l] @ J[k - l]) for l in range(k + 1)))
+    return N
+
+
+def null_space_projector_derivatives(
+    J_derivatives: Sequence[np.ndarray], epsilon: float = DLS_EPSILON
+) -> list[np.ndarray]:
+    """The static null-space projector ``N = I - J# J`` and its time derivatives (5.3).
+
+    ``N^(k) = -sum_l C(k, l) J#^(l) J^(k-l)`` for ``k >= 1``; with the DLS
+    inverse, ``N`` is only approximately a projector (thesis 5.2.1, footnote).
+
+    Parameters
+    ----------
+    J_derivatives : sequence of 1 to 4 arrays of shape (m, n)
+        ``[J, J', J'', J''']`` (a prefix of it).
+    epsilon : float
+        DLS damping, > 0.
+
+    Returns
+    -------
+    list of arrays of shape (n, n)
+        ``[N, N', ...]``.
+    """
+    J = _check_jacobians(J_derivatives)
+    P = _pinv_derivatives(J, _check_epsilon(epsilon))
+    return _projector_derivatives(J, P)
+
+
+def _map(
+    J: list[np.ndarray],
+    x: list[np.ndarray],
+    null: list[np.ndarray] | None,
+    epsilon: float,
+    form: str,
+) -> list[np.ndarray]:
+    """Unchecked core of :func:`map_cartesian_references`."""
+    order = len(x)
+    J = J[:order]
+    P = _pinv_derivatives(J, epsilon)
+    q_d: list[np.ndarray] = []
+    for k in range(order):
+        if form == "thesis":
+            # (5.1): x^(k+1) = sum_m C(k, m) J^(m) q^(k+1-m), solved for q^(k+1) by J#.
+            rhs = x[k] - sum(
+                (comb(k, m) * (J[m] @ q_d[k - m]) for m in range(1, k + 1)), np.zeros_like(x[k])
+            )
+            q_d.append(P[0] @ rhs)
+        else:
+            q_d.append(sum(comb(k, m) * (P[m] @ x[k - m]) for m in range(k + 1)))
+    if null is None:
+        return q_d
+    N = _projector_derivatives(J, P)
+    # (5.3): d^k/dt^k (N q'_null) = sum_m C(k, m) N^(m) q_null^(k+1-m).
+    return [
+        q_d[k] + sum(comb(k, m) * (N[m] @ null[k - m]) for m in range(k + 1)) for k in range(order)
+    ]
+
+
+def map_cartesian_references(
+    J_derivatives: Sequence[np.ndarray],
+    cartesian: Sequence[np.ndarray],
+    null: Sequence[np.ndarray] | None = None,
+    epsilon: float = DLS_EPSILON,
+    form: str = "thesis",
+) -> list[np.ndarray]:
+    """Joint velocity, acceleration, jerk and snap references from Cartesian ones, (5.1) and (5.3).
+
+    Task part, ``form="thesis"`` (5.1a-c, snap ours)::
+
+        q'_d    = J# x'
+        q''_d   = J# (x''  - J' q'_d)
+        q'''_d  = J# (x''' - 2 J' q''_d - J'' q'_d)
+        q''''_d = J# (x'''' - 3 J' q'''_d - 3 J'' q''_d - J''' q'_d)
+
+    ``form="derivative"``: ``q^(k+1)_d = d^k/dt^k (J# x') = sum_m C(k, m) J#^(m) x^(k+1-m)``.
+    Null-space part (5.3a-c, snap ours): ``d^k/dt^k ((I - J# J) q'_null)``,
+    added to the task part.
+
+    Parameters
+    ----------
+    J_derivatives : sequence of arrays of shape (m, n)
+        ``[J, J', J'', J''']``, at least as many as ``cartesian`` has entries
+        (order k of the output needs ``J^(k-1)``).
+    cartesian : sequence of 1 to 4 arrays of shape (m,)
+        ``[x', x'', x''', x'''']`` (a prefix of it).
+    null : sequence of arrays of shape (n,), optional
+        ``[q'_null, q''_null, ...]``, as many as ``cartesian``; None: no
+        null-space motion.
+    epsilon : float
+        DLS damping, > 0.
+    form : {"thesis", "derivative"}
+        Task-space mapping; see the module docstring.
+
+    Returns
+    -------
+    list of arrays of shape (n,)
+        ``[q'_ref, q''_ref, q'''_ref, q''''_ref]``, as many as ``cartesian``.
+    """
+    if form not in FORMS:
+        raise ValueError(f"unknown mapping form {form!r}; expected one of {FORMS}")
+    J = _check_jacobians(J_derivatives)
+    m, n = J[0].shape
+    if len(cartesian) < 1 or len(cartesian) > MAX_ORDER:
+        raise ValueError(f"expected 1 to {MAX_ORDER} Cartesian references, got {len(cartesian)}")
+    if len(J) < len(cartesian):
+        raise ValueError(
+            f"{len(cartesian)} Cartesian orders need as many Jacobian derivatives, got {len(J)}"
+        )
+    x = _check_vectors("cartesian", cartesian, m)
+    if null is not None:
+        if len(null) != len(cartesian):
+            raise ValueError(f"null has {len(null)} orders, cartesian has {len(cartesian)}")
+        null = _check_vectors("null", null, n)
+    return _map(J, x, null, _check_epsilon(epsilon), form)
+
+
+def _as_gain(name: str, gain: np.ndarray, n: int) -> np.ndarray:
+    gain = np.asarray(gain, dtype=float)
+    if gain.shape == (n,):
+        gain = np.diag(gain)
+    if gain.shape != (n, n):
+        raise ValueError(
+            f"{name} must have shape ({n},) (a diagonal) or ({n}, {n}), got {gain.shape}"
+        )
+    if not np.all(np.isfinite(gain)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return gain
+
+
+def null_space_pd(
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    q_ddot: np.ndarray,
+    q_dddot: np.ndarray,
+    K_null: np.ndarray,
+    D_null: np.ndarray,
+    q_nominal: np.ndarray,
+    q_ddddot: np.ndarray | None = None,
+) -> list[np.ndarray]:
+    """Null-space PD towards a nominal configuration and its time derivatives, (5.6a-c).
+
+    ::
+
+        q'_null    = K (q_nominal - q) - D q'      (5.6a)
+        q''_null   = -K q'   - D q''               (5.6b)
+        q'''_null  = -K q''  - D q'''              (5.6c)
+        q''''_null = -K q''' - D q''''             (ours)
+
+    Parameters
+    ----------
+    q, q_dot, q_ddot, q_dddot : arrays of shape (n,)
+        Link positions and their measured (or estimated) derivatives.
+    K_null, D_null : arrays of shape (n,) or (n, n)
+        Stiffness (1/s) and damping (dimensionless); a 1-D array is a diagonal.
+        The thesis uses diag(5, 5, 5, 5, 2) and diag(1, 1, 1, 1, 0.1) (5.7-5.8).
+    q_nominal : array of shape (n,)
+        Resting configuration, rad (5.9).
+    q_ddddot : array of shape (n,), optional
+        Link snap; None means zero, because no link snap is measured or
+        estimated in the control loop.
+
+    Returns
+    -------
+    list of 4 arrays of shape (n,)
+        ``[q'_null, q''_null, q'''_null, q''''_null]``.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 1 or q.size < 1:
+        raise ValueError(f"q must be a non-empty 1-D array, got shape {q.shape}")
+    n = q.size
+    names = ["q", "q_dot", "q_ddot", "q_dddot", "q_nominal"]
+    vectors = [q, q_dot, q_ddot, q_dddot, q_nominal]
+    if q_ddddot is not None:
+        names.append("q_ddddot")
+        vectors.append(q_ddddot)
+    checked = []
+    for name, v in zip(names, vectors, strict=True):
+        v = np.asarray(v, dtype=float)
+        if v.shape != (n,):
+            raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} contains NaN or inf")
+        checked.append(v)
+    q, q_dot, q_ddot, q_dddot, q_nominal = checked[:5]
+    q_ddddot = checked[5] if q_ddddot is not None else np.zeros(n)
+    K = _as_gain("K_null", K_null, n)
+    D = _as_gain("D_null", D_null, n)
+    return [
+        K @ (q_nominal - q) - D @ q_dot,
+        -K @ q_dot - D @ q_ddot,
+        -K @ q_ddot - D @ q_dddot,
+        -K @ q_dddot - D @ q_ddddot,
+    ]
