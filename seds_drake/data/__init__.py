@@ -1,5 +1,19 @@
-"""Demonstration data: records, loaders for the public sets, the built-in synthetic set, pre-processing."""
+"""Demonstration data: records, loaders of the public sets, the synthetic set, pre-processing."""
 
 from seds_drake.data.demonstration import Dataset, Demonstration
+from seds_drake.data.loaders import LASA_SHAPES, load_lasa, load_lpvds_3d, load_pos_ori
+from seds_drake.data.preprocess import DroppedSamplesWarning, preprocess, thresholds_for_units
+from seds_drake.data.synthetic import synthetic_reaching
 
-__all__ = ["Dataset", "Demonstration"]
+__all__ = [
+    "Dataset",
+    "Demonstration",
+    "DroppedSamplesWarning",
+    "LASA_SHAPES",
+    "load_lasa",
+    "load_lpvds_3d",
+    "load_pos_ori",
+    "preprocess",
+    "synthetic_reaching",
+    "thresholds_for_units",
+]
