@@ -41,6 +41,7 @@ samples or components.
 
 from __future__ import annotations
 
+import math
 import os
 from math import comb
 from typing import Any, NamedTuple
@@ -328,6 +329,14 @@ class SEDS:
         self._w_log_t = np.ascontiguousarray(self._w_log.T)
         self._w_dlog_t = np.ascontiguousarray(self._w_dlog.T)
         self._w_ab_t = np.ascontiguousarray(self._w_ab.T)
+        self._kernel_args = (
+            np.ascontiguousarray(mu_x),
+            np.ascontiguousarray(prec),
+            np.ascontiguousarray(self.A_),
+            np.ascontiguousarray(self.b_),
+            np.ascontiguousarray(self._log_norm),
+            _BINOM,
+        )
 
     # ------------------------------------------------------------- evaluation
 
@@ -343,7 +352,8 @@ class SEDS:
             single = False
         else:
             raise ValueError(f"x must have shape ({d},) or (N, {d}), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        # math.isfinite on a few floats is ~10x cheaper than np.isfinite for one point.
+        if not (all(map(math.isfinite, x.tolist())) if single else np.isfinite(x).all()):
             raise ValueError("x contains NaN or infinite values")
         return x, single
 
@@ -412,7 +422,7 @@ class SEDS:
         x, single = self._validate_x(x)
         scale = _check_scale(scale)
         if single:
-            return self._derivs_single(x, 1, scale)[0]
+            return self._single(x, 1, scale)[0]
         N, d = x.shape
         h = self._weights(x)
         m = h @ self._w_ab
@@ -447,8 +457,15 @@ class SEDS:
         order = _check_order(order)
         scale = _check_scale(scale)
         if single:
-            return self._derivs_single(x, order, scale)
+            return self._single(x, order, scale)
         return self._derivs_batch(x, order, scale)
+
+    def _single(self, x: np.ndarray, order: int, s: float) -> np.ndarray:
+        if _kernel_single is None:
+            return self._derivs_single(x, order, s)
+        out = np.empty((order, x.shape[0]))
+        _kernel_single(x, order, s, *self._kernel_args, out)
+        return out
 
     def _derivs_batch(self, X: np.ndarray, order: int, s: float) -> np.ndarray:
         N, d = X.shape
@@ -639,6 +656,111 @@ class SEDS:
         if meta.get("fit_info") is not None:
             model.fit_info_ = meta["fit_info"]
         return model
+
+
+# ----------------------------------------------------------- compiled kernel
+#
+# One point at a time, numpy's per-call overhead (1-2 us a call here) would
+# dominate: the (v, a, j) recursion needs some 40 calls.  The same recursion
+# as SEDS._derivs_batch, written as loops and compiled with numba when it is
+# installed, costs a few microseconds instead.  Without numba the numpy
+# single-point path is used.
+
+try:  # pragma: no cover - exercised whenever numba is installed
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
+
+def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
+    """Derivatives of one point into ``out`` (order, d); see the module docstring."""
+    K, d = mu.shape
+    pe = np.empty((K, d))  # P_k (xi - mu_k)
+    y = np.empty((K, d))  # A_k xi + b_k
+    l = np.empty(K)
+    for k in range(K):
+        q = 0.0
+        for i in range(d):
+            acc = 0.0
+            for j in range(d):
+                acc += prec[k, i, j] * (x[j] - mu[k, j])
+            pe[k, i] = acc
+            q += acc * (x[i] - mu[k, i])
+            acc = b[k, i]
+            for j in range(d):
+                acc += A[k, i, j] * x[j]
+            y[k, i] = acc
+        l[k] = log_norm[k] - 0.5 * q
+    ref = 0
+    for k in range(1, K):
+        if l[k] > l[ref]:
+            ref = k
+    hs = np.empty((order, K))  # h^(j)
+    us = np.empty((order, K))  # (log h)^(j)
+    dl = np.empty((order, K))  # l^(j), shifted by the dominant Gaussian's
+    pd = np.empty((order, K, d))  # P_k xi^(j)
+    ad = np.empty((order, K, d))  # A_k xi^(j)
+    tot = 0.0
+    for k in range(K):
+        hs[0, k] = np.exp(l[k] - l[ref])
+        tot += hs[0, k]
+    for k in range(K):
+        hs[0, k] /= tot
+    for i in range(d):
+        acc = 0.0
+        for k in range(K):
+            acc += hs[0, k] * y[k, i]
+        out[0, i] = s * acc
+    for n in range(1, order):
+        # P_k xi^(n) and A_k xi^(n) for the newest derivative
+        for k in range(K):
+            for i in range(d):
+                acc_p = 0.0
+                acc_a = 0.0
+                for j in range(d):
+                    acc_p += prec[k, i, j] * out[n - 1, j]
+                    acc_a += A[k, i, j] * out[n - 1, j]
+                pd[n, k, i] = acc_p
+                ad[n, k, i] = acc_a
+        for k in range(K):
+            acc = 0.0
+            for i in range(d):
+                acc -= pe[k, i] * out[n - 1, i]
+            for j in range(1, n):
+                c = 0.5 * binom[n, j]
+                for i in range(d):
+                    acc -= c * out[j - 1, i] * pd[n - j, k, i]
+            dl[n, k] = acc
+        shift = dl[n, ref]
+        big_l = 0.0
+        for k in range(K):
+            dl[n, k] -= shift
+        for j in range(n):
+            c = binom[n - 1, j]
+            for k in range(K):
+                big_l += c * hs[j, k] * dl[n - j, k]
+        for k in range(K):
+            us[n, k] = dl[n, k] - big_l
+        for k in range(K):
+            acc = 0.0
+            for j in range(n):
+                acc += binom[n - 1, j] * hs[j, k] * us[n - j, k]
+            hs[n, k] = acc
+        for i in range(d):
+            acc = 0.0
+            for k in range(K):
+                acc += hs[n, k] * y[k, i]
+                for j in range(n):
+                    acc += binom[n, j] * hs[j, k] * ad[n - j, k, i]
+            out[n, i] = s * acc
+
+
+if _numba is not None:
+    _kernel_single = _numba.njit(cache=True, fastmath=False, nogil=True)(_kernel_single_py)
+else:  # pragma: no cover
+    _kernel_single = None
+
+_BINOM = np.array([[comb(n, j) for j in range(_MAX_ORDER + 1)] for n in range(_MAX_ORDER + 1)], float)
 
 
 def _check_order(order) -> int:
