@@ -1,0 +1,164 @@
+"""SedsSystem: Cartesian reference velocity, acceleration, jerk and snap from a SEDS model.
+
+::
+
+                          ┌────────────┐
+             position ───►│            ├──► velocity      (d, m/s)
+      target_position ───►│ SedsSystem ├──► acceleration  (d, m/s^2)
+                          │            ├──► jerk          (d, m/s^3)
+                          │            ├──► snap          (d, m/s^4)
+                          └────────────┘
+
+Both inputs are in the same (world) frame.  The model is evaluated at
+``xi = position - target_position + model.attractor_``, so the flow converges
+to the target; the outputs are the time derivatives of the scaled DS
+``s f(xi)`` along its own flow, (4.4), (4.21)-(4.27), (4.32), which scale as
+``s**n`` (the speed factor s is a numeric parameter of the context).  Only the
+outputs up to ``max_order`` are declared.  All outputs come from one
+:meth:`SEDS.derivatives` evaluation cached per context.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiagramBuilder,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+    ValueProducer,
+)
+
+from seds_drake.seds import SEDS
+
+__all__ = ["SedsSystem", "AddSedsSystem"]
+
+_OUTPUT_NAMES = ("velocity", "acceleration", "jerk", "snap")
+
+
+class SedsSystem(LeafSystem):
+    """Reference signals of a learned SEDS motion generator, as a Drake system.
+
+    Args:
+        model: a SEDS model with parameters (fitted, from a GMM, or loaded).
+        scale: default speed factor s (finite); stored as the numeric
+            parameter "scale" of each context (see :meth:`set_scale`).
+        max_order: highest derivative output, 1 (velocity only) to 4 (snap).
+
+    Ports: inputs ``position`` and ``target_position`` (d each); outputs
+    ``velocity``, ``acceleration``, ``jerk``, ``snap`` (d each, up to
+    ``max_order``).
+    """
+
+    def __init__(self, model: SEDS, scale: float = 1.0, max_order: int = 4) -> None:
+        super().__init__()
+        if not isinstance(model, SEDS) or not hasattr(model, "A_"):
+            raise ValueError("SedsSystem needs a SEDS model with parameters (fit, from_gmm or load)")
+        if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)):
+            raise ValueError(f"max_order must be an integer 1..4, got {max_order!r}")
+        if not 1 <= max_order <= 4:
+            raise ValueError(f"max_order must be in 1..4, got {max_order}")
+        scale = float(scale)
+        if not math.isfinite(scale):
+            raise ValueError(f"scale must be finite, got {scale}")
+        self._model = model
+        self._order = int(max_order)
+        d = model.n_features_in_
+        self._dim = d
+        self._offset = np.array(model.attractor_, dtype=float)
+
+        self._position = self.DeclareVectorInputPort("position", d)
+        self._target = self.DeclareVectorInputPort("target_position", d)
+        self._scale_index = self.DeclareNumericParameter(BasicVector([scale]))
+        self._cache = self.DeclareCacheEntry(
+            "seds_derivatives",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros((self._order, d))),
+                calc=self._calc_derivatives,
+            ),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.all_parameters_ticket()},
+        )
+        self._outputs: list[OutputPort] = []
+        for n in range(self._order):
+            port = self.DeclareVectorOutputPort(
+                _OUTPUT_NAMES[n],
+                d,
+                lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
+                prerequisites_of_calc={self._cache.ticket()},
+            )
+            self._outputs.append(port)
+
+    # ------------------------------------------------------------- computing
+
+    def _calc_derivatives(self, context: Context, value: AbstractValue) -> None:
+        xi = self._position.Eval(context) - self._target.Eval(context) + self._offset
+        scale = context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
+        # derivatives() validates xi (NaN inputs raise ValueError naming the problem).
+        value.set_value(self._model.derivatives(xi, self._order, scale))
+
+    # ------------------------------------------------------------ parameters
+
+    @property
+    def model(self) -> SEDS:
+        return self._model
+
+    @property
+    def max_order(self) -> int:
+        return self._order
+
+    def get_scale(self, context: Context) -> float:
+        """The speed factor s stored in ``context``."""
+        return context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
+
+    def set_scale(self, context: Context, scale: float) -> None:
+        """Set the speed factor s (finite) in ``context``."""
+        scale = float(scale)
+        if not math.isfinite(scale):
+            raise ValueError(f"scale must be finite, got {scale}")
+        context.get_mutable_numeric_parameter(self._scale_index).SetAtIndex(0, scale)
+
+    # ----------------------------------------------------------------- ports
+
+    def get_position_input_port(self) -> InputPort:
+        return self._position
+
+    def get_target_position_input_port(self) -> InputPort:
+        return self._target
+
+    def _output(self, n: int) -> OutputPort:
+        if n > self._order:
+            raise ValueError(
+                f"this SedsSystem has outputs up to order {self._order}; "
+                f"{_OUTPUT_NAMES[n - 1]!r} needs max_order >= {n}"
+            )
+        return self._outputs[n - 1]
+
+    def get_velocity_output_port(self) -> OutputPort:
+        return self._output(1)
+
+    def get_acceleration_output_port(self) -> OutputPort:
+        return self._output(2)
+
+    def get_jerk_output_port(self) -> OutputPort:
+        return self._output(3)
+
+    def get_snap_output_port(self) -> OutputPort:
+        return self._output(4)
+
+
+def AddSedsSystem(
+    builder: DiagramBuilder,
+    model: SEDS,
+    scale: float = 1.0,
+    max_order: int = 4,
+    name: str = "seds",
+) -> SedsSystem:
+    """Add a :class:`SedsSystem` named ``name`` to ``builder`` and return it (ports unconnected)."""
+    system = builder.AddSystem(SedsSystem(model, scale=scale, max_order=max_order))
+    system.set_name(name)
+    return system
