@@ -1,0 +1,242 @@
+"""NullSpacePD: null-space motion towards a nominal configuration and its derivatives, (5.6)-(5.9).
+
+::
+
+                         ┌─────────────┐
+          link_state ───►│             ├──► null_velocity      (n, rad/s)
+   link_acceleration ───►│ NullSpacePD ├──► null_acceleration  (n, rad/s^2)
+           link_jerk ───►│             ├──► null_jerk          (n, rad/s^3)
+                         │             ├──► null_snap          (n, rad/s^4)
+                         └─────────────┘
+
+- ``link_state`` (2n): measured ``[q; q']``; ``link_acceleration``,
+  ``link_jerk`` (n each): ``q''``, ``q'''``.
+- ``null_velocity = K (q_nominal - q) - D q'`` (5.6a), ``null_acceleration
+  = -K q' - D q''`` (5.6b), ``null_jerk = -K q'' - D q'''`` (5.6c),
+  ``null_snap = -K q'''`` (ours).  For the snap the link snap ``q''''`` is
+  taken as zero: nothing in the loop measures or estimates it, and a
+  numerical derivative of the estimated jerk would inject noise at the
+  highest order for a term the weak damping D makes small.
+
+The gains default to the thesis's (5.7)-(5.9) for the 5-DoF arm and to their
+7-DoF generalisation (``seds_drake.constants``); the outputs feed the
+``null_*`` inputs of :class:`JacobianReferenceMapper`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import (
+    Context,
+    DiagramBuilder,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+    System,
+)
+
+from seds_drake import constants
+
+__all__ = ["NullSpacePD", "AddNullSpacePD", "default_null_space_gains"]
+
+
+def default_null_space_gains(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The project's null-space gains for an n-joint arm (thesis (5.7)-(5.9) for n = 5).
+
+    Returns
+    -------
+    stiffness, damping, q_nominal : arrays of shape (n,)
+    """
+    if n == 5:
+        return (
+            constants.NULL_SPACE_STIFFNESS_5DOF.copy(),
+            constants.NULL_SPACE_DAMPING_5DOF.copy(),
+            constants.NULL_SPACE_NOMINAL_5DOF_RAD.copy(),
+        )
+    if n == 7:
+        return (
+            constants.NULL_SPACE_STIFFNESS_7DOF.copy(),
+            constants.NULL_SPACE_DAMPING_7DOF.copy(),
+            constants.NULL_SPACE_NOMINAL_7DOF_RAD.copy(),
+        )
+    raise ValueError(f"no default null-space gains for {n} joints (only 5 and 7); pass them")
+
+
+def _diagonal(name: str, value, n: int, strict: bool) -> np.ndarray:
+    value = np.asarray(value, dtype=float)
+    if value.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) (the diagonal), got {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"{name} contains NaN or inf")
+    if strict and np.any(value <= 0):
+        raise ValueError(f"{name} must be > 0, got {value}")
+    if not strict and np.any(value < 0):
+        raise ValueError(f"{name} must be >= 0, got {value}")
+    return value
+
+
+class NullSpacePD(LeafSystem):
+    """PD pull towards ``q_nominal`` for the null space of the task, (5.6).
+
+    Args:
+        stiffness: diagonal of K_null, 1/s, > 0 (shape (n,)).
+        damping: diagonal of D_null, dimensionless, >= 0 (shape (n,)).
+        q_nominal: resting configuration, rad (shape (n,)).
+        n_dof: number of joints when all three are left None: 5 or 7 take
+            the defaults of ``seds_drake.constants``; a missing one of the
+            three is also taken from there (by n).
+
+    Ports: see the module docstring.
+    """
+
+    def __init__(
+        self,
+        stiffness: np.ndarray | None = None,
+        damping: np.ndarray | None = None,
+        q_nominal: np.ndarray | None = None,
+        n_dof: int | None = None,
+    ) -> None:
+        super().__init__()
+        given = [np.asarray(g).size for g in (stiffness, damping, q_nominal) if g is not None]
+        if n_dof is None:
+            if not given:
+                raise ValueError("NullSpacePD needs n_dof or the gains")
+            n_dof = given[0]
+        n = int(n_dof)
+        if n < 1:
+            raise ValueError(f"n_dof must be >= 1, got {n_dof}")
+        if len(given) < 3:
+            K0, D0, q0 = default_null_space_gains(n)
+            stiffness = K0 if stiffness is None else stiffness
+            damping = D0 if damping is None else damping
+            q_nominal = q0 if q_nominal is None else q_nominal
+        self._K = _diagonal("stiffness", stiffness, n, strict=True)
+        self._D = _diagonal("damping", damping, n, strict=False)
+        q_nominal = np.asarray(q_nominal, dtype=float)
+        if q_nominal.shape != (n,) or not np.all(np.isfinite(q_nominal)):
+            raise ValueError(f"q_nominal must be a finite array of shape ({n},), got {q_nominal}")
+        self._q_nominal = q_nominal
+        self._n = n
+
+        self._state = self.DeclareVectorInputPort("link_state", 2 * n)
+        self._acc = self.DeclareVectorInputPort("link_acceleration", n)
+        self._jerk = self.DeclareVectorInputPort("link_jerk", n)
+        K, D, qn = self._K, self._D, self._q_nominal
+
+        def state(context: Context) -> np.ndarray:
+            return self._finite(self._state, context)
+
+        self._outputs = [
+            self.DeclareVectorOutputPort(
+                "null_velocity",
+                n,
+                lambda c, out: out.SetFromVector(K * (qn - state(c)[:n]) - D * state(c)[n:]),
+                {self._state.ticket()},
+            ),
+            self.DeclareVectorOutputPort(
+                "null_acceleration",
+                n,
+                lambda c, out: out.SetFromVector(
+                    -K * state(c)[n:] - D * self._finite(self._acc, c)
+                ),
+                {self._state.ticket(), self._acc.ticket()},
+            ),
+            self.DeclareVectorOutputPort(
+                "null_jerk",
+                n,
+                lambda c, out: out.SetFromVector(
+                    -K * self._finite(self._acc, c) - D * self._finite(self._jerk, c)
+                ),
+                {self._acc.ticket(), self._jerk.ticket()},
+            ),
+            self.DeclareVectorOutputPort(
+                "null_snap",
+                n,
+                lambda c, out: out.SetFromVector(-K * self._finite(self._jerk, c)),
+                {self._jerk.ticket()},
+            ),
+        ]
+
+    def _finite(self, port: InputPort, context: Context) -> np.ndarray:
+        value = port.Eval(context)
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"NullSpacePD: input {port.get_name()!r} contains NaN or inf")
+        return value
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Diagonal of K_null, shape (n,)."""
+        return self._K.copy()
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Diagonal of D_null, shape (n,)."""
+        return self._D.copy()
+
+    @property
+    def q_nominal(self) -> np.ndarray:
+        """Nominal configuration, rad, shape (n,)."""
+        return self._q_nominal.copy()
+
+    def get_link_state_input_port(self) -> InputPort:
+        return self._state
+
+    def get_link_acceleration_input_port(self) -> InputPort:
+        return self._acc
+
+    def get_link_jerk_input_port(self) -> InputPort:
+        return self._jerk
+
+    def get_null_velocity_output_port(self) -> OutputPort:
+        return self._outputs[0]
+
+    def get_null_acceleration_output_port(self) -> OutputPort:
+        return self._outputs[1]
+
+    def get_null_jerk_output_port(self) -> OutputPort:
+        return self._outputs[2]
+
+    def get_null_snap_output_port(self) -> OutputPort:
+        return self._outputs[3]
+
+
+def AddNullSpacePD(
+    builder: DiagramBuilder,
+    arm_plant,
+    stiffness: np.ndarray | None = None,
+    damping: np.ndarray | None = None,
+    q_nominal: np.ndarray | None = None,
+    link_derivatives: System | None = None,
+    mapper: System | None = None,
+    name: str = "null_space_pd",
+) -> NullSpacePD:
+    """Add a :class:`NullSpacePD` for an arm and connect what is given.
+
+    Args:
+        builder: the diagram builder holding ``arm_plant.plant``.
+        arm_plant: an ``ArmPlant``; its plant's state output feeds ``link_state``
+            and its number of velocities sets n (and the default gains).
+        stiffness, damping, q_nominal: as in :class:`NullSpacePD`.
+        link_derivatives: optional system with outputs ``link_acceleration``
+            and ``link_jerk``.
+        mapper: optional system with inputs ``null_*``
+            (JacobianReferenceMapper), fed from the outputs.
+        name: the system's name in the diagram.
+
+    Returns:
+        The added system.
+    """
+    plant = arm_plant.plant
+    pd = builder.AddSystem(NullSpacePD(stiffness, damping, q_nominal, n_dof=plant.num_velocities()))
+    pd.set_name(name)
+    builder.Connect(plant.get_state_output_port(), pd.get_link_state_input_port())
+    if link_derivatives is not None:
+        for port in ("link_acceleration", "link_jerk"):
+            if link_derivatives.HasOutputPort(port):
+                builder.Connect(link_derivatives.GetOutputPort(port), pd.GetInputPort(port))
+    if mapper is not None:
+        for order in ("velocity", "acceleration", "jerk", "snap"):
+            port = f"null_{order}"
+            if mapper.HasInputPort(port):
+                builder.Connect(pd.GetOutputPort(port), mapper.GetInputPort(port))
+    return pd
