@@ -1,0 +1,105 @@
+"""TcpPose: the tool-centre-point pose and velocity of the arm, from the plant state.
+
+::
+
+                   ┌──────────┐
+    link_state ───►│          ├──► tcp_position     (3, m, world)
+                   │  TcpPose ├──► tcp_orientation  (4, w x y z, world)
+                   │          ├──► tcp_velocity     (3, m/s, world)
+                   └──────────┘
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame, JacobianWrtVariable
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
+
+
+class TcpPose(LeafSystem):
+    """Pose and translational velocity of a frame of ``plant`` from its state.
+
+    Args:
+        plant: a finalized MultibodyPlant (its own context is used internally,
+            so the plant in a diagram is not evaluated).
+        frame: the tool-centre-point frame.
+    """
+
+    def __init__(self, plant: MultibodyPlant, frame: Frame):
+        super().__init__()
+        if not plant.is_finalized():
+            raise ValueError("TcpPose needs a finalized MultibodyPlant")
+        self._plant = plant
+        self._frame = frame
+        self._plant_context = plant.CreateDefaultContext()
+        nx = plant.num_positions() + plant.num_velocities()
+        self._nq = plant.num_positions()
+        self._state = self.DeclareVectorInputPort("link_state", nx)
+        cache = self.DeclareCacheEntry(
+            "tcp",
+            ValueProducer(allocate=lambda: AbstractValue.Make(_TcpCache()), calc=self._calc_cache),
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+        self._cache = cache
+        self._pos = self.DeclareVectorOutputPort(
+            "tcp_position", 3, lambda c, o: o.SetFromVector(self._eval(c).position),
+            prerequisites_of_calc={cache.ticket()},
+        )
+        self._quat = self.DeclareVectorOutputPort(
+            "tcp_orientation", 4, lambda c, o: o.SetFromVector(self._eval(c).quaternion),
+            prerequisites_of_calc={cache.ticket()},
+        )
+        self._vel = self.DeclareVectorOutputPort(
+            "tcp_velocity", 3, lambda c, o: o.SetFromVector(self._eval(c).velocity),
+            prerequisites_of_calc={cache.ticket()},
+        )
+
+    def _calc_cache(self, context: Context, value) -> None:
+        x = self._state.Eval(context)
+        if not np.all(np.isfinite(x)):
+            raise ValueError("TcpPose: link_state contains NaN or infinite values")
+        plant, pc = self._plant, self._plant_context
+        plant.SetPositionsAndVelocities(pc, x)
+        X: RigidTransform = self._frame.CalcPoseInWorld(pc)
+        cache = value.get_mutable_value()
+        cache.position = X.translation().copy()
+        cache.quaternion = X.rotation().ToQuaternion().wxyz()
+        Jv = plant.CalcJacobianTranslationalVelocity(
+            pc, JacobianWrtVariable.kV, self._frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+        )
+        cache.velocity = Jv @ x[self._nq :]
+
+    def _eval(self, context: Context) -> "_TcpCache":
+        return self._cache.Eval(context)
+
+    def get_link_state_input_port(self):
+        return self._state
+
+    def get_tcp_position_output_port(self):
+        return self._pos
+
+    def get_tcp_orientation_output_port(self):
+        return self._quat
+
+    def get_tcp_velocity_output_port(self):
+        return self._vel
+
+
+class _TcpCache:
+    def __init__(self):
+        self.position = np.zeros(3)
+        self.quaternion = np.array([1.0, 0.0, 0.0, 0.0])
+        self.velocity = np.zeros(3)
+
+
+def AddTcpPose(builder: DiagramBuilder, plant: MultibodyPlant, frame: Frame, name: str = "tcp_pose") -> TcpPose:
+    """Add a TcpPose fed by ``plant``'s state output port."""
+    system = builder.AddNamedSystem(name, TcpPose(plant, frame))
+    builder.Connect(plant.get_state_output_port(), system.get_link_state_input_port())
+    return system
+
+
+__all__ = ["AddTcpPose", "TcpPose"]
