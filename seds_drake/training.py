@@ -663,6 +663,9 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
         opts.SetOption(sid, "acceptable_iter", 10)
         opts.SetOption(sid, "print_level", 0)
         opts.SetOption(sid, "mu_strategy", "adaptive")
+        # A longer L-BFGS memory than the default 6 keeps the curved
+        # stability constraints from sending the iterates far outside.
+        opts.SetOption(sid, "limited_memory_max_history", 30)
     elif solver == "snopt":
         s = SnoptSolver()
         sid = s.solver_id()
@@ -708,7 +711,7 @@ def solve_program(
     verbose: bool = False,
     label: str = "",
 ) -> tuple[np.ndarray, dict]:
-    """Solve (4.17) with (4.33)-(4.34) from a feasible ``theta0``; never returns an infeasible point.
+    """Solve (4.17) with (4.33)-(4.34) from a feasible ``theta0``; never returns infeasible.
 
     Parameters
     ----------
