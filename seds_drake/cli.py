@@ -13,6 +13,8 @@ import sys
 
 COMMANDS: tuple[str, ...] = (
     "bench",
+    "demo",
+    "plot_data",
 )
 
 

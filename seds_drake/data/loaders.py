@@ -204,7 +204,7 @@ def load_pos_ori(path: str | os.PathLike, duration: float = 10.0) -> list[Demons
     ``duration`` seconds. Velocities are central differences of the positions
     (``numpy.gradient``). Quaternions are scalar-first; their signs are made
     continuous along each demo (:func:`make_sign_continuous`), and they are
-    renormalised. With the usual 10 s the demos peak at only 0.05-0.15 m/s, so
+    renormalised. With the usual 10 s the demos peak at only about 0.1-0.15 m/s, so
     some never reach the thesis's 0.1 m/s start threshold: pass a lower
     ``start_speed`` to :func:`~seds_drake.data.preprocess.preprocess`, or a
     shorter ``duration``.

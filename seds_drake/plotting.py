@@ -1,0 +1,145 @@
+"""Plots of demonstration data: positions with velocity arrows (like thesis Fig. 5.2/5.3).
+
+Views of 3-D data in the robot frame (x forward, y left, z up):
+
+- ``"top"``: looking down, the robot's right (-y) on the right of the picture
+  and forward (+x) up, as in Fig. 5.2;
+- ``"side"``: looking from the robot's right, forward (+x) to the right and up
+  (+z) up, as in Fig. 5.3;
+- ``"3d"``: a 3-D axes.
+
+2-D data (e.g. LASA) is drawn in its own x-y plane whatever ``view`` says.
+Only matplotlib is used; call with ``MPLBACKEND=Agg`` on headless machines.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from seds_drake.data.demonstration import Dataset, Demonstration
+
+VIEWS = ("3d", "top", "side")
+
+# (horizontal column, vertical column, invert horizontal axis, labels)
+_PLANES = {
+    "top": (1, 0, True, ("y (left) [{u}]", "x (forward) [{u}]")),
+    "side": (0, 2, False, ("x (forward) [{u}]", "z (up) [{u}]")),
+}
+
+
+def _tracks(data) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Positions and velocities per demo from a Dataset or Demonstration(s)."""
+    if isinstance(data, Dataset):
+        pairs = data.demos()
+        return [p[0] for p in pairs], [p[1] for p in pairs]
+    if isinstance(data, Demonstration):
+        data = [data]
+    data = list(data) if isinstance(data, Sequence) else None
+    if not data or not all(isinstance(d, Demonstration) for d in data):
+        raise ValueError("plot_demonstrations needs a Dataset or a non-empty list of Demonstration")
+    return [d.x for d in data], [d.x_dot for d in data]
+
+
+def plot_demonstrations(
+    demos_or_dataset,
+    ax=None,
+    arrows: bool = True,
+    view: str = "3d",
+    *,
+    n_arrows: int = 12,
+    unit: str = "m",
+    title: str | None = None,
+):
+    """Draw demonstrations with velocity arrows.
+
+    Parameters
+    ----------
+    demos_or_dataset : Dataset, Demonstration or list of Demonstration
+        Positions (T, d) and velocities (T, d), d = 2 or 3.
+    ax : matplotlib Axes or None
+        Axes to draw in (a 3-D axes for ``view="3d"``); None creates a figure.
+    arrows : bool
+        Draw velocity arrows, scaled to a common length scale (like Fig. 5.2/5.3).
+    view : {"3d", "top", "side"}
+        See the module docstring; ignored for 2-D data.
+    n_arrows : int
+        Arrows per demo, evenly spaced in time.
+    unit : str
+        Length unit for the axis labels (m for robot data, mm for LASA).
+    title : str or None
+
+    Returns
+    -------
+    (figure, axes)
+    """
+    import matplotlib.pyplot as plt
+
+    if view not in VIEWS:
+        raise ValueError(f"unknown view {view!r}; use one of {VIEWS}")
+    if not isinstance(n_arrows, (int, np.integer)) or n_arrows < 1:
+        raise ValueError(f"n_arrows must be a positive integer, got {n_arrows!r}")
+    xs, vs = _tracks(demos_or_dataset)
+    dim = xs[0].shape[1]
+    if dim not in (2, 3) or any(x.shape[1] != dim for x in xs):
+        raise ValueError(f"demonstrations must all be 2-D or all 3-D; got dimension {dim}")
+    if dim == 2:
+        view = "plane"
+    if ax is None:
+        fig = plt.figure(figsize=(6.0, 5.0))
+        ax = fig.add_subplot(projection="3d") if view == "3d" else fig.add_subplot()
+    fig = ax.figure
+
+    span = max(float(np.ptp(np.vstack(xs), axis=0).max()), 1e-12)
+    v_max = max(float(np.linalg.norm(np.vstack(vs), axis=1).max()), 1e-12)
+    scale = 0.08 * span / v_max  # the fastest arrow is 8% of the picture
+    colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(xs)))
+    for x, v, colour in zip(xs, vs, colours, strict=True):
+        idx = np.linspace(0, len(x) - 1, n_arrows + 2).astype(int)[1:-1]
+        if view == "3d":
+            ax.plot(x[:, 0], x[:, 1], x[:, 2], color=colour, lw=1.2)
+            ax.scatter(*x[0], color=colour, s=12)
+            if arrows:
+                p, d = x[idx], v[idx] * scale
+                ax.quiver(p[:, 0], p[:, 1], p[:, 2], d[:, 0], d[:, 1], d[:, 2], color=colour,
+                          linewidth=0.8)
+        else:
+            h, w, _, _ = _PLANES.get(view, (0, 1, False, None))
+            ax.plot(x[:, h], x[:, w], color=colour, lw=1.2)
+            ax.plot(x[0, h], x[0, w], "o", color=colour, ms=3)
+            if arrows:
+                ax.quiver(x[idx, h], x[idx, w], v[idx, h] * scale, v[idx, w] * scale,
+                          color=colour, angles="xy", scale_units="xy", scale=1.0, width=0.004)
+    end = np.mean([x[-1] for x in xs], axis=0)
+    if view == "3d":
+        ax.scatter(*end, marker="*", s=120, color="crimson", label="attractor")
+        ax.set_xlabel(f"x [{unit}]")
+        ax.set_ylabel(f"y [{unit}]")
+        ax.set_zlabel(f"z [{unit}]")
+    else:
+        h, w, invert, labels = _PLANES.get(view, (0, 1, False, (f"x [{unit}]", f"y [{unit}]")))
+        ax.plot(end[h], end[w], "*", ms=14, color="crimson", label="attractor")
+        ax.set_xlabel(labels[0].format(u=unit))
+        ax.set_ylabel(labels[1].format(u=unit))
+        if invert:
+            ax.invert_xaxis()
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, lw=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+    return fig, ax
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
+    """Save a figure as PNG (creating folders), close it, and return the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return path
