@@ -44,3 +44,37 @@ NULL_SPACE_NOMINAL_7DOF_RAD = np.deg2rad([0.0, 30.0, 0.0, 30.0, 0.0, 0.0, 0.0])
 
 # --- Robot and controller ----------------------------------------------------
 # (arm dimensions, motor inertias, spring parameters and ESP gains follow below)
+
+# Elastic-joint arm (models/urdf/arm7.urdf; link masses and inertias live there).
+# No public neoDavid numbers exist: these are our choices for a human-size arm,
+# per joint 1..7 (the 5-DoF arm uses the first five entries).
+
+#: Reflected motor inertia B, kg m^2 (a ~1e-5 kg m^2 rotor behind a 1:100 gear
+#: for the FSJ joints 1-4; smaller drives in the forearm/wrist).
+MOTOR_INERTIA_KGM2 = np.array([0.10, 0.10, 0.06, 0.06, 0.01, 0.01, 0.01])
+
+#: Spring stiffness at zero deflection k0, Nm/rad: FSJ-like 200 for joints 1-4
+#: (thesis 2.1: 200-800 Nm/rad), softer for the forearm/wrist.
+SPRING_STIFFNESS_NM_PER_RAD = np.array([200.0, 200.0, 200.0, 200.0, 40.0, 40.0, 40.0])
+
+#: Progression a of psi = (k0/a) sinh(a phi), 1/rad: kappa = k0 cosh(a phi)
+#: rises 200 -> ~800 Nm/rad over +-0.25 rad for a = 8 (ESP.md).
+SPRING_PROGRESSION_PER_RAD = np.array([8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0])
+
+#: Link-side damping D injected by ESP, Nm s/rad: D_i = 2 zeta sqrt(k0_i M_ii) with
+#: zeta = 0.7 and M_ii the link inertia at the null-space nominal pose
+#: ([0.374, 0.467, 0.025, 0.088, 0.0008, 0.0019, 0.0020] kg m^2 from the URDF),
+#: i.e. a damping ratio 0.7 of each link swinging on its spring (2.10a).
+ESP_LINK_DAMPING_NMS_PER_RAD = np.array([12.1, 13.5, 3.1, 5.9, 0.25, 0.38, 0.39])
+
+#: Motor-side PD on eta (2.9): K_P, Nm/rad, and K_D = 2 zeta_m sqrt((K_P + k0) B),
+#: Nm s/rad, with zeta_m = 0.7, which damps the motor coordinate eta against
+#: spring plus K_P (2.10b) at 40-110 rad/s, well above the link modes.
+ESP_KP_NM_PER_RAD = np.array([400.0, 400.0, 400.0, 400.0, 80.0, 80.0, 80.0])
+ESP_KD_NMS_PER_RAD = np.array([10.8, 10.8, 8.4, 8.4, 1.53, 1.53, 1.53])
+
+#: Motor-side friction defaults (used when friction is switched on): viscous,
+#: Nm s/rad, and Coulomb, Nm (smoothed with tanh over 0.01 rad/s).
+MOTOR_VISCOUS_FRICTION_NMS_PER_RAD = np.array([0.2, 0.2, 0.2, 0.2, 0.02, 0.02, 0.02])
+MOTOR_COULOMB_FRICTION_NM = np.array([0.5, 0.5, 0.5, 0.5, 0.05, 0.05, 0.05])
+MOTOR_COULOMB_SMOOTHING_RAD_PER_S = 0.01

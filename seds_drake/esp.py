@@ -1,0 +1,473 @@
+"""ESP control of elastic joints: the math of thesis 2.2, (2.1)-(2.10), on a MultibodyPlant.
+
+Model (2.1), decoupled springs psi (see :mod:`seds_drake.springs`):
+
+    M(q) q'' + C(q,q') q' + g(q) = psi(theta - q) + tau_ext
+    B theta'' + psi(theta - q)   = u
+
+ESP (Keppler et al. 2018, restated in design/ESP.md) introduces
+q~ = q - q_d and eta by psi(theta - q) = psi(eta - q~) + n (2.3) with
+
+    n = g(q) - D q~' + M(q) q_d'' + C(q,q') q_d'                              (2.4)
+
+and applies
+
+    u = B a' + psi(theta - q) - A^-T psi(eta - q~) - A^-T (K_D eta' + K_P eta)   (2.8)-(2.9)
+
+    A = kappa(theta - q)^-1 kappa(eta - q~)
+    a = q' + kappa(theta - q)^-1 (n' - kappa(eta - q~) q~')
+
+(theta' = A eta' + a, theta'' = A eta'' + A' eta' + a', (2.5)), so that the
+closed loop is (2.10).  Springs are decoupled, so A, a, kappa are diagonal.
+
+How the time derivatives are computed
+-------------------------------------
+The link acceleration and jerk come from the model with tau_ext = 0:
+q'' = M^-1 (psi - C q' - g) and q''' = M^-1 (psi' - d/dt[M q'' + C q' + g]|_{q'' frozen}),
+psi' = kappa(theta - q)(theta' - q').  The time derivatives of the
+configuration-dependent terms (M', C', g' and their second derivatives) are
+taken by symmetric differences *along the Taylor-propagated motion*: the
+state and the references are advanced by +-h with their known derivatives,
+q(+-h) = q +- h q' + h^2/2 q'', q'(+-h) = q' +- h q'',
+q_d'(+-h) = q_d' +- h q_d'' + h^2/2 q_d''' +- h^3/6 q_d'''', and so on, and
+
+    n' = (n(+h) - n(-h)) / 2h,    n'' = (n(+h) - 2 n + n(-h)) / h^2 + dn/dq' q'''.
+
+Each omitted Taylor term is odd where it would spoil the second difference
+and even where it would spoil the first, so both are O(h^2) accurate, except
+the even term h^2/2 q''' of q'(+-h): it is left out because q''' is computed
+from these same states, and its exact effect on n'', dn/dq' q''' =
+-D q''' + C(q, q''') q_d', is added back.  With the default h = 1e-4 s the
+relative error is ~1e-7 (tested against an exact forward-mode AutoDiff n'
+and finite differences along a simulation).  One call costs one mass
+matrix, three gravity and eleven inverse-dynamics evaluations of the double
+plant, several times cheaper than AutoDiff in pydrake.
+
+C(q,v) w comes from Drake's inverse dynamics ID(v, vdot) = M vdot + C(q,v) v
+by polarization: M w' + C(q,v) w = [ID(v + w, 2 w') - ID(v - w, -2 w')] / 4,
+exact because the Christoffel-consistent C(q,v) w is symmetric in v and w.
+
+Reference modes
+---------------
+``"tracking"``: q~ = q - q_d with an integrated reference q_d(t).
+``"velocity"`` (the thesis's experiments, 5.2): the generator gives no
+position, so q_d := q at every instant; then q~ = 0 (no proportional position
+error), while q~' = q' - q_d' and q~'' = q'' - q_d'' keep the velocity and
+acceleration errors.  n does not depend on q_d at all, so both modes share
+n, n', n''; they differ only in eta = q~ + psi^-1(psi(theta - q) - n).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import MultibodyForces
+from scipy.linalg import lapack
+
+from seds_drake.springs import JointSprings
+
+#: Reference modes of the ESP controller.
+MODES = ("velocity", "tracking")
+
+#: Default finite-difference step along the motion, seconds.
+DEFAULT_STEP_S = 1e-4
+
+
+def _finite(array: np.ndarray) -> bool:
+    # A sum is non-finite iff an entry is (or the values are absurdly large): cheap.
+    return math.isfinite(array.sum())
+
+
+def _vector(value: ArrayLike, n: int, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {array.shape}")
+    if not _finite(array):
+        raise ValueError(f"{name} must be finite, got {array}")
+    return array
+
+
+def _positive_diagonal(value: ArrayLike, n: int, name: str, allow_zero: bool = False) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        array = np.full(n, float(array))
+    if array.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got {array.shape}")
+    bad = (array < 0.0) if allow_zero else (array <= 0.0)
+    if not np.all(np.isfinite(array)) or np.any(bad):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {array}")
+    return array.copy()
+
+
+def _references(references: ArrayLike, n: int) -> np.ndarray:
+    references = np.asarray(references, dtype=float)
+    if references.shape != (4, n):
+        raise ValueError(f"references must have shape (4, {n}), got {references.shape}")
+    if not _finite(references):
+        raise ValueError("joint references must be finite")
+    return references
+
+
+@dataclass(frozen=True)
+class EspTerms:
+    """Everything one ESP evaluation computes; each attribute is an array of shape (n,).
+
+    Attributes
+    ----------
+    q_ddot, q_dddot : link acceleration q'' and jerk q''' from the model (tau_ext = 0).
+    n, n_dot, n_ddot : n (2.4) and its first two time derivatives.
+    q_tilde, q_tilde_dot, q_tilde_ddot : tracking errors q~, q~', q~''.
+    eta, eta_dot : the transformed motor coordinate and its velocity.
+    A, A_dot : diagonal of A and of its time derivative.
+    a, a_dot : a and its time derivative (theta' = A eta' + a, (2.5)).
+    spring_torque : psi(theta - q).
+    u : motor torque (2.8)-(2.9).
+    """
+
+    q_ddot: np.ndarray
+    q_dddot: np.ndarray
+    n: np.ndarray
+    n_dot: np.ndarray
+    n_ddot: np.ndarray
+    q_tilde: np.ndarray
+    q_tilde_dot: np.ndarray
+    q_tilde_ddot: np.ndarray
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    A: np.ndarray
+    A_dot: np.ndarray
+    a: np.ndarray
+    a_dot: np.ndarray
+    spring_torque: np.ndarray
+    u: np.ndarray
+
+
+class ElasticArmModel:
+    """Rigid links of a MultibodyPlant plus decoupled joint springs: q'', q''', n and derivatives.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        A finalized plant with n positions = n velocities (revolute joints);
+        a private context of it is used for all evaluations.
+    springs : JointSprings
+        One spring per joint (``springs.n == plant.num_velocities()``).
+    step : float
+        Finite-difference step along the motion, seconds (> 0).
+    """
+
+    def __init__(self, plant: MultibodyPlant, springs: JointSprings, step: float = DEFAULT_STEP_S):
+        if not plant.is_finalized():
+            raise ValueError("plant must be finalized")
+        n = plant.num_velocities()
+        if plant.num_positions() != n:
+            raise ValueError(
+                f"plant must have as many positions as velocities, got {plant.num_positions()}, {n}"
+            )
+        if not isinstance(springs, JointSprings):
+            raise ValueError(f"springs must be a JointSprings, got {type(springs).__name__}")
+        if springs.n != n:
+            raise ValueError(f"springs has {springs.n} joints, the plant {n}")
+        if not (np.isfinite(step) and step > 0.0):
+            raise ValueError(f"finite-difference step must be > 0, got {step!r}")
+        self.plant = plant
+        self.springs = springs
+        self.n = n
+        self.step = float(step)
+        self._context = plant.CreateDefaultContext()
+        self._x = np.zeros(2 * n)
+        self._no_forces = MultibodyForces(plant)
+        self._zeros = np.zeros(n)
+
+    # -- plant evaluations ----------------------------------------------------------------
+
+    def _set(self, q: np.ndarray, v: np.ndarray) -> None:
+        x = self._x
+        x[: self.n] = q
+        x[self.n :] = v
+        self.plant.SetPositionsAndVelocities(self._context, x)
+
+    def _gravity(self) -> np.ndarray:
+        return -self.plant.CalcGravityGeneralizedForces(self._context)
+
+    def _inverse_dynamics(self, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
+        """M(q) vdot + C(q, v) v (no gravity) at the q set last."""
+        self.plant.SetVelocities(self._context, v)
+        return self.plant.CalcInverseDynamics(self._context, vdot, self._no_forces)
+
+    def _coriolis_product(self, v: np.ndarray, w: np.ndarray, w_dot: np.ndarray) -> np.ndarray:
+        """M(q) w_dot + C(q, v) w at the q set last, by polarization (module docstring)."""
+        plus = self._inverse_dynamics(v + w, 2.0 * w_dot)
+        minus = self._inverse_dynamics(v - w, -2.0 * w_dot)
+        return 0.25 * (plus - minus)
+
+    def _center(self, q, v, psi):
+        """q'' at (q, v), the Cholesky factor of M(q) and g(q)."""
+        self._set(q, v)
+        g = self._gravity()
+        m = self.plant.CalcMassMatrix(self._context)
+        c = self.plant.CalcBiasTerm(self._context)
+        chol, info = lapack.dpotrf(m)
+        if info != 0:
+            raise ValueError(f"mass matrix is not positive definite at q = {q}")
+        q_ddot = lapack.dpotrs(chol, psi - c - g)[0]
+        return q_ddot, chol, g
+
+    def _side(self, q, v, q_ddot, s, qd1_s=None, qd2_s=None):
+        """At the stencil state S(s h): M q'' + C q' + g (q'' frozen) and g + M q_d'' + C q_d'."""
+        h = self.step
+        v_s = v + s * h * q_ddot
+        self._set(q + s * h * v + 0.5 * h * h * q_ddot, v_s)
+        g = self._gravity()
+        dynamics = self.plant.CalcInverseDynamics(self._context, q_ddot, self._no_forces) + g
+        if qd1_s is None:
+            return dynamics, None, v_s
+        return dynamics, g + self._coriolis_product(v_s, qd1_s, qd2_s), v_s
+
+    # -- public math ----------------------------------------------------------------------
+
+    def validate_state(self, q, v, theta, theta_dot) -> tuple[np.ndarray, ...]:
+        """Check shapes (n,) and finiteness of link and motor state; returns float arrays."""
+        n = self.n
+        return (
+            _vector(q, n, "link position q"),
+            _vector(v, n, "link velocity q'"),
+            _vector(theta, n, "motor position theta"),
+            _vector(theta_dot, n, "motor velocity theta'"),
+        )
+
+    def link_acceleration_and_jerk(
+        self, q: ArrayLike, v: ArrayLike, theta: ArrayLike, theta_dot: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """q'' of (2.1a) with tau_ext = 0, and its time derivative q''' from the model.
+
+        q''' = M^-1 (psi' - d/dt[M q'' + C q' + g]|_{q'' frozen}),
+        psi' = kappa(theta - q)(theta' - q').
+
+        Parameters
+        ----------
+        q, v, theta, theta_dot : array of shape (n,)
+            Link and motor state.
+
+        Returns
+        -------
+        q_ddot, q_dddot : ndarray of shape (n,)
+        """
+        q, v, theta, theta_dot = self.validate_state(q, v, theta, theta_dot)
+        phi = theta - q
+        q_ddot, chol, _ = self._center(q, v, self.springs.torque(phi))
+        plus = self._side(q, v, q_ddot, 1.0)[0]
+        minus = self._side(q, v, q_ddot, -1.0)[0]
+        psi_dot = self.springs.stiffness_at(phi) * (theta_dot - v)
+        q_dddot = lapack.dpotrs(chol, psi_dot - (plus - minus) / (2.0 * self.step))[0]
+        return q_ddot, q_dddot
+
+    def terms(self, q, v, theta, theta_dot, references, damping):
+        """q'', q''', n (2.4), n', n'' and psi in one pass, for already validated inputs.
+
+        Parameters
+        ----------
+        q, v, theta, theta_dot : ndarray of shape (n,)
+            Link and motor state.
+        references : ndarray of shape (4, n)
+            q_d', q_d'', q_d''', q_d'''' (n does not depend on q_d itself).
+        damping : ndarray of shape (n,)
+            Diagonal of the link-side damping D, Nm s/rad.
+
+        Returns
+        -------
+        q_ddot, q_dddot, n, n_dot, n_ddot, psi : ndarray of shape (n,)
+            psi is the spring torque psi(theta - q).
+        """
+        h = self.step
+        qd1, qd2, qd3, qd4 = references
+        phi = theta - q
+        psi = self.springs.torque(phi)
+        q_ddot, chol, g = self._center(q, v, psi)
+        n0 = g - damping * (v - qd1) + self._coriolis_product(v, qd1, qd2)
+        dyn, n_s = [], []
+        for s in (1.0, -1.0):
+            qd1_s = qd1 + s * h * qd2 + 0.5 * h * h * qd3 + s * h**3 / 6.0 * qd4
+            qd2_s = qd2 + s * h * qd3 + 0.5 * h * h * qd4
+            dynamics, core, v_s = self._side(q, v, q_ddot, s, qd1_s, qd2_s)
+            dyn.append(dynamics)
+            n_s.append(core - damping * (v_s - qd1_s))
+        psi_dot = self.springs.stiffness_at(phi) * (theta_dot - v)
+        q_dddot = lapack.dpotrs(chol, psi_dot - (dyn[0] - dyn[1]) / (2.0 * h))[0]
+        n_dot = (n_s[0] - n_s[1]) / (2.0 * h)
+        # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
+        self._set(q, v)
+        correction = -damping * q_dddot + self._coriolis_product(q_dddot, qd1, self._zeros)
+        n_ddot = (n_s[0] - 2.0 * n0 + n_s[1]) / (h * h) + correction
+        return q_ddot, q_dddot, n0, n_dot, n_ddot, psi
+
+    def n_and_derivatives(
+        self,
+        q: ArrayLike,
+        v: ArrayLike,
+        theta: ArrayLike,
+        theta_dot: ArrayLike,
+        references: ArrayLike,
+        damping: ArrayLike,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """n (2.4), n' and n'' along the model's motion from the state (q, q', theta, theta').
+
+        Parameters
+        ----------
+        q, v, theta, theta_dot : array of shape (n,)
+            Link and motor state.
+        references : array of shape (4, n)
+            q_d', q_d'', q_d''', q_d''''.
+        damping : float or array of shape (n,)
+            Diagonal of D, Nm s/rad (>= 0).
+
+        Returns
+        -------
+        n, n_dot, n_ddot : ndarray of shape (n,)
+        """
+        q, v, theta, theta_dot = self.validate_state(q, v, theta, theta_dot)
+        references = _references(references, self.n)
+        damping = _positive_diagonal(damping, self.n, "link damping D", allow_zero=True)
+        return self.terms(q, v, theta, theta_dot, references, damping)[2:5]
+
+    def gravity(self, q: ArrayLike) -> np.ndarray:
+        """g(q), Nm: the generalized gravity torque the springs must carry at rest (shape (n,))."""
+        q = _vector(q, self.n, "link position q")
+        self._set(q, self._zeros)
+        return self._gravity()
+
+
+class EspLaw:
+    """The ESP+ control law (2.8)-(2.9) for a plant with decoupled joint springs.
+
+    Parameters
+    ----------
+    model : ElasticArmModel
+        Link dynamics and springs.
+    motor_inertia : float or array of shape (n,)
+        Diagonal of B, kg m^2 (> 0).
+    damping : float or array of shape (n,)
+        Link-side damping D, Nm s/rad (>= 0).
+    kp, kd : float or array of shape (n,)
+        Motor-side PD gains K_P (Nm/rad) and K_D (Nm s/rad), >= 0.
+    mode : {"velocity", "tracking"}
+        Reference mode (module docstring).
+    """
+
+    def __init__(
+        self,
+        model: ElasticArmModel,
+        motor_inertia: ArrayLike,
+        damping: ArrayLike,
+        kp: ArrayLike,
+        kd: ArrayLike,
+        mode: str = "velocity",
+    ):
+        if not isinstance(model, ElasticArmModel):
+            raise ValueError(f"model must be an ElasticArmModel, got {type(model).__name__}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        n = model.n
+        self.model = model
+        self.n = n
+        self.mode = mode
+        self.motor_inertia = _positive_diagonal(motor_inertia, n, "motor inertia B")
+        self.damping = _positive_diagonal(damping, n, "link damping D", allow_zero=True)
+        self.kp = _positive_diagonal(kp, n, "K_P", allow_zero=True)
+        self.kd = _positive_diagonal(kd, n, "K_D", allow_zero=True)
+
+    def evaluate(
+        self,
+        q: ArrayLike,
+        v: ArrayLike,
+        theta: ArrayLike,
+        theta_dot: ArrayLike,
+        q_d: ArrayLike | None,
+        references: ArrayLike,
+    ) -> EspTerms:
+        """All ESP terms and the motor torque u at one instant, (2.3)-(2.9).
+
+        Parameters
+        ----------
+        q, v, theta, theta_dot : array of shape (n,)
+            Measured link and motor state.
+        q_d : array of shape (n,) or None
+            Position reference (tracking mode); ignored in velocity mode.
+        references : array of shape (4, n)
+            q_d', q_d'', q_d''', q_d''''.
+
+        Returns
+        -------
+        EspTerms
+        """
+        model, springs, n = self.model, self.model.springs, self.n
+        q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
+        references = _references(references, n)
+        if self.mode == "tracking":
+            if q_d is None:
+                raise ValueError("tracking mode needs the joint position reference q_d")
+            q_tilde = q - _vector(q_d, n, "joint position reference q_d")
+        else:
+            q_tilde = np.zeros(n)
+        q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model.terms(
+            q, v, theta, theta_dot, references, self.damping
+        )
+        qd1, qd2 = references[0], references[1]
+        phi1 = theta - q
+        kappa1 = springs.stiffness_at(phi1)
+        kappa1_dot = springs.stiffness_slope(phi1) * (theta_dot - v)
+        psi2 = psi - n0  # psi(eta - q~), (2.3)
+        phi2 = springs.deflection(psi2)  # eta - q~
+        eta = q_tilde + phi2
+        kappa2 = springs.stiffness_at(phi2)
+        qt_dot = v - qd1
+        qt_ddot = q_ddot - qd2
+        A = kappa2 / kappa1
+        r = n_dot - kappa2 * qt_dot
+        a = v + r / kappa1
+        eta_dot = (theta_dot - a) / A
+        kappa2_dot = springs.stiffness_slope(phi2) * (eta_dot - qt_dot)
+        A_dot = (kappa2_dot * kappa1 - kappa2 * kappa1_dot) / kappa1**2
+        r_dot = n_ddot - kappa2_dot * qt_dot - kappa2 * qt_ddot
+        a_dot = q_ddot + r_dot / kappa1 - r * kappa1_dot / kappa1**2
+        u = self.motor_inertia * a_dot + psi - (psi2 + self.kd * eta_dot + self.kp * eta) / A
+        return EspTerms(
+            q_ddot=q_ddot,
+            q_dddot=q_dddot,
+            n=n0,
+            n_dot=n_dot,
+            n_ddot=n_ddot,
+            q_tilde=q_tilde,
+            q_tilde_dot=qt_dot,
+            q_tilde_ddot=qt_ddot,
+            eta=eta,
+            eta_dot=eta_dot,
+            A=A,
+            A_dot=A_dot,
+            a=a,
+            a_dot=a_dot,
+            spring_torque=psi,
+            u=u,
+        )
+
+
+def equilibrium_motor_position(model: ElasticArmModel, q: ArrayLike) -> np.ndarray:
+    """Motor angles holding the links at rest at q under gravity: theta = q + psi^-1(g(q)).
+
+    Parameters
+    ----------
+    model : ElasticArmModel
+    q : array of shape (n,)
+        Link position, rad.
+
+    Returns
+    -------
+    ndarray of shape (n,)
+    """
+    q = _vector(q, model.n, "link position q")
+    return q + model.springs.deflection(model.gravity(q))
