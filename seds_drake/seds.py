@@ -313,18 +313,23 @@ class SEDS:
         self._log_norm = np.log(self.priors_) - 0.5 * (d * np.log(2.0 * np.pi) + log_det)
         p_mu = np.einsum("kij,kj->ki", prec, mu_x)
         mu_p_mu = np.einsum("ki,ki->k", mu_x, p_mu)
-        # log-weights l_k(xi) = phi(xi) @ W_l with phi = (1, xi, vec(xi xi^T)).
+        # log-weights l_k(xi) = phi(xi) @ W_l with phi = (1, xi, xi_i xi_j for i <= j):
+        # one matrix product for all Gaussians, off-diagonal terms counted twice.
+        self._tri = np.triu_indices(d)
+        tri_weight = np.where(self._tri[0] == self._tri[1], 1.0, 2.0)
         self._w_log = np.vstack(
             [
                 (self._log_norm - 0.5 * mu_p_mu)[None, :],
                 p_mu.T,
-                -0.5 * prec.reshape(K, d * d).T,
+                -0.5 * (prec[:, self._tri[0], self._tri[1]] * tri_weight).T,
             ]
         )
         # time derivatives of l_k: (vec(F), w) @ W_d = -vec(F) . vec(P_k) + w . P_k mu_k.
         self._w_dlog = np.vstack([-prec.reshape(K, d * d).T, p_mu.T])
         # mixtures sum_k c_k (A_k, b_k) for any weights c: c @ W_ab.
         self._w_ab = np.hstack([self.A_.reshape(K, d * d), self.b_])
+        # with a column of ones the same product also gives the normaliser sum_k w_k.
+        self._w_ab1 = np.hstack([self._w_ab, np.ones((K, 1))])
         # the single-point path works on the same matrices, transposed contiguous.
         self._w_log_t = np.ascontiguousarray(self._w_log.T)
         self._w_dlog_t = np.ascontiguousarray(self._w_dlog.T)
@@ -393,10 +398,10 @@ class SEDS:
 
     def _log_weights(self, X: np.ndarray) -> np.ndarray:
         N, d = X.shape
-        phi = np.empty((N, 1 + d + d * d))
+        phi = np.empty((N, 1 + d + len(self._tri[0])))
         phi[:, 0] = 1.0
         phi[:, 1 : 1 + d] = X
-        phi[:, 1 + d :] = (X[:, :, None] * X[:, None, :]).reshape(N, d * d)
+        np.multiply(X[:, self._tri[0]], X[:, self._tri[1]], out=phi[:, 1 + d :])
         return phi @ self._w_log
 
     def _weights(self, X: np.ndarray) -> np.ndarray:
@@ -424,9 +429,14 @@ class SEDS:
         if single:
             return self._single(x, 1, scale)[0]
         N, d = x.shape
-        h = self._weights(x)
-        m = h @ self._w_ab
-        v = np.einsum("nij,nj->ni", m[:, : d * d].reshape(N, d, d), x) + m[:, d * d :]
+        dd = d * d
+        # unnormalised weights; the normaliser comes out of the same product (last column)
+        w = self._log_weights(x)
+        w -= w.max(axis=1, keepdims=True)
+        np.exp(w, out=w)
+        m = w @ self._w_ab1
+        m[:, :-1] /= m[:, -1:]
+        v = np.einsum("nij,nj->ni", m[:, :dd].reshape(N, d, d), x) + m[:, dd:-1]
         if scale != 1.0:
             v *= scale
         return v
@@ -516,10 +526,10 @@ class SEDS:
         d = x.shape[0]
         dd = d * d
         out = np.empty((order, d))
-        phi = np.empty(1 + d + dd)
+        phi = np.empty(1 + d + len(self._tri[0]))
         phi[0] = 1.0
         phi[1 : 1 + d] = x
-        phi[1 + d :] = np.outer(x, x).ravel()
+        phi[1 + d :] = x[self._tri[0]] * x[self._tri[1]]
         l = self._w_log_t @ phi
         ref = l.argmax()
         w = np.exp(l - l[ref])
@@ -672,12 +682,14 @@ except ImportError:  # pragma: no cover
     _numba = None
 
 
-def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
-    """Derivatives of one point into ``out`` (order, d); see the module docstring."""
+def _kernel_point_py(x, order, s, mu, prec, A, b, log_norm, binom, out, pe, y, l, hs, us, dl, pd, ad):
+    """Derivatives of one point into ``out`` (order, d); see the module docstring.
+
+    ``pe, y`` (K, d), ``l`` (K,), ``hs, us, dl`` (order, K), ``pd, ad``
+    (order, K, d) are work buffers: P_k (xi - mu_k), A_k xi + b_k, l_k,
+    h^(j), (log h)^(j), shifted l^(j), P_k xi^(j), A_k xi^(j).
+    """
     K, d = mu.shape
-    pe = np.empty((K, d))  # P_k (xi - mu_k)
-    y = np.empty((K, d))  # A_k xi + b_k
-    l = np.empty(K)
     for k in range(K):
         q = 0.0
         for i in range(d):
@@ -695,11 +707,6 @@ def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
     for k in range(1, K):
         if l[k] > l[ref]:
             ref = k
-    hs = np.empty((order, K))  # h^(j)
-    us = np.empty((order, K))  # (log h)^(j)
-    dl = np.empty((order, K))  # l^(j), shifted by the dominant Gaussian's
-    pd = np.empty((order, K, d))  # P_k xi^(j)
-    ad = np.empty((order, K, d))  # A_k xi^(j)
     tot = 0.0
     for k in range(K):
         hs[0, k] = np.exp(l[k] - l[ref])
@@ -755,9 +762,22 @@ def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
             out[n, i] = s * acc
 
 
+def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
+    """Derivatives of one point x (d,) into out (order, d)."""
+    K, d = mu.shape
+    _kernel_point(
+        x, order, s, mu, prec, A, b, log_norm, binom, out,
+        np.empty((K, d)), np.empty((K, d)), np.empty(K), np.empty((order, K)),
+        np.empty((order, K)), np.empty((order, K)), np.empty((order, K, d)), np.empty((order, K, d)),
+    )
+
+
 if _numba is not None:
-    _kernel_single = _numba.njit(cache=True, fastmath=False, nogil=True)(_kernel_single_py)
+    _jit = _numba.njit(cache=True, nogil=True)
+    _kernel_point = _jit(_kernel_point_py)
+    _kernel_single = _jit(_kernel_single_py)
 else:  # pragma: no cover
+    _kernel_point = _kernel_point_py
     _kernel_single = None
 
 _BINOM = np.array([[comb(n, j) for j in range(_MAX_ORDER + 1)] for n in range(_MAX_ORDER + 1)], float)

@@ -87,7 +87,7 @@ def test_A_b_and_weights_closed_form():
 def test_velocity_is_first_derivative():
     model = _model(5, 3)
     x = np.random.default_rng(3).uniform(-1, 1, size=(7, 3))
-    np.testing.assert_array_equal(model.derivatives(x, order=1)[0], model.predict(x))
+    np.testing.assert_allclose(model.derivatives(x, order=1)[0], model.predict(x), rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(model.derivatives(x[0], order=1)[0], model.predict(x[0]), rtol=1e-14)
 
 
