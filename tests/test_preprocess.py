@@ -153,6 +153,8 @@ def test_preprocess_truncation_of_chosen_demos():
     assert dropped == np.count_nonzero(np.linalg.norm(full.x[full.demo_index == 1], axis=1) < 0.10)
     with pytest.raises(ValueError, match="truncate_demos"):
         preprocess([demo], truncate_demos=[3])
+    with pytest.raises(ValueError, match="truncate_radius is None"):
+        preprocess([demo], truncate_radius=None, truncate_demos=[0])
 
 
 def test_preprocess_carries_orientations():

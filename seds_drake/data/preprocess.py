@@ -323,7 +323,7 @@ def preprocess(
     start_speed: float | None = 0.1,
     end_speed: float | None = 0.01,
     n_points: int | None = 300,
-    truncate_radius: float = 0.10,
+    truncate_radius: float | None = 0.10,
     truncate_demos: Sequence[int] | None = None,
 ) -> Dataset:
     """Turn demonstrations into stacked training tuples, exactly as thesis 5.1.3.
@@ -340,9 +340,10 @@ def preprocess(
         LASA needs mm/s, see :func:`thresholds_for_units`). None skips a cut.
     n_points : int or None
         Roughly how many points each demo keeps (thesis ~300); None keeps all.
-    truncate_radius : float
+    truncate_radius : float or None
         Radius in **data units** (thesis 0.10 m) of the ball around the attractor
-        that the demos listed in ``truncate_demos`` stop before entering.
+        that the demos listed in ``truncate_demos`` stop before entering; None
+        disables the truncation (then ``truncate_demos`` must be None too).
     truncate_demos : sequence of int or None
         Indices (into ``demos``) of the demos to truncate; None truncates none.
 
@@ -364,6 +365,8 @@ def preprocess(
     demos = _check_demos(demos)
     window = 0.0 if smoothing_window is None else float(smoothing_window)
     selected: set[int] = set()
+    if truncate_demos is not None and truncate_radius is None:
+        raise ValueError("truncate_demos is given but truncate_radius is None")
     if truncate_demos is not None:
         for i in truncate_demos:
             if not isinstance(i, (int, np.integer)) or not -len(demos) <= i < len(demos):
