@@ -221,7 +221,8 @@ def trim_by_speed(
             raise ValueError(
                 f"the speed{where} never exceeds start_speed={start_speed:g} "
                 f"(maximum {speed.max():.4g}); thresholds are in data units per second "
-                "(LASA is in mm/s: see thresholds_for_units)"
+                "(LASA is in mm/s and peaks at 20-65 mm/s: pass start_speed=None, "
+                "end_speed=None for it)"
             )
         first = int(above[0])
     last = len(speed) - 1

@@ -183,7 +183,7 @@ def synthetic_reaching(seed: int = 0) -> list[Demonstration]:
         Each with ``t`` (T,) s at 1 kHz, ``x`` (T, 3) m in the robot frame
         (x forward, y left, z up), ``x_dot`` (T, 3) m/s (central differences of
         the noisy positions) and ``q`` (T, 4) scalar-first unit quaternions.
-        T is 3,000-6,000. All end (up to hand noise) at :data:`TARGET`.
+        T is about 3,000-7,000. All end (up to hand noise) at :data:`TARGET`.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed must be an integer, got {seed!r}")
