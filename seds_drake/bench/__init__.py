@@ -10,4 +10,5 @@ unstable; each report says so.
 TOPICS: dict[str, str] = {
     # topic name -> module path; modules are imported only when run
     "mapping": "seds_drake.bench.mapping",
+    "seds": "seds_drake.bench.seds",
 }
