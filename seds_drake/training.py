@@ -873,7 +873,7 @@ def fit_seds(
     n_components: int = 5,
     objective: str = "likelihood",
     eigenvalue_bounds: tuple[float, float] | None = None,
-    solver: str = "ipopt",
+    solver: str = "nlopt",
     n_restarts: int = 1,
     max_iterations: int = 1000,
     tol: float = 1e-8,
@@ -903,7 +903,10 @@ def fit_seds(
     eigenvalue_bounds : (alpha, beta) or None
         Bounds on the eigenvalues of every Sigma_xx, data units squared;
         0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha.
-    solver : {"ipopt", "snopt", "nlopt"}
+    solver : {"nlopt", "ipopt", "snopt"}
+        NLopt's SLSQP is the default: on the benchmark (``seds-drake bench
+        training``) it converged fastest and always feasibly; IPOPT (L-BFGS)
+        and SNOPT wander outside the stability constraints on this problem.
     n_restarts : int
         Number of initialisations; the best is kept (the thesis used 4).
     max_iterations : int

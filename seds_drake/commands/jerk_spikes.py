@@ -1,0 +1,56 @@
+"""``seds-drake jerk-spikes``: acceleration/jerk spike ratios with and without bounds (4.4)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("jerk-spikes", help="jerk/acceleration spike ratios near Gaussians (4.4)")
+    p.add_argument("--data", default="synthetic", help="synthetic | lasa:NAME | lpvds:PATH")
+    p.add_argument("--data-dir", default=None)
+    p.add_argument("--components", type=int, default=15)
+    p.add_argument("--alpha", type=float, default=1e-3, help="lower bound (data units^2)")
+    p.add_argument("--edge", type=float, default=1e-3,
+                   help="cube edge (data units; 1 mm = 1e-3 m)")
+    p.add_argument("--solver", default=None)
+    p.add_argument("--max-iterations", type=int, default=500)
+    p.add_argument("--png", type=Path, default=Path("jerk_spikes.png"))
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--half-width", type=float, default=None,
+                   help="half side of the plotted slice (default 20 cube edges)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import warnings
+
+    from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
+    from seds_drake.seds import SEDS
+    from seds_drake.sweep import load_training_data
+    from seds_drake.training import fit_seds
+
+    ds = load_training_data(args.data, args.data_dir)
+    kw = {"max_iterations": args.max_iterations}
+    if args.solver:
+        kw["solver"] = args.solver
+    models, out = {}, {}
+    cases = (("no bounds", None), (f"alpha={args.alpha:g}", (args.alpha, 100 * args.alpha)))
+    for label, bounds in cases:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = fit_seds(ds.x, ds.x_dot, n_components=args.components,
+                           eigenvalue_bounds=bounds, **kw)
+        model = SEDS.from_gmm(res.priors, res.means, res.covariances)
+        models[label] = model
+        out[label] = spike_ratios(model, edge=args.edge)
+        print(f"{label:>14}: max|acc|/min|acc| {out[label]['acc_ratio']:.4g}   "
+              f"max|jerk|/min|jerk| {out[label]['jerk_ratio']:.4g}   "
+              f"(largest of {args.components} cubes of edge {args.edge:g})")
+    plot_jerk_slices(models, args.png, args.half_width or 20 * args.edge)
+    print(f"wrote {args.png}")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+    return 0

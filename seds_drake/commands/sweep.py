@@ -1,0 +1,58 @@
+"""``seds-drake sweep``: the hyperparameter study of thesis Table 4.1 (resumable, joblib/Dask)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _alpha(text: str) -> float | None:
+    if text.lower() in ("none", "no", "0"):
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"bound must be positive or 'none', got {text}")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="train SEDS over a (K, eigenvalue bound) grid (Table 4.1)")
+    p.add_argument("--data", default="synthetic",
+                   help="synthetic | lasa:NAME | lpvds:PATH (default synthetic)")
+    p.add_argument("--data-dir", default=None, help="folder of the LASA .mat files")
+    p.add_argument("--components", type=int, nargs="+", default=[5, 10, 15, 25, 35, 45])
+    p.add_argument("--bounds", type=_alpha, nargs="+", default=[None, 1e-3, 1e-2],
+                   help="lower eigenvalue bounds alpha (data units^2) or 'none'; beta = 100 alpha")
+    p.add_argument("--restarts", type=int, default=4)
+    p.add_argument("--out", default="sweep.jsonl", help="results file (JSON lines), resumed")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--n-jobs", type=int, default=1, help="joblib workers without --scheduler")
+    p.add_argument("--solver", default=None, help="ipopt | snopt | nlopt (default: fit_seds's)")
+    p.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"])
+    p.add_argument("--max-iterations", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from seds_drake.sweep import format_table, load_training_data, run_sweep
+
+    dataset = load_training_data(args.data, args.data_dir)
+    kwargs = {"objective": args.objective, "max_iterations": args.max_iterations}
+    if args.solver:
+        kwargs["solver"] = args.solver
+    records = run_sweep(
+        dataset,
+        components=args.components,
+        alphas=args.bounds,
+        n_restarts=args.restarts,
+        out=args.out,
+        spec=args.data,
+        scheduler=args.scheduler,
+        n_jobs=args.n_jobs,
+        random_state=args.seed,
+        train_kwargs=kwargs,
+        verbose=not args.quiet,
+    )
+    print(format_table(records))
+    return 0
