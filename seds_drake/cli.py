@@ -15,6 +15,8 @@ COMMANDS: tuple[str, ...] = (
     "bench",
     "demo",
     "plot_data",
+    "sweep",
+    "jerk_spikes",
 )
 
 
