@@ -126,7 +126,6 @@ def rollout(
         return model.predict(z, scale=scale)
 
     x = X.copy()
-    M = x.shape[0]
     tol2 = tol * tol
     within = ((x - attractor) ** 2).sum(axis=1) <= tol2
     steps_to = np.where(within, 0, -1)
@@ -197,7 +196,9 @@ def plot_streamlines(
     """
     attractor = np.asarray(getattr(model, "attractor_", None), dtype=float)
     if attractor.shape != (2,):
-        raise ValueError(f"plot_streamlines draws 2-D models; this one has attractor shape {attractor.shape}")
+        raise ValueError(
+            f"plot_streamlines draws 2-D models; this one has attractor shape {attractor.shape}"
+        )
     if int(resolution) < 2:
         raise ValueError(f"resolution must be >= 2, got {resolution}")
     demos = []

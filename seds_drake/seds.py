@@ -237,7 +237,9 @@ class SEDS:
 
     def _check_set(self) -> None:
         if not self._is_set():
-            raise ValueError("this SEDS model has no parameters yet; call fit, from_gmm or load first")
+            raise ValueError(
+                "this SEDS model has no parameters yet; call fit, from_gmm or load first"
+            )
 
     def _set_gmm(self, priors, means, covariances, attractor) -> None:
         priors = np.array(priors, dtype=float)
@@ -589,7 +591,7 @@ class SEDS:
         return float(np.abs(self.b_ + self.A_ @ self.attractor_).max())
 
     def is_stable(self, atol: float = 1e-9) -> bool:
-        """True when (4.6b) holds strictly and (4.6a) holds to ``atol`` relative to the velocity scale."""
+        """True when (4.6b) holds strictly and (4.6a) to ``atol`` relative to the velocity scale."""
         self._check_set()
         d = self.n_features_in_
         vel_scale = max(1.0, float(np.abs(self.means_[:, d:]).max()))
@@ -682,7 +684,9 @@ except ImportError:  # pragma: no cover
     _numba = None
 
 
-def _kernel_point_py(x, order, s, mu, prec, A, b, log_norm, binom, out, pe, y, l, hs, us, dl, pd, ad):
+def _kernel_point_py(
+    x, order, s, mu, prec, A, b, log_norm, binom, out, pe, y, l, hs, us, dl, pd, ad
+):
     """Derivatives of one point into ``out`` (order, d); see the module docstring.
 
     ``pe, y`` (K, d), ``l`` (K,), ``hs, us, dl`` (order, K), ``pd, ad``
@@ -766,9 +770,24 @@ def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
     """Derivatives of one point x (d,) into out (order, d)."""
     K, d = mu.shape
     _kernel_point(
-        x, order, s, mu, prec, A, b, log_norm, binom, out,
-        np.empty((K, d)), np.empty((K, d)), np.empty(K), np.empty((order, K)),
-        np.empty((order, K)), np.empty((order, K)), np.empty((order, K, d)), np.empty((order, K, d)),
+        x,
+        order,
+        s,
+        mu,
+        prec,
+        A,
+        b,
+        log_norm,
+        binom,
+        out,
+        np.empty((K, d)),
+        np.empty((K, d)),
+        np.empty(K),
+        np.empty((order, K)),
+        np.empty((order, K)),
+        np.empty((order, K)),
+        np.empty((order, K, d)),
+        np.empty((order, K, d)),
     )
 
 
@@ -780,7 +799,9 @@ else:  # pragma: no cover
     _kernel_point = _kernel_point_py
     _kernel_single = None
 
-_BINOM = np.array([[comb(n, j) for j in range(_MAX_ORDER + 1)] for n in range(_MAX_ORDER + 1)], float)
+_BINOM = np.array(
+    [[comb(n, j) for j in range(_MAX_ORDER + 1)] for n in range(_MAX_ORDER + 1)], float
+)
 
 
 def _check_order(order) -> int:
@@ -796,7 +817,7 @@ def _check_scale(scale) -> float:
         scale = float(scale)
     except (TypeError, ValueError) as err:
         raise ValueError(f"scale must be a finite number, got {scale!r}") from err
-    if not np.isfinite(scale):
+    if not math.isfinite(scale):
         raise ValueError(f"scale must be a finite number, got {scale}")
     return scale
 

@@ -58,7 +58,9 @@ class SedsSystem(LeafSystem):
     def __init__(self, model: SEDS, scale: float = 1.0, max_order: int = 4) -> None:
         super().__init__()
         if not isinstance(model, SEDS) or not hasattr(model, "A_"):
-            raise ValueError("SedsSystem needs a SEDS model with parameters (fit, from_gmm or load)")
+            raise ValueError(
+                "SedsSystem needs a SEDS model with parameters (fit, from_gmm or load)"
+            )
         if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)):
             raise ValueError(f"max_order must be an integer 1..4, got {max_order!r}")
         if not 1 <= max_order <= 4:

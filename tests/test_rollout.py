@@ -24,7 +24,9 @@ def _starts(model: SEDS, n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(centre - 2 * half, centre + 2 * half, size=(n, d))
 
 
-@pytest.mark.parametrize("K,d,method,dt", [(5, 2, "euler", 1e-2), (15, 3, "euler", 1e-2), (35, 3, "rk4", 5e-2)])
+@pytest.mark.parametrize(
+    "K,d,method,dt", [(5, 2, "euler", 1e-2), (15, 3, "euler", 1e-2), (35, 3, "rk4", 5e-2)]
+)
 def test_stable_models_converge_from_1000_starts(K, d, method, dt):
     model = random_stable_seds(K, d, np.random.default_rng(K * d), attractor=np.full(d, 0.25))
     assert model.stability_margin() < 0
@@ -37,7 +39,9 @@ def test_stable_models_converge_from_1000_starts(K, d, method, dt):
 
 def test_converge_with_thesis_euler_step():
     model = random_stable_seds(35, 3, np.random.default_rng(3))
-    res = rollout(model, _starts(model, 1000, seed=1), dt=1e-3, t_max=60.0, tol=1e-3, record_every=1000)
+    res = rollout(
+        model, _starts(model, 1000, seed=1), dt=1e-3, t_max=60.0, tol=1e-3, record_every=1000
+    )
     assert res.converged.all()
 
 

@@ -18,7 +18,9 @@ SIZES = [(K, d) for d in (2, 3) for K in (1, 2, 5, 15, 35)]
 
 
 def _model(K: int, d: int, seed: int = 0, attractor=None) -> SEDS:
-    return random_stable_seds(K, d, np.random.default_rng(1000 * K + 10 * d + seed), attractor=attractor)
+    return random_stable_seds(
+        K, d, np.random.default_rng(1000 * K + 10 * d + seed), attractor=attractor
+    )
 
 
 def _gmr_loop(model: SEDS, x: np.ndarray) -> np.ndarray:
@@ -62,7 +64,7 @@ def test_predict_matches_loop_gmr(K, d):
     x = np.random.default_rng(1).uniform(-1.5, 1.5, size=(25, d))
     expected = _gmr_loop(model, x)
     np.testing.assert_allclose(model.predict(x), expected, rtol=1e-9, atol=1e-12)
-    for xn, en in zip(x[:5], expected[:5]):
+    for xn, en in zip(x[:5], expected[:5], strict=True):
         np.testing.assert_allclose(model.predict(xn), en, rtol=1e-9, atol=1e-12)
 
 
@@ -76,8 +78,11 @@ def test_A_b_and_weights_closed_form():
         np.testing.assert_allclose(model.b_[k], mu[d:] - A @ mu[:d], rtol=1e-10, atol=1e-12)
     x = np.random.default_rng(2).uniform(-1, 1, size=(10, d))
     dens = np.stack(
-        [model.priors_[k] * multivariate_normal(model.means_[k, :d], model.covariances_[k, :d, :d]).pdf(x)
-         for k in range(6)],
+        [
+            model.priors_[k]
+            * multivariate_normal(model.means_[k, :d], model.covariances_[k, :d, :d]).pdf(x)
+            for k in range(6)
+        ],
         axis=1,
     )
     np.testing.assert_allclose(model.weights(x), dens / dens.sum(1, keepdims=True), rtol=1e-10)
@@ -87,7 +92,9 @@ def test_A_b_and_weights_closed_form():
 def test_velocity_is_first_derivative():
     model = _model(5, 3)
     x = np.random.default_rng(3).uniform(-1, 1, size=(7, 3))
-    np.testing.assert_allclose(model.derivatives(x, order=1)[0], model.predict(x), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(
+        model.derivatives(x, order=1)[0], model.predict(x), rtol=1e-13, atol=1e-15
+    )
     np.testing.assert_allclose(model.derivatives(x[0], order=1)[0], model.predict(x[0]), rtol=1e-14)
 
 
@@ -150,7 +157,7 @@ def test_derivatives_far_from_all_gaussians():
     for n in range(1, 4):
         expected = 2.0 * np.einsum("nij,nj->ni", A, D[n - 1])
         np.testing.assert_allclose(D[n], expected, rtol=1e-10)
-    for xn, Dn in zip(x[:5], D.transpose(1, 0, 2)[:5]):
+    for xn, Dn in zip(x[:5], D.transpose(1, 0, 2)[:5], strict=True):
         np.testing.assert_allclose(model.derivatives(xn, order=4, scale=2.0), Dn, rtol=1e-10)
 
 
@@ -180,7 +187,9 @@ def test_scaling_gives_s_power_n(s):
     base = model.derivatives(x, order=4)
     scaled = model.derivatives(x, order=4, scale=s)
     for n in range(4):
-        np.testing.assert_allclose(scaled[n], s ** (n + 1) * base[n], rtol=1e-12, atol=1e-14 * np.abs(scaled[n]).max())
+        np.testing.assert_allclose(
+            scaled[n], s ** (n + 1) * base[n], rtol=1e-12, atol=1e-14 * np.abs(scaled[n]).max()
+        )
     one = model.derivatives(x[0], order=4, scale=s)
     np.testing.assert_allclose(one, s ** np.arange(1, 5)[:, None] * base[:, 0], rtol=1e-12)
     np.testing.assert_allclose(model.predict(x, scale=s), s * model.predict(x), rtol=1e-14)
@@ -225,7 +234,10 @@ def test_stability_margin_brute_force_and_unstable_model():
     assert model.stability_margin() < 0 and model.is_stable()
     assert model.attractor_residual() < 1e-12
     rep = model.stability()
-    assert rep.margin == model.stability_margin() and rep.attractor_residual == model.attractor_residual()
+    assert (
+        rep.margin == model.stability_margin()
+        and rep.attractor_residual == model.attractor_residual()
+    )
     # flip one Gaussian's A (Sigma_vx -> -Sigma_vx keeps the joint matrix SPD): unstable
     cov = model.covariances_.copy()
     cov[0, 3:, :3] *= -1
@@ -297,11 +309,15 @@ def test_get_params_and_fit_delegates_to_training(monkeypatch):
     def fake_fit_seds(x, x_dot, **kw):
         seen.update(kw, n=len(x))
         return types.SimpleNamespace(
-            priors=template.priors_, means=template.means_, covariances=template.covariances_,
+            priors=template.priors_,
+            means=template.means_,
+            covariances=template.covariances_,
             info={"iterations": 3},
         )
 
-    monkeypatch.setitem(sys.modules, "seds_drake.training", types.SimpleNamespace(fit_seds=fake_fit_seds))
+    monkeypatch.setitem(
+        sys.modules, "seds_drake.training", types.SimpleNamespace(fit_seds=fake_fit_seds)
+    )
     x = np.zeros((11, 2))
     assert est.fit(x, x) is est
     assert seen == {**params, "n": 11}
@@ -320,9 +336,13 @@ def _saved(tmp_path, model=None):
 
 
 def test_save_load_round_trip_exact(tmp_path):
-    model = SEDS.from_gmm(*(lambda m: (m.priors_, m.means_, m.covariances_))(_model(6, 3)),
-                          attractor=np.zeros(3), n_components=6, objective="mse",
-                          eigenvalue_bounds=(1e-3, 2.0))
+    model = SEDS.from_gmm(
+        *(lambda m: (m.priors_, m.means_, m.covariances_))(_model(6, 3)),
+        attractor=np.zeros(3),
+        n_components=6,
+        objective="mse",
+        eigenvalue_bounds=(1e-3, 2.0),
+    )
     model.fit_info_ = {"cost": np.float64(1.5), "history": np.arange(3), "ok": True}
     path = tmp_path / "sub" / "model.npz"
     model.save(path)

@@ -7,9 +7,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator
+from seds_drake.systems.seds_system import AddSedsSystem, SedsSystem
 
 from seds_drake.seds import random_stable_seds
-from seds_drake.systems.seds_system import AddSedsSystem, SedsSystem
 
 NAMES = ("velocity", "acceleration", "jerk", "snap")
 
@@ -30,7 +30,7 @@ def test_ports_and_outputs_match_model():
         system.get_jerk_output_port,
         system.get_snap_output_port,
     )
-    for name, get in zip(NAMES, getters):
+    for name, get in zip(NAMES, getters, strict=True):
         assert get().get_name() == name and get().size() == 3
     context = system.CreateDefaultContext()
     position = np.array([0.4, 0.3, -0.2])
@@ -57,7 +57,9 @@ def test_scale_parameter_scales_order_n_by_s_power_n():
     system.set_scale(context, 5.0)
     assert system.get_scale(context) == 5.0
     for n, name in enumerate(NAMES):
-        np.testing.assert_allclose(system.GetOutputPort(name).Eval(context), 5.0 ** (n + 1) * base[n], rtol=1e-12)
+        np.testing.assert_allclose(
+            system.GetOutputPort(name).Eval(context), 5.0 ** (n + 1) * base[n], rtol=1e-12
+        )
     with pytest.raises(ValueError, match="finite"):
         system.set_scale(context, np.inf)
 
@@ -87,7 +89,9 @@ def test_one_model_evaluation_per_input_change():
 
 def test_max_order_limits_outputs():
     system = SedsSystem(_model(d=2), max_order=2)
-    assert [system.get_output_port(i).get_name() for i in range(system.num_output_ports())] == list(NAMES[:2])
+    assert [system.get_output_port(i).get_name() for i in range(system.num_output_ports())] == list(
+        NAMES[:2]
+    )
     with pytest.raises(ValueError, match="max_order"):
         system.get_jerk_output_port()
     context = system.CreateDefaultContext()
@@ -119,7 +123,7 @@ def test_construction_validation_and_nan_input():
 
 
 def test_closed_loop_reaches_target_in_diagram():
-    """position' = velocity output: the diagram's flow is the model's rollout and ends at the target."""
+    """position' = velocity: the diagram's flow is the model's rollout and ends at the target."""
     model = _model()
     target = np.array([0.3, -0.2, 0.1])
     start = np.array([1.2, 0.8, -0.9])
@@ -139,7 +143,9 @@ def test_closed_loop_reaches_target_in_diagram():
     simulator.AdvanceTo(1.0)
     from seds_drake.rollout import rollout
 
-    ref = rollout(model, start - target + model.attractor_, dt=1e-3, n_steps=1000, method="rk4", scale=1.5)
+    ref = rollout(
+        model, start - target + model.attractor_, dt=1e-3, n_steps=1000, method="rk4", scale=1.5
+    )
     position = integrator.get_output_port().Eval(integrator.GetMyContextFromRoot(context))
     np.testing.assert_allclose(position - target + model.attractor_, ref.final, atol=1e-5)
     simulator.AdvanceTo(20.0)

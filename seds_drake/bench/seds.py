@@ -111,20 +111,35 @@ def run(args: argparse.Namespace) -> dict:
         model = random_stable_seds(K, d, rng)
         row = {"K": K, "d": d}
         for label, order in (("v", 1), ("vaj", 3), ("vajs", 4)):
-            row[f"{label}_us"] = 1e6 * _latency(lambda x, o=order: model.derivatives(x, o), points, args.calls, args.repeats)
+            row[f"{label}_us"] = 1e6 * _latency(
+                lambda x, o=order, m=model: m.derivatives(x, o), points, args.calls, args.repeats
+            )
         row["vaj_numpy_us"] = 1e6 * _latency(
-            lambda x: model._derivs_single(x, 3, 1.0), points, max(1, args.calls // 5), args.repeats
+            lambda x, m=model: m._derivs_single(x, 3, 1.0),
+            points,
+            max(1, args.calls // 5),
+            args.repeats,
         )
         row["batch_v_pts_per_s"] = _throughput(model.predict, X, args.repeats)
-        row["batch_vaj_pts_per_s"] = _throughput(lambda Z: model.derivatives(Z, 3), X, args.repeats)
-        row.update({f"diagram_{k}": v for k, v in _diagram_costs(model, points, args.calls // 2, args.repeats).items()})
+        row["batch_vaj_pts_per_s"] = _throughput(
+            lambda Z, m=model: m.derivatives(Z, 3), X, args.repeats
+        )
+        row.update(
+            {
+                f"diagram_{k}": v
+                for k, v in _diagram_costs(model, points, args.calls // 2, args.repeats).items()
+            }
+        )
         rows.append(row)
 
     print(f"SEDS evaluation, d = {d}, BLAS 1 thread, compiled single-point kernel: {compiled}")
     print("single point (us per call, median of repeats):")
     print(f"{'K':>4} {'v':>8} {'v,a,j':>8} {'v,a,j,s':>8} {'v,a,j numpy path':>17}")
     for r in rows:
-        print(f"{r['K']:>4} {r['v_us']:>8.1f} {r['vaj_us']:>8.1f} {r['vajs_us']:>8.1f} {r['vaj_numpy_us']:>17.1f}")
+        print(
+            f"{r['K']:>4} {r['v_us']:>8.1f} {r['vaj_us']:>8.1f} {r['vajs_us']:>8.1f} "
+            f"{r['vaj_numpy_us']:>17.1f}"
+        )
     print(f"batch of {args.batch_size} points (points per second):")
     print(f"{'K':>4} {'velocity':>12} {'v,a,j':>12}")
     for r in rows:
