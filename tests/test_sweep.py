@@ -22,7 +22,8 @@ def dataset() -> Dataset:
     ro = rollout(model, starts, dt=0.05, n_steps=30)
     x = ro.x.reshape(-1, 2)
     t = np.tile(ro.t[:31] if len(ro.t) > 30 else ro.t, 2)[: len(x)]
-    return Dataset(x=x, x_dot=model.predict(x), demo_index=np.repeat([0, 1], len(x) // 2), t=t, q=None)
+    idx = np.repeat([0, 1], len(x) // 2)
+    return Dataset(x=x, x_dot=model.predict(x), demo_index=idx, t=t, q=None)
 
 
 def test_tiny_grid_writes_one_line_per_cell_and_resume_skips(dataset, tmp_path, monkeypatch):

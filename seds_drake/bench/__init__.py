@@ -11,4 +11,5 @@ TOPICS: dict[str, str] = {
     # topic name -> module path; modules are imported only when run
     "mapping": "seds_drake.bench.mapping",
     "seds": "seds_drake.bench.seds",
+    "training": "seds_drake.bench.training",
 }
