@@ -1,0 +1,649 @@
+"""QuatDS: a stable orientation motion generator on unit quaternions (thesis 4.5).
+
+The model (4.38) is a discrete dynamical system in the tangent space of the
+attractor ``q_att``::
+
+    x        = log_{q_att}(q)                       (3-vector, body basis at q_att)
+    f(q)     = sum_k gamma_k(q) A_k x               (4.38), rad/s in the sphere's metric
+    q_des    = exp_q( Gamma_{q_att -> q}( dt f ) )  (Algorithm 1)
+    omega    = quat2rotvec( q* o q_des ) / dt       (Algorithm 1, body frame)
+
+with ``gamma_k`` the posteriors (4.42) of a GMM whose Gaussians live on the
+manifold (Frechet means (4.39), tangent covariances (4.40)).
+
+Fitting (:meth:`QuatDS.fit`)
+----------------------------
+1. Remove sign flips in every trajectory (:func:`~seds_drake.quaternion.make_continuous`);
+   reject jumps of more than ``max_step_deg`` between samples.
+2. Attractor = Frechet mean of the final orientations; each trajectory is
+   shifted by the world-frame rotation ``q_att o q_end*`` (left
+   multiplication), so that it ends exactly at ``q_att``.
+3. Samples are moved into the hemisphere of ``q_att`` (double cover) and
+   mapped to ``T_{q_att}``; EM there (scikit-learn), hard assignment by
+   maximum posterior, then per component the Frechet mean (4.39) and the
+   covariance (4.40) of the logs at that mean; priors are the shares of the
+   hard assignment.
+4. Labels by Algorithm 2: ``Gamma_{q_i -> q_att}( log_{q_i}(q_{i+1}) ) / dt_i``
+   (zero at the last sample).
+5. ``A_k`` by least squares under the stability constraint, a convex SDP
+   solved with pydrake's ``MathematicalProgram`` (Clarabel).
+
+Stability: why the constraint implies convergence
+-------------------------------------------------
+The Lyapunov matrix of (4.43) is fixed to ``P = I``, and (4.43) is imposed on
+the one-step transition matrices ``M_k = I + dt A_k`` with a margin::
+
+    M_k M_k^T  <=  rho^2 I,   rho = 1 - min_rate * dt  < 1       for every k.
+
+For fixed ``P`` this is an LMI in ``A_k``; it is written as the Schur
+complement ``[[-(A_k + A_k^T) - c I, A_k^T], [A_k, I/dt]] >= 0`` with
+``c = (1 - rho^2)/dt``, which is well scaled (entries of order 1/dt, not
+``1 - 1e-4``).  Because ``M -> [[rho^2 I, M], [M^T, I]]`` is affine, one LMI
+per component implies it for every convex combination, i.e. for
+``M(q) = sum_k gamma_k(q) M_k`` (which contains the double sum of (4.43)).
+
+``P = I`` is chosen because it makes Algorithm 1 itself provably stable, not
+only a linearisation of it.  Let ``V(q) = d(q_att, q)^2`` (geodesic distance
+between rotations).  On S^3 (sectional curvature 1 >= 0) ``d_p^2 / 2`` is
+1-semiconcave along every geodesic, so for the step
+``q+ = exp_q(v)``, ``v = Gamma_{q_att->q}(dt f)``, and since
+``grad (d^2/2)(q) = -log_q(q_att) = Gamma_{q_att->q}(x)`` and parallel transport
+is an isometry::
+
+    d(q_att, q+)^2 <= |x|^2 + 2 <x, dt f> + |dt f|^2 = |M(q) x|^2 <= rho^2 V(q).
+
+Choosing the hemisphere of ``q_att`` can only lower ``V``.  A rollout with a
+step ``dt' <= dt`` moves a fraction ``dt'/dt`` along the same geodesic and
+contracts by ``(1 - dt'/dt) + (dt'/dt) rho < 1``; larger steps are not
+covered by the certificate.  A learned ``P != I`` would certify only the
+tangent-space update ``exp_{q_att}(x + dt f)``, not Algorithm 1, because the
+differential of ``exp_{q_att}`` shrinks directions orthogonal to ``x``.
+
+Arbitrary goals (thesis, future work 1)
+--------------------------------------
+Left multiplication is an isometry of S^3 that leaves body-frame angular
+velocities unchanged.  For a run-time target ``g`` the model is evaluated at
+``q_att o g* o q`` (the orientation relative to the goal, re-expressed
+relative to the attractor); the body-frame angular velocity it returns is the
+one at ``q``, and the flow converges to ``g`` with the same certificate.
+
+The vector field is discontinuous on the set of rotations exactly 180
+degrees away from the target (there ``x`` and ``-x`` describe the same
+rotation); no continuous globally stable field on SO(3) exists.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from seds_drake import quaternion as Q
+
+_FORMAT_VERSION = 1
+_KIND = "QuatDS"
+_FRAMES = ("body", "world")
+
+
+def _left_matrix(p: np.ndarray) -> np.ndarray:
+    """(4, 4) matrix L with ``L q = p o q`` (2.20)."""
+    w, x, y, z = p
+    return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
+
+
+def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unchecked Hamilton product (2.20) for the inner loops; inputs already validated."""
+    a1, b1, c1, d1 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    a2, b2, c2, d2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        [
+            a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
+            a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
+            a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2,
+            a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2,
+        ],
+        axis=-1,
+    )
+
+
+def _log_identity(e: np.ndarray) -> np.ndarray:
+    """Body-basis ``log_1(e)`` (half rotation vector, (..., 3)) of unit quaternions, ``w >= 0``."""
+    v = e[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = np.arctan2(s, e[..., :1])
+    return v * np.where(s > 1e-12, half / np.maximum(s, 1e-300), 1.0)
+
+
+def _exp_identity(u: np.ndarray) -> np.ndarray:
+    """``exp_1((0, u))`` for body-basis 3-vectors ``u`` (n, 3) -> (n, 4)."""
+    n = np.linalg.norm(u, axis=-1, keepdims=True)
+    sinc = np.where(n > 1e-8, np.sin(n) / np.maximum(n, 1e-300), 1.0 - n * n / 6.0)
+    return np.concatenate([np.cos(n), sinc * u], axis=-1)
+
+
+def _as_trajectory(item, index: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """(t, q, name) from a Demonstration with ``q`` set or a ``(t, q)`` pair."""
+    from seds_drake.data.demonstration import Demonstration
+
+    if isinstance(item, Demonstration):
+        if item.q is None:
+            raise ValueError(
+                f"demonstration {index} ({item.name or 'unnamed'}) has no orientations (q)"
+            )
+        t, q, name = item.t, item.q, item.name or f"demonstration {index}"
+    elif isinstance(item, tuple | list) and len(item) == 2:
+        t = np.asarray(item[0], dtype=float)
+        q = item[1]
+        name = f"demonstration {index}"
+    else:
+        raise ValueError(
+            f"demonstration {index} must be a Demonstration with q set or a (t, q) pair, "
+            f"got {type(item).__name__}"
+        )
+    if t.ndim != 1 or not np.all(np.isfinite(t)):
+        raise ValueError(f"{name}: t must be a finite 1-D array, got shape {t.shape}")
+    q = Q.validate_unit(q, f"{name}: q")
+    if q.ndim != 2 or len(q) != len(t):
+        raise ValueError(f"{name}: q must have shape ({len(t)}, 4), got {q.shape}")
+    if len(t) < 2:
+        raise ValueError(f"{name}: at least 2 samples are needed, got {len(t)}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"{name}: time stamps must be strictly increasing")
+    return t, q, name
+
+
+class QuatDS:
+    """Stable orientation dynamical system on unit quaternions (thesis 4.5).
+
+    Parameters
+    ----------
+    n_components : int
+        Number of Gaussians K of the mixing GMM.
+    random_state : int
+        Seed of the EM initialisation.
+    dt : float, optional
+        The period of Algorithm 1 (seconds): the model predicts the
+        orientation ``dt`` ahead and divides by it.  Default: the median
+        sample period of the training data.
+    min_rate : float
+        Guaranteed contraction rate of the geodesic distance to the target,
+        in 1/s: every step of length ``dt`` shrinks it by at least
+        ``rho = 1 - min_rate * dt``.
+    reg_covar : float
+        Added to the diagonal of every tangent covariance (rad^2).
+    max_step_deg : float
+        Largest accepted rotation between consecutive samples (after sign
+        repair); larger jumps are reported as errors.
+    ridge : float
+        Relative weight of ``||A_k||_F^2`` (scaled by the mean diagonal of the
+        component's block of the least-squares Hessian) added to the mean
+        squared label error, so that directions the data leave free are
+        determined.
+
+    Attributes
+    ----------
+    attractor_ : array of shape (4,)
+        Learned attractor (Frechet mean of the final orientations).
+    priors_ : array of shape (K,)
+    means_ : array of shape (K, 4)
+        Frechet means of the Gaussians on S^3 (hemisphere of ``attractor_``).
+    covariances_ : array of shape (K, 3, 3)
+        Covariances (4.40) of ``log_{means_k}``, in the body basis at each mean.
+    A_ : array of shape (K, 3, 3)
+        System matrices (4.38) acting on ``log_{attractor_}`` in the body basis.
+    dt_ : float
+        Period of Algorithm 1.
+    contraction_ : float
+        ``max_k ||I + dt_ A_k||_2``, verified < 1 after the fit.
+    trajectories_ : list of arrays of shape (T_i, 4)
+        Training trajectories after the sign repair and the shift to the
+        attractor (not saved by :meth:`save`).
+    """
+
+    def __init__(
+        self,
+        n_components: int = 4,
+        *,
+        random_state: int = 0,
+        dt: float | None = None,
+        min_rate: float = 0.5,
+        reg_covar: float = 1e-6,
+        max_step_deg: float = 30.0,
+        ridge: float = 1e-6,
+    ) -> None:
+        self.n_components = n_components
+        self.random_state = random_state
+        self.dt = dt
+        self.min_rate = min_rate
+        self.reg_covar = reg_covar
+        self.max_step_deg = max_step_deg
+        self.ridge = ridge
+
+    # ------------------------------------------------------------------ fitting
+
+    def _check_hyperparameters(self) -> None:
+        if int(self.n_components) != self.n_components or self.n_components < 1:
+            raise ValueError(f"n_components must be a positive integer, got {self.n_components!r}")
+        if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be positive, got {self.dt!r}")
+        if not (np.isfinite(self.min_rate) and self.min_rate > 0):
+            raise ValueError(f"min_rate must be positive, got {self.min_rate!r}")
+        if not (np.isfinite(self.reg_covar) and self.reg_covar >= 0):
+            raise ValueError(f"reg_covar must be non-negative, got {self.reg_covar!r}")
+        if not (np.isfinite(self.ridge) and self.ridge >= 0):
+            raise ValueError(f"ridge must be non-negative, got {self.ridge!r}")
+        if not (0 < self.max_step_deg <= 180):
+            raise ValueError(f"max_step_deg must be in (0, 180], got {self.max_step_deg!r}")
+
+    def fit(self, demonstrations: Sequence) -> QuatDS:
+        """Learn the model from orientation demonstrations.
+
+        Parameters
+        ----------
+        demonstrations : sequence
+            ``seds_drake.data.Demonstration`` records with ``q`` set, or
+            ``(t, q)`` pairs with ``t`` of shape (T,) and ``q`` of shape (T, 4)
+            (unit quaternions, scalar first).  Sign flips ``q -> -q`` between
+            samples are repaired; zero, non-unit (beyond 1e-3) or NaN
+            quaternions and rotations of more than ``max_step_deg`` between
+            samples raise ``ValueError``.
+
+        Returns
+        -------
+        self
+        """
+        from sklearn.mixture import GaussianMixture
+
+        self._check_hyperparameters()
+        if (
+            isinstance(demonstrations, tuple)
+            and len(demonstrations) == 2
+            and np.ndim(demonstrations[0]) == 1
+        ):
+            raise ValueError("pass a list of (t, q) pairs, not a single pair")
+        demos = [_as_trajectory(d, i) for i, d in enumerate(demonstrations)]
+        if not demos:
+            raise ValueError("no demonstrations given")
+        k = int(self.n_components)
+        n_total = sum(len(t) for t, _, _ in demos)
+        if n_total < 2 * k:
+            raise ValueError(
+                f"{n_total} samples for {k} components: at least 2 per component are needed"
+            )
+
+        trajs, periods = [], []
+        for t, q, name in demos:
+            q = Q.make_continuous(q)
+            steps = np.degrees(Q.rotation_angle(q[:-1], q[1:]))
+            if np.any(steps > self.max_step_deg):
+                i = int(np.argmax(steps))
+                raise ValueError(
+                    f"{name}: the orientation jumps by {steps[i]:.1f} degrees between samples "
+                    f"{i} and {i + 1} (max_step_deg={self.max_step_deg})"
+                )
+            trajs.append(q)
+            periods.append(np.diff(t))
+        dt = float(np.median(np.concatenate(periods))) if self.dt is None else float(self.dt)
+        if self.min_rate * dt >= 1.0:
+            raise ValueError(f"min_rate * dt must be < 1, got {self.min_rate} * {dt}")
+
+        att = Q.frechet_mean(np.array([q[-1] for q in trajs]))
+        shifted = []
+        for q in trajs:
+            q = q if np.dot(q[-1], att) >= 0 else -q
+            shifted.append(Q.multiply(Q.multiply(att, Q.conjugate(q[-1])), q))
+
+        # Algorithm 2 labels, per trajectory, on hemisphere-aligned samples.
+        xs, ys, qcs = [], [], []
+        for q, dti in zip(shifted, periods, strict=True):
+            qc = Q.align_hemisphere(q, att)
+            nxt = Q.align_hemisphere(np.vstack([q[1:], q[-1:]]), qc)
+            step = Q.log_map(qc, nxt)
+            at_att = Q.parallel_transport(qc, np.broadcast_to(att, qc.shape), step)
+            y = Q.tangent_to_body(att, at_att) / np.append(dti, 1.0)[:, None]
+            y[-1] = 0.0
+            xs.append(Q.tangent_to_body(att, Q.log_map(att, qc)))
+            ys.append(y)
+            qcs.append(qc)
+        x = np.vstack(xs)
+        y = np.vstack(ys)
+        qc = np.vstack(qcs)
+
+        gmm = GaussianMixture(
+            n_components=k,
+            covariance_type="full",
+            random_state=self.random_state,
+            reg_covar=max(self.reg_covar, 1e-9),
+        )
+        labels = gmm.fit(x).predict(x)
+        means, covs, priors = [], [], []
+        for j in range(k):
+            members = qc[labels == j]
+            if len(members) < 2:
+                continue  # a hard assignment can leave a component (nearly) empty: drop it
+            mu = Q.frechet_mean(members, double_cover=False, initial=members[0])
+            mu = mu if np.dot(mu, att) >= 0 else -mu
+            u = Q.tangent_to_body(mu, Q.log_map(mu, Q.align_hemisphere(members, mu)))
+            covs.append(u.T @ u / (len(members) - 1) + self.reg_covar * np.eye(3))
+            means.append(mu)
+            priors.append(len(members) / len(qc))
+        self.attractor_ = att
+        self.means_ = np.array(means)
+        self.covariances_ = np.array(covs)
+        self.priors_ = np.array(priors)
+        self.dt_ = dt
+        self.trajectories_ = shifted
+        self._prepare()
+        gamma = self._posteriors_model(qc)
+        self.A_ = self._fit_matrices(x, y, gamma)
+        self._prepare()
+        return self
+
+    def _fit_matrices(self, x: np.ndarray, y: np.ndarray, gamma: np.ndarray) -> np.ndarray:
+        """Least squares ``sum_i |sum_k gamma_ik A_k x_i - y_i|^2`` s.t. the module doc's LMIs."""
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+        n, k = gamma.shape
+        # f_i = sum_k gamma_ik A_k x_i is linear in vec(A_k) (row-major): rows of Phi per output.
+        phi = np.einsum("nk,nj->nkj", gamma, x)  # (n, k, 3)
+        big = np.zeros((n, 3, k, 3, 3))
+        for r in range(3):
+            big[:, r, :, r, :] = phi
+        big = big.reshape(3 * n, 9 * k) / np.sqrt(n)
+        rhs = y.reshape(3 * n) / np.sqrt(n)
+        h = big.T @ big
+        g = big.T @ rhs
+
+        prog = MathematicalProgram()
+        a_vars = [prog.NewContinuousVariables(3, 3, f"A{j}") for j in range(k)]
+        flat = np.concatenate([a.reshape(-1) for a in a_vars])
+        # A tiny ridge, relative to each component's own data scale, makes the solution
+        # unique where the data leave a direction of A_k free.
+        scale = np.repeat(np.diag(h).reshape(k, 9).mean(axis=1), 9)
+        h = h + self.ridge * np.diag(np.maximum(scale, 1e-12))
+        prog.AddQuadraticCost(2.0 * h, -2.0 * g, float(rhs @ rhs), flat, is_convex=True)
+        dt = self.dt_
+        rho = 1.0 - self.min_rate * dt
+        c = (1.0 - rho**2) / dt
+        # [[-(A + A^T) - c I, A^T], [A, I/dt]] >= 0 as F0 + sum_rs A_rs F_rs, one LMI per component.
+        f0 = np.zeros((6, 6))
+        f0[:3, :3] = -c * np.eye(3)
+        f0[3:, 3:] = np.eye(3) / dt
+        fs = []
+        for r in range(3):
+            for col in range(3):
+                fi = np.zeros((6, 6))
+                fi[r, col] -= 1.0
+                fi[col, r] -= 1.0
+                fi[col, 3 + r] = fi[3 + r, col] = 1.0
+                fs.append(fi)
+        for a in a_vars:
+            prog.AddLinearMatrixInequalityConstraint([f0] + fs, a.reshape(-1))
+        result = ClarabelSolver().Solve(prog)
+        if not result.is_success():
+            raise RuntimeError(
+                f"the stability-constrained fit failed: {result.get_solution_result()}"
+            )
+        mats = np.array([result.GetSolution(a) for a in a_vars])
+        contraction = self._contraction(mats, dt)
+        if contraction >= 1.0:
+            raise RuntimeError(
+                f"fitted matrices are not contracting (max ||I + dt A|| = {contraction})"
+            )
+        return mats
+
+    @staticmethod
+    def _contraction(mats: np.ndarray, dt: float) -> float:
+        return float(max(np.linalg.norm(np.eye(3) + dt * a, 2) for a in mats))
+
+    def _prepare(self) -> None:
+        """Cache what every evaluation needs (Cholesky factors of the covariances)."""
+        chol = np.linalg.cholesky(self.covariances_)
+        self._chol_inv = np.linalg.inv(chol)
+        self._log_norm = (
+            np.log(self.priors_)
+            - np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
+            - 1.5 * np.log(2.0 * np.pi)
+        )
+        self._conj_att_left = _left_matrix(Q.conjugate(self.attractor_))
+        self._conj_means_left = np.array([_left_matrix(Q.conjugate(m)) for m in self.means_])
+        if hasattr(self, "A_"):
+            self.contraction_ = self._contraction(self.A_, self.dt_)
+
+    # ------------------------------------------------------------------ evaluation
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "A_"):
+            raise ValueError("this QuatDS is not fitted yet; call fit() or load()")
+
+    def _model_frame(self, q, target) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Validated input, its image in the attractor's frame (hemisphere-aligned), single flag."""
+        self._check_fitted()
+        qq = Q.validate_unit(q, "q")
+        single = qq.ndim == 1
+        qq = np.atleast_2d(qq)
+        if qq.ndim != 2:
+            raise ValueError(f"q must have shape (4,) or (n, 4), got {np.shape(q)}")
+        qm = qq
+        if target is not None:
+            g = Q.validate_unit(target, "target")
+            if g.shape != (4,) and g.shape != qq.shape:
+                raise ValueError(f"target must have shape (4,) or {qq.shape}, got {g.shape}")
+            qm = Q.multiply(Q.multiply(self.attractor_, Q.conjugate(g)), qq)
+        return qq, Q.align_hemisphere(qm, self.attractor_), single
+
+    def _posteriors_model(self, qm: np.ndarray) -> np.ndarray:
+        """gamma_k (4.42) of hemisphere-aligned model-frame orientations (n, 4); shape (n, K)."""
+        rel = np.einsum("kij,nj->nki", self._conj_means_left, qm)  # mu_k* o q, (n, K, 4)
+        u = _log_identity(
+            rel * np.where(rel[..., :1] < 0.0, -1.0, 1.0)
+        )  # log_{mu_k}(q), body basis
+        z = np.einsum("kij,nkj->nki", self._chol_inv, u)
+        log_p = self._log_norm[None] - 0.5 * np.sum(z * z, axis=2)
+        log_p -= log_p.max(axis=1, keepdims=True)
+        p = np.exp(log_p)
+        return p / p.sum(axis=1, keepdims=True)
+
+    def _velocity_model(self, qm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``e = att* o qm`` (n, 4) and f (4.38) in the body basis at the attractor (n, 3)."""
+        e = qm @ self._conj_att_left.T
+        x = _log_identity(e)
+        gamma = self._posteriors_model(qm)
+        return e, np.einsum("nk,kij,nj->ni", gamma, self.A_, x)
+
+    def _omega_body_model(self, qm: np.ndarray) -> np.ndarray:
+        """Algorithm 1 in the body frame, for hemisphere-aligned model-frame orientations (n, 4).
+
+        Left multiplication by ``att*`` is an isometry, so Algorithm 1 is evaluated
+        at the identity: transport ``(0, dt f)`` from 1 to ``e = att* o q`` with
+        ``Gamma_{1->e}(w) = w - (e.w)/(1 + e_w) (1 + e)``, then
+        ``q* o exp_q(v) = exp_1(e* o v)`` and ``quat2rotvec(exp_1((0, b))) = 2 b``
+        for ``|b| < pi/2``.  No trigonometry beyond the log of ``e``.
+        """
+        e, f = self._velocity_model(qm)
+        w = np.zeros_like(e)
+        w[:, 1:] = self.dt_ * f
+        coef = np.sum(e[:, 1:] * w[:, 1:], axis=1, keepdims=True) / (1.0 + e[:, :1])
+        v = w - coef * (e + np.array([1.0, 0.0, 0.0, 0.0]))
+        b = _mul(e * np.array([1.0, -1.0, -1.0, -1.0]), v)[:, 1:]
+        nb = np.linalg.norm(b, axis=1, keepdims=True)
+        # exact quat2rotvec of exp_1(b) for any |b| (the short way round)
+        scale = np.where(nb > np.pi / 2, (nb - np.pi) / np.maximum(nb, 1e-300), 1.0)
+        return 2.0 * b * scale / self.dt_
+
+    def posteriors(self, q, target=None) -> np.ndarray:
+        """Mixing weights gamma_k (4.42) of orientations ``q`` (4,) or (n, 4) -> (K,) or (n, K)."""
+        _, qm, single = self._model_frame(q, target)
+        out = self._posteriors_model(qm)
+        return out[0] if single else out
+
+    def predict_tangent(self, q, target=None) -> np.ndarray:
+        """Model output (4.38): the desired displacement over one period ``dt_``.
+
+        Parameters
+        ----------
+        q : array_like of shape (4,) or (n, 4)
+            Orientations.
+        target : array_like of shape (4,) or (n, 4), optional
+            Goal orientation; default ``attractor_``.
+
+        Returns
+        -------
+        array of shape (4,) or (n, 4)
+            Tangent vectors at the target (``attractor_`` by default), 4-vectors
+            orthogonal to it, in radians of the sphere (half rotation angles).
+        """
+        _, qm, single = self._model_frame(q, target)
+        out = Q.body_to_tangent(self.attractor_, self.dt_ * self._velocity_model(qm)[1])
+        if target is not None:
+            # T_att -> T_target by the same left multiplication that maps att onto the target
+            g = Q.validate_unit(target, "target")
+            out = Q.multiply(Q.multiply(g, Q.conjugate(self.attractor_)), out)
+        return out[0] if single else out
+
+    def angular_velocity(self, q, target=None, frame: str = "body") -> np.ndarray:
+        """Desired angular velocity by Algorithm 1.
+
+        Parameters
+        ----------
+        q : array_like of shape (4,) or (n, 4)
+            Current orientations (unit, scalar first; ``q`` and ``-q`` alike).
+        target : array_like of shape (4,) or (n, 4), optional
+            Goal orientation at run time; default ``attractor_``.
+        frame : {"body", "world"}
+            Express omega in the body frame of ``q`` (Algorithm 1) or in the
+            world frame (``R(q) omega_body``).
+
+        Returns
+        -------
+        array of shape (3,) or (n, 3)
+            Angular velocity in rad/s.
+        """
+        if frame not in _FRAMES:
+            raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
+        qq, qm, single = self._model_frame(q, target)
+        omega = self._omega_body_model(qm)
+        if frame == "world":
+            omega = Q.rotate(qq, omega)
+        return omega[0] if single else omega
+
+    def rollout(self, q0, dt: float, steps: int, target=None) -> np.ndarray:
+        """Integrate the body-frame angular velocity: ``q_{i+1} = q_i o exp(omega_i dt)``.
+
+        Parameters
+        ----------
+        q0 : array_like of shape (4,) or (n, 4)
+            Initial orientations (each rollout keeps the sign of its start).
+        dt : float
+            Integration step in seconds; the stability certificate covers
+            ``dt <= dt_`` (see the module documentation).
+        steps : int
+            Number of steps.
+        target : array_like of shape (4,), optional
+            Goal orientation; default ``attractor_``.
+
+        Returns
+        -------
+        array of shape (steps + 1, 4) or (n, steps + 1, 4)
+        """
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+        qq, _, single = self._model_frame(q0, target)
+        if target is not None:
+            g = Q.validate_unit(target, "target")
+            if g.shape != (4,):
+                raise ValueError(f"rollout takes one target of shape (4,), got {g.shape}")
+            shift = Q.multiply(self.attractor_, Q.conjugate(g))
+        out = np.empty((int(steps) + 1,) + qq.shape)
+        out[0] = qq
+        q = qq
+        for i in range(int(steps)):
+            qm = q if target is None else _mul(shift, q)
+            qm = qm * np.where(qm @ self.attractor_ < 0.0, -1.0, 1.0)[:, None]
+            q = _mul(q, _exp_identity(0.5 * dt * self._omega_body_model(qm)))
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            out[i + 1] = q
+        out = np.swapaxes(out, 0, 1)
+        return out[0] if single else out
+
+    def lyapunov(self, q, target=None) -> np.ndarray:
+        """Lyapunov function ``V(q) = d(target, q)^2`` (rad^2, double cover), shape (n,) or ()."""
+        _, qm, single = self._model_frame(q, target)
+        v = Q.geodesic_distance(self.attractor_, qm, double_cover=True) ** 2
+        return v[0] if single else v
+
+    # ------------------------------------------------------------------ files
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the model as a ``QuatDS`` version-1 file (see :mod:`seds_drake.model_io`)."""
+        from seds_drake.model_io import save_model
+
+        self._check_fitted()
+        arrays = {
+            "attractor": self.attractor_,
+            "priors": self.priors_,
+            "means": self.means_,
+            "covariances": self.covariances_,
+            "A": self.A_,
+            "dt": np.array(self.dt_),
+        }
+        meta = {
+            "n_components": int(self.n_components),
+            "random_state": int(self.random_state),
+            "dt": self.dt,
+            "min_rate": float(self.min_rate),
+            "reg_covar": float(self.reg_covar),
+            "max_step_deg": float(self.max_step_deg),
+            "ridge": float(self.ridge),
+            "units": {"A": "1/s", "dt": "s", "covariances": "rad^2 (half-angle tangent space)"},
+        }
+        return save_model(path, _KIND, _FORMAT_VERSION, arrays, meta)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> QuatDS:
+        """Read a model written by :meth:`save`; every array is validated."""
+        from seds_drake.model_io import load_model, require_array
+
+        _, arrays, meta = load_model(path, _KIND, {_FORMAT_VERSION})
+        att = require_array(arrays, "attractor", (4,), path)
+        priors = require_array(arrays, "priors", (None,), path)
+        k = len(priors)
+        means = require_array(arrays, "means", (k, 4), path)
+        covs = require_array(arrays, "covariances", (k, 3, 3), path)
+        mats = require_array(arrays, "A", (k, 3, 3), path)
+        dt = float(require_array(arrays, "dt", (), path))
+        if k == 0 or np.any(priors < 0) or abs(priors.sum() - 1.0) > 1e-6:
+            raise ValueError(f"{path}: priors must be non-negative and sum to 1")
+        for name, arr in (("attractor", att), ("means", means)):
+            if np.any(np.abs(np.linalg.norm(arr, axis=-1) - 1.0) > 1e-6):
+                raise ValueError(f"{path}: {name} must be unit quaternions")
+        if not np.allclose(covs, np.swapaxes(covs, 1, 2), atol=1e-12) or np.any(
+            np.linalg.eigvalsh(covs) <= 0
+        ):
+            raise ValueError(f"{path}: covariances must be symmetric positive definite")
+        if dt <= 0:
+            raise ValueError(f"{path}: dt must be positive")
+        if cls._contraction(mats, dt) >= 1.0:
+            raise ValueError(f"{path}: A is not contracting (max ||I + dt A|| >= 1): not stable")
+        model = cls(
+            n_components=int(meta.get("n_components", k)),
+            random_state=int(meta.get("random_state", 0)),
+            dt=meta.get("dt"),
+            min_rate=float(meta.get("min_rate", 0.5)),
+            reg_covar=float(meta.get("reg_covar", 1e-6)),
+            max_step_deg=float(meta.get("max_step_deg", 30.0)),
+            ridge=float(meta.get("ridge", 1e-6)),
+        )
+        model.attractor_ = att
+        model.priors_ = priors
+        model.means_ = means
+        model.covariances_ = covs
+        model.A_ = mats
+        model.dt_ = dt
+        model.trajectories_ = []
+        model._prepare()
+        return model
