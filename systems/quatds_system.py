@@ -1,0 +1,119 @@
+"""QuatDsSystem: desired angular velocity of a QuatDS orientation motion generator.
+
+::
+
+                             ┌──────────────┐
+              orientation ──►│              │
+                             │ QuatDsSystem ├──► angular_velocity  (3, rad/s)
+       target_orientation ──►│              │
+                             └──────────────┘
+
+Inputs are unit quaternions ``(w, x, y, z)`` (scalar first, like Drake's
+``Quaternion``) of the TCP and of the goal, both relative to the world frame.
+They are normalised on every evaluation (so a slightly drifting quaternion
+from an integrator is fine); a zero or NaN input raises ``ValueError``.
+``q`` and ``-q`` give the same output.
+
+The output is the angular velocity of Algorithm 1 (thesis 4.5.2), expressed
+in the **world** frame by default (``omega_W = R_WB(q) omega_B``, what
+``MultibodyPlant`` spatial velocities use) or in the TCP **body** frame with
+``frame="body"`` (Algorithm 1 as written).  The target may change at run
+time: the model is evaluated relative to it without retraining (see
+:mod:`seds_drake.quatds`).  If ``target_orientation`` is left unconnected the
+model's learned ``attractor_`` is the goal.  The output is direct
+feedthrough of both inputs and has no state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiagramBuilder,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+)
+
+from seds_drake import quaternion as Q
+from seds_drake.quatds import QuatDS
+
+__all__ = ["QuatDsSystem", "AddQuatDsSystem"]
+
+_FRAMES = ("world", "body")
+
+
+class QuatDsSystem(LeafSystem):
+    """Angular-velocity reference of a learned QuatDS, as a Drake system.
+
+    Args:
+        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS`.
+        frame: ``"world"`` (default) or ``"body"``: the frame of the output.
+
+    Ports: inputs ``orientation`` (4) and ``target_orientation`` (4, optional);
+    output ``angular_velocity`` (3, rad/s).
+    """
+
+    def __init__(self, model: QuatDS, frame: str = "world") -> None:
+        super().__init__()
+        if not isinstance(model, QuatDS) or not hasattr(model, "A_"):
+            raise ValueError("QuatDsSystem needs a fitted or loaded QuatDS model")
+        if frame not in _FRAMES:
+            raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
+        self._model = model
+        self._frame = frame
+        self._orientation = self.DeclareVectorInputPort("orientation", 4)
+        self._target = self.DeclareVectorInputPort("target_orientation", 4)
+        self._omega = self.DeclareVectorOutputPort(
+            "angular_velocity",
+            3,
+            self._calc_angular_velocity,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
+
+    @property
+    def model(self) -> QuatDS:
+        return self._model
+
+    @property
+    def frame(self) -> str:
+        return self._frame
+
+    def get_orientation_input_port(self) -> InputPort:
+        return self._orientation
+
+    def get_target_orientation_input_port(self) -> InputPort:
+        return self._target
+
+    def get_angular_velocity_output_port(self) -> OutputPort:
+        return self._omega
+
+    def _calc_angular_velocity(self, context: Context, output: BasicVector) -> None:
+        q = Q.validate_unit(self._orientation.Eval(context), "orientation", tol=np.inf)
+        target = None
+        if self._target.HasValue(context):
+            target = Q.validate_unit(self._target.Eval(context), "target_orientation", tol=np.inf)
+        output.SetFromVector(self._model.angular_velocity(q, target=target, frame=self._frame))
+
+
+def AddQuatDsSystem(
+    builder: DiagramBuilder,
+    model: QuatDS,
+    frame: str = "world",
+    name: str = "quatds",
+    orientation_source: OutputPort | None = None,
+    target_source: OutputPort | None = None,
+) -> QuatDsSystem:
+    """Add a :class:`QuatDsSystem` named ``name`` to ``builder``; connect the given sources.
+
+    ``orientation_source`` / ``target_source`` are output ports of size 4
+    (wxyz) already in ``builder``; either may be None and wired later.
+    """
+    system = builder.AddSystem(QuatDsSystem(model, frame=frame))
+    system.set_name(name)
+    if orientation_source is not None:
+        builder.Connect(orientation_source, system.get_orientation_input_port())
+    if target_source is not None:
+        builder.Connect(target_source, system.get_target_orientation_input_port())
+    return system

@@ -1,0 +1,95 @@
+"""QuatDsSystem: ports, frames, normalisation and errors, against the model it wraps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+from scipy.spatial.transform import Rotation
+from seds_drake.systems.quatds_system import AddQuatDsSystem, QuatDsSystem
+
+from seds_drake import quaternion as Q
+from seds_drake.quatds import QuatDS
+
+
+@pytest.fixture(scope="module")
+def model() -> QuatDS:
+    rng = np.random.default_rng(1)
+    att = Q.random_unit_quaternions(1, rng)[0]
+    t = np.arange(0.0, 6.0, 0.01)
+    demos = []
+    for _ in range(4):
+        rv = np.exp(-t)[:, None] * rng.normal(size=3)
+        demos.append((t, Q.multiply(att, Q.from_rotation_vector(rv))))
+    return QuatDS(n_components=2).fit(demos)
+
+
+def _eval(system, q, target=None):
+    context = system.CreateDefaultContext()
+    system.get_orientation_input_port().FixValue(context, q)
+    if target is not None:
+        system.get_target_orientation_input_port().FixValue(context, target)
+    return system.get_angular_velocity_output_port().Eval(context)
+
+
+def test_ports_are_named_and_sized(model):
+    system = QuatDsSystem(model)
+    assert system.get_orientation_input_port().get_name() == "orientation"
+    assert system.get_orientation_input_port().size() == 4
+    assert system.get_target_orientation_input_port().get_name() == "target_orientation"
+    assert system.get_angular_velocity_output_port().get_name() == "angular_velocity"
+    assert system.get_angular_velocity_output_port().size() == 3
+    assert system.GetInputPort("orientation") is not None
+
+
+def test_world_and_body_frames(model):
+    q = Q.random_unit_quaternions(1, 2)[0]
+    goal = Q.random_unit_quaternions(1, 3)[0]
+    body = _eval(QuatDsSystem(model, frame="body"), q, goal)
+    world = _eval(QuatDsSystem(model), q, goal)
+    np.testing.assert_allclose(body, model.angular_velocity(q, target=goal, frame="body"))
+    # world = R_WB(q) body, with scipy (scalar last) as the independent rotation
+    np.testing.assert_allclose(world, Rotation.from_quat(q[[1, 2, 3, 0]]).apply(body), atol=1e-12)
+
+
+def test_unconnected_target_means_attractor_and_inputs_are_normalised(model):
+    q = Q.random_unit_quaternions(1, 4)[0]
+    system = QuatDsSystem(model)
+    expected = model.angular_velocity(q, frame="world")
+    np.testing.assert_allclose(_eval(system, q), expected)
+    np.testing.assert_allclose(_eval(system, 3.0 * q, model.attractor_ * 0.5), expected, atol=1e-12)
+    np.testing.assert_allclose(_eval(system, -q), expected, atol=1e-12)
+
+
+def test_zero_quaternion_and_bad_construction_raise(model):
+    system = QuatDsSystem(model)
+    with pytest.raises(ValueError, match="zero"):
+        _eval(system, np.zeros(4))
+    with pytest.raises(ValueError, match="zero"):
+        _eval(system, np.array([1.0, 0, 0, 0]), np.zeros(4))
+    with pytest.raises(ValueError, match="frame"):
+        QuatDsSystem(model, frame="tool")
+    with pytest.raises(ValueError, match="fitted"):
+        QuatDsSystem(QuatDS())
+
+
+def test_add_helper_wires_sources_in_a_diagram(model):
+    builder = DiagramBuilder()
+    q = Q.random_unit_quaternions(1, 5)[0]
+    goal = Q.random_unit_quaternions(1, 6)[0]
+    src_q = builder.AddSystem(ConstantVectorSource(q))
+    src_g = builder.AddSystem(ConstantVectorSource(goal))
+    system = AddQuatDsSystem(
+        builder,
+        model,
+        frame="body",
+        orientation_source=src_q.get_output_port(),
+        target_source=src_g.get_output_port(),
+    )
+    builder.ExportOutput(system.get_angular_velocity_output_port(), "omega")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    out = diagram.GetOutputPort("omega").Eval(context)
+    np.testing.assert_allclose(out, model.angular_velocity(q, target=goal))
+    assert system.get_name() == "quatds"
