@@ -21,7 +21,7 @@ import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import Frame, JointActuatorIndex, ModelInstanceIndex
-from pydrake.systems.framework import Context, DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 from seds_drake.models import urdf_path
 
 #: The URDF file of the arm, in models/urdf/.
@@ -200,3 +200,67 @@ def make_arm_plant(n_dof: int = 7) -> tuple[ArmPlant, Context]:
     context = arm.plant.GetMyMutableContextFromRoot(diagram_context)
     object.__setattr__(arm, "_diagram_context", diagram_context)
     return arm, context
+
+
+class SinusoidJointReference(LeafSystem):
+    """Joint references q_d(t) = q0 + amplitude sin(omega t) and their first four derivatives.
+
+    ::
+
+        +------------------------+
+        |                        |--> joint_position_reference      (n, rad)
+        |                        |--> joint_velocity_reference      (n, rad/s)
+        | SinusoidJointReference |--> joint_acceleration_reference  (n, rad/s^2)
+        |                        |--> joint_jerk_reference          (n, rad/s^3)
+        |                        |--> joint_snap_reference          (n, rad/s^4)
+        +------------------------+
+
+    A smooth test and benchmark trajectory whose derivatives are exact.
+
+    Parameters
+    ----------
+    q0, amplitude : array of shape (n,)
+        Centre and amplitude, rad.
+    frequency_hz : float
+        Frequency f, Hz (omega = 2 pi f), > 0.
+    """
+
+    def __init__(self, q0: np.ndarray, amplitude: np.ndarray, frequency_hz: float):
+        super().__init__()
+        q0 = np.asarray(q0, dtype=float)
+        amplitude = np.asarray(amplitude, dtype=float)
+        if q0.ndim != 1 or amplitude.shape != q0.shape:
+            raise ValueError(
+                f"q0 and amplitude must be 1-D of one shape, got {q0.shape}, {amplitude.shape}"
+            )
+        if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(amplitude))):
+            raise ValueError("q0 and amplitude must be finite")
+        if not (np.isfinite(frequency_hz) and frequency_hz > 0.0):
+            raise ValueError(f"frequency_hz must be > 0, got {frequency_hz!r}")
+        self.q0, self.amplitude = q0, amplitude
+        self.omega = 2.0 * np.pi * float(frequency_hz)
+        n = q0.size
+        names = (
+            "joint_position_reference",
+            "joint_velocity_reference",
+            "joint_acceleration_reference",
+            "joint_jerk_reference",
+            "joint_snap_reference",
+        )
+        self._ports = [
+            self.DeclareVectorOutputPort(
+                name, n, (lambda c, o, k=k: o.SetFromVector(self.value(c.get_time(), k)))
+            )
+            for k, name in enumerate(names)
+        ]
+
+    def value(self, t: float, order: int) -> np.ndarray:
+        """d^order/dt^order q_d at time t, shape (n,)."""
+        w = self.omega
+        # d^k/dt^k sin(w t) = w^k sin(w t + k pi/2)
+        wave = self.amplitude * w**order * np.sin(w * t + order * np.pi / 2.0)
+        return self.q0 + wave if order == 0 else wave
+
+    def get_output_port_by_order(self, order: int):
+        """Output port of derivative ``order`` (0: position ... 4: snap)."""
+        return self._ports[order]

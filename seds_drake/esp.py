@@ -37,11 +37,12 @@ Each omitted Taylor term is odd where it would spoil the second difference
 and even where it would spoil the first, so both are O(h^2) accurate, except
 the even term h^2/2 q''' of q'(+-h): it is left out because q''' is computed
 from these same states, and its exact effect on n'', dn/dq' q''' =
--D q''' + C(q, q''') q_d', is added back.  With the default h = 1e-4 s the
-relative error is ~1e-7 (tested against an exact forward-mode AutoDiff n'
-and finite differences along a simulation).  One call costs one mass
-matrix, three gravity and eleven inverse-dynamics evaluations of the double
-plant, several times cheaper than AutoDiff in pydrake.
+-D q''' + C(q, q''') q_d', is added back.  The errors are O(h^2): on random
+states of the 7-DoF arm, against an exact forward-mode AutoDiff n' and a
+finite difference of it, the default h = 1e-5 s gives relative errors of
+~1e-8 (n') and ~4e-7 (n''); h = 1e-4 s gives 7e-7 and 4e-5.  One call costs
+one mass matrix, three gravity and eleven inverse-dynamics evaluations of the
+double plant, several times cheaper than AutoDiff in pydrake.
 
 C(q,v) w comes from Drake's inverse dynamics ID(v, vdot) = M vdot + C(q,v) v
 by polarization: M w' + C(q,v) w = [ID(v + w, 2 w') - ID(v - w, -2 w')] / 4,
@@ -74,7 +75,7 @@ from seds_drake.springs import JointSprings
 MODES = ("velocity", "tracking")
 
 #: Default finite-difference step along the motion, seconds.
-DEFAULT_STEP_S = 1e-4
+DEFAULT_STEP_S = 1e-5
 
 
 def _finite(array: np.ndarray) -> bool:
