@@ -14,7 +14,10 @@ from seds_drake.seds import SEDS, random_stable_seds
 
 
 def _fd_jacobian(f, x, h=1e-6):
-    cols = [(np.atleast_1d(f(x + h * e)) - np.atleast_1d(f(x - h * e))) / (2 * h) for e in np.eye(x.size)]
+    cols = [
+        (np.atleast_1d(f(x + h * e)) - np.atleast_1d(f(x - h * e))) / (2 * h)
+        for e in np.eye(x.size)
+    ]
     return np.squeeze(np.stack(cols, axis=-1))
 
 
