@@ -130,7 +130,7 @@ class SEDS:
         *,
         objective: str = "likelihood",
         eigenvalue_bounds: tuple[float | None, float | None] | None = None,
-        solver: str = "ipopt",
+        solver: str = "nlopt",
         n_restarts: int = 1,
         max_iterations: int = 1000,
         tol: float = 1e-8,
