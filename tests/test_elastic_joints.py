@@ -7,11 +7,11 @@ import pytest
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from seds_drake.diagrams.arm import add_arm_plant
+from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
 
 from seds_drake import constants
-from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.springs import MotorFriction, default_joint_springs
-from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
 
 
 def build(n_dof=7, motor_torque=None, linear=False, friction=None):

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from seds_drake.diagrams.arm import make_arm_plant
 
 from seds_drake import constants
-from seds_drake.diagrams.arm import make_arm_plant
 from seds_drake.esp import ElasticArmModel, EspLaw, equilibrium_motor_position
 from seds_drake.springs import LinearSpring, default_joint_springs
 
@@ -179,12 +179,7 @@ def test_eta_A_a_derivatives_against_finite_differences(arm, springs, mode, line
         np.testing.assert_allclose(terms.A, 1.0)
         np.testing.assert_allclose(terms.a, refs[0] + terms.n_dot / k, atol=1e-9)
         np.testing.assert_allclose(terms.a_dot, refs[1] + terms.n_ddot / k, atol=1e-8)
-        u = (
-            law.motor_inertia * terms.a_dot
-            + terms.n
-            - law.kd * terms.eta_dot
-            - law.kp * terms.eta
-        )
+        u = law.motor_inertia * terms.a_dot + terms.n - law.kd * terms.eta_dot - law.kp * terms.eta
         np.testing.assert_allclose(terms.u, u, atol=1e-8)
 
 
