@@ -85,6 +85,7 @@ from seds_drake import quaternion as Q
 _FORMAT_VERSION = 1
 _KIND = "QuatDS"
 _FRAMES = ("body", "world")
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _left_matrix(p: np.ndarray) -> np.ndarray:
@@ -93,19 +94,18 @@ def _left_matrix(p: np.ndarray) -> np.ndarray:
     return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
 
 
+def _product_tensor() -> np.ndarray:
+    """S with ``(a o b)_i = sum_jk S_ijk a_j b_k``, from (2.20) applied to basis quaternions."""
+    eye = np.eye(4)
+    return np.stack([Q.multiply(eye[j], eye) for j in range(4)], axis=1).transpose(2, 1, 0)
+
+
+_S = _product_tensor()
+
+
 def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Unchecked Hamilton product (2.20) for the inner loops; inputs already validated."""
-    a1, b1, c1, d1 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    a2, b2, c2, d2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
-            a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
-            a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2,
-            a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2,
-        ],
-        axis=-1,
-    )
+    return np.einsum("ijk,...j,...k->...i", _S, a, b)
 
 
 def _log_identity(e: np.ndarray) -> np.ndarray:
@@ -431,8 +431,8 @@ class QuatDS:
             g = Q.validate_unit(target, "target")
             if g.shape != (4,) and g.shape != qq.shape:
                 raise ValueError(f"target must have shape (4,) or {qq.shape}, got {g.shape}")
-            qm = Q.multiply(Q.multiply(self.attractor_, Q.conjugate(g)), qq)
-        return qq, Q.align_hemisphere(qm, self.attractor_), single
+            qm = _mul(_mul(self.attractor_, g * _CONJ), qq)
+        return qq, qm * np.where(qm @ self.attractor_ < 0.0, -1.0, 1.0)[:, None], single
 
     def _posteriors_model(self, qm: np.ndarray) -> np.ndarray:
         """gamma_k (4.42) of hemisphere-aligned model-frame orientations (n, 4); shape (n, K)."""
@@ -467,7 +467,7 @@ class QuatDS:
         w[:, 1:] = self.dt_ * f
         coef = np.sum(e[:, 1:] * w[:, 1:], axis=1, keepdims=True) / (1.0 + e[:, :1])
         v = w - coef * (e + np.array([1.0, 0.0, 0.0, 0.0]))
-        b = _mul(e * np.array([1.0, -1.0, -1.0, -1.0]), v)[:, 1:]
+        b = _mul(e * _CONJ, v)[:, 1:]
         nb = np.linalg.norm(b, axis=1, keepdims=True)
         # exact quat2rotvec of exp_1(b) for any |b| (the short way round)
         scale = np.where(nb > np.pi / 2, (nb - np.pi) / np.maximum(nb, 1e-300), 1.0)
@@ -526,7 +526,8 @@ class QuatDS:
         qq, qm, single = self._model_frame(q, target)
         omega = self._omega_body_model(qm)
         if frame == "world":
-            omega = Q.rotate(qq, omega)
+            pure = np.concatenate([np.zeros((len(omega), 1)), omega], axis=1)
+            omega = _mul(_mul(qq, pure), qq * _CONJ)[:, 1:]
         return omega[0] if single else omega
 
     def rollout(self, q0, dt: float, steps: int, target=None) -> np.ndarray:

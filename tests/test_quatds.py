@@ -248,16 +248,11 @@ def test_fit_accepts_demonstration_records():
 # ---------------------------------------------------------------------- pos_ori data
 
 
-def _pos_ori(path, task):
-    """(t, q) pairs of a pos_ori task (10 s per demonstration, uniformly sampled)."""
-    arr = np.load(path / f"{task}.npy")
-    t = np.linspace(0.0, 10.0, arr.shape[1])
-    return [(t, arr[i, :, 3:]) for i in range(arr.shape[0])]
-
-
 @pytest.fixture(scope="module", params=["bottle2shelf", "openbox"])
 def pos_ori_model(request, pos_ori_dir):
-    demos = _pos_ori(pos_ori_dir, request.param)
+    from seds_drake.data import load_pos_ori
+
+    demos = load_pos_ori(pos_ori_dir / f"{request.param}.npy")
     return request.param, demos, QuatDS().fit(demos)
 
 
@@ -268,9 +263,9 @@ def test_pos_ori_rollouts_reach_the_attractor(pos_ori_model):
     ends = model.rollout(starts, model.dt_, 999)[:, -1]
     assert np.degrees(Q.rotation_angle(ends, model.attractor_)).max() < 1.0, task
     # and from the original (unshifted) starts, each reaching its own final orientation
-    for _t, q in demos:
-        end = model.rollout(q[0], model.dt_, 999, target=q[-1])[-1]
-        assert np.degrees(Q.rotation_angle(end, q[-1])) < 1.0
+    for demo in demos:
+        end = model.rollout(demo.q[0], model.dt_, 999, target=demo.q[-1])[-1]
+        assert np.degrees(Q.rotation_angle(end, demo.q[-1])) < 1.0
     rand = model.rollout(Q.random_unit_quaternions(100, 0), model.dt_, 2000)[:, -1]
     assert np.degrees(Q.rotation_angle(rand, model.attractor_)).max() < 1.0, task
 
@@ -289,3 +284,22 @@ def test_pos_ori_lyapunov_and_dtw(pos_ori_model):
         dtw.append(np.degrees(cost / length))
     print(f"{task}: mean geodesic DTW {np.mean(dtw):.2f} deg per aligned sample")
     assert np.mean(dtw) < 10.0
+
+
+def test_quaternion_plot_draws_every_pair(decay_model, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from seds_drake.quat_plots import plot_quaternion_reproduction
+
+    _, _, model = decay_model
+    demos = model.trajectories_[:2]
+    reps = [-model.rollout(d[0], model.dt_, 50) for d in demos]  # opposite sign: flipped back
+    fig = plot_quaternion_reproduction(demos, reps, model.dt_, title="t")
+    axes = fig.get_axes()
+    assert len(axes) == 4
+    assert len(axes[0].get_lines()) == 4  # 2 reproductions + 2 demonstrations
+    np.testing.assert_allclose(axes[0].get_lines()[0].get_ydata(), -reps[0][:, 0])
+    fig.savefig(tmp_path / "fig.png")
+    with pytest.raises(ValueError, match="as many"):
+        plot_quaternion_reproduction(demos, reps[:1], model.dt_)

@@ -9,7 +9,9 @@ unstable; each report says so.
 
 TOPICS: dict[str, str] = {
     # topic name -> module path; modules are imported only when run
+    "esp": "seds_drake.bench.esp",
     "mapping": "seds_drake.bench.mapping",
+    "quatds": "seds_drake.bench.quatds",
     "seds": "seds_drake.bench.seds",
     "training": "seds_drake.bench.training",
 }
