@@ -93,3 +93,52 @@ def test_add_helper_wires_sources_in_a_diagram(model):
     out = diagram.GetOutputPort("omega").Eval(context)
     np.testing.assert_allclose(out, model.angular_velocity(q, target=goal))
     assert system.get_name() == "quatds"
+
+
+def _orientation_integrator(dt: float):
+    """Discrete q+ = q o exp(omega_B dt): a plant stand-in for a closed loop (test only)."""
+    from pydrake.systems.framework import LeafSystem
+
+    class Integrator(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self._state = self.DeclareDiscreteState(4)
+            self.DeclareVectorInputPort("angular_velocity", 3)
+            self.DeclareStateOutputPort("orientation", self._state)
+            self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._update)
+
+        def _update(self, context, discrete_state):
+            q = context.get_discrete_state_vector().CopyToVector()
+            w = self.get_input_port(0).Eval(context)
+            q_next = Q.multiply(q, Q.from_rotation_vector(w * dt))
+            discrete_state.get_mutable_vector().SetFromVector(q_next / np.linalg.norm(q_next))
+
+    return Integrator()
+
+
+def test_closed_loop_simulation_matches_rollout(model):
+    from pydrake.systems.analysis import Simulator
+
+    q0 = Q.random_unit_quaternions(1, 12)[0]
+    goal = Q.random_unit_quaternions(1, 13)[0]
+    dt = model.dt_
+    builder = DiagramBuilder()
+    integrator = builder.AddSystem(_orientation_integrator(dt))
+    src_g = builder.AddSystem(ConstantVectorSource(goal))
+    system = AddQuatDsSystem(
+        builder,
+        model,
+        frame="body",
+        orientation_source=integrator.get_output_port(0),
+        target_source=src_g.get_output_port(),
+    )
+    builder.Connect(system.get_angular_velocity_output_port(), integrator.get_input_port(0))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ctx = integrator.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    ctx.get_mutable_discrete_state_vector().SetFromVector(q0)
+    steps = 300
+    simulator.AdvanceTo(steps * dt - 1e-9)
+    q_sim = ctx.get_discrete_state_vector().CopyToVector()
+    q_ref = model.rollout(q0, dt, steps, target=goal)[-1]
+    assert Q.rotation_angle(q_sim, q_ref) < 1e-9
