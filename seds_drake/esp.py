@@ -287,18 +287,19 @@ class ElasticArmModel:
         """
         h = self.step
         qd1, qd2, qd3, qd4 = references
-        phi = theta - q
-        psi = self.springs.torque(phi)
+        psi, kappa, _ = self.springs.evaluate(theta - q)
         q_ddot, chol, g = self._center(q, v, psi)
         n0 = g - damping * (v - qd1) + self._coriolis_product(v, qd1, qd2)
+        # Reference derivatives at t +- h by Taylor expansion up to the snap.
+        odd1, even1 = h * qd2 + h**3 / 6.0 * qd4, qd1 + 0.5 * h * h * qd3
+        odd2, even2 = h * qd3, qd2 + 0.5 * h * h * qd4
         dyn, n_s = [], []
         for s in (1.0, -1.0):
-            qd1_s = qd1 + s * h * qd2 + 0.5 * h * h * qd3 + s * h**3 / 6.0 * qd4
-            qd2_s = qd2 + s * h * qd3 + 0.5 * h * h * qd4
-            dynamics, core, v_s = self._side(q, v, q_ddot, s, qd1_s, qd2_s)
+            qd1_s = even1 + s * odd1
+            dynamics, core, v_s = self._side(q, v, q_ddot, s, qd1_s, even2 + s * odd2)
             dyn.append(dynamics)
             n_s.append(core - damping * (v_s - qd1_s))
-        psi_dot = self.springs.stiffness_at(phi) * (theta_dot - v)
+        psi_dot = kappa * (theta_dot - v)
         q_dddot = lapack.dpotrs(chol, psi_dot - (dyn[0] - dyn[1]) / (2.0 * h))[0]
         n_dot = (n_s[0] - n_s[1]) / (2.0 * h)
         # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
@@ -419,20 +420,19 @@ class EspLaw:
             q, v, theta, theta_dot, references, self.damping
         )
         qd1, qd2 = references[0], references[1]
-        phi1 = theta - q
-        kappa1 = springs.stiffness_at(phi1)
-        kappa1_dot = springs.stiffness_slope(phi1) * (theta_dot - v)
+        _, kappa1, slope1 = springs.evaluate(theta - q)
+        kappa1_dot = slope1 * (theta_dot - v)
         psi2 = psi - n0  # psi(eta - q~), (2.3)
         phi2 = springs.deflection(psi2)  # eta - q~
         eta = q_tilde + phi2
-        kappa2 = springs.stiffness_at(phi2)
+        _, kappa2, slope2 = springs.evaluate(phi2)
         qt_dot = v - qd1
         qt_ddot = q_ddot - qd2
         A = kappa2 / kappa1
         r = n_dot - kappa2 * qt_dot
         a = v + r / kappa1
         eta_dot = (theta_dot - a) / A
-        kappa2_dot = springs.stiffness_slope(phi2) * (eta_dot - qt_dot)
+        kappa2_dot = slope2 * (eta_dot - qt_dot)
         A_dot = (kappa2_dot * kappa1 - kappa2 * kappa1_dot) / kappa1**2
         r_dot = n_ddot - kappa2_dot * qt_dot - kappa2 * qt_ddot
         a_dot = q_ddot + r_dot / kappa1 - r * kappa1_dot / kappa1**2

@@ -63,6 +63,7 @@ class JointSprings:
         self._linear = self.progression == 0.0
         self._all_linear = bool(np.all(self._linear))
         self._all_progressive = not bool(np.any(self._linear))
+        self._zeros = np.zeros(n)
         # a where progressive, 1 where linear: keeps the formulas free of 0/0.
         self._a = np.where(self._linear, 1.0, self.progression)
 
@@ -105,6 +106,24 @@ class JointSprings:
         if self._all_progressive:
             return np.arcsinh(a * tau / k0) / a
         return np.where(self._linear, tau / k0, np.arcsinh(a * tau / k0) / a)
+
+    def evaluate(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """psi, kappa and kappa' at once for a float array phi of shape (n,) (no checks).
+
+        The controller's hot path: one sinh and one cosh serve all three.
+        """
+        k0 = self.stiffness
+        if self._all_linear:
+            return k0 * phi, k0, self._zeros
+        a = self._a
+        sinh = np.sinh(a * phi)
+        if self._all_progressive:
+            return (k0 / a) * sinh, k0 * np.cosh(a * phi), (k0 * a) * sinh
+        return (
+            np.where(self._linear, k0 * phi, (k0 / a) * sinh),
+            np.where(self._linear, k0, k0 * np.cosh(a * phi)),
+            np.where(self._linear, 0.0, (k0 * a) * sinh),
+        )
 
     def energy(self, phi: ArrayLike) -> np.ndarray:
         """Potential energy int_0^phi psi, J, per joint, shape (..., n)."""

@@ -145,12 +145,11 @@ class ElasticJoints(LeafSystem):
         output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives):  # noqa: N802
-        x = context.get_continuous_state_vector().CopyToVector()
-        theta, theta_dot = x[: self.n], x[self.n :]
+        theta_dot = context.get_continuous_state_vector().CopyToVector()[self.n :]
         out = self._derivative
         u = _finite(self._u_port.Eval(context), "motor_torque")
-        q = self._link(context)[: self.n]
-        torque = u - self.springs.torque(theta - q)
+        # The spring torque is cached (the plant has usually evaluated it already).
+        torque = u - self._psi_port.Eval(context)
         if self.motor_friction is not None:
             torque = torque - self.motor_friction.torque(theta_dot)
         out[: self.n] = theta_dot
