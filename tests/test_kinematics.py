@@ -8,6 +8,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from seds_drake.diagrams.arm import make_arm_plant
 
+from seds_drake import kinematics
 from seds_drake.kinematics import TcpKinematics
 
 LENGTHS = np.array([0.3, 0.25, 0.1])
@@ -155,3 +156,46 @@ def test_non_revolute_chain_needs_autodiff():
     q, v = np.array([0.1, 0.2, 0.05]), np.array([0.3, -0.2, 0.1])
     J = kin.derivatives(q, v)
     np.testing.assert_allclose(J[1] @ v, kin.bias_acceleration(q, v), atol=1e-13)
+
+
+@pytest.mark.skipif(not kinematics.COMPILED, reason="numba is not installed")
+def test_compiled_serial_kernel_matches_numpy_reference(arm):
+    kin = TcpKinematics(arm.plant, arm.tcp_frame)
+    rng = np.random.default_rng(4)
+    n = arm.n_dof
+    for K in range(4):
+        for _ in range(3):
+            q, *rates = rng.uniform(-2.0, 2.0, (4, n))
+            fast = kin._serial_compiled(q, np.array(rates[:K]))
+            ref = kin._serial_numpy(q, rates[:K])
+            assert fast.shape == (K + 1, 6, n) and len(ref) == K + 1
+            for k in range(K + 1):
+                np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=1e-12, err_msg=f"{K} {k}")
+    # The public API goes through the compiled path and still returns a list.
+    got = kin.derivatives(q, *rates)
+    assert isinstance(got, list) and len(got) == 4
+
+
+def test_uncompiled_kernel_source_matches_numpy_reference():
+    # The loops the compiler sees, run as plain Python: the fallback-free check of the source.
+    plant, frame = make_planar()
+    kin = TcpKinematics(plant, frame)
+    derivs = [np.array([0.3, -0.7, 1.1]), np.array([0.5, 0.2, -0.4]), np.ones(3), -np.ones(3)]
+    J0 = kin.jacobian(derivs[0])
+    got = kinematics._serial_kernel_py(
+        J0, kin._chain_array, np.array(derivs[1:]), 3, kinematics._BINOM
+    )
+    for k, expected in enumerate(planar_closed_form(derivs)):
+        np.testing.assert_allclose(got[k], expected, atol=1e-12)
+    np.testing.assert_allclose(got, np.array(kin._serial_numpy(derivs[0], derivs[1:])), atol=1e-12)
+
+
+def test_positions_are_written_only_when_they_change():
+    plant, frame = make_planar()
+    kin = TcpKinematics(plant, frame)
+    q1, q2 = np.array([0.1, 0.2, 0.3]), np.array([0.1, 0.2, 0.4])
+    J1 = kin.jacobian(q1)
+    J2 = kin.jacobian(q2)
+    np.testing.assert_array_equal(kin.jacobian(q1), J1)  # a change back is seen
+    np.testing.assert_array_equal(kin.jacobian(q2.copy()), J2)
+    assert not np.array_equal(J1, J2)
