@@ -29,7 +29,10 @@ from ``J_ang,i = a_i``, ``J_trans,i = a_i x (p_E - o_i)``.  It needs one
 ``CalcJacobianSpatialVelocity`` per call and nothing else: the recursion
 only involves differences of points, so it runs in a frame with its origin
 at the TCP (``p_E = 0``), and the axis points are recovered from ``J``
-itself (``o_i - p_E = a_i x J_trans,i`` is on the axis).  ``method="autodiff"`` works for any plant: ``J'`` exact from a
+itself (``o_i - p_E = a_i x J_trans,i`` is on the axis).  With numba
+installed the recursion runs as a compiled kernel (``COMPILED``); the numpy
+version is its reference and the fallback, and the two agree to ~1e-14.
+``method="autodiff"`` works for any plant: ``J'`` exact from a
 ``MultibodyPlant<AutoDiffXd>`` seeded with ``q'``, ``J''`` by a central
 difference of ``J'`` along the Taylor-propagated state and ``J'''`` by a
 five-point second difference (errors ~1e-9 here); it is the cross-check.
