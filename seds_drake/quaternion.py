@@ -484,7 +484,7 @@ def random_unit_quaternions(n: int, rng: np.random.Generator | int | None = None
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
 
-def geodesic_dtw(a, b) -> tuple[float, int]:
+def geodesic_dtw(a, b, *, squared: bool = False) -> tuple[float, int]:
     """Dynamic time warping between two orientation trajectories with the rotation angle as cost.
 
     Parameters
@@ -492,19 +492,26 @@ def geodesic_dtw(a, b) -> tuple[float, int]:
     a : array_like of shape (T1, 4)
     b : array_like of shape (T2, 4)
         Unit quaternions; ``q`` and ``-q`` are the same orientation.
+    squared : bool
+        False: minimise the sum of rotation angles along the warping path and
+        return that sum.  True: the thesis's form (4.46), ``sqrt(min sum angle^2)``
+        (as :func:`seds_drake.metrics.dtw` does for positions).
 
     Returns
     -------
     cost : float
-        Sum of rotation angles (radians) along the optimal warping path.
+        Radians (sum of angles, or (4.46)).
     length : int
-        Number of cells on that path (``cost / length`` is the mean angle).
+        Number of cells on the optimal path (``cost / length`` is the mean angle
+        when ``squared`` is False).
     """
     qa = validate_unit(a, "a")
     qb = validate_unit(b, "b")
     if qa.ndim != 2 or qb.ndim != 2 or len(qa) == 0 or len(qb) == 0:
         raise ValueError("a and b must have shapes (T1, 4) and (T2, 4) with T1, T2 >= 1")
     c = 2.0 * np.arccos(np.clip(np.abs(qa @ qb.T), 0.0, 1.0))
+    if squared:
+        c = c * c
     n, m = c.shape
     inf = np.inf
     d = np.full((n + 1, m + 1), inf)
@@ -520,4 +527,5 @@ def geodesic_dtw(a, b) -> tuple[float, int]:
         cols = np.arange(len(i))
         d[i, j] = c[i - 1, j - 1] + cand[k, cols]
         steps[i, j] = lens[k, cols] + 1
-    return float(d[n, m]), int(steps[n, m])
+    cost = float(np.sqrt(d[n, m])) if squared else float(d[n, m])
+    return cost, int(steps[n, m])

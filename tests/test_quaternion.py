@@ -259,5 +259,8 @@ def test_geodesic_dtw_brute_force():
         return c[i, j] + min(options)
 
     assert cost == pytest.approx(dtw(6, 4))
+    c = c**2
+    dtw.cache_clear()
+    assert Q.geodesic_dtw(a, b, squared=True)[0] == pytest.approx(np.sqrt(dtw(6, 4)))
     assert 7 <= length <= 11
     assert Q.geodesic_dtw(a, -a)[0] == pytest.approx(0.0, abs=1e-6)

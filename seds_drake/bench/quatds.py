@@ -7,7 +7,8 @@ runs; the largest final error (degrees) of 10 s rollouts from each
 demonstration's initial orientation and of 20 s rollouts from 100 uniformly
 random orientations; the mean geodesic DTW (degrees per aligned sample,
 every 4th sample) between reproductions and the demonstrations shifted to the
-attractor.  Latency: the median time of one ``angular_velocity(q,
+attractor, and the same in the thesis's form (4.46), ``sqrt(min sum angle^2)``
+in degrees, averaged over demonstrations.  Latency: the median time of one ``angular_velocity(q,
 target=g, frame="world")`` call for a (4,) quaternion, and of one evaluation
 of the ``QuatDsSystem`` output port in a context whose input was just
 changed (cache invalidated); the cost of changing the input alone is given too.
@@ -73,10 +74,11 @@ def run(args: argparse.Namespace) -> dict:
             end_demo = np.degrees(Q.rotation_angle(reps[:, -1], model.attractor_)).max()
             rand = model.rollout(Q.random_unit_quaternions(100, 0), model.dt_, 2000)[:, -1]
             end_rand = np.degrees(Q.rotation_angle(rand, model.attractor_)).max()
-            dtw = []
+            dtw, dtw_446 = [], []
             for rep, tr in zip(reps, model.trajectories_, strict=True):
                 cost, length = Q.geodesic_dtw(rep[::4], tr[::4])
                 dtw.append(np.degrees(cost / length))
+                dtw_446.append(np.degrees(Q.geodesic_dtw(rep[::4], tr[::4], squared=True)[0]))
 
             qs = Q.random_unit_quaternions(256, 1)
             goal = Q.random_unit_quaternions(1, 2)[0]
@@ -111,6 +113,7 @@ def run(args: argparse.Namespace) -> dict:
                     "end_error_demo_deg": float(end_demo),
                     "end_error_random_deg": float(end_rand),
                     "dtw_mean_deg": float(np.mean(dtw)),
+                    "dtw_446_deg": float(np.mean(dtw_446)),
                     "contraction": float(model.contraction_),
                     "angular_velocity_us": 1e6 * t_call,
                     "system_eval_us": 1e6 * t_sys,
@@ -119,7 +122,8 @@ def run(args: argparse.Namespace) -> dict:
             )
 
     header = (
-        f"{'task':<13}{'K':>3}{'fit s':>8}{'end demo':>10}{'end rand':>10}{'DTW deg':>9}"
+        f"{'task':<13}{'K':>3}{'fit s':>8}{'end demo':>10}{'end rand':>10}"
+        f"{'DTW deg':>9}{'(4.46)':>8}"
         f"{'omega us':>10}{'system us':>11}{'fix us':>8}"
     )
     print("QuatDS on pos_ori (BLAS pinned to 1 thread); end errors are max degrees")
@@ -127,7 +131,7 @@ def run(args: argparse.Namespace) -> dict:
     for r in rows:
         print(
             f"{r['task']:<13}{r['K']:>3}{r['fit_s']:>8.2f}{r['end_error_demo_deg']:>10.4f}"
-            f"{r['end_error_random_deg']:>10.4f}{r['dtw_mean_deg']:>9.2f}"
+            f"{r['end_error_random_deg']:>10.4f}{r['dtw_mean_deg']:>9.2f}{r['dtw_446_deg']:>8.1f}"
             f"{r['angular_velocity_us']:>10.1f}{r['system_eval_us']:>11.1f}{r['fix_input_us']:>8.1f}"
         )
     return {"rows": rows}
