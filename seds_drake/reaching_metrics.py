@@ -15,7 +15,9 @@ def _check_traj(t, x, name: str = "x") -> tuple[np.ndarray, np.ndarray]:
     if x.ndim == 1:
         x = x[:, None]
     if t.ndim != 1 or x.ndim != 2 or len(t) != len(x):
-        raise ValueError(f"t must be (T,) and {name} (T, d) with the same T; got {t.shape} and {x.shape}")
+        raise ValueError(
+            f"t must be (T,) and {name} (T, d) with the same T; got {t.shape} and {x.shape}"
+        )
     if len(t) < 2:
         raise ValueError(f"need at least 2 samples, got {len(t)}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):

@@ -59,8 +59,12 @@ class HandWrench(LeafSystem):
         return self._out
 
 
-def AddHandWrench(builder: DiagramBuilder, plant: MultibodyPlant, frame: Frame, name: str = "hand_wrench") -> HandWrench:
+def AddHandWrench(
+    builder: DiagramBuilder, plant: MultibodyPlant, frame: Frame, name: str = "hand_wrench"
+) -> HandWrench:
     """Add a HandWrench connected to ``plant``'s applied-spatial-force input."""
     system = builder.AddNamedSystem(name, HandWrench(plant, frame))
-    builder.Connect(system.get_applied_spatial_force_output_port(), plant.get_applied_spatial_force_input_port())
+    builder.Connect(
+        system.get_applied_spatial_force_output_port(), plant.get_applied_spatial_force_input_port()
+    )
     return system

@@ -12,10 +12,10 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
 
 
@@ -45,15 +45,21 @@ class TcpPose(LeafSystem):
         )
         self._cache = cache
         self._pos = self.DeclareVectorOutputPort(
-            "tcp_position", 3, lambda c, o: o.SetFromVector(self._eval(c).position),
+            "tcp_position",
+            3,
+            lambda c, o: o.SetFromVector(self._eval(c).position),
             prerequisites_of_calc={cache.ticket()},
         )
         self._quat = self.DeclareVectorOutputPort(
-            "tcp_orientation", 4, lambda c, o: o.SetFromVector(self._eval(c).quaternion),
+            "tcp_orientation",
+            4,
+            lambda c, o: o.SetFromVector(self._eval(c).quaternion),
             prerequisites_of_calc={cache.ticket()},
         )
         self._vel = self.DeclareVectorOutputPort(
-            "tcp_velocity", 3, lambda c, o: o.SetFromVector(self._eval(c).velocity),
+            "tcp_velocity",
+            3,
+            lambda c, o: o.SetFromVector(self._eval(c).velocity),
             prerequisites_of_calc={cache.ticket()},
         )
 
@@ -68,7 +74,12 @@ class TcpPose(LeafSystem):
         cache.position = X.translation().copy()
         cache.quaternion = X.rotation().ToQuaternion().wxyz()
         Jv = plant.CalcJacobianTranslationalVelocity(
-            pc, JacobianWrtVariable.kV, self._frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+            pc,
+            JacobianWrtVariable.kV,
+            self._frame,
+            np.zeros(3),
+            plant.world_frame(),
+            plant.world_frame(),
         )
         cache.velocity = Jv @ x[self._nq :]
 
@@ -95,7 +106,9 @@ class _TcpCache:
         self.velocity = np.zeros(3)
 
 
-def AddTcpPose(builder: DiagramBuilder, plant: MultibodyPlant, frame: Frame, name: str = "tcp_pose") -> TcpPose:
+def AddTcpPose(
+    builder: DiagramBuilder, plant: MultibodyPlant, frame: Frame, name: str = "tcp_pose"
+) -> TcpPose:
     """Add a TcpPose fed by ``plant``'s state output port."""
     system = builder.AddNamedSystem(name, TcpPose(plant, frame))
     builder.Connect(plant.get_state_output_port(), system.get_link_state_input_port())

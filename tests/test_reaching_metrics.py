@@ -15,7 +15,11 @@ def test_axis_overshoot_damped_oscillator_closed_form():
     zeta, w = 0.2, 3.0
     wd = w * np.sqrt(1 - zeta**2)
     s, g = np.array([1.0, -2.0]), np.array([0.0, 0.5])
-    x = g + (s - g) * (np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta * w / wd * np.sin(wd * t)))[:, None]
+    x = (
+        g
+        + (s - g)
+        * (np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta * w / wd * np.sin(wd * t)))[:, None]
+    )
     expected = np.abs(s - g) * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2))
     np.testing.assert_allclose(rm.axis_overshoot(x, g), expected, rtol=1e-6)
 

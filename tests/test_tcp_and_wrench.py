@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
-
 from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.systems.hand_wrench import AddHandWrench
 from seds_drake.systems.tcp_pose import AddTcpPose
@@ -71,7 +70,12 @@ def test_hand_wrench_generalized_force_is_jacobian_transpose(arm_with_tcp):
     diagram.get_input_port(0).FixValue(ctx, w)
     a1 = plant.EvalTimeDerivatives(pc).get_generalized_velocity().CopyToVector()
     J = plant.CalcJacobianSpatialVelocity(
-        pc, JacobianWrtVariable.kV, arm.tcp_frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+        pc,
+        JacobianWrtVariable.kV,
+        arm.tcp_frame,
+        np.zeros(3),
+        plant.world_frame(),
+        plant.world_frame(),
     )
     M = plant.CalcMassMatrix(pc)
     np.testing.assert_allclose(M @ (a1 - a0), J.T @ w, rtol=1e-9, atol=1e-9)

@@ -1,0 +1,425 @@
+"""The closed-loop reaching diagram: learned motion generator -> elastic-joint arm (thesis Fig. 4.1).
+
+::
+
+    target_position ──────────────┐
+    target_orientation ──┐        │
+                         ▼        ▼
+    TcpPose ──► (QuatDsSystem) SedsSystem ──► RampUpScaler ──► JacobianReferenceMapper ◄── NullSpacePD
+       ▲                                                        │   ▲          ▲
+       │                                  joint references ≤ order│   │ link q'', q''' (LinkDerivativeEstimator)
+       │                                                        ▼   │
+    MultibodyPlant ◄── spring torque ── ElasticJoints ◄── u ── EspController (1 kHz)
+       ▲        ▲
+       │        └── LinkFriction (optional, unmodelled)
+    external_wrench ── HandWrench
+
+Exported input ports: ``target_position`` (3, m, world), ``target_orientation``
+(4, w x y z, only with ``orientation=True``) and ``external_wrench`` (6,
+[torque; force] in world at the TCP).  Every reference and state is logged.
+
+The controller chain is sampled: the EspController holds its torque for one
+``control_period`` (1 ms by default, like a real-time robot controller), so
+SEDS, the ramp-up, the mapper, the null-space PD and the link-derivative
+estimator are evaluated once per tick, not at every integrator stage.
+
+Reference orders: ``reference_orders`` = 1 gives the controller only the
+joint velocity reference (thesis 5.3.2), 2 adds acceleration, 3 jerk (5.3.3),
+4 snap (our extension).  Orders that do not reach the controller are still
+computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer
+from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
+from seds_drake.systems.elastic_joints import AddElasticJoints
+from seds_drake.systems.esp_controller import AddEspController
+from seds_drake.systems.hand_wrench import AddHandWrench
+from seds_drake.systems.jacobian_reference_mapper import AddJacobianReferenceMapper
+from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
+from seds_drake.systems.link_friction import AddLinkFriction
+from seds_drake.systems.null_space_pd import AddNullSpacePD
+from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
+from seds_drake.systems.seds_system import AddSedsSystem
+from seds_drake.systems.tcp_pose import AddTcpPose
+
+from seds_drake.springs import default_joint_springs
+
+ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
+SPRINGS = ("progressive", "linear")
+INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
+
+
+@dataclass(frozen=True)
+class ReachingConfig:
+    """What a reaching run is made of; every field is a plain value so scenarios are data.
+
+    Attributes
+    ----------
+    n_dof : {5, 7}
+        5: the thesis's arm with joints 6-7 locked, position task; 7: full arm.
+    scale : float
+        Constant multiplying the motion generator (thesis 5.3.2 uses 5).
+    reference_orders : {1, 2, 3, 4}
+        Highest reference order given to the controller (1 velocity only ... 4 snap).
+    spring : {"progressive", "linear"}
+        Joint spring model (both the arm's and the controller's).
+    ramp_up : bool
+        Scale references by psi(t) = min(1, rho t) at start (5.10).
+    null_space : bool
+        Add the null-space PD (5.6).
+    control_period : float
+        Sampling period of the controller chain, s.
+    esp_mode : {"velocity", "tracking"}
+        "velocity" is the thesis's q_d = q (no position error).
+    mapper_form : {"thesis", "derivative"}
+        The mapping (5.1) as printed, or exact time derivatives of (5.1a).
+    orientation : bool
+        Also track orientation with a QuatDS (7-DoF arm, pose task).
+    link_viscous_friction, link_coulomb_friction : float
+        Unmodelled joint friction on the links (N m s/rad, N m); 0 = off.
+    log_period : float
+        Logging period, s.
+    integrator : str
+        Drake integrator for the continuous plant and motors.
+    accuracy : float
+        Integrator accuracy (error-controlled integrators).
+    """
+
+    n_dof: int = 5
+    scale: float = 1.0
+    reference_orders: int = 3
+    spring: str = "progressive"
+    ramp_up: bool = True
+    null_space: bool = True
+    control_period: float = 1e-3
+    esp_mode: str = "velocity"
+    mapper_form: str = "thesis"
+    orientation: bool = False
+    link_viscous_friction: float = 0.0
+    link_coulomb_friction: float = 0.0
+    log_period: float = 2e-3
+    integrator: str = "runge_kutta3"
+    accuracy: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if self.n_dof not in (5, 7):
+            raise ValueError(f"n_dof must be 5 or 7, got {self.n_dof!r}")
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"scale must be a positive number, got {self.scale!r}")
+        if self.reference_orders not in (1, 2, 3, 4):
+            raise ValueError(
+                f"reference_orders must be 1, 2, 3 or 4, got {self.reference_orders!r}"
+            )
+        if self.spring not in SPRINGS:
+            raise ValueError(f"spring must be one of {SPRINGS}, got {self.spring!r}")
+        if not self.control_period > 0:
+            raise ValueError(f"control_period must be > 0 s, got {self.control_period!r}")
+        if not self.log_period > 0:
+            raise ValueError(f"log_period must be > 0 s, got {self.log_period!r}")
+        if self.orientation and self.n_dof != 7:
+            raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+        if self.link_viscous_friction < 0 or self.link_coulomb_friction < 0:
+            raise ValueError("link friction coefficients must be >= 0")
+
+    def replace(self, **changes: Any) -> ReachingConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass
+class ReachingDiagram:
+    """A built reaching diagram and handles to its parts.
+
+    Attributes
+    ----------
+    diagram : Diagram
+    config : ReachingConfig
+    arm : ArmPlant
+    systems : dict of name -> System
+    loggers : dict of signal name -> VectorLogSink
+    """
+
+    diagram: Diagram
+    config: ReachingConfig
+    arm: ArmPlant
+    systems: dict[str, Any]
+    loggers: dict[str, Any] = field(default_factory=dict)
+
+    def input_port(self, name: str):
+        return self.diagram.GetInputPort(name)
+
+
+def build_reaching_diagram(
+    config: ReachingConfig, seds, quatds=None, meshcat=None
+) -> ReachingDiagram:
+    """Wire the motion generator(s), the control stack and the elastic arm (module docstring).
+
+    Parameters
+    ----------
+    config : ReachingConfig
+    seds : SEDS
+        The position motion generator, in xi = x - x* coordinates (d = 3).
+    quatds : QuatDS, optional
+        The orientation motion generator; needed when ``config.orientation``.
+    meshcat : pydrake.geometry.Meshcat, optional
+        Adds a MeshcatVisualizer when given.
+    """
+    if getattr(seds, "n_features_in_", None) != 3:
+        raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
+    if config.orientation and quatds is None:
+        raise ValueError("config.orientation is set but no QuatDS model was given")
+    builder = DiagramBuilder()
+    arm = add_arm_plant(builder, n_dof=config.n_dof)
+    plant = arm.plant
+    n = arm.n_dof
+    springs = default_joint_springs(n, linear=config.spring == "linear")
+    joints = AddElasticJoints(builder, arm, springs=springs)
+    esp = AddEspController(
+        builder, arm, joints, mode=config.esp_mode, control_period=config.control_period
+    )
+    estimator = builder.AddNamedSystem("link_derivatives", LinkDerivativeEstimator(plant, springs))
+    builder.Connect(plant.get_state_output_port(), estimator.get_link_state_input_port())
+    builder.Connect(joints.get_motor_state_output_port(), estimator.get_motor_state_input_port())
+    tcp = AddTcpPose(builder, plant, arm.tcp_frame)
+
+    computed_orders = max(3, config.reference_orders)
+    seds_sys = AddSedsSystem(
+        builder, seds, scale=config.scale, max_order=computed_orders, name="seds"
+    )
+    builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
+    builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")
+    cartesian = [seds_sys.GetOutputPort(name) for name in ORDER_NAMES[:computed_orders]]
+    systems: dict[str, Any] = {
+        "plant": plant,
+        "elastic_joints": joints,
+        "esp_controller": esp,
+        "link_derivatives": estimator,
+        "tcp_pose": tcp,
+        "seds": seds_sys,
+    }
+    task = "position"
+    if config.orientation:
+        from seds_drake.systems.quatds_system import AddQuatDsSystem
+
+        quat_sys = AddQuatDsSystem(builder, quatds, frame="world")
+        builder.Connect(tcp.get_tcp_orientation_output_port(), quat_sys.GetInputPort("orientation"))
+        builder.ExportInput(quat_sys.GetInputPort("target_orientation"), "target_orientation")
+        systems["quatds"] = quat_sys
+        # Spatial order [angular; translational]; QuatDS gives no higher derivatives.
+        zeros3 = builder.AddNamedSystem("zero_angular", ConstantVectorSource(np.zeros(3)))
+        stacked = []
+        for k, port in enumerate(cartesian):
+            mux = builder.AddNamedSystem(f"pose_{ORDER_NAMES[k]}", Multiplexer([3, 3]))
+            angular = (
+                quat_sys.GetOutputPort("angular_velocity") if k == 0 else zeros3.get_output_port()
+            )
+            builder.Connect(angular, mux.get_input_port(0))
+            builder.Connect(port, mux.get_input_port(1))
+            stacked.append(mux.get_output_port())
+        cartesian = stacked
+        task = "pose"
+    size = 6 if task == "pose" else 3
+    if config.ramp_up:
+        ramp = AddRampUpScaler(builder, size, n_orders=computed_orders, sources=cartesian)
+        cartesian = [ramp.GetOutputPort(name) for name in ORDER_NAMES[:computed_orders]]
+        systems["ramp_up"] = ramp
+    mapper = AddJacobianReferenceMapper(
+        builder,
+        arm,
+        task=task,
+        max_order=computed_orders,
+        form=config.mapper_form,
+        link_derivatives=estimator,
+    )
+    for name, port in zip(ORDER_NAMES, cartesian, strict=False):
+        builder.Connect(port, mapper.GetInputPort(f"cartesian_{name}"))
+    systems["mapper"] = mapper
+    if config.null_space:
+        systems["null_space_pd"] = AddNullSpacePD(
+            builder, arm, link_derivatives=estimator, mapper=mapper
+        )
+    for name in ORDER_NAMES[: config.reference_orders]:
+        builder.Connect(
+            mapper.GetOutputPort(f"joint_{name}_reference"),
+            esp.GetInputPort(f"joint_{name}_reference"),
+        )
+    wrench = AddHandWrench(builder, plant, arm.tcp_frame)
+    builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
+    systems["hand_wrench"] = wrench
+    if config.link_viscous_friction > 0 or config.link_coulomb_friction > 0:
+        systems["link_friction"] = AddLinkFriction(
+            builder, arm, config.link_viscous_friction, config.link_coulomb_friction
+        )
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
+
+    period = config.log_period
+    logged = {
+        "tcp_position": tcp.get_tcp_position_output_port(),
+        "tcp_velocity": tcp.get_tcp_velocity_output_port(),
+        "link_state": plant.get_state_output_port(),
+        "motor_state": joints.get_motor_state_output_port(),
+        "motor_torque": esp.get_motor_torque_output_port(),
+        "link_acceleration": estimator.get_link_acceleration_output_port(),
+        "link_jerk": estimator.get_link_jerk_output_port(),
+    }
+    for name, port in zip(ORDER_NAMES, cartesian, strict=False):
+        logged[f"cartesian_{name}"] = port
+    for name in ORDER_NAMES[:computed_orders]:
+        logged[f"joint_{name}_reference"] = mapper.GetOutputPort(f"joint_{name}_reference")
+    if config.orientation:
+        logged["tcp_orientation"] = tcp.get_tcp_orientation_output_port()
+    loggers = {}
+    for name, port in logged.items():
+        logger = LogVectorOutput(port, builder, period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("reaching")
+    return ReachingDiagram(
+        diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
+    )
+
+
+@dataclass
+class ReachingRun:
+    """Logged signals of one run: ``t`` (T,) and ``signals[name]`` (T, size)."""
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    target_history: list[tuple[float, np.ndarray]]
+    wall_time_s: float
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+    @property
+    def final_target(self) -> np.ndarray:
+        return self.target_history[-1][1]
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happens during a run, at ``time`` s.
+
+    kind "target": ``value`` is the new target position (3,) in world, m.
+    kind "wrench": ``value`` is the wrench (6,) applied from ``time`` on
+    (set it back to zeros with another event to end a push).
+    """
+
+    time: float
+    kind: str
+    value: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("target", "wrench"):
+            raise ValueError(f"event kind must be 'target' or 'wrench', got {self.kind!r}")
+        size = 3 if self.kind == "target" else 6
+        if len(self.value) != size:
+            raise ValueError(f"a {self.kind} event needs {size} numbers, got {len(self.value)}")
+        if not self.time >= 0:
+            raise ValueError(f"event time must be >= 0, got {self.time!r}")
+
+
+def simulate_reaching(
+    reaching: ReachingDiagram,
+    q0,
+    target_position,
+    duration: float,
+    events: tuple[Event, ...] | list[Event] = (),
+    target_orientation=None,
+    progress=None,
+) -> ReachingRun:
+    """Run the diagram from rest at joint angles ``q0`` (motors in static equilibrium).
+
+    Parameters
+    ----------
+    reaching : ReachingDiagram
+    q0 : array of shape (n,)
+        Initial link angles, rad; the motors start at theta = q0 + psi^-1(g(q0)).
+    target_position : array of shape (3,)
+        World target, m (can move by events).
+    duration : float
+        Simulated time, s.
+    events : sequence of Event
+    target_orientation : array of shape (4,), optional
+        World target orientation (w, x, y, z) when orientation is tracked.
+    progress : callable(t_now, duration), optional
+        Called after each segment (for progress bars).
+    """
+    import time as _time
+
+    config = reaching.config
+    arm = reaching.arm
+    plant = arm.plant
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (arm.n_dof,) or not np.all(np.isfinite(q0)):
+        raise ValueError(f"q0 must be a finite ({arm.n_dof},) joint vector, got {q0!r}")
+    target = np.asarray(target_position, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise ValueError(f"target_position must be a finite (3,) vector, got {target!r}")
+    if not duration > 0:
+        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    diagram = reaching.diagram
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, q0)
+    plant.SetVelocities(plant_context, np.zeros(arm.n_dof))
+    joints = reaching.systems["elastic_joints"]
+    joints.set_motor_state(
+        joints.GetMyMutableContextFromRoot(context), joints.equilibrium_motor_position(plant, q0)
+    )
+    reaching.input_port("target_position").FixValue(context, target)
+    reaching.input_port("external_wrench").FixValue(context, np.zeros(6))
+    if config.orientation:
+        if target_orientation is None:
+            raise ValueError("target_orientation is needed when orientation is tracked")
+        qt = np.asarray(target_orientation, dtype=float)
+        reaching.input_port("target_orientation").FixValue(context, qt / np.linalg.norm(qt))
+    integrator_name = config.integrator
+    from pydrake.systems.analysis import ResetIntegratorFromFlags
+
+    ResetIntegratorFromFlags(simulator, integrator_name, config.control_period)
+    integrator = simulator.get_mutable_integrator()
+    if not integrator.get_fixed_step_mode():
+        integrator.set_target_accuracy(config.accuracy)
+    simulator.Initialize()
+    history = [(0.0, target.copy())]
+    breakpoints = sorted({e.time for e in events if e.time < duration} | {duration})
+    start = _time.perf_counter()
+    pending = sorted(events, key=lambda e: e.time)
+    for t_next in breakpoints:
+        simulator.AdvanceTo(t_next)
+        for event in [e for e in pending if e.time <= t_next + 1e-12]:
+            value = np.asarray(event.value, dtype=float)
+            if event.kind == "target":
+                reaching.input_port("target_position").FixValue(context, value)
+                history.append((event.time, value.copy()))
+            else:
+                reaching.input_port("external_wrench").FixValue(context, value)
+            pending.remove(event)
+        if progress is not None:
+            progress(t_next, duration)
+    wall = _time.perf_counter() - start
+    signals = {}
+    t = None
+    for name, logger in reaching.loggers.items():
+        log = logger.FindLog(context)
+        if t is None:
+            t = log.sample_times().copy()
+        signals[name] = log.data().T.copy()
+    return ReachingRun(t=t, signals=signals, target_history=history, wall_time_s=wall)

@@ -1,0 +1,246 @@
+"""The thesis's experiments (chapter 5.3) as data, and one function that runs any of them.
+
+A :class:`Scenario` is a :class:`~seds_drake.diagrams.reaching.ReachingConfig`
+plus where the hand starts, how long to run, what happens during the run
+(target moves, pushes) and the thesis's numbers for comparison.  Positions in
+scenarios are in the demonstrations' robot frame *relative to the target*, so
+they stay meaningful for any placement of the robot frame in the world.
+
+Run one with :func:`run_scenario` or ``seds-drake scenario NAME``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from seds_drake.diagrams.reaching import (
+    ORDER_NAMES,
+    Event,
+    ReachingConfig,
+    ReachingRun,
+    build_reaching_diagram,
+    simulate_reaching,
+)
+from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+from seds_drake import reaching_metrics as rm
+from seds_drake.data.synthetic import TARGET
+
+#: Where the comparison runs start, relative to the target (robot frame, m):
+#: right of, in front of and slightly above the target, like a hand coming
+#: in from the robot's right side (thesis 5.1.2).
+DEFAULT_START_OFFSET = (-0.20, -0.30, 0.05)
+
+#: Convergence tolerance for the reaching checks, m.
+CONVERGENCE_TOLERANCE_M = 0.02
+
+#: Distances that drive the finger-closure signal (5.3.6): open beyond the
+#: first, closed inside the second, m.
+GRASP_OPEN_DISTANCE_M = 0.15
+GRASP_CLOSED_DISTANCE_M = 0.01
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop experiment.
+
+    Attributes
+    ----------
+    name, description : str
+    config : ReachingConfig
+    duration : float
+        Simulated time, s.
+    start_offset : tuple of 3 floats
+        Initial TCP position relative to the target, robot frame, m.
+    target : tuple of 3 floats
+        Target in the robot frame, m (default: the synthetic set's target).
+    events : tuple of Event
+        Target events carry *offsets from the target*; wrench events carry
+        the wrench ([torque; force], world frame, at the TCP).
+    thesis : dict
+        The thesis's measured values for this experiment, for reports.
+    """
+
+    name: str
+    description: str
+    config: ReachingConfig
+    duration: float
+    start_offset: tuple[float, float, float] = DEFAULT_START_OFFSET
+    target: tuple[float, float, float] = tuple(TARGET)
+    events: tuple[Event, ...] = ()
+    thesis: dict = field(default_factory=dict)
+
+
+def _fast(orders: int) -> ReachingConfig:
+    return ReachingConfig(scale=5.0, reference_orders=orders)
+
+
+def _push(
+    axis: int, newtons: float = 20.0, at: float = 1.5, length: float = 0.1
+) -> tuple[Event, ...]:
+    wrench = np.zeros(6)
+    wrench[3 + axis] = newtons
+    return (Event(at, "wrench", tuple(wrench)), Event(at + length, "wrench", (0.0,) * 6))
+
+
+def _move(axis: int, metres: float = 0.10, at: float = 0.3) -> tuple[Event, ...]:
+    offset = np.zeros(3)
+    offset[axis] = metres
+    return (Event(at, "target", tuple(offset)),)
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in [
+        Scenario(
+            "unscaled",
+            "Unscaled motion generator with all references (5.3.1)",
+            ReachingConfig(scale=1.0, reference_orders=3),
+            duration=6.0,
+            thesis={"peak_tcp_speed_m_s": 0.25, "acc_and_jerk_refs": "below 1"},
+        ),
+        Scenario(
+            "fast_velocity_only",
+            "Scale 5, velocity reference only (5.3.2)",
+            _fast(1),
+            duration=2.5,
+            thesis={"overshoot_x_y_m": 0.10, "peak_tcp_speed_m_s": 1.43},
+        ),
+        Scenario(
+            "fast_all",
+            "Scale 5, velocity, acceleration and jerk references (5.3.3)",
+            _fast(3),
+            duration=2.5,
+            thesis={"overshoot_x_y_m": 0.0, "peak_tcp_speed_m_s": 1.63},
+        ),
+        Scenario(
+            "fast_snap",
+            "Scale 5, references up to snap (our extension)",
+            _fast(4),
+            duration=2.5,
+        ),
+        *[
+            Scenario(
+                f"perturb_{'xyz'[axis]}",
+                f"Target moved 10 cm along {'xyz'[axis]} during the motion, scale 2 (5.3.5)",
+                ReachingConfig(scale=2.0, reference_orders=3),
+                duration=4.0,
+                events=_move(axis),
+            )
+            for axis in range(3)
+        ],
+        Scenario(
+            "push",
+            "A 20 N, 0.1 s push on the hand along x after reaching, scale 2 (5.3.5)",
+            ReachingConfig(scale=2.0, reference_orders=3),
+            duration=4.0,
+            events=_push(0),
+        ),
+        Scenario(
+            "reach_and_grasp",
+            "Fast reach with a distance-dependent finger-closure signal, scale 5 (5.3.6)",
+            _fast(3),
+            duration=2.5,
+            thesis={"reach_and_grasp_time_s": 1.16},
+        ),
+    ]
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario called ``name``; ValueError listing the names otherwise."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS)}") from None
+
+
+def grasp_closure(distance) -> np.ndarray:
+    """Finger closure in [0, 1] from the TCP-target distance (5.3.6): 0 open, 1 closed.
+
+    Linear between :data:`GRASP_OPEN_DISTANCE_M` and :data:`GRASP_CLOSED_DISTANCE_M`.
+    """
+    d = np.asarray(distance, dtype=float)
+    span = GRASP_OPEN_DISTANCE_M - GRASP_CLOSED_DISTANCE_M
+    return np.clip((GRASP_OPEN_DISTANCE_M - d) / span, 0.0, 1.0)
+
+
+@dataclass
+class ScenarioResult:
+    """A scenario's run, its world-frame target and its measures."""
+
+    scenario: Scenario
+    run: ReachingRun
+    target_world: np.ndarray
+    start_world: np.ndarray
+    metrics: dict
+
+
+def summarize(run: ReachingRun, target_world, start_world, duration: float) -> dict:
+    """The measures of 5.3 for one run (all SI units)."""
+    t = run.t
+    x = run["tcp_position"]
+    final_target = run.final_target
+    finite = all(np.all(np.isfinite(v)) for v in run.signals.values())
+    out = {
+        "finite": bool(finite),
+        "duration_s": float(duration),
+        "wall_time_s": float(run.wall_time_s),
+        "real_time_factor": float(duration / run.wall_time_s)
+        if run.wall_time_s > 0
+        else float("inf"),
+        "final_error_m": rm.final_error(x, final_target),
+        "convergence_time_s": rm.convergence_time(t, x, final_target, CONVERGENCE_TOLERANCE_M),
+    }
+    if len(run.target_history) == 1:
+        out["overshoot_m"] = rm.axis_overshoot(x, target_world).tolist()
+    speed, when = rm.peak_speed(t, run["tcp_velocity"])
+    out["peak_tcp_speed_m_s"] = speed
+    out["peak_tcp_speed_time_s"] = when
+    for name in ORDER_NAMES[1:]:
+        key = f"cartesian_{name}"
+        if key in run.signals:
+            out[f"max_{name}_reference"] = float(np.linalg.norm(run[key], axis=1).max())
+    n = run["link_state"].shape[1] // 2
+    q_dot = run["link_state"][:, n:]
+    measured = {
+        "velocity": q_dot,
+        "acceleration": run["link_acceleration"],
+        "jerk": run["link_jerk"],
+    }
+    for name, actual in measured.items():
+        key = f"joint_{name}_reference"
+        if key in run.signals:
+            out[f"joint_{name}_rms_error"] = float(np.sqrt(np.mean((actual - run[key]) ** 2)))
+    closure = grasp_closure(np.linalg.norm(x - final_target, axis=1))
+    closed = np.flatnonzero(closure >= 1.0)
+    out["grasp_closed_time_s"] = float(t[closed[0]]) if len(closed) else float("inf")
+    return out
+
+
+def run_scenario(
+    scenario: Scenario | str, seds, quatds=None, meshcat=None, progress=None
+) -> ScenarioResult:
+    """Build and run one scenario with the given motion generator(s); returns run and measures."""
+    if isinstance(scenario, str):
+        scenario = get_scenario(scenario)
+    reaching = build_reaching_diagram(scenario.config, seds, quatds, meshcat=meshcat)
+    origin = robot_frame_origin(reaching.arm)
+    target = np.asarray(scenario.target, dtype=float) + origin
+    start = target + np.asarray(scenario.start_offset, dtype=float)
+    q0 = solve_configuration(reaching.arm, start)
+    events = tuple(
+        Event(e.time, e.kind, tuple(target + np.asarray(e.value))) if e.kind == "target" else e
+        for e in scenario.events
+    )
+    visualizer = reaching.systems.get("visualizer")
+    if visualizer is not None:
+        visualizer.StartRecording()
+    run = simulate_reaching(reaching, q0, target, scenario.duration, events, progress=progress)
+    if visualizer is not None:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+    metrics = summarize(run, target, start, scenario.duration)
+    metrics["thesis"] = dict(scenario.thesis)
+    return ScenarioResult(scenario, run, target, start, metrics)

@@ -1,0 +1,72 @@
+"""LinkFriction: unmodelled joint friction on the links (off unless asked for).
+
+::
+
+                 ┌──────────────┐
+    link_state ─►│ LinkFriction ├──► generalized_force  (n, N m; into the plant's
+                 └──────────────┘     applied-generalized-force input)
+
+tau_f = -c v - f tanh(v / v_s): viscous coefficient c (N m s/rad), Coulomb
+level f (N m) smoothed over v_s (rad/s).  The controller does not know about
+it; it is the model mismatch behind the thesis's steady-state error (5.3.7).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+
+class LinkFriction(LeafSystem):
+    """Viscous plus smoothed Coulomb friction on n joints.
+
+    Args:
+        viscous: c, N m s/rad, scalar or (n,), >= 0.
+        coulomb: f, N m, scalar or (n,), >= 0.
+        n: number of joints.
+        smoothing: v_s, rad/s, > 0.
+    """
+
+    def __init__(self, viscous: ArrayLike, coulomb: ArrayLike, n: int, smoothing: float = 0.01):
+        super().__init__()
+        self._c = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
+        self._f = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
+        for name, value in (("viscous", self._c), ("coulomb", self._f)):
+            if not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise ValueError(
+                    f"LinkFriction: {name} friction must be finite and >= 0, got {value}"
+                )
+        if not smoothing > 0:
+            raise ValueError(f"LinkFriction: smoothing must be > 0 rad/s, got {smoothing!r}")
+        self._vs = float(smoothing)
+        self._n = n
+        self._state = self.DeclareVectorInputPort("link_state", 2 * n)
+        self._out = self.DeclareVectorOutputPort("generalized_force", n, self._calc)
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """Friction torque (n,) at joint velocities v (n,)."""
+        return -self._c * v - self._f * np.tanh(v / self._vs)
+
+    def _calc(self, context, output) -> None:
+        v = self._state.Eval(context)[self._n :]
+        output.SetFromVector(self.torque(v))
+
+    def get_link_state_input_port(self):
+        return self._state
+
+    def get_generalized_force_output_port(self):
+        return self._out
+
+
+def AddLinkFriction(
+    builder: DiagramBuilder, arm_plant, viscous, coulomb, name: str = "link_friction"
+) -> LinkFriction:
+    """Add LinkFriction between ``arm_plant``'s state and its applied-generalized-force input."""
+    plant = arm_plant.plant
+    system = builder.AddNamedSystem(name, LinkFriction(viscous, coulomb, plant.num_velocities()))
+    builder.Connect(plant.get_state_output_port(), system.get_link_state_input_port())
+    builder.Connect(
+        system.get_generalized_force_output_port(), plant.get_applied_generalized_force_input_port()
+    )
+    return system
