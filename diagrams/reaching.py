@@ -1,15 +1,14 @@
-"""The closed-loop reaching diagram: learned motion generator -> elastic-joint arm (thesis Fig. 4.1).
+"""The closed-loop reaching diagram: learned motion generator -> elastic arm (thesis Fig. 4.1).
 
 ::
 
-    target_position ──────────────┐
-    target_orientation ──┐        │
-                         ▼        ▼
-    TcpPose ──► (QuatDsSystem) SedsSystem ──► RampUpScaler ──► JacobianReferenceMapper ◄── NullSpacePD
-       ▲                                                        │   ▲          ▲
-       │                                  joint references ≤ order│   │ link q'', q''' (LinkDerivativeEstimator)
-       │                                                        ▼   │
-    MultibodyPlant ◄── spring torque ── ElasticJoints ◄── u ── EspController (1 kHz)
+    target_position ────────────┐
+    target_orientation ─┐       │
+                        ▼       ▼
+    TcpPose ─► (QuatDsSystem) SedsSystem ─► RampUpScaler ─► JacobianReferenceMapper
+       ▲                                       NullSpacePD ─►│    ▲ q'', q''' from
+       │                            joint references ≤ order ▼    LinkDerivativeEstimator
+    MultibodyPlant ◄─ spring torque ─ ElasticJoints ◄─ u ─ EspController (1 kHz)
        ▲        ▲
        │        └── LinkFriction (optional, unmodelled)
     external_wrench ── HandWrench
