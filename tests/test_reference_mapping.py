@@ -7,6 +7,7 @@ from math import comb
 import numpy as np
 import pytest
 
+from seds_drake import reference_mapping as rm
 from seds_drake.reference_mapping import (
     dls_pseudo_inverse,
     dls_pseudo_inverse_derivatives,
@@ -229,3 +230,43 @@ def test_bad_input_is_rejected():
         null_space_pd(z, np.full(5, np.nan), z, z, np.ones(5), np.ones(5), z)
     with pytest.raises(ValueError, match="q_nominal"):
         null_space_pd(z, z, z, z, np.ones(5), np.ones(5), np.zeros(7))
+
+
+@pytest.mark.skipif(not rm.COMPILED, reason="numba is not installed")
+@pytest.mark.parametrize("form", ["thesis", "derivative"])
+def test_compiled_kernels_match_numpy_reference(signals, form):
+    J, x, null = signals
+    for t in (0.1, 1.7):
+        for order in range(1, 5):
+            Jd, xd, nd = (
+                J.derivatives(t, order),
+                x.derivatives(t, order),
+                null.derivatives(t, order),
+            )
+            for eps in (1e-4, 1e-10):
+                P, P_ref = rm._pinv_derivatives(Jd, eps), rm._pinv_derivatives_numpy(Jd, eps)
+                for a, b in zip(P, P_ref, strict=True):
+                    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1, np.abs(b).max()))
+                for with_null in (None, nd):
+                    out = rm._map(Jd, xd, with_null, eps, form)
+                    ref = rm._map_numpy(Jd, xd, with_null, eps, form)
+                    scale = max(1.0, max(np.abs(r).max() for r in ref))
+                    for a, b in zip(out, ref, strict=True):
+                        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale)
+
+
+def test_kernel_rows_offset_and_uncompiled_source():
+    """The kernels' loops run as plain Python, on task rows picked out of a 6-row stack."""
+    rng = np.random.default_rng(7)
+    J6 = rng.standard_normal((4, 6, 5))
+    x, null = rng.standard_normal((4, 3)), rng.standard_normal((4, 5))
+    for derivative in (False, True):
+        ref = rm._map_numpy(
+            list(J6[:, 3:]), list(x), list(null), 1e-4, "derivative" if derivative else "thesis"
+        )
+        got = rm._map_kernel_py(J6, 3, x, null, True, 1e-4, derivative, rm._BINOM)
+        np.testing.assert_allclose(got, np.array(ref), rtol=0, atol=1e-12)
+    P = rm._pinv_kernel_py(J6, 3, 3, 4, 1e-4, rm._BINOM)
+    np.testing.assert_allclose(
+        P, np.array(rm._pinv_derivatives_numpy(list(J6[:, 3:]), 1e-4)), atol=1e-12
+    )
