@@ -40,9 +40,17 @@ acceleration and jerk, i.e. the time derivatives of ``J(q(t))`` along the
 arm's actual motion (the thesis's ``J'(q, q')``, ``J''(q, q', q'')``); see
 :mod:`seds_drake.kinematics`.  All outputs come from one computation cached
 per context.
+
+Cost: with numba installed the Jacobian derivatives and the mapping run as
+compiled kernels (:mod:`seds_drake.kinematics`,
+:mod:`seds_drake.reference_mapping`), there is one Drake call per
+evaluation, and the inputs are read once into one buffer with a single
+finiteness check (``seds-drake bench mapping`` measures it).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -60,7 +68,7 @@ from pydrake.systems.framework import (
 
 from seds_drake.constants import DLS_EPSILON
 from seds_drake.kinematics import METHODS, TcpKinematics
-from seds_drake.reference_mapping import FORMS, _map
+from seds_drake.reference_mapping import _BINOM, COMPILED, FORMS, _map_kernel, _map_numpy
 
 __all__ = ["JacobianReferenceMapper", "AddJacobianReferenceMapper", "TASKS"]
 
@@ -119,6 +127,17 @@ class JacobianReferenceMapper(LeafSystem):
         self._epsilon = epsilon
         self._order = int(max_order)
         self._form = form
+        # All inputs side by side, [q | q' | q'' | q''' | Cartesian | null], so that one sum
+        # checks them all; the views below are filled from the ports at each evaluation.
+        K = self._order
+        n_link = max(0, K - 2)
+        ends = np.cumsum([2 * n, n_link * n, K * m, K * n])
+        self._inputs = np.zeros(ends[-1])
+        self._x_buf = self._inputs[: ends[0]]
+        self._link_bufs = [self._inputs[(2 + k) * n : (3 + k) * n] for k in range(n_link)]
+        self._rates = self._inputs[n : K * n].reshape(K - 1, n)  # q', ..., q^(K-1)
+        self._cart_buf = self._inputs[ends[1] : ends[2]].reshape(K, m)
+        self._null_buf = self._inputs[ends[2] :].reshape(K, n)
 
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._link = []
@@ -148,33 +167,60 @@ class JacobianReferenceMapper(LeafSystem):
 
     # -- computation ------------------------------------------------------------------------------
 
-    def _eval(self, port: InputPort, context: Context) -> np.ndarray:
-        value = port.Eval(context)
-        if not np.all(np.isfinite(value)):
-            raise ValueError(
-                f"JacobianReferenceMapper: input {port.get_name()!r} contains NaN or inf"
-            )
-        return value
-
     def _calc(self, context: Context, value: AbstractValue) -> None:
-        n, K = self._n, self._order
-        x = self._eval(self._state, context)
-        q, q_dot = x[:n], x[n:]
-        # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
-        link = [q_dot] + [self._eval(p, context) for p in self._link]
-        J = [Jk[self._rows] for Jk in self._kin._derivatives(q, link[: K - 1])]
-        cart = [self._eval(p, context) for p in self._cart]
+        # The hot path: every input is read once into its buffer and checked by one sum.
+        self._x_buf[:] = self._state.Eval(context)
+        for buf, port in zip(self._link_bufs, self._link, strict=True):
+            buf[:] = port.Eval(context)
+        for k, port in enumerate(self._cart):
+            self._cart_buf[k] = port.Eval(context)
         connected = [p.HasValue(context) for p in self._null]
-        if all(connected):
-            null = [self._eval(p, context) for p in self._null]
+        has_null = all(connected)
+        if has_null:
+            for k, port in enumerate(self._null):
+                self._null_buf[k] = port.Eval(context)
         elif any(connected):
             missing = [p.get_name() for p, c in zip(self._null, connected, strict=True) if not c]
             raise ValueError(
                 f"JacobianReferenceMapper: null-space inputs {missing} are not connected"
             )
         else:
-            null = None
-        value.set_value(np.array(_map(J, cart, null, self._epsilon, self._form)))
+            self._null_buf[:] = 0.0
+        if not math.isfinite(self._inputs.sum()):
+            self._raise_if_not_finite(context, has_null)
+        # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
+        J = self._kin._derivatives(self._x_buf[: self._n], self._rates)
+        if COMPILED:
+            out = _map_kernel(
+                J if isinstance(J, np.ndarray) else np.array(J),
+                self._rows.start,
+                self._cart_buf,
+                self._null_buf,
+                has_null,
+                self._epsilon,
+                self._form == "derivative",
+                _BINOM,
+            )
+        else:  # pragma: no cover - the numpy fallback without numba
+            out = np.array(
+                _map_numpy(
+                    [Jk[self._rows] for Jk in J],
+                    list(self._cart_buf),
+                    list(self._null_buf) if has_null else None,
+                    self._epsilon,
+                    self._form,
+                )
+            )
+        value.set_value(out)
+
+    def _raise_if_not_finite(self, context: Context, has_null: bool) -> None:
+        """Name the input holding NaN or inf (a sum of finite inputs can overflow: carry on)."""
+        ports = [self._state, *self._link, *self._cart, *(self._null if has_null else [])]
+        for port in ports:
+            if not np.all(np.isfinite(port.Eval(context))):
+                raise ValueError(
+                    f"JacobianReferenceMapper: input {port.get_name()!r} contains NaN or inf"
+                )
 
     # -- accessors --------------------------------------------------------------------------------
 
