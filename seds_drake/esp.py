@@ -285,9 +285,14 @@ class ElasticArmModel:
         q_ddot, q_dddot, n, n_dot, n_ddot, psi : ndarray of shape (n,)
             psi is the spring torque psi(theta - q).
         """
+        return self._terms(
+            q, v, theta, theta_dot, references, damping, self.springs.evaluate(theta - q)
+        )
+
+    def _terms(self, q, v, theta, theta_dot, references, damping, spring):
         h = self.step
         qd1, qd2, qd3, qd4 = references
-        psi, kappa, _ = self.springs.evaluate(theta - q)
+        psi, kappa, _ = spring
         q_ddot, chol, g = self._center(q, v, psi)
         n0 = g - damping * (v - qd1) + self._coriolis_product(v, qd1, qd2)
         # Reference derivatives at t +- h by Taylor expansion up to the snap.
@@ -391,6 +396,7 @@ class EspLaw:
         theta_dot: ArrayLike,
         q_d: ArrayLike | None,
         references: ArrayLike,
+        validate: bool = True,
     ) -> EspTerms:
         """All ESP terms and the motor torque u at one instant, (2.3)-(2.9).
 
@@ -402,25 +408,30 @@ class EspLaw:
             Position reference (tracking mode); ignored in velocity mode.
         references : array of shape (4, n)
             q_d', q_d'', q_d''', q_d''''.
+        validate : bool
+            Check shapes and finiteness (a caller that has checked its
+            float arrays of the right shapes, like EspController, skips it).
 
         Returns
         -------
         EspTerms
         """
         model, springs, n = self.model, self.model.springs, self.n
-        q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
-        references = _references(references, n)
+        if validate:
+            q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
+            references = _references(references, n)
         if self.mode == "tracking":
             if q_d is None:
                 raise ValueError("tracking mode needs the joint position reference q_d")
-            q_tilde = q - _vector(q_d, n, "joint position reference q_d")
+            q_tilde = q - (_vector(q_d, n, "joint position reference q_d") if validate else q_d)
         else:
             q_tilde = np.zeros(n)
-        q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model.terms(
-            q, v, theta, theta_dot, references, self.damping
+        spring = springs.evaluate(theta - q)
+        q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model._terms(
+            q, v, theta, theta_dot, references, self.damping, spring
         )
         qd1, qd2 = references[0], references[1]
-        _, kappa1, slope1 = springs.evaluate(theta - q)
+        _, kappa1, slope1 = spring
         kappa1_dot = slope1 * (theta_dot - v)
         psi2 = psi - n0  # psi(eta - q~), (2.3)
         phi2 = springs.deflection(psi2)  # eta - q~

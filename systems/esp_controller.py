@@ -176,7 +176,10 @@ class EspController(LeafSystem):
             raise ValueError(f"EspController: link_state is not finite: {x}")
         if not math.isfinite(m.sum()):
             raise ValueError(f"EspController: motor_state is not finite: {m}")
-        return self.law.evaluate(x[:n], x[n:], m[:n], m[n:], q_d, references)
+        if q_d is not None and not math.isfinite(q_d.sum()):
+            raise ValueError(f"EspController: joint_position_reference is not finite: {q_d}")
+        # Shapes are the ports' and finiteness is checked above.
+        return self.law.evaluate(x[:n], x[n:], m[:n], m[n:], q_d, references, validate=False)
 
     def _calc_torque(self, context: Context, output: BasicVector):
         output.SetFromVector(self.evaluate(context).u)

@@ -108,7 +108,7 @@ def _run_scenario(scenario: str, args, step: float, repeats: int):
     return best, qs, error
 
 
-def _time_parts(n_dof: int, calls: int = 300):
+def _time_parts(n_dof: int, calls: int = 100):
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
@@ -133,11 +133,15 @@ def _time_parts(n_dof: int, calls: int = 300):
     states = rng.uniform(-0.3, 0.3, (calls, 4, n_dof))
     refs = rng.uniform(-1.0, 1.0, (calls, 5, n_dof))
 
-    def per_call(fn):
-        start = time.perf_counter()
-        for i in range(calls):
-            fn(i)
-        return (time.perf_counter() - start) / calls * 1e6
+    def per_call(fn, blocks: int = 5):
+        # Best of several blocks: the machine is shared, the minimum is the cost.
+        times = []
+        for _ in range(blocks):
+            start = time.perf_counter()
+            for i in range(calls):
+                fn(i)
+            times.append((time.perf_counter() - start) / calls * 1e6)
+        return min(times)
 
     out = {}
     out["ESP law evaluate (us)"] = per_call(
