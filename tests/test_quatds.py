@@ -303,3 +303,37 @@ def test_quaternion_plot_draws_every_pair(decay_model, tmp_path):
     fig.savefig(tmp_path / "fig.png")
     with pytest.raises(ValueError, match="as many"):
         plot_quaternion_reproduction(demos, reps[:1], model.dt_)
+
+
+@pytest.mark.parametrize("frame", ["body", "world"])
+@pytest.mark.parametrize("with_target", [False, True])
+def test_single_point_kernel_matches_batched_path(decay_model, frame, with_target):
+    from seds_drake import quatds as module
+
+    _, _, model = decay_model
+    qs = Q.random_unit_quaternions(40, 21)
+    goal = Q.random_unit_quaternions(1, 22)[0] if with_target else None
+    batched = model.angular_velocity(qs, target=goal, frame=frame)
+    single = np.array([model.angular_velocity(q, target=goal, frame=frame) for q in qs])
+    np.testing.assert_allclose(single, batched, atol=1e-12)
+    # the uncompiled kernel gives the same numbers too
+    shift = Q.multiply(model.attractor_, Q.conjugate(goal)) if with_target else np.eye(4)[0]
+    out = np.empty(3)
+    module._omega_point_py(
+        qs[0],
+        shift,
+        with_target,
+        frame == "world",
+        model.attractor_,
+        model.means_,
+        model._chol_inv,
+        model._log_norm,
+        model.A_,
+        model.dt_,
+        out,
+    )
+    np.testing.assert_allclose(out, batched[0], atol=1e-12)
+    with pytest.raises(ValueError, match="zero"):
+        model.angular_velocity(np.zeros(4), target=goal, frame=frame)
+    with pytest.raises(ValueError, match="NaN"):
+        model.angular_velocity(np.array([np.nan, 0, 0, 1.0]), target=goal, frame=frame)
