@@ -263,6 +263,7 @@ class TcpKinematics:
         self._chain = _chain_velocity_indices(plant, frame) if method == "serial" else None
         self._chain_array = np.array(self._chain or [], dtype=np.int64)
         self._q_set: bytes | None = None  # the positions last written into the context
+        self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
         self._ad_plant = None
         if method == "autodiff":
             self._ad_plant = plant.ToAutoDiffXd()
@@ -363,7 +364,7 @@ class TcpKinematics:
         compiled kernel, as an array of shape (K + 1, 6, n).
         """
         if self.method == "serial":
-            if COMPILED:
+            if self._compiled:
                 return self._serial_compiled(q, qd)
             return self._serial_numpy(q, qd)
         return self._autodiff(q, list(qd))

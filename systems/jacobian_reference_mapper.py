@@ -120,6 +120,7 @@ class JacobianReferenceMapper(LeafSystem):
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
         self._kin = TcpKinematics(plant, frame, method)
+        self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
         n = self._kin.n
         m = 3 if task == "position" else 6
         self._n, self._m = n, m
@@ -190,7 +191,7 @@ class JacobianReferenceMapper(LeafSystem):
             self._raise_if_not_finite(context, has_null)
         # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
         J = self._kin._derivatives(self._x_buf[: self._n], self._rates)
-        if COMPILED:
+        if self._compiled:
             out = _map_kernel(
                 J if isinstance(J, np.ndarray) else np.array(J),
                 self._rows.start,
@@ -201,7 +202,7 @@ class JacobianReferenceMapper(LeafSystem):
                 self._form == "derivative",
                 _BINOM,
             )
-        else:  # pragma: no cover - the numpy fallback without numba
+        else:  # the numpy reference, also the fallback without numba
             out = np.array(
                 _map_numpy(
                     [Jk[self._rows] for Jk in J],

@@ -229,3 +229,46 @@ def test_bad_input_is_rejected():
     mapper = builder.AddSystem(JacobianReferenceMapper(plant, frame))
     with pytest.raises((RuntimeError, ValueError), match="size"):
         builder.Connect(bad.get_output_port(), mapper.get_cartesian_velocity_input_port())
+
+
+@pytest.mark.parametrize("max_order", [1, 3, 4])
+@pytest.mark.parametrize("task", ["position", "pose"])
+def test_numpy_reference_path_agrees_with_the_default_path(arm, task, max_order):
+    """The system's numpy path (the fallback without numba) against its default path."""
+    n = arm.n_dof
+    q = joint_trajectory(n, seed=6)
+    rng = np.random.default_rng(5)
+    for form, t in (("thesis", 0.3), ("derivative", 1.1)):
+        fast = JacobianReferenceMapper(
+            arm.plant, arm.tcp_frame, task, max_order=max_order, form=form
+        )
+        ref = JacobianReferenceMapper(
+            arm.plant, arm.tcp_frame, task, max_order=max_order, form=form
+        )
+        ref._compiled = ref._kin._compiled = False
+        contexts = [fast.CreateDefaultContext(), ref.CreateDefaultContext()]
+        # A pose task on 5 joints is rank deficient: J J^T + eps I has condition ~1e5 and each
+        # order multiplies by |J#| ~ 1 / sqrt(eps), so rounding differences (LU inverse vs
+        # Cholesky) reach ~1e-9 there; elsewhere the two paths agree to 1e-12.
+        rel = 1e-8 if rank_deficient_task(arm, task) else 1e-12
+        for with_null in (False, True):
+            values = {"link_state": np.concatenate([q(t), q(t, 1)])}
+            values["link_acceleration"], values["link_jerk"] = q(t, 2), q(t, 3)
+            for p in range(fast.num_input_ports()):
+                name = fast.get_input_port(p).get_name()
+                if name.startswith("cartesian_") or (with_null and name.startswith("null_")):
+                    values[name] = rng.uniform(-1.0, 1.0, fast.get_input_port(p).size())
+            results = []
+            for system, context in zip((fast, ref), contexts, strict=True):
+                for name, value in values.items():
+                    if system.HasInputPort(name):
+                        system.GetInputPort(name).FixValue(context, value)
+                results.append(
+                    np.array([system.get_output_port(k).Eval(context) for k in range(max_order)])
+                )
+            scale = max(1.0, np.abs(results[1]).max())
+            np.testing.assert_allclose(results[0], results[1], rtol=0, atol=rel * scale)
+
+
+def rank_deficient_task(arm, task):
+    return task == "pose" and arm.n_dof < 6
