@@ -36,12 +36,21 @@ from pydrake.systems.framework import (
     OutputPort,
 )
 
-from seds_drake import quaternion as Q
 from seds_drake.quatds import QuatDS
 
 __all__ = ["QuatDsSystem", "AddQuatDsSystem"]
 
 _FRAMES = ("world", "body")
+
+
+def _normalised(v: np.ndarray, name: str) -> np.ndarray:
+    """``v / |v|`` for one (4,) input; raises on a zero or non-finite quaternion."""
+    n = float(np.sqrt(v @ v))
+    if not np.isfinite(n):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    if n < 1e-9:
+        raise ValueError(f"{name} is a zero quaternion")
+    return v / n
 
 
 class QuatDsSystem(LeafSystem):
@@ -90,10 +99,10 @@ class QuatDsSystem(LeafSystem):
         return self._omega
 
     def _calc_angular_velocity(self, context: Context, output: BasicVector) -> None:
-        q = Q.validate_unit(self._orientation.Eval(context), "orientation", tol=np.inf)
+        q = _normalised(self._orientation.Eval(context), "orientation")
         target = None
         if self._target.HasValue(context):
-            target = Q.validate_unit(self._target.Eval(context), "target_orientation", tol=np.inf)
+            target = _normalised(self._target.Eval(context), "target_orientation")
         output.SetFromVector(self._model.angular_velocity(q, target=target, frame=self._frame))
 
 

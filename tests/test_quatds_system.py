@@ -68,6 +68,8 @@ def test_zero_quaternion_and_bad_construction_raise(model):
         _eval(system, np.zeros(4))
     with pytest.raises(ValueError, match="zero"):
         _eval(system, np.array([1.0, 0, 0, 0]), np.zeros(4))
+    with pytest.raises(ValueError, match="NaN"):
+        _eval(system, np.array([np.nan, 0, 0, 1.0]))
     with pytest.raises(ValueError, match="frame"):
         QuatDsSystem(model, frame="tool")
     with pytest.raises(ValueError, match="fitted"):
