@@ -1,9 +1,12 @@
 """``seds-drake demo``: the main job, as a list of stages.
 
-Today the stages load the built-in synthetic demonstrations, pre-process them
-with the thesis's defaults (5.1.3), print a summary and plot them. Later
-stages (training, simulation) are added to :data:`STAGES`; each stage is a
-function of the shared :class:`DemoContext` and may add fields to it.
+The stages load the built-in synthetic demonstrations, pre-process them with
+the thesis's defaults (5.1.3), train a stable SEDS with eigenvalue bounds
+(4.17, 4.33), roll it out, drive the elastic-joint arm with it at scale 5 with
+the velocity reference only, with velocity + acceleration + jerk and with snap
+added (5.3.2-5.3.3), and write a report folder: PNG plots, an offline HTML
+replay, ``metrics.json`` and the trained model.  Each stage is a function of
+the shared :class:`DemoContext` and may add fields to it.
 """
 
 from __future__ import annotations
@@ -22,6 +25,12 @@ class DemoContext:
 
     out: Path
     seed: int = 0
+    components: int = 10
+    max_iterations: int = 1000
+    replay: bool = True
+    scenarios: tuple[str, ...] = ("fast_velocity_only", "fast_all", "fast_snap")
+    model: Any = None
+    results: dict[str, Any] = field(default_factory=dict)
     demos: list | None = None
     dataset: Any = None
     summary: dict[str, Any] = field(default_factory=dict)
@@ -51,30 +60,173 @@ def stage_plot(ctx: DemoContext) -> None:
     from seds_drake.plotting import plot_demonstrations, save_figure
 
     for view in ("top", "side"):
-        fig, _ = plot_demonstrations(ctx.dataset, view=view,
-                                     title=f"Pre-processed demonstrations ({view} view)")
+        fig, _ = plot_demonstrations(
+            ctx.dataset, view=view, title=f"Pre-processed demonstrations ({view} view)"
+        )
         ctx.files.append(save_figure(fig, ctx.out / f"demonstrations_{view}.png"))
+
+
+def stage_train(ctx: DemoContext) -> None:
+    import time
+
+    from seds_drake import constants
+    from seds_drake.metrics import direction_error, mse
+    from seds_drake.seds import SEDS
+
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        ctx.model = SEDS(
+            n_components=ctx.components,
+            eigenvalue_bounds=(constants.EIGENVALUE_LOWER_M2, constants.EIGENVALUE_UPPER_M2),
+            max_iterations=ctx.max_iterations,
+            random_state=ctx.seed,
+        ).fit(ctx.dataset.x, ctx.dataset.x_dot)
+    elapsed = time.perf_counter() - start
+    ds = ctx.dataset
+    pred = ctx.model.predict(ds.x)
+    ctx.summary["model"] = (
+        f"SEDS K={ctx.components}, eigenvalue bounds "
+        f"[{constants.EIGENVALUE_LOWER_M2:g}, {constants.EIGENVALUE_UPPER_M2:g}] m^2, "
+        f"trained in {elapsed:.1f} s, stability margin {ctx.model.stability_margin():.2e}"
+    )
+    ctx.summary["training"] = {
+        "components": ctx.components,
+        "time_s": elapsed,
+        "stability_margin": ctx.model.stability_margin(),
+        "velocity_mse_m2_s2": float(mse(ds.x_dot, pred)),
+        "direction_error": float(direction_error(ds.x_dot, pred)),
+    }
+    ctx.files.append(ctx.model.save(ctx.out / "seds_model.npz"))
+
+
+def stage_rollouts(ctx: DemoContext) -> None:
+    import numpy as np
+
+    from seds_drake.plotting import plot_demonstrations, save_figure
+    from seds_drake.rollout import rollout
+
+    starts = np.array([x[0] for x, _ in ctx.dataset.demos()])
+    roll = rollout(ctx.model, starts, dt=1e-3, t_max=10.0, record_every=10)
+    fig, ax = plot_demonstrations(
+        ctx.dataset, view="3d", arrows=False, title="Demonstrations (grey) and SEDS rollouts (red)"
+    )
+    for track in roll.x:
+        ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2)
+    ctx.files.append(save_figure(fig, ctx.out / "seds_rollouts.png"))
+    ctx.summary["rollouts converged"] = f"{int(np.sum(roll.converged))}/{len(starts)} within 10 s"
+
+
+def stage_simulate(ctx: DemoContext) -> None:
+    from tqdm import tqdm
+
+    from seds_drake.diagrams.scenarios import get_scenario, run_scenario
+
+    meshcat = None
+    if ctx.replay:
+        from pydrake.geometry import StartMeshcat
+
+        meshcat = StartMeshcat()
+    for name in ctx.scenarios:
+        scenario = get_scenario(name)
+        with tqdm(
+            total=scenario.duration,
+            desc=f"simulate {name}",
+            unit="sim s",
+            bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} sim s [{elapsed}]",
+        ) as bar:
+
+            def progress(t, _total, bar=bar):
+                bar.update(t - bar.n)
+
+            use_meshcat = meshcat if name == "fast_all" else None
+            ctx.results[name] = run_scenario(
+                scenario, ctx.model, meshcat=use_meshcat, progress=progress
+            )
+        if use_meshcat is not None:
+            path = ctx.out / "replay_fast_all.html"
+            path.write_text(meshcat.StaticHtml())
+            ctx.files.append(path)
+
+
+def stage_report(ctx: DemoContext) -> None:
+    from seds_drake.diagrams.report import (
+        comparison_table,
+        plot_joint_errors,
+        plot_tcp_comparison,
+        write_metrics,
+    )
+
+    res = ctx.results
+    ctx.files.append(
+        plot_tcp_comparison(
+            res,
+            ctx.out / "tcp_scale5.png",
+            title="Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)",
+        )
+    )
+    ctx.files.append(plot_joint_errors(res, ctx.out / "joint_errors_scale5.png"))
+    metrics = {
+        "summary": {k: v for k, v in ctx.summary.items() if k != "notes"},
+        "scenarios": {name: r.metrics for name, r in res.items()},
+    }
+    ctx.files.append(write_metrics(ctx.out / "metrics.json", metrics))
+    ctx.summary["comparison"] = "\n" + comparison_table(res)
 
 
 STAGES: list[tuple[str, Callable[[DemoContext], None]]] = [
     ("load synthetic demonstrations", stage_load),
     ("pre-process (thesis 5.1.3)", stage_preprocess),
     ("plot demonstrations", stage_plot),
+    ("train SEDS (4.17, 4.33)", stage_train),
+    ("roll out the model", stage_rollouts),
+    ("simulate the elastic arm (5.3)", stage_simulate),
+    ("write the report", stage_report),
 ]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("demo", help="run the main job on the built-in synthetic data")
-    parser.add_argument("--out", type=Path, default=Path("report"),
-                        help="folder for the report files (default: report)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("report"),
+        help="folder for the report files (default: report)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic set")
+    parser.add_argument(
+        "--components",
+        type=int,
+        default=10,
+        help="number of Gaussians K of the SEDS model (default 10)",
+    )
+    parser.add_argument(
+        "--max-iterations",
+        type=int,
+        default=1000,
+        help="solver iteration limit for training (default 1000)",
+    )
+    parser.add_argument("--no-replay", action="store_true", help="skip the Meshcat HTML replay")
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=["fast_velocity_only", "fast_all", "fast_snap"],
+        help="closed-loop scenarios to run (see 'seds-drake scenario --list')",
+    )
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    ctx = DemoContext(out=args.out, seed=args.seed)
+    ctx = DemoContext(
+        out=args.out,
+        seed=args.seed,
+        components=args.components,
+        max_iterations=args.max_iterations,
+        replay=not args.no_replay,
+        scenarios=tuple(args.scenarios),
+    )
     ctx.out.mkdir(parents=True, exist_ok=True)
     with tqdm(STAGES, desc="seds-drake demo", unit="stage") as bar:
         for name, stage in bar:
@@ -84,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
         if key == "notes":
             for note in value:
                 print(f"note: {note}")
+        elif isinstance(value, dict):
+            continue  # details are in metrics.json
         else:
             print(f"{key}: {value}")
     for path in ctx.files:
