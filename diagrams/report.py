@@ -1,4 +1,4 @@
-"""Pictures and files of closed-loop runs: TCP motion, speed, joint tracking errors, replay, metrics."""
+"""Pictures and files of closed-loop runs: TCP motion, speed, joint errors, replay, metrics."""
 
 from __future__ import annotations
 
