@@ -14,6 +14,8 @@ import sys
 COMMANDS: tuple[str, ...] = (
     "bench",
     "demo",
+    "train",
+    "scenario",
     "plot_data",
     "sweep",
     "jerk_spikes",
