@@ -260,6 +260,7 @@ class TcpKinematics:
         self.n = plant.num_velocities()
         self._context = plant.CreateDefaultContext()
         self._world = plant.world_frame()
+        self._origin = np.zeros(3)  # the task point in the frame
         self._chain = _chain_velocity_indices(plant, frame) if method == "serial" else None
         self._chain_array = np.array(self._chain or [], dtype=np.int64)
         self._q_set: bytes | None = None  # the positions last written into the context
@@ -307,7 +308,12 @@ class TcpKinematics:
 
     def _jacobian(self) -> np.ndarray:
         return self.plant.CalcJacobianSpatialVelocity(
-            self._context, JacobianWrtVariable.kV, self.frame, np.zeros(3), self._world, self._world
+            self._context,
+            JacobianWrtVariable.kV,
+            self.frame,
+            self._origin,
+            self._world,
+            self._world,
         )
 
     def bias_acceleration(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:

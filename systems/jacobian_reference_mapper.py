@@ -139,6 +139,9 @@ class JacobianReferenceMapper(LeafSystem):
         self._rates = self._inputs[n : K * n].reshape(K - 1, n)  # q', ..., q^(K-1)
         self._cart_buf = self._inputs[ends[1] : ends[2]].reshape(K, m)
         self._null_buf = self._inputs[ends[2] :].reshape(K, n)
+        self._q_buf = self._x_buf[:n]
+        self._r0 = self._rows.start
+        self._derivative_form = form == "derivative"
 
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._link = []
@@ -149,6 +152,9 @@ class JacobianReferenceMapper(LeafSystem):
         names = _ORDERS[:max_order]
         self._cart = [self.DeclareVectorInputPort(f"cartesian_{o}", m) for o in names]
         self._null = [self.DeclareVectorInputPort(f"null_{o}", n) for o in names]
+        self._link_pairs = list(zip(self._link_bufs, self._link, strict=True))
+        self._cart_pairs = list(zip(list(self._cart_buf), self._cart, strict=True))
+        self._null_pairs = list(zip(list(self._null_buf), self._null, strict=True))
         self._cache = self.DeclareCacheEntry(
             "joint_references",
             ValueProducer(
@@ -171,15 +177,15 @@ class JacobianReferenceMapper(LeafSystem):
     def _calc(self, context: Context, value: AbstractValue) -> None:
         # The hot path: every input is read once into its buffer and checked by one sum.
         self._x_buf[:] = self._state.Eval(context)
-        for buf, port in zip(self._link_bufs, self._link, strict=True):
+        for buf, port in self._link_pairs:
             buf[:] = port.Eval(context)
-        for k, port in enumerate(self._cart):
-            self._cart_buf[k] = port.Eval(context)
+        for buf, port in self._cart_pairs:
+            buf[:] = port.Eval(context)
         connected = [p.HasValue(context) for p in self._null]
         has_null = all(connected)
         if has_null:
-            for k, port in enumerate(self._null):
-                self._null_buf[k] = port.Eval(context)
+            for buf, port in self._null_pairs:
+                buf[:] = port.Eval(context)
         elif any(connected):
             missing = [p.get_name() for p, c in zip(self._null, connected, strict=True) if not c]
             raise ValueError(
@@ -190,16 +196,16 @@ class JacobianReferenceMapper(LeafSystem):
         if not math.isfinite(self._inputs.sum()):
             self._raise_if_not_finite(context, has_null)
         # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
-        J = self._kin._derivatives(self._x_buf[: self._n], self._rates)
+        J = self._kin._derivatives(self._q_buf, self._rates)
         if self._compiled:
             out = _map_kernel(
                 J if isinstance(J, np.ndarray) else np.array(J),
-                self._rows.start,
+                self._r0,
                 self._cart_buf,
                 self._null_buf,
                 has_null,
                 self._epsilon,
-                self._form == "derivative",
+                self._derivative_form,
                 _BINOM,
             )
         else:  # the numpy reference, also the fallback without numba
