@@ -40,6 +40,9 @@ class HandWrench(LeafSystem):
             "applied_spatial_force",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc,
+            # Only the wrench matters; without this the force list would be rebuilt
+            # at every integrator stage.
+            prerequisites_of_calc={self._wrench.ticket()},
         )
 
     def _calc(self, context, output) -> None:

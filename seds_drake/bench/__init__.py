@@ -12,6 +12,7 @@ TOPICS: dict[str, str] = {
     "esp": "seds_drake.bench.esp",
     "mapping": "seds_drake.bench.mapping",
     "quatds": "seds_drake.bench.quatds",
+    "reaching": "seds_drake.bench.reaching",
     "seds": "seds_drake.bench.seds",
     "training": "seds_drake.bench.training",
 }
