@@ -160,7 +160,7 @@ class ReachingDiagram:
 
 
 def build_reaching_diagram(
-    config: ReachingConfig, seds, quatds=None, meshcat=None
+    config: ReachingConfig, seds, quatds=None, meshcat=None, log: bool = True
 ) -> ReachingDiagram:
     """Wire the motion generator(s), the control stack and the elastic arm (module docstring).
 
@@ -173,6 +173,8 @@ def build_reaching_diagram(
         The orientation motion generator; needed when ``config.orientation``.
     meshcat : pydrake.geometry.Meshcat, optional
         Adds a MeshcatVisualizer when given.
+    log : bool
+        Add a VectorLogSink per signal (off only for pictures of the wiring).
     """
     if getattr(seds, "n_features_in_", None) != 3:
         raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
@@ -282,7 +284,7 @@ def build_reaching_diagram(
     if config.orientation:
         logged["tcp_orientation"] = tcp.get_tcp_orientation_output_port()
     loggers = {}
-    for name, port in logged.items():
+    for name, port in logged.items() if log else ():
         logger = LogVectorOutput(port, builder, period)
         logger.set_name(f"log_{name}")
         loggers[name] = logger

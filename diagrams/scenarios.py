@@ -25,7 +25,7 @@ from seds_drake.diagrams.reaching import (
 from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
 
 from seds_drake import reaching_metrics as rm
-from seds_drake.data.synthetic import TARGET
+from seds_drake.data.synthetic import GRASP_QUATERNION, TARGET
 
 #: Where the comparison runs start, relative to the target (robot frame, m):
 #: right of, in front of and slightly above the target, like a hand coming
@@ -55,6 +55,9 @@ class Scenario:
         Initial TCP position relative to the target, robot frame, m.
     target : tuple of 3 floats
         Target in the robot frame, m (default: the synthetic set's target).
+    target_orientation : tuple of 4 floats
+        Target orientation (w, x, y, z) in the robot frame, used when the
+        configuration tracks orientation (default: the synthetic grasp).
     events : tuple of Event
         Target events carry *offsets from the target*; wrench events carry
         the wrench ([torque; force], world frame, at the TCP).
@@ -68,6 +71,7 @@ class Scenario:
     duration: float
     start_offset: tuple[float, float, float] = DEFAULT_START_OFFSET
     target: tuple[float, float, float] = tuple(TARGET)
+    target_orientation: tuple[float, float, float, float] = tuple(GRASP_QUATERNION)
     events: tuple[Event, ...] = ()
     thesis: dict = field(default_factory=dict)
 
@@ -136,6 +140,12 @@ SCENARIOS: dict[str, Scenario] = {
             ReachingConfig(scale=2.0, reference_orders=3),
             duration=4.0,
             events=_push(0),
+        ),
+        Scenario(
+            "pose_7dof",
+            "7-DoF arm reaching position and grasp orientation (SEDS + QuatDS), scale 2",
+            ReachingConfig(n_dof=7, scale=2.0, reference_orders=3, orientation=True),
+            duration=4.0,
         ),
         Scenario(
             "reach_and_grasp",
@@ -237,7 +247,15 @@ def run_scenario(
     visualizer = reaching.systems.get("visualizer")
     if visualizer is not None:
         visualizer.StartRecording()
-    run = simulate_reaching(reaching, q0, target, scenario.duration, events, progress=progress)
+    run = simulate_reaching(
+        reaching,
+        q0,
+        target,
+        scenario.duration,
+        events,
+        target_orientation=scenario.target_orientation if scenario.config.orientation else None,
+        progress=progress,
+    )
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()

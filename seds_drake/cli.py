@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "demo",
     "train",
     "scenario",
+    "draw_diagram",
     "plot_data",
     "sweep",
     "jerk_spikes",
