@@ -1,32 +1,42 @@
-"""Training SEDS: the constrained program (4.17) solved with Drake's MathematicalProgram.
+"""Training SEDS: the program (4.17) solved with Drake's MathematicalProgram.
 
-The decision vector holds, for every Gaussian k, one contiguous block
-``[p_k, m_k, vech(L_k)]`` (thesis 4.1.2):
+Parameterisation (thesis 4.1.2, made stronger)
+----------------------------------------------
+Each joint Gaussian factorises exactly into a position Gaussian and a
+linear-Gaussian regression of the velocity on the position::
 
-* ``p_k`` — log-prior; priors are recovered by softmax, so (4.17b d, e) hold
-  implicitly;
-* ``m_k`` (d,) — position mean relative to the attractor, ``m_k = mu_x^k - x*``;
-* ``vech(L_k)`` (D(D+1)/2,) — the lower triangle (row-major) of the Cholesky
-  factor of the full joint covariance ``Sigma^k = L_k L_k^T`` (D = 2d), so
-  (4.17b c) holds implicitly.
+    N((xi, xi_dot) | mu_k, Sigma_k) = N(xi | m_k, Sigma_xx^k) N(xi_dot | A_k xi, Lambda_k)
 
-The velocity mean is not a variable: ``mu_dx^k = A_k m_k`` with
-``A_k = Sigma_dx,x^k (Sigma_xx^k)^-1``, i.e. ``b_k = -A_k x*`` and the attractor
-constraint (4.17b a) holds implicitly.  Only (4.17b b), the stability
-condition, and the optional eigenvalue bounds (4.33)-(4.34) remain as
-explicit constraints, each bound only to its own Gaussian's variables.
+with ``A_k = Sigma_dx,x^k (Sigma_xx^k)^-1``, ``mu_dx^k = A_k m_k`` (that is
+``b_k = -A_k x*``, (4.17b a), with the attractor at the origin) and the Schur
+complement ``Lambda_k = Sigma_dxdx^k - A_k Sigma_xx^k A_k^T``, which is
+positive definite iff ``Sigma_k`` is.  Conversely every (m_k, Sigma_xx^k,
+A_k, Lambda_k) with SPD blocks is a valid joint Gaussian.  The decision
+vector therefore holds, for every Gaussian k, one contiguous block
+(:func:`block_size` entries)::
 
-Because the rows of ``L_k`` are stored row-major, the first d(d+1)/2 entries
-of ``vech(L_k)`` are exactly ``B_k = chol(Sigma_xx^k)`` of (4.36).
+    [p_k, m_k (d), vech(B_k), vech(R_k), strict(S_k), vech(C_k)]
 
-The stability constraint is written on the eigenvalues of
-``A_k + A_k^T`` (all d of them, each <= -margin) with the gradient from the
-eigenvector formula ``d lambda_i = v_i^T dG v_i`` (the footnote to (4.35)).
-Eigenvalues were chosen over principal minors because they are on the
-scale of the quantity certified (``stability_margin``) and the same
-machinery serves the covariance bounds; at repeated eigenvalues the
-gradient of each one is not unique, but the feasible set {all lambda_i <= c}
-is the same and the solvers cope.
+* ``p_k`` — log-prior; priors are the softmax, so (4.17b d, e) hold implicitly;
+* ``m_k`` — position mean relative to the attractor;
+* ``B_k`` lower triangular, ``Sigma_xx^k = B_k B_k^T`` (the B of (4.36));
+* ``A_k = -(R_k R_k^T + margin/2 I) + (S_k - S_k^T)`` with ``R_k`` lower and
+  ``S_k`` strictly lower triangular, so that
+  ``A_k + A_k^T = -2 R_k R_k^T - margin I`` is negative definite with margin
+  for *every* parameter value: the stability condition (4.6b, 4.17b b) holds
+  by construction, and every A_k whose symmetric part has all eigenvalues
+  <= -margin/2 is reachable;
+* ``C_k`` lower triangular, ``Lambda_k = C_k C_k^T``, so Sigma_k is SPD
+  (4.17b c).
+
+``vech`` is the row-major lower triangle (``np.tril_indices``), ``strict`` the
+row-major strict lower triangle.  Without eigenvalue bounds the program is
+unconstrained; with bounds only the 2 d K constraints (4.33)-(4.34) on the
+eigenvalues of ``B_k B_k^T`` remain, each bound to its own B_k, with the
+gradient (4.37).
+
+The objectives are written batched over the K Gaussians as (K, N, d) arrays
+and batched matrix products (no Python loop over components).
 """
 
 from __future__ import annotations
@@ -42,12 +52,15 @@ from seds_drake.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
 
 OBJECTIVES = ("likelihood", "mse")
 SOLVERS = ("ipopt", "snopt", "nlopt")
+#: Solver used when none is named (chosen by ``seds-drake bench training``).
+DEFAULT_SOLVER = "ipopt"
 
 #: Default stability margin: every eigenvalue of A_k + A_k^T <= -margin [1/s].
 DEFAULT_MARGIN = 1e-3
-# Constraints are solved slightly tighter than required so that a solver
-# result within its own feasibility tolerance still passes the strict check.
+# Eigenvalue bounds are solved slightly tighter than required so that a
+# solver result within its own feasibility tolerance still passes the check.
 _TIGHTEN = 1e-6
+_LOG_2PI = math.log(2.0 * math.pi)
 
 
 # --------------------------------------------------------------------------
@@ -55,14 +68,59 @@ _TIGHTEN = 1e-6
 # --------------------------------------------------------------------------
 
 
+def _n_tri(dim: int) -> int:
+    return dim * (dim + 1) // 2
+
+
 def block_size(dim: int) -> int:
-    """Number of decision variables per Gaussian: 1 + d + D(D+1)/2 with D = 2d."""
-    big = 2 * dim
-    return 1 + dim + big * (big + 1) // 2
+    """Decision variables per Gaussian: 1 + d + 3 d(d+1)/2 + d(d-1)/2."""
+    d = int(dim)
+    return 1 + d + 3 * _n_tri(d) + d * (d - 1) // 2
 
 
-def _tril(dim2: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.tril_indices(dim2)
+def _offsets(d: int) -> dict[str, slice]:
+    """Slices of the parts of one Gaussian's block."""
+    t, s = _n_tri(d), d * (d - 1) // 2
+    o = {"p": slice(0, 1), "m": slice(1, 1 + d)}
+    start = 1 + d
+    for name, size in (("B", t), ("R", t), ("S", s), ("C", t)):
+        o[name] = slice(start, start + size)
+        start += size
+    return o
+
+
+def _tri_from_vech(v: np.ndarray, d: int, strict: bool = False) -> np.ndarray:
+    """(K, n) row-major (strict) lower triangles -> (K, d, d) matrices."""
+    out = np.zeros((v.shape[0], d, d))
+    rows, cols = np.tril_indices(d, -1 if strict else 0)
+    out[:, rows, cols] = v
+    return out
+
+
+def _vech(M: np.ndarray, strict: bool = False) -> np.ndarray:
+    """(K, d, d) -> (K, n) row-major (strict) lower triangles."""
+    d = M.shape[-1]
+    rows, cols = np.tril_indices(d, -1 if strict else 0)
+    return M[..., rows, cols]
+
+
+def stable_matrix(R, S, margin: float) -> np.ndarray:
+    """``A = -(R R^T + margin/2 I) + (S - S^T)``: eig(A + A^T) <= -margin for any R, S.
+
+    Parameters
+    ----------
+    R : array of shape (K, d, d), lower triangular
+    S : array of shape (K, d, d), strictly lower triangular
+    margin : float >= 0
+
+    Returns
+    -------
+    A : array of shape (K, d, d)
+    """
+    R = np.asarray(R, dtype=float)
+    S = np.asarray(S, dtype=float)
+    d = R.shape[-1]
+    return -(R @ np.swapaxes(R, -1, -2) + 0.5 * margin * np.eye(d)) + (S - np.swapaxes(S, -1, -2))
 
 
 @dataclass(frozen=True)
@@ -71,26 +129,53 @@ class Unpacked:
 
     Attributes
     ----------
-    log_priors : (K,)
-    priors : (K,) softmax of log_priors
+    log_priors, priors : (K,), priors = softmax(log_priors)
     m : (K, d) position means relative to the attractor
-    L : (K, D, D) lower-triangular factors, Sigma = L L^T
-    sigma : (K, D, D)
-    A : (K, d, d) A_k = Sigma_dx,x Sigma_xx^-1 (4.5)
-    means : (K, D) joint means (m_k, A_k m_k)
+    B, R, S, C : (K, d, d) the factors of the parameterisation
+    A : (K, d, d) stable regression matrices
+    sigma_xx : (K, d, d) = B B^T
+    lam : (K, d, d) = C C^T, covariance of xi_dot given xi
+    means : (K, 2d) joint means (m_k, A_k m_k)
+    sigma : (K, 2d, 2d) joint covariances
     """
 
     log_priors: np.ndarray
     priors: np.ndarray
     m: np.ndarray
-    L: np.ndarray
-    sigma: np.ndarray
+    B: np.ndarray
+    R: np.ndarray
+    S: np.ndarray
+    C: np.ndarray
     A: np.ndarray
+    sigma_xx: np.ndarray
+    lam: np.ndarray
     means: np.ndarray
+    sigma: np.ndarray
 
 
-def unpack_parameters(theta, n_components: int, dim: int) -> Unpacked:
-    """Decision vector -> GMM (4.1.2): softmax priors, Sigma = L L^T, mu_dx = A m.
+def _split(theta, n_components: int, dim: int, margin: float):
+    theta = np.asarray(theta, dtype=float)
+    k, d = int(n_components), int(dim)
+    p = block_size(d)
+    if theta.shape != (k * p,):
+        raise ValueError(f"theta must have shape ({k * p},) for K={k}, d={d}; got {theta.shape}")
+    if not np.all(np.isfinite(theta)):
+        raise ValueError("theta contains NaN or infinite values")
+    if not margin >= 0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    blocks = theta.reshape(k, p)
+    o = _offsets(d)
+    log_priors = blocks[:, 0].copy()
+    m = blocks[:, o["m"]].copy()
+    B = _tri_from_vech(blocks[:, o["B"]], d)
+    R = _tri_from_vech(blocks[:, o["R"]], d)
+    S = _tri_from_vech(blocks[:, o["S"]], d, strict=True)
+    C = _tri_from_vech(blocks[:, o["C"]], d)
+    return log_priors, m, B, R, S, C
+
+
+def unpack_parameters(theta, n_components: int, dim: int, margin: float) -> Unpacked:
+    """Decision vector -> GMM: softmax priors, Sigma_xx = B B^T, stable A, Lambda = C C^T.
 
     Parameters
     ----------
@@ -99,44 +184,36 @@ def unpack_parameters(theta, n_components: int, dim: int) -> Unpacked:
         K.
     dim : int
         d, the position dimension.
+    margin : float
+        Stability margin built into A (eig(A + A^T) <= -margin).
 
     Returns
     -------
     Unpacked
     """
-    theta = np.asarray(theta, dtype=float)
-    k, d = int(n_components), int(dim)
-    big = 2 * d
-    p = block_size(d)
-    if theta.shape != (k * p,):
-        raise ValueError(f"theta must have shape ({k * p},) for K={k}, d={d}; got {theta.shape}")
-    if not np.all(np.isfinite(theta)):
-        raise ValueError("theta contains NaN or infinite values")
-    blocks = theta.reshape(k, p)
-    log_priors = blocks[:, 0].copy()
+    log_priors, m, B, R, S, C = _split(theta, n_components, dim, margin)
     w = np.exp(log_priors - log_priors.max())
     priors = w / w.sum()
-    m = blocks[:, 1 : 1 + d].copy()
-    L = np.zeros((k, big, big))
-    rows, cols = _tril(big)
-    L[:, rows, cols] = blocks[:, 1 + d :]
-    sigma = L @ np.swapaxes(L, 1, 2)
-    sxx = sigma[:, :d, :d]
-    syx = sigma[:, d:, :d]
-    # A = Syx Sxx^-1  <=>  A^T = Sxx^-1 Sxy  (Sxx symmetric)
-    A = np.swapaxes(np.linalg.solve(sxx, np.swapaxes(syx, 1, 2)), 1, 2)
+    A = stable_matrix(R, S, margin)
+    sxx = B @ np.swapaxes(B, 1, 2)
+    lam = C @ np.swapaxes(C, 1, 2)
+    syx = A @ sxx
+    syy = syx @ np.swapaxes(A, 1, 2) + lam
+    sigma = np.block([[sxx, np.swapaxes(syx, 1, 2)], [syx, syy]])
+    sigma = 0.5 * (sigma + np.swapaxes(sigma, 1, 2))
     means = np.concatenate([m, np.einsum("kij,kj->ki", A, m)], axis=1)
-    return Unpacked(log_priors, priors, m, L, sigma, A, means)
+    return Unpacked(log_priors, priors, m, B, R, S, C, A, sxx, lam, means, sigma)
 
 
-def pack_parameters(priors, m, L) -> np.ndarray:
-    """GMM -> decision vector, the inverse of :func:`unpack_parameters`.
+def pack_parameters(priors, m, B, R, S, C) -> np.ndarray:
+    """Factors -> decision vector, the inverse of :func:`unpack_parameters`.
 
     Parameters
     ----------
     priors : array of shape (K,), positive
     m : array of shape (K, d), position means relative to the attractor
-    L : array of shape (K, 2d, 2d), lower-triangular Cholesky factors
+    B, R, C : arrays of shape (K, d, d), lower triangular
+    S : array of shape (K, d, d), strictly lower triangular
 
     Returns
     -------
@@ -144,48 +221,27 @@ def pack_parameters(priors, m, L) -> np.ndarray:
     """
     priors = np.asarray(priors, dtype=float)
     m = np.asarray(m, dtype=float)
-    L = np.asarray(L, dtype=float)
     if priors.ndim != 1 or np.any(~np.isfinite(priors)) or np.any(priors <= 0):
         raise ValueError("priors must be a 1-D array of positive finite numbers")
     k = len(priors)
     if m.ndim != 2 or m.shape[0] != k:
         raise ValueError(f"m must have shape ({k}, d); got {m.shape}")
     d = m.shape[1]
-    if L.shape != (k, 2 * d, 2 * d):
-        raise ValueError(f"L must have shape ({k}, {2 * d}, {2 * d}); got {L.shape}")
-    if not np.allclose(L, np.tril(L)):
-        raise ValueError("L must be lower triangular")
-    rows, cols = _tril(2 * d)
+    mats = {}
+    for name, M, strict in (("B", B, False), ("R", R, False), ("S", S, True), ("C", C, False)):
+        M = np.asarray(M, dtype=float)
+        if M.shape != (k, d, d):
+            raise ValueError(f"{name} must have shape ({k}, {d}, {d}); got {M.shape}")
+        if not np.allclose(M, np.tril(M, -1 if strict else 0)):
+            kind = "strictly lower" if strict else "lower"
+            raise ValueError(f"{name} must be {kind} triangular")
+        mats[name] = _vech(M, strict)
     blocks = np.concatenate(
-        [np.log(priors)[:, None], m, L[:, rows, cols]], axis=1
+        [np.log(priors)[:, None], m, mats["B"], mats["R"], mats["S"], mats["C"]], axis=1
     )
+    if not np.all(np.isfinite(blocks)):
+        raise ValueError("parameters contain NaN or infinite values")
     return blocks.ravel()
-
-
-def _sym_grad_to_L(G: np.ndarray, L: np.ndarray) -> np.ndarray:
-    """Gradient wrt vech(L) of f with df = <G, dSigma>, Sigma = L L^T (4.36).
-
-    G : (K, D, D), any (not necessarily symmetric) matrix gradient.
-    Returns (K, D(D+1)/2).
-    """
-    GL = (G + np.swapaxes(G, 1, 2)) @ L
-    rows, cols = _tril(L.shape[-1])
-    return GL[:, rows, cols]
-
-
-def _a_chain(gA: np.ndarray, A: np.ndarray, sxx_inv: np.ndarray, d: int) -> np.ndarray:
-    """Matrix gradient wrt Sigma of f with df = <gA, dA>, A = Sigma_yx Sigma_xx^-1.
-
-    dA = (dSigma_yx - A dSigma_xx) Sigma_xx^-1, hence
-    dSigma_yx-block: gA Sigma_xx^-1 and dSigma_xx-block: -A^T gA Sigma_xx^-1.
-    gA, A, sxx_inv : (K, d, d). Returns (K, 2d, 2d).
-    """
-    k = A.shape[0]
-    G = np.zeros((k, 2 * d, 2 * d))
-    t = gA @ sxx_inv
-    G[:, d:, :d] = t
-    G[:, :d, :d] = -np.swapaxes(A, 1, 2) @ t
-    return G
 
 
 # --------------------------------------------------------------------------
@@ -193,46 +249,42 @@ def _a_chain(gA: np.ndarray, A: np.ndarray, sxx_inv: np.ndarray, d: int) -> np.n
 # --------------------------------------------------------------------------
 
 
+def _check_data(xi, xi_dot):
+    xi = np.asarray(xi, dtype=float)
+    xi_dot = np.asarray(xi_dot, dtype=float)
+    if xi.ndim != 2 or xi.shape != xi_dot.shape:
+        raise ValueError(f"xi and xi_dot must both be (N, d); got {xi.shape} and {xi_dot.shape}")
+    return xi, xi_dot
+
+
+def _grad_from_factors(n_comp, d, g_p, g_m, g_B, g_A, g_C, R) -> np.ndarray:
+    """Assemble the theta gradient; dA/dR and dA/dS by the chain rule of :func:`stable_matrix`.
+
+    <G, dA> with dA = -(dR R^T + R dR^T) + dS - dS^T gives
+    dR: -(G + G^T) R and dS: G - G^T.
+    """
+    g_R = -(g_A + np.swapaxes(g_A, 1, 2)) @ R
+    g_S = g_A - np.swapaxes(g_A, 1, 2)
+    blocks = np.concatenate(
+        [g_p[:, None], g_m, _vech(g_B), _vech(g_R), _vech(g_S, strict=True), _vech(g_C)], axis=1
+    )
+    return blocks.ravel()
+
+
 def _outer_flat(z: np.ndarray) -> np.ndarray:
     """Row-wise outer products z_n z_n^T flattened: (N, D) -> (N, D*D)."""
     return (z[:, :, None] * z[:, None, :]).reshape(len(z), -1)
 
 
-def _gauss_terms(z: np.ndarray, zz: np.ndarray, mu: np.ndarray, L: np.ndarray):
-    """log N(z_n | mu_k, L_k L_k^T) for all n, k, written as matrix products.
-
-    The quadratic form is expanded, ``e^T P e = <z z^T, P> - 2 z^T P mu + mu^T P mu``,
-    so that the work is three dense matrix products over the data instead of
-    K batched solves (five times faster here for K = 35).
-
-    Returns log_n (N, K), precisions P (K, D, D) and P mu (K, D).
-    """
-    big = L.shape[-1]
-    Linv = np.linalg.inv(L)
-    prec = np.swapaxes(Linv, 1, 2) @ Linv
-    pmu = np.einsum("kij,kj->ki", prec, mu)
-    # One (N, K) array: reductions over k then run along contiguous memory.
-    quad = zz @ prec.reshape(len(L), -1).T
-    quad -= 2.0 * (z @ pmu.T)
-    logdet_half = np.sum(np.log(np.abs(np.diagonal(L, axis1=1, axis2=2))), axis=1)
-    const = -0.5 * big * math.log(2 * math.pi) - logdet_half - 0.5 * np.sum(pmu * mu, axis=1)
-    logn = const - 0.5 * quad
-    return logn, prec, pmu
+def _inv_tri(L: np.ndarray):
+    """Inverse (K, d, d) of lower-triangular factors and log|det L| (K,)."""
+    diag = np.diagonal(L, axis1=1, axis2=2)
+    return np.linalg.inv(L), np.sum(np.log(np.abs(diag)), axis=1)
 
 
-def _weighted_scatter(wts: np.ndarray, z: np.ndarray, zz: np.ndarray, mu: np.ndarray):
-    """sum_n w_nk (z_n - mu_k)(z_n - mu_k)^T and sum_n w_nk (z_n - mu_k) for weights (N, K)."""
-    k, big = mu.shape
-    W = wts.sum(axis=0)
-    m1 = wts.T @ z  # (K, D)
-    C = (wts.T @ zz).reshape(k, big, big)
-    scatter = (
-        C
-        - np.einsum("ki,kj->kij", m1, mu)
-        - np.einsum("ki,kj->kij", mu, m1)
-        + W[:, None, None] * np.einsum("ki,kj->kij", mu, mu)
-    )
-    return scatter, m1 - W[:, None] * mu, W
+def _log_priors(log_priors: np.ndarray) -> np.ndarray:
+    top = log_priors.max()
+    return log_priors - (top + np.log(np.sum(np.exp(log_priors - top))))
 
 
 def _softmax_rows(a: np.ndarray):
@@ -245,142 +297,172 @@ def _softmax_rows(a: np.ndarray):
     return s, (amax + np.log(tot)).ravel()
 
 
-def likelihood_objective(
-    theta, xi, xi_dot, n_components: int, *, _outer: np.ndarray | None = None
-) -> tuple[float, np.ndarray]:
-    """Negative mean log-likelihood (4.17a) and its gradient wrt theta.
+def _sandwich(M: np.ndarray) -> np.ndarray:
+    """Symmetric part of a batch (K, D, D)."""
+    return 0.5 * (M + np.swapaxes(M, 1, 2))
 
-    ``J = -1/N sum_n log sum_k pi_k N((xi_n, xi_dot_n) | mu_k, Sigma_k)`` with
-    ``mu_k = (m_k, A_k m_k)`` (attractor at the origin).  With responsibilities
-    r_nk, e = z - mu and P = Sigma^-1 the gradient is
-    ``dJ/dmu_k = -1/N P sum_n r_nk e_n``, ``dJ/dSigma_k = -1/(2N) (P S_k P - R_k P)``
-    (S_k the r-weighted scatter), chained through ``mu_dx = A m`` and
-    ``Sigma = L L^T`` (4.36).
+
+class _Data:
+    """Training data with the products every evaluation reuses (attractor at the origin).
+
+    Each Gaussian's log-density term is a quadratic in z = (xi, xi_dot),
+    ``-1/2 z^T Q_k z + z^T q_k + c_k``, so evaluating all of them is one
+    (N, D^2) x (D^2, K) product with the row-wise outer products of z, and the
+    weighted scatters of the gradient are the transposed product: the work
+    is three dense matrix products over the data for any K.
+    """
+
+    def __init__(self, xi, xi_dot):
+        xi, xi_dot = _check_data(xi, xi_dot)
+        self.xi, self.xi_dot = xi, xi_dot
+        self.n, self.d = xi.shape
+        self.z = np.hstack([xi, xi_dot])
+        self.zz = _outer_flat(self.z)
+        self.xx = _outer_flat(xi)
+
+
+def _position_logits(data: _Data, m, B, with_velocity_block: np.ndarray | None = None):
+    """(N, K) log N(xi | m_k, B_k B_k^T), or with an added velocity quadratic block.
+
+    ``with_velocity_block`` (K, 2d, 2d) adds -1/2 z^T Q z with z = (xi, xi_dot).
+    Returns logits and the precisions P = (B B^T)^-1 (K, d, d).
+    """
+    k, d = m.shape
+    Binv, logdet = _inv_tri(B)
+    P = np.swapaxes(Binv, 1, 2) @ Binv
+    pm = np.einsum("kij,kj->ki", P, m)
+    const = -0.5 * np.sum(pm * m, axis=1) - logdet - 0.5 * d * _LOG_2PI
+    if with_velocity_block is None:
+        quad = data.xx @ P.reshape(k, -1).T
+    else:
+        Q = with_velocity_block.copy()
+        Q[:, :d, :d] += P
+        quad = data.zz @ Q.reshape(k, -1).T
+    return const - 0.5 * quad + data.xi @ pm.T, P
+
+
+def _position_grads(G: np.ndarray, gx: np.ndarray, G0: np.ndarray, m, B, P):
+    """Gradients wrt m and B of sum_n w_nk log N(xi_n | m_k, B_k B_k^T) from weighted sums.
+
+    ``G = sum_n w xi xi^T`` (K, d, d), ``gx = sum_n w xi`` (K, d), ``G0 = sum_n w`` (K,).
+    With the weighted scatter ``E = G - gx m^T - m gx^T + G0 m m^T``:
+    d/dm = P (gx - G0 m) and d/dB = P E P B - G0 diag(1/B_ii) (through (4.36)).
+    """
+    mm = np.einsum("ki,kj->kij", m, m)
+    gm_ = np.einsum("ki,kj->kij", gx, m)
+    E = G - gm_ - np.swapaxes(gm_, 1, 2) + G0[:, None, None] * mm
+    g_m = np.einsum("kij,kj->ki", P, gx - G0[:, None] * m)
+    g_B = P @ E @ P @ B
+    idx = np.arange(m.shape[1])
+    g_B[:, idx, idx] -= G0[:, None] / B[:, idx, idx]
+    return g_m, g_B
+
+
+def likelihood_objective(
+    theta, xi, xi_dot, n_components: int, margin: float = DEFAULT_MARGIN, *,
+    _data: _Data | None = None,
+) -> tuple[float, np.ndarray]:
+    """Negative mean log-likelihood (4.17a) and its analytic gradient wrt theta.
+
+    ``J = -1/N sum_n log sum_k pi_k N(xi_n | m_k, B_k B_k^T) N(xi_dot_n | A_k xi_n, C_k C_k^T)``,
+    which equals (4.17a) for the joint GMM with ``mu_dx^k = A_k m_k``.  With
+    responsibilities r_nk and weights w = -r/N, the weighted scatters
+    ``G = sum_n w z z^T`` give every gradient in closed form: for the position
+    part see :func:`_position_grads`; for the velocity part, with
+    ``Lambda^-1 = (C C^T)^-1`` and ``E = G_vv - A G_xv - G_vx A^T + A G_xx A^T``,
+    d/dA = Lambda^-1 (G_vx - A G_xx) and d/dC = Lambda^-1 E Lambda^-1 C - G0 diag(1/C_ii).
 
     Parameters
     ----------
     theta : array of shape (K * block_size(d),)
     xi, xi_dot : arrays of shape (N, d), positions relative to the attractor and velocities
     n_components : int
+    margin : float
+        Stability margin of the parameterisation.
 
     Returns
     -------
     value : float
     grad : array of shape (K * block_size(d),)
     """
-    xi = np.asarray(xi, dtype=float)
-    xi_dot = np.asarray(xi_dot, dtype=float)
-    n, d = xi.shape
-    u = unpack_parameters(theta, n_components, d)
-    z = np.hstack([xi, xi_dot])
-    zz = _outer_flat(z) if _outer is None else _outer
-    logn, prec, _ = _gauss_terms(z, zz, u.means, u.L)
-    r, lse = _softmax_rows(np.log(u.priors) + logn)
+    data = _Data(xi, xi_dot) if _data is None else _data
+    n, d = data.n, data.d
+    log_priors, m, B, R, S, C = _split(theta, n_components, d, margin)
+    k = len(m)
+    lp = _log_priors(log_priors)
+    A = stable_matrix(R, S, margin)
+    Cinv, logdet_c = _inv_tri(C)
+    Li = np.swapaxes(Cinv, 1, 2) @ Cinv  # Lambda^-1
+    LiA = Li @ A
+    Qv = np.block([[np.swapaxes(A, 1, 2) @ LiA, -np.swapaxes(LiA, 1, 2)], [-LiA, Li]])
+    logits, P = _position_logits(data, m, B, Qv)
+    logits += lp - logdet_c - 0.5 * d * _LOG_2PI
+    r, lse = _softmax_rows(logits)
     value = -float(np.mean(lse))
-    scatter, first, R = _weighted_scatter(r, z, zz, u.means)
-    g_p = -(R / n - u.priors)
-    g_mu = -np.einsum("kij,kj->ki", prec, first) / n
-    G = -0.5 * (prec @ scatter @ prec - R[:, None, None] * prec) / n
-    gx, gy = g_mu[:, :d], g_mu[:, d:]
-    g_m = gx + np.einsum("kji,kj->ki", u.A, gy)  # mu_dx = A m
-    gA = np.einsum("ki,kj->kij", gy, u.m)  # dJ/dA through mu_dx = A m
-    sxx_inv = np.linalg.inv(u.sigma[:, :d, :d])
-    G = G + _a_chain(gA, u.A, sxx_inv, d)
-    g_L = _sym_grad_to_L(G, u.L)
-    grad = np.concatenate([g_p[:, None], g_m, g_L], axis=1).ravel()
-    return value, grad
+    w = r * (-1.0 / n)  # dJ / d(log-density term), (N, K)
+    G = (w.T @ data.zz).reshape(k, 2 * d, 2 * d)
+    gx = w.T @ data.xi
+    G0 = w.sum(axis=0)
+    g_p = G0 + np.exp(lp)  # the weights sum to -1
+    g_m, g_B = _position_grads(G[:, :d, :d], gx, G0, m, B, P)
+    Gxx, Gvx, Gvv = G[:, :d, :d], G[:, d:, :d], G[:, d:, d:]
+    AGxx = A @ Gxx
+    AGxv = A @ np.swapaxes(Gvx, 1, 2)
+    E = Gvv - AGxv - np.swapaxes(AGxv, 1, 2) + AGxx @ np.swapaxes(A, 1, 2)
+    g_A = Li @ (Gvx - AGxx)
+    g_C = Li @ E @ Li @ C
+    idx = np.arange(d)
+    g_C[:, idx, idx] -= G0[:, None] / C[:, idx, idx]
+    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, g_C, R)
 
 
 def mse_objective(
-    theta, xi, xi_dot, n_components: int, *, _outer: np.ndarray | None = None
+    theta, xi, xi_dot, n_components: int, margin: float = DEFAULT_MARGIN, *,
+    _data: _Data | None = None,
 ) -> tuple[float, np.ndarray]:
-    """Mean squared velocity error of the SEDS (4.4) and its gradient wrt theta.
+    """Mean squared velocity error of the SEDS (4.4) and its analytic gradient wrt theta.
 
     ``J = 1/N sum_n ||f(xi_n) - xi_dot_n||^2`` with ``f(xi) = sum_k h_k(xi) A_k xi``
-    (4.4)-(4.5), attractor at the origin.  The velocity block of Sigma does not
-    enter f, so its gradient is zero.
+    (4.4)-(4.5), ``h_k`` the position-GMM weights.  Lambda_k does not enter
+    f, so the gradient wrt C_k is zero.
 
     Parameters and returns as :func:`likelihood_objective`.
     """
-    xi = np.asarray(xi, dtype=float)
-    xi_dot = np.asarray(xi_dot, dtype=float)
-    n, d = xi.shape
-    k = int(n_components)
-    u = unpack_parameters(theta, k, d)
-    xx = _outer_flat(xi) if _outer is None else _outer
-    logn, sxx_inv, _ = _gauss_terms(xi, xx, u.m, u.L[:, :d, :d])
-    h, _ = _softmax_rows(np.log(u.priors) + logn)  # (N, K)
-    axi = (xi @ u.A.reshape(k * d, d).T).reshape(n, k, d)  # A_k xi_n
-    f = np.einsum("nk,nki->ni", h, axi)
-    res = f - xi_dot
+    data = _Data(xi, xi_dot) if _data is None else _data
+    n, d = data.n, data.d
+    log_priors, m, B, R, S, C = _split(theta, n_components, d, margin)
+    k = len(m)
+    lp = _log_priors(log_priors)
+    A = stable_matrix(R, S, margin)
+    logits, P = _position_logits(data, m, B)
+    h, _ = _softmax_rows(logits + lp)  # (N, K)
+    axi = (data.xi @ A.reshape(k * d, d).T).reshape(n, k, d)  # A_k xi_n
+    f = np.einsum("nk,nkd->nd", h, axi)
+    res = f - data.xi_dot
     value = float(np.mean(np.sum(res * res, axis=1)))
-    g = 2.0 * res / n  # dJ/df_n
-    gx = (g[:, :, None] * xi[:, None, :]).reshape(n, d * d)  # g_n xi_n^T, flattened
-    c = gx @ u.A.reshape(k, d * d).T  # g_n^T A_k xi_n, (N, K)
-    om = h * (c - np.sum(h * c, axis=1, keepdims=True))  # dJ/da_nk through the softmax
-    scatter, first, Om = _weighted_scatter(om, xi, xx, u.m)
-    g_p = Om.copy()
-    g_m = np.einsum("kij,kj->ki", sxx_inv, first)
-    Gx = 0.5 * (sxx_inv @ scatter @ sxx_inv - Om[:, None, None] * sxx_inv)
-    gA = (h.T @ gx).reshape(k, d, d)
-    G = _a_chain(gA, u.A, sxx_inv, d)
-    G[:, :d, :d] += Gx
-    g_L = _sym_grad_to_L(G, u.L)
-    grad = np.concatenate([g_p[:, None], g_m, g_L], axis=1).ravel()
-    return value, grad
+    gf = res * (2.0 / n)  # dJ/df_n
+    gfx = (gf[:, :, None] * data.xi[:, None, :]).reshape(n, d * d)  # gf_n xi_n^T
+    g_A = (h.T @ gfx).reshape(k, d, d)
+    c = gfx @ A.reshape(k, d * d).T  # gf_n^T A_k xi_n, (N, K)
+    om = h * (c - np.sum(h * c, axis=1, keepdims=True))  # dJ / d(logit)
+    G = (om.T @ data.xx).reshape(k, d, d)
+    gx = om.T @ data.xi
+    G0 = om.sum(axis=0)
+    g_p = G0 - np.exp(lp) * G0.sum()
+    g_m, g_B = _position_grads(G, gx, G0, m, B, P)
+    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, np.zeros_like(C), R)
 
 
 # --------------------------------------------------------------------------
-# Per-Gaussian constraints with analytic gradients
+# Per-Gaussian constraint with analytic gradient
 # --------------------------------------------------------------------------
-
-
-def _L_from_vech(vech_l: np.ndarray, big: int) -> np.ndarray:
-    L = np.zeros((big, big))
-    rows, cols = _tril(big)
-    L[rows, cols] = vech_l
-    return L
 
 
 def _dim_from_vech(n: int) -> int:
-    big = int(round((math.sqrt(8 * n + 1) - 1) / 2))
-    if big * (big + 1) // 2 != n:
+    d = int(round((math.sqrt(8 * n + 1) - 1) / 2))
+    if d * (d + 1) // 2 != n:
         raise ValueError(f"{n} is not the length of a lower triangle")
-    return big
-
-
-def stability_constraint(vech_l) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues of A + A^T for one Gaussian (4.6b / 4.17b b) and their Jacobian.
-
-    The constraint is ``lambda_i(A + A^T) <= -margin`` for all i, with
-    ``A = Sigma_dx,x Sigma_xx^-1`` and ``Sigma = L L^T``.  Gradient by the
-    eigenvector formula ``d lambda_i = v_i^T (dA + dA^T) v_i = 2 v_i^T dA v_i``.
-
-    Parameters
-    ----------
-    vech_l : array of shape (D(D+1)/2,)
-        Row-major lower triangle of one Gaussian's Cholesky factor (D = 2d).
-
-    Returns
-    -------
-    values : array of shape (d,), ascending eigenvalues
-    jacobian : array of shape (d, D(D+1)/2)
-    """
-    vech_l = np.asarray(vech_l, dtype=float)
-    big = _dim_from_vech(vech_l.size)
-    if big % 2:
-        raise ValueError("the joint dimension D = 2d must be even")
-    d = big // 2
-    L = _L_from_vech(vech_l, big)
-    sigma = L @ L.T
-    sxx_inv = np.linalg.inv(sigma[:d, :d])
-    A = sigma[d:, :d] @ sxx_inv
-    lam, V = np.linalg.eigh(A + A.T)
-    # gA for eigenvalue i is 2 v_i v_i^T
-    gA = 2.0 * np.einsum("ji,ki->ijk", V, V)
-    G = _a_chain(gA, np.broadcast_to(A, (d, d, d)), np.broadcast_to(sxx_inv, (d, d, d)), d)
-    jac = _sym_grad_to_L(G, np.broadcast_to(L, (d, big, big)))
-    return lam, jac
+    return d
 
 
 def eigenvalue_bound_constraint(vech_b) -> tuple[np.ndarray, np.ndarray]:
@@ -392,8 +474,7 @@ def eigenvalue_bound_constraint(vech_b) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     vech_b : array of shape (d(d+1)/2,)
-        Row-major lower triangle of B = chol(Sigma_xx) (the first d(d+1)/2
-        entries of the Gaussian's vech(L)).
+        Row-major lower triangle of B = chol(Sigma_xx).
 
     Returns
     -------
@@ -401,12 +482,13 @@ def eigenvalue_bound_constraint(vech_b) -> tuple[np.ndarray, np.ndarray]:
     jacobian : array of shape (d, d(d+1)/2)
     """
     vech_b = np.asarray(vech_b, dtype=float)
+    if vech_b.ndim != 1 or not np.all(np.isfinite(vech_b)):
+        raise ValueError("vech_b must be a finite 1-D array")
     d = _dim_from_vech(vech_b.size)
-    B = _L_from_vech(vech_b, d)
+    B = _tri_from_vech(vech_b[None, :], d)[0]
     lam, V = np.linalg.eigh(B @ B.T)
-    G = np.einsum("ji,ki->ijk", V, V)  # v_i v_i^T
-    jac = _sym_grad_to_L(G, np.broadcast_to(B, (d, d, d)))
-    return lam, jac
+    G = 2.0 * np.einsum("ji,ki->ijk", V, V) @ B  # (d, d, d): 2 v_i v_i^T B
+    return lam, _vech(G)
 
 
 def model_stability_margin(A) -> float:
@@ -432,6 +514,8 @@ def make_feasible(
     margin: float = DEFAULT_MARGIN,
     eigenvalue_bounds: tuple[float, float] | None = None,
     min_eigenvalue: float = 1e-10,
+    x=None,
+    x_dot=None,
 ) -> GaussianMixtureParams:
     """Turn an EM mixture into a point that satisfies every constraint of (4.17).
 
@@ -443,19 +527,29 @@ def make_feasible(
     2. A_k = Sigma_dx,x Sigma_xx^-1 is replaced by the nearest matrix (in
        Frobenius norm) whose symmetric part has every eigenvalue <= -margin:
        its skew part is kept and the symmetric part's eigenvalues are clipped;
-    3. Sigma_dx,x = A_k Sigma_xx and Sigma_dx,dx = A_k Sigma_xx A_k^T + S_k,
-       with S_k the EM conditional covariance of x_dot given x (floored to
-       positive definite), so the joint covariance is positive definite and
-       the regression noise of EM is kept;
+    3. Sigma_dx,x = A_k Sigma_xx and Sigma_dx,dx = A_k Sigma_xx A_k^T + Lambda_k,
+       with Lambda_k the EM conditional covariance of x_dot given x (floored
+       to positive definite), so the joint covariance is positive definite
+       and the regression noise of EM is kept;
     4. mu_dx = A_k (mu_x - x*), i.e. b_k = -A_k x* (4.17b a).
+
+    With the data ``x, x_dot`` given, Lambda_k is instead re-estimated for
+    the projected A_k: the EM responsibilities' weighted covariance of the
+    residuals ``x_dot - A_k (x - x*)`` (the EM M-step for Lambda_k with A_k
+    fixed).  The projection can make A_k predict far worse than EM's, and the
+    EM Lambda_k, fitted to EM's better A_k, then makes the starting
+    likelihood needlessly poor.
 
     Parameters
     ----------
     gmm : GaussianMixtureParams with means (K, 2d) and covariances (K, 2d, 2d)
     attractor : array of shape (d,)
     margin : float > 0
-        Required margin of the stability constraint; the point gets twice it.
+        Required stability margin; the point gets eig(A_k + A_k^T) <= -4 margin,
+        strictly inside the set the parameterisation reaches.
     eigenvalue_bounds : (alpha, beta) or None
+    x, x_dot : arrays of shape (N, d) or None
+        The data the mixture was fitted to.
 
     Returns
     -------
@@ -466,6 +560,17 @@ def make_feasible(
     k, big = means.shape
     d = big // 2
     x_star = np.asarray(attractor, dtype=float).reshape(d)
+    resp = None
+    if x is not None:
+        xs, vs = validate_xy(x, x_dot)
+        if xs.shape[1] != d:
+            raise ValueError(f"x must have {d} columns, got {xs.shape[1]}")
+        xs = xs - x_star
+        zc = np.hstack([xs, vs])
+        logn = np.stack(
+            [_joint_logpdf(zc, np.concatenate([means[i, :d] - x_star, means[i, d:]]), cov[i])
+             for i in range(k)], axis=1)
+        resp, _ = _softmax_rows(np.log(np.maximum(gmm.priors, 1e-300)) + logn)
     new_cov = np.empty_like(cov)
     new_means = np.empty_like(means)
     for i in range(k):
@@ -487,6 +592,9 @@ def make_feasible(
         ls, Vs = np.linalg.eigh(sym)
         A_new = skew + (Vs * np.minimum(ls, -2.0 * margin)) @ Vs.T
         cond = cov[i, d:, d:] - cov[i, d:, :d] @ np.linalg.solve(sxx, cov[i, :d, d:])
+        if resp is not None and resp[:, i].sum() > 0:
+            e = vs - xs @ A_new.T
+            cond = (e * resp[:, i : i + 1]).T @ e / resp[:, i].sum()
         cond = 0.5 * (cond + cond.T)
         lc, Vc = np.linalg.eigh(cond)
         floor = max(1e-8 * max(lc.max(), 0.0), 1e-12 * max(np.abs(cov[i, d:, d:]).max(), 1e-300))
@@ -502,12 +610,47 @@ def make_feasible(
     return GaussianMixtureParams(priors=priors / priors.sum(), means=new_means, covariances=new_cov)
 
 
-def initial_theta(gmm: GaussianMixtureParams, attractor) -> np.ndarray:
-    """Decision vector of a (feasible) joint GMM; velocity means are implied, not stored."""
-    d = gmm.means.shape[1] // 2
+def _joint_logpdf(z: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """log N(z_n | mu, sigma) for rows z (N, D)."""
+    L = np.linalg.cholesky(sigma)
+    y = np.linalg.solve(L, (z - mu).T)
+    return -0.5 * np.sum(y * y, axis=0) - np.sum(np.log(np.diag(L))) - 0.5 * len(mu) * _LOG_2PI
+
+
+def initial_theta(gmm: GaussianMixtureParams, attractor, margin: float) -> np.ndarray:
+    """Decision vector of a feasible joint GMM (e.g. from :func:`make_feasible`).
+
+    B = chol(Sigma_xx), A = Sigma_dx,x Sigma_xx^-1 split into
+    R = chol(-(A + A^T)/2 - margin/2 I) and S = strict lower triangle of the
+    skew part (A - A^T)/2, C = chol(Sigma_dxdx - A Sigma_xx A^T).
+
+    Parameters
+    ----------
+    gmm : GaussianMixtureParams with means (K, 2d), covariances (K, 2d, 2d)
+    attractor : array of shape (d,)
+    margin : float
+        Stability margin of the parameterisation; every eig(A + A^T) of the
+        mixture must be < -margin.
+
+    Returns
+    -------
+    theta : array of shape (K * block_size(d),)
+    """
+    cov = np.asarray(gmm.covariances, dtype=float)
+    d = cov.shape[-1] // 2
     x_star = np.asarray(attractor, dtype=float).reshape(d)
-    L = np.linalg.cholesky(gmm.covariances)
-    return pack_parameters(gmm.priors, gmm.means[:, :d] - x_star, L)
+    sxx = cov[:, :d, :d]
+    A = np.swapaxes(np.linalg.solve(sxx, cov[:, :d, d:]), 1, 2)
+    sym = 0.5 * (A + np.swapaxes(A, 1, 2))
+    rr = -sym - 0.5 * margin * np.eye(d)
+    if np.linalg.eigvalsh(rr).min() <= 0:
+        raise ValueError("the mixture's A_k do not satisfy eig(A + A^T) < -margin")
+    R = np.linalg.cholesky(rr)
+    S = np.tril(0.5 * (A - np.swapaxes(A, 1, 2)), -1)
+    lam = cov[:, d:, d:] - A @ sxx @ np.swapaxes(A, 1, 2)
+    C = np.linalg.cholesky(0.5 * (lam + np.swapaxes(lam, 1, 2)))
+    B = np.linalg.cholesky(sxx)
+    return pack_parameters(gmm.priors, gmm.means[:, :d] - x_star, B, R, S, C)
 
 
 # --------------------------------------------------------------------------
@@ -594,6 +737,7 @@ class _Tracker:
         self.best_theta = None
         self.best_value = np.inf
         self.last_violation = np.nan
+        self.t_objective = 0.0  # seconds in the numpy objective + gradient
         self.t0 = time.perf_counter()
         self.t_log = self.t0
 
@@ -606,7 +750,9 @@ class _Tracker:
         return viol
 
     def __call__(self, theta):
+        t = time.perf_counter()
         value, grad = self.fun(theta)
+        self.t_objective += time.perf_counter() - t
         self.n_eval += 1
         if np.isfinite(value):
             viol = self.offer(theta, value)
@@ -625,12 +771,29 @@ class _Tracker:
         return value, grad
 
 
-def _autodiff_wrap(fun_vg, scalar: bool):
+def _is_identity_seed(z) -> bool:
+    """True if the AutoDiff vector z carries the unit gradient seed d z_i / d z_j = delta_ij.
+
+    Drake's solvers seed the variables bound to an evaluator this way; checking
+    the first, middle and last entries costs O(n), whereas ``ExtractGradient``
+    builds the n x n matrix (3 ms at n = 875, a third of the wrapping cost).
+    """
+    n = z.size
+    for i in {0, n // 2, n - 1}:
+        g = z.flat[i].derivatives()
+        if g.shape != (n,) or g[i] != 1.0 or np.count_nonzero(g) != 1:
+            return False
+    return True
+
+
+def _autodiff_wrap(fun_vg, scalar: bool, assume_seed: bool = False):
     """Adapt ``theta -> (value, jacobian)`` to a MathematicalProgram callback.
 
     Drake calls it with AutoDiffXd arrays when it needs gradients; the value
     and Jacobian are computed in numpy and chained with the incoming
-    gradient (the fast pattern in ARCHITECTURE.md).
+    gradient (the fast pattern in ARCHITECTURE.md).  With ``assume_seed``
+    the chain is skipped when the incoming gradient is the unit seed
+    (checked by :func:`_is_identity_seed`), which is what the solvers pass.
     """
     from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
@@ -638,52 +801,63 @@ def _autodiff_wrap(fun_vg, scalar: bool):
         if z.dtype == object:
             zv = ExtractValue(z).ravel()
             val, jac = fun_vg(zv)
-            dz = ExtractGradient(z)
+            if assume_seed and _is_identity_seed(z):
+                chained = np.atleast_2d(jac)
+            else:
+                chained = np.atleast_2d(jac) @ ExtractGradient(z)
             if scalar:
-                out = InitializeAutoDiff(np.array([val]), (jac @ dz)[None, :])
-                return out[0, 0]
-            return InitializeAutoDiff(np.asarray(val), jac @ dz).ravel()
+                return InitializeAutoDiff(np.array([val]), chained)[0, 0]
+            return InitializeAutoDiff(np.asarray(val), chained).ravel()
         val, _ = fun_vg(np.asarray(z, dtype=float))
         return val if scalar else np.asarray(val)
 
     return f
 
 
-def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: int):
+def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: int,
+                        extra: dict | None = None):
+    """The solver object and its options; ``extra`` overrides or adds options by name."""
     from pydrake.solvers import IpoptSolver, NloptSolver, SnoptSolver, SolverOptions
 
     opts = SolverOptions()
     if solver == "ipopt":
         s = IpoptSolver()
-        sid = s.solver_id()
-        opts.SetOption(sid, "max_iter", int(max_iterations))
-        opts.SetOption(sid, "tol", float(tol))
-        opts.SetOption(sid, "constr_viol_tol", 1e-9)
-        opts.SetOption(sid, "acceptable_tol", max(float(tol), 1e-6))
-        opts.SetOption(sid, "acceptable_iter", 10)
-        opts.SetOption(sid, "print_level", 0)
-        opts.SetOption(sid, "mu_strategy", "adaptive")
-        # A longer L-BFGS memory than the default 6 keeps the curved
-        # stability constraints from sending the iterates far outside.
-        opts.SetOption(sid, "limited_memory_max_history", 30)
+        values = {
+            "max_iter": int(max_iterations),
+            "tol": float(tol),
+            "constr_viol_tol": 1e-9,
+            # The default acceptable_* stop after 15 iterations at 1e-6 relative
+            # progress; the L-BFGS iterates still improve the objective there.
+            "acceptable_tol": float(tol),
+            "acceptable_iter": 50,
+            "print_level": 0,
+            "mu_strategy": "adaptive",
+            "limited_memory_max_history": 20,
+        }
     elif solver == "snopt":
         s = SnoptSolver()
-        sid = s.solver_id()
-        opts.SetOption(sid, "Major iterations limit", int(max_iterations))
-        opts.SetOption(sid, "Iterations limit", int(max(10000, 50 * max_iterations)))
-        opts.SetOption(sid, "Major optimality tolerance", float(max(tol, 1e-12)))
-        opts.SetOption(sid, "Major feasibility tolerance", 1e-9)
-        # The defaults (500) stall problems with ~1000 free variables.
-        opts.SetOption(sid, "Superbasics limit", int(n_vars + 1))
-        opts.SetOption(sid, "Hessian updates", 20)
-        opts.SetOption(sid, "Reduced Hessian dimension", int(min(n_vars + 1, 200)))
+        values = {
+            "Major iterations limit": int(max_iterations),
+            "Iterations limit": int(max(10000, 50 * max_iterations)),
+            "Major optimality tolerance": float(max(tol, 1e-12)),
+            "Major feasibility tolerance": 1e-9,
+            # The default limits (500) stall problems with ~1000 free variables.
+            "Superbasics limit": int(n_vars + 1),
+            "Reduced Hessian dimension": int(min(n_vars + 1, 200)),
+            "Hessian updates": 20,
+        }
     else:
         s = NloptSolver()
-        sid = s.solver_id()
-        opts.SetOption(sid, NloptSolver.AlgorithmName(), "LD_SLSQP")
-        opts.SetOption(sid, NloptSolver.MaxEvalName(), int(max_iterations))
-        opts.SetOption(sid, NloptSolver.XRelativeToleranceName(), float(tol))
-        opts.SetOption(sid, NloptSolver.ConstraintToleranceName(), 1e-9)
+        values = {
+            NloptSolver.AlgorithmName(): "LD_MMA",
+            NloptSolver.MaxEvalName(): int(max_iterations),
+            NloptSolver.XRelativeToleranceName(): float(tol),
+            NloptSolver.ConstraintToleranceName(): 1e-9,
+        }
+    values.update(extra or {})
+    sid = s.solver_id()
+    for name, value in values.items():
+        opts.SetOption(sid, name, value)
     return s, opts
 
 
@@ -704,84 +878,85 @@ def solve_program(
     *,
     objective: str = "likelihood",
     eigenvalue_bounds: tuple[float, float] | None = None,
-    solver: str = "ipopt",
+    solver: str = DEFAULT_SOLVER,
     max_iterations: int = 1000,
     tol: float = 1e-8,
     margin: float = DEFAULT_MARGIN,
+    solver_options: dict | None = None,
     verbose: bool = False,
     label: str = "",
 ) -> tuple[np.ndarray, dict]:
-    """Solve (4.17) with (4.33)-(4.34) from a feasible ``theta0``; never returns infeasible.
+    """Solve (4.17), optionally with (4.33)-(4.34), from a feasible ``theta0``; never infeasible.
+
+    The cost is one evaluator bound to all variables (the log-sum-exp couples
+    the Gaussians); each Gaussian's eigenvalue bounds are one evaluator bound
+    to its own vech(B_k).
 
     Parameters
     ----------
     theta0 : array of shape (K * block_size(d),), feasible
     xi, xi_dot : arrays of shape (N, d), attractor at the origin
+    solver_options : dict or None
+        Solver options by name, overriding the defaults of this module.
 
     Returns
     -------
     theta : array of shape (K * block_size(d),), feasible
-    info : dict with objective, status, success, evaluations, time_s,
-        constraint_violation, stability_margin, fallback.
+    info : dict with objective, initial_objective, status, success, evaluations,
+        time_s, constraint_violation, stability_margin, fallback.
     """
     from pydrake.solvers import MathematicalProgram
 
-    n, d = xi.shape
+    xi, xi_dot = _check_data(xi, xi_dot)
+    d = xi.shape[1]
     k = int(n_components)
     p = block_size(d)
-    big = 2 * d
-    nl = big * (big + 1) // 2
-    nb = d * (d + 1) // 2
-    if objective == "likelihood":
-        outer = _outer_flat(np.hstack([xi, xi_dot]))
+    o = _offsets(d)
+    obj = likelihood_objective if objective == "likelihood" else mse_objective
+    data = _Data(xi, xi_dot)
 
-        def fun(th, xi, xi_dot, k):
-            return likelihood_objective(th, xi, xi_dot, k, _outer=outer)
-    else:
-        outer = _outer_flat(xi)
+    def fun(th):
+        return obj(th, xi, xi_dot, k, margin, _data=data)
 
-        def fun(th, xi, xi_dot, k):
-            return mse_objective(th, xi, xi_dot, k, _outer=outer)
-    req_margin = margin
     bounds = eigenvalue_bounds
 
     def violation(theta):
-        u = unpack_parameters(theta, k, d)
-        v = model_stability_margin(u.A) + req_margin
+        # Stability holds by construction (eig(A + A^T) <= -margin); checked
+        # anyway so that nothing unstable can be returned.
+        _, _, B, R, S, _ = _split(theta, k, d, margin)
+        v = model_stability_margin(stable_matrix(R, S, margin)) + 0.5 * margin
         if bounds is not None:
-            lam = np.linalg.eigvalsh(u.sigma[:, :d, :d])
+            lam = np.linalg.eigvalsh(B @ np.swapaxes(B, 1, 2))
             v = max(v, (bounds[0] - lam.min()) / bounds[0], (lam.max() - bounds[1]) / bounds[1])
         return v
 
-    tracker = _Tracker(lambda th: fun(th, xi, xi_dot, k), violation, verbose, label)
+    tracker = _Tracker(fun, violation, verbose, label)
     v0, _ = tracker(theta0)
     if tracker.best_theta is None:
-        raise RuntimeError("internal error: the initial point is not feasible")
+        raise ValueError("the initial point is not feasible")
 
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(k * p, "theta")
-    prog.AddCost(_autodiff_wrap(tracker, scalar=True), z)
-    tight_margin = margin * (1 + 1e-3) + _TIGHTEN
-    for i in range(k):
-        blk = z[i * p : (i + 1) * p]
-        lvars = blk[1 + d : 1 + d + nl]
-        prog.AddConstraint(
-            _autodiff_wrap(stability_constraint, scalar=False),
-            np.full(d, -np.inf),
-            np.full(d, -tight_margin),
-            lvars,
-        )
-        if bounds is not None:
-            alpha, beta = bounds
-            span = beta - alpha
-            prog.AddConstraint(
-                _autodiff_wrap(eigenvalue_bound_constraint, scalar=False),
-                np.full(d, alpha + _TIGHTEN * span),
-                np.full(d, beta - _TIGHTEN * span),
-                lvars[:nb],
-            )
+    cost = _autodiff_wrap(tracker, scalar=True, assume_seed=True)
+    t_cost = [0.0]
+
+    def timed_cost(zz):
+        t = time.perf_counter()
+        out = cost(zz)
+        t_cost[0] += time.perf_counter() - t
+        return out
+
+    prog.AddCost(timed_cost, z)
+    if bounds is not None:
+        alpha, beta = bounds
+        span = beta - alpha
+        lo = np.full(d, alpha + _TIGHTEN * span)
+        hi = np.full(d, beta - _TIGHTEN * span)
+        wrapped = _autodiff_wrap(eigenvalue_bound_constraint, scalar=False)
+        for i in range(k):
+            prog.AddConstraint(wrapped, lo, hi, z[i * p : (i + 1) * p][o["B"]])
     prog.SetInitialGuess(z, theta0)
-    s, opts = _solver_and_options(solver, max_iterations, tol, k * p)
+    s, opts = _solver_and_options(solver, max_iterations, tol, k * p, solver_options)
     t0 = time.perf_counter()
     result = s.Solve(prog, theta0, opts)
     elapsed = time.perf_counter() - t0
@@ -790,14 +965,16 @@ def solve_program(
     ok = bool(result.is_success())
     value, viol = np.inf, np.inf
     if np.all(np.isfinite(theta)):
-        value, _ = fun(theta, xi, xi_dot, k)
-        viol = violation(theta)
+        try:
+            value, _ = fun(theta)
+            viol = violation(theta)
+        except (ValueError, np.linalg.LinAlgError):
+            value, viol = np.inf, np.inf
     feasible = bool(np.isfinite(value) and viol <= 0)
     fallback = None
     if not feasible:
         fallback = (
-            f"solver result infeasible (violation {viol:.3g}); "
-            "best feasible iterate returned"
+            f"solver result infeasible (violation {viol:.3g}); best feasible iterate returned"
         )
     elif not ok:
         fallback = "solver stopped early; best of its result and the feasible iterates returned"
@@ -805,7 +982,7 @@ def solve_program(
         # A feasible iterate seen on the way (at worst the initial point) is better.
         theta, value = tracker.best_theta, tracker.best_value
         viol = violation(theta)
-    u = unpack_parameters(theta, k, d)
+    u = unpack_parameters(theta, k, d, margin)
     info = {
         "objective": float(value),
         "initial_objective": float(v0),
@@ -814,6 +991,11 @@ def solve_program(
         "iterations": iterations,
         "evaluations": tracker.n_eval,
         "time_s": elapsed,
+        # Where the solve time went: numpy objective + gradient, the whole cost
+        # callback (adds AutoDiff wrapping and the feasibility check), the rest
+        # is the solver and the constraints.
+        "time_objective_s": tracker.t_objective,
+        "time_cost_callback_s": t_cost[0],
         "constraint_violation": float(max(viol, 0.0)),
         "stability_margin": model_stability_margin(u.A),
         "fallback": fallback,
@@ -828,9 +1010,10 @@ def _one_restart(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
     origin = np.zeros(d)
     gmm = fit_initial_gmm(xi, xi_dot, params["n_components"], random_state=seed)
     gmm = make_feasible(
-        gmm, origin, margin=params["margin"], eigenvalue_bounds=params["eigenvalue_bounds"]
+        gmm, origin, margin=params["margin"], eigenvalue_bounds=params["eigenvalue_bounds"],
+        x=xi, x_dot=xi_dot,
     )
-    theta0 = initial_theta(gmm, origin)
+    theta0 = initial_theta(gmm, origin, params["margin"])
     if params["verbose"]:
         print(f"restart {params['index'] + 1}/{params['n_restarts']} (seed {seed})", flush=True)
     theta, info = solve_program(
@@ -844,6 +1027,7 @@ def _one_restart(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
         max_iterations=params["max_iterations"],
         tol=params["tol"],
         margin=params["margin"],
+        solver_options=params["solver_options"],
         verbose=params["verbose"],
         label=f"[restart {params['index'] + 1}]",
     )
@@ -873,7 +1057,7 @@ def fit_seds(
     n_components: int = 5,
     objective: str = "likelihood",
     eigenvalue_bounds: tuple[float, float] | None = None,
-    solver: str = "nlopt",
+    solver: str = DEFAULT_SOLVER,
     n_restarts: int = 1,
     max_iterations: int = 1000,
     tol: float = 1e-8,
@@ -882,6 +1066,7 @@ def fit_seds(
     verbose: bool = False,
     attractor=None,
     margin: float = DEFAULT_MARGIN,
+    solver_options: dict | None = None,
 ) -> TrainingResult:
     """Fit a globally stable SEDS to demonstrations, (4.17) with optional (4.33)-(4.34).
 
@@ -923,7 +1108,12 @@ def fit_seds(
     attractor : array of shape (d,) or None
         x*; the origin when None.
     margin : float
-        Stability margin: eig(A_k + A_k^T) <= -margin [1/s].
+        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], built into the
+        parameterisation (on the scaled data it is margin * sx / sv, which is
+        the same condition in data units).
+    solver_options : dict or None
+        Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
+        for IPOPT), overriding this module's defaults.
 
     Returns
     -------
@@ -948,6 +1138,7 @@ def fit_seds(
         "margin": float(margin),
         "verbose": bool(verbose),
         "n_restarts": int(n_restarts),
+        "solver_options": dict(solver_options or {}),
     }
     seeds = [base + r for r in range(int(n_restarts))]
     t0 = time.perf_counter()
@@ -983,7 +1174,7 @@ def fit_seds(
             )
     best = int(np.argmin([i["objective"] for i in infos]))
     theta = outs[best][0]
-    u = unpack_parameters(theta, k, d)
+    u = unpack_parameters(theta, k, d, params["margin"])
     scale = np.concatenate([np.full(d, sx), np.full(d, sv)])
     means = u.means * scale
     means[:, :d] += attractor

@@ -33,14 +33,27 @@ def _demo_data(dim=2, n_demos=3, n_per=60, seed=0, attractor=None):
     return x, v + 0.01 * rng.normal(size=v.shape), starts, x_star
 
 
+MARGIN = 0.01
+
+
+def _random_factors(k, d, rng):
+    """Random parameterisation factors: B, C with diagonals away from zero."""
+    def tri(strict=False, diag=None):
+        M = np.tril(0.4 * rng.normal(size=(k, d, d)), -1 if strict else 0)
+        if diag is not None:
+            M[:, np.arange(d), np.arange(d)] = diag + 0.3 * rng.random((k, d))
+        return M
+
+    return (rng.dirichlet(np.ones(k)), 0.5 * rng.normal(size=(k, d)), tri(diag=0.8), tri(),
+            tri(strict=True), tri(diag=0.7))
+
+
 def _random_theta(k, d, seed=0):
     """A random mixture whose Gaussians all overlap the random data (no responsibility ~ 0)."""
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(80, d))
     v = rng.normal(size=(80, d))
-    M = 0.5 * rng.normal(size=(k, 2 * d, 2 * d))
-    L = np.linalg.cholesky(M @ np.swapaxes(M, 1, 2) + np.eye(2 * d))
-    theta = T.pack_parameters(rng.dirichlet(np.ones(k)), 0.5 * rng.normal(size=(k, d)), L)
+    theta = T.pack_parameters(*_random_factors(k, d, rng))
     return theta, x, v
 
 
@@ -50,34 +63,59 @@ def _random_theta(k, d, seed=0):
 def test_pack_unpack_round_trip_and_implicit_constraints():
     rng = np.random.default_rng(1)
     k, d = 4, 3
-    priors = rng.dirichlet(np.ones(k))
-    m = rng.normal(size=(k, d))
-    M = rng.normal(size=(k, 2 * d, 2 * d))
-    sigma = M @ np.swapaxes(M, 1, 2) + np.eye(2 * d)
-    L = np.linalg.cholesky(sigma)
-    theta = T.pack_parameters(priors, m, L)
-    assert theta.shape == (k * T.block_size(d),)
-    u = T.unpack_parameters(theta, k, d)
+    priors, m, B, R, S, C = _random_factors(k, d, rng)
+    theta = T.pack_parameters(priors, m, B, R, S, C)
+    assert theta.shape == (k * T.block_size(d),) and T.block_size(3) == 25
+    u = T.unpack_parameters(theta, k, d, MARGIN)
     np.testing.assert_allclose(u.priors, priors, rtol=1e-12)
-    np.testing.assert_allclose(u.sigma, sigma, rtol=1e-12)
-    np.testing.assert_allclose(u.m, m)
-    # velocity mean from b_k = -A_k x*: mu_dx = A (mu_x - x*), A from the covariance blocks
+    for name, M in (("B", B), ("R", R), ("S", S), ("C", C)):
+        np.testing.assert_allclose(getattr(u, name), M)
+    np.testing.assert_allclose(T.pack_parameters(u.priors, u.m, u.B, u.R, u.S, u.C), theta)
+    # the joint covariance is SPD and its blocks give back A (4.5) and the Schur complement
+    assert np.linalg.eigvalsh(u.sigma).min() > 0
+    sxx, syx = u.sigma[:, :d, :d], u.sigma[:, d:, :d]
     for i in range(k):
-        A = sigma[i, d:, :d] @ np.linalg.inv(sigma[i, :d, :d])
+        A = syx[i] @ np.linalg.inv(sxx[i])
         np.testing.assert_allclose(u.A[i], A, rtol=1e-9, atol=1e-12)
+        schur = u.sigma[i, d:, d:] - syx[i] @ np.linalg.solve(sxx[i], syx[i].T)
+        np.testing.assert_allclose(schur, C[i] @ C[i].T, rtol=1e-9, atol=1e-12)
+        # velocity mean from b_k = -A_k x*: mu_dx = A (mu_x - x*)
         np.testing.assert_allclose(u.means[i, d:], A @ m[i], rtol=1e-9, atol=1e-12)
     # log-priors are recovered by softmax: a shift of all of them changes nothing
     shifted = theta.reshape(k, -1).copy()
     shifted[:, 0] += 3.0
-    np.testing.assert_allclose(T.unpack_parameters(shifted.ravel(), k, d).priors, priors)
+    np.testing.assert_allclose(T.unpack_parameters(shifted.ravel(), k, d, MARGIN).priors, priors)
+
+
+def test_stability_holds_by_construction_for_any_parameters():
+    rng = np.random.default_rng(2)
+    for d in (2, 3):
+        theta = 5.0 * rng.normal(size=50 * T.block_size(d))  # wild values, 50 Gaussians
+        u = T.unpack_parameters(theta, 50, d, MARGIN)
+        lam = np.linalg.eigvalsh(u.A + np.swapaxes(u.A, 1, 2))
+        assert lam.max() <= -MARGIN * (1 - 1e-12)
+        assert T.model_stability_margin(u.A) < 0
+    # and every A whose symmetric part is <= -margin/2 is reached (through initial_theta)
+    A = np.array([[[-2.0, 3.0], [-1.0, -1.5]]])
+    assert np.linalg.eigvalsh(A[0] + A[0].T).max() < -MARGIN
+    sxx = np.array([[[0.5, 0.1], [0.1, 0.3]]])
+    lam = 0.2 * np.eye(2)[None]
+    cov = np.block([[sxx, sxx @ np.swapaxes(A, 1, 2)], [A @ sxx, A @ sxx @ A[0].T + lam]])
+    gmm = T.GaussianMixtureParams(np.ones(1), np.zeros((1, 4)), cov)
+    u = T.unpack_parameters(T.initial_theta(gmm, np.zeros(2), MARGIN), 1, 2, MARGIN)
+    np.testing.assert_allclose(u.A, A, atol=1e-12)
+    np.testing.assert_allclose(u.sigma, cov, atol=1e-12)
 
 
 def test_unpack_rejects_bad_theta():
     with pytest.raises(ValueError, match="shape"):
-        T.unpack_parameters(np.zeros(5), 2, 2)
+        T.unpack_parameters(np.zeros(5), 2, 2, MARGIN)
     theta = np.full(2 * T.block_size(2), np.nan)
     with pytest.raises(ValueError, match="NaN"):
-        T.unpack_parameters(theta, 2, 2)
+        T.unpack_parameters(theta, 2, 2, MARGIN)
+    with pytest.raises(ValueError, match="triangular"):
+        T.pack_parameters(np.ones(1), np.zeros((1, 2)), np.ones((1, 2, 2)), np.eye(2)[None],
+                          np.zeros((1, 2, 2)), np.eye(2)[None])
 
 
 # ---------------------------------------------------------------- gradients
@@ -88,8 +126,8 @@ def test_unpack_rejects_bad_theta():
 def test_objective_gradient_matches_central_differences(objective, dim):
     fun = T.likelihood_objective if objective == "likelihood" else T.mse_objective
     theta, x, v = _random_theta(3, dim, seed=dim)
-    value, grad = fun(theta, x, v, 3)
-    num = _fd_jacobian(lambda t: fun(t, x, v, 3)[0], theta)
+    value, grad = fun(theta, x, v, 3, MARGIN)
+    num = _fd_jacobian(lambda t: fun(t, x, v, 3, MARGIN)[0], theta)
     assert np.isfinite(value)
     np.testing.assert_allclose(grad, num, rtol=1e-5, atol=1e-6 * np.abs(num).max())
 
@@ -98,18 +136,18 @@ def test_likelihood_value_matches_scipy_mixture_density():
     from scipy.stats import multivariate_normal
 
     theta, x, v = _random_theta(3, 2, seed=5)
-    u = T.unpack_parameters(theta, 3, 2)
+    u = T.unpack_parameters(theta, 3, 2, MARGIN)
     z = np.hstack([x, v])
     dens = sum(
         u.priors[i] * multivariate_normal(u.means[i], u.sigma[i]).pdf(z) for i in range(3)
     )
-    value, _ = T.likelihood_objective(theta, x, v, 3)
+    value, _ = T.likelihood_objective(theta, x, v, 3, MARGIN)
     np.testing.assert_allclose(value, -np.mean(np.log(dens)), rtol=1e-10)
 
 
 def test_mse_value_matches_a_loop_over_points():
     theta, x, v = _random_theta(3, 2, seed=6)
-    u = T.unpack_parameters(theta, 3, 2)
+    u = T.unpack_parameters(theta, 3, 2, MARGIN)
     err = 0.0
     for xn, vn in zip(x, v, strict=True):
         dens = np.array(
@@ -123,30 +161,17 @@ def test_mse_value_matches_a_loop_over_points():
         h = dens / dens.sum()
         f = sum(h[i] * u.A[i] @ xn for i in range(3))
         err += np.sum((f - vn) ** 2)
-    value, _ = T.mse_objective(theta, x, v, 3)
+    value, _ = T.mse_objective(theta, x, v, 3, MARGIN)
     np.testing.assert_allclose(value, err / len(x), rtol=1e-10)
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_stability_constraint_values_and_jacobian(dim):
-    theta, _, _ = _random_theta(2, dim, seed=7)
-    p = T.block_size(dim)
-    vech_l = theta[1 + dim : p]
-    lam, jac = T.stability_constraint(vech_l)
-    u = T.unpack_parameters(theta, 2, dim)
-    np.testing.assert_allclose(lam, np.linalg.eigvalsh(u.A[0] + u.A[0].T), rtol=1e-10)
-    num = _fd_jacobian(lambda t: T.stability_constraint(t)[0], vech_l)
-    np.testing.assert_allclose(jac, num, rtol=1e-5, atol=1e-7)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_eigenvalue_bound_constraint_values_and_jacobian(dim):
     theta, _, _ = _random_theta(2, dim, seed=8)
     p = T.block_size(dim)
-    nb = dim * (dim + 1) // 2
-    vech_b = theta[p + 1 + dim : p + 1 + dim + nb]  # second Gaussian's B
+    vech_b = theta[p:][T._offsets(dim)["B"]]  # second Gaussian's B
     lam, jac = T.eigenvalue_bound_constraint(vech_b)
-    u = T.unpack_parameters(theta, 2, dim)
+    u = T.unpack_parameters(theta, 2, dim, MARGIN)
     np.testing.assert_allclose(lam, np.linalg.eigvalsh(u.sigma[1, :dim, :dim]), rtol=1e-10)
     num = _fd_jacobian(lambda t: T.eigenvalue_bound_constraint(t)[0], vech_b)
     np.testing.assert_allclose(jac, num, rtol=1e-6, atol=1e-8)
@@ -160,7 +185,7 @@ def test_make_feasible_gives_stable_bounded_positive_definite_mixture():
     x_star = np.array([0.5, -0.2, 0.1])
     gmm = fit_initial_gmm(x, v, 4)
     bounds = (0.05, 5.0)
-    g = T.make_feasible(gmm, x_star, margin=0.01, eigenvalue_bounds=bounds)
+    g = T.make_feasible(gmm, x_star, margin=0.01, eigenvalue_bounds=bounds, x=x, x_dot=v)
     d = 3
     assert np.all(np.linalg.eigvalsh(g.covariances) > 0)
     A = np.linalg.solve(g.covariances[:, :d, :d], g.covariances[:, :d, d:]).transpose(0, 2, 1)
