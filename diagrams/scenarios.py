@@ -262,3 +262,65 @@ def run_scenario(
     metrics = summarize(run, target, start, scenario.duration)
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)
+
+
+def random_start_offsets(
+    n: int, rng: np.random.Generator, demos_x0: np.ndarray, margin: float = 0.05
+):
+    """``n`` start offsets (n, 3) drawn uniformly in the box spanned by the demonstrations'
+    start offsets ``demos_x0`` (robot frame, relative to the target), grown by ``margin`` m."""
+    lo = demos_x0.min(axis=0) - margin
+    hi = demos_x0.max(axis=0) + margin
+    return rng.uniform(lo, hi, size=(n, 3))
+
+
+def random_start_study(
+    seds,
+    n: int = 200,
+    seed: int = 0,
+    config: ReachingConfig | None = None,
+    duration: float = 4.0,
+    progress=None,
+) -> dict:
+    """Reach from ``n`` random arm configurations in the workspace; every run must converge.
+
+    Start TCP positions are drawn in the box of the synthetic demonstrations'
+    starts (grown by 5 cm); the arm configuration for each is the
+    inverse-kinematics solution nearest the nominal posture (unreachable
+    draws are replaced).  Returns the worst final error, the worst
+    convergence time and the per-run values.
+    """
+    from seds_drake.data import synthetic_reaching
+
+    config = config or ReachingConfig(scale=2.0, reference_orders=3)
+    rng = np.random.default_rng(seed)
+    demo_starts = np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
+    reaching = build_reaching_diagram(config, seds)
+    origin = robot_frame_origin(reaching.arm)
+    target = np.asarray(TARGET) + origin
+    finals, times, starts = [], [], []
+    while len(finals) < n:
+        offset = random_start_offsets(1, rng, demo_starts)[0]
+        try:
+            q0 = solve_configuration(reaching.arm, target + offset)
+        except ValueError:
+            continue
+        run = simulate_reaching(reaching, q0, target, duration)
+        finals.append(rm.final_error(run["tcp_position"], target))
+        times.append(
+            rm.convergence_time(run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M)
+        )
+        starts.append(offset)
+        if progress is not None:
+            progress(len(finals), n)
+    finals_a, times_a = np.array(finals), np.array(times)
+    return {
+        "n_runs": n,
+        "converged": int(np.sum(finals_a < CONVERGENCE_TOLERANCE_M)),
+        "worst_final_error_m": float(finals_a.max()),
+        "worst_convergence_time_s": float(times_a.max()),
+        "median_convergence_time_s": float(np.median(times_a)),
+        "final_errors_m": finals_a.tolist(),
+        "convergence_times_s": times_a.tolist(),
+        "start_offsets_m": np.array(starts).tolist(),
+    }

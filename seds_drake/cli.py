@@ -17,6 +17,7 @@ COMMANDS: tuple[str, ...] = (
     "train",
     "scenario",
     "draw_diagram",
+    "random_starts",
     "plot_data",
     "sweep",
     "jerk_spikes",
