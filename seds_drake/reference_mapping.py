@@ -11,6 +11,10 @@ the ESP controller wants joint references.  This module holds the math of
 - the null-space terms (5.3), extended to snap;
 - the null-space PD (5.6).
 
+With numba installed the inverse derivatives and the mapping run as compiled
+kernels (``COMPILED``; one Cholesky factor of ``Z`` for all orders); the
+numpy functions are their reference and the fallback.
+
 Time derivatives of J enter as a sequence ``[J, J', J'', J''']``; they are
 derivatives along the *measured* link motion (see
 :mod:`seds_drake.kinematics`).  Matrices are ``(m, n)`` with ``m = 3``
