@@ -324,3 +324,65 @@ def random_start_study(
         "convergence_times_s": times_a.tolist(),
         "start_offsets_m": np.array(starts).tolist(),
     }
+
+
+#: Default unmodelled link friction for the steady-state study: viscous N m s/rad and
+#: Coulomb N m per joint (of the order of a harmonic drive's, off everywhere else).
+STEADY_STATE_FRICTION = (0.5, 1.0)
+
+
+def steady_state_study(
+    seds,
+    scales=(1.0, 2.0, 3.0, 4.0, 5.0),
+    reference_orders=(1, 3),
+    friction: tuple[float, float] = STEADY_STATE_FRICTION,
+    duration: float = 6.0,
+    start_offset=DEFAULT_START_OFFSET,
+    progress=None,
+) -> list[dict]:
+    """Final distance to the target against the scale factor (thesis Table 5.1).
+
+    With unmodelled joint friction (viscous, Coulomb) the velocity-level
+    references stop pulling once ``scale * f(xi)`` is too small to overcome
+    it, so the remaining error should shrink roughly like 1/scale (5.3.7).
+    Set ``friction=(0, 0)`` to see the frictionless case.
+    """
+    rows = []
+    total = len(scales) * len(reference_orders)
+    for scale in scales:
+        for orders in reference_orders:
+            config = ReachingConfig(
+                scale=float(scale),
+                reference_orders=int(orders),
+                link_viscous_friction=friction[0],
+                link_coulomb_friction=friction[1],
+            )
+            scenario = Scenario(
+                f"steady_state_s{scale:g}_o{orders}",
+                "steady-state error study",
+                config,
+                duration=duration,
+                start_offset=tuple(start_offset),
+            )
+            result = run_scenario(scenario, seds)
+            rows.append(
+                {
+                    "scale": float(scale),
+                    "reference": ", ".join(("vel", "acc", "jerk", "snap")[:orders]),
+                    "steady_state_error_m": result.metrics["final_error_m"],
+                    "finite": result.metrics["finite"],
+                }
+            )
+            if progress is not None:
+                progress(len(rows), total)
+    return rows
+
+
+def format_steady_state(rows: list[dict]) -> str:
+    """Rows of :func:`steady_state_study` as a table like the thesis's Table 5.1."""
+    lines = [f"{'Scaling':>8}  {'Reference Signal':<18}{'Steady State Error in cm':>26}"]
+    for r in rows:
+        lines.append(
+            f"{r['scale']:>8g}  {r['reference']:<18}{100 * r['steady_state_error_m']:>26.2f}"
+        )
+    return "\n".join(lines)

@@ -18,6 +18,7 @@ COMMANDS: tuple[str, ...] = (
     "scenario",
     "draw_diagram",
     "random_starts",
+    "steady_state",
     "plot_data",
     "sweep",
     "jerk_spikes",
