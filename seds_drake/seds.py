@@ -91,7 +91,7 @@ class SEDS:
         Lower/upper bounds on the eigenvalues of each position covariance
         (4.33)-(4.37), or None for no bounds.
     solver : str
-        Nonlinear programming solver used by the training.
+        Nonlinear programming solver used by the training (default IPOPT, chosen by measurement).
     n_restarts : int
         Number of training runs from different initial GMMs.
     max_iterations : int
@@ -130,7 +130,7 @@ class SEDS:
         *,
         objective: str = "likelihood",
         eigenvalue_bounds: tuple[float | None, float | None] | None = None,
-        solver: str = "nlopt",
+        solver: str = "ipopt",
         n_restarts: int = 1,
         max_iterations: int = 1000,
         tol: float = 1e-8,

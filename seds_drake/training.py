@@ -30,7 +30,11 @@ vector therefore holds, for every Gaussian k, one contiguous block
   (4.17b c).
 
 ``vech`` is the row-major lower triangle (``np.tril_indices``), ``strict`` the
-row-major strict lower triangle.  Without eigenvalue bounds the program is
+row-major strict lower triangle.  The diagonals of B_k and C_k are stored as
+logarithms: the factors are then the unique Cholesky factors, never
+singular, and the log-determinant terms of the likelihood, whose curvature
+in B_ii is 1/B_ii^2, become linear; this conditioning matters to the
+quasi-Newton solvers.  Without eigenvalue bounds the program is
 unconstrained; with bounds only the 2 d K constraints (4.33)-(4.34) on the
 eigenvalues of ``B_k B_k^T`` remain, each bound to its own B_k, with the
 gradient (4.37).
@@ -95,6 +99,34 @@ def _tri_from_vech(v: np.ndarray, d: int, strict: bool = False) -> np.ndarray:
     rows, cols = np.tril_indices(d, -1 if strict else 0)
     out[:, rows, cols] = v
     return out
+
+
+def _chol_from_vech(v: np.ndarray, d: int) -> np.ndarray:
+    """(K, n) -> (K, d, d) Cholesky factors whose diagonal is stored as its logarithm."""
+    L = _tri_from_vech(v, d)
+    idx = np.arange(d)
+    L[:, idx, idx] = np.exp(L[:, idx, idx])
+    return L
+
+
+def _chol_vech(L: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`_chol_from_vech`: (K, d, d) with positive diagonal -> (K, n)."""
+    d = L.shape[-1]
+    idx = np.arange(d)
+    diag = L[..., idx, idx]
+    if np.any(~(diag > 0)):
+        raise ValueError("Cholesky factors B and C must have a positive diagonal")
+    M = np.array(L, dtype=float, copy=True)
+    M[..., idx, idx] = np.log(diag)
+    return _vech(M)
+
+
+def _chol_grad(G: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """Gradient (K, d, d) wrt L -> wrt the stored entries (log-diagonal chain dL_ii = L_ii)."""
+    G = np.array(G, dtype=float, copy=True)
+    idx = np.arange(L.shape[-1])
+    G[..., idx, idx] *= L[..., idx, idx]
+    return _vech(G)
 
 
 def _vech(M: np.ndarray, strict: bool = False) -> np.ndarray:
@@ -167,10 +199,10 @@ def _split(theta, n_components: int, dim: int, margin: float):
     o = _offsets(d)
     log_priors = blocks[:, 0].copy()
     m = blocks[:, o["m"]].copy()
-    B = _tri_from_vech(blocks[:, o["B"]], d)
+    B = _chol_from_vech(blocks[:, o["B"]], d)
     R = _tri_from_vech(blocks[:, o["R"]], d)
     S = _tri_from_vech(blocks[:, o["S"]], d, strict=True)
-    C = _tri_from_vech(blocks[:, o["C"]], d)
+    C = _chol_from_vech(blocks[:, o["C"]], d)
     return log_priors, m, B, R, S, C
 
 
@@ -235,7 +267,7 @@ def pack_parameters(priors, m, B, R, S, C) -> np.ndarray:
         if not np.allclose(M, np.tril(M, -1 if strict else 0)):
             kind = "strictly lower" if strict else "lower"
             raise ValueError(f"{name} must be {kind} triangular")
-        mats[name] = _vech(M, strict)
+        mats[name] = _chol_vech(M) if name in "BC" else _vech(M, strict)
     blocks = np.concatenate(
         [np.log(priors)[:, None], m, mats["B"], mats["R"], mats["S"], mats["C"]], axis=1
     )
@@ -257,7 +289,7 @@ def _check_data(xi, xi_dot):
     return xi, xi_dot
 
 
-def _grad_from_factors(n_comp, d, g_p, g_m, g_B, g_A, g_C, R) -> np.ndarray:
+def _grad_from_factors(n_comp, d, g_p, g_m, g_B, g_A, g_C, R, B, C) -> np.ndarray:
     """Assemble the theta gradient; dA/dR and dA/dS by the chain rule of :func:`stable_matrix`.
 
     <G, dA> with dA = -(dR R^T + R dR^T) + dS - dS^T gives
@@ -266,7 +298,9 @@ def _grad_from_factors(n_comp, d, g_p, g_m, g_B, g_A, g_C, R) -> np.ndarray:
     g_R = -(g_A + np.swapaxes(g_A, 1, 2)) @ R
     g_S = g_A - np.swapaxes(g_A, 1, 2)
     blocks = np.concatenate(
-        [g_p[:, None], g_m, _vech(g_B), _vech(g_R), _vech(g_S, strict=True), _vech(g_C)], axis=1
+        [g_p[:, None], g_m, _chol_grad(g_B, B), _vech(g_R), _vech(g_S, strict=True),
+         _chol_grad(g_C, C)],
+        axis=1,
     )
     return blocks.ravel()
 
@@ -413,7 +447,7 @@ def likelihood_objective(
     g_C = Li @ E @ Li @ C
     idx = np.arange(d)
     g_C[:, idx, idx] -= G0[:, None] / C[:, idx, idx]
-    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, g_C, R)
+    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, g_C, R, B, C)
 
 
 def mse_objective(
@@ -450,7 +484,7 @@ def mse_objective(
     G0 = om.sum(axis=0)
     g_p = G0 - np.exp(lp) * G0.sum()
     g_m, g_B = _position_grads(G, gx, G0, m, B, P)
-    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, np.zeros_like(C), R)
+    return value, _grad_from_factors(k, d, g_p, g_m, g_B, g_A, np.zeros_like(C), R, B, C)
 
 
 # --------------------------------------------------------------------------
@@ -469,12 +503,14 @@ def eigenvalue_bound_constraint(vech_b) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues of Sigma_xx = B B^T for one Gaussian and their Jacobian, (4.33)-(4.37).
 
     The constraints are ``alpha <= lambda_i <= beta``; the gradient is (4.37),
-    ``d lambda_i / d B_mn = v_i^T (J_mn B^T + B J_mn^T) v_i = 2 (v_i v_i^T B)_mn``.
+    ``d lambda_i / d B_mn = v_i^T (J_mn B^T + B J_mn^T) v_i = 2 (v_i v_i^T B)_mn``,
+    times ``B_mm`` for the log-stored diagonal entries.
 
     Parameters
     ----------
     vech_b : array of shape (d(d+1)/2,)
-        Row-major lower triangle of B = chol(Sigma_xx).
+        Row-major lower triangle of B = chol(Sigma_xx), its diagonal stored
+        as logarithms (as in the decision vector).
 
     Returns
     -------
@@ -484,11 +520,22 @@ def eigenvalue_bound_constraint(vech_b) -> tuple[np.ndarray, np.ndarray]:
     vech_b = np.asarray(vech_b, dtype=float)
     if vech_b.ndim != 1 or not np.all(np.isfinite(vech_b)):
         raise ValueError("vech_b must be a finite 1-D array")
-    d = _dim_from_vech(vech_b.size)
-    B = _tri_from_vech(vech_b[None, :], d)[0]
+    return _eig_bound_values(vech_b, _dim_from_vech(vech_b.size))
+
+
+def _eig_bound_values(vech_b: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    # Called once per Gaussian per solver iteration: tiny arrays, so the
+    # numpy call overhead, not the arithmetic, is what costs.
+    rows, cols = np.tril_indices(d)
+    diag = rows == cols
+    B = np.zeros((d, d))
+    B[rows, cols] = np.where(diag, np.exp(vech_b), vech_b)
     lam, V = np.linalg.eigh(B @ B.T)
-    G = 2.0 * np.einsum("ji,ki->ijk", V, V) @ B  # (d, d, d): 2 v_i v_i^T B
-    return lam, _vech(G)
+    # d lambda_i / d B = 2 v_i v_i^T B, read at the stored entries
+    VB = V.T @ B  # row i: v_i^T B
+    jac = 2.0 * V.T[:, rows] * VB[:, cols]
+    jac[:, diag] *= B[rows[diag], cols[diag]]
+    return lam, jac
 
 
 def model_stability_margin(A) -> float:
@@ -833,6 +880,11 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
             "print_level": 0,
             "mu_strategy": "adaptive",
             "limited_memory_max_history": 20,
+            # Scaling the L-BFGS start by s^T y / s^T s (instead of the default
+            # s^T y / y^T y) took the line search from ~7 trial points per
+            # iteration to ~1 and the K = 35 objective from 2.9 to 1.0 in
+            # the same 1500 iterations (seds-drake bench training).
+            "limited_memory_initialization": "scalar2",
         }
     elif solver == "snopt":
         s = SnoptSolver()
@@ -849,7 +901,7 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
     else:
         s = NloptSolver()
         values = {
-            NloptSolver.AlgorithmName(): "LD_MMA",
+            NloptSolver.AlgorithmName(): "LD_SLSQP",
             NloptSolver.MaxEvalName(): int(max_iterations),
             NloptSolver.XRelativeToleranceName(): float(tol),
             NloptSolver.ConstraintToleranceName(): 1e-9,
@@ -952,7 +1004,7 @@ def solve_program(
         span = beta - alpha
         lo = np.full(d, alpha + _TIGHTEN * span)
         hi = np.full(d, beta - _TIGHTEN * span)
-        wrapped = _autodiff_wrap(eigenvalue_bound_constraint, scalar=False)
+        wrapped = _autodiff_wrap(lambda vb: _eig_bound_values(vb, d), scalar=False)
         for i in range(k):
             prog.AddConstraint(wrapped, lo, hi, z[i * p : (i + 1) * p][o["B"]])
     prog.SetInitialGuess(z, theta0)
@@ -976,6 +1028,18 @@ def solve_program(
         fallback = (
             f"solver result infeasible (violation {viol:.3g}); best feasible iterate returned"
         )
+        repaired = _clip_into_bounds(theta, k, d, bounds) if np.isfinite(value) else None
+        if repaired is not None:
+            # An interior-point iterate stopped early is typically just outside
+            # the eigenvalue bounds; clipping Sigma_xx's eigenvalues into them
+            # is a feasible point close to it.
+            rv = fun(repaired)[0]
+            if violation(repaired) <= 0 and rv < tracker.best_value:
+                tracker.best_theta, tracker.best_value = repaired, rv
+                fallback = (
+                    f"solver result infeasible (violation {viol:.3g}); its Sigma_xx "
+                    "eigenvalues clipped into the bounds"
+                )
     elif not ok:
         fallback = "solver stopped early; best of its result and the feasible iterates returned"
     if not feasible or tracker.best_value < value:
@@ -1001,6 +1065,22 @@ def solve_program(
         "fallback": fallback,
     }
     return theta, info
+
+
+def _clip_into_bounds(theta, k: int, d: int, bounds) -> np.ndarray | None:
+    """theta with every Sigma_xx^k's eigenvalues clipped into (alpha, beta), or None."""
+    if bounds is None:
+        return None
+    alpha, beta = bounds
+    span = beta - alpha
+    blocks = np.array(theta, dtype=float).reshape(k, -1)
+    o = _offsets(d)
+    B = _chol_from_vech(blocks[:, o["B"]], d)
+    lam, V = np.linalg.eigh(B @ np.swapaxes(B, 1, 2))
+    lam = np.clip(lam, alpha + 10 * _TIGHTEN * span, beta - 10 * _TIGHTEN * span)
+    sxx = (V * lam[:, None, :]) @ np.swapaxes(V, 1, 2)
+    blocks[:, o["B"]] = _chol_vech(np.linalg.cholesky(0.5 * (sxx + np.swapaxes(sxx, 1, 2))))
+    return blocks.ravel()
 
 
 def _one_restart(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
@@ -1088,14 +1168,21 @@ def fit_seds(
     eigenvalue_bounds : (alpha, beta) or None
         Bounds on the eigenvalues of every Sigma_xx, data units squared;
         0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha.
-    solver : {"nlopt", "ipopt", "snopt"}
-        NLopt's SLSQP is the default: on the benchmark (``seds-drake bench
-        training``) it converged fastest and always feasibly; IPOPT (L-BFGS)
-        and SNOPT wander outside the stability constraints on this problem.
+    solver : {"ipopt", "nlopt", "snopt"}
+        IPOPT (limited-memory BFGS) is the default: on ``seds-drake bench
+        training`` (synthetic set, alpha = 1e-3) it was the only solver whose
+        iterations stay cheap at K = 35 (~40 ms against 100-330 ms for
+        SNOPT and NLopt's dense SLSQP) and it reached the lowest objective
+        there in the time budget.  At small K NLopt's SLSQP converges to a
+        lower objective in a few seconds; pass ``solver="nlopt"`` there.
     n_restarts : int
         Number of initialisations; the best is kept (the thesis used 4).
     max_iterations : int
-        Solver iteration limit (SNOPT major iterations, NLopt evaluations).
+        Solver iteration limit (IPOPT iterations, SNOPT major iterations,
+        NLopt evaluations).  IPOPT rarely meets ``tol`` before it: the
+        likelihood keeps improving slowly, and without eigenvalue bounds it
+        is unbounded below (covariances collapse onto the demonstrations),
+        so the limit is what sets the training time.
     tol : float
         Optimality tolerance of the solver.
     random_state : int or None

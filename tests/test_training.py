@@ -337,3 +337,78 @@ def test_bad_data_raise():
         T.fit_seds(bad, v, n_components=2)
     with pytest.raises(ValueError, match="same shape"):
         T.fit_seds(x[:-1], v, n_components=2)
+
+
+def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypatch):
+    d = 2
+    bounds = (0.02, 2.0)
+
+    class _Result:
+        def __init__(self, x0):
+            # the start with every Sigma_xx scaled past the upper bound
+            blocks = np.array(x0).reshape(-1, T.block_size(d))
+            sl = T._offsets(d)["B"]
+            B = T._chol_from_vech(blocks[:, sl], d) * 30.0
+            blocks[:, sl] = T._chol_vech(B)
+            self.x = blocks.ravel()
+
+        def is_success(self):
+            return False
+
+        def GetSolution(self, z):
+            return self.x
+
+        def get_solver_details(self):
+            return type("D", (), {"status": -1})()
+
+    class _Solver:
+        def Solve(self, prog, x0, opts):
+            return _Result(x0)
+
+    monkeypatch.setattr(T, "_solver_and_options", lambda *a, **k: (_Solver(), None))
+    x, v, _, _ = _demo_data(dim=2, seed=9)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        res = T.fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=bounds)
+    info = res.info["restarts"][0]
+    lam = np.linalg.eigvalsh(res.covariances[:, :2, :2])
+    assert lam.min() >= bounds[0] and lam.max() <= bounds[1]
+    assert SEDS.from_gmm(res.priors, res.means, res.covariances).stability_margin() < 0
+    assert "infeasible" in info["fallback"]
+    # the clipped point: every Sigma_xx eigenvalue in the bounds, eigenvectors and
+    # all other parameters unchanged
+    theta = _Result(T.initial_theta(T.make_feasible(fit_initial_gmm(x, v, 2), np.zeros(2),
+                                                    eigenvalue_bounds=bounds), np.zeros(2),
+                                    T.DEFAULT_MARGIN)).x
+    clipped = T._clip_into_bounds(theta, 2, d, bounds)
+    u0 = T.unpack_parameters(theta, 2, d, T.DEFAULT_MARGIN)
+    u1 = T.unpack_parameters(clipped, 2, d, T.DEFAULT_MARGIN)
+    for s0, s1 in zip(u0.sigma_xx, u1.sigma_xx, strict=True):
+        l0, v0 = np.linalg.eigh(s0)
+        l1 = np.linalg.eigvalsh(s1)
+        assert l1.min() >= bounds[0] and l1.max() <= bounds[1]
+        np.testing.assert_allclose(s1, (v0 * np.clip(l0, *bounds)) @ v0.T, rtol=1e-4, atol=1e-9)
+    np.testing.assert_allclose(u1.A, u0.A)
+    np.testing.assert_allclose(u1.lam, u0.lam)
+    assert any("restart 1" in str(w.message) for w in caught)
+
+
+def test_autodiff_wrapper_identity_seed_shortcut_matches_the_full_chain():
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+    theta, x, v = _random_theta(2, 2, seed=10)
+
+    def fun(t):
+        return T.likelihood_objective(t, x, v, 2, MARGIN)
+
+    seeded = InitializeAutoDiff(theta).ravel()
+    assert T._is_identity_seed(seeded)
+    M = np.random.default_rng(0).normal(size=(theta.size, 3))
+    other = InitializeAutoDiff(theta, M).ravel()  # gradients wrt 3 other variables
+    assert not T._is_identity_seed(other)
+    for z in (seeded, other):
+        fast = T._autodiff_wrap(fun, scalar=True, assume_seed=True)(z)
+        full = T._autodiff_wrap(fun, scalar=True)(z)
+        np.testing.assert_allclose(fast.derivatives(), full.derivatives(), rtol=1e-12)
+        np.testing.assert_allclose(full.derivatives(), fun(theta)[1] @ ExtractGradient(z))
+    assert T._autodiff_wrap(fun, scalar=True)(theta) == fun(theta)[0]
