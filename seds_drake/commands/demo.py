@@ -27,6 +27,8 @@ class DemoContext:
     seed: int = 0
     components: int = 10
     max_iterations: int = 1000
+    objective: str = "mse"
+    solver: str = "snopt"
     replay: bool = True
     scenarios: tuple[str, ...] = ("fast_velocity_only", "fast_all", "fast_snap")
     model: Any = None
@@ -80,13 +82,15 @@ def stage_train(ctx: DemoContext) -> None:
             n_components=ctx.components,
             eigenvalue_bounds=(constants.EIGENVALUE_LOWER_M2, constants.EIGENVALUE_UPPER_M2),
             max_iterations=ctx.max_iterations,
+            objective=ctx.objective,
+            solver=ctx.solver,
             random_state=ctx.seed,
         ).fit(ctx.dataset.x, ctx.dataset.x_dot)
     elapsed = time.perf_counter() - start
     ds = ctx.dataset
     pred = ctx.model.predict(ds.x)
     ctx.summary["model"] = (
-        f"SEDS K={ctx.components}, eigenvalue bounds "
+        f"SEDS K={ctx.components} ({ctx.objective} objective, {ctx.solver}), eigenvalue bounds "
         f"[{constants.EIGENVALUE_LOWER_M2:g}, {constants.EIGENVALUE_UPPER_M2:g}] m^2, "
         f"trained in {elapsed:.1f} s, stability margin {ctx.model.stability_margin():.2e}"
     )
@@ -205,6 +209,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=1000,
         help="solver iteration limit for training (default 1000)",
+    )
+    parser.add_argument(
+        "--objective",
+        choices=("mse", "likelihood"),
+        default="mse",
+        help="training objective (default mse: see README, Training)",
+    )
+    parser.add_argument(
+        "--solver",
+        choices=("snopt", "ipopt", "nlopt"),
+        default="snopt",
+        help="training solver (default snopt)",
     )
     parser.add_argument("--no-replay", action="store_true", help="skip the Meshcat HTML replay")
     parser.add_argument(

@@ -1,0 +1,107 @@
+"""Integration tests of the closed-loop reaching diagram and the thesis's scenarios (short runs)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from seds_drake.diagrams.reaching import (
+    Event,
+    ReachingConfig,
+    build_reaching_diagram,
+    simulate_reaching,
+)
+from seds_drake.diagrams.scenarios import (
+    CONVERGENCE_TOLERANCE_M,
+    SCENARIOS,
+    get_scenario,
+    grasp_closure,
+    run_scenario,
+)
+
+from seds_drake.data import preprocess, synthetic_reaching
+from seds_drake.seds import SEDS
+
+
+@pytest.fixture(scope="module")
+def seds_model():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+        model = SEDS(n_components=6, max_iterations=300, eigenvalue_bounds=(1e-3, 1e-1)).fit(
+            ds.x, ds.x_dot
+        )
+    assert model.stability_margin() < 0
+    return model
+
+
+@pytest.fixture(scope="module")
+def fast_runs(seds_model):
+    return {name: run_scenario(name, seds_model) for name in ("fast_velocity_only", "fast_all")}
+
+
+def test_fast_reach_converges_without_nan(fast_runs):
+    for name, result in fast_runs.items():
+        m = result.metrics
+        assert m["finite"], name
+        assert m["final_error_m"] < CONVERGENCE_TOLERANCE_M, (name, m["final_error_m"])
+        assert np.isfinite(m["convergence_time_s"]), name
+        assert m["peak_tcp_speed_m_s"] > 0.5, (name, m["peak_tcp_speed_m_s"])
+
+
+def test_full_references_overshoot_less_than_velocity_only(fast_runs):
+    vel = max(fast_runs["fast_velocity_only"].metrics["overshoot_m"])
+    full = max(fast_runs["fast_all"].metrics["overshoot_m"])
+    assert full < vel, (full, vel)
+
+
+def test_full_references_track_joint_velocity_better(fast_runs):
+    vel = fast_runs["fast_velocity_only"].metrics
+    full = fast_runs["fast_all"].metrics
+    assert full["joint_acceleration_rms_error"] < vel["joint_acceleration_rms_error"]
+
+
+def test_target_moved_mid_run_is_reached(seds_model):
+    result = run_scenario("perturb_z", seds_model)
+    final_target = result.run.final_target
+    assert not np.allclose(final_target, result.target_world)
+    assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
+
+
+def test_push_is_rejected(seds_model):
+    result = run_scenario("push", seds_model)
+    run = result.run
+    push_time = get_scenario("push").events[0].time
+    err = np.linalg.norm(run["tcp_position"] - result.target_world, axis=1)
+    after = run.t > push_time
+    assert err[after].max() > 2 * err[run.t <= push_time][-1], "the push did not move the hand"
+    assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
+
+
+def test_grasp_closure_signal():
+    np.testing.assert_allclose(grasp_closure([1.0, 0.15, 0.08, 0.01, 0.0]), [0, 0, 0.5, 1, 1])
+
+
+def test_scenarios_are_valid_data():
+    assert {"unscaled", "fast_velocity_only", "fast_all", "fast_snap", "push"} <= set(SCENARIOS)
+    for s in SCENARIOS.values():
+        assert s.duration > 0 and len(s.start_offset) == 3
+    with pytest.raises(ValueError, match="unknown scenario"):
+        get_scenario("nope")
+
+
+def test_bad_configuration_and_inputs(seds_model):
+    with pytest.raises(ValueError, match="reference_orders"):
+        ReachingConfig(reference_orders=5)
+    with pytest.raises(ValueError, match="7-DoF"):
+        ReachingConfig(n_dof=5, orientation=True)
+    with pytest.raises(ValueError, match="scale"):
+        ReachingConfig(scale=0.0)
+    with pytest.raises(ValueError, match="kind"):
+        Event(0.1, "teleport", (0.0, 0.0, 0.0))
+    reaching = build_reaching_diagram(ReachingConfig(), seds_model)
+    with pytest.raises(ValueError, match="q0"):
+        simulate_reaching(reaching, np.zeros(3), np.zeros(3), 0.1)
+    with pytest.raises(ValueError, match="target_position"):
+        simulate_reaching(reaching, np.zeros(5), [np.nan, 0, 0], 0.1)
