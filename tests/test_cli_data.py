@@ -37,13 +37,29 @@ def test_plot_data_unknown_shape_is_an_error(tmp_path, lasa_dir, capsys):
 
 
 def test_demo_command(tmp_path, capsys):
+    import json
+
     out = tmp_path / "report"
-    assert main(["demo", "--out", str(out)]) == 0
+    args = ["demo", "--out", str(out), "--components", "4", "--max-iterations", "150",
+            "--scenarios", "fast_velocity_only", "fast_all"]
+    assert main(args) == 0
     text = capsys.readouterr().out
     assert "demonstrations: 17" in text
     tuples = int(text.split("training tuples: ")[1].split()[0])
     assert 5_200 <= tuples <= 5_800
-    assert _is_png(out / "demonstrations_top.png") and _is_png(out / "demonstrations_side.png")
+    for name in ("demonstrations_top", "demonstrations_side", "seds_rollouts", "tcp_scale5",
+                 "joint_errors_scale5"):
+        assert _is_png(out / f"{name}.png"), name
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["scenarios"]) == {"fast_velocity_only", "fast_all"}
+    assert all(m["finite"] for m in metrics["scenarios"].values())
+    assert metrics["summary"]["training"]["stability_margin"] < 0
+    replay = (out / "replay_fast_all.html").read_text()
+    assert "<html" in replay.lower() and len(replay) > 10_000
+    from seds_drake.seds import SEDS
+
+    assert SEDS.load(out / "seds_model.npz").stability_margin() < 0
+    assert "fast_all" in text and "peak speed" in text
 
 
 def test_demo_stages_are_a_list():
