@@ -198,6 +198,111 @@ def test_make_feasible_gives_stable_bounded_positive_definite_mixture():
     np.testing.assert_allclose(g.priors.sum(), 1.0)
 
 
+def test_project_stable_is_the_nearest_matrix_of_the_set():
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(5, 3, 3))
+    P = T.project_stable(A, -0.1)
+    assert np.linalg.eigvalsh(P + P.transpose(0, 2, 1)).max() <= -0.2 + 1e-12
+    np.testing.assert_allclose(T.project_stable(P, -0.1), P, atol=1e-12)  # idempotent
+    # brute force: no random member of the set is closer than the projection
+    for i in range(5):
+        d_best = np.linalg.norm(A[i] - P[i])
+        for _ in range(300):
+            Q = T.project_stable(P[i] + 0.3 * rng.normal(size=(3, 3)), -0.1)
+            assert np.linalg.norm(A[i] - Q) >= d_best - 1e-12
+    with pytest.raises(ValueError, match="square"):
+        T.project_stable(np.ones((2, 3)), -0.1)
+
+
+def _stable_lsq_reference(x, v, w, sym_max, joint):
+    """Same convex problems solved by L-BFGS over the stable-by-construction parameterisation."""
+    from scipy.optimize import minimize
+
+    n, d = x.shape
+    k = w.shape[1]
+    rows, cols = np.tril_indices(d)
+    srows, scols = np.tril_indices(d, -1)
+    nr, ns = len(rows), len(srows)
+
+    def mats(p):
+        p = p.reshape(k, nr + ns)
+        R = np.zeros((k, d, d))
+        S = np.zeros((k, d, d))
+        R[:, rows, cols] = p[:, :nr]
+        S[:, srows, scols] = p[:, nr:]
+        return T.stable_matrix(R, S, -2.0 * sym_max)
+
+    def cost(p):
+        A = mats(p)
+        pred = np.einsum("kij,nj->nki", A, x)  # (N, K, d)
+        if joint:
+            res = np.einsum("nk,nki->ni", w, pred) - v
+            return np.sum(res**2) / n
+        return np.sum(w[:, :, None] * (pred - v[:, None, :]) ** 2) / n
+
+    p0 = np.tile(np.concatenate([np.eye(d)[rows, cols], np.zeros(ns)]), k)
+    best = min((minimize(cost, p0 + 0.1 * j * np.random.default_rng(j).normal(size=p0.size),
+                         method="L-BFGS-B", options={"maxiter": 5000, "gtol": 1e-12})
+                for j in range(3)), key=lambda r: r.fun)
+    return mats(best.x), best.fun
+
+
+@pytest.mark.parametrize("joint", [False, True])
+def test_fit_stable_regressions_matches_an_independent_solver(joint):
+    rng = np.random.default_rng(11)
+    n, d, k = 120, 2, 3
+    x = rng.normal(size=(n, d))
+    # velocities of an unstable linear field: the constraint is active
+    v = x @ np.array([[0.5, 1.0], [-1.5, -0.8]]).T + 0.05 * rng.normal(size=(n, d))
+    w = rng.dirichlet(np.ones(k), size=n)
+    A = T.fit_stable_regressions(x, v, w, -0.05, joint=joint, ridge=0.0, tol=1e-13,
+                                 max_iterations=20000)
+    assert np.linalg.eigvalsh(A + A.transpose(0, 2, 1)).max() <= -0.1 + 1e-10
+    A_ref, c_ref = _stable_lsq_reference(x, v, w, -0.05, joint)
+    pred = np.einsum("kij,nj->nki", A, x)
+    if joint:
+        c = np.sum((np.einsum("nk,nki->ni", w, pred) - v) ** 2) / n
+    else:
+        c = np.sum(w[:, :, None] * (pred - v[:, None, :]) ** 2) / n
+    assert c <= c_ref + 1e-7
+    if not joint:  # strictly convex per Gaussian: the minimiser is unique
+        np.testing.assert_allclose(A, A_ref, atol=1e-3)
+
+
+def test_fit_stable_regressions_is_weighted_least_squares_when_unconstrained():
+    rng = np.random.default_rng(12)
+    x = rng.normal(size=(200, 3))
+    A_true = -np.eye(3) + 0.3 * np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 0.0]])
+    v = x @ A_true.T + 0.01 * rng.normal(size=x.shape)
+    w = rng.random((200, 2))
+    A = T.fit_stable_regressions(x, v, w, -0.01, ridge=0.0, tol=1e-14, max_iterations=20000)
+    for i in range(2):
+        wx = x * w[:, i : i + 1]
+        A_ls = np.linalg.solve(wx.T @ x, wx.T @ v).T
+        np.testing.assert_allclose(A[i], A_ls, atol=1e-8)
+    with pytest.raises(ValueError, match="weights"):
+        T.fit_stable_regressions(x, v, -w, -0.01)
+
+
+def test_refit_start_predicts_far_better_than_the_projected_em_start():
+    # Data of a field with an offset per region (as reaching data): EM's A_k are unstable.
+    x, v, _, _ = _demo_data(dim=2, seed=6)
+    gmm = fit_initial_gmm(x, v, 4)
+    err = {}
+    for reg in ("project", "local", "joint"):
+        g = T.make_feasible(gmm, np.zeros(2), margin=0.01, x=x, x_dot=v, regression=reg)
+        model = SEDS.from_gmm(g.priors, g.means, g.covariances)
+        assert model.stability_margin() < 0
+        err[reg] = np.mean(np.sum((model.predict(x) - v) ** 2, axis=1))
+    # measured: project 0.27, local and joint 0.0016 (mean |v|^2 0.32)
+    assert max(err["local"], err["joint"]) < 0.1 * err["project"]
+    theta = T.feasible_start(x, v, 4, 0, objective="mse", margin=0.01)
+    value = T.mse_objective(theta, x, v, 4, 0.01)[0]
+    assert value <= min(err["local"], err["joint"]) * (1 + 1e-9)
+    with pytest.raises(ValueError, match="regression"):
+        T.make_feasible(gmm, np.zeros(2), regression="nearest")
+
+
 # ---------------------------------------------------------------- training
 
 
