@@ -187,8 +187,25 @@ class ScenarioResult:
     metrics: dict
 
 
-def summarize(run: ReachingRun, target_world, start_world, duration: float) -> dict:
-    """The measures of 5.3 for one run (all SI units)."""
+def target_at(run: ReachingRun, time: float) -> np.ndarray:
+    """The target position (world) in force at ``time`` during ``run``."""
+    current = run.target_history[0][1]
+    for t_change, value in run.target_history:
+        if t_change <= time:
+            current = value
+    return current
+
+
+def summarize(
+    run: ReachingRun, target_world, start_world, duration: float, events: tuple[Event, ...] = ()
+) -> dict:
+    """The measures of 5.3 for one run (all SI units).
+
+    For each event (target move or push) it also reports the largest
+    distance from the target after the event and the recovery time: how
+    long after the event until the hand stays within a quarter of
+    :data:`CONVERGENCE_TOLERANCE_M` of the target.
+    """
     t = run.t
     x = run["tcp_position"]
     final_target = run.final_target
@@ -223,6 +240,15 @@ def summarize(run: ReachingRun, target_world, start_world, duration: float) -> d
         key = f"joint_{name}_reference"
         if key in run.signals:
             out[f"joint_{name}_rms_error"] = float(np.sqrt(np.mean((actual - run[key]) ** 2)))
+    for k, event in enumerate(events):
+        # Reaction to each event: the largest distance from the (current) target after
+        # it and how long until the hand is back within the tolerance for good.
+        after = t >= event.time
+        goal = final_target if event.kind == "target" else target_at(run, event.time)
+        err = np.linalg.norm(x[after] - goal, axis=1)
+        back = rm.convergence_time(t[after], x[after], goal, CONVERGENCE_TOLERANCE_M / 4)
+        out[f"event{k}_{event.kind}_peak_error_m"] = float(err.max())
+        out[f"event{k}_{event.kind}_recovery_time_s"] = float(back - event.time)
     closure = grasp_closure(np.linalg.norm(x - final_target, axis=1))
     closed = np.flatnonzero(closure >= 1.0)
     out["grasp_closed_time_s"] = float(t[closed[0]]) if len(closed) else float("inf")
@@ -259,7 +285,7 @@ def run_scenario(
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
-    metrics = summarize(run, target, start, scenario.duration)
+    metrics = summarize(run, target, start, scenario.duration, events)
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)
 
