@@ -848,10 +848,13 @@ class TrainingResult:
     covariances : (K, 2d, 2d)
     attractor : (d,)
     info : dict
-        ``restarts`` (list of per-restart dicts: seed, objective, status,
+        ``restarts`` (list of per-restart dicts: seed, objective,
+        initial_objective, mse and initial_mse (training-data velocity MSE
+        (4.44) of the result and of the feasible start, data units), status,
         success, iterations, evaluations, time_s, constraint_violation,
-        stability_margin, fallback), ``best_restart``, ``objective``,
-        ``stability_margin``, ``time_s``, ``solver``.
+        stability_margin, fallback), ``best_restart``, ``objective``, ``mse``,
+        ``initial_mse`` (of the best restart), ``stability_margin``,
+        ``time_s``, ``solver``.
     """
 
     priors: np.ndarray
@@ -1285,6 +1288,13 @@ def _one_restart(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
         verbose=params["verbose"],
         label=f"[restart {params['index'] + 1}]",
     )
+    # Quality guard: the likelihood (4.17a) does not measure the GMR velocity
+    # error directly, so every restart is also scored by the training-data
+    # velocity MSE (4.44), in data units (the program's velocities are / sv).
+    k = params["n_components"]
+    to_data = params["velocity_scale"] ** 2
+    info["mse"] = mse_objective(theta, xi, xi_dot, k, params["margin"])[0] * to_data
+    info["initial_mse"] = mse_objective(theta0, xi, xi_dot, k, params["margin"])[0] * to_data
     info["seed"] = int(seed)
     info["time_s"] = time.perf_counter() - t0
     return theta, info
@@ -1325,8 +1335,11 @@ def fit_seds(
     """Fit a globally stable SEDS to demonstrations, (4.17) with optional (4.33)-(4.34).
 
     Each restart starts from k-means -> EM (seeded ``random_state + r``) made
-    feasible by :func:`make_feasible`, then solves the program; the restart
-    with the lowest objective wins.  A solver failure or early stop returns
+    feasible by :func:`feasible_start` (stable A_k re-fitted to the data),
+    then solves the program; the restart with the lowest objective wins.
+    Every restart is also scored by its training-data velocity MSE, and one
+    that ends with a higher MSE than its feasible start warns.  A solver
+    failure or early stop returns
     the best feasible iterate of that restart with a warning; the returned
     mixture always has ``max_k max eig(A_k + A_k^T) <= -margin < 0`` and, with
     bounds, every eigenvalue of Sigma_xx^k in [alpha, beta].
@@ -1400,6 +1413,7 @@ def fit_seds(
         "verbose": bool(verbose),
         "n_restarts": int(n_restarts),
         "solver_options": dict(solver_options or {}),
+        "velocity_scale": 1.0,
     }
     seeds = [base + r for r in range(int(n_restarts))]
     t0 = time.perf_counter()
@@ -1409,6 +1423,7 @@ def fit_seds(
     xi = x - attractor
     sx, sv = data_scales(xi, x_dot)
     params["margin"] = float(margin) * sx / sv
+    params["velocity_scale"] = sv
     if eigenvalue_bounds is not None:
         params["eigenvalue_bounds"] = (eigenvalue_bounds[0] / sx**2, eigenvalue_bounds[1] / sx**2)
     xi_s, v_s = xi / sx, x_dot / sv
@@ -1430,6 +1445,14 @@ def fit_seds(
             warnings.warn(
                 f"SEDS training restart {r + 1} (seed {info['seed']}, {solver}): "
                 f"{info['status']}; {info['fallback']}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        if info["mse"] > info["initial_mse"]:
+            warnings.warn(
+                f"SEDS training restart {r + 1} (seed {info['seed']}, {solver}, {objective}): "
+                f"training velocity MSE {info['mse']:.4g} is worse than the feasible start's "
+                f"{info['initial_mse']:.4g}; the model may predict badly between Gaussians",
                 RuntimeWarning,
                 stacklevel=2,
             )
@@ -1460,6 +1483,8 @@ def fit_seds(
         "restarts": infos,
         "best_restart": best,
         "objective": infos[best]["objective"],
+        "mse": infos[best]["mse"],
+        "initial_mse": infos[best]["initial_mse"],
         "stability_margin": margin_now,
         "time_s": time.perf_counter() - t0,
         "solver": solver,

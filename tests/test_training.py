@@ -410,6 +410,33 @@ def test_failed_solver_returning_garbage_falls_back_to_best_feasible(monkeypatch
     assert lam.min() >= 0.02 * (1 - 1e-9) and lam.max() <= 2.0 * (1 + 1e-9)
 
 
+def test_restarts_report_velocity_mse_and_warn_when_worse_than_the_start(monkeypatch):
+    x, v, _, _ = _demo_data(dim=2, seed=9)
+    real_solve = T.solve_program
+
+    def worse_solve(theta0, xi, xi_dot, k, **kw):
+        theta, info = real_solve(theta0, xi, xi_dot, k, **kw)
+        # a feasible, stable point that predicts badly: every A_k 50 times too fast
+        blocks = theta0.reshape(k, -1).copy()
+        blocks[:, T._offsets(2)["R"]] *= np.sqrt(50.0)
+        return blocks.ravel(), info
+
+    kw = dict(n_components=2, solver="nlopt", max_iterations=30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # the honest run must not warn
+        good = T.fit_seds(x, v, **{**kw, "max_iterations": 300})
+    r = good.info["restarts"][0]
+    model = SEDS.from_gmm(good.priors, good.means, good.covariances)
+    # the reported MSE is the training-data velocity MSE (4.44) in data units
+    np.testing.assert_allclose(r["mse"], np.mean(np.sum((model.predict(x) - v) ** 2, 1)),
+                               rtol=1e-8)
+    assert r["mse"] <= r["initial_mse"] and good.info["mse"] == r["mse"]
+    monkeypatch.setattr(T, "solve_program", worse_solve)
+    with pytest.warns(RuntimeWarning, match="worse than the feasible start"):
+        bad = T.fit_seds(x, v, **kw)
+    assert bad.info["mse"] > bad.info["initial_mse"]
+
+
 # ---------------------------------------------------------------- bad input
 
 
