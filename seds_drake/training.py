@@ -65,6 +65,11 @@ DEFAULT_MARGIN = 1e-3
 # solver result within its own feasibility tolerance still passes the check.
 _TIGHTEN = 1e-6
 _LOG_2PI = math.log(2.0 * math.pi)
+# A restart warns when its training velocity MSE exceeds this factor times the
+# feasible start's.  The start's A_k are least-squares fits, so a likelihood
+# solve routinely ends a few per cent above it (K = 10 on a tenth of the
+# synthetic set: 0.00387 -> 0.00398 m^2/s^2); a blow-up is a factor of 100.
+_MSE_GUARD = 1.25
 
 
 # --------------------------------------------------------------------------
@@ -1338,7 +1343,7 @@ def fit_seds(
     feasible by :func:`feasible_start` (stable A_k re-fitted to the data),
     then solves the program; the restart with the lowest objective wins.
     Every restart is also scored by its training-data velocity MSE, and one
-    that ends with a higher MSE than its feasible start warns.  A solver
+    that ends with an MSE more than 1.25 times its feasible start's warns.  A solver
     failure or early stop returns
     the best feasible iterate of that restart with a warning; the returned
     mixture always has ``max_k max eig(A_k + A_k^T) <= -margin < 0`` and, with
@@ -1448,11 +1453,12 @@ def fit_seds(
                 RuntimeWarning,
                 stacklevel=2,
             )
-        if info["mse"] > info["initial_mse"]:
+        if info["mse"] > _MSE_GUARD * info["initial_mse"]:
             warnings.warn(
                 f"SEDS training restart {r + 1} (seed {info['seed']}, {solver}, {objective}): "
-                f"training velocity MSE {info['mse']:.4g} is worse than the feasible start's "
-                f"{info['initial_mse']:.4g}; the model may predict badly between Gaussians",
+                f"training velocity MSE {info['mse']:.4g} is more than {_MSE_GUARD:g} times "
+                f"the feasible start's {info['initial_mse']:.4g}; the model may predict badly "
+                "between Gaussians",
                 RuntimeWarning,
                 stacklevel=2,
             )

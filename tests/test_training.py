@@ -410,7 +410,7 @@ def test_failed_solver_returning_garbage_falls_back_to_best_feasible(monkeypatch
     assert lam.min() >= 0.02 * (1 - 1e-9) and lam.max() <= 2.0 * (1 + 1e-9)
 
 
-def test_restarts_report_velocity_mse_and_warn_when_worse_than_the_start(monkeypatch):
+def test_restarts_report_velocity_mse_and_warn_when_much_worse_than_the_start(monkeypatch):
     x, v, _, _ = _demo_data(dim=2, seed=9)
     real_solve = T.solve_program
 
@@ -430,9 +430,9 @@ def test_restarts_report_velocity_mse_and_warn_when_worse_than_the_start(monkeyp
     # the reported MSE is the training-data velocity MSE (4.44) in data units
     np.testing.assert_allclose(r["mse"], np.mean(np.sum((model.predict(x) - v) ** 2, 1)),
                                rtol=1e-8)
-    assert r["mse"] <= r["initial_mse"] and good.info["mse"] == r["mse"]
+    assert r["mse"] <= 1.25 * r["initial_mse"] and good.info["mse"] == r["mse"]
     monkeypatch.setattr(T, "solve_program", worse_solve)
-    with pytest.warns(RuntimeWarning, match="worse than the feasible start"):
+    with pytest.warns(RuntimeWarning, match="times the feasible start"):
         bad = T.fit_seds(x, v, **kw)
     assert bad.info["mse"] > bad.info["initial_mse"]
 
@@ -544,3 +544,44 @@ def test_autodiff_wrapper_identity_seed_shortcut_matches_the_full_chain():
         np.testing.assert_allclose(fast.derivatives(), full.derivatives(), rtol=1e-12)
         np.testing.assert_allclose(full.derivatives(), fun(theta)[1] @ ExtractGradient(z))
     assert T._autodiff_wrap(fun, scalar=True)(theta) == fun(theta)[0]
+
+
+# ---------------------------------------------------------------- quality (issue: K >= 10)
+
+
+def _synthetic():
+    from seds_drake.data import preprocess, synthetic_reaching
+
+    return preprocess(synthetic_reaching())
+
+
+def _velocity_errors(model, x, v):
+    err = np.linalg.norm(model.predict(x) - v, axis=1)
+    return float(np.mean(err**2)), float(err.max())
+
+
+def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
+    # Before the re-fitted start this setting gave velocity MSE ~0.4 and errors
+    # of 5 m/s (data speeds <= 0.26 m/s); the projected-EM start alone had 1.35.
+    ds = _synthetic()
+    x, v = ds.x[::10], ds.x_dot[::10]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # iteration limit
+        model = SEDS(n_components=10, max_iterations=150).fit(x, v)
+    assert model.stability_margin() < 0
+    mse_all, max_all = _velocity_errors(model, ds.x, ds.x_dot)
+    assert mse_all < 0.01 and max_all < 0.5
+    np.testing.assert_allclose(model.fit_info_["mse"], _velocity_errors(model, x, v)[0],
+                               rtol=1e-8)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bounds", [None, (1e-3, 1e-1)])
+def test_k10_default_training_on_the_synthetic_set_predicts_well(bounds):
+    ds = _synthetic()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        model = SEDS(n_components=10, eigenvalue_bounds=bounds).fit(ds.x, ds.x_dot)
+    assert model.stability_margin() < 0
+    mse_all, max_all = _velocity_errors(model, ds.x, ds.x_dot)
+    assert mse_all < 0.01 and max_all < 0.5
