@@ -1270,7 +1270,21 @@ def feasible_start(
 
 
 def _one_restart(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
-    """One initialisation + solve on scaled data (attractor at the origin)."""
+    """One initialisation + solve on scaled data (attractor at the origin), BLAS on one thread.
+
+    The objective's matrix products are small ((N, D^2) x (D^2, K)); with
+    the default BLAS threads they spin against each other and against any
+    other load: K = 10 on the synthetic set, 200 IPOPT iterations, with the
+    machine's two cores otherwise busy took 63.6 s with the default threads
+    and 7.6 s on one (235 against 7 ms per objective evaluation).
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _one_restart_unlimited(xi, xi_dot, seed, params)
+
+
+def _one_restart_unlimited(xi, xi_dot, seed, params) -> tuple[np.ndarray, dict]:
     t0 = time.perf_counter()
     theta0 = feasible_start(
         xi, xi_dot, params["n_components"], seed, objective=params["objective"],

@@ -33,9 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also MSE, DTW and direction error of rollouts (thesis 4.44-4.46)")
     parser.add_argument("--data", default="synthetic", help="synthetic | lasa:NAME | lpvds:PATH")
     parser.add_argument("--data-dir", default=None)
+    parser.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"])
 
 
 def run(args: argparse.Namespace) -> dict:
+    import numpy as np
+
     from seds_drake.seds import SEDS
     from seds_drake.sweep import evaluate_model, load_training_data
     from seds_drake.training import fit_seds
@@ -45,9 +48,11 @@ def run(args: argparse.Namespace) -> dict:
     limits = dict(args.iterations)
     rows = []
     print(f"data {args.data}: {ds.x.shape[0]} points, d = {ds.x.shape[1]}; "
-          f"likelihood objective, bounds {bounds}, seed {args.seed}; BLAS pinned to 1 thread")
+          f"{args.objective} objective, bounds {bounds}, seed {args.seed}; "
+          "BLAS pinned to 1 thread; v-MSE = training velocity MSE (start), max = max |error|")
     head = (f"{'K':>3} {'solver':>6} {'iters':>5} {'time [s]':>8} {'objective':>10} "
-            f"{'start':>8} {'evals':>6} {'obj ms':>6} {'cb ms':>6} {'margin':>9}")
+            f"{'start':>8} {'v-MSE':>8} {'(start)':>8} {'max':>6} {'evals':>6} {'obj ms':>6} "
+            f"{'cb ms':>6} {'margin':>9}")
     if args.evaluate:
         head += f" {'MSE':>8} {'DTW':>8} {'dir err':>8}"
     print(head + " status")
@@ -59,13 +64,17 @@ def run(args: argparse.Namespace) -> dict:
                 warnings.simplefilter("ignore", RuntimeWarning)
                 res = fit_seds(ds.x, ds.x_dot, n_components=k, eigenvalue_bounds=bounds,
                                solver=solver, max_iterations=n_it, tol=args.tol,
-                               random_state=args.seed)
+                               random_state=args.seed, objective=args.objective)
             dt = time.perf_counter() - t0
             r = res.info["restarts"][0]
             ne = max(r["evaluations"], 1)
+            model = SEDS.from_gmm(res.priors, res.means, res.covariances, attractor=res.attractor)
+            max_err = float(np.linalg.norm(model.predict(ds.x) - ds.x_dot, axis=1).max())
             row = {
                 "n_components": k, "solver": solver, "max_iterations": n_it, "time_s": dt,
                 "objective": r["objective"], "initial_objective": r["initial_objective"],
+                "velocity_mse": r["mse"], "initial_velocity_mse": r["initial_mse"],
+                "max_velocity_error": max_err,
                 "evaluations": r["evaluations"],
                 "objective_ms_per_eval": 1e3 * r["time_objective_s"] / ne,
                 "callback_ms_per_eval": 1e3 * r["time_cost_callback_s"] / ne,
@@ -73,12 +82,11 @@ def run(args: argparse.Namespace) -> dict:
                 "status": r["status"], "fallback": r["fallback"],
             }
             line = (f"{k:>3} {solver:>6} {n_it:>5} {dt:>8.1f} {r['objective']:>10.5f} "
-                    f"{r['initial_objective']:>8.4g} {r['evaluations']:>6} "
+                    f"{r['initial_objective']:>8.4g} {r['mse']:>8.4g} {r['initial_mse']:>8.4g} "
+                    f"{max_err:>6.3f} {r['evaluations']:>6} "
                     f"{row['objective_ms_per_eval']:>6.2f} {row['callback_ms_per_eval']:>6.2f} "
                     f"{row['stability_margin']:>9.3g}")
             if args.evaluate:
-                model = SEDS.from_gmm(res.priors, res.means, res.covariances,
-                                      attractor=res.attractor)
                 row.update(evaluate_model(model, ds))
                 line += f" {row['mse']:>8.4g} {row['dtw']:>8.4g} {row['direction_error']:>8.4g}"
             rows.append(row)
