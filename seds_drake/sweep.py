@@ -132,6 +132,7 @@ def train_restart(x, x_dot, cell: Cell, restart: int, seed: int, train_kwargs: d
         "means": res.means,
         "covariances": res.covariances,
         "objective": info["objective"],
+        "velocity_mse": info.get("mse"),
         "time_s": info["time_s"],
         "status": info["status"],
         "fallback": info["fallback"],
@@ -185,6 +186,7 @@ def _finish_cell(cell: Cell, parts: list[dict], dataset: Dataset, spec: str, met
         "stability_margin": model.stability_margin(),
         "objective": p["objective"],
         "objectives": [q["objective"] for q in parts],
+        "train_velocity_mse": p.get("velocity_mse"),
         "best_restart": best,
         "train_time_s": float(sum(q["time_s"] for q in parts)),
         "max_restart_time_s": float(max(q["time_s"] for q in parts)),
@@ -254,6 +256,9 @@ def run_sweep(
         "n_restarts": int(n_restarts),
         "solver": train_kwargs.get("solver", "default"),
         "objective_kind": train_kwargs.get("objective", "likelihood"),
+        # Part of the resume key: a cell trained with another iteration limit
+        # is a different result.
+        "max_iterations": train_kwargs.get("max_iterations"),
     }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -261,12 +266,13 @@ def run_sweep(
 
     def key_of(rec):
         return (rec.get("data"), rec["n_components"], rec["alpha"], rec.get("n_restarts"),
-                rec.get("solver"), rec.get("objective_kind"))
+                rec.get("solver"), rec.get("objective_kind"), rec.get("max_iterations"))
 
     done = {key_of(r): r for r in read_results(out)}
 
     def rec_key(c):
-        return (spec, *_cell_key(c), meta["n_restarts"], meta["solver"], meta["objective_kind"])
+        return (spec, *_cell_key(c), meta["n_restarts"], meta["solver"], meta["objective_kind"],
+                meta["max_iterations"])
 
     todo = [c for c in grid if rec_key(c) not in done]
     if verbose:

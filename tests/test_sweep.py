@@ -70,6 +70,25 @@ def test_interrupted_sweep_recomputes_only_missing_cells(dataset, tmp_path, monk
     assert [r["n_components"] for r in recs] == [1, 2]
 
 
+def test_a_different_iteration_limit_is_not_resumed(dataset, tmp_path, monkeypatch):
+    out = tmp_path / "s.jsonl"
+    first = S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out,
+                        spec="tiny", train_kwargs=KW)
+    assert first[0]["max_iterations"] == KW["max_iterations"]
+    assert first[0]["train_velocity_mse"] >= 0
+    calls = []
+    real = S.train_restart
+
+    def counting(x, v, cell, r, seed, kw):
+        calls.append(kw["max_iterations"])
+        return real(x, v, cell, r, seed, kw)
+
+    monkeypatch.setattr(S, "train_restart", counting)
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs={**KW, "max_iterations": 20})
+    assert calls == [20]
+    assert len(out.read_text().splitlines()) == 2
+
 def test_joblib_parallel_matches_serial(dataset, tmp_path):
     a = S.run_sweep(dataset, components=[2], alphas=[None], n_restarts=2, out=tmp_path / "a",
                     spec="tiny", train_kwargs=KW)
