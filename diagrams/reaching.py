@@ -50,6 +50,7 @@ from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
 from seds_drake.systems.seds_system import AddSedsSystem
 from seds_drake.systems.tcp_pose import AddTcpPose
 
+from seds_drake import constants
 from seds_drake.springs import default_joint_springs
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
@@ -83,8 +84,9 @@ class ReachingConfig:
         The mapping (5.1) as printed, or exact time derivatives of (5.1a).
     orientation : bool
         Also track orientation with a QuatDS (7-DoF arm, pose task).
-    link_viscous_friction, link_coulomb_friction : float
-        Unmodelled joint friction on the links (N m s/rad, N m); 0 = off.
+    link_friction : float
+        Unmodelled joint friction on the links, as a multiple of the per-joint
+        defaults in :mod:`seds_drake.constants` (viscous and Coulomb); 0 = off.
     log_period : float
         Logging period, s.
     integrator : str
@@ -103,8 +105,7 @@ class ReachingConfig:
     esp_mode: str = "velocity"
     mapper_form: str = "thesis"
     orientation: bool = False
-    link_viscous_friction: float = 0.0
-    link_coulomb_friction: float = 0.0
+    link_friction: float = 0.0
     log_period: float = 2e-3
     integrator: str = "runge_kutta3"
     accuracy: float = 1e-4
@@ -128,8 +129,8 @@ class ReachingConfig:
             raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
-        if self.link_viscous_friction < 0 or self.link_coulomb_friction < 0:
-            raise ValueError("link friction coefficients must be >= 0")
+        if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
+            raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
 
     def replace(self, **changes: Any) -> ReachingConfig:
         """A copy with some fields changed (validated again)."""
@@ -258,9 +259,12 @@ def build_reaching_diagram(
     wrench = AddHandWrench(builder, plant, arm.tcp_frame)
     builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
     systems["hand_wrench"] = wrench
-    if config.link_viscous_friction > 0 or config.link_coulomb_friction > 0:
+    if config.link_friction > 0:
         systems["link_friction"] = AddLinkFriction(
-            builder, arm, config.link_viscous_friction, config.link_coulomb_friction
+            builder,
+            arm,
+            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
+            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
         )
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer

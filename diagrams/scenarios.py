@@ -352,26 +352,27 @@ def random_start_study(
     }
 
 
-#: Default unmodelled link friction for the steady-state study: viscous N m s/rad and
-#: Coulomb N m per joint (of the order of a harmonic drive's, off everywhere else).
-STEADY_STATE_FRICTION = (0.5, 1.0)
+#: Unmodelled link friction of the steady-state study, as a multiple of the
+#: per-joint defaults in :mod:`seds_drake.constants` (off everywhere else).
+STEADY_STATE_FRICTION = 1.0
 
 
 def steady_state_study(
     seds,
     scales=(1.0, 2.0, 3.0, 4.0, 5.0),
     reference_orders=(1, 3),
-    friction: tuple[float, float] = STEADY_STATE_FRICTION,
+    friction: float = STEADY_STATE_FRICTION,
     duration: float = 6.0,
     start_offset=DEFAULT_START_OFFSET,
     progress=None,
 ) -> list[dict]:
     """Final distance to the target against the scale factor (thesis Table 5.1).
 
-    With unmodelled joint friction (viscous, Coulomb) the velocity-level
+    With unmodelled joint friction (``friction`` times the per-joint viscous
+    and Coulomb defaults of :mod:`seds_drake.constants`) the velocity-level
     references stop pulling once ``scale * f(xi)`` is too small to overcome
     it, so the remaining error should shrink roughly like 1/scale (5.3.7).
-    Set ``friction=(0, 0)`` to see the frictionless case.
+    Set ``friction=0`` to see the frictionless case.
     """
     rows = []
     total = len(scales) * len(reference_orders)
@@ -380,8 +381,7 @@ def steady_state_study(
             config = ReachingConfig(
                 scale=float(scale),
                 reference_orders=int(orders),
-                link_viscous_friction=friction[0],
-                link_coulomb_friction=friction[1],
+                link_friction=float(friction),
             )
             scenario = Scenario(
                 f"steady_state_s{scale:g}_o{orders}",

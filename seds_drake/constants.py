@@ -78,3 +78,11 @@ ESP_KD_NMS_PER_RAD = np.array([10.8, 10.8, 8.4, 8.4, 1.53, 1.53, 1.53])
 MOTOR_VISCOUS_FRICTION_NMS_PER_RAD = np.array([0.2, 0.2, 0.2, 0.2, 0.02, 0.02, 0.02])
 MOTOR_COULOMB_FRICTION_NM = np.array([0.5, 0.5, 0.5, 0.5, 0.05, 0.05, 0.05])
 MOTOR_COULOMB_SMOOTHING_RAD_PER_S = 0.01
+
+#: Unmodelled link-side joint friction (off unless a scenario asks for it; the
+#: controller never knows it): viscous, Nm s/rad, and Coulomb, Nm, per joint,
+#: smoothed with tanh over LINK_COULOMB_SMOOTHING_RAD_PER_S. Light joints get
+#: proportionally less so the smoothed friction does not make the links stiff.
+LINK_VISCOUS_FRICTION_NMS_PER_RAD = np.array([0.5, 0.5, 0.3, 0.3, 0.02, 0.02, 0.02])
+LINK_COULOMB_FRICTION_NM = np.array([1.0, 1.0, 0.5, 0.5, 0.02, 0.02, 0.02])
+LINK_COULOMB_SMOOTHING_RAD_PER_S = 0.05

@@ -17,6 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from seds_drake.constants import LINK_COULOMB_SMOOTHING_RAD_PER_S
+
 
 class LinkFriction(LeafSystem):
     """Viscous plus smoothed Coulomb friction on n joints.
@@ -28,7 +30,13 @@ class LinkFriction(LeafSystem):
         smoothing: v_s, rad/s, > 0.
     """
 
-    def __init__(self, viscous: ArrayLike, coulomb: ArrayLike, n: int, smoothing: float = 0.01):
+    def __init__(
+        self,
+        viscous: ArrayLike,
+        coulomb: ArrayLike,
+        n: int,
+        smoothing: float = LINK_COULOMB_SMOOTHING_RAD_PER_S,
+    ):
         super().__init__()
         self._c = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
         self._f = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()

@@ -79,6 +79,15 @@ def test_push_is_rejected(seds_model):
     assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
 
 
+def test_steady_state_error_shrinks_with_scale_under_friction(seds_model):
+    from seds_drake.diagrams.scenarios import steady_state_study
+
+    rows = steady_state_study(seds_model, scales=(1.0, 5.0), reference_orders=(3,), duration=3.0)
+    slow, fast = (r["steady_state_error_m"] for r in rows)
+    assert all(r["finite"] for r in rows)
+    assert fast < 0.5 * slow, (slow, fast)
+
+
 def test_grasp_closure_signal():
     np.testing.assert_allclose(grasp_closure([1.0, 0.15, 0.08, 0.01, 0.0]), [0, 0, 0.5, 1, 1])
 

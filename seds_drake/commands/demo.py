@@ -113,7 +113,7 @@ def stage_rollouts(ctx: DemoContext) -> None:
     starts = np.array([x[0] for x, _ in ctx.dataset.demos()])
     roll = rollout(ctx.model, starts, dt=1e-3, t_max=10.0, record_every=10)
     fig, ax = plot_demonstrations(
-        ctx.dataset, view="3d", arrows=False, title="Demonstrations (grey) and SEDS rollouts (red)"
+        ctx.dataset, view="3d", arrows=False, title="Demonstrations and SEDS rollouts from their starts (red)"
     )
     for track in roll.x:
         ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2)

@@ -22,16 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="reference orders to compare (1 velocity ... 4 snap)",
     )
     parser.add_argument(
-        "--viscous",
+        "--friction",
         type=float,
-        default=STEADY_STATE_FRICTION[0],
-        help="unmodelled viscous link friction, N m s/rad (0 = off)",
-    )
-    parser.add_argument(
-        "--coulomb",
-        type=float,
-        default=STEADY_STATE_FRICTION[1],
-        help="unmodelled Coulomb link friction, N m (0 = off)",
+        default=STEADY_STATE_FRICTION,
+        help="unmodelled link friction as a multiple of the per-joint defaults "
+        "(seds_drake.constants LINK_*_FRICTION; 0 = off)",
     )
     parser.add_argument("--duration", type=float, default=6.0)
     parser.add_argument("--out", type=Path, default=Path("report/steady_state.json"))
@@ -52,12 +47,10 @@ def run(args: argparse.Namespace) -> int:
             model,
             scales=args.scales,
             reference_orders=args.orders,
-            friction=(args.viscous, args.coulomb),
+            friction=args.friction,
             duration=args.duration,
             progress=lambda done, _n: bar.update(done - bar.n),
         )
     print(format_steady_state(rows))
-    print(
-        f"wrote {write_metrics(args.out, {'friction': [args.viscous, args.coulomb], 'rows': rows})}"
-    )
+    print(f"wrote {write_metrics(args.out, {'friction': args.friction, 'rows': rows})}")
     return 0
