@@ -46,9 +46,12 @@ def _run(args: argparse.Namespace) -> int:
         model = SEDS.from_gmm(res.priors, res.means, res.covariances)
         models[label] = model
         out[label] = spike_ratios(model, edge=args.edge)
+        # The ratios mean little for a model that does not fit the data.
+        out[label]["train_velocity_mse"] = float(res.info["mse"])
         print(f"{label:>14}: max|acc|/min|acc| {out[label]['acc_ratio']:.4g}   "
               f"max|jerk|/min|jerk| {out[label]['jerk_ratio']:.4g}   "
-              f"(largest of {args.components} cubes of edge {args.edge:g})")
+              f"(largest of {args.components} cubes of edge {args.edge:g}; "
+              f"training velocity MSE {res.info['mse']:.4g})")
     plot_jerk_slices(models, args.png, args.half_width or 20 * args.edge)
     print(f"wrote {args.png}")
     if args.json:
