@@ -86,12 +86,20 @@ class SEDS:
     n_components : int
         Number of Gaussians K.
     objective : {"likelihood", "mse"}
-        Training cost (4.17a) or the mean square velocity error.
+        Training cost (4.17a) (default) or the mean square velocity error.
+        From the re-fitted feasible start the likelihood gives usable models
+        at every K measured (synthetic set, K = 5..35: training velocity
+        MSE 0.0013-0.006 m^2/s^2, largest error 0.27 m/s; README Training);
+        "mse" fits the velocities about 3 times closer at K = 10.
     eigenvalue_bounds : tuple of (float or None, float or None) or None
         Lower/upper bounds on the eigenvalues of each position covariance
         (4.33)-(4.37), or None for no bounds.
     solver : str
-        Nonlinear programming solver used by the training (default IPOPT, chosen by measurement).
+        Nonlinear programming solver used by the training: "ipopt" (default),
+        "nlopt" or "snopt".  No solver gave a blow-up model at K = 5..35 on
+        the synthetic set or LASA Angle; IPOPT reached the lowest objective
+        at K >= 25 on both and trains K = 35 in ~25 s (``seds-drake bench
+        training``).  At small K, "nlopt" (SLSQP) converges faster.
     n_restarts : int
         Number of training runs from different initial GMMs.
     max_iterations : int
