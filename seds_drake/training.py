@@ -1376,11 +1376,12 @@ def fit_seds(
         0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha.
     solver : {"ipopt", "nlopt", "snopt"}
         IPOPT (limited-memory BFGS) is the default: on ``seds-drake bench
-        training`` (synthetic set, alpha = 1e-3) it was the only solver whose
-        iterations stay cheap at K = 35 (~40 ms against 100-330 ms for
-        SNOPT and NLopt's dense SLSQP) and it reached the lowest objective
-        there in the time budget.  At small K NLopt's SLSQP converges to a
-        lower objective in a few seconds; pass ``solver="nlopt"`` there.
+        training`` (synthetic set with alpha = 1e-3, and LASA Angle) no
+        solver gave a blow-up model at K = 5..35 from the re-fitted start,
+        and IPOPT reached the lowest objective at K >= 25 on both, with
+        cheap iterations (K = 35, 1000 iterations: 25 s; NLopt's dense
+        SLSQP 340 ms per iteration).  At small K SLSQP converges in a few
+        seconds; pass ``solver="nlopt"`` there.
     n_restarts : int
         Number of initialisations; the best is kept (the thesis used 4).
     max_iterations : int
