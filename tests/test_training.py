@@ -575,8 +575,8 @@ def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
                                rtol=1e-8)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("bounds", [None, (1e-3, 1e-1)])
+# About 8 s with the defaults (no bounds); the bounded variant is marked slow.
+@pytest.mark.parametrize("bounds", [None, pytest.param((1e-3, 1e-1), marks=pytest.mark.slow)])
 def test_k10_default_training_on_the_synthetic_set_predicts_well(bounds):
     ds = _synthetic()
     with warnings.catch_warnings():
