@@ -27,8 +27,8 @@ class DemoContext:
     seed: int = 0
     components: int = 10
     max_iterations: int = 1000
-    objective: str = "mse"
-    solver: str = "snopt"
+    objective: str = "likelihood"
+    solver: str = "ipopt"
     replay: bool = True
     scenarios: tuple[str, ...] = ("fast_velocity_only", "fast_all", "fast_snap")
     model: Any = None
@@ -113,7 +113,10 @@ def stage_rollouts(ctx: DemoContext) -> None:
     starts = np.array([x[0] for x, _ in ctx.dataset.demos()])
     roll = rollout(ctx.model, starts, dt=1e-3, t_max=10.0, record_every=10)
     fig, ax = plot_demonstrations(
-        ctx.dataset, view="3d", arrows=False, title="Demonstrations and SEDS rollouts from their starts (red)"
+        ctx.dataset,
+        view="3d",
+        arrows=False,
+        title="Demonstrations and SEDS rollouts from their starts (red)",
     )
     for track in roll.x:
         ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2)
@@ -212,15 +215,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--objective",
-        choices=("mse", "likelihood"),
-        default="mse",
-        help="training objective (default mse: see README, Training)",
+        choices=("likelihood", "mse"),
+        default="likelihood",
+        help="training objective (default: the likelihood, thesis 4.17a)",
     )
     parser.add_argument(
         "--solver",
-        choices=("snopt", "ipopt", "nlopt"),
-        default="snopt",
-        help="training solver (default snopt)",
+        choices=("ipopt", "snopt", "nlopt"),
+        default="ipopt",
+        help="training solver (default ipopt)",
     )
     parser.add_argument("--no-replay", action="store_true", help="skip the Meshcat HTML replay")
     parser.add_argument(
@@ -240,6 +243,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         components=args.components,
         max_iterations=args.max_iterations,
+        objective=args.objective,
+        solver=args.solver,
         replay=not args.no_replay,
         scenarios=tuple(args.scenarios),
     )
