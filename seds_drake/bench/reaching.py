@@ -61,9 +61,14 @@ def _profile(config, model, duration: float) -> list[tuple[str, float]]:
     stats = pstats.Stats(profiler)
     total = 0.0
     by_file: dict[str, float] = {}
-    for (filename, _line, _name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
+    for (filename, _line, name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
         total += tottime
-        key = "drake / numpy / other"
+        if "pydrake" in name or "AdvanceTo" in name:
+            key = "pydrake C++ (plant, integrator, ports)"
+        elif "numpy" in filename or "numpy" in name or "scipy" in filename:
+            key = "numpy / scipy"
+        else:
+            key = "other Python"
         for marker in ("/systems/", "/seds_drake/", "/diagrams/"):
             if marker in filename:
                 key = marker.strip("/") + "/" + Path(filename).name
