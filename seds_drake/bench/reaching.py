@@ -43,14 +43,24 @@ def _cases():
         "5-DoF, vel+acc+jerk": ReachingConfig(n_dof=5, scale=5.0, reference_orders=3),
         "5-DoF, up to snap": ReachingConfig(n_dof=5, scale=5.0, reference_orders=4),
         "7-DoF, vel+acc+jerk": ReachingConfig(n_dof=7, scale=5.0, reference_orders=3),
+        "7-DoF pose (+QuatDS)": ReachingConfig(
+            n_dof=7, scale=5.0, reference_orders=3, orientation=True
+        ),
     }
 
 
-def _run_once(config, model, duration: float):
+def _quatds():
+    from seds_drake.data import synthetic_reaching
+    from seds_drake.quatds import QuatDS
+
+    return QuatDS(n_components=3).fit(synthetic_reaching())
+
+
+def _run_once(config, model, duration: float, quatds=None):
     from seds_drake.diagrams.scenarios import Scenario, run_scenario
 
     scenario = Scenario("bench", "benchmark run", config, duration=duration)
-    return run_scenario(scenario, model)
+    return run_scenario(scenario, model, quatds if config.orientation else None)
 
 
 def _profile(config, model, duration: float) -> list[tuple[str, float]]:
@@ -85,12 +95,13 @@ def run(args: argparse.Namespace) -> dict:
     )
     print("controller chain sampled at 1 kHz, plant + motors RK3 (max step 1 ms)\n")
     results = {}
+    quatds = _quatds()
     print(f"{'case':<24}{'wall [s]':>10}{'real-time factor':>18}")
     for name, config in _cases().items():
         best = float("inf")
         for _ in range(args.repeats):
             start = time.perf_counter()
-            _run_once(config, model, args.duration)
+            _run_once(config, model, args.duration, quatds)
             best = min(best, time.perf_counter() - start)
         results[name] = {"wall_s": best, "real_time_factor": args.duration / best}
         print(f"{name:<24}{best:>10.2f}{args.duration / best:>18.2f}")
