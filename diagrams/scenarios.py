@@ -58,6 +58,9 @@ class Scenario:
     target_orientation : tuple of 4 floats
         Target orientation (w, x, y, z) in the robot frame, used when the
         configuration tracks orientation (default: the synthetic grasp).
+    start_tilt_deg : float
+        With orientation tracking, the start configuration is chosen with the
+        hand turned this far from the target orientation (about world x).
     events : tuple of Event
         Target events carry *offsets from the target*; wrench events carry
         the wrench ([torque; force], world frame, at the TCP).
@@ -72,6 +75,7 @@ class Scenario:
     start_offset: tuple[float, float, float] = DEFAULT_START_OFFSET
     target: tuple[float, float, float] = tuple(TARGET)
     target_orientation: tuple[float, float, float, float] = tuple(GRASP_QUATERNION)
+    start_tilt_deg: float = 30.0
     events: tuple[Event, ...] = ()
     thesis: dict = field(default_factory=dict)
 
@@ -197,7 +201,12 @@ def target_at(run: ReachingRun, time: float) -> np.ndarray:
 
 
 def summarize(
-    run: ReachingRun, target_world, start_world, duration: float, events: tuple[Event, ...] = ()
+    run: ReachingRun,
+    target_world,
+    start_world,
+    duration: float,
+    events: tuple[Event, ...] = (),
+    target_orientation=None,
 ) -> dict:
     """The measures of 5.3 for one run (all SI units).
 
@@ -249,6 +258,12 @@ def summarize(
         back = rm.convergence_time(t[after], x[after], goal, CONVERGENCE_TOLERANCE_M / 4)
         out[f"event{k}_{event.kind}_peak_error_m"] = float(err.max())
         out[f"event{k}_{event.kind}_recovery_time_s"] = float(back - event.time)
+    if target_orientation is not None and "tcp_orientation" in run.signals:
+        from seds_drake import quaternion as quat
+
+        angle = np.rad2deg(quat.geodesic_distance(run["tcp_orientation"], target_orientation))
+        out["orientation_start_error_deg"] = float(angle[0])
+        out["orientation_final_error_deg"] = float(angle[-1])
     closure = grasp_closure(np.linalg.norm(x - final_target, axis=1))
     closed = np.flatnonzero(closure >= 1.0)
     out["grasp_closed_time_s"] = float(t[closed[0]]) if len(closed) else float("inf")
@@ -265,7 +280,15 @@ def run_scenario(
     origin = robot_frame_origin(reaching.arm)
     target = np.asarray(scenario.target, dtype=float) + origin
     start = target + np.asarray(scenario.start_offset, dtype=float)
-    q0 = solve_configuration(reaching.arm, start)
+    start_orientation = None
+    if scenario.config.orientation:
+        from seds_drake import quaternion as quat
+
+        tilt = quat.from_rotation_vector(
+            np.deg2rad(scenario.start_tilt_deg) * np.array([1.0, 0, 0])
+        )
+        start_orientation = quat.multiply(tilt, np.asarray(scenario.target_orientation))
+    q0 = solve_configuration(reaching.arm, start, orientation=start_orientation)
     events = tuple(
         Event(e.time, e.kind, tuple(target + np.asarray(e.value))) if e.kind == "target" else e
         for e in scenario.events
@@ -285,7 +308,14 @@ def run_scenario(
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
-    metrics = summarize(run, target, start, scenario.duration, events)
+    metrics = summarize(
+        run,
+        target,
+        start,
+        scenario.duration,
+        events,
+        np.asarray(scenario.target_orientation) if scenario.config.orientation else None,
+    )
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)
 

@@ -11,6 +11,7 @@ the synthetic workspace the arm's workspace.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
@@ -49,14 +50,15 @@ def tcp_position(arm, q) -> np.ndarray:
 
 
 def solve_configuration(
-    arm, tcp_target, q_preferred=None, tolerance: float = 1e-4, q_guess=None
+    arm, tcp_target, q_preferred=None, tolerance: float = 1e-4, q_guess=None, orientation=None
 ) -> np.ndarray:
     """Joint angles (n,) within limits that put the TCP at ``tcp_target`` (world, m).
 
     Among the solutions, the one closest to ``q_preferred`` (default: the
     nominal configuration) is sought, which fixes the redundant degrees of
-    freedom the way the null-space PD would.  Raises ``ValueError`` when the
-    point is out of reach.
+    freedom the way the null-space PD would.  With ``orientation`` (w, x, y,
+    z; world) the TCP orientation is also drawn towards it by a cost.
+    Raises ``ValueError`` when the point is out of reach.
     """
     tcp_target = np.asarray(tcp_target, dtype=float)
     if tcp_target.shape != (3,) or not np.all(np.isfinite(tcp_target)):
@@ -76,6 +78,11 @@ def solve_configuration(
     q = ik.q()
     prog = ik.get_mutable_prog()
     prog.AddQuadraticErrorCost(np.eye(len(q_pref)), q_pref, q)
+    if orientation is not None:
+        from seds_drake.quaternion import to_rotation_matrix
+
+        R = RotationMatrix(to_rotation_matrix(np.asarray(orientation, dtype=float)))
+        ik.AddOrientationCost(plant.world_frame(), R, arm.tcp_frame, RotationMatrix(), 100.0)
     prog.SetInitialGuess(q, q_pref if q_guess is None else np.asarray(q_guess, float))
     result = Solve(prog)
     q_sol = result.GetSolution(q)

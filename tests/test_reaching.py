@@ -88,6 +88,17 @@ def test_steady_state_error_shrinks_with_scale_under_friction(seds_model):
     assert fast < 0.5 * slow, (slow, fast)
 
 
+def test_pose_reaching_on_the_7dof_arm_with_quatds(seds_model):
+    from seds_drake.quatds import QuatDS
+
+    quat_model = QuatDS(n_components=3).fit(synthetic_reaching())
+    result = run_scenario("pose_7dof", seds_model, quat_model)
+    m = result.metrics
+    assert m["finite"]
+    assert m["final_error_m"] < CONVERGENCE_TOLERANCE_M
+    assert m["orientation_final_error_deg"] < 0.3 * m["orientation_start_error_deg"], m
+
+
 def test_grasp_closure_signal():
     np.testing.assert_allclose(grasp_closure([1.0, 0.15, 0.08, 0.01, 0.0]), [0, 0, 0.5, 1, 1])
 
