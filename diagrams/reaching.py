@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
 from seds_drake.systems.elastic_joints import AddElasticJoints
@@ -54,6 +54,15 @@ from seds_drake import constants
 from seds_drake.springs import default_joint_springs
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
+
+#: Link speed that stops a run as diverged, rad/s (a human-size arm moves at a few rad/s).
+MAX_JOINT_SPEED_RAD_S = 20.0
+
+
+class ReachingDiverged(RuntimeError):
+    """A closed-loop run left the arm's sane operating range (see ``max_joint_speed``)."""
+
+
 SPRINGS = ("progressive", "linear")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
@@ -347,6 +356,7 @@ def simulate_reaching(
     events: tuple[Event, ...] | list[Event] = (),
     target_orientation=None,
     progress=None,
+    max_joint_speed: float = MAX_JOINT_SPEED_RAD_S,
 ) -> ReachingRun:
     """Run the diagram from rest at joint angles ``q0`` (motors in static equilibrium).
 
@@ -364,6 +374,10 @@ def simulate_reaching(
         World target orientation (w, x, y, z) when orientation is tracked.
     progress : callable(t_now, duration), optional
         Called after each segment (for progress bars).
+    max_joint_speed : float
+        A link speed above this (rad/s) stops the run with :class:`ReachingDiverged`
+        (an arm driven into a singular or folded configuration), instead of
+        letting the integrator crawl on.
     """
     import time as _time
 
@@ -402,13 +416,28 @@ def simulate_reaching(
     integrator = simulator.get_mutable_integrator()
     if not integrator.get_fixed_step_mode():
         integrator.set_target_accuracy(config.accuracy)
+    n_q = plant.num_positions()
+
+    def monitor(root_context):
+        v = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root_context))[n_q:]
+        if not np.all(np.abs(v) < max_joint_speed):
+            return EventStatus.Failed(
+                diagram, f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
+            )
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
     simulator.Initialize()
     history = [(0.0, target.copy())]
     breakpoints = sorted({e.time for e in events if e.time < duration} | {duration})
     start = _time.perf_counter()
     pending = sorted(events, key=lambda e: e.time)
     for t_next in breakpoints:
-        simulator.AdvanceTo(t_next)
+        try:
+            simulator.AdvanceTo(t_next)
+        except RuntimeError as err:
+            t_now = context.get_time()
+            raise ReachingDiverged(f"run stopped at t = {t_now:.3f} s: {err}") from err
         for event in [e for e in pending if e.time <= t_next + 1e-12]:
             value = np.asarray(event.value, dtype=float)
             if event.kind == "target":

@@ -18,6 +18,7 @@ from seds_drake.diagrams.reaching import (
     ORDER_NAMES,
     Event,
     ReachingConfig,
+    ReachingDiverged,
     ReachingRun,
     build_reaching_diagram,
     simulate_reaching,
@@ -344,7 +345,9 @@ def random_start_study(
     starts (grown by 5 cm); the arm configuration for each is the
     inverse-kinematics solution nearest the nominal posture (unreachable
     draws are replaced).  Returns the worst final error, the worst
-    convergence time and the per-run values.
+    convergence time and the per-run values; runs stopped by the
+    divergence guard of :func:`simulate_reaching` count as not converged
+    and are listed with their start.
     """
     from seds_drake.data import synthetic_reaching
 
@@ -354,18 +357,26 @@ def random_start_study(
     reaching = build_reaching_diagram(config, seds)
     origin = robot_frame_origin(reaching.arm)
     target = np.asarray(TARGET) + origin
-    finals, times, starts = [], [], []
+    finals, times, starts, diverged = [], [], [], []
     while len(finals) < n:
         offset = random_start_offsets(1, rng, demo_starts)[0]
         try:
             q0 = solve_configuration(reaching.arm, target + offset)
         except ValueError:
             continue
-        run = simulate_reaching(reaching, q0, target, duration)
-        finals.append(rm.final_error(run["tcp_position"], target))
-        times.append(
-            rm.convergence_time(run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M)
-        )
+        try:
+            run = simulate_reaching(reaching, q0, target, duration)
+        except ReachingDiverged as err:
+            diverged.append(
+                {"start_offset_m": offset.tolist(), "q0": q0.tolist(), "reason": str(err)}
+            )
+            finals.append(float("inf"))
+            times.append(float("inf"))
+        else:
+            finals.append(rm.final_error(run["tcp_position"], target))
+            times.append(
+                rm.convergence_time(run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M)
+            )
         starts.append(offset)
         if progress is not None:
             progress(len(finals), n)
@@ -373,6 +384,7 @@ def random_start_study(
     return {
         "n_runs": n,
         "converged": int(np.sum(finals_a < CONVERGENCE_TOLERANCE_M)),
+        "diverged": diverged,
         "worst_final_error_m": float(finals_a.max()),
         "worst_convergence_time_s": float(times_a.max()),
         "median_convergence_time_s": float(np.median(times_a)),

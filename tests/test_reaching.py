@@ -99,6 +99,16 @@ def test_pose_reaching_on_the_7dof_arm_with_quatds(seds_model):
     assert m["orientation_final_error_deg"] < 0.3 * m["orientation_start_error_deg"], m
 
 
+def test_divergence_guard_stops_a_runaway_run(seds_model):
+    from seds_drake.diagrams.reaching import ReachingDiverged
+
+    reaching = build_reaching_diagram(ReachingConfig(), seds_model)
+    q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0])
+    with pytest.raises(ReachingDiverged, match="link speed exceeded"):
+        # A guard far below normal reaching speeds must trip.
+        simulate_reaching(reaching, q0, np.array([0.5, -0.3, 1.2]), 1.0, max_joint_speed=1e-3)
+
+
 def test_grasp_closure_signal():
     np.testing.assert_allclose(grasp_closure([1.0, 0.15, 0.08, 0.01, 0.0]), [0, 0, 0.5, 1, 1])
 
