@@ -20,7 +20,7 @@ demo: venv
 	$(BIN)/seds-drake demo --out report
 
 test: venv
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q
 
 clean:
 	rm -rf $(VENV) report build *.egg-info

@@ -109,6 +109,24 @@ def test_divergence_guard_stops_a_runaway_run(seds_model):
         simulate_reaching(reaching, q0, np.array([0.5, -0.3, 1.2]), 1.0, max_joint_speed=1e-3)
 
 
+@pytest.mark.slow
+def test_random_start_study_small():
+    """The demo's model (K = 10, defaults) reaches from random starts (the README has n = 200)."""
+    from seds_drake import constants
+    from seds_drake.diagrams.scenarios import random_start_study
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+        bounds = (constants.EIGENVALUE_LOWER_M2, constants.EIGENVALUE_UPPER_M2)
+        model = SEDS(n_components=10, eigenvalue_bounds=bounds).fit(ds.x, ds.x_dot)
+    result = random_start_study(model, n=6, seed=0, duration=4.0)
+    assert result["n_runs"] == 6 == len(result["final_errors_m"])
+    assert result["converged"] + len(result["diverged"]) <= 6
+    assert result["converged"] >= 5, result
+    assert result["worst_convergence_time_s"] > 0
+
+
 def test_grasp_closure_signal():
     np.testing.assert_allclose(grasp_closure([1.0, 0.15, 0.08, 0.01, 0.0]), [0, 0, 0.5, 1, 1])
 
