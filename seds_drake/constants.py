@@ -24,14 +24,16 @@ EIGENVALUE_UPPER_M2 = 100 * EIGENVALUE_LOWER_M2
 
 # --- Reference mapping -------------------------------------------------------
 
-#: Damping of the damped-least-squares pseudo-inverse J^T (J J^T + eps I)^-1 (thesis 5.2.1, footnote).
+#: Damping of the damped-least-squares pseudo-inverse J^T (J J^T + eps I)^-1
+#: (thesis 5.2.1, footnote).
 DLS_EPSILON = 1e-4
 
 #: Ramp-up rates rho of psi(t) = min(1, rho t), 1/s, for velocity, acceleration, jerk
 #: (thesis (5.10): 6, 20, 50) and snap (ours: continues the roughly x2.5 progression).
 RAMP_UP_RATES = (6.0, 20.0, 50.0, 125.0)
 
-#: Null-space PD gains for the 5-DoF arm (thesis (5.7)-(5.9)): stiffness 1/s, damping (dimensionless).
+#: Null-space PD gains for the 5-DoF arm (thesis (5.7)-(5.9)): stiffness 1/s,
+#: damping (dimensionless).
 NULL_SPACE_STIFFNESS_5DOF = np.array([5.0, 5.0, 5.0, 5.0, 2.0])
 NULL_SPACE_DAMPING_5DOF = np.array([1.0, 1.0, 1.0, 1.0, 0.1])
 NULL_SPACE_NOMINAL_5DOF_RAD = np.deg2rad([0.0, 30.0, 0.0, 30.0, 0.0])

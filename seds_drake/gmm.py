@@ -33,12 +33,16 @@ def validate_xy(x, x_dot) -> tuple[np.ndarray, np.ndarray]:
     x = np.asarray(x, dtype=float)
     x_dot = np.asarray(x_dot, dtype=float)
     if x.ndim != 2 or x_dot.ndim != 2:
-        raise ValueError(f"x and x_dot must be 2-D (n_samples, dim); got {x.shape} and {x_dot.shape}")
+        raise ValueError(
+            f"x and x_dot must be 2-D (n_samples, dim); got {x.shape} and {x_dot.shape}"
+        )
     if x.shape != x_dot.shape:
         raise ValueError(f"x {x.shape} and x_dot {x_dot.shape} must have the same shape")
     for name, arr in (("x", x), ("x_dot", x_dot)):
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains {int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite values")
+            raise ValueError(
+                f"{name} contains {int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite values"
+            )
     return x, x_dot
 
 

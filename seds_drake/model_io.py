@@ -85,12 +85,16 @@ def load_model(
         with np.load(path, allow_pickle=False) as npz:
             data = {key: npz[key] for key in npz.files}
     except (zipfile.BadZipFile, OSError, EOFError, ValueError, KeyError) as err:
-        raise ValueError(f"{path} is not a readable model file ({type(err).__name__}: {err})") from err
+        raise ValueError(
+            f"{path} is not a readable model file ({type(err).__name__}: {err})"
+        ) from err
     for key in ("__format__", "__kind__", "__version__", "__meta__"):
         if key not in data:
             raise ValueError(f"{path} is not a seds-drake model file (missing {key})")
     if str(data["__format__"]) != FORMAT_TAG:
-        raise ValueError(f"{path} is not a seds-drake model file (format tag {str(data['__format__'])!r})")
+        raise ValueError(
+            f"{path} is not a seds-drake model file (format tag {str(data['__format__'])!r})"
+        )
     if str(data["__kind__"]) != kind:
         raise ValueError(f"{path} holds a {str(data['__kind__'])!r} model, not {kind!r}")
     try:
@@ -98,8 +102,9 @@ def load_model(
     except (TypeError, ValueError) as err:
         raise ValueError(f"{path} has a malformed format version") from err
     if version not in supported_versions:
+        readable = sorted(supported_versions)
         raise ValueError(
-            f"{path} is {kind} format version {version}; this release reads {sorted(supported_versions)}"
+            f"{path} is {kind} format version {version}; this release reads {readable}"
         )
     try:
         meta = json.loads(str(data["__meta__"]))
@@ -119,7 +124,9 @@ def require_array(
     if not np.issubdtype(arr.dtype, np.number):
         raise ValueError(f"{path}: array {key!r} is not numeric (dtype {arr.dtype})")
     arr = arr.astype(float)
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+    if arr.ndim != len(shape) or any(
+        s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
+    ):
         raise ValueError(f"{path}: array {key!r} has shape {arr.shape}, expected {shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{path}: array {key!r} contains NaN or infinite values")

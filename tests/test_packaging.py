@@ -33,6 +33,9 @@ def test_every_package_folder_is_listed_in_pyproject():
 
 def test_cli_help_runs():
     out = subprocess.run(
-        [sys.executable, "-m", "seds_drake.cli", "--help"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "seds_drake.cli", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     assert "seds-drake" in out.stdout

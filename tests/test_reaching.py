@@ -112,8 +112,9 @@ def test_divergence_guard_stops_a_runaway_run(seds_model):
 @pytest.mark.slow
 def test_random_start_study_small():
     """The demo's model (K = 10, defaults) reaches from random starts (the README has n = 200)."""
-    from seds_drake import constants
     from seds_drake.diagrams.scenarios import random_start_study
+
+    from seds_drake import constants
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

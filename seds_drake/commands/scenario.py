@@ -29,7 +29,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:<22}{s.description}")
         return 0
     if args.model is None:
-        raise ValueError("--model is required (train one with 'seds-drake train' or 'seds-drake demo')")
+        raise ValueError(
+            "--model is required (train one with 'seds-drake train' or 'seds-drake demo')"
+        )
     from tqdm import tqdm
 
     from seds_drake.diagrams.report import (
@@ -64,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
     for path in (
         plot_tcp_comparison(results, args.out / f"tcp_{stem}.png"),
         plot_joint_errors(results, args.out / f"joint_errors_{stem}.png"),
-        write_metrics(args.out / f"metrics_{stem}.json", {n: r.metrics for n, r in results.items()}),
+        write_metrics(
+            args.out / f"metrics_{stem}.json", {n: r.metrics for n, r in results.items()}
+        ),
     ):
         print(f"wrote {path}")
     print(comparison_table(results))

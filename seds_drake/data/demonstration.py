@@ -71,12 +71,13 @@ class Demonstration:
         if self.q is not None:
             q = _as_finite_array("q", self.q, 2)
             if q.shape != (len(t), 4):
-                raise ValueError(f"demonstration{label}: q must have shape ({len(t)}, 4), got {q.shape}")
+                raise ValueError(
+                    f"demonstration{label}: q must have shape ({len(t)}, 4), got {q.shape}"
+                )
             norms = np.linalg.norm(q, axis=1)
             if np.any(norms < 1e-9):
-                raise ValueError(
-                    f"demonstration{label}: {int(np.count_nonzero(norms < 1e-9))} quaternions have zero norm"
-                )
+                n_zero = int(np.count_nonzero(norms < 1e-9))
+                raise ValueError(f"demonstration{label}: {n_zero} quaternions have zero norm")
             if np.any(np.abs(norms - 1.0) > 1e-3):
                 raise ValueError(
                     f"demonstration{label}: quaternions must be unit length "
