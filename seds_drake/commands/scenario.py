@@ -16,6 +16,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("names", nargs="*", help="scenario names (several are compared)")
     parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
     parser.add_argument("--model", type=Path, help="SEDS model file (.npz) to drive the arm")
+    parser.add_argument(
+        "--quatds",
+        type=Path,
+        help="QuatDS model file for orientation scenarios (default: fit one on the built-in set)",
+    )
     parser.add_argument("--out", type=Path, default=Path("report/scenarios"), help="output folder")
     parser.add_argument("--replay", action="store_true", help="also write a Meshcat HTML replay")
     parser.set_defaults(func=run)
@@ -45,6 +50,17 @@ def run(args: argparse.Namespace) -> int:
 
     model = SEDS.load(args.model)
     scenarios = [get_scenario(name) for name in args.names]
+    quatds = None
+    if any(s.config.orientation for s in scenarios):
+        from seds_drake.quatds import QuatDS
+
+        if args.quatds is not None:
+            quatds = QuatDS.load(args.quatds)
+        else:
+            from seds_drake.data import synthetic_reaching
+
+            print("fitting a QuatDS (K = 3) on the built-in demonstrations' orientations")
+            quatds = QuatDS(n_components=3).fit(synthetic_reaching())
     meshcat = None
     if args.replay:
         from pydrake.geometry import StartMeshcat
@@ -55,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
     for s in scenarios:
         with tqdm(total=s.duration, desc=s.name, unit="sim s") as bar:
             results[s.name] = run_scenario(
-                s, model, meshcat=meshcat, progress=lambda t, _d, bar=bar: bar.update(t - bar.n)
+                s,
+                model,
+                quatds,
+                meshcat=meshcat,
+                progress=lambda t, _d, bar=bar: bar.update(t - bar.n),
             )
         if meshcat is not None:
             path = args.out / f"replay_{s.name}.html"

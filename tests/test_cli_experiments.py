@@ -1,0 +1,55 @@
+"""The experiment commands run end to end on small settings and write what they say."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from seds_drake.cli import main
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "seds.npz"
+    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
+    assert main([*args, "--out", str(path)]) == 0
+    return path
+
+
+def test_train_writes_a_stable_model(model_file, capsys):
+    from seds_drake.seds import SEDS
+
+    assert SEDS.load(model_file).stability_margin() < 0
+
+
+def test_train_rejects_bad_alpha(tmp_path, capsys):
+    assert main(["train", "--alpha", "-1", "--out", str(tmp_path / "m.npz")]) == 2
+    assert "--alpha must be > 0" in capsys.readouterr().err
+
+
+def test_scenario_list_and_run(model_file, tmp_path, capsys):
+    assert main(["scenario", "--list"]) == 0
+    assert "fast_velocity_only" in capsys.readouterr().out
+    out = tmp_path / "sc"
+    assert main(["scenario", "fast_all", "--model", str(model_file), "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics_fast_all.json").read_text())
+    assert metrics["fast_all"]["finite"]
+    assert (out / "tcp_fast_all.png").stat().st_size > 1000
+    assert main(["scenario", "fast_all", "--out", str(out)]) == 2  # no --model
+    assert main(["scenario", "nope", "--model", str(model_file)]) == 2
+
+
+def test_steady_state_command(model_file, tmp_path, capsys):
+    out = tmp_path / "ss.json"
+    args = ["steady-state", "--model", str(model_file), "--scales", "2", "--orders", "1"]
+    assert main([*args, "--duration", "1.0", "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 1 and rows[0]["scale"] == 2.0
+    assert "Steady State Error in cm" in capsys.readouterr().out
+
+
+def test_draw_diagram_writes_picture_or_source(tmp_path, capsys):
+    out = tmp_path / "d.svg"
+    assert main(["draw-diagram", "--out", str(out)]) == 0
+    assert out.exists() or out.with_suffix(".dot").exists()
