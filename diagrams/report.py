@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 from seds_drake.diagrams.scenarios import ScenarioResult
 
+from seds_drake.plotting import save_figure
+
 
 def _figure(rows: int, cols: int, size: tuple[float, float]):
     import matplotlib
@@ -46,12 +48,7 @@ def plot_tcp_comparison(results: dict[str, ScenarioResult], path: Path, title: s
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_joint_errors(results: dict[str, ScenarioResult], path: Path) -> Path:
@@ -82,12 +79,7 @@ def plot_joint_errors(results: dict[str, ScenarioResult], path: Path) -> Path:
     axes[-1, 0].set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def _clean(value):

@@ -204,7 +204,6 @@ def target_at(run: ReachingRun, time: float) -> np.ndarray:
 def summarize(
     run: ReachingRun,
     target_world,
-    start_world,
     duration: float,
     events: tuple[Event, ...] = (),
     target_orientation=None,
@@ -312,7 +311,6 @@ def run_scenario(
     metrics = summarize(
         run,
         target,
-        start,
         scenario.duration,
         events,
         np.asarray(scenario.target_orientation) if scenario.config.orientation else None,
