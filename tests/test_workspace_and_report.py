@@ -1,4 +1,4 @@
-"""Workspace placement and IK against the plant's own kinematics; report files against their inputs."""
+"""Workspace placement and IK against the plant's kinematics; metrics files against inputs."""
 
 from __future__ import annotations
 
