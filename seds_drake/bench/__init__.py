@@ -9,6 +9,7 @@ unstable; each report says so.
 
 TOPICS: dict[str, str] = {
     # topic name -> module path; modules are imported only when run
+    "dynamics": "seds_drake.bench.dynamics",
     "esp": "seds_drake.bench.esp",
     "mapping": "seds_drake.bench.mapping",
     "quatds": "seds_drake.bench.quatds",
