@@ -63,10 +63,17 @@ SPRING_STIFFNESS_NM_PER_RAD = np.array([200.0, 200.0, 200.0, 200.0, 40.0, 40.0, 
 #: rises 200 -> ~800 Nm/rad over +-0.25 rad for a = 8 (ESP.md).
 SPRING_PROGRESSION_PER_RAD = np.array([8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0])
 
-#: Link-side damping D injected by ESP, Nm s/rad: D_i = 2 zeta sqrt(k0_i M_ii) with
+#: Damping ratio zeta of every link mode on its springs (2.10a): the ESP
+#: controller's default link-side damping is D(q) = 2 zeta (M(q) # K)
+#: (seds_drake.esp.ModalDamping), configuration dependent.
+ESP_LINK_DAMPING_RATIO = 0.7
+
+#: A constant diagonal alternative, Nm s/rad: D_i = 2 zeta sqrt(k0_i M_ii) with
 #: zeta = 0.7 and M_ii the link inertia at the null-space nominal pose
 #: ([0.374, 0.467, 0.025, 0.088, 0.0008, 0.0019, 0.0020] kg m^2 from the URDF),
-#: i.e. a damping ratio 0.7 of each link swinging on its spring (2.10a).
+#: i.e. a damping ratio 0.7 of each link swinging alone on its spring.  Away
+#: from that pose it can damp a light mode far faster than a 1 kHz controller
+#: can follow (seds_drake.esp, "Link damping D").
 ESP_LINK_DAMPING_NMS_PER_RAD = np.array([12.1, 13.5, 3.1, 5.9, 0.25, 0.38, 0.39])
 
 #: Motor-side PD on eta (2.9): K_P, Nm/rad, and K_D = 2 zeta_m sqrt((K_P + k0) B),

@@ -48,6 +48,23 @@ C(q,v) w comes from Drake's inverse dynamics ID(v, vdot) = M vdot + C(q,v) v
 by polarization: M w' + C(q,v) w = [ID(v + w, 2 w') - ID(v - w, -2 w')] / 4,
 exact because the Christoffel-consistent C(q,v) w is symmetric in v and w.
 
+Link damping D
+--------------
+D is either a constant diagonal (ESP.md) or configuration dependent,
+:class:`ModalDamping`: D(q) = 2 zeta (M(q) # K), the matrix geometric mean of
+the link inertia and the spring stiffness K (at zero deflection), the matrix
+analogue of 2 zeta sqrt(m k).  It gives every link mode of the spring-mass
+system M q'' + K q = 0 the damping ratio zeta in every configuration: the
+eigenvalues of D M^-1 are 2 zeta omega_i, with omega_i^2 the eigenvalues of
+M^-1 K.  A constant diagonal D sized at one posture does not.  Where M has a
+small eigenvalue in a direction that mixes joints (the shoulder near
+q_2 = 90 deg, with joints 1 and 3 nearly aligned), D M^-1 grows to thousands
+of 1/s.  ESP feeds that rate back through the motor velocity (n'' holds
+-D q''', and q''' holds M^-1 kappa theta'), and a controller sampled at 1 kHz
+cannot follow it: the motor torque flips sign every period and grows.  With
+the modal D, D(q) is evaluated at every stencil state, so its time
+derivatives enter n' and n'' like those of M, C and g.
+
 Reference modes
 ---------------
 ``"tracking"``: q~ = q - q_d with an integrated reference q_d(t).
@@ -112,6 +129,74 @@ def _references(references: ArrayLike, n: int) -> np.ndarray:
     if not _finite(references):
         raise ValueError("joint references must be finite")
     return references
+
+
+class ModalDamping:
+    """Link damping D(q) = 2 zeta (M(q) # K) that gives each link mode the damping ratio zeta.
+
+    ``M # K = M^1/2 (M^-1/2 K M^-1/2)^1/2 M^1/2`` is the matrix geometric mean,
+    the unique symmetric positive definite X with X M^-1 X = K; so
+    D M^-1 D = 4 zeta^2 K, and for a diagonal M, D = 2 zeta sqrt(M K)
+    elementwise (module docstring).
+
+    Parameters
+    ----------
+    ratio : float
+        Damping ratio zeta of every link mode (> 0).
+    stiffness : array of shape (n,)
+        Joint spring stiffness K (diagonal) the modes are measured against,
+        Nm/rad (> 0); :meth:`for_springs` takes the springs' stiffness at
+        zero deflection.
+    """
+
+    def __init__(self, ratio: float, stiffness: ArrayLike):
+        ratio = float(ratio)
+        if not (math.isfinite(ratio) and ratio > 0.0):
+            raise ValueError(f"damping ratio must be finite and > 0, got {ratio!r}")
+        stiffness = np.asarray(stiffness, dtype=float)
+        if stiffness.ndim != 1 or stiffness.size == 0:
+            raise ValueError(f"stiffness must be a non-empty 1-D array, got {stiffness.shape}")
+        self.ratio = ratio
+        self.stiffness = _positive_diagonal(stiffness, stiffness.size, "stiffness K")
+        self.n = stiffness.size
+        self._sqrt_k = np.sqrt(self.stiffness)
+
+    @classmethod
+    def for_springs(cls, springs: JointSprings, ratio: float) -> ModalDamping:
+        """Modal damping against the springs' stiffness at zero deflection."""
+        return cls(ratio, springs.stiffness_at(np.zeros(springs.n)))
+
+    def matrix_from_cholesky(self, upper: np.ndarray) -> np.ndarray:
+        """D from the upper Cholesky factor U of the mass matrix (M = U^T U), shape (n, n)."""
+        # With L = U^T: M # K = L (L^-1 K L^-T)^1/2 L^T for any factor L of M.
+        factor = self._sqrt_k[:, None] * lapack.dtrtri(upper)[0]  # K^1/2 U^-1
+        values, vectors = np.linalg.eigh(factor.T @ factor)  # U^-T K U^-1
+        root = (vectors * np.sqrt(np.maximum(values, 0.0))) @ vectors.T
+        return (2.0 * self.ratio) * (upper.T @ root @ upper)
+
+    def matrix(self, mass_matrix: ArrayLike) -> np.ndarray:
+        """D for a mass matrix M (symmetric positive definite, shape (n, n)), Nm s/rad."""
+        mass_matrix = np.asarray(mass_matrix, dtype=float)
+        if mass_matrix.shape != (self.n, self.n):
+            raise ValueError(
+                f"mass matrix must have shape ({self.n}, {self.n}), got {mass_matrix.shape}"
+            )
+        upper, info = lapack.dpotrf(mass_matrix)
+        if info != 0 or not _finite(upper):
+            raise ValueError("mass matrix must be finite, symmetric and positive definite")
+        return self.matrix_from_cholesky(np.triu(upper))
+
+    def __repr__(self) -> str:
+        return f"ModalDamping(ratio={self.ratio}, stiffness={self.stiffness.tolist()})"
+
+
+def _damping(value, n: int):
+    """A constant diagonal D as an array of shape (n,) (>= 0), or a ModalDamping for n joints."""
+    if isinstance(value, ModalDamping):
+        if value.n != n:
+            raise ValueError(f"ModalDamping is for {value.n} joints, the arm has {n}")
+        return value
+    return _positive_diagonal(value, n, "link damping D", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -213,22 +298,32 @@ class ElasticArmModel:
         g = self._gravity()
         m = self.plant.CalcMassMatrix(self._context)
         c = self.plant.CalcBiasTerm(self._context)
-        chol, info = lapack.dpotrf(m)
-        if info != 0:
-            raise ValueError(f"mass matrix is not positive definite at q = {q}")
+        chol = self._cholesky(m)
         q_ddot = lapack.dpotrs(chol, psi - c - g)[0]
         return q_ddot, chol, g
 
-    def _side(self, q, v, q_ddot, s, qd1_s=None, qd2_s=None):
-        """At the stencil state S(s h): M q'' + C q' + g (q'' frozen) and g + M q_d'' + C q_d'."""
+    def _side(self, q, v, q_ddot, s, qd1_s=None, qd2_s=None, damping=None):
+        """At the stencil state S(s h): M q'' + C q' + g (q'' frozen) and n (2.4) there."""
         h = self.step
         v_s = v + s * h * q_ddot
         self._set(q + s * h * v + 0.5 * h * h * q_ddot, v_s)
         g = self._gravity()
         dynamics = self.plant.CalcInverseDynamics(self._context, q_ddot, self._no_forces) + g
         if qd1_s is None:
-            return dynamics, None, v_s
-        return dynamics, g + self._coriolis_product(v_s, qd1_s, qd2_s), v_s
+            return dynamics, None
+        error = v_s - qd1_s
+        if isinstance(damping, ModalDamping):
+            upper = self._cholesky(self.plant.CalcMassMatrix(self._context))
+            error = damping.matrix_from_cholesky(upper) @ error
+        else:
+            error = damping * error
+        return dynamics, g - error + self._coriolis_product(v_s, qd1_s, qd2_s)
+
+    def _cholesky(self, m: np.ndarray) -> np.ndarray:
+        upper, info = lapack.dpotrf(m)
+        if info != 0:
+            raise ValueError(f"mass matrix is not positive definite at q = {self._x[: self.n]}")
+        return upper
 
     # -- public math ----------------------------------------------------------------------
 
@@ -277,8 +372,8 @@ class ElasticArmModel:
             Link and motor state.
         references : ndarray of shape (4, n)
             q_d', q_d'', q_d''', q_d'''' (n does not depend on q_d itself).
-        damping : ndarray of shape (n,)
-            Diagonal of the link-side damping D, Nm s/rad.
+        damping : ndarray of shape (n,) or ModalDamping
+            Diagonal of a constant link-side damping D, Nm s/rad, or D(q).
 
         Returns
         -------
@@ -294,22 +389,27 @@ class ElasticArmModel:
         qd1, qd2, qd3, qd4 = references
         psi, kappa, _ = spring
         q_ddot, chol, g = self._center(q, v, psi)
-        n0 = g - damping * (v - qd1) + self._coriolis_product(v, qd1, qd2)
+        if isinstance(damping, ModalDamping):
+            damp = damping.matrix_from_cholesky(chol).__matmul__
+        else:
+            damp = damping.__mul__
+        n0 = g - damp(v - qd1) + self._coriolis_product(v, qd1, qd2)
         # Reference derivatives at t +- h by Taylor expansion up to the snap.
         odd1, even1 = h * qd2 + h**3 / 6.0 * qd4, qd1 + 0.5 * h * h * qd3
         odd2, even2 = h * qd3, qd2 + 0.5 * h * h * qd4
         dyn, n_s = [], []
         for s in (1.0, -1.0):
-            qd1_s = even1 + s * odd1
-            dynamics, core, v_s = self._side(q, v, q_ddot, s, qd1_s, even2 + s * odd2)
+            dynamics, n_side = self._side(
+                q, v, q_ddot, s, even1 + s * odd1, even2 + s * odd2, damping
+            )
             dyn.append(dynamics)
-            n_s.append(core - damping * (v_s - qd1_s))
+            n_s.append(n_side)
         psi_dot = kappa * (theta_dot - v)
         q_dddot = lapack.dpotrs(chol, psi_dot - (dyn[0] - dyn[1]) / (2.0 * h))[0]
         n_dot = (n_s[0] - n_s[1]) / (2.0 * h)
         # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
         self._set(q, v)
-        correction = -damping * q_dddot + self._coriolis_product(q_dddot, qd1, self._zeros)
+        correction = -damp(q_dddot) + self._coriolis_product(q_dddot, qd1, self._zeros)
         n_ddot = (n_s[0] - 2.0 * n0 + n_s[1]) / (h * h) + correction
         return q_ddot, q_dddot, n0, n_dot, n_ddot, psi
 
@@ -330,8 +430,8 @@ class ElasticArmModel:
             Link and motor state.
         references : array of shape (4, n)
             q_d', q_d'', q_d''', q_d''''.
-        damping : float or array of shape (n,)
-            Diagonal of D, Nm s/rad (>= 0).
+        damping : float, array of shape (n,) or ModalDamping
+            Diagonal of a constant D, Nm s/rad (>= 0), or D(q).
 
         Returns
         -------
@@ -339,7 +439,7 @@ class ElasticArmModel:
         """
         q, v, theta, theta_dot = self.validate_state(q, v, theta, theta_dot)
         references = _references(references, self.n)
-        damping = _positive_diagonal(damping, self.n, "link damping D", allow_zero=True)
+        damping = _damping(damping, self.n)
         return self.terms(q, v, theta, theta_dot, references, damping)[2:5]
 
     def gravity(self, q: ArrayLike) -> np.ndarray:
@@ -358,8 +458,8 @@ class EspLaw:
         Link dynamics and springs.
     motor_inertia : float or array of shape (n,)
         Diagonal of B, kg m^2 (> 0).
-    damping : float or array of shape (n,)
-        Link-side damping D, Nm s/rad (>= 0).
+    damping : float, array of shape (n,) or ModalDamping
+        Link-side damping D: a constant diagonal, Nm s/rad (>= 0), or D(q).
     kp, kd : float or array of shape (n,)
         Motor-side PD gains K_P (Nm/rad) and K_D (Nm s/rad), >= 0.
     mode : {"velocity", "tracking"}
@@ -384,7 +484,7 @@ class EspLaw:
         self.n = n
         self.mode = mode
         self.motor_inertia = _positive_diagonal(motor_inertia, n, "motor inertia B")
-        self.damping = _positive_diagonal(damping, n, "link damping D", allow_zero=True)
+        self.damping = _damping(damping, n)
         self.kp = _positive_diagonal(kp, n, "K_P", allow_zero=True)
         self.kd = _positive_diagonal(kd, n, "K_D", allow_zero=True)
 

@@ -43,7 +43,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 
 from seds_drake import constants
-from seds_drake.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms
+from seds_drake.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
 from seds_drake.springs import JointSprings
 
 #: Names of the reference input ports, by derivative order 0..4.
@@ -68,8 +68,9 @@ class EspController(LeafSystem):
         The joint springs (the controller's model of them).
     motor_inertia : float or array of shape (n,)
         B, kg m^2 (> 0).
-    damping : float or array of shape (n,)
-        Link-side damping D to inject, Nm s/rad (>= 0).
+    damping : float, array of shape (n,) or ModalDamping
+        Link-side damping D to inject: a constant diagonal, Nm s/rad (>= 0),
+        or the configuration-dependent :class:`~seds_drake.esp.ModalDamping`.
     K_P, K_D : float or array of shape (n,)
         Motor-side PD gains on eta, Nm/rad and Nm s/rad (>= 0).
     mode : {"velocity", "tracking"}
@@ -85,7 +86,7 @@ class EspController(LeafSystem):
         plant: MultibodyPlant,
         springs: JointSprings,
         motor_inertia: ArrayLike,
-        damping: ArrayLike,
+        damping: ArrayLike | ModalDamping,
         K_P: ArrayLike,  # noqa: N803
         K_D: ArrayLike,  # noqa: N803
         mode: str = "velocity",
@@ -193,7 +194,7 @@ def AddEspController(  # noqa: N802
     arm_plant,
     elastic_joints,
     mode: str = "velocity",
-    damping: ArrayLike | None = None,
+    damping: ArrayLike | ModalDamping | None = None,
     K_P: ArrayLike | None = None,  # noqa: N803
     K_D: ArrayLike | None = None,  # noqa: N803
     control_period: float | None = None,
@@ -205,10 +206,13 @@ def AddEspController(  # noqa: N802
     ``motor_state`` and ``motor_torque`` -> ``elastic_joints.motor_torque``.
     The reference ports are left to the caller (unconnected ones count as
     zero).  Springs and B are the ElasticJoints' own (the controller's model
-    is exact); D, K_P, K_D default to :mod:`seds_drake.constants`.
+    is exact); D defaults to the modal damping with the damping ratio
+    ``constants.ESP_LINK_DAMPING_RATIO`` against the springs' stiffness at
+    zero deflection, K_P and K_D to :mod:`seds_drake.constants`.
     """
     n = arm_plant.n_dof
-    damping = constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n] if damping is None else damping
+    if damping is None:
+        damping = ModalDamping.for_springs(elastic_joints.springs, constants.ESP_LINK_DAMPING_RATIO)
     K_P = constants.ESP_KP_NM_PER_RAD[:n] if K_P is None else K_P  # noqa: N806
     K_D = constants.ESP_KD_NMS_PER_RAD[:n] if K_D is None else K_D  # noqa: N806
     controller = builder.AddSystem(

@@ -102,6 +102,25 @@ def test_velocity_mode_rests_at_a_pose():
     assert np.abs(qs - Q_NOMINAL).max() < 1e-6
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_velocity_mode_holds_where_a_constant_diagonal_damping_flips():
+    # Shoulder near q_2 = 90 deg: a light mode mixing joints 1 and 3.  The
+    # constant diagonal D damps it at ~4500 1/s, which the 1 kHz controller
+    # turns into a torque that flips sign every period and grows; the modal
+    # D(q) (the default) keeps every mode at its damping ratio.
+    q_aligned = np.array([-1.17, 1.48, 0.3, 2.17, 0.0])
+    v0 = np.array([0.01, 0.0, 0.0, 0.0, 0.0])
+    parts = build("velocity", n_dof=5, orders=(1, 2, 3, 4))
+    _, qs = simulate(parts, q_aligned, 0.5, v0=v0)
+    assert np.abs(qs - q_aligned).max() < 1e-3
+    assert np.abs(np.diff(qs[-10:], axis=0)).max() < 1e-9  # at rest again
+    diagonal = build(
+        "velocity", n_dof=5, orders=(1, 2, 3, 4), damping=constants.ESP_LINK_DAMPING_NMS_PER_RAD[:5]
+    )
+    with pytest.raises((RuntimeError, ValueError)):
+        simulate(diagonal, q_aligned, 0.1, v0=v0)
+
+
 def first_rebound(error):
     """Largest excursion of opposite sign after the peak, relative to the peak."""
     peak_index = np.argmax(np.abs(error))

@@ -4,7 +4,11 @@
 - q''' and n'' against central differences along the state's time derivative
   (d/dt F(x(t)) = dF/dx x'), of those forward dynamics and of an exact n';
 - n' against forward-mode AutoDiff of n on a MultibodyPlant<AutoDiffXd>
-  (one derivative direction, a different polarization identity);
+  (one derivative direction, a different polarization identity), with a
+  constant diagonal and with the modal damping D(q);
+- the modal D(q) against closed forms and scipy's matrix square root, and
+  its time derivative from the Sylvester equation of D M^-1 D = 4 zeta^2 K
+  with the exact M' from AutoDiff;
 - eta', A', a' against central differences of eta, A, a along the motion;
 - the linear-spring closed forms of ESP.md.
 """
@@ -13,11 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from seds_drake.diagrams.arm import make_arm_plant
 
 from seds_drake import constants
-from seds_drake.esp import ElasticArmModel, EspLaw, equilibrium_motor_position
+from seds_drake.esp import ElasticArmModel, EspLaw, ModalDamping, equilibrium_motor_position
 from seds_drake.springs import LinearSpring, default_joint_springs
 
 N = 7
@@ -59,8 +64,22 @@ class ForwardDynamics:
         return self.plant.EvalTimeDerivatives(self.context).CopyToVector()[N:]
 
 
+def sqrtm_modal_damping(m, damping):
+    """2 zeta M^1/2 (M^-1/2 K M^-1/2)^1/2 M^1/2 with scipy's matrix square root."""
+    root = np.real(scipy.linalg.sqrtm(m))
+    root_inv = np.linalg.inv(root)
+    inner = np.real(scipy.linalg.sqrtm(root_inv @ np.diag(damping.stiffness) @ root_inv))
+    return 2.0 * damping.ratio * root @ inner @ root
+
+
 class AutoDiffN:
-    """n (2.4) and its exact time derivative n' with forward-mode AutoDiff."""
+    """n (2.4) and its exact time derivative n' with forward-mode AutoDiff.
+
+    ``damping`` is a constant diagonal or a ModalDamping; for the latter D
+    comes from scipy's matrix square root and D' from the Sylvester equation
+    (D M^-1) D' + D' (M^-1 D) = D M^-1 M' M^-1 D (the derivative of
+    D M^-1 D = 4 zeta^2 K), with M' exact from AutoDiff.
+    """
 
     def __init__(self, arm, damping):
         self.plant = arm[0].plant.ToAutoDiffXd()
@@ -70,6 +89,18 @@ class AutoDiffN:
     def _bias(self, v):
         self.plant.SetVelocities(self.context, v)
         return np.array(self.plant.CalcBiasTerm(self.context), copy=True)
+
+    def _damping(self, m_ad):
+        """D and D' along the motion."""
+        if not isinstance(self.damping, ModalDamping):
+            d = np.diag(self.damping)
+            return d, np.zeros_like(d)
+        flat = m_ad.reshape(-1)
+        m = ExtractValue(flat).reshape(N, N)
+        m_dot = ExtractGradient(flat).reshape(N, N)
+        d = sqrtm_modal_damping(m, self.damping)
+        a = d @ np.linalg.inv(m)
+        return d, scipy.linalg.solve_sylvester(a, a.T, a @ m_dot @ a.T)
 
     def __call__(self, q, v, q_ddot, refs):
         """Returns n and n' for the motion (q, v, q'') and references (q_d', ..., q_d'''')."""
@@ -82,8 +113,12 @@ class AutoDiffN:
         g = -self.plant.CalcGravityGeneralizedForces(self.context)
         # C(q,v) w = 1/2 [c(v + w) - c(v) - c(w)]: the other polarization identity.
         coriolis = 0.5 * (self._bias(v_ad + qd1) - self._bias(v_ad) - self._bias(qd1))
-        n = g - self.damping * (v_ad - qd1) + m @ qd2 + coriolis
-        return ExtractValue(n)[:, 0], ExtractGradient(n)[:, 0]
+        rest = g + m @ qd2 + coriolis
+        d, d_dot = self._damping(m)
+        error, error_dot = v - refs[0], q_ddot - refs[1]
+        n = ExtractValue(rest)[:, 0] - d @ error
+        n_dot = ExtractGradient(rest)[:, 0] - d_dot @ error - d @ error_dot
+        return n, n_dot
 
 
 def _seeded(value, rate):
@@ -106,10 +141,15 @@ def test_link_acceleration_matches_plant_and_jerk_matches_finite_difference(arm,
     np.testing.assert_allclose(q_dddot, jerk_fd, rtol=1e-5, atol=1e-5 * np.abs(jerk_fd).max())
 
 
+@pytest.mark.parametrize("modal", [False, True])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_n_and_derivatives_against_autodiff_and_finite_differences(arm, springs, seed):
+def test_n_and_derivatives_against_autodiff_and_finite_differences(arm, springs, seed, modal):
     q, v, theta, theta_dot, _, refs = random_state(seed)
-    damping = constants.ESP_LINK_DAMPING_NMS_PER_RAD
+    damping = (
+        ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO)
+        if modal
+        else constants.ESP_LINK_DAMPING_NMS_PER_RAD
+    )
     model = ElasticArmModel(arm[0].plant, springs)
     fd = ForwardDynamics(arm, springs)
     exact = AutoDiffN(arm, damping)
@@ -118,7 +158,10 @@ def test_n_and_derivatives_against_autodiff_and_finite_differences(arm, springs,
     n_ad, n_dot_ad = exact(q, v, q_ddot, refs)
     np.testing.assert_allclose(n, n_ad, rtol=1e-12, atol=1e-12)
     scale = np.abs(n_dot_ad).max()
-    np.testing.assert_allclose(n_dot, n_dot_ad, rtol=1e-6, atol=1e-7 * scale)
+    # The stencil's O(h^2) error (it shrinks 100x per 10x smaller h) carries
+    # n''', which D(q) makes larger: the fast link modes' rates enter it.
+    rtol = 2e-5 if modal else 1e-6
+    np.testing.assert_allclose(n_dot, n_dot_ad, rtol=rtol, atol=1e-7 * scale)
 
     # n'' = d/dt n'(x(t)): central difference of the exact n' along x'.
     def n_dot_at(s):
@@ -181,6 +224,61 @@ def test_eta_A_a_derivatives_against_finite_differences(arm, springs, mode, line
         np.testing.assert_allclose(terms.a_dot, refs[1] + terms.n_ddot / k, atol=1e-8)
         u = law.motor_inertia * terms.a_dot + terms.n - law.kd * terms.eta_dot - law.kp * terms.eta
         np.testing.assert_allclose(terms.u, u, atol=1e-8)
+
+
+def test_modal_damping_closed_forms(arm, springs):
+    zeta = 0.7
+    damping = ModalDamping.for_springs(springs, zeta)
+    k = springs.stiffness_at(np.zeros(N))
+    # A diagonal M: D = 2 zeta sqrt(m k), joint by joint.
+    m_diag = np.linspace(0.001, 0.5, N)
+    np.testing.assert_allclose(
+        damping.matrix(np.diag(m_diag)), np.diag(2 * zeta * np.sqrt(m_diag * k))
+    )
+    plant, context = arm[0].plant, arm[0].plant.CreateDefaultContext()
+    for seed in range(3):
+        plant.SetPositions(context, random_state(seed)[0])
+        m = plant.CalcMassMatrix(context)
+        d = damping.matrix(m)
+        # Symmetric positive definite, D M^-1 D = 4 zeta^2 K, and every mode gets the ratio zeta:
+        # the eigenvalues of D M^-1 are 2 zeta omega_i, omega_i^2 those of M^-1 K.
+        np.testing.assert_allclose(d, d.T, atol=1e-12 * np.abs(d).max())
+        assert np.linalg.eigvalsh(d).min() > 0
+        np.testing.assert_allclose(d @ np.linalg.solve(m, d), 4 * zeta**2 * np.diag(k), atol=1e-9)
+        rates = np.sort(np.linalg.eigvals(d @ np.linalg.inv(m)).real)
+        omega = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(m, np.diag(k))).real))
+        np.testing.assert_allclose(rates, 2 * zeta * omega, rtol=1e-8)
+        # Second implementation: M^1/2 (M^-1/2 K M^-1/2)^1/2 M^1/2 with scipy's sqrtm.
+        exact = sqrtm_modal_damping(m, damping)
+        np.testing.assert_allclose(d, exact, rtol=1e-9, atol=1e-11 * np.abs(d).max())
+    with pytest.raises(ValueError, match="damping ratio"):
+        ModalDamping(0.0, k)
+    with pytest.raises(ValueError, match="stiffness"):
+        ModalDamping(0.7, np.r_[k[:-1], -1.0])
+    with pytest.raises(ValueError, match="shape"):
+        damping.matrix(np.eye(N - 1))
+    with pytest.raises(ValueError, match="positive definite"):
+        damping.matrix(-np.eye(N))
+    with pytest.raises(ValueError, match="ModalDamping is for 5 joints"):
+        EspLaw(ElasticArmModel(plant, springs), 0.1, ModalDamping(0.7, k[:5]), 1.0, 1.0)
+
+
+def test_modal_damping_bounds_the_rate_a_sampled_controller_must_follow(arm):
+    """The shoulder near q_2 = 90 deg: a constant diagonal D damps a light mode at ~4500 1/s,
+    beyond the 2/T = 2000 1/s that explicit 1 kHz sampling can follow; the modal D stays
+    at 2 zeta omega."""
+    arm5 = make_arm_plant(5)
+    plant, context = arm5[0].plant, arm5[0].plant.CreateDefaultContext()
+    plant.SetPositions(context, [-1.17, 1.48, 0.3, 2.17, 0.0])
+    m = plant.CalcMassMatrix(context)
+    diagonal = np.diag(constants.ESP_LINK_DAMPING_NMS_PER_RAD[:5])
+    modal = ModalDamping.for_springs(default_joint_springs(5), constants.ESP_LINK_DAMPING_RATIO)
+    rate = {
+        name: np.linalg.eigvals(d @ np.linalg.inv(m)).real.max()
+        for name, d in (("diagonal", diagonal), ("modal", modal.matrix(m)))
+    }
+    assert rate["diagonal"] * 1e-3 > 2.0
+    assert rate["modal"] * 1e-3 < 1.0
 
 
 def test_equilibrium_motor_position_closed_form(arm, springs):
