@@ -37,12 +37,13 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer
+from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
 from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import AddEspController
 from seds_drake.systems.hand_wrench import AddHandWrench
 from seds_drake.systems.jacobian_reference_mapper import AddJacobianReferenceMapper
+from seds_drake.systems.joint_stops import AddJointStops
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
 from seds_drake.systems.null_space_pd import AddNullSpacePD
@@ -96,6 +97,13 @@ class ReachingConfig:
     link_friction : float
         Unmodelled joint friction on the links, as a multiple of the per-joint
         defaults in :mod:`seds_drake.constants` (viscous and Coulomb); 0 = off.
+    joint_stops : bool
+        Model the mechanical stops at the URDF joint limits
+        (:mod:`seds_drake.systems.joint_stops`); the continuous plant does not
+        enforce limits by itself.
+    avoid_joint_limits : bool
+        The mapper weights joints near a limit down, so the others take over
+        the task and the null-space motion.
     log_period : float
         Logging period, s.
     integrator : str
@@ -115,6 +123,8 @@ class ReachingConfig:
     mapper_form: str = "thesis"
     orientation: bool = False
     link_friction: float = 0.0
+    joint_stops: bool = True
+    avoid_joint_limits: bool = True
     log_period: float = 2e-3
     integrator: str = "runge_kutta3"
     accuracy: float = 1e-4
@@ -252,6 +262,7 @@ def build_reaching_diagram(
         max_order=computed_orders,
         form=config.mapper_form,
         link_derivatives=estimator,
+        avoid_joint_limits=config.avoid_joint_limits,
     )
     for name, port in zip(ORDER_NAMES, cartesian, strict=False):
         builder.Connect(port, mapper.GetInputPort(f"cartesian_{name}"))
@@ -268,13 +279,27 @@ def build_reaching_diagram(
     wrench = AddHandWrench(builder, plant, arm.tcp_frame)
     builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
     systems["hand_wrench"] = wrench
+    link_forces = []
     if config.link_friction > 0:
         systems["link_friction"] = AddLinkFriction(
             builder,
             arm,
             config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
             config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
+            connect=False,
         )
+        link_forces.append(systems["link_friction"].get_generalized_force_output_port())
+    if config.joint_stops:
+        systems["joint_stops"] = AddJointStops(builder, arm)
+        link_forces.append(systems["joint_stops"].get_generalized_force_output_port())
+    if link_forces:
+        total = link_forces[0]
+        if len(link_forces) > 1:
+            adder = builder.AddNamedSystem("link_forces", Adder(len(link_forces), n))
+            for i, port in enumerate(link_forces):
+                builder.Connect(port, adder.get_input_port(i))
+            total = adder.get_output_port()
+        builder.Connect(total, plant.get_applied_generalized_force_input_port())
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
 

@@ -23,7 +23,11 @@ from seds_drake.diagrams.reaching import (
     build_reaching_diagram,
     simulate_reaching,
 )
-from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+from seds_drake.diagrams.workspace import (
+    robot_frame_origin,
+    solve_configuration,
+    tcp_orientation,
+)
 
 from seds_drake import reaching_metrics as rm
 from seds_drake.data.synthetic import GRASP_QUATERNION, TARGET
@@ -56,12 +60,17 @@ class Scenario:
         Initial TCP position relative to the target, robot frame, m.
     target : tuple of 3 floats
         Target in the robot frame, m (default: the synthetic set's target).
-    target_orientation : tuple of 4 floats
+    target_orientation : tuple of 4 floats or None
         Target orientation (w, x, y, z) in the robot frame, used when the
         configuration tracks orientation (default: the synthetic grasp).
+        None: the orientation the arm's hand has at the target in the
+        configuration nearest the nominal posture (within the joint limits),
+        i.e. a grasp the arm can reach; the start is then the nominal-nearest
+        configuration at the start position too (no tilt).
     start_tilt_deg : float
-        With orientation tracking, the start configuration is chosen with the
-        hand turned this far from the target orientation (about world x).
+        With orientation tracking and a given target orientation, the start
+        configuration is chosen with the hand turned this far from it (about
+        world x).
     events : tuple of Event
         Target events carry *offsets from the target*; wrench events carry
         the wrench ([torque; force], world frame, at the TCP).
@@ -75,7 +84,7 @@ class Scenario:
     duration: float
     start_offset: tuple[float, float, float] = DEFAULT_START_OFFSET
     target: tuple[float, float, float] = tuple(TARGET)
-    target_orientation: tuple[float, float, float, float] = tuple(GRASP_QUATERNION)
+    target_orientation: tuple[float, float, float, float] | None = tuple(GRASP_QUATERNION)
     start_tilt_deg: float = 30.0
     events: tuple[Event, ...] = ()
     thesis: dict = field(default_factory=dict)
@@ -151,6 +160,9 @@ SCENARIOS: dict[str, Scenario] = {
             "7-DoF arm reaching position and grasp orientation (SEDS + QuatDS), scale 2",
             ReachingConfig(n_dof=7, scale=2.0, reference_orders=3, orientation=True),
             duration=4.0,
+            # The synthetic grasp needs the wrist far beyond its limits on this arm;
+            # the target is the hand's orientation at the target in the nominal posture.
+            target_orientation=None,
         ),
         Scenario(
             "reach_and_grasp",
@@ -280,14 +292,21 @@ def run_scenario(
     origin = robot_frame_origin(reaching.arm)
     target = np.asarray(scenario.target, dtype=float) + origin
     start = target + np.asarray(scenario.start_offset, dtype=float)
-    start_orientation = None
+    start_orientation = target_orientation = None
     if scenario.config.orientation:
         from seds_drake import quaternion as quat
 
-        tilt = quat.from_rotation_vector(
-            np.deg2rad(scenario.start_tilt_deg) * np.array([1.0, 0, 0])
-        )
-        start_orientation = quat.multiply(tilt, np.asarray(scenario.target_orientation))
+        if scenario.target_orientation is None:
+            # Both ends in the nominal-nearest posture: start and grasp the arm can reach.
+            target_orientation = tcp_orientation(
+                reaching.arm, solve_configuration(reaching.arm, target)
+            )
+        else:
+            target_orientation = np.asarray(scenario.target_orientation, dtype=float)
+            tilt = quat.from_rotation_vector(
+                np.deg2rad(scenario.start_tilt_deg) * np.array([1.0, 0, 0])
+            )
+            start_orientation = quat.multiply(tilt, target_orientation)
     q0 = solve_configuration(reaching.arm, start, orientation=start_orientation)
     events = tuple(
         Event(e.time, e.kind, tuple(target + np.asarray(e.value))) if e.kind == "target" else e
@@ -302,7 +321,7 @@ def run_scenario(
         target,
         scenario.duration,
         events,
-        target_orientation=scenario.target_orientation if scenario.config.orientation else None,
+        target_orientation=target_orientation,
         progress=progress,
     )
     if visualizer is not None:
@@ -313,7 +332,7 @@ def run_scenario(
         target,
         scenario.duration,
         events,
-        np.asarray(scenario.target_orientation) if scenario.config.orientation else None,
+        target_orientation,
     )
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)

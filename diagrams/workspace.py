@@ -49,6 +49,14 @@ def tcp_position(arm, q) -> np.ndarray:
     return arm.tcp_frame.CalcPoseInWorld(ctx).translation().copy()
 
 
+def tcp_orientation(arm, q) -> np.ndarray:
+    """World TCP orientation (4,), unit quaternion (w, x, y, z), at joint angles q (n,)."""
+    plant = arm.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, np.asarray(q, dtype=float))
+    return arm.tcp_frame.CalcPoseInWorld(ctx).rotation().ToQuaternion().wxyz().copy()
+
+
 def solve_configuration(
     arm, tcp_target, q_preferred=None, tolerance: float = 1e-4, q_guess=None, orientation=None
 ) -> np.ndarray:

@@ -95,3 +95,16 @@ MOTOR_COULOMB_SMOOTHING_RAD_PER_S = 0.01
 LINK_VISCOUS_FRICTION_NMS_PER_RAD = np.array([0.5, 0.5, 0.3, 0.3, 0.02, 0.02, 0.02])
 LINK_COULOMB_FRICTION_NM = np.array([1.0, 1.0, 0.5, 0.5, 0.02, 0.02, 0.02])
 LINK_COULOMB_SMOOTHING_RAD_PER_S = 0.05
+
+#: Mechanical joint stops at the URDF limits (systems/joint_stops.py): stiffness,
+#: Nm/rad (5x the joint spring, so a stop holds against the springs), and the
+#: Hunt-Crossley damping per radian of penetration, Nm s/rad^2 (k x 1 s).
+JOINT_STOP_STIFFNESS_NM_PER_RAD = np.array([1000.0, 1000.0, 1000.0, 1000.0, 200.0, 200.0, 200.0])
+JOINT_STOP_DAMPING_NMS_PER_RAD2 = JOINT_STOP_STIFFNESS_NM_PER_RAD * 1.0
+
+#: Joint-limit weighting of the reference mapper's task inverse
+#: (seds_drake.reference_mapping.joint_limit_weights): a joint's weight falls
+#: from 1 to the floor over the last buffer before a limit, so that the other
+#: joints take over the task there.
+JOINT_LIMIT_BUFFER_RAD = 0.2
+JOINT_LIMIT_WEIGHT_FLOOR = 0.01

@@ -62,6 +62,8 @@ __all__ = [
     "null_space_projector_derivatives",
     "map_cartesian_references",
     "null_space_pd",
+    "weighted_dls_inverse",
+    "joint_limit_weights",
 ]
 
 #: The two supported forms of the task-space mapping (see the module docstring).
@@ -127,6 +129,82 @@ def dls_pseudo_inverse(J: np.ndarray, epsilon: float = DLS_EPSILON) -> np.ndarra
     J_pinv : array of shape (n, m)
     """
     return dls_pseudo_inverse_derivatives([J], epsilon)[0]
+
+
+def _check_weights(weights: np.ndarray, n: int) -> np.ndarray:
+    weights = np.asarray(weights, dtype=float)
+    if weights.shape != (n,):
+        raise ValueError(f"weights must have shape ({n},), got {weights.shape}")
+    if not (np.all(np.isfinite(weights)) and np.all(weights > 0.0) and np.all(weights <= 1.0)):
+        raise ValueError(f"weights must lie in (0, 1], got {weights}")
+    return weights
+
+
+def _weighted_inverse(J: np.ndarray, weights: np.ndarray, epsilon: float) -> np.ndarray:
+    JW = J * weights
+    return JW.T @ np.linalg.inv(JW @ J.T + epsilon * np.eye(J.shape[0]))
+
+
+def weighted_dls_inverse(
+    J: np.ndarray, weights: np.ndarray, epsilon: float = DLS_EPSILON
+) -> np.ndarray:
+    """Weighted damped least-squares right inverse ``W J^T (J W J^T + eps I)^-1``.
+
+    With ``W = diag(weights)``, ``q' = W J^T (J W J^T + eps I)^-1 x'`` minimises
+    ``|J q' - x'|^2 + eps q'^T W^-1 q'``; for small eps it is the
+    ``W^-1``-weighted minimum-norm solution of ``J q' = x'``.  A joint with a
+    small weight moves little where other joints can do the task, and still
+    moves where only it can.
+
+    Parameters
+    ----------
+    J : array of shape (m, n)
+    weights : array of shape (n,)
+        In (0, 1]; all ones gives :func:`dls_pseudo_inverse`.
+    epsilon : float
+        DLS damping, > 0.
+
+    Returns
+    -------
+    array of shape (n, m)
+    """
+    (J,) = _check_jacobians([J])
+    return _weighted_inverse(J, _check_weights(weights, J.shape[1]), _check_epsilon(epsilon))
+
+
+def joint_limit_weights(
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    buffer: float,
+    floor: float,
+) -> np.ndarray:
+    """Joint weights that fall smoothly from 1 to ``floor`` over the last ``buffer`` rad to a limit.
+
+    ``w_i = floor + (1 - floor) s(d_i / buffer)`` with ``d_i`` the distance of
+    ``q_i`` to its nearer limit (0 at and beyond it) and ``s(t) = 3 t^2 - 2 t^3``
+    on [0, 1] (1 above), so ``w`` is continuously differentiable in q.
+
+    Parameters
+    ----------
+    q, lower, upper : arrays of shape (n,)
+        Joint positions and limits, rad (+-inf: no limit).
+    buffer : float
+        Width of the zone before a limit, rad (> 0).
+    floor : float
+        Weight at the limit, in (0, 1].
+
+    Returns
+    -------
+    array of shape (n,), in [floor, 1]
+    """
+    if not (np.isfinite(buffer) and buffer > 0.0):
+        raise ValueError(f"buffer must be > 0 rad, got {buffer!r}")
+    if not (0.0 < floor <= 1.0):
+        raise ValueError(f"floor must lie in (0, 1], got {floor!r}")
+    q = np.asarray(q, dtype=float)
+    t = np.clip(np.minimum(q - lower, upper - q) / buffer, 0.0, 1.0)
+    return floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
 
 
 def _pinv_derivatives(J: list[np.ndarray], epsilon: float) -> list[np.ndarray]:
@@ -222,12 +300,14 @@ def _map(
     null: list[np.ndarray] | None,
     epsilon: float,
     form: str,
+    weights: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Unchecked core of :func:`map_cartesian_references` (compiled when available)."""
     if COMPILED:
         order = len(x)
+        n = J[0].shape[1]
         has_null = null is not None
-        null_array = np.array(null) if has_null else np.zeros((order, J[0].shape[1]))
+        null_array = np.array(null) if has_null else np.zeros((order, n))
         out = _map_kernel(
             np.array(J[:order]),
             0,
@@ -237,9 +317,11 @@ def _map(
             epsilon,
             form == "derivative",
             _BINOM,
+            np.ones(n) if weights is None else weights,
+            weights is not None,
         )
         return list(out)
-    return _map_numpy(J, x, null, epsilon, form)
+    return _map_numpy(J, x, null, epsilon, form, weights)
 
 
 def _map_numpy(
@@ -248,11 +330,16 @@ def _map_numpy(
     null: list[np.ndarray] | None,
     epsilon: float,
     form: str,
+    weights: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """The numpy reference of the mapping (and the fallback)."""
     order = len(x)
     J = J[:order]
-    P = _pinv_derivatives_numpy(J, epsilon)
+    if weights is None:
+        P = _pinv_derivatives_numpy(J, epsilon)
+    else:  # S (J S)#^(k), S = W^1/2 held constant
+        root = np.sqrt(weights)
+        P = [root[:, None] * Pk for Pk in _pinv_derivatives_numpy([Jk * root for Jk in J], epsilon)]
     q_d: list[np.ndarray] = []
     for k in range(order):
         if form == "thesis":
@@ -278,6 +365,7 @@ def map_cartesian_references(
     null: Sequence[np.ndarray] | None = None,
     epsilon: float = DLS_EPSILON,
     form: str = "thesis",
+    weights: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Joint velocity, acceleration, jerk and snap references from Cartesian ones, (5.1) and (5.3).
 
@@ -306,6 +394,13 @@ def map_cartesian_references(
         DLS damping, > 0.
     form : {"thesis", "derivative"}
         Task-space mapping; see the module docstring.
+    weights : array of shape (n,), optional
+        Joint weights in (0, 1] (e.g. :func:`joint_limit_weights`): ``J#`` is
+        then :func:`weighted_dls_inverse`, in the task part and in the
+        null-space projector ``N = I - J# J`` (which stays a projector onto
+        the null space of J, along other directions), and its time
+        derivatives are taken with the weights held constant: exact where
+        all weights are 1, an approximation inside a limit's zone.
 
     Returns
     -------
@@ -327,7 +422,9 @@ def map_cartesian_references(
         if len(null) != len(cartesian):
             raise ValueError(f"null has {len(null)} orders, cartesian has {len(cartesian)}")
         null = _check_vectors("null", null, n)
-    return _map(J, x, null, _check_epsilon(epsilon), form)
+    if weights is not None:
+        weights = _check_weights(weights, n)
+    return _map(J, x, null, _check_epsilon(epsilon), form, weights)
 
 
 # ----------------------------------------------------------- compiled kernels
@@ -423,18 +520,35 @@ def _pinv_kernel_py(J, r0, m, order, epsilon, binom):
     return P
 
 
-def _map_kernel_py(J, r0, x, null, has_null, epsilon, derivative_form, binom):
+def _map_kernel_py(J, r0, x, null, has_null, epsilon, derivative_form, binom, weights, weighted):
     """Joint references (order, n): the loops of :func:`_map_numpy`, (5.1) and (5.3).
 
     ``J`` (>= order, R, n) holds ``J^(k)`` whose rows ``r0 .. r0 + m`` are the
     task's, ``x`` (order, m) the Cartesian references, ``null`` (order, n)
-    the null-space ones (used if ``has_null``).
+    the null-space ones (used if ``has_null``); with ``weighted`` every
+    ``J#^(k)`` is the weighted inverse's, ``W = diag(weights)`` held constant
+    (:func:`weighted_dls_inverse`).
     """
     order, m = x.shape
     n = J.shape[2]
     # Only the task part of the thesis form needs J# alone.
     n_pinv = order if (has_null or derivative_form) else 1
-    P = _pinv_kernel(J, r0, m, n_pinv, epsilon, binom)
+    if weighted:
+        # W J^T (J W J^T + eps I)^-1 = S (J S)# with S = W^1/2, order by order.
+        scaled = np.zeros((n_pinv, J.shape[1], n))
+        for k in range(n_pinv):
+            for c in range(n):
+                root = np.sqrt(weights[c])
+                for r in range(J.shape[1]):
+                    scaled[k, r, c] = J[k, r, c] * root
+        P = _pinv_kernel(scaled, r0, m, n_pinv, epsilon, binom)
+        for k in range(n_pinv):
+            for c in range(n):
+                root = np.sqrt(weights[c])
+                for r in range(m):
+                    P[k, c, r] *= root
+    else:
+        P = _pinv_kernel(J, r0, m, n_pinv, epsilon, binom)
     out = np.zeros((order, n))
     rhs = np.zeros(m)
     for k in range(order):

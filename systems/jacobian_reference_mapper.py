@@ -66,9 +66,16 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from seds_drake.constants import DLS_EPSILON
+from seds_drake.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
 from seds_drake.kinematics import METHODS, TcpKinematics
-from seds_drake.reference_mapping import _BINOM, COMPILED, FORMS, _map_kernel, _map_numpy
+from seds_drake.reference_mapping import (
+    _BINOM,
+    COMPILED,
+    FORMS,
+    _map_kernel,
+    _map_numpy,
+    joint_limit_weights,
+)
 
 __all__ = ["JacobianReferenceMapper", "AddJacobianReferenceMapper", "TASKS"]
 
@@ -91,6 +98,14 @@ class JacobianReferenceMapper(LeafSystem):
         form: "thesis" for (5.1) or "derivative" for the exact time
             derivatives of (5.1a); see :mod:`seds_drake.reference_mapping`.
         method: "serial" (exact) or "autodiff" Jacobian derivatives.
+        joint_limits: optional ``(lower, upper)`` arrays (n,), rad: the task
+            part then uses the weighted inverse of
+            :func:`~seds_drake.reference_mapping.weighted_dls_inverse` with
+            :func:`~seds_drake.reference_mapping.joint_limit_weights` at the
+            measured q, so that joints near a limit leave the task (and the
+            null-space motion's projection) to the others.
+        limit_buffer, limit_floor: the weights' zone width (rad) and value
+            at the limit.
 
     Ports: see the module docstring.
     """
@@ -104,6 +119,9 @@ class JacobianReferenceMapper(LeafSystem):
         max_order: int = 4,
         form: str = "thesis",
         method: str = "serial",
+        joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
+        limit_buffer: float = JOINT_LIMIT_BUFFER_RAD,
+        limit_floor: float = JOINT_LIMIT_WEIGHT_FLOOR,
     ) -> None:
         super().__init__()
         if task not in TASKS:
@@ -122,6 +140,18 @@ class JacobianReferenceMapper(LeafSystem):
         self._kin = TcpKinematics(plant, frame, method)
         self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
         n = self._kin.n
+        self._limits = None
+        if joint_limits is not None:
+            lower, upper = (np.asarray(a, dtype=float) for a in joint_limits)
+            if lower.shape != (n,) or upper.shape != (n,) or not np.all(lower < upper):
+                raise ValueError(
+                    f"joint_limits must be two ({n},) arrays with lower < upper, "
+                    f"got {lower} and {upper}"
+                )
+            # Checked once here; the weights are then computed at every evaluation.
+            joint_limit_weights(lower, lower, upper, limit_buffer, limit_floor)
+            self._limits = (lower, upper, float(limit_buffer), float(limit_floor))
+        self._weights = np.ones(n)
         m = 3 if task == "position" else 6
         self._n, self._m = n, m
         self._rows = TASKS[task]
@@ -197,6 +227,9 @@ class JacobianReferenceMapper(LeafSystem):
             self._raise_if_not_finite(context, has_null)
         # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
         J = self._kin._derivatives(self._q_buf, self._rates)
+        weighted = self._limits is not None
+        if weighted:
+            self._weights = joint_limit_weights(self._q_buf, *self._limits)
         if self._compiled:
             out = _map_kernel(
                 J if isinstance(J, np.ndarray) else np.array(J),
@@ -207,6 +240,8 @@ class JacobianReferenceMapper(LeafSystem):
                 self._epsilon,
                 self._derivative_form,
                 _BINOM,
+                self._weights,
+                weighted,
             )
         else:  # the numpy reference, also the fallback without numba
             out = np.array(
@@ -216,6 +251,7 @@ class JacobianReferenceMapper(LeafSystem):
                     list(self._null_buf) if has_null else None,
                     self._epsilon,
                     self._form,
+                    self._weights if weighted else None,
                 )
             )
         value.set_value(out)
@@ -307,6 +343,7 @@ def AddJacobianReferenceMapper(
     link_derivatives: System | None = None,
     controller: System | None = None,
     name: str = "jacobian_reference_mapper",
+    avoid_joint_limits: bool = False,
 ) -> JacobianReferenceMapper:
     """Add a :class:`JacobianReferenceMapper` for an arm and connect what is given.
 
@@ -325,13 +362,20 @@ def AddJacobianReferenceMapper(
         controller: optional system with inputs ``joint_*_reference``
             (EspController), fed from the mapper's outputs.
         name: the system's name in the diagram.
+        avoid_joint_limits: weight the joints by their distance to the
+            plant's position limits (``joint_limits`` of the mapper).
 
     Returns:
         The added mapper.
     """
     plant = arm_plant.plant
+    limits = None
+    if avoid_joint_limits:
+        limits = (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits())
     mapper = builder.AddSystem(
-        JacobianReferenceMapper(plant, arm_plant.tcp_frame, task, epsilon, max_order, form)
+        JacobianReferenceMapper(
+            plant, arm_plant.tcp_frame, task, epsilon, max_order, form, joint_limits=limits
+        )
     )
     mapper.set_name(name)
     builder.Connect(plant.get_state_output_port(), mapper.get_link_state_input_port())

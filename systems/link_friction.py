@@ -68,13 +68,24 @@ class LinkFriction(LeafSystem):
 
 
 def AddLinkFriction(
-    builder: DiagramBuilder, arm_plant, viscous, coulomb, name: str = "link_friction"
+    builder: DiagramBuilder,
+    arm_plant,
+    viscous,
+    coulomb,
+    name: str = "link_friction",
+    connect: bool = True,
 ) -> LinkFriction:
-    """Add LinkFriction between ``arm_plant``'s state and its applied-generalized-force input."""
+    """Add LinkFriction fed by ``arm_plant``'s state.
+
+    With ``connect`` its output goes into the plant's applied-generalized-force
+    input; otherwise it is left to the caller (to sum it with other forces).
+    """
     plant = arm_plant.plant
     system = builder.AddNamedSystem(name, LinkFriction(viscous, coulomb, plant.num_velocities()))
     builder.Connect(plant.get_state_output_port(), system.get_link_state_input_port())
-    builder.Connect(
-        system.get_generalized_force_output_port(), plant.get_applied_generalized_force_input_port()
-    )
+    if connect:
+        builder.Connect(
+            system.get_generalized_force_output_port(),
+            plant.get_applied_generalized_force_input_port(),
+        )
     return system

@@ -272,3 +272,49 @@ def test_numpy_reference_path_agrees_with_the_default_path(arm, task, max_order)
 
 def rank_deficient_task(arm, task):
     return task == "pose" and arm.n_dof < 6
+
+
+def test_joint_limit_weighting_matches_the_weighted_mapping(arm):
+    from seds_drake.reference_mapping import joint_limit_weights, map_cartesian_references
+
+    plant, n = arm.plant, arm.n_dof
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    mapper = JacobianReferenceMapper(plant, arm.tcp_frame, joint_limits=(lower, upper))
+    plain = JacobianReferenceMapper(plant, arm.tcp_frame)
+    q = joint_trajectory(n)
+    x = cartesian_signal(3)
+    t = 0.3
+    shift = np.zeros(n)
+    shift[0] = lower[0] + 0.01 - q(t)[0]  # joint 1 held 0.01 rad above its lower limit
+
+    def q_near(s, k=0):
+        return q(s, k) + shift if k == 0 else q(s, k)
+
+    nulls = null_refs(n, q_near, t)
+    results = {}
+    for name, system in (("weighted", mapper), ("plain", plain)):
+        context = system.CreateDefaultContext()
+        fix_inputs(system, context, q_near, t, x, nulls)
+        results[name] = outputs(system, context)
+    weights = joint_limit_weights(q_near(t), lower, upper, 0.2, 0.01)
+    assert weights[0] < 0.05 and np.all(weights[1:] == 1.0)
+    kin = TcpKinematics(plant, arm.tcp_frame)
+    J = [Jk[3:] for Jk in kin.derivatives(q_near(t), *(q_near(t, k) for k in (1, 2, 3)))]
+    expected = map_cartesian_references(J, [x(t, k) for k in range(4)], nulls, weights=weights)
+    for got, want in zip(results["weighted"], expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    # The null-space motion (towards the nominal posture) reaches joint 1 unprojected:
+    # it moves away from its limit, where the plain projector sends it into it.
+    assert results["weighted"][0][0] > 0.5 > results["plain"][0][0]
+    # The task part alone: joint 1 moves less than without the weighting.
+    task = {}
+    for name, system in (("weighted", mapper), ("plain", plain)):
+        context = system.CreateDefaultContext()
+        fix_inputs(system, context, q_near, t, x)
+        task[name] = outputs(system, context)[0]
+    assert abs(task["weighted"][0]) < 0.5 * abs(task["plain"][0])
+    # Kept up to the DLS error, which the small weight raises (eps / w acts as the damping).
+    error = np.linalg.norm(J[0] @ task["weighted"] - x(t, 0))
+    assert error < 0.05 * np.linalg.norm(x(t, 0))
+    with pytest.raises(ValueError, match="joint_limits"):
+        JacobianReferenceMapper(plant, arm.tcp_frame, joint_limits=(upper, lower))

@@ -21,6 +21,7 @@ from seds_drake.diagrams.scenarios import (
 )
 
 from seds_drake.data import preprocess, synthetic_reaching
+from seds_drake.data.synthetic import TARGET
 from seds_drake.seds import SEDS
 
 
@@ -109,23 +110,55 @@ def test_divergence_guard_stops_a_runaway_run(seds_model):
         simulate_reaching(reaching, q0, np.array([0.5, -0.3, 1.2]), 1.0, max_joint_speed=1e-3)
 
 
-@pytest.mark.slow
-def test_random_start_study_small():
-    """The demo's model (K = 10, defaults) reaches from random starts (the README has n = 200)."""
-    from seds_drake.diagrams.scenarios import random_start_study
-
+@pytest.fixture(scope="module")
+def demo_model():
+    """The demo's model: K = 10 with the default eigenvalue bounds."""
     from seds_drake import constants
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ds = preprocess(synthetic_reaching())
         bounds = (constants.EIGENVALUE_LOWER_M2, constants.EIGENVALUE_UPPER_M2)
-        model = SEDS(n_components=10, eigenvalue_bounds=bounds).fit(ds.x, ds.x_dot)
-    result = random_start_study(model, n=6, seed=0, duration=4.0)
+        return SEDS(n_components=10, eigenvalue_bounds=bounds).fit(ds.x, ds.x_dot)
+
+
+@pytest.mark.slow
+def test_random_start_study_small(demo_model):
+    """The demo's model reaches from random starts (the README has n = 200)."""
+    from seds_drake.diagrams.scenarios import random_start_study
+
+    result = random_start_study(demo_model, n=6, seed=0, duration=4.0)
     assert result["n_runs"] == 6 == len(result["final_errors_m"])
     assert result["converged"] + len(result["diverged"]) <= 6
-    assert result["converged"] >= 5, result
+    assert result["converged"] == 6, result
     assert result["worst_convergence_time_s"] > 0
+
+
+#: Starts (5-DoF joint angles, rad) that once ended in a runaway: two through the
+#: shoulder near q_2 = 90 deg (a light mode the constant diagonal link damping
+#: over-damped beyond what the 1 kHz controller can follow), one folding the
+#: elbow past its limit towards the folded singularity.
+HARD_STARTS = (
+    (-1.0, 1.1831, 0.3638, 1.9837, 0.0),
+    (-0.5779, 1.9297, -0.3574, 1.2362, 0.0),
+    (-0.5798, 0.2003, 0.7202, 1.5754, 0.0),
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("q0", HARD_STARTS, ids=["shoulder-a", "shoulder-b", "elbow-stop"])
+def test_hard_random_starts_converge(demo_model, q0):
+    from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
+    from seds_drake.diagrams.workspace import robot_frame_origin
+
+    reaching = build_reaching_diagram(ReachingConfig(scale=2.0, reference_orders=3), demo_model)
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    run = simulate_reaching(reaching, np.array(q0), target, 5.0)
+    lower = reaching.arm.plant.GetPositionLowerLimits()
+    upper = reaching.arm.plant.GetPositionUpperLimits()
+    q = run["link_state"][:, :5]
+    assert np.all(q > lower - 0.05) and np.all(q < upper + 0.05)  # the stops hold
+    assert np.linalg.norm(run["tcp_position"][-1] - target) < CONVERGENCE_TOLERANCE_M
 
 
 def test_grasp_closure_signal():

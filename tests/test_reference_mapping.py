@@ -264,9 +264,80 @@ def test_kernel_rows_offset_and_uncompiled_source():
         ref = rm._map_numpy(
             list(J6[:, 3:]), list(x), list(null), 1e-4, "derivative" if derivative else "thesis"
         )
-        got = rm._map_kernel_py(J6, 3, x, null, True, 1e-4, derivative, rm._BINOM)
+        got = rm._map_kernel_py(
+            J6, 3, x, null, True, 1e-4, derivative, rm._BINOM, np.ones(5), False
+        )
         np.testing.assert_allclose(got, np.array(ref), rtol=0, atol=1e-12)
     P = rm._pinv_kernel_py(J6, 3, 3, 4, 1e-4, rm._BINOM)
     np.testing.assert_allclose(
         P, np.array(rm._pinv_derivatives_numpy(list(J6[:, 3:]), 1e-4)), atol=1e-12
     )
+
+
+def test_weighted_inverse_is_the_weighted_least_squares_minimiser():
+    rng = np.random.default_rng(3)
+    J = rng.standard_normal((3, 5))
+    w = np.array([1.0, 0.5, 0.1, 1.0, 0.01])
+    eps = 1e-4
+    # argmin |J q' - x'|^2 + eps q'^T W^-1 q' = (J^T J + eps W^-1)^-1 J^T (normal equations).
+    expected = np.linalg.solve(J.T @ J + eps * np.diag(1 / w), J.T)
+    G = rm.weighted_dls_inverse(J, w, eps)
+    np.testing.assert_allclose(G, expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        rm.weighted_dls_inverse(J, np.ones(5), eps), dls_pseudo_inverse(J, eps)
+    )
+    # The light joint moves much less, the task is kept.
+    x = rng.standard_normal(3)
+    assert abs((G @ x)[4]) < 0.2 * abs((dls_pseudo_inverse(J, eps) @ x)[4])
+    np.testing.assert_allclose(J @ G @ x, x, atol=1e-3 * np.abs(x).max())
+    with pytest.raises(ValueError, match=r"weights must lie in \(0, 1\]"):
+        rm.weighted_dls_inverse(J, np.r_[w[:4], 0.0])
+    with pytest.raises(ValueError, match="weights must have shape"):
+        rm.weighted_dls_inverse(J, w[:4])
+
+
+def test_joint_limit_weights_closed_form_and_smoothness():
+    lower, upper = np.full(4, -1.0), np.full(4, 1.0)
+    buffer, floor = 0.2, 0.01
+    q = np.array([0.0, 0.9, 1.05, -0.85])
+    s = 0.75**2 * (3 - 2 * 0.75)  # smoothstep at 0.15 / 0.2
+    np.testing.assert_allclose(
+        rm.joint_limit_weights(q, lower, upper, buffer, floor),
+        [1.0, floor + (1 - floor) * 0.5, floor, floor + (1 - floor) * s],
+    )
+    # C^1: the slope vanishes at both ends of the zone.
+    h = 1e-6
+    for edge in (upper - buffer, upper):
+        slope = (
+            rm.joint_limit_weights(edge + h, lower, upper, buffer, floor)
+            - rm.joint_limit_weights(edge - h, lower, upper, buffer, floor)
+        ) / (2 * h)
+        np.testing.assert_allclose(slope, 0.0, atol=1e-4)
+    for bad in ({"buffer": 0.0}, {"floor": 0.0}, {"floor": 1.5}):
+        args = {"buffer": buffer, "floor": floor, **bad}
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            rm.joint_limit_weights(q, lower, upper, **args)
+
+
+@pytest.mark.parametrize("form", ["thesis", "derivative"])
+def test_weighted_mapping_compiled_numpy_and_task_consistency(signals, form):
+    J, x, null = signals
+    n = J(0.0).shape[1]
+    weights = np.linspace(0.05, 1.0, n)
+    t = 0.4
+    Jd, xd, nd = J.derivatives(t, 4), x.derivatives(t, 4), null.derivatives(t, 4)
+    ref = rm._map_numpy(Jd, xd, nd, 1e-4, form, weights)
+    if rm.COMPILED:
+        out = rm._map(Jd, xd, nd, 1e-4, form, weights)
+        scale = max(1.0, max(np.abs(r).max() for r in ref))
+        for a, b in zip(out, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * scale)
+    # With W held constant the weighted inverse is S (J S)#, so the weighted mapping is the
+    # unweighted one of J S, scaled by S.
+    root = np.sqrt(weights)
+    scaled = rm._map_numpy([Jk * root for Jk in Jd], xd, [nk / root for nk in nd], 1e-4, form)
+    for a, b in zip(ref, scaled, strict=True):
+        np.testing.assert_allclose(a, root * b, atol=1e-9 * max(1.0, np.abs(a).max()))
+    # The velocity level keeps the task: J q' = x' up to the DLS error.
+    q1 = map_cartesian_references(Jd, xd, nd, 1e-10, form, weights)[0]
+    np.testing.assert_allclose(Jd[0] @ q1, xd[0], atol=1e-5)

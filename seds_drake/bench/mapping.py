@@ -165,7 +165,9 @@ def run(args: argparse.Namespace) -> dict:
         repeats,
     )
     compiled_t["mapping math"] = _time(
-        lambda i: _map_kernel(J_full[i], r0, x[i], null[i], True, 1e-4, False, _BINOM),
+        lambda i: _map_kernel(
+            J_full[i], r0, x[i], null[i], True, 1e-4, False, _BINOM, np.ones(n), False
+        ),
         calls,
         repeats,
     )
