@@ -86,13 +86,34 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 from scipy.linalg import lapack
 
-from seds_drake.springs import JointSprings
+from seds_drake import dynamics as _dynamics
+from seds_drake.dynamics import (
+    ChainDynamics,
+    bias_term_kernel,
+    gravity_kernel,
+    inverse_dynamics_kernel,
+    mass_matrix_kernel,
+)
+from seds_drake.springs import (
+    JointSprings,
+    spring_deflection_kernel,
+    spring_terms_kernel,
+    spring_torque_kernel,
+)
+
+try:  # pragma: no cover - exercised whenever numba is installed
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
 
 #: Reference modes of the ESP controller.
 MODES = ("velocity", "tracking")
 
 #: Default finite-difference step along the motion, seconds.
 DEFAULT_STEP_S = 1e-5
+
+#: Backends of ElasticArmModel: "auto" picks "compiled" where it applies, else "plant".
+BACKENDS = ("auto", "compiled", "plant")
 
 
 def _finite(array: np.ndarray) -> bool:
@@ -190,6 +211,13 @@ class ModalDamping:
         return f"ModalDamping(ratio={self.ratio}, stiffness={self.stiffness.tolist()})"
 
 
+def _damping_arguments(damping) -> tuple[bool, np.ndarray, float]:
+    """The kernels' ``(modal, damping, twice_ratio)`` for a diagonal array or a ModalDamping."""
+    if isinstance(damping, ModalDamping):
+        return True, damping._sqrt_k, 2.0 * damping.ratio
+    return False, damping, 0.0
+
+
 def _damping(value, n: int):
     """A constant diagonal D as an array of shape (n,) (>= 0), or a ModalDamping for n joints."""
     if isinstance(value, ModalDamping):
@@ -197,6 +225,520 @@ def _damping(value, n: int):
             raise ValueError(f"ModalDamping is for {value.n} joints, the arm has {n}")
         return value
     return _positive_diagonal(value, n, "link damping D", allow_zero=True)
+
+
+# ----------------------------------------------------------- compiled kernels
+#
+# The whole of ElasticArmModel._terms and EspLaw.evaluate as plain loops over
+# the chain dynamics kernels of seds_drake.dynamics, the same operations in
+# the same order (the results agree with the plant path to round-off).
+# Small dense linear algebra (Cholesky, triangular inverse, products) is
+# written out; the symmetric eigen-decomposition of the modal damping is a
+# cyclic Jacobi solver (more accurate than LAPACK's for the small
+# eigenvalues, and at the stencil states started from the centre's
+# eigenvectors, which makes it cheap there).
+
+# Rows of the kernels' output block, shape (_ROWS, n): the EspTerms fields in
+# their order, then psi's stiffness kappa(theta - q) and slope kappa'(theta - q).
+_FIELDS = (
+    "q_ddot",
+    "q_dddot",
+    "n",
+    "n_dot",
+    "n_ddot",
+    "q_tilde",
+    "q_tilde_dot",
+    "q_tilde_ddot",
+    "eta",
+    "eta_dot",
+    "A",
+    "A_dot",
+    "a",
+    "a_dot",
+    "spring_torque",
+    "u",
+)
+_Q_DDOT, _Q_DDDOT, _N, _N_DOT, _N_DDOT = 0, 1, 2, 3, 4
+_QT, _QT_DOT, _QT_DDOT, _ETA, _ETA_DOT = 5, 6, 7, 8, 9
+_A, _A_DOT, _SA, _SA_DOT, _PSI, _U = 10, 11, 12, 13, 14, 15
+_KAPPA, _SLOPE = 16, 17
+_ROWS = 18
+
+# Status codes of the kernels: the mass matrix was not positive definite at
+# the centre state, or at the stencil state S(+h) or S(-h).
+_OK, _NOT_PD_CENTER, _NOT_PD_PLUS, _NOT_PD_MINUS = 0, 1, 2, 3
+
+
+def _cholesky_py(m, upper):
+    """Upper Cholesky factor U (M = U^T U, zeros below) into ``upper``; False if not SPD."""
+    n = m.shape[0]
+    for j in range(n):
+        for i in range(j):
+            upper[j, i] = 0.0
+        d = m[j, j]
+        for k in range(j):
+            d -= upper[k, j] * upper[k, j]
+        if not d > 0.0:  # also catches NaN
+            return False
+        r = math.sqrt(d)
+        upper[j, j] = r
+        for i in range(j + 1, n):
+            acc = m[j, i]
+            for k in range(j):
+                acc -= upper[k, j] * upper[k, i]
+            upper[j, i] = acc / r
+    return True
+
+
+def _cholesky_solve_py(upper, b, out):
+    """x with U^T U x = b into ``out`` (``out`` may not alias ``b``)."""
+    n = b.shape[0]
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= upper[k, i] * out[k]
+        out[i] = acc / upper[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = out[i]
+        for k in range(i + 1, n):
+            acc -= upper[i, k] * out[k]
+        out[i] = acc / upper[i, i]
+
+
+def _modal_inner_py(upper, sqrt_k):
+    """U^-T K U^-1 = (K^1/2 U^-1)^T (K^1/2 U^-1) from the Cholesky factor U, shape (n, n)."""
+    n = upper.shape[0]
+    inv = np.zeros((n, n))  # U^-1, upper triangular
+    for j in range(n):
+        inv[j, j] = 1.0 / upper[j, j]
+        for i in range(j - 1, -1, -1):
+            acc = 0.0
+            for k in range(i + 1, j + 1):
+                acc += upper[i, k] * inv[k, j]
+            inv[i, j] = -acc / upper[i, i]
+    factor = np.empty((n, n))  # K^1/2 U^-1
+    for i in range(n):
+        for j in range(n):
+            factor[i, j] = sqrt_k[i] * inv[i, j]
+    inner = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += factor[k, i] * factor[k, j]
+            inner[i, j] = acc
+            inner[j, i] = acc
+    return inner
+
+
+def _modal_from_eigen_py(upper, values, vectors, twice_ratio):
+    """D = 2 zeta U^T V diag(sqrt(max(w, 0))) V^T U from the eigenpairs (w, V) of U^-T K U^-1."""
+    n = upper.shape[0]
+    roots = np.empty(n)
+    for k in range(n):
+        roots[k] = math.sqrt(max(values[k], 0.0))
+    root = np.empty((n, n))  # V diag(sqrt(w)) V^T
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += vectors[i, k] * roots[k] * vectors[j, k]
+            root[i, j] = acc
+    left = np.empty((n, n))  # U^T root
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(i + 1):
+                acc += upper[k, i] * root[k, j]
+            left[i, j] = acc
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(j + 1):
+                acc += left[i, k] * upper[k, j]
+            out[i, j] = twice_ratio * acc
+    return out
+
+
+def _jacobi_eigen_py(s, basis):
+    """Eigenvalues (n,) and eigenvectors (n, n) of the symmetric s by cyclic Jacobi rotations.
+
+    The rotations diagonalize ``basis^T s basis`` (``basis`` orthogonal:
+    the identity, or the eigenvectors of a nearby matrix, from which they
+    converge quadratically in two or three sweeps).  A rotation is skipped
+    once |a_pq| <= eps sqrt(|a_pp a_qq|), the criterion that gives the
+    eigenvalues of a positive definite s to high relative accuracy
+    (Demmel and Veselic 1992): the small ones too, whose square roots D
+    needs.
+    """
+    n = s.shape[0]
+    half = np.empty((n, n))  # s basis
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += s[i, k] * basis[k, j]
+            half[i, j] = acc
+    a = np.empty((n, n))  # basis^T s basis
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += basis[k, i] * half[k, j]
+            a[i, j] = acc
+            a[j, i] = acc
+    vectors = basis.copy()
+    eps = 2.220446049250313e-16
+    for _ in range(100):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = a[p, q]
+                if abs(apq) <= eps * math.sqrt(abs(a[p, p] * a[q, q])):
+                    continue
+                rotated = True
+                # The rotation that zeroes a_pq (Rutishauser's form, as in
+                # Numerical Recipes' jacobi); the branches skip a square root
+                # where it would not change the rounded result.
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                theta2 = theta * theta
+                if theta2 + 1.0 == theta2:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + math.sqrt(theta2 + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                t2 = t * t
+                c = 1.0 if t2 + 1.0 == 1.0 else 1.0 / math.sqrt(t2 + 1.0)
+                sn = t * c
+                tau = sn / (1.0 + c)
+                a[p, p] -= t * apq
+                a[q, q] += t * apq
+                a[p, q] = 0.0
+                a[q, p] = 0.0
+                for k in range(n):
+                    if k != p and k != q:
+                        akp = a[k, p]
+                        akq = a[k, q]
+                        a[k, p] = a[p, k] = akp - sn * (akq + tau * akp)
+                        a[k, q] = a[q, k] = akq + sn * (akp - tau * akq)
+                for k in range(n):
+                    vkp = vectors[k, p]
+                    vkq = vectors[k, q]
+                    vectors[k, p] = vkp - sn * (vkq + tau * vkp)
+                    vectors[k, q] = vkq + sn * (vkp - tau * vkq)
+        if not rotated:
+            break
+    values = np.empty(n)
+    for k in range(n):
+        values[k] = a[k, k]
+    return values, vectors
+
+
+def _modal_damping_py(upper, sqrt_k, twice_ratio, basis):
+    """D = 2 zeta U^T (U^-T K U^-1)^1/2 U from the Cholesky factor U, and the eigenvectors.
+
+    :meth:`ModalDamping.matrix_from_cholesky` in loops, with the Jacobi
+    eigensolver started from ``basis`` (:func:`_jacobi_eigen_py`); returns
+    D (n, n) and the eigenvectors of U^-T K U^-1 (n, n).
+    """
+    values, vectors = _jacobi_eigen(_modal_inner(upper, sqrt_k), basis)
+    return _modal_from_eigen(upper, values, vectors, twice_ratio), vectors
+
+
+def _damp_py(modal, matrix, diagonal, x, out):
+    """D x into ``out``: ``matrix @ x`` for the modal D, else ``diagonal * x``."""
+    n = x.shape[0]
+    if modal:
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += matrix[i, j] * x[j]
+            out[i] = acc
+    else:
+        for i in range(n):
+            out[i] = diagonal[i] * x[i]
+
+
+def _coriolis_product_py(params, dof, gravity, q, v, w, w_dot):
+    """M(q) w' + C(q, v) w by polarization (module docstring), shape (n,)."""
+    n = q.shape[0]
+    vp = np.empty(n)
+    vm = np.empty(n)
+    ap = np.empty(n)
+    am = np.empty(n)
+    for i in range(n):
+        vp[i] = v[i] + w[i]
+        vm[i] = v[i] - w[i]
+        ap[i] = 2.0 * w_dot[i]
+        am[i] = -2.0 * w_dot[i]
+    plus = inverse_dynamics_kernel(params, dof, gravity, q, vp, ap, False)
+    minus = inverse_dynamics_kernel(params, dof, gravity, q, vm, am, False)
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = 0.25 * (plus[i] - minus[i])
+    return out
+
+
+def _center_py(params, dof, gravity, q, v, psi, upper, q_ddot):
+    """q'' = M^-1 (psi - C q' - g) into ``q_ddot``, U into ``upper``; g, or None if M is not SPD."""
+    n = q.shape[0]
+    g = gravity_kernel(params, dof, gravity, q)
+    m = mass_matrix_kernel(params, dof, q)
+    c = bias_term_kernel(params, dof, q, v)
+    if not _cholesky(m, upper):
+        return False, g
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = psi[i] - c[i] - g[i]
+    _cholesky_solve(upper, rhs, q_ddot)
+    return True, g
+
+
+def _stencil_state_py(q, v, q_ddot, sh, h):
+    """S(s h): q + s h q' + h^2/2 q'' and q' + s h q'' (``sh`` = s h)."""
+    n = q.shape[0]
+    q_s = np.empty(n)
+    v_s = np.empty(n)
+    for i in range(n):
+        v_s[i] = v[i] + sh * q_ddot[i]
+        q_s[i] = q[i] + sh * v[i] + 0.5 * h * h * q_ddot[i]
+    return q_s, v_s
+
+
+def _acceleration_and_jerk_py(params, dof, gravity, k0, a, linear, h, q, v, theta, theta_dot, out):
+    """q'' and q''' of :meth:`ElasticArmModel.link_acceleration_and_jerk` into ``out``.
+
+    ``k0, a, linear`` from :meth:`JointSprings.packed`.
+    Returns a status code (_OK or which mass matrix was not positive definite).
+    """
+    n = q.shape[0]
+    psi = np.empty(n)
+    kappa = np.empty(n)
+    for i in range(n):
+        phi = theta[i] - q[i]
+        psi[i] = spring_torque_kernel(k0[i], a[i], linear[i], phi)
+        kappa[i] = spring_terms_kernel(k0[i], a[i], linear[i], phi)[1]
+    upper = np.empty((n, n))
+    q_ddot = out[_Q_DDOT]
+    ok, _ = _center(params, dof, gravity, q, v, psi, upper, q_ddot)
+    if not ok:
+        return _NOT_PD_CENTER
+    dyn = np.empty((2, n))
+    for side in range(2):
+        sh = h if side == 0 else -h
+        q_s, v_s = _stencil_state(q, v, q_ddot, sh, h)
+        g_s = gravity_kernel(params, dof, gravity, q_s)
+        tau = inverse_dynamics_kernel(params, dof, gravity, q_s, v_s, q_ddot, False)
+        for i in range(n):
+            dyn[side, i] = tau[i] + g_s[i]
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = kappa[i] * (theta_dot[i] - v[i]) - (dyn[0, i] - dyn[1, i]) / (2.0 * h)
+    _cholesky_solve(upper, rhs, out[_Q_DDDOT])
+    return _OK
+
+
+def _terms_py(
+    params,
+    dof,
+    gravity,
+    k0,
+    a,
+    linear,
+    modal,
+    damping,
+    twice_ratio,
+    h,
+    q,
+    v,
+    theta,
+    theta_dot,
+    refs,
+    out,
+):
+    """q'', q''', n, n', n'', psi, kappa, kappa' into their rows of ``out`` (_ROWS, n).
+
+    :meth:`ElasticArmModel._terms`.  ``k0, a, linear`` from
+    :meth:`JointSprings.packed`; ``modal``: D(q) = ModalDamping with
+    ``damping`` = K^1/2 and ``twice_ratio`` = 2 zeta; else ``damping`` is
+    the constant diagonal.  Returns a status code.
+    """
+    n = q.shape[0]
+    psi = out[_PSI]
+    kappa = out[_KAPPA]
+    slope = out[_SLOPE]
+    for i in range(n):
+        psi[i], kappa[i], slope[i] = spring_terms_kernel(k0[i], a[i], linear[i], theta[i] - q[i])
+    qd1, qd2, qd3, qd4 = refs[0], refs[1], refs[2], refs[3]
+    upper = np.empty((n, n))
+    q_ddot = out[_Q_DDOT]
+    ok, g = _center(params, dof, gravity, q, v, psi, upper, q_ddot)
+    if not ok:
+        return _NOT_PD_CENTER
+    d_center = upper
+    basis = upper
+    if modal:
+        d_center, basis = _modal_damping(upper, damping, twice_ratio, np.eye(n))
+    error = np.empty(n)
+    damped = np.empty(n)
+    for i in range(n):
+        error[i] = v[i] - qd1[i]
+    _damp(modal, d_center, damping, error, damped)
+    coriolis = _coriolis_product(params, dof, gravity, q, v, qd1, qd2)
+    n0 = out[_N]
+    for i in range(n):
+        n0[i] = g[i] - damped[i] + coriolis[i]
+    # Reference derivatives at t +- h by Taylor expansion up to the snap.
+    c3 = h**3 / 6.0
+    c2 = 0.5 * h * h
+    dyn = np.empty((2, n))
+    n_s = np.empty((2, n))
+    qd1_s = np.empty(n)
+    qd2_s = np.empty(n)
+    upper_s = np.empty((n, n))
+    for side in range(2):
+        s = 1.0 if side == 0 else -1.0
+        for i in range(n):
+            qd1_s[i] = (qd1[i] + c2 * qd3[i]) + s * (h * qd2[i] + c3 * qd4[i])
+            qd2_s[i] = (qd2[i] + c2 * qd4[i]) + s * (h * qd3[i])
+        q_s, v_s = _stencil_state(q, v, q_ddot, s * h, h)
+        g_s = gravity_kernel(params, dof, gravity, q_s)
+        tau = inverse_dynamics_kernel(params, dof, gravity, q_s, v_s, q_ddot, False)
+        for i in range(n):
+            dyn[side, i] = tau[i] + g_s[i]
+            error[i] = v_s[i] - qd1_s[i]
+        d_side = upper_s
+        if modal:
+            if not _cholesky(mass_matrix_kernel(params, dof, q_s), upper_s):
+                return _NOT_PD_PLUS if side == 0 else _NOT_PD_MINUS
+            # The centre's eigenvectors start the eigensolver (1e-5 s away, nearly exact).
+            d_side = _modal_damping(upper_s, damping, twice_ratio, basis)[0]
+        _damp(modal, d_side, damping, error, damped)
+        coriolis = _coriolis_product(params, dof, gravity, q_s, v_s, qd1_s, qd2_s)
+        for i in range(n):
+            n_s[side, i] = g_s[i] - damped[i] + coriolis[i]
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = kappa[i] * (theta_dot[i] - v[i]) - (dyn[0, i] - dyn[1, i]) / (2.0 * h)
+    q_dddot = out[_Q_DDDOT]
+    _cholesky_solve(upper, rhs, q_dddot)
+    # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
+    _damp(modal, d_center, damping, q_dddot, damped)
+    coriolis = _coriolis_product(params, dof, gravity, q, q_dddot, qd1, np.zeros(n))
+    for i in range(n):
+        out[_N_DOT, i] = (n_s[0, i] - n_s[1, i]) / (2.0 * h)
+        correction = -damped[i] + coriolis[i]
+        out[_N_DDOT, i] = (n_s[0, i] - 2.0 * n0[i] + n_s[1, i]) / (h * h) + correction
+    return _OK
+
+
+def _law_py(
+    params,
+    dof,
+    gravity,
+    k0,
+    a,
+    linear,
+    modal,
+    damping,
+    twice_ratio,
+    h,
+    motor_inertia,
+    kp,
+    kd,
+    tracking,
+    q,
+    v,
+    theta,
+    theta_dot,
+    q_d,
+    refs,
+    out,
+):
+    """All EspTerms fields into their rows of ``out`` (_ROWS, n): :meth:`EspLaw.evaluate`.
+
+    ``motor_inertia, kp, kd``: the diagonals of B, K_P, K_D; ``q_d`` is read
+    in tracking mode only.
+    Returns a status code.
+    """
+    status = _terms(
+        params,
+        dof,
+        gravity,
+        k0,
+        a,
+        linear,
+        modal,
+        damping,
+        twice_ratio,
+        h,
+        q,
+        v,
+        theta,
+        theta_dot,
+        refs,
+        out,
+    )
+    if status != _OK:
+        return status
+    n = q.shape[0]
+    for i in range(n):
+        q_tilde = q[i] - q_d[i] if tracking else 0.0
+        psi = out[_PSI, i]
+        kappa1 = out[_KAPPA, i]
+        kappa1_dot = out[_SLOPE, i] * (theta_dot[i] - v[i])
+        psi2 = psi - out[_N, i]  # psi(eta - q~), (2.3)
+        phi2 = spring_deflection_kernel(k0[i], a[i], linear[i], psi2)  # eta - q~
+        eta = q_tilde + phi2
+        _, kappa2, slope2 = spring_terms_kernel(k0[i], a[i], linear[i], phi2)
+        qt_dot = v[i] - refs[0, i]
+        qt_ddot = out[_Q_DDOT, i] - refs[1, i]
+        big_a = kappa2 / kappa1
+        r = out[_N_DOT, i] - kappa2 * qt_dot
+        small_a = v[i] + r / kappa1
+        eta_dot = (theta_dot[i] - small_a) / big_a
+        kappa2_dot = slope2 * (eta_dot - qt_dot)
+        big_a_dot = (kappa2_dot * kappa1 - kappa2 * kappa1_dot) / kappa1**2
+        r_dot = out[_N_DDOT, i] - kappa2_dot * qt_dot - kappa2 * qt_ddot
+        small_a_dot = out[_Q_DDOT, i] + r_dot / kappa1 - r * kappa1_dot / kappa1**2
+        out[_QT, i] = q_tilde
+        out[_QT_DOT, i] = qt_dot
+        out[_QT_DDOT, i] = qt_ddot
+        out[_ETA, i] = eta
+        out[_ETA_DOT, i] = eta_dot
+        out[_A, i] = big_a
+        out[_A_DOT, i] = big_a_dot
+        out[_SA, i] = small_a
+        out[_SA_DOT, i] = small_a_dot
+        out[_U, i] = (
+            motor_inertia[i] * small_a_dot + psi - (psi2 + kd[i] * eta_dot + kp[i] * eta) / big_a
+        )
+    return _OK
+
+
+#: True when ElasticArmModel can use the compiled backend (numba installed).
+COMPILED = _numba is not None and _dynamics.COMPILED
+if COMPILED:
+    _jit = _numba.njit(cache=True, nogil=True)
+    # Compiled functions look up the functions they call when they are compiled
+    # (at their first call): all of these names are dispatchers by then.
+    _cholesky = _jit(_cholesky_py)
+    _cholesky_solve = _jit(_cholesky_solve_py)
+    _modal_inner = _jit(_modal_inner_py)
+    _modal_from_eigen = _jit(_modal_from_eigen_py)
+    _jacobi_eigen = _jit(_jacobi_eigen_py)
+    _modal_damping = _jit(_modal_damping_py)
+    _damp = _jit(_damp_py)
+    _coriolis_product = _jit(_coriolis_product_py)
+    _center = _jit(_center_py)
+    _stencil_state = _jit(_stencil_state_py)
+    _acceleration_and_jerk = _jit(_acceleration_and_jerk_py)
+    _terms = _jit(_terms_py)
+    _law = _jit(_law_py)
+else:  # pragma: no cover
+    _acceleration_and_jerk = _terms = _law = None
 
 
 @dataclass(frozen=True)
@@ -240,14 +782,32 @@ class ElasticArmModel:
     ----------
     plant : MultibodyPlant
         A finalized plant with n positions = n velocities (revolute joints);
-        a private context of it is used for all evaluations.
+        a private context of it is used for the plant backend.
     springs : JointSprings
         One spring per joint (``springs.n == plant.num_velocities()``).
     step : float
         Finite-difference step along the motion, seconds (> 0).
+    backend : {"auto", "compiled", "plant"}
+        ``"compiled"``: one numba kernel per evaluation on the plant's
+        :class:`~seds_drake.dynamics.ChainDynamics` (numba installed and the
+        plant a serial chain of revolute joints, else ValueError);
+        ``"plant"``: pydrake calls on the plant; ``"auto"`` (default): the
+        compiled backend where it applies, else the plant's (module
+        docstring).
+
+    Attributes
+    ----------
+    backend : str
+        The backend in use, ``"compiled"`` or ``"plant"``.
     """
 
-    def __init__(self, plant: MultibodyPlant, springs: JointSprings, step: float = DEFAULT_STEP_S):
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        springs: JointSprings,
+        step: float = DEFAULT_STEP_S,
+        backend: str = "auto",
+    ):
         if not plant.is_finalized():
             raise ValueError("plant must be finalized")
         n = plant.num_velocities()
@@ -261,6 +821,8 @@ class ElasticArmModel:
             raise ValueError(f"springs has {springs.n} joints, the plant {n}")
         if not (np.isfinite(step) and step > 0.0):
             raise ValueError(f"finite-difference step must be > 0, got {step!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.plant = plant
         self.springs = springs
         self.n = n
@@ -269,6 +831,28 @@ class ElasticArmModel:
         self._x = np.zeros(2 * n)
         self._no_forces = MultibodyForces(plant)
         self._zeros = np.zeros(n)
+        self._chain = None
+        if backend != "plant":
+            reason = None
+            if not COMPILED:  # pragma: no cover - numba is a dependency
+                reason = "numba is not installed"
+            else:
+                try:
+                    self._chain = ChainDynamics(plant)
+                except ValueError as error:
+                    reason = str(error)
+            if reason is not None and backend == "compiled":
+                raise ValueError(f"the compiled backend does not apply to this plant: {reason}")
+        self.backend = "plant" if self._chain is None else "compiled"
+        self._packed = None if self._chain is None else self._chain.packed()
+
+    def _not_positive_definite(self, status: int, q, v, q_ddot) -> ValueError:
+        """The plant backend's error for a kernel status (the state where M was not SPD)."""
+        at = q
+        if status != _NOT_PD_CENTER:
+            s, h = (1.0 if status == _NOT_PD_PLUS else -1.0), self.step
+            at = q + s * h * v + 0.5 * h * h * q_ddot
+        return ValueError(f"mass matrix is not positive definite at q = {at}")
 
     # -- plant evaluations ----------------------------------------------------------------
 
@@ -355,6 +939,14 @@ class ElasticArmModel:
         q_ddot, q_dddot : ndarray of shape (n,)
         """
         q, v, theta, theta_dot = self.validate_state(q, v, theta, theta_dot)
+        if self._packed is not None:
+            out = np.empty((2, self.n))
+            status = _acceleration_and_jerk(
+                *self._packed, *self.springs.packed(), self.step, q, v, theta, theta_dot, out
+            )
+            if status != _OK:
+                raise self._not_positive_definite(status, q, v, out[0])
+            return out[0], out[1]
         phi = theta - q
         q_ddot, chol, _ = self._center(q, v, self.springs.torque(phi))
         plus = self._side(q, v, q_ddot, 1.0)[0]
@@ -380,9 +972,31 @@ class ElasticArmModel:
         q_ddot, q_dddot, n, n_dot, n_ddot, psi : ndarray of shape (n,)
             psi is the spring torque psi(theta - q).
         """
+        if self._packed is not None:
+            out = self._compiled_terms(q, v, theta, theta_dot, references, damping)
+            return tuple(out[[_Q_DDOT, _Q_DDDOT, _N, _N_DOT, _N_DDOT, _PSI]])
         return self._terms(
             q, v, theta, theta_dot, references, damping, self.springs.evaluate(theta - q)
         )
+
+    def _compiled_terms(self, q, v, theta, theta_dot, references, damping) -> np.ndarray:
+        """The compiled :meth:`terms`: the kernels' output block (_ROWS, n)."""
+        out = np.empty((_ROWS, self.n))
+        status = _terms(
+            *self._packed,
+            *self.springs.packed(),
+            *_damping_arguments(damping),
+            self.step,
+            q,
+            v,
+            theta,
+            theta_dot,
+            references,
+            out,
+        )
+        if status != _OK:
+            raise self._not_positive_definite(status, q, v, out[_Q_DDOT])
+        return out
 
     def _terms(self, q, v, theta, theta_dot, references, damping, spring):
         h = self.step
@@ -445,6 +1059,9 @@ class ElasticArmModel:
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """g(q), Nm: the generalized gravity torque the springs must carry at rest (shape (n,))."""
         q = _vector(q, self.n, "link position q")
+        if self._packed is not None:
+            params, dof, gravity = self._packed
+            return gravity_kernel(params, dof, gravity, q)
         self._set(q, self._zeros)
         return self._gravity()
 
@@ -488,6 +1105,45 @@ class EspLaw:
         self.kp = _positive_diagonal(kp, n, "K_P", allow_zero=True)
         self.kd = _positive_diagonal(kd, n, "K_D", allow_zero=True)
 
+    def _inputs(self, q, v, theta, theta_dot, q_d, references, validate: bool):
+        """The checked inputs; q_d is None in velocity mode."""
+        model, n = self.model, self.n
+        if validate:
+            q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
+            references = _references(references, n)
+        if self.mode == "tracking":
+            if q_d is None:
+                raise ValueError("tracking mode needs the joint position reference q_d")
+            if validate:
+                q_d = _vector(q_d, n, "joint position reference q_d")
+        else:
+            q_d = None
+        return q, v, theta, theta_dot, q_d, references
+
+    def _compiled(self, q, v, theta, theta_dot, q_d, references, out: np.ndarray) -> np.ndarray:
+        """The compiled law on checked inputs: every EspTerms field into ``out`` (_ROWS, n)."""
+        model = self.model
+        status = _law(
+            *model._packed,
+            *model.springs.packed(),
+            *_damping_arguments(self.damping),
+            model.step,
+            self.motor_inertia,
+            self.kp,
+            self.kd,
+            q_d is not None,
+            q,
+            v,
+            theta,
+            theta_dot,
+            model._zeros if q_d is None else q_d,
+            references,
+            out,
+        )
+        if status != _OK:
+            raise model._not_positive_definite(status, q, v, out[_Q_DDOT])
+        return out
+
     def evaluate(
         self,
         q: ArrayLike,
@@ -516,16 +1172,36 @@ class EspLaw:
         -------
         EspTerms
         """
+        inputs = self._inputs(q, v, theta, theta_dot, q_d, references, validate)
+        if self.model._packed is not None:
+            out = self._compiled(*inputs, np.empty((_ROWS, self.n)))
+            return EspTerms(*out[: len(_FIELDS)])
+        return self._evaluate_plant(*inputs)
+
+    def torque(
+        self,
+        q: ArrayLike,
+        v: ArrayLike,
+        theta: ArrayLike,
+        theta_dot: ArrayLike,
+        q_d: ArrayLike | None,
+        references: ArrayLike,
+        validate: bool = True,
+    ) -> np.ndarray:
+        """The motor torque u of :meth:`evaluate` alone (same arguments), Nm, shape (n,).
+
+        The controller's hot path: on the compiled backend it skips building
+        the EspTerms record.
+        """
+        inputs = self._inputs(q, v, theta, theta_dot, q_d, references, validate)
+        if self.model._packed is not None:
+            return self._compiled(*inputs, np.empty((_ROWS, self.n)))[_U]
+        return self._evaluate_plant(*inputs).u
+
+    def _evaluate_plant(self, q, v, theta, theta_dot, q_d, references) -> EspTerms:
+        """:meth:`evaluate` on the plant backend, for checked inputs."""
         model, springs, n = self.model, self.model.springs, self.n
-        if validate:
-            q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
-            references = _references(references, n)
-        if self.mode == "tracking":
-            if q_d is None:
-                raise ValueError("tracking mode needs the joint position reference q_d")
-            q_tilde = q - (_vector(q_d, n, "joint position reference q_d") if validate else q_d)
-        else:
-            q_tilde = np.zeros(n)
+        q_tilde = np.zeros(n) if q_d is None else q - q_d
         spring = springs.evaluate(theta - q)
         q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model._terms(
             q, v, theta, theta_dot, references, self.damping, spring

@@ -19,6 +19,13 @@ Ports (n joints, SI units):
 
 Continuous state: theta, theta' with B theta'' = u - psi(theta - q) - tau_f(theta')
 (tau_f: optional motor friction).  Rotor inertia stays out of the plant.
+
+Both run at every integrator stage.  With numba installed (the spring
+kernels' ``COMPILED``), the spring torque (with the finiteness check of
+``link_state``) and the motor accelerations are one compiled call each, on
+the same formulas as :meth:`JointSprings.torque` and
+:meth:`MotorFriction.torque`; ``motor_state`` is the continuous state
+itself (a state output port, no Python call).
 """
 
 from __future__ import annotations
@@ -27,11 +34,28 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    ContinuousStateIndex,
+    DiagramBuilder,
+    LeafSystem,
+)
 
 from seds_drake import constants
 from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
-from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.springs import (
+    COMPILED,
+    JointSprings,
+    MotorFriction,
+    default_joint_springs,
+    spring_torque_kernel,
+)
+
+try:  # pragma: no cover - exercised whenever numba is installed
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
 
 
 def _finite(value: np.ndarray, name: str) -> np.ndarray:
@@ -39,6 +63,45 @@ def _finite(value: np.ndarray, name: str) -> np.ndarray:
     if not math.isfinite(value.sum()):
         raise ValueError(f"ElasticJoints: input {name} is not finite: {value}")
     return value
+
+
+def _spring_torque_py(k0, a, linear, state, link, out):
+    """psi(theta - q) into ``out`` (n,); False (and ``out`` untouched) if ``link`` is not finite.
+
+    ``state`` is the continuous state (theta, theta'), ``link`` the link
+    state (q, q'), both (2n,); ``k0, a, linear`` from :meth:`JointSprings.packed`.
+    """
+    for i in range(link.shape[0]):
+        if not math.isfinite(link[i]):
+            return False
+    for i in range(out.shape[0]):
+        out[i] = spring_torque_kernel(k0[i], a[i], linear[i], state[i] - link[i])
+    return True
+
+
+def _motor_derivatives_py(state, u, psi, inertia, friction, viscous, coulomb, smoothing, out):
+    """(theta', theta'') into ``out`` (2n,): theta'' = (u - psi - tau_f(theta')) / B.
+
+    tau_f = viscous theta' + coulomb tanh(theta' / smoothing) if ``friction``.
+    """
+    n = u.shape[0]
+    for i in range(n):
+        theta_dot = state[n + i]
+        torque = u[i] - psi[i]
+        if friction:
+            torque = torque - (
+                viscous[i] * theta_dot + coulomb[i] * math.tanh(theta_dot / smoothing)
+            )
+        out[i] = theta_dot
+        out[n + i] = torque / inertia[i]
+
+
+if COMPILED and _numba is not None:
+    _jit = _numba.njit(cache=True, nogil=True)
+    _spring_torque_kernel = _jit(_spring_torque_py)
+    _motor_derivatives_kernel = _jit(_motor_derivatives_py)
+else:  # pragma: no cover
+    _spring_torque_kernel = _motor_derivatives_kernel = None
 
 
 class ElasticJoints(LeafSystem):
@@ -93,12 +156,9 @@ class ElasticJoints(LeafSystem):
                 self._x_port.ticket(),
             },
         )
-        self._motor_port = self.DeclareVectorOutputPort(
-            "motor_state",
-            2 * n,
-            self._calc_motor_state,
-            prerequisites_of_calc={self.all_state_ticket()},
-        )
+        self._motor_port = self.DeclareStateOutputPort("motor_state", ContinuousStateIndex(0))
+        self._psi = np.zeros(n)
+        self._no_friction = np.zeros(n)
 
     # -- ports ------------------------------------------------------------------------------
 
@@ -137,24 +197,49 @@ class ElasticJoints(LeafSystem):
         return _finite(self._x_port.Eval(context), "link_state")
 
     def _calc_spring_torque(self, context: Context, output: BasicVector):
-        theta = context.get_continuous_state_vector().CopyToVector()[: self.n]
-        q = self._link(context)[: self.n]
-        output.SetFromVector(self.springs.torque(theta - q))
-
-    def _calc_motor_state(self, context: Context, output: BasicVector):
-        output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+        theta = context.get_continuous_state_vector().value()
+        if _spring_torque_kernel is None:  # pragma: no cover - without numba
+            q = self._link(context)[: self.n]
+            output.SetFromVector(self.springs.torque(theta[: self.n] - q))
+            return
+        link = self._x_port.Eval(context)
+        k0, a, linear = self.springs.packed()
+        if not _spring_torque_kernel(k0, a, linear, theta, link, self._psi):
+            raise ValueError(f"ElasticJoints: input link_state is not finite: {link}")
+        output.SetFromVector(self._psi)
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives):  # noqa: N802
-        theta_dot = context.get_continuous_state_vector().CopyToVector()[self.n :]
+        state = context.get_continuous_state_vector().value()
         out = self._derivative
         u = _finite(self._u_port.Eval(context), "motor_torque")
         # The spring torque is cached (the plant has usually evaluated it already).
-        torque = u - self._psi_port.Eval(context)
-        if self.motor_friction is not None:
-            torque = torque - self.motor_friction.torque(theta_dot)
-        out[: self.n] = theta_dot
-        out[self.n :] = torque / self.motor_inertia
-        derivatives.get_mutable_vector().SetFromVector(out)
+        psi = self._psi_port.Eval(context)
+        friction = self.motor_friction
+        if _motor_derivatives_kernel is None:  # pragma: no cover - without numba
+            torque = u - psi
+            theta_dot = state[self.n :]
+            if friction is not None:
+                torque = torque - friction.torque(theta_dot)
+            out[: self.n] = theta_dot
+            out[self.n :] = torque / self.motor_inertia
+        elif friction is None:
+            zeros = self._no_friction
+            _motor_derivatives_kernel(
+                state, u, psi, self.motor_inertia, False, zeros, zeros, 1.0, out
+            )
+        else:
+            _motor_derivatives_kernel(
+                state,
+                u,
+                psi,
+                self.motor_inertia,
+                True,
+                friction.viscous,
+                friction.coulomb,
+                friction.smoothing,
+                out,
+            )
+        derivatives.SetFromVector(out)
 
 
 def AddElasticJoints(  # noqa: N802

@@ -46,6 +46,11 @@ from seds_drake import constants
 from seds_drake.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
 from seds_drake.springs import JointSprings
 
+try:  # pragma: no cover - exercised whenever numba is installed
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
 #: Names of the reference input ports, by derivative order 0..4.
 REFERENCE_PORTS = (
     "joint_position_reference",
@@ -54,6 +59,48 @@ REFERENCE_PORTS = (
     "joint_jerk_reference",
     "joint_snap_reference",
 )
+
+# Bits of _gather's result: a non-finite entry on the reference of order k
+# (bit k - 1, k = 1..4), on link_state, motor_state or the position reference.
+_BAD_REFERENCES = 0b1111
+_BAD_LINK = 1 << 4
+_BAD_MOTOR = 1 << 5
+_BAD_POSITION = 1 << 6
+
+
+def _gather_py(x, m, q_d, r1, r2, r3, r4, references):
+    """Copies q_d', q_d'', q_d''', q_d'''' into the rows of ``references`` (4, n).
+
+    Returns the bits of the inputs with a non-finite entry (_BAD_*).
+    """
+    n = references.shape[1]
+    for i in range(n):
+        references[0, i] = r1[i]
+        references[1, i] = r2[i]
+        references[2, i] = r3[i]
+        references[3, i] = r4[i]
+    bad = 0
+    for k in range(4):
+        for i in range(n):
+            if not math.isfinite(references[k, i]):
+                bad |= 1 << k
+                break
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            bad |= _BAD_LINK
+            break
+    for i in range(m.shape[0]):
+        if not math.isfinite(m[i]):
+            bad |= _BAD_MOTOR
+            break
+    for i in range(q_d.shape[0]):
+        if not math.isfinite(q_d[i]):
+            bad |= _BAD_POSITION
+            break
+    return bad
+
+
+_gather = _gather_py if _numba is None else _numba.njit(cache=True, nogil=True)(_gather_py)
 
 
 class EspController(LeafSystem):
@@ -79,6 +126,10 @@ class EspController(LeafSystem):
         None for continuous control, else the sampling period in seconds.
     step : float
         Finite-difference step along the motion for n', n'' (seconds).
+    backend : {"auto", "compiled", "plant"}
+        How the ESP terms are computed (:class:`~seds_drake.esp.ElasticArmModel`):
+        by default one compiled kernel per evaluation where the plant is a
+        serial chain of revolute joints, else pydrake calls on the plant.
     """
 
     def __init__(
@@ -92,6 +143,7 @@ class EspController(LeafSystem):
         mode: str = "velocity",
         control_period: float | None = None,
         step: float = DEFAULT_STEP_S,
+        backend: str = "auto",
     ):
         super().__init__()
         if mode not in MODES:
@@ -99,7 +151,7 @@ class EspController(LeafSystem):
         if control_period is not None and not (np.isfinite(control_period) and control_period > 0):
             raise ValueError(f"control_period must be None or > 0 s, got {control_period!r}")
         self.law = EspLaw(
-            ElasticArmModel(plant, springs, step), motor_inertia, damping, K_P, K_D, mode
+            ElasticArmModel(plant, springs, step, backend), motor_inertia, damping, K_P, K_D, mode
         )
         n = self.law.n
         self.n = n
@@ -154,39 +206,41 @@ class EspController(LeafSystem):
 
     def evaluate(self, context: Context) -> EspTerms:
         """All ESP terms at this context's inputs (validated; raises ValueError naming the port)."""
+        return self.law.evaluate(*self._inputs(context), validate=False)
+
+    def _inputs(self, context: Context):
+        """``(q, v, theta, theta_dot, q_d, references)`` of the law, checked, from the ports."""
         n = self.n
         x = self._x_port.Eval(context)
         m = self._m_port.Eval(context)
-        references = np.empty((4, n))
+        rows = []
         for order in range(1, 5):
             value = self._reference(context, order)
-            references[order - 1] = self._zeros if value is None else value
-        if not math.isfinite(references.sum()):
-            bad = [
-                REFERENCE_PORTS[i + 1] for i in range(4) if not np.all(np.isfinite(references[i]))
-            ]
-            raise ValueError(f"EspController: non-finite values on {bad}")
-        q_d = None
-        if self.mode == "tracking":
-            q_d = self._reference(context, 0)
-            if q_d is None:
-                raise ValueError(
-                    "EspController in tracking mode: joint_position_reference is not connected"
-                )
-        if not math.isfinite(x.sum()):
+            rows.append(self._zeros if value is None else value)
+        q_d = self._reference(context, 0) if self.mode == "tracking" else None
+        references = np.empty((4, n))
+        bad = _gather(x, m, self._zeros if q_d is None else q_d, *rows, references)
+        if bad & _BAD_REFERENCES:
+            names = [REFERENCE_PORTS[i + 1] for i in range(4) if bad & (1 << i)]
+            raise ValueError(f"EspController: non-finite values on {names}")
+        if self.mode == "tracking" and q_d is None:
+            raise ValueError(
+                "EspController in tracking mode: joint_position_reference is not connected"
+            )
+        if bad & _BAD_LINK:
             raise ValueError(f"EspController: link_state is not finite: {x}")
-        if not math.isfinite(m.sum()):
+        if bad & _BAD_MOTOR:
             raise ValueError(f"EspController: motor_state is not finite: {m}")
-        if q_d is not None and not math.isfinite(q_d.sum()):
+        if bad & _BAD_POSITION:
             raise ValueError(f"EspController: joint_position_reference is not finite: {q_d}")
         # Shapes are the ports' and finiteness is checked above.
-        return self.law.evaluate(x[:n], x[n:], m[:n], m[n:], q_d, references, validate=False)
+        return x[:n], x[n:], m[:n], m[n:], q_d, references
 
     def _calc_torque(self, context: Context, output: BasicVector):
-        output.SetFromVector(self.evaluate(context).u)
+        output.SetFromVector(self.law.torque(*self._inputs(context), validate=False))
 
     def _update(self, context: Context, discrete_state):
-        discrete_state.get_mutable_vector().SetFromVector(self.evaluate(context).u)
+        discrete_state.set_value(self.law.torque(*self._inputs(context), validate=False))
 
 
 def AddEspController(  # noqa: N802
@@ -199,6 +253,7 @@ def AddEspController(  # noqa: N802
     K_D: ArrayLike | None = None,  # noqa: N803
     control_period: float | None = None,
     step: float = DEFAULT_STEP_S,
+    backend: str = "auto",
 ) -> EspController:
     """Add an EspController for ``arm_plant`` and wire it to the plant and ``elastic_joints``.
 
@@ -226,6 +281,7 @@ def AddEspController(  # noqa: N802
             mode=mode,
             control_period=control_period,
             step=step,
+            backend=backend,
         )
     )
     controller.set_name("esp_controller")

@@ -35,11 +35,21 @@ class LinkDerivativeEstimator(LeafSystem):
         The joint springs, one per joint.
     step : float
         Finite-difference step along the motion for q''', seconds.
+    backend : {"auto", "compiled", "plant"}
+        How q'' and q''' are computed (:class:`~seds_drake.esp.ElasticArmModel`):
+        by default one compiled kernel per evaluation where the plant is a
+        serial chain of revolute joints, else pydrake calls on the plant.
     """
 
-    def __init__(self, plant: MultibodyPlant, springs: JointSprings, step: float = DEFAULT_STEP_S):
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        springs: JointSprings,
+        step: float = DEFAULT_STEP_S,
+        backend: str = "auto",
+    ):
         super().__init__()
-        self.model = ElasticArmModel(plant, springs, step)
+        self.model = ElasticArmModel(plant, springs, step, backend)
         n = self.model.n
         self.n = n
         self._x_port = self.DeclareVectorInputPort("link_state", 2 * n)

@@ -11,7 +11,7 @@ from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
 
 from seds_drake import constants
-from seds_drake.springs import MotorFriction, default_joint_springs
+from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
 
 def build(n_dof=7, motor_torque=None, linear=False, friction=None):
@@ -162,3 +162,42 @@ def test_bad_input():
         joints.set_motor_state(context, np.full(7, np.inf))
     with pytest.raises(Exception):  # noqa: B017  (Drake rejects a wrong-size value on the port)
         joints.get_motor_torque_input_port().FixValue(context, np.zeros(6))
+
+
+@pytest.mark.parametrize("kind", ["progressive", "linear", "mixed"])
+def test_derivatives_and_spring_torque_match_the_numpy_formulas(kind):
+    """Spring torque and motor accelerations (compiled where numba is installed) against
+    JointSprings.torque and MotorFriction.torque, with viscous and Coulomb friction."""
+    springs = default_joint_springs(7, linear=kind == "linear")
+    if kind == "mixed":
+        springs = JointSprings(springs.stiffness, np.where(np.arange(7) < 4, 0.0, 6.0))
+    friction = MotorFriction(
+        constants.MOTOR_VISCOUS_FRICTION_NMS_PER_RAD, np.linspace(0.1, 0.7, 7), smoothing=0.05
+    )
+    rng = np.random.default_rng(2)
+    for motor_friction in (None, friction):
+        joints = ElasticJoints(springs, constants.MOTOR_INERTIA_KGM2, motor_friction)
+        context = joints.CreateDefaultContext()
+        for _ in range(3):
+            theta, theta_dot = rng.uniform(-0.5, 0.5, 7), rng.uniform(-0.2, 0.2, 7)
+            link = rng.uniform(-0.5, 0.5, 14)
+            u = rng.uniform(-20.0, 20.0, 7)
+            joints.set_motor_state(context, theta, theta_dot)
+            joints.get_link_state_input_port().FixValue(context, link)
+            joints.get_motor_torque_input_port().FixValue(context, u)
+            psi = springs.torque(theta - link[:7])
+            np.testing.assert_allclose(
+                joints.get_spring_torque_output_port().Eval(context), psi, rtol=1e-14, atol=1e-13
+            )
+            torque = u - psi
+            if motor_friction is not None:
+                torque = torque - motor_friction.torque(theta_dot)
+            np.testing.assert_allclose(
+                joints.EvalTimeDerivatives(context).CopyToVector(),
+                np.r_[theta_dot, torque / constants.MOTOR_INERTIA_KGM2],
+                rtol=1e-14,
+                atol=1e-12,
+            )
+    joints.get_motor_torque_input_port().FixValue(context, np.r_[np.zeros(6), np.inf])
+    with pytest.raises(ValueError, match="motor_torque"):
+        joints.EvalTimeDerivatives(context)
