@@ -65,6 +65,44 @@ cannot follow it: the motor torque flips sign every period and grows.  With
 the modal D, D(q) is evaluated at every stencil state, so its time
 derivatives enter n' and n'' like those of M, C and g.
 
+Backends
+--------
+:class:`ElasticArmModel` computes all of the above in one of two ways
+(``backend``; :attr:`ElasticArmModel.backend` says which is in use):
+
+- ``"plant"``: pydrake calls on a private context of the plant, for any
+  plant with as many positions as velocities.  One :meth:`ElasticArmModel.terms`
+  call makes the 15 evaluations above (17 with the modal D's two more mass
+  matrices) plus ~100 small numpy operations, scipy's LAPACK Cholesky and,
+  for the modal D, numpy's eigh: one :meth:`EspLaw.evaluate` costs
+  ~200 us with a constant D and ~280 us with the modal D on the 7-DoF arm.
+- ``"compiled"``: the same formulas, the same step h and the same sequence
+  of operations in one numba kernel per call (``_terms_py``, ``_law_py``,
+  ``_acceleration_and_jerk_py`` of this module, compiled), on the
+  rigid-body kernels of :mod:`seds_drake.dynamics`
+  (:class:`~seds_drake.dynamics.ChainDynamics`, which reads the plant's
+  default parameters once), for a serial chain of revolute joints.  The
+  Cholesky factor, triangular solves and products are written out; the
+  eigen-decomposition behind the modal D is cyclic Jacobi, which gives the
+  small eigenvalues (whose square roots D needs) to high relative accuracy,
+  started at the stencil states from the centre's eigenvectors (two or
+  three sweeps).  It agrees with the plant backend to round-off: ~1e-14 of
+  each quantity's scale for q'', n, psi, eta and A, ~1e-11 for q''', n',
+  a, eta' and A'; n'' divides a second difference by h^2 = 1e-10, which
+  turns round-off in n into ~1e-9 (constant D) to ~1e-6 (modal D, whose
+  factors carry the condition number of M) of its scale in either
+  backend, and a' and u inherit that through B a' (~1e-7).  Against the
+  exact AutoDiff n' it is as accurate as the plant backend (its modal D
+  more so).  Cost on the 7-DoF arm: ~35 us per :meth:`EspLaw.torque` with
+  the modal D (~25 us with 5 DoF, ~19 us with a constant D), ~50 us for
+  :meth:`EspLaw.evaluate` with its input checks and the EspTerms record,
+  ~14 us for :meth:`ElasticArmModel.link_acceleration_and_jerk`.  The
+  kernels are compiled once per machine (~15 s, numba's on-disk cache) and
+  loaded in ~0.2 s by the first call in a process.
+- ``"auto"`` (the default): ``"compiled"`` where it applies (numba
+  installed and the plant a serial chain of revolute joints), else
+  ``"plant"``.
+
 Reference modes
 ---------------
 ``"tracking"``: q~ = q - q_d with an integrated reference q_d(t).

@@ -79,6 +79,14 @@ def _spring_torque_py(k0, a, linear, state, link, out):
     return True
 
 
+def _all_finite_py(value):
+    """True if no entry of the 1-D ``value`` is NaN or infinite."""
+    for i in range(value.shape[0]):
+        if not math.isfinite(value[i]):
+            return False
+    return True
+
+
 def _motor_derivatives_py(state, u, psi, inertia, friction, viscous, coulomb, smoothing, out):
     """(theta', theta'') into ``out`` (2n,): theta'' = (u - psi - tau_f(theta')) / B.
 
@@ -100,8 +108,10 @@ if COMPILED and _numba is not None:
     _jit = _numba.njit(cache=True, nogil=True)
     _spring_torque_kernel = _jit(_spring_torque_py)
     _motor_derivatives_kernel = _jit(_motor_derivatives_py)
+    _all_finite = _jit(_all_finite_py)
 else:  # pragma: no cover
     _spring_torque_kernel = _motor_derivatives_kernel = None
+    _all_finite = _all_finite_py
 
 
 class ElasticJoints(LeafSystem):
@@ -211,7 +221,9 @@ class ElasticJoints(LeafSystem):
     def DoCalcTimeDerivatives(self, context: Context, derivatives):  # noqa: N802
         state = context.get_continuous_state_vector().value()
         out = self._derivative
-        u = _finite(self._u_port.Eval(context), "motor_torque")
+        u = self._u_port.Eval(context)
+        if not _all_finite(u):
+            raise ValueError(f"ElasticJoints: input motor_torque is not finite: {u}")
         # The spring torque is cached (the plant has usually evaluated it already).
         psi = self._psi_port.Eval(context)
         friction = self.motor_friction

@@ -109,8 +109,8 @@ class EspController(LeafSystem):
     Parameters
     ----------
     plant : MultibodyPlant
-        The finalized arm plant; gravity, M and C are taken from it (a
-        private context is used).
+        The finalized arm plant; gravity, M and C are taken from it (its
+        parameters, read once, or a private context of it: ``backend``).
     springs : JointSprings
         The joint springs (the controller's model of them).
     motor_inertia : float or array of shape (n,)

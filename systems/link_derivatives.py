@@ -30,7 +30,8 @@ class LinkDerivativeEstimator(LeafSystem):
     Parameters
     ----------
     plant : MultibodyPlant
-        The finalized arm plant (a private context is used).
+        The finalized arm plant (its parameters, read once, or a private
+        context of it: ``backend``).
     springs : JointSprings
         The joint springs, one per joint.
     step : float

@@ -16,9 +16,22 @@ Reported per scenario: the best-of-``--repeats`` wall time and the real-time
 factor (simulated / wall seconds), the tracking error, and the integrator's
 accuracy: the largest link-angle difference to the same run at a quarter of
 the step.  "Where the time goes" times the parts in isolation, in
-microseconds per call: one controller evaluation (the ESP law), one
-ElasticJoints derivative + spring-torque evaluation, one plant time-derivative
-evaluation, and a plant-only simulation with the same integrator.
+microseconds per call (best of five blocks, at random states):
+
+- the ESP law with the controller's default modal D(q) on the compiled
+  backend: ``torque`` without input checks (what the controller calls once
+  per control period) and ``evaluate`` with them (the EspTerms record);
+  ``torque`` with a constant diagonal D; and ``evaluate`` on the plant
+  backend (pydrake calls), the reference the compiled one replaces;
+- the EspController's discrete update in the bench's diagram: its ports,
+  input checks and the law (the reference source's outputs cached);
+- the sinusoid joint reference source's five outputs at a new time (the
+  controller evaluates them once per period);
+- one ElasticJoints spring torque + time derivatives after a new motor
+  state (what every integrator stage costs it; the state write is listed
+  apart);
+- one plant time-derivative evaluation, and a plant-only simulation with
+  the same integrator (its real-time factor).
 """
 
 from __future__ import annotations
@@ -115,20 +128,24 @@ def _time_parts(n_dof: int, calls: int = 100):
 
     from seds_drake import constants
     from seds_drake.diagrams.arm import add_arm_plant, make_arm_plant
-    from seds_drake.esp import ElasticArmModel, EspLaw
+    from seds_drake.esp import ElasticArmModel, EspLaw, ModalDamping
     from seds_drake.springs import default_joint_springs
     from seds_drake.systems.elastic_joints import ElasticJoints
 
     arm, _ = make_arm_plant(n_dof)
     springs = default_joint_springs(n_dof)
-    law = EspLaw(
-        ElasticArmModel(arm.plant, springs),
-        constants.MOTOR_INERTIA_KGM2[:n_dof],
-        constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n_dof],
-        constants.ESP_KP_NM_PER_RAD[:n_dof],
-        constants.ESP_KD_NMS_PER_RAD[:n_dof],
-        mode="tracking",
-    )
+    modal = ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO)
+
+    def law(backend: str, damping) -> EspLaw:
+        return EspLaw(
+            ElasticArmModel(arm.plant, springs, backend=backend),
+            constants.MOTOR_INERTIA_KGM2[:n_dof],
+            damping,
+            constants.ESP_KP_NM_PER_RAD[:n_dof],
+            constants.ESP_KD_NMS_PER_RAD[:n_dof],
+            mode="tracking",
+        )
+
     rng = np.random.default_rng(0)
     states = rng.uniform(-0.3, 0.3, (calls, 4, n_dof))
     refs = rng.uniform(-1.0, 1.0, (calls, 5, n_dof))
@@ -144,20 +161,64 @@ def _time_parts(n_dof: int, calls: int = 100):
         return min(times)
 
     out = {}
-    out["ESP law evaluate (us)"] = per_call(
-        lambda i: law.evaluate(*states[i], refs[i, 0], refs[i, 1:])
+    compiled = law("compiled", modal)
+    if compiled.model.backend == "compiled":
+        compiled.torque(*states[0], refs[0, 0], refs[0, 1:])  # load the kernels from numba's cache
+        out["ESP law, compiled, modal D: torque, unchecked (us)"] = per_call(
+            lambda i: compiled.torque(*states[i], refs[i, 0], refs[i, 1:], validate=False)
+        )
+        out["ESP law, compiled, modal D: evaluate, checked (us)"] = per_call(
+            lambda i: compiled.evaluate(*states[i], refs[i, 0], refs[i, 1:])
+        )
+        diagonal = law("compiled", constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n_dof])
+        out["ESP law, compiled, constant D: torque, unchecked (us)"] = per_call(
+            lambda i: diagonal.torque(*states[i], refs[i, 0], refs[i, 1:], validate=False)
+        )
+    plant_law = law("plant", modal)
+    out["ESP law, plant backend, modal D: evaluate, checked (us)"] = per_call(
+        lambda i: plant_law.evaluate(*states[i], refs[i, 0], refs[i, 1:]), blocks=2
     )
+    # The controller's discrete update in the bench's diagram: its ports, input
+    # checks and the law (the sources' outputs are cached: time does not advance).
+    diagram, arm_in_diagram, joints_in_diagram, controller, reference = _build("track", n_dof, 1e-3)
+    root = diagram.CreateDefaultContext()
+    q0 = reference.value(0.0, 0)
+    arm_in_diagram.plant.SetPositions(arm_in_diagram.plant.GetMyMutableContextFromRoot(root), q0)
+    joints_in_diagram.set_motor_state(
+        joints_in_diagram.GetMyMutableContextFromRoot(root),
+        joints_in_diagram.equilibrium_motor_position(arm_in_diagram.plant, q0) + 0.01,
+    )
+    controller_context = controller.GetMyContextFromRoot(root)
+    discrete = controller.AllocateDiscreteVariables()
+    out["EspController update: ports, checks, law (us)"] = per_call(
+        lambda i: controller._update(controller_context, discrete)
+    )
+    reference_context = reference.GetMyContextFromRoot(root)
+    ports = [reference.get_output_port_by_order(order) for order in range(5)]
+
+    def reference_call(i):
+        root.SetTime(1e-3 * i)
+        for port in ports:
+            port.Eval(reference_context)
+
+    out["joint reference source, 5 ports (us)"] = per_call(reference_call)
     joints = ElasticJoints(springs, constants.MOTOR_INERTIA_KGM2[:n_dof])
     jc = joints.CreateDefaultContext()
     joints.get_motor_torque_input_port().FixValue(jc, np.zeros(n_dof))
-    link_port = joints.get_link_state_input_port()
+    joints.get_link_state_input_port().FixValue(jc, states[0, :2].ravel())
+    spring_port = joints.get_spring_torque_output_port()
+    motor_states = states[:, 2:].reshape(calls, -1)
 
     def joint_call(i):
-        link_port.FixValue(jc, states[i, :2].ravel())
-        joints.get_spring_torque_output_port().Eval(jc)
+        # A new motor state invalidates both, as an integrator stage does.
+        jc.SetContinuousState(motor_states[i])
+        spring_port.Eval(jc)
         joints.EvalTimeDerivatives(jc)
 
-    out["ElasticJoints derivative + spring torque (us)"] = per_call(joint_call)
+    out["ElasticJoints state write + spring torque + derivatives (us)"] = per_call(joint_call)
+    out["  of which the state write (us)"] = per_call(
+        lambda i: jc.SetContinuousState(motor_states[i])
+    )
     plant = arm.plant
     pc = plant.CreateDefaultContext()
     actuation = plant.get_actuation_input_port()
@@ -217,5 +278,5 @@ def run(args: argparse.Namespace) -> dict:
     results["where_the_time_goes"] = parts
     print("where the time goes (per call):")
     for key, value in parts.items():
-        print(f"  {key:48s} {value:8.1f}")
+        print(f"  {key:62s} {value:8.1f}")
     return results
