@@ -82,9 +82,12 @@ the joint axis):
 :meth:`ChainDynamics.packed` returns ``(params, dof, gravity)``; the
 compiled kernels ``inverse_dynamics_kernel``, ``mass_matrix_kernel``,
 ``bias_term_kernel`` and ``gravity_kernel`` (module level, ``nogil``) take
-them as their first arguments.  Without numba these names are the same
-functions uncompiled (correct but slow); :class:`ChainDynamics` then uses
-the numpy implementations.
+them as their first arguments.  Several evaluations at one ``q`` can share
+the joint rotations: ``rotations_kernel(params, dof, q)`` gives them, and
+``rotated_inverse_dynamics_kernel`` and ``rotated_mass_matrix_kernel`` take
+them in place of ``q`` (the same results, bit for bit).  Without numba
+these names are the same functions uncompiled (correct but slow);
+:class:`ChainDynamics` then uses the numpy implementations.
 """
 
 from __future__ import annotations
@@ -114,6 +117,9 @@ __all__ = [
     "inverse_dynamics_numpy",
     "mass_matrix_kernel",
     "mass_matrix_numpy",
+    "rotated_inverse_dynamics_kernel",
+    "rotated_mass_matrix_kernel",
+    "rotations_kernel",
 ]
 
 #: Columns of the packed parameter rows (see the module docstring).
@@ -193,10 +199,17 @@ def _inverse_dynamics_py(params, dof, gravity, q, v, vdot, with_gravity):
     RNEA; see the module docstring for the arguments.  The reflected rotor
     inertia enters as ``reflected_inertia * vdot``.
     """
+    return _rnea(params, dof, gravity, _rotations(params, dof, q), v, vdot, with_gravity)
+
+
+def _rnea_py(params, dof, gravity, R, v, vdot, with_gravity):
+    """:func:`_inverse_dynamics_py` with the joint rotations ``R = _rotations(params, dof, q)``.
+
+    Several evaluations at one q (other v, vdot) can share R.
+    """
     n = params.shape[0]
-    R = _rotations(params, dof, q)
     f = np.empty((n, 6))
-    tau = np.zeros(q.shape[0])
+    tau = np.zeros(v.shape[0])
     # Parent motion in the parent's frame: angular velocity w, linear velocity u of
     # its origin, spatial acceleration (dw, du), and the gravity vector gv.
     w0 = w1 = w2 = 0.0
@@ -304,8 +317,15 @@ def _inverse_dynamics_py(params, dof, gravity, q, v, vdot, with_gravity):
 
 def _mass_matrix_py(params, dof, q):
     """``M(q)``, shape (n, n), kg m^2; CRBA, reflected rotor inertia on the diagonal."""
+    return _crba(params, dof, _rotations(params, dof, q), q.shape[0])
+
+
+def _crba_py(params, dof, R, size):
+    """:func:`_mass_matrix_py` with the joint rotations ``R = _rotations(params, dof, q)``.
+
+    ``size`` is the number of the plant's velocities (the matrix is size x size).
+    """
     n = params.shape[0]
-    R = _rotations(params, dof, q)
     # Composite inertias about M_i's origin, in M_i: mass, first moment, rotational.
     mc = np.empty(n)
     hc = np.empty((n, 3))
@@ -349,7 +369,7 @@ def _mass_matrix_py(params, dof, q):
         hc[i - 1, 0] += b0 + m * r0
         hc[i - 1, 1] += b1 + m * r1
         hc[i - 1, 2] += b2 + m * r2
-    M = np.zeros((q.shape[0], q.shape[0]))
+    M = np.zeros((size, size))
     for i in range(n):
         a0, a1, a2 = params[i, _AX], params[i, _AX + 1], params[i, _AX + 2]
         # F = Ic_i s_i = [I a; a x h]
@@ -443,6 +463,8 @@ if COMPILED:
     # Compiled functions look up the functions they call when they are compiled
     # (at their first call): all of these names are dispatchers by then.
     _rotations = _jit(_rotations_py)
+    _rnea = _jit(_rnea_py)
+    _crba = _jit(_crba_py)
     _inverse_dynamics = _jit(_inverse_dynamics_py)
     _mass_matrix = _jit(_mass_matrix_py)
     _bias_term = _jit(_bias_term_py)
@@ -456,6 +478,8 @@ if COMPILED:
     }
 else:  # pragma: no cover
     _rotations = _rotations_py
+    _rnea = _rnea_py
+    _crba = _crba_py
     _inverse_dynamics = _inverse_dynamics_py
     _mass_matrix = _mass_matrix_py
     _bias_term = _bias_term_py
@@ -470,6 +494,14 @@ mass_matrix_kernel = _mass_matrix
 bias_term_kernel = _bias_term
 #: ``gravity_kernel(params, dof, gravity, q) -> g(q) (n,)``
 gravity_kernel = _gravity
+#: ``rotations_kernel(params, dof, q) -> R (n, 3, 3)``: the joint rotations the others use
+rotations_kernel = _rotations
+#: ``rotated_inverse_dynamics_kernel(params, dof, gravity, R, v, vdot, with_gravity) -> tau``:
+#: ``inverse_dynamics_kernel`` at the q of ``R = rotations_kernel(params, dof, q)``
+rotated_inverse_dynamics_kernel = _rnea
+#: ``rotated_mass_matrix_kernel(params, dof, R, n) -> M (n, n)``: ``mass_matrix_kernel`` at
+#: the q of ``R``
+rotated_mass_matrix_kernel = _crba
 
 
 # ---------------------------------------------------------- numpy reference

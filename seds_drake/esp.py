@@ -127,10 +127,10 @@ from scipy.linalg import lapack
 from seds_drake import dynamics as _dynamics
 from seds_drake.dynamics import (
     ChainDynamics,
-    bias_term_kernel,
     gravity_kernel,
-    inverse_dynamics_kernel,
-    mass_matrix_kernel,
+    rotated_inverse_dynamics_kernel,
+    rotated_mass_matrix_kernel,
+    rotations_kernel,
 )
 from seds_drake.springs import (
     JointSprings,
@@ -499,9 +499,15 @@ def _damp_py(modal, matrix, diagonal, x, out):
             out[i] = diagonal[i] * x[i]
 
 
-def _coriolis_product_py(params, dof, gravity, q, v, w, w_dot):
-    """M(q) w' + C(q, v) w by polarization (module docstring), shape (n,)."""
-    n = q.shape[0]
+def _gravity_py(params, dof, gravity, R):
+    """g(q) at the q of the joint rotations R, shape (n,)."""
+    zeros = np.zeros(R.shape[0])
+    return rotated_inverse_dynamics_kernel(params, dof, gravity, R, zeros, zeros, True)
+
+
+def _coriolis_product_py(params, dof, gravity, R, v, w, w_dot):
+    """M(q) w' + C(q, v) w by polarization (module docstring) at the q of R, shape (n,)."""
+    n = v.shape[0]
     vp = np.empty(n)
     vm = np.empty(n)
     ap = np.empty(n)
@@ -511,20 +517,23 @@ def _coriolis_product_py(params, dof, gravity, q, v, w, w_dot):
         vm[i] = v[i] - w[i]
         ap[i] = 2.0 * w_dot[i]
         am[i] = -2.0 * w_dot[i]
-    plus = inverse_dynamics_kernel(params, dof, gravity, q, vp, ap, False)
-    minus = inverse_dynamics_kernel(params, dof, gravity, q, vm, am, False)
+    plus = rotated_inverse_dynamics_kernel(params, dof, gravity, R, vp, ap, False)
+    minus = rotated_inverse_dynamics_kernel(params, dof, gravity, R, vm, am, False)
     out = np.empty(n)
     for i in range(n):
         out[i] = 0.25 * (plus[i] - minus[i])
     return out
 
 
-def _center_py(params, dof, gravity, q, v, psi, upper, q_ddot):
-    """q'' = M^-1 (psi - C q' - g) into ``q_ddot``, U into ``upper``; g, or None if M is not SPD."""
-    n = q.shape[0]
-    g = gravity_kernel(params, dof, gravity, q)
-    m = mass_matrix_kernel(params, dof, q)
-    c = bias_term_kernel(params, dof, q, v)
+def _center_py(params, dof, gravity, R, v, psi, upper, q_ddot):
+    """q'' = M^-1 (psi - C q' - g) at the q of R into ``q_ddot``, U into ``upper``.
+
+    Returns (False if M is not positive definite, g).
+    """
+    n = v.shape[0]
+    g = _gravity(params, dof, gravity, R)
+    m = rotated_mass_matrix_kernel(params, dof, R, n)
+    c = rotated_inverse_dynamics_kernel(params, dof, gravity, R, v, np.zeros(n), False)
     if not _cholesky(m, upper):
         return False, g
     rhs = np.empty(n)
@@ -560,15 +569,16 @@ def _acceleration_and_jerk_py(params, dof, gravity, k0, a, linear, h, q, v, thet
         kappa[i] = spring_terms_kernel(k0[i], a[i], linear[i], phi)[1]
     upper = np.empty((n, n))
     q_ddot = out[_Q_DDOT]
-    ok, _ = _center(params, dof, gravity, q, v, psi, upper, q_ddot)
+    ok, _ = _center(params, dof, gravity, rotations_kernel(params, dof, q), v, psi, upper, q_ddot)
     if not ok:
         return _NOT_PD_CENTER
     dyn = np.empty((2, n))
     for side in range(2):
         sh = h if side == 0 else -h
         q_s, v_s = _stencil_state(q, v, q_ddot, sh, h)
-        g_s = gravity_kernel(params, dof, gravity, q_s)
-        tau = inverse_dynamics_kernel(params, dof, gravity, q_s, v_s, q_ddot, False)
+        rotations = rotations_kernel(params, dof, q_s)
+        g_s = _gravity(params, dof, gravity, rotations)
+        tau = rotated_inverse_dynamics_kernel(params, dof, gravity, rotations, v_s, q_ddot, False)
         for i in range(n):
             dyn[side, i] = tau[i] + g_s[i]
     rhs = np.empty(n)
@@ -612,7 +622,8 @@ def _terms_py(
     qd1, qd2, qd3, qd4 = refs[0], refs[1], refs[2], refs[3]
     upper = np.empty((n, n))
     q_ddot = out[_Q_DDOT]
-    ok, g = _center(params, dof, gravity, q, v, psi, upper, q_ddot)
+    rotations = rotations_kernel(params, dof, q)
+    ok, g = _center(params, dof, gravity, rotations, v, psi, upper, q_ddot)
     if not ok:
         return _NOT_PD_CENTER
     d_center = upper
@@ -624,7 +635,7 @@ def _terms_py(
     for i in range(n):
         error[i] = v[i] - qd1[i]
     _damp(modal, d_center, damping, error, damped)
-    coriolis = _coriolis_product(params, dof, gravity, q, v, qd1, qd2)
+    coriolis = _coriolis_product(params, dof, gravity, rotations, v, qd1, qd2)
     n0 = out[_N]
     for i in range(n):
         n0[i] = g[i] - damped[i] + coriolis[i]
@@ -642,19 +653,20 @@ def _terms_py(
             qd1_s[i] = (qd1[i] + c2 * qd3[i]) + s * (h * qd2[i] + c3 * qd4[i])
             qd2_s[i] = (qd2[i] + c2 * qd4[i]) + s * (h * qd3[i])
         q_s, v_s = _stencil_state(q, v, q_ddot, s * h, h)
-        g_s = gravity_kernel(params, dof, gravity, q_s)
-        tau = inverse_dynamics_kernel(params, dof, gravity, q_s, v_s, q_ddot, False)
+        rotations_s = rotations_kernel(params, dof, q_s)
+        g_s = _gravity(params, dof, gravity, rotations_s)
+        tau = rotated_inverse_dynamics_kernel(params, dof, gravity, rotations_s, v_s, q_ddot, False)
         for i in range(n):
             dyn[side, i] = tau[i] + g_s[i]
             error[i] = v_s[i] - qd1_s[i]
         d_side = upper_s
         if modal:
-            if not _cholesky(mass_matrix_kernel(params, dof, q_s), upper_s):
+            if not _cholesky(rotated_mass_matrix_kernel(params, dof, rotations_s, n), upper_s):
                 return _NOT_PD_PLUS if side == 0 else _NOT_PD_MINUS
             # The centre's eigenvectors start the eigensolver (1e-5 s away, nearly exact).
             d_side = _modal_damping(upper_s, damping, twice_ratio, basis)[0]
         _damp(modal, d_side, damping, error, damped)
-        coriolis = _coriolis_product(params, dof, gravity, q_s, v_s, qd1_s, qd2_s)
+        coriolis = _coriolis_product(params, dof, gravity, rotations_s, v_s, qd1_s, qd2_s)
         for i in range(n):
             n_s[side, i] = g_s[i] - damped[i] + coriolis[i]
     rhs = np.empty(n)
@@ -664,7 +676,7 @@ def _terms_py(
     _cholesky_solve(upper, rhs, q_dddot)
     # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
     _damp(modal, d_center, damping, q_dddot, damped)
-    coriolis = _coriolis_product(params, dof, gravity, q, q_dddot, qd1, np.zeros(n))
+    coriolis = _coriolis_product(params, dof, gravity, rotations, q_dddot, qd1, np.zeros(n))
     for i in range(n):
         out[_N_DOT, i] = (n_s[0, i] - n_s[1, i]) / (2.0 * h)
         correction = -damped[i] + coriolis[i]
@@ -769,6 +781,7 @@ if COMPILED:
     _jacobi_eigen = _jit(_jacobi_eigen_py)
     _modal_damping = _jit(_modal_damping_py)
     _damp = _jit(_damp_py)
+    _gravity = _jit(_gravity_py)
     _coriolis_product = _jit(_coriolis_product_py)
     _center = _jit(_center_py)
     _stencil_state = _jit(_stencil_state_py)
