@@ -160,6 +160,7 @@ class EspController(LeafSystem):
         self._x_port = self.DeclareVectorInputPort("link_state", 2 * n)
         self._m_port = self.DeclareVectorInputPort("motor_state", 2 * n)
         self._ref_ports = [self.DeclareVectorInputPort(name, n) for name in REFERENCE_PORTS]
+        self._derivative_ports = self._ref_ports[1:]  # q_d' ... q_d''''
         self._zeros = np.zeros(n)
         if control_period is None:
             self._u_port = self.DeclareVectorOutputPort("motor_torque", n, self._calc_torque)
@@ -213,10 +214,11 @@ class EspController(LeafSystem):
         n = self.n
         x = self._x_port.Eval(context)
         m = self._m_port.Eval(context)
-        rows = []
-        for order in range(1, 5):
-            value = self._reference(context, order)
-            rows.append(self._zeros if value is None else value)
+        zeros = self._zeros
+        rows = [
+            port.Eval(context) if port.HasValue(context) else zeros
+            for port in self._derivative_ports
+        ]
         q_d = self._reference(context, 0) if self.mode == "tracking" else None
         references = np.empty((4, n))
         bad = _gather(x, m, self._zeros if q_d is None else q_d, *rows, references)
