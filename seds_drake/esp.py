@@ -268,8 +268,9 @@ def _damping(value, n: int):
 # ----------------------------------------------------------- compiled kernels
 #
 # The whole of ElasticArmModel._terms and EspLaw.evaluate as plain loops over
-# the chain dynamics kernels of seds_drake.dynamics, the same operations in
-# the same order (the results agree with the plant path to round-off).
+# the chain dynamics kernels of seds_drake.dynamics, the same formulas with
+# the operations in the same order (the results agree with the plant path to
+# round-off).
 # Small dense linear algebra (Cholesky, triangular inverse, products) is
 # written out; the symmetric eigen-decomposition of the modal damping is a
 # cyclic Jacobi solver (more accurate than LAPACK's for the small

@@ -1,4 +1,4 @@
-"""ElasticJoints with the arm plant: energy conservation, static deflection, ports, bad input."""
+"""ElasticJoints with the arm plant: energy, static deflection, ports, formulas, bad input."""
 
 from __future__ import annotations
 

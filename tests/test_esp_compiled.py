@@ -261,6 +261,12 @@ def branching_plant() -> MultibodyPlant:
     return plant
 
 
+def test_kernel_rows_are_the_record_fields():
+    # EspLaw.evaluate builds EspTerms from the kernel's rows by position.
+    assert esp._FIELDS == tuple(field.name for field in dataclasses.fields(EspTerms))
+    assert esp._FIELDS.index("u") == esp._U and esp._FIELDS.index("n_ddot") == esp._N_DDOT
+
+
 def test_backend_selection():
     arm = make_arm_plant(5)[0].plant
     springs = default_joint_springs(5)
