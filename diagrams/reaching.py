@@ -102,8 +102,8 @@ class ReachingConfig:
         (:mod:`seds_drake.systems.joint_stops`); the continuous plant does not
         enforce limits by itself.
     avoid_joint_limits : bool
-        The mapper weights joints near a limit down, so the others take over
-        the task and the null-space motion.
+        The mapper projects the null-space motion with joint weights that fall
+        near a limit, so a joint at its stop is not pushed further into it.
     log_period : float
         Logging period, s.
     integrator : str

@@ -335,11 +335,7 @@ def _map_numpy(
     """The numpy reference of the mapping (and the fallback)."""
     order = len(x)
     J = J[:order]
-    if weights is None:
-        P = _pinv_derivatives_numpy(J, epsilon)
-    else:  # S (J S)#^(k), S = W^1/2 held constant
-        root = np.sqrt(weights)
-        P = [root[:, None] * Pk for Pk in _pinv_derivatives_numpy([Jk * root for Jk in J], epsilon)]
+    P = _pinv_derivatives_numpy(J, epsilon)
     q_d: list[np.ndarray] = []
     for k in range(order):
         if form == "thesis":
@@ -352,6 +348,9 @@ def _map_numpy(
             q_d.append(sum(comb(k, m) * (P[m] @ x[k - m]) for m in range(k + 1)))
     if null is None:
         return q_d
+    if weights is not None:  # S (J S)#^(k), S = W^1/2 held constant
+        root = np.sqrt(weights)
+        P = [root[:, None] * Pk for Pk in _pinv_derivatives_numpy([Jk * root for Jk in J], epsilon)]
     N = _projector_derivatives(J, P)
     # (5.3): d^k/dt^k (N q'_null) = sum_m C(k, m) N^(m) q_null^(k+1-m).
     return [
@@ -395,12 +394,13 @@ def map_cartesian_references(
     form : {"thesis", "derivative"}
         Task-space mapping; see the module docstring.
     weights : array of shape (n,), optional
-        Joint weights in (0, 1] (e.g. :func:`joint_limit_weights`): ``J#`` is
-        then :func:`weighted_dls_inverse`, in the task part and in the
-        null-space projector ``N = I - J# J`` (which stays a projector onto
-        the null space of J, along other directions), and its time
-        derivatives are taken with the weights held constant: exact where
-        all weights are 1, an approximation inside a limit's zone.
+        Joint weights in (0, 1] (e.g. :func:`joint_limit_weights`) for the
+        null-space part: ``N = I - J#_W J`` with ``J#_W`` the
+        :func:`weighted_dls_inverse`, still (approximately) a projector onto
+        the null space of J, but along directions that leave low-weight
+        joints their null-space motion unmixed; its time derivatives hold
+        the weights constant (exact wherever all weights are 1).  The task
+        part is unchanged.
 
     Returns
     -------
@@ -525,30 +525,30 @@ def _map_kernel_py(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
 
     ``J`` (>= order, R, n) holds ``J^(k)`` whose rows ``r0 .. r0 + m`` are the
     task's, ``x`` (order, m) the Cartesian references, ``null`` (order, n)
-    the null-space ones (used if ``has_null``); with ``weighted`` every
-    ``J#^(k)`` is the weighted inverse's, ``W = diag(weights)`` held constant
-    (:func:`weighted_dls_inverse`).
+    the null-space ones (used if ``has_null``); with ``weighted`` the
+    null-space projector is built from the weighted inverse,
+    ``W = diag(weights)`` held constant (:func:`weighted_dls_inverse`).
     """
     order, m = x.shape
     n = J.shape[2]
     # Only the task part of the thesis form needs J# alone.
     n_pinv = order if (has_null or derivative_form) else 1
-    if weighted:
+    P = _pinv_kernel(J, r0, m, n_pinv, epsilon, binom)
+    PN = P
+    if weighted and has_null:
         # W J^T (J W J^T + eps I)^-1 = S (J S)# with S = W^1/2, order by order.
-        scaled = np.zeros((n_pinv, J.shape[1], n))
-        for k in range(n_pinv):
+        scaled = np.zeros((order, J.shape[1], n))
+        for k in range(order):
             for c in range(n):
                 root = np.sqrt(weights[c])
                 for r in range(J.shape[1]):
                     scaled[k, r, c] = J[k, r, c] * root
-        P = _pinv_kernel(scaled, r0, m, n_pinv, epsilon, binom)
-        for k in range(n_pinv):
+        PN = _pinv_kernel(scaled, r0, m, order, epsilon, binom)
+        for k in range(order):
             for c in range(n):
                 root = np.sqrt(weights[c])
                 for r in range(m):
-                    P[k, c, r] *= root
-    else:
-        P = _pinv_kernel(J, r0, m, n_pinv, epsilon, binom)
+                    PN[k, c, r] *= root
     out = np.zeros((order, n))
     rhs = np.zeros(m)
     for k in range(order):
@@ -588,7 +588,7 @@ def _map_kernel_py(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
                 for s in range(n):
                     acc = 0.0
                     for c in range(m):
-                        acc += P[l, r, c] * J[i - l, r0 + c, s]
+                        acc += PN[l, r, c] * J[i - l, r0 + c, s]
                     N[i, r, s] -= b * acc
     for r in range(n):
         N[0, r, r] += 1.0

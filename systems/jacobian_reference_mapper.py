@@ -98,12 +98,13 @@ class JacobianReferenceMapper(LeafSystem):
         form: "thesis" for (5.1) or "derivative" for the exact time
             derivatives of (5.1a); see :mod:`seds_drake.reference_mapping`.
         method: "serial" (exact) or "autodiff" Jacobian derivatives.
-        joint_limits: optional ``(lower, upper)`` arrays (n,), rad: the task
-            part then uses the weighted inverse of
+        joint_limits: optional ``(lower, upper)`` arrays (n,), rad: the null-space
+            projector then uses the weighted inverse of
             :func:`~seds_drake.reference_mapping.weighted_dls_inverse` with
             :func:`~seds_drake.reference_mapping.joint_limit_weights` at the
-            measured q, so that joints near a limit leave the task (and the
-            null-space motion's projection) to the others.
+            measured q: a joint near a limit keeps its own null-space motion
+            (the null-space PD pulls it away from the limit) instead of
+            receiving the other joints' null motion mixed in.
         limit_buffer, limit_floor: the weights' zone width (rad) and value
             at the limit.
 

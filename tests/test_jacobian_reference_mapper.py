@@ -306,15 +306,13 @@ def test_joint_limit_weighting_matches_the_weighted_mapping(arm):
     # The null-space motion (towards the nominal posture) reaches joint 1 unprojected:
     # it moves away from its limit, where the plain projector sends it into it.
     assert results["weighted"][0][0] > 0.5 > results["plain"][0][0]
-    # The task part alone: joint 1 moves less than without the weighting.
+    # Without null-space motion the weighting changes nothing: the task part is the thesis's.
     task = {}
     for name, system in (("weighted", mapper), ("plain", plain)):
         context = system.CreateDefaultContext()
         fix_inputs(system, context, q_near, t, x)
-        task[name] = outputs(system, context)[0]
-    assert abs(task["weighted"][0]) < 0.5 * abs(task["plain"][0])
-    # Kept up to the DLS error, which the small weight raises (eps / w acts as the damping).
-    error = np.linalg.norm(J[0] @ task["weighted"] - x(t, 0))
-    assert error < 0.05 * np.linalg.norm(x(t, 0))
+        task[name] = outputs(system, context)
+    for a, b in zip(task["weighted"], task["plain"], strict=True):
+        np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="joint_limits"):
         JacobianReferenceMapper(plant, arm.tcp_frame, joint_limits=(upper, lower))

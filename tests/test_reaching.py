@@ -134,19 +134,24 @@ def test_random_start_study_small(demo_model):
     assert result["worst_convergence_time_s"] > 0
 
 
-#: Starts (5-DoF joint angles, rad) that once ended in a runaway: two through the
-#: shoulder near q_2 = 90 deg (a light mode the constant diagonal link damping
-#: over-damped beyond what the 1 kHz controller can follow), one folding the
-#: elbow past its limit towards the folded singularity.
+#: Starts (5-DoF joint angles, rad) that once ended in a runaway or a stall: two
+#: through the shoulder near q_2 = 90 deg (a light mode the constant diagonal link
+#: damping over-damped beyond what the 1 kHz controller can follow), one folding
+#: the elbow past its limit towards the folded singularity, one that drives
+#: joint 1 into its stop (a weighted task inverse sent the task to nearly
+#: singular joints there).
 HARD_STARTS = (
     (-1.0, 1.1831, 0.3638, 1.9837, 0.0),
     (-0.5779, 1.9297, -0.3574, 1.2362, 0.0),
     (-0.5798, 0.2003, 0.7202, 1.5754, 0.0),
+    (-0.7499, 0.5222, 0.0786, 1.4866, 0.0),
 )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("q0", HARD_STARTS, ids=["shoulder-a", "shoulder-b", "elbow-stop"])
+@pytest.mark.parametrize(
+    "q0", HARD_STARTS, ids=["shoulder-a", "shoulder-b", "elbow-stop", "joint1-stop"]
+)
 def test_hard_random_starts_converge(demo_model, q0):
     from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
     from seds_drake.diagrams.workspace import robot_frame_origin

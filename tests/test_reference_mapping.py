@@ -320,7 +320,7 @@ def test_joint_limit_weights_closed_form_and_smoothness():
 
 
 @pytest.mark.parametrize("form", ["thesis", "derivative"])
-def test_weighted_mapping_compiled_numpy_and_task_consistency(signals, form):
+def test_weighted_null_space_projection(signals, form):
     J, x, null = signals
     n = J(0.0).shape[1]
     weights = np.linspace(0.05, 1.0, n)
@@ -332,12 +332,21 @@ def test_weighted_mapping_compiled_numpy_and_task_consistency(signals, form):
         scale = max(1.0, max(np.abs(r).max() for r in ref))
         for a, b in zip(out, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * scale)
-    # With W held constant the weighted inverse is S (J S)#, so the weighted mapping is the
-    # unweighted one of J S, scaled by S.
+    # Task part unchanged; null part d^k/dt^k (N_W q'_null) with N_W = I - S (J S)# J,
+    # S = W^1/2 held constant, built here from the public DLS derivatives of J S.
+    task = map_cartesian_references(Jd, xd, None, 1e-4, form)
     root = np.sqrt(weights)
-    scaled = rm._map_numpy([Jk * root for Jk in Jd], xd, [nk / root for nk in nd], 1e-4, form)
-    for a, b in zip(ref, scaled, strict=True):
-        np.testing.assert_allclose(a, root * b, atol=1e-9 * max(1.0, np.abs(a).max()))
-    # The velocity level keeps the task: J q' = x' up to the DLS error.
+    P = [root[:, None] * Pk for Pk in dls_pseudo_inverse_derivatives([Jk * root for Jk in Jd])]
+    N = [np.eye(n) - P[0] @ Jd[0]] + [
+        -sum(comb(k, l) * P[l] @ Jd[k - l] for l in range(k + 1)) for k in range(1, 4)
+    ]
+    for k in range(4):
+        expected = task[k] + sum(comb(k, m) * N[m] @ nd[k - m] for m in range(k + 1))
+        np.testing.assert_allclose(ref[k], expected, atol=1e-9 * max(1.0, np.abs(expected).max()))
+    # The weighted projection still maps into the null space: J q' = x' (small eps).
     q1 = map_cartesian_references(Jd, xd, nd, 1e-10, form, weights)[0]
     np.testing.assert_allclose(Jd[0] @ q1, xd[0], atol=1e-5)
+    # A low-weight joint gets its own null-space motion, nearly unmixed.
+    assert abs((N[0] @ nd[0])[0] - nd[0][0]) < abs(
+        ((np.eye(n) - dls_pseudo_inverse(Jd[0]) @ Jd[0]) @ nd[0])[0] - nd[0][0]
+    )
