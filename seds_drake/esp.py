@@ -93,12 +93,13 @@ Backends
   factors carry the condition number of M) of its scale in either
   backend, and a' and u inherit that through B a' (~1e-7).  Against the
   exact AutoDiff n' it is as accurate as the plant backend (its modal D
-  more so).  Cost on the 7-DoF arm: ~35 us per :meth:`EspLaw.torque` with
-  the modal D (~25 us with 5 DoF, ~19 us with a constant D), ~50 us for
-  :meth:`EspLaw.evaluate` with its input checks and the EspTerms record,
-  ~14 us for :meth:`ElasticArmModel.link_acceleration_and_jerk`.  The
-  kernels are compiled once per machine (~15 s, numba's on-disk cache) and
-  loaded in ~0.2 s by the first call in a process.
+  more so).  Cost on the 7-DoF arm: ~31 us per :meth:`EspLaw.torque`
+  without input checks (the controller's call) with the modal D (~22 us
+  with 5 DoF, ~17 us with a constant D), ~45 us for :meth:`EspLaw.evaluate`
+  with its input checks and the EspTerms record, ~14 us for
+  :meth:`ElasticArmModel.link_acceleration_and_jerk` (~60 us on the plant
+  backend).  The kernels are compiled once per machine (~15 s, numba's
+  on-disk cache) and loaded in ~0.2 s by the first call in a process.
 - ``"auto"`` (the default): ``"compiled"`` where it applies (numba
   installed and the plant a serial chain of revolute joints), else
   ``"plant"``.
