@@ -99,7 +99,9 @@ Backends
   with its input checks and the EspTerms record, ~14 us for
   :meth:`ElasticArmModel.link_acceleration_and_jerk` (~60 us on the plant
   backend).  The kernels are compiled once per machine (~15 s, numba's
-  on-disk cache) and loaded in ~0.2 s by the first call in a process.
+  on-disk cache, which :func:`cache_keyed_on` also keys on the sources of
+  :mod:`seds_drake.dynamics` and :mod:`seds_drake.springs`, whose compiled
+  code they hold) and loaded in ~0.2 s by the first call in a process.
 - ``"auto"`` (the default): ``"compiled"`` where it applies (numba
   installed and the plant a serial chain of revolute joints), else
   ``"plant"``.
@@ -116,6 +118,7 @@ n, n', n''; they differ only in eta = q~ + psi^-1(psi(theta - q) - n).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -126,6 +129,7 @@ from pydrake.multibody.tree import MultibodyForces
 from scipy.linalg import lapack
 
 from seds_drake import dynamics as _dynamics
+from seds_drake import springs as _springs
 from seds_drake.dynamics import (
     ChainDynamics,
     gravity_kernel,
@@ -792,6 +796,47 @@ if COMPILED:
     _law = _jit(_law_py)
 else:  # pragma: no cover
     _acceleration_and_jerk = _terms = _law = None
+
+
+def cache_keyed_on(kernels, *modules) -> None:
+    """Make numba's on-disk cache of ``kernels`` go stale when a module in ``modules`` changes.
+
+    numba keys a cached kernel on the source of its own file only, yet the
+    cache holds the machine code of the compiled functions it calls from
+    other modules too (here: the dynamics and spring kernels).  This adds
+    those modules' source digest to the stamp numba compares, so that an
+    edit there recompiles these kernels as well.  It uses numba's cache
+    internals; where they differ, it does nothing.
+
+    Parameters
+    ----------
+    kernels : iterable of numba dispatchers (``cache=True``)
+    modules : modules whose compiled functions the kernels call
+    """
+    digest = hashlib.sha256()
+    for module in modules:
+        with open(module.__file__, "rb") as source:
+            digest.update(source.read())
+    extra = digest.hexdigest()
+    for kernel in kernels:
+        cache_file = getattr(getattr(kernel, "_cache", None), "_cache_file", None)
+        if cache_file is not None and hasattr(cache_file, "_source_stamp"):
+            cache_file._source_stamp = (cache_file._source_stamp, extra)
+
+
+if COMPILED:
+    cache_keyed_on(
+        (
+            _gravity,
+            _coriolis_product,
+            _center,
+            _acceleration_and_jerk,
+            _terms,
+            _law,
+        ),
+        _dynamics,
+        _springs,
+    )
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,8 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake import constants
-from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake import springs as _springs
+from seds_drake.esp import ElasticArmModel, cache_keyed_on, equilibrium_motor_position
 from seds_drake.springs import (
     COMPILED,
     JointSprings,
@@ -109,6 +110,7 @@ if COMPILED and _numba is not None:
     _spring_torque_kernel = _jit(_spring_torque_py)
     _motor_derivatives_kernel = _jit(_motor_derivatives_py)
     _all_finite = _jit(_all_finite_py)
+    cache_keyed_on((_spring_torque_kernel,), _springs)  # it holds the spring kernel's code
 else:  # pragma: no cover
     _spring_torque_kernel = _motor_derivatives_kernel = None
     _all_finite = _all_finite_py

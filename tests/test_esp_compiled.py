@@ -340,3 +340,20 @@ def test_controller_and_estimator_backends_agree():
         )
     assert relative_difference(outputs["plant"][0], outputs["compiled"][0]) < 1e-12
     assert relative_difference(outputs["plant"][1], outputs["compiled"][1]) < 1e-9
+
+
+def test_kernel_cache_is_keyed_on_the_modules_it_calls():
+    """An edit of dynamics.py or springs.py must recompile the cached ESP kernels too."""
+    import hashlib
+
+    from seds_drake import dynamics, springs
+
+    digest = hashlib.sha256()
+    for module in (dynamics, springs):
+        with open(module.__file__, "rb") as source:
+            digest.update(source.read())
+    cache_file = getattr(getattr(esp._law, "_cache", None), "_cache_file", None)
+    if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+        pytest.skip("this numba keeps its cache differently")
+    stamp = cache_file._source_stamp
+    assert isinstance(stamp, tuple) and stamp[1] == digest.hexdigest()
