@@ -357,3 +357,50 @@ def test_kernel_cache_is_keyed_on_the_modules_it_calls():
         pytest.skip("this numba keeps its cache differently")
     stamp = cache_file._source_stamp
     assert isinstance(stamp, tuple) and stamp[1] == digest.hexdigest()
+
+
+def test_closed_loop_trajectories_agree():
+    """Plant + ElasticJoints + sampled EspController (modal D): both backends, same motion."""
+    from pydrake.systems.analysis import ResetIntegratorFromFlags
+    from pydrake.systems.framework import DiagramBuilder
+    from seds_drake.diagrams.arm import SinusoidJointReference, add_arm_plant
+    from seds_drake.systems.elastic_joints import AddElasticJoints
+    from seds_drake.systems.esp_controller import AddEspController
+
+    q0 = np.deg2rad([10.0, 30.0, -10.0, 60.0, 10.0])
+    trajectories = {}
+    for backend in ("plant", "compiled"):
+        builder = DiagramBuilder()
+        arm = add_arm_plant(builder, n_dof=5)
+        joints = AddElasticJoints(builder, arm)
+        controller = AddEspController(
+            builder, arm, joints, mode="tracking", control_period=1e-3, backend=backend
+        )
+        reference = builder.AddSystem(SinusoidJointReference(q0, np.full(5, 0.1), 0.7))
+        for order, name in enumerate(REFERENCE_PORTS):
+            builder.Connect(
+                reference.get_output_port_by_order(order), controller.GetInputPort(name)
+            )
+        simulator = Simulator(builder.Build())
+        context = simulator.get_mutable_context()
+        plant_context = arm.plant.GetMyMutableContextFromRoot(context)
+        arm.plant.SetPositions(plant_context, q0)
+        arm.plant.SetVelocities(plant_context, reference.value(0.0, 1))
+        joints.set_motor_state(
+            joints.GetMyMutableContextFromRoot(context),
+            joints.equilibrium_motor_position(arm.plant, q0),
+        )
+        ResetIntegratorFromFlags(simulator, "runge_kutta3", 1e-3)
+        simulator.get_mutable_integrator().set_fixed_step_mode(True)
+        simulator.Initialize()
+        qs = []
+        for t in np.arange(0.02, 0.3 + 1e-9, 0.02):
+            simulator.AdvanceTo(t)
+            qs.append(arm.plant.GetPositions(plant_context).copy())
+        trajectories[backend] = np.array(qs)
+    # The arm moves by ~0.1 rad; the backends' round-off stays far below the
+    # integrator's error (~1e-6 rad at this step).
+    assert np.abs(trajectories["plant"] - q0).max() > 0.01
+    difference = np.abs(trajectories["compiled"] - trajectories["plant"]).max()
+    print(f"closed loop, 0.3 s: the backends' link angles differ by {difference:.1e} rad")
+    np.testing.assert_allclose(trajectories["compiled"], trajectories["plant"], rtol=0, atol=1e-9)
