@@ -9,7 +9,10 @@ field is compared relative to its own scale, with tolerances >= 10x above
 the largest difference seen on these states; the part of u without B a'
 (which carries n' only) at the level of n'.  Negative controls check
 that the comparison catches a change of the damping ratio by 1e-8 and a
-doubled step.
+doubled step.  In closed loop (plant + ElasticJoints + sampled controller)
+both backends give the same link motion to ~1e-11 rad.  Also: the kernels'
+small linear algebra, the backend selection and fallback, the error for a
+mass matrix that is not positive definite, and the keying of numba's cache.
 """
 
 from __future__ import annotations
