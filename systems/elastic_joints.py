@@ -209,14 +209,14 @@ class ElasticJoints(LeafSystem):
         return _finite(self._x_port.Eval(context), "link_state")
 
     def _calc_spring_torque(self, context: Context, output: BasicVector):
-        theta = context.get_continuous_state_vector().value()
+        state = context.get_continuous_state_vector().value()  # theta, theta' (a view)
         if _spring_torque_kernel is None:  # pragma: no cover - without numba
             q = self._link(context)[: self.n]
-            output.SetFromVector(self.springs.torque(theta[: self.n] - q))
+            output.SetFromVector(self.springs.torque(state[: self.n] - q))
             return
         link = self._x_port.Eval(context)
         k0, a, linear = self.springs.packed()
-        if not _spring_torque_kernel(k0, a, linear, theta, link, self._psi):
+        if not _spring_torque_kernel(k0, a, linear, state, link, self._psi):
             raise ValueError(f"ElasticJoints: input link_state is not finite: {link}")
         output.SetFromVector(self._psi)
 
