@@ -210,7 +210,7 @@ class ElasticJoints(LeafSystem):
 
     def _calc_spring_torque(self, context: Context, output: BasicVector):
         state = context.get_continuous_state_vector().value()  # theta, theta' (a view)
-        if _spring_torque_kernel is None:  # pragma: no cover - without numba
+        if _spring_torque_kernel is None:  # the numpy fallback, without numba
             q = self._link(context)[: self.n]
             output.SetFromVector(self.springs.torque(state[: self.n] - q))
             return
@@ -229,7 +229,7 @@ class ElasticJoints(LeafSystem):
         # The spring torque is cached (the plant has usually evaluated it already).
         psi = self._psi_port.Eval(context)
         friction = self.motor_friction
-        if _motor_derivatives_kernel is None:  # pragma: no cover - without numba
+        if _motor_derivatives_kernel is None:  # the numpy fallback, without numba
             torque = u - psi
             theta_dot = state[self.n :]
             if friction is not None:
