@@ -407,3 +407,29 @@ def test_closed_loop_trajectories_agree():
     difference = np.abs(trajectories["compiled"] - trajectories["plant"]).max()
     print(f"closed loop, 0.3 s: the backends' link angles differ by {difference:.1e} rad")
     np.testing.assert_allclose(trajectories["compiled"], trajectories["plant"], rtol=0, atol=1e-9)
+
+
+def test_controller_input_gather_flags_each_input():
+    from seds_drake.systems import esp_controller
+
+    rng = np.random.default_rng(5)
+    inputs = [rng.normal(size=14), rng.normal(size=14), rng.normal(size=7)] + [
+        rng.normal(size=7) for _ in range(4)
+    ]
+    expected_bits = [
+        esp_controller._BAD_LINK,
+        esp_controller._BAD_MOTOR,
+        esp_controller._BAD_POSITION,
+        1,
+        2,
+        4,
+        8,
+    ]
+    for gather in (esp_controller._gather, esp_controller._gather_py):
+        references = np.empty((4, 7))
+        assert gather(*inputs, references) == 0
+        np.testing.assert_array_equal(references, np.array(inputs[3:]))
+        for index, bit in enumerate(expected_bits):
+            bad = [value.copy() for value in inputs]
+            bad[index][3] = np.nan if index % 2 else np.inf
+            assert gather(*bad, references) == bit
