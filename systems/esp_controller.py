@@ -31,6 +31,12 @@ q~'' = q'' - q_d''; no proportional position error) and ``"tracking"``
 With ``control_period = None`` the torque is a direct function of the inputs
 (continuous control); with a period T > 0 it is computed at t = 0, T, 2T, ...
 and held (zero-order hold, like a real-time controller).
+
+Cost: the inputs are gathered and checked in one compiled call and the
+torque comes from :meth:`EspLaw.torque <seds_drake.esp.EspLaw.torque>`
+(no EspTerms record); on the compiled backend (``backend``, the default
+for the arm) one update costs ~40 us on the 7-DoF arm, plus whatever the
+sources connected to the reference ports take to compute their outputs.
 """
 
 from __future__ import annotations
