@@ -50,3 +50,28 @@ def test_write_metrics_round_trip_with_infinities(tmp_path):
         tmp_path / "m.json", {"a": np.float64(1.5), "b": float("inf"), "c": np.arange(3)}
     )
     assert json.loads(path.read_text()) == {"a": 1.5, "b": "inf", "c": [0, 1, 2]}
+
+
+def test_tcp_orientation_rotates_the_hand_axes_like_the_tcp_frame(arm):
+    from seds_drake.diagrams.workspace import tcp_orientation, tcp_position
+
+    from seds_drake.quaternion import to_rotation_matrix
+
+    arm_plant, _ = arm
+    q = np.array([0.2, 0.6, -0.3, 1.2, 0.4])
+    quat = tcp_orientation(arm_plant, q)
+    assert quat.shape == (4,) and abs(np.linalg.norm(quat) - 1.0) < 1e-12
+    # Independent of the quaternion conversion: the TCP frame's axes, from the world
+    # positions of points 0.1 m along each of them.
+    plant = arm_plant.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q)
+    origin = tcp_position(arm_plant, q)
+    axes = np.column_stack(
+        [
+            plant.CalcPointsPositions(ctx, arm_plant.tcp_frame, 0.1 * e, plant.world_frame())[:, 0]
+            - origin
+            for e in np.eye(3)
+        ]
+    )
+    np.testing.assert_allclose(to_rotation_matrix(quat), axes / 0.1, atol=1e-12)
