@@ -74,4 +74,4 @@ def test_tcp_orientation_rotates_the_hand_axes_like_the_tcp_frame(arm):
             for e in np.eye(3)
         ]
     )
-    np.testing.assert_allclose(to_rotation_matrix(quat), axes / 0.1, atol=1e-12)
+    np.testing.assert_allclose(to_rotation_matrix(quat).matrix(), axes / 0.1, atol=1e-12)
