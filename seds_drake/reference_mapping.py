@@ -140,11 +140,6 @@ def _check_weights(weights: np.ndarray, n: int) -> np.ndarray:
     return weights
 
 
-def _weighted_inverse(J: np.ndarray, weights: np.ndarray, epsilon: float) -> np.ndarray:
-    JW = J * weights
-    return JW.T @ np.linalg.inv(JW @ J.T + epsilon * np.eye(J.shape[0]))
-
-
 def weighted_dls_inverse(
     J: np.ndarray, weights: np.ndarray, epsilon: float = DLS_EPSILON
 ) -> np.ndarray:
@@ -169,7 +164,8 @@ def weighted_dls_inverse(
     array of shape (n, m)
     """
     (J,) = _check_jacobians([J])
-    return _weighted_inverse(J, _check_weights(weights, J.shape[1]), _check_epsilon(epsilon))
+    JW = J * _check_weights(weights, J.shape[1])
+    return JW.T @ np.linalg.inv(JW @ J.T + _check_epsilon(epsilon) * np.eye(J.shape[0]))
 
 
 def joint_limit_weights(

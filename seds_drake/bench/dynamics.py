@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+from seds_drake.bench.timing import median_call_us
+
 _WHAT = ("gravity", "mass matrix", "bias term", "inverse dynamics", "ID + gravity")
 _COLUMNS = ("in njit", "kernel", "method", "numpy", "pydrake")
 
@@ -42,15 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _time(fn, calls: int, repeats: int) -> float:
-    for i in range(min(calls, 100)):  # warm-up
-        fn(i)
-    blocks = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for i in range(calls):
-            fn(i)
-        blocks.append((time.perf_counter() - start) / calls)
-    return float(np.median(blocks) * 1e6)
+    return median_call_us(fn, calls, repeats, warmup=100)
 
 
 def _compiled_loops():

@@ -36,6 +36,8 @@ import time
 
 import numpy as np
 
+from seds_drake.bench.timing import median_call_us
+
 _ORDERS = ("velocity", "acceleration", "jerk", "snap")
 
 
@@ -51,13 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _time(fn, calls: int, repeats: int) -> float:
-    blocks = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for i in range(calls):
-            fn(i)
-        blocks.append((time.perf_counter() - start) / calls)
-    return float(np.median(blocks) * 1e6)
+    return median_call_us(fn, calls, repeats)
 
 
 def _mapper_in_diagram(n: int, K: int, task: str, compiled: bool, rng: np.random.Generator):
