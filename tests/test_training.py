@@ -7,10 +7,33 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake import training as T
-from seds_drake.gmm import fit_initial_gmm
+from seds_drake.gmm import GaussianMixtureParams, fit_initial_gmm
 from seds_drake.rollout import rollout
 from seds_drake.seds import SEDS, random_stable_seds
+from seds_drake.training import fit as fit_module
+from seds_drake.training import solve as solve_module
+from seds_drake.training.bounds import _clip_into_bounds, eigenvalue_bound_constraint
+from seds_drake.training.fit import fit_seds
+from seds_drake.training.initialisation import (
+    feasible_start,
+    fit_stable_regressions,
+    initial_theta,
+    make_feasible,
+    project_stable,
+)
+from seds_drake.training.objectives import likelihood_objective, mse_objective
+from seds_drake.training.parameters import (
+    DEFAULT_MARGIN,
+    _chol_from_vech,
+    _chol_vech,
+    _offsets,
+    block_size,
+    model_stability_margin,
+    pack_parameters,
+    stable_matrix,
+    unpack_parameters,
+)
+from seds_drake.training.solve import _autodiff_wrap, _is_identity_seed, solve_program
 
 
 def _fd_jacobian(f, x, h=1e-6):
@@ -53,7 +76,7 @@ def _random_theta(k, d, seed=0):
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(80, d))
     v = rng.normal(size=(80, d))
-    theta = T.pack_parameters(*_random_factors(k, d, rng))
+    theta = pack_parameters(*_random_factors(k, d, rng))
     return theta, x, v
 
 
@@ -64,13 +87,13 @@ def test_pack_unpack_round_trip_and_implicit_constraints():
     rng = np.random.default_rng(1)
     k, d = 4, 3
     priors, m, B, R, S, C = _random_factors(k, d, rng)
-    theta = T.pack_parameters(priors, m, B, R, S, C)
-    assert theta.shape == (k * T.block_size(d),) and T.block_size(3) == 25
-    u = T.unpack_parameters(theta, k, d, MARGIN)
+    theta = pack_parameters(priors, m, B, R, S, C)
+    assert theta.shape == (k * block_size(d),) and block_size(3) == 25
+    u = unpack_parameters(theta, k, d, MARGIN)
     np.testing.assert_allclose(u.priors, priors, rtol=1e-12)
     for name, M in (("B", B), ("R", R), ("S", S), ("C", C)):
         np.testing.assert_allclose(getattr(u, name), M)
-    np.testing.assert_allclose(T.pack_parameters(u.priors, u.m, u.B, u.R, u.S, u.C), theta)
+    np.testing.assert_allclose(pack_parameters(u.priors, u.m, u.B, u.R, u.S, u.C), theta)
     # the joint covariance is SPD and its blocks give back A (4.5) and the Schur complement
     assert np.linalg.eigvalsh(u.sigma).min() > 0
     sxx, syx = u.sigma[:, :d, :d], u.sigma[:, d:, :d]
@@ -84,38 +107,38 @@ def test_pack_unpack_round_trip_and_implicit_constraints():
     # log-priors are recovered by softmax: a shift of all of them changes nothing
     shifted = theta.reshape(k, -1).copy()
     shifted[:, 0] += 3.0
-    np.testing.assert_allclose(T.unpack_parameters(shifted.ravel(), k, d, MARGIN).priors, priors)
+    np.testing.assert_allclose(unpack_parameters(shifted.ravel(), k, d, MARGIN).priors, priors)
 
 
 def test_stability_holds_by_construction_for_any_parameters():
     rng = np.random.default_rng(2)
     for d in (2, 3):
-        theta = 5.0 * rng.normal(size=50 * T.block_size(d))  # wild values, 50 Gaussians
-        u = T.unpack_parameters(theta, 50, d, MARGIN)
+        theta = 5.0 * rng.normal(size=50 * block_size(d))  # wild values, 50 Gaussians
+        u = unpack_parameters(theta, 50, d, MARGIN)
         lam = np.linalg.eigvalsh(u.A + np.swapaxes(u.A, 1, 2))
         assert lam.max() <= -MARGIN * (1 - 1e-12)
-        assert T.model_stability_margin(u.A) < 0
+        assert model_stability_margin(u.A) < 0
     # and every A whose symmetric part is <= -margin/2 is reached (through initial_theta)
     A = np.array([[[-2.0, 3.0], [-1.0, -1.5]]])
     assert np.linalg.eigvalsh(A[0] + A[0].T).max() < -MARGIN
     sxx = np.array([[[0.5, 0.1], [0.1, 0.3]]])
     lam = 0.2 * np.eye(2)[None]
     cov = np.block([[sxx, sxx @ np.swapaxes(A, 1, 2)], [A @ sxx, A @ sxx @ A[0].T + lam]])
-    gmm = T.GaussianMixtureParams(np.ones(1), np.zeros((1, 4)), cov)
-    u = T.unpack_parameters(T.initial_theta(gmm, np.zeros(2), MARGIN), 1, 2, MARGIN)
+    gmm = GaussianMixtureParams(np.ones(1), np.zeros((1, 4)), cov)
+    u = unpack_parameters(initial_theta(gmm, np.zeros(2), MARGIN), 1, 2, MARGIN)
     np.testing.assert_allclose(u.A, A, atol=1e-12)
     np.testing.assert_allclose(u.sigma, cov, atol=1e-12)
 
 
 def test_unpack_rejects_bad_theta():
     with pytest.raises(ValueError, match="shape"):
-        T.unpack_parameters(np.zeros(5), 2, 2, MARGIN)
-    theta = np.full(2 * T.block_size(2), np.nan)
+        unpack_parameters(np.zeros(5), 2, 2, MARGIN)
+    theta = np.full(2 * block_size(2), np.nan)
     with pytest.raises(ValueError, match="NaN"):
-        T.unpack_parameters(theta, 2, 2, MARGIN)
+        unpack_parameters(theta, 2, 2, MARGIN)
     with pytest.raises(ValueError, match="triangular"):
-        T.pack_parameters(np.ones(1), np.zeros((1, 2)), np.ones((1, 2, 2)), np.eye(2)[None],
-                          np.zeros((1, 2, 2)), np.eye(2)[None])
+        pack_parameters(np.ones(1), np.zeros((1, 2)), np.ones((1, 2, 2)), np.eye(2)[None],
+                        np.zeros((1, 2, 2)), np.eye(2)[None])
 
 
 # ---------------------------------------------------------------- gradients
@@ -124,7 +147,7 @@ def test_unpack_rejects_bad_theta():
 @pytest.mark.parametrize("objective", ["likelihood", "mse"])
 @pytest.mark.parametrize("dim", [2, 3])
 def test_objective_gradient_matches_central_differences(objective, dim):
-    fun = T.likelihood_objective if objective == "likelihood" else T.mse_objective
+    fun = likelihood_objective if objective == "likelihood" else mse_objective
     theta, x, v = _random_theta(3, dim, seed=dim)
     value, grad = fun(theta, x, v, 3, MARGIN)
     num = _fd_jacobian(lambda t: fun(t, x, v, 3, MARGIN)[0], theta)
@@ -136,18 +159,18 @@ def test_likelihood_value_matches_scipy_mixture_density():
     from scipy.stats import multivariate_normal
 
     theta, x, v = _random_theta(3, 2, seed=5)
-    u = T.unpack_parameters(theta, 3, 2, MARGIN)
+    u = unpack_parameters(theta, 3, 2, MARGIN)
     z = np.hstack([x, v])
     dens = sum(
         u.priors[i] * multivariate_normal(u.means[i], u.sigma[i]).pdf(z) for i in range(3)
     )
-    value, _ = T.likelihood_objective(theta, x, v, 3, MARGIN)
+    value, _ = likelihood_objective(theta, x, v, 3, MARGIN)
     np.testing.assert_allclose(value, -np.mean(np.log(dens)), rtol=1e-10)
 
 
 def test_mse_value_matches_a_loop_over_points():
     theta, x, v = _random_theta(3, 2, seed=6)
-    u = T.unpack_parameters(theta, 3, 2, MARGIN)
+    u = unpack_parameters(theta, 3, 2, MARGIN)
     err = 0.0
     for xn, vn in zip(x, v, strict=True):
         dens = np.array(
@@ -161,19 +184,19 @@ def test_mse_value_matches_a_loop_over_points():
         h = dens / dens.sum()
         f = sum(h[i] * u.A[i] @ xn for i in range(3))
         err += np.sum((f - vn) ** 2)
-    value, _ = T.mse_objective(theta, x, v, 3, MARGIN)
+    value, _ = mse_objective(theta, x, v, 3, MARGIN)
     np.testing.assert_allclose(value, err / len(x), rtol=1e-10)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_eigenvalue_bound_constraint_values_and_jacobian(dim):
     theta, _, _ = _random_theta(2, dim, seed=8)
-    p = T.block_size(dim)
-    vech_b = theta[p:][T._offsets(dim)["B"]]  # second Gaussian's B
-    lam, jac = T.eigenvalue_bound_constraint(vech_b)
-    u = T.unpack_parameters(theta, 2, dim, MARGIN)
+    p = block_size(dim)
+    vech_b = theta[p:][_offsets(dim)["B"]]  # second Gaussian's B
+    lam, jac = eigenvalue_bound_constraint(vech_b)
+    u = unpack_parameters(theta, 2, dim, MARGIN)
     np.testing.assert_allclose(lam, np.linalg.eigvalsh(u.sigma[1, :dim, :dim]), rtol=1e-10)
-    num = _fd_jacobian(lambda t: T.eigenvalue_bound_constraint(t)[0], vech_b)
+    num = _fd_jacobian(lambda t: eigenvalue_bound_constraint(t)[0], vech_b)
     np.testing.assert_allclose(jac, num, rtol=1e-6, atol=1e-8)
 
 
@@ -185,11 +208,11 @@ def test_make_feasible_gives_stable_bounded_positive_definite_mixture():
     x_star = np.array([0.5, -0.2, 0.1])
     gmm = fit_initial_gmm(x, v, 4)
     bounds = (0.05, 5.0)
-    g = T.make_feasible(gmm, x_star, margin=0.01, eigenvalue_bounds=bounds, x=x, x_dot=v)
+    g = make_feasible(gmm, x_star, margin=0.01, eigenvalue_bounds=bounds, x=x, x_dot=v)
     d = 3
     assert np.all(np.linalg.eigvalsh(g.covariances) > 0)
     A = np.linalg.solve(g.covariances[:, :d, :d], g.covariances[:, :d, d:]).transpose(0, 2, 1)
-    assert T.model_stability_margin(A) <= -0.02 + 1e-12
+    assert model_stability_margin(A) <= -0.02 + 1e-12
     lam = np.linalg.eigvalsh(g.covariances[:, :d, :d])
     assert lam.min() >= bounds[0] and lam.max() <= bounds[1]
     # attractor constraint (4.17b a): mu_dx = A (mu_x - x*)
@@ -201,17 +224,17 @@ def test_make_feasible_gives_stable_bounded_positive_definite_mixture():
 def test_project_stable_is_the_nearest_matrix_of_the_set():
     rng = np.random.default_rng(7)
     A = rng.normal(size=(5, 3, 3))
-    P = T.project_stable(A, -0.1)
+    P = project_stable(A, -0.1)
     assert np.linalg.eigvalsh(P + P.transpose(0, 2, 1)).max() <= -0.2 + 1e-12
-    np.testing.assert_allclose(T.project_stable(P, -0.1), P, atol=1e-12)  # idempotent
+    np.testing.assert_allclose(project_stable(P, -0.1), P, atol=1e-12)  # idempotent
     # brute force: no random member of the set is closer than the projection
     for i in range(5):
         d_best = np.linalg.norm(A[i] - P[i])
         for _ in range(300):
-            Q = T.project_stable(P[i] + 0.3 * rng.normal(size=(3, 3)), -0.1)
+            Q = project_stable(P[i] + 0.3 * rng.normal(size=(3, 3)), -0.1)
             assert np.linalg.norm(A[i] - Q) >= d_best - 1e-12
     with pytest.raises(ValueError, match="square"):
-        T.project_stable(np.ones((2, 3)), -0.1)
+        project_stable(np.ones((2, 3)), -0.1)
 
 
 def _stable_lsq_reference(x, v, w, sym_max, joint):
@@ -230,7 +253,7 @@ def _stable_lsq_reference(x, v, w, sym_max, joint):
         S = np.zeros((k, d, d))
         R[:, rows, cols] = p[:, :nr]
         S[:, srows, scols] = p[:, nr:]
-        return T.stable_matrix(R, S, -2.0 * sym_max)
+        return stable_matrix(R, S, -2.0 * sym_max)
 
     def cost(p):
         A = mats(p)
@@ -255,8 +278,8 @@ def test_fit_stable_regressions_matches_an_independent_solver(joint):
     # velocities of an unstable linear field: the constraint is active
     v = x @ np.array([[0.5, 1.0], [-1.5, -0.8]]).T + 0.05 * rng.normal(size=(n, d))
     w = rng.dirichlet(np.ones(k), size=n)
-    A = T.fit_stable_regressions(x, v, w, -0.05, joint=joint, ridge=0.0, tol=1e-13,
-                                 max_iterations=20000)
+    A = fit_stable_regressions(x, v, w, -0.05, joint=joint, ridge=0.0, tol=1e-13,
+                               max_iterations=20000)
     assert np.linalg.eigvalsh(A + A.transpose(0, 2, 1)).max() <= -0.1 + 1e-10
     A_ref, c_ref = _stable_lsq_reference(x, v, w, -0.05, joint)
     pred = np.einsum("kij,nj->nki", A, x)
@@ -275,13 +298,13 @@ def test_fit_stable_regressions_is_weighted_least_squares_when_unconstrained():
     A_true = -np.eye(3) + 0.3 * np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 0.0]])
     v = x @ A_true.T + 0.01 * rng.normal(size=x.shape)
     w = rng.random((200, 2))
-    A = T.fit_stable_regressions(x, v, w, -0.01, ridge=0.0, tol=1e-14, max_iterations=20000)
+    A = fit_stable_regressions(x, v, w, -0.01, ridge=0.0, tol=1e-14, max_iterations=20000)
     for i in range(2):
         wx = x * w[:, i : i + 1]
         A_ls = np.linalg.solve(wx.T @ x, wx.T @ v).T
         np.testing.assert_allclose(A[i], A_ls, atol=1e-8)
     with pytest.raises(ValueError, match="weights"):
-        T.fit_stable_regressions(x, v, -w, -0.01)
+        fit_stable_regressions(x, v, -w, -0.01)
 
 
 def test_refit_start_predicts_far_better_than_the_projected_em_start():
@@ -290,17 +313,17 @@ def test_refit_start_predicts_far_better_than_the_projected_em_start():
     gmm = fit_initial_gmm(x, v, 4)
     err = {}
     for reg in ("project", "local", "joint"):
-        g = T.make_feasible(gmm, np.zeros(2), margin=0.01, x=x, x_dot=v, regression=reg)
+        g = make_feasible(gmm, np.zeros(2), margin=0.01, x=x, x_dot=v, regression=reg)
         model = SEDS.from_gmm(g.priors, g.means, g.covariances)
         assert model.stability_margin() < 0
         err[reg] = np.mean(np.sum((model.predict(x) - v) ** 2, axis=1))
     # measured: project 0.27, local and joint 0.0016 (mean |v|^2 0.32)
     assert max(err["local"], err["joint"]) < 0.1 * err["project"]
-    theta = T.feasible_start(x, v, 4, 0, objective="mse", margin=0.01)
-    value = T.mse_objective(theta, x, v, 4, 0.01)[0]
+    theta = feasible_start(x, v, 4, 0, objective="mse", margin=0.01)
+    value = mse_objective(theta, x, v, 4, 0.01)[0]
     assert value <= min(err["local"], err["joint"]) * (1 + 1e-9)
     with pytest.raises(ValueError, match="regression"):
-        T.make_feasible(gmm, np.zeros(2), regression="nearest")
+        make_feasible(gmm, np.zeros(2), regression="nearest")
 
 
 # ---------------------------------------------------------------- training
@@ -313,7 +336,7 @@ def test_trained_model_is_stable_bounded_and_rollouts_converge(solver):
     bounds = (0.02, 2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = T.fit_seds(
+        res = fit_seds(
             x, v, n_components=3, eigenvalue_bounds=bounds, solver=solver, max_iterations=150,
             attractor=x_star,
         )
@@ -333,7 +356,7 @@ def test_trained_model_is_stable_bounded_and_rollouts_converge(solver):
 
 def test_mse_objective_training_is_stable():
     x, v, _, _ = _demo_data(dim=2, seed=4)
-    res = T.fit_seds(x, v, n_components=2, objective="mse", solver="nlopt", max_iterations=200)
+    res = fit_seds(x, v, n_components=2, objective="mse", solver="nlopt", max_iterations=200)
     model = SEDS.from_gmm(res.priors, res.means, res.covariances)
     assert model.stability_margin() < 0
     info = res.info["restarts"][0]
@@ -345,8 +368,8 @@ def test_restarts_keep_the_best_and_parallel_matches_serial():
     kw = dict(n_components=2, solver="nlopt", max_iterations=60, n_restarts=2, random_state=3)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        serial = T.fit_seds(x, v, **kw)
-        par = T.fit_seds(x, v, n_jobs=2, **kw)
+        serial = fit_seds(x, v, **kw)
+        par = fit_seds(x, v, n_jobs=2, **kw)
     objs = [r["objective"] for r in serial.info["restarts"]]
     assert serial.info["best_restart"] == int(np.argmin(objs))
     assert [r["seed"] for r in serial.info["restarts"]] == [3, 4]
@@ -366,7 +389,7 @@ def test_seds_fit_uses_fit_seds():
 def test_early_stop_warns_and_returns_a_feasible_model():
     x, v, _, _ = _demo_data(dim=2, seed=7)
     with pytest.warns(RuntimeWarning, match="restart 1"):
-        res = T.fit_seds(
+        res = fit_seds(
             x, v, n_components=3, solver="nlopt", max_iterations=1, eigenvalue_bounds=(0.02, 2.0)
         )
     assert res.info["restarts"][0]["fallback"]
@@ -396,10 +419,12 @@ def test_failed_solver_returning_garbage_falls_back_to_best_feasible(monkeypatch
         def Solve(self, prog, x0, opts):
             return _Result(len(x0))
 
-    monkeypatch.setattr(T, "_solver_and_options", lambda *a, **k: (_FailingSolver(), None))
+    monkeypatch.setattr(
+        solve_module, "_solver_and_options", lambda *a, **k: (_FailingSolver(), None)
+    )
     x, v, _, _ = _demo_data(dim=2, seed=8)
     with pytest.warns(RuntimeWarning, match="infeasible"):
-        res = T.fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=(0.02, 2.0))
+        res = fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=(0.02, 2.0))
     info = res.info["restarts"][0]
     assert info["success"] is False
     # nothing better than the start was seen: the feasible initial point comes back
@@ -412,28 +437,28 @@ def test_failed_solver_returning_garbage_falls_back_to_best_feasible(monkeypatch
 
 def test_restarts_report_velocity_mse_and_warn_when_much_worse_than_the_start(monkeypatch):
     x, v, _, _ = _demo_data(dim=2, seed=9)
-    real_solve = T.solve_program
+    real_solve = solve_program
 
     def worse_solve(theta0, xi, xi_dot, k, **kw):
         theta, info = real_solve(theta0, xi, xi_dot, k, **kw)
         # a feasible, stable point that predicts badly: every A_k 50 times too fast
         blocks = theta0.reshape(k, -1).copy()
-        blocks[:, T._offsets(2)["R"]] *= np.sqrt(50.0)
+        blocks[:, _offsets(2)["R"]] *= np.sqrt(50.0)
         return blocks.ravel(), info
 
     kw = dict(n_components=2, solver="nlopt", max_iterations=30)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # the honest run must not warn
-        good = T.fit_seds(x, v, **{**kw, "max_iterations": 300})
+        good = fit_seds(x, v, **{**kw, "max_iterations": 300})
     r = good.info["restarts"][0]
     model = SEDS.from_gmm(good.priors, good.means, good.covariances)
     # the reported MSE is the training-data velocity MSE (4.44) in data units
     np.testing.assert_allclose(r["mse"], np.mean(np.sum((model.predict(x) - v) ** 2, 1)),
                                rtol=1e-8)
     assert r["mse"] <= 1.25 * r["initial_mse"] and good.info["mse"] == r["mse"]
-    monkeypatch.setattr(T, "solve_program", worse_solve)
+    monkeypatch.setattr(fit_module, "solve_program", worse_solve)
     with pytest.warns(RuntimeWarning, match="times the feasible start"):
-        bad = T.fit_seds(x, v, **kw)
+        bad = fit_seds(x, v, **kw)
     assert bad.info["mse"] > bad.info["initial_mse"]
 
 
@@ -458,7 +483,7 @@ def test_restarts_report_velocity_mse_and_warn_when_much_worse_than_the_start(mo
 def test_bad_hyperparameters_raise(kwargs, match):
     x, v, _, _ = _demo_data(dim=2, n_demos=2, n_per=20)
     with pytest.raises(ValueError, match=match):
-        T.fit_seds(x, v, **kwargs)
+        fit_seds(x, v, **kwargs)
 
 
 def test_bad_data_raise():
@@ -466,9 +491,9 @@ def test_bad_data_raise():
     bad = x.copy()
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="NaN"):
-        T.fit_seds(bad, v, n_components=2)
+        fit_seds(bad, v, n_components=2)
     with pytest.raises(ValueError, match="same shape"):
-        T.fit_seds(x[:-1], v, n_components=2)
+        fit_seds(x[:-1], v, n_components=2)
 
 
 def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypatch):
@@ -478,10 +503,10 @@ def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypa
     class _Result:
         def __init__(self, x0):
             # the start with every Sigma_xx scaled past the upper bound
-            blocks = np.array(x0).reshape(-1, T.block_size(d))
-            sl = T._offsets(d)["B"]
-            B = T._chol_from_vech(blocks[:, sl], d) * 30.0
-            blocks[:, sl] = T._chol_vech(B)
+            blocks = np.array(x0).reshape(-1, block_size(d))
+            sl = _offsets(d)["B"]
+            B = _chol_from_vech(blocks[:, sl], d) * 30.0
+            blocks[:, sl] = _chol_vech(B)
             self.x = blocks.ravel()
 
         def is_success(self):
@@ -497,11 +522,11 @@ def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypa
         def Solve(self, prog, x0, opts):
             return _Result(x0)
 
-    monkeypatch.setattr(T, "_solver_and_options", lambda *a, **k: (_Solver(), None))
+    monkeypatch.setattr(solve_module, "_solver_and_options", lambda *a, **k: (_Solver(), None))
     x, v, _, _ = _demo_data(dim=2, seed=9)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        res = T.fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=bounds)
+        res = fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=bounds)
     info = res.info["restarts"][0]
     lam = np.linalg.eigvalsh(res.covariances[:, :2, :2])
     assert lam.min() >= bounds[0] and lam.max() <= bounds[1]
@@ -509,12 +534,12 @@ def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypa
     assert "infeasible" in info["fallback"]
     # the clipped point: every Sigma_xx eigenvalue in the bounds, eigenvectors and
     # all other parameters unchanged
-    theta = _Result(T.initial_theta(T.make_feasible(fit_initial_gmm(x, v, 2), np.zeros(2),
-                                                    eigenvalue_bounds=bounds), np.zeros(2),
-                                    T.DEFAULT_MARGIN)).x
-    clipped = T._clip_into_bounds(theta, 2, d, bounds)
-    u0 = T.unpack_parameters(theta, 2, d, T.DEFAULT_MARGIN)
-    u1 = T.unpack_parameters(clipped, 2, d, T.DEFAULT_MARGIN)
+    theta = _Result(initial_theta(make_feasible(fit_initial_gmm(x, v, 2), np.zeros(2),
+                                                eigenvalue_bounds=bounds), np.zeros(2),
+                                  DEFAULT_MARGIN)).x
+    clipped = _clip_into_bounds(theta, 2, d, bounds)
+    u0 = unpack_parameters(theta, 2, d, DEFAULT_MARGIN)
+    u1 = unpack_parameters(clipped, 2, d, DEFAULT_MARGIN)
     for s0, s1 in zip(u0.sigma_xx, u1.sigma_xx, strict=True):
         l0, v0 = np.linalg.eigh(s0)
         l1 = np.linalg.eigvalsh(s1)
@@ -531,19 +556,19 @@ def test_autodiff_wrapper_identity_seed_shortcut_matches_the_full_chain():
     theta, x, v = _random_theta(2, 2, seed=10)
 
     def fun(t):
-        return T.likelihood_objective(t, x, v, 2, MARGIN)
+        return likelihood_objective(t, x, v, 2, MARGIN)
 
     seeded = InitializeAutoDiff(theta).ravel()
-    assert T._is_identity_seed(seeded)
+    assert _is_identity_seed(seeded)
     M = np.random.default_rng(0).normal(size=(theta.size, 3))
     other = InitializeAutoDiff(theta, M).ravel()  # gradients wrt 3 other variables
-    assert not T._is_identity_seed(other)
+    assert not _is_identity_seed(other)
     for z in (seeded, other):
-        fast = T._autodiff_wrap(fun, scalar=True, assume_seed=True)(z)
-        full = T._autodiff_wrap(fun, scalar=True)(z)
+        fast = _autodiff_wrap(fun, scalar=True, assume_seed=True)(z)
+        full = _autodiff_wrap(fun, scalar=True)(z)
         np.testing.assert_allclose(fast.derivatives(), full.derivatives(), rtol=1e-12)
         np.testing.assert_allclose(full.derivatives(), fun(theta)[1] @ ExtractGradient(z))
-    assert T._autodiff_wrap(fun, scalar=True)(theta) == fun(theta)[0]
+    assert _autodiff_wrap(fun, scalar=True)(theta) == fun(theta)[0]
 
 
 # ---------------------------------------------------------------- quality (issue: K >= 10)
@@ -575,7 +600,7 @@ def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
                                rtol=1e-8)
 
 
-# About 8 s with the defaults (no bounds); the bounded variant is marked slow.
+# The defaults (no bounds) run in the fast suite; the bounded variant is marked slow.
 @pytest.mark.parametrize("bounds", [None, pytest.param((1e-3, 1e-1), marks=pytest.mark.slow)])
 def test_k10_default_training_on_the_synthetic_set_predicts_well(bounds):
     ds = _synthetic()

@@ -1,0 +1,425 @@
+"""Fitting a globally stable SEDS: settings, the restart runner and :func:`fit_seds`.
+
+:func:`fit_seds` validates its input once (:class:`FitSettings`), scales the
+data to unit RMS, runs the restarts (feasible start, then the program),
+keeps the best, maps it back to data units and checks once more that what it
+returns is stable and inside the eigenvalue bounds.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from seds_drake.gmm import validate_xy
+from seds_drake.training.bounds import EigenvalueBounds
+from seds_drake.training.initialisation import feasible_start
+from seds_drake.training.objectives import OBJECTIVES, mse_objective
+from seds_drake.training.parameters import (
+    DEFAULT_MARGIN,
+    model_stability_margin,
+    unpack_parameters,
+)
+from seds_drake.training.solve import DEFAULT_SOLVER, SOLVERS, solve_program
+
+# A restart warns when its training velocity MSE exceeds this factor times the
+# feasible start's.  The start's A_k are least-squares fits, so a likelihood
+# solve routinely ends a few per cent above it (K = 10 on a tenth of the
+# synthetic set: 0.00387 -> 0.00398 m^2/s^2); a blow-up is a factor of 100.
+_MSE_GUARD = 1.25
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """The hyperparameters of :func:`fit_seds`, validated and normalised at construction.
+
+    The fields are :func:`fit_seds`'s keyword arguments of the same names
+    (without the data and the attractor); ``eigenvalue_bounds`` is stored
+    as an :class:`~seds_drake.training.bounds.EigenvalueBounds` or None.
+
+    Raises
+    ------
+    ValueError
+        Naming the first invalid field.
+    """
+
+    n_components: int = 5
+    objective: str = "likelihood"
+    eigenvalue_bounds: EigenvalueBounds | None = None
+    solver: str = DEFAULT_SOLVER
+    n_restarts: int = 1
+    max_iterations: int = 1000
+    tol: float = 1e-8
+    random_state: int | None = 0
+    n_jobs: int = 1
+    verbose: bool = False
+    margin: float = DEFAULT_MARGIN
+    solver_options: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        k = self.n_components
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise ValueError(f"n_components must be an integer, got {k!r}")
+        if k < 1:
+            raise ValueError(f"n_components must be >= 1, got {k}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; choose one of {OBJECTIVES}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"unknown solver {self.solver!r}; choose one of {SOLVERS}")
+        bounds = EigenvalueBounds.coerce(self.eigenvalue_bounds)
+        if int(self.n_restarts) < 1:
+            raise ValueError(f"n_restarts must be >= 1, got {self.n_restarts}")
+        if int(self.max_iterations) < 1:
+            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if not (self.tol > 0):
+            raise ValueError(f"tol must be > 0, got {self.tol}")
+        if not (self.margin > 0):
+            raise ValueError(f"margin must be > 0, got {self.margin}")
+        for name, value in (
+            ("n_components", int(k)),
+            ("eigenvalue_bounds", bounds),
+            ("n_restarts", int(self.n_restarts)),
+            ("max_iterations", int(self.max_iterations)),
+            ("tol", float(self.tol)),
+            ("verbose", bool(self.verbose)),
+            ("margin", float(self.margin)),
+            ("solver_options", dict(self.solver_options or {})),
+        ):
+            object.__setattr__(self, name, value)
+
+    def scaled(self, sx: float, sv: float) -> FitSettings:
+        """The settings of the program on positions / ``sx`` and velocities / ``sv``.
+
+        A_k scales by sx/sv and so does the margin; covariance eigenvalues by 1/sx^2.
+        """
+        bounds = self.eigenvalue_bounds
+        return replace(
+            self, margin=self.margin * sx / sv,
+            eigenvalue_bounds=None if bounds is None else bounds.scaled(sx),
+        )
+
+    def seeds(self) -> list[int]:
+        """Seeds of the restarts: ``random_state + r`` (a random base when it is None)."""
+        if self.random_state is None:
+            base = int(np.random.default_rng().integers(2**31 - 1))
+        else:
+            base = int(self.random_state)
+        return [base + r for r in range(self.n_restarts)]
+
+
+@dataclass
+class TrainingResult:
+    """A trained SEDS mixture in data coordinates.
+
+    Attributes
+    ----------
+    priors : (K,)
+    means : (K, 2d) joint means; velocity means equal A_k (mu_x^k - x*)
+    covariances : (K, 2d, 2d)
+    attractor : (d,)
+    info : dict
+        ``restarts`` (list of per-restart dicts: seed, objective,
+        initial_objective, mse and initial_mse (training-data velocity MSE
+        (4.44) of the result and of the feasible start, data units), status,
+        success, iterations, evaluations, time_s, constraint_violation,
+        stability_margin, fallback), ``best_restart``, ``objective``, ``mse``,
+        ``initial_mse`` (of the best restart), ``stability_margin``,
+        ``time_s``, ``solver``, ``objective_kind``, ``eigenvalue_bounds``
+        (``(alpha, beta)`` or None), ``n_points``, ``scales`` (sx, sv).
+    """
+
+    priors: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    attractor: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def data_scales(xi, xi_dot) -> tuple[float, float]:
+    """Scalar position and velocity scales (RMS per coordinate) used to condition the program.
+
+    Only one scalar per signal is used: a common positive factor on A_k
+    keeps the sign of every eigenvalue of A_k + A_k^T, whereas a
+    per-coordinate scaling would not preserve (4.6b).
+    """
+    sx = float(np.sqrt(np.mean(np.square(xi))))
+    sv = float(np.sqrt(np.mean(np.square(xi_dot))))
+    if not (sx > 0 and sv > 0):
+        raise ValueError("positions and velocities must not all be zero")
+    return sx, sv
+
+
+# --------------------------------------------------------------------------
+# Restarts
+# --------------------------------------------------------------------------
+
+
+def _one_restart(xi, xi_dot, seed: int, index: int, settings: FitSettings,
+                 velocity_scale: float) -> tuple[np.ndarray, dict]:
+    """One initialisation + solve on scaled data (attractor at the origin), BLAS on one thread.
+
+    The objective's matrix products are small ((N, D^2) x (D^2, K)); with
+    the default BLAS threads they spin against each other and against any
+    other load, so one thread is much faster here.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale)
+
+
+def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
+    t0 = time.perf_counter()
+    s = settings
+    theta0 = feasible_start(
+        xi, xi_dot, s.n_components, seed, objective=s.objective, margin=s.margin,
+        eigenvalue_bounds=s.eigenvalue_bounds,
+    )
+    if s.verbose:
+        print(f"restart {index + 1}/{s.n_restarts} (seed {seed})", flush=True)
+    theta, info = solve_program(
+        theta0,
+        xi,
+        xi_dot,
+        s.n_components,
+        objective=s.objective,
+        eigenvalue_bounds=s.eigenvalue_bounds,
+        solver=s.solver,
+        max_iterations=s.max_iterations,
+        tol=s.tol,
+        margin=s.margin,
+        solver_options=s.solver_options,
+        verbose=s.verbose,
+        label=f"[restart {index + 1}]",
+    )
+    # Quality guard: the likelihood (4.17a) does not measure the GMR velocity
+    # error directly, so every restart is also scored by the training-data
+    # velocity MSE (4.44), in data units (the program's velocities are / sv).
+    k = s.n_components
+    to_data = velocity_scale**2
+    info["mse"] = mse_objective(theta, xi, xi_dot, k, s.margin)[0] * to_data
+    info["initial_mse"] = mse_objective(theta0, xi, xi_dot, k, s.margin)[0] * to_data
+    info["seed"] = int(seed)
+    info["time_s"] = time.perf_counter() - t0
+    return theta, info
+
+
+def run_restarts(xi, xi_dot, settings: FitSettings, seeds: list[int],
+                 velocity_scale: float = 1.0) -> list[tuple[np.ndarray, dict]]:
+    """Every restart's ``(theta, info)`` on scaled data, in parallel with joblib when n_jobs != 1.
+
+    Parameters
+    ----------
+    xi, xi_dot : arrays of shape (N, d)
+        Scaled data, attractor at the origin.
+    settings : FitSettings
+        The settings of the scaled program (:meth:`FitSettings.scaled`).
+    seeds : list of int
+        One k-means / EM seed per restart.
+    velocity_scale : float
+        sv, to report each restart's velocity MSE in data units.
+    """
+    runs = list(enumerate(seeds))
+    if settings.n_jobs != 1 and len(seeds) > 1:
+        from joblib import Parallel, delayed
+
+        return Parallel(n_jobs=settings.n_jobs)(
+            delayed(_one_restart)(xi, xi_dot, s, r, settings, velocity_scale) for r, s in runs
+        )
+    return [_one_restart(xi, xi_dot, s, r, settings, velocity_scale) for r, s in runs]
+
+
+def _warn_about_restarts(infos: list[dict], settings: FitSettings, stacklevel: int) -> None:
+    """A RuntimeWarning per restart that fell back or whose velocity MSE blew up."""
+    for r, info in enumerate(infos):
+        if info["fallback"]:
+            warnings.warn(
+                f"SEDS training restart {r + 1} (seed {info['seed']}, {settings.solver}): "
+                f"{info['status']}; {info['fallback']}",
+                RuntimeWarning,
+                stacklevel=stacklevel + 1,
+            )
+        if info["mse"] > _MSE_GUARD * info["initial_mse"]:
+            warnings.warn(
+                f"SEDS training restart {r + 1} (seed {info['seed']}, {settings.solver}, "
+                f"{settings.objective}): training velocity MSE {info['mse']:.4g} is more than "
+                f"{_MSE_GUARD:g} times the feasible start's {info['initial_mse']:.4g}; the "
+                "model may predict badly between Gaussians",
+                RuntimeWarning,
+                stacklevel=stacklevel + 1,
+            )
+
+
+# --------------------------------------------------------------------------
+# fit_seds
+# --------------------------------------------------------------------------
+
+
+def _check_problem(x: np.ndarray, settings: FitSettings, attractor) -> np.ndarray:
+    """What the settings alone cannot check: K <= N and the attractor; returns the attractor."""
+    n, d = x.shape
+    if settings.n_components > n:
+        raise ValueError(
+            f"n_components={settings.n_components} exceeds the number of points ({n})"
+        )
+    if attractor is None:
+        attractor = np.zeros(d)
+    attractor = np.asarray(attractor, dtype=float)
+    if attractor.shape != (d,) or not np.all(np.isfinite(attractor)):
+        raise ValueError(f"attractor must be a finite array of shape ({d},), got {attractor.shape}")
+    return attractor
+
+
+def _unscale(theta, k: int, margin: float, sx: float, sv: float, attractor: np.ndarray):
+    """The scaled program's solution in data units: priors, means, covariances and A_k."""
+    d = attractor.shape[0]
+    u = unpack_parameters(theta, k, d, margin)
+    scale = np.concatenate([np.full(d, sx), np.full(d, sv)])
+    means = u.means * scale
+    means[:, :d] += attractor
+    covariances = u.sigma * scale[:, None] * scale[None, :]
+    return u.priors.copy(), means, covariances, u.A * (sv / sx)
+
+
+def _check_trained(A, covariances, bounds: EigenvalueBounds | None) -> float:
+    """The program's guarantee, checked once more on what leaves training; the stability margin."""
+    margin_now = model_stability_margin(A)
+    if not margin_now < 0:
+        raise RuntimeError(f"internal error: trained model not stable (margin {margin_now})")
+    if bounds is not None:
+        d = A.shape[-1]
+        bounds.check(np.linalg.eigvalsh(covariances[:, :d, :d]))
+    return margin_now
+
+
+def _summary(infos: list[dict], best: int, margin_now: float, settings: FitSettings,
+             n_points: int, scales: tuple[float, float], t0: float) -> dict:
+    """The ``info`` of a :class:`TrainingResult`: every restart and the best one's scores."""
+    bounds = settings.eigenvalue_bounds
+    return {
+        "restarts": infos,
+        "best_restart": best,
+        "objective": infos[best]["objective"],
+        "mse": infos[best]["mse"],
+        "initial_mse": infos[best]["initial_mse"],
+        "stability_margin": margin_now,
+        "time_s": time.perf_counter() - t0,
+        "solver": settings.solver,
+        "objective_kind": settings.objective,
+        "eigenvalue_bounds": None if bounds is None else bounds.as_tuple(),
+        "n_points": int(n_points),
+        "scales": scales,
+    }
+
+
+def fit_seds(
+    x,
+    x_dot,
+    *,
+    n_components: int = 5,
+    objective: str = "likelihood",
+    eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
+    solver: str = DEFAULT_SOLVER,
+    n_restarts: int = 1,
+    max_iterations: int = 1000,
+    tol: float = 1e-8,
+    random_state: int | None = 0,
+    n_jobs: int = 1,
+    verbose: bool = False,
+    attractor=None,
+    margin: float = DEFAULT_MARGIN,
+    solver_options: dict | None = None,
+) -> TrainingResult:
+    """Fit a globally stable SEDS to demonstrations, (4.17) with optional (4.33)-(4.34).
+
+    Each restart starts from k-means -> EM (seeded ``random_state + r``) made
+    feasible by :func:`~seds_drake.training.initialisation.feasible_start`
+    (stable A_k re-fitted to the data), then solves the program; the
+    restart with the lowest objective wins.  Every restart is also scored
+    by its training-data velocity MSE, and one that ends with an MSE more
+    than 1.25 times its feasible start's warns.  A solver failure or early
+    stop returns the best feasible iterate of that restart with a warning;
+    the returned mixture always has ``max_k max eig(A_k + A_k^T) <= -margin
+    < 0`` and, with bounds, every eigenvalue of Sigma_xx^k in [alpha, beta].
+
+    Parameters
+    ----------
+    x, x_dot : arrays of shape (N, d)
+        Positions and velocities of the demonstrations.
+    n_components : int
+        K, 1 <= K <= N.
+    objective : {"likelihood", "mse"}
+        Negative log-likelihood (4.17a) or mean squared velocity error.
+    eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
+        Bounds on the eigenvalues of every Sigma_xx, data units squared;
+        0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha
+        (``EigenvalueBounds.from_alpha(1e-3)``).
+    solver : {"ipopt", "nlopt", "snopt"}
+        IPOPT (limited-memory BFGS) is the default: on ``seds-drake bench
+        training`` (synthetic set with alpha = 1e-3, and LASA Angle) no
+        solver gave a blow-up model at K = 5..35 from the re-fitted start,
+        and IPOPT reached the lowest objective at K >= 25 on both, with
+        cheap iterations (NLopt's SLSQP is dense).  At small K SLSQP
+        converges quickly; pass ``solver="nlopt"`` there.
+    n_restarts : int
+        Number of initialisations; the best is kept (the thesis used 4).
+    max_iterations : int
+        Solver iteration limit (IPOPT iterations, SNOPT major iterations,
+        NLopt evaluations).  IPOPT rarely meets ``tol`` before it: the
+        likelihood keeps improving slowly, and without eigenvalue bounds it
+        is unbounded below (covariances collapse onto the demonstrations),
+        so the limit is what sets the training time.
+    tol : float
+        Optimality tolerance of the solver.
+    random_state : int or None
+        Seed of the first restart; restart r uses ``random_state + r``.
+    n_jobs : int
+        Restarts run in parallel with joblib when != 1.
+    verbose : bool
+        Print restarts and a periodic log of objective, constraint violation
+        and elapsed time.
+    attractor : array of shape (d,) or None
+        x*; the origin when None.
+    margin : float
+        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], built into the
+        parameterisation (on the scaled data it is margin * sx / sv, which is
+        the same condition in data units).
+    solver_options : dict or None
+        Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
+        for IPOPT), overriding this module's defaults.
+
+    Returns
+    -------
+    TrainingResult
+    """
+    x, x_dot = validate_xy(x, x_dot)
+    settings = FitSettings(
+        n_components=n_components, objective=objective, eigenvalue_bounds=eigenvalue_bounds,
+        solver=solver, n_restarts=n_restarts, max_iterations=max_iterations, tol=tol,
+        random_state=random_state, n_jobs=n_jobs, verbose=verbose, margin=margin,
+        solver_options=solver_options,
+    )
+    attractor = _check_problem(x, settings, attractor)
+    seeds = settings.seeds()
+    t0 = time.perf_counter()
+    # The program is solved on data scaled to unit RMS (better conditioned).
+    xi = x - attractor
+    sx, sv = data_scales(xi, x_dot)
+    scaled = settings.scaled(sx, sv)
+    outs = run_restarts(xi / sx, x_dot / sv, scaled, seeds, velocity_scale=sv)
+    infos = [info for _, info in outs]
+    _warn_about_restarts(infos, settings, stacklevel=2)
+    best = int(np.argmin([info["objective"] for info in infos]))
+    priors, means, covariances, A = _unscale(
+        outs[best][0], settings.n_components, scaled.margin, sx, sv, attractor)
+    margin_now = _check_trained(A, covariances, settings.eigenvalue_bounds)
+    if verbose:
+        print(f"best restart {best + 1}/{len(seeds)}: objective {infos[best]['objective']:.6e}, "
+              f"stability margin {margin_now:.3e}, total {time.perf_counter() - t0:.1f} s",
+              flush=True)
+    info = _summary(infos, best, margin_now, settings, len(x), (sx, sv), t0)
+    return TrainingResult(priors=priors, means=means, covariances=covariances,
+                          attractor=attractor, info=info)

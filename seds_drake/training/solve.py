@@ -1,0 +1,328 @@
+"""Drake's MathematicalProgram for the SEDS program: callbacks, solvers, options and status.
+
+The math (objectives, constraint values, feasibility) comes from the other
+modules of :mod:`seds_drake.training`; here it is bound to a program, solved,
+and the result made safe: a solver that stops early or returns an infeasible
+point gives back the best feasible iterate it evaluated (or a clipped repair).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from seds_drake.training.bounds import (
+    EigenvalueBounds,
+    _clip_into_bounds,
+    _eig_bound_values,
+    program_violation,
+)
+from seds_drake.training.objectives import _check_data, _Data, objective_function
+from seds_drake.training.parameters import (
+    DEFAULT_MARGIN,
+    _offsets,
+    block_size,
+    model_stability_margin,
+    unpack_parameters,
+)
+
+SOLVERS = ("ipopt", "snopt", "nlopt")
+#: Solver used when none is named (chosen by ``seds-drake bench training``).
+DEFAULT_SOLVER = "ipopt"
+
+
+class _Tracker:
+    """Cost wrapper: counts evaluations, logs progress, remembers the best feasible iterate."""
+
+    def __init__(self, fun, check, verbose, label, log_every_s=2.0):
+        self.fun = fun
+        self.check = check  # theta -> max violation (<= 0 feasible)
+        self.verbose = verbose
+        self.label = label
+        self.log_every_s = log_every_s
+        self.n_eval = 0
+        self.best_theta = None
+        self.best_value = np.inf
+        self.last_violation = np.nan
+        self.t_objective = 0.0  # seconds in the numpy objective + gradient
+        self.t0 = time.perf_counter()
+        self.t_log = self.t0
+
+    def offer(self, theta, value):
+        viol = self.check(theta)
+        self.last_violation = viol
+        if viol <= 0 and value < self.best_value:
+            self.best_value = value
+            self.best_theta = np.array(theta, copy=True)
+        return viol
+
+    def __call__(self, theta):
+        t = time.perf_counter()
+        value, grad = self.fun(theta)
+        self.t_objective += time.perf_counter() - t
+        self.n_eval += 1
+        if np.isfinite(value):
+            viol = self.offer(theta, value)
+        else:
+            viol = np.nan
+        if self.verbose:
+            now = time.perf_counter()
+            if now - self.t_log >= self.log_every_s:
+                self.t_log = now
+                print(
+                    f"  {self.label} eval {self.n_eval:5d}  objective {value: .6e}  "
+                    f"violation {max(viol, 0.0):.2e}  best feasible {self.best_value: .6e}  "
+                    f"{now - self.t0:6.1f} s",
+                    flush=True,
+                )
+        return value, grad
+
+
+def _is_identity_seed(z) -> bool:
+    """True if the AutoDiff vector z carries the unit gradient seed d z_i / d z_j = delta_ij.
+
+    Drake's solvers seed the variables bound to an evaluator this way; checking
+    the first, middle and last entries costs O(n), whereas ``ExtractGradient``
+    builds the n x n matrix, a large part of the wrapping cost.
+    """
+    n = z.size
+    for i in {0, n // 2, n - 1}:
+        g = z.flat[i].derivatives()
+        if g.shape != (n,) or g[i] != 1.0 or np.count_nonzero(g) != 1:
+            return False
+    return True
+
+
+def _autodiff_wrap(fun_vg, scalar: bool, assume_seed: bool = False):
+    """Adapt ``theta -> (value, jacobian)`` to a MathematicalProgram callback.
+
+    Drake calls it with AutoDiffXd arrays when it needs gradients; the value
+    and Jacobian are computed in numpy and chained with the incoming
+    gradient (the fast pattern in ARCHITECTURE.md).  With ``assume_seed``
+    the chain is skipped when the incoming gradient is the unit seed
+    (checked by :func:`_is_identity_seed`), which is what the solvers pass.
+    """
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+    def f(z):
+        if z.dtype == object:
+            zv = ExtractValue(z).ravel()
+            val, jac = fun_vg(zv)
+            if assume_seed and _is_identity_seed(z):
+                chained = np.atleast_2d(jac)
+            else:
+                chained = np.atleast_2d(jac) @ ExtractGradient(z)
+            if scalar:
+                return InitializeAutoDiff(np.array([val]), chained)[0, 0]
+            return InitializeAutoDiff(np.asarray(val), chained).ravel()
+        val, _ = fun_vg(np.asarray(z, dtype=float))
+        return val if scalar else np.asarray(val)
+
+    return f
+
+
+def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: int,
+                        extra: dict | None = None):
+    """The solver object and its options; ``extra`` overrides or adds options by name."""
+    from pydrake.solvers import IpoptSolver, NloptSolver, SnoptSolver, SolverOptions
+
+    opts = SolverOptions()
+    if solver == "ipopt":
+        s = IpoptSolver()
+        values = {
+            "max_iter": int(max_iterations),
+            "tol": float(tol),
+            "constr_viol_tol": 1e-9,
+            # The default acceptable_* stop after 15 iterations at 1e-6 relative
+            # progress; the L-BFGS iterates still improve the objective there.
+            "acceptable_tol": float(tol),
+            "acceptable_iter": 50,
+            "print_level": 0,
+            "mu_strategy": "adaptive",
+            "limited_memory_max_history": 20,
+            # Scaling the L-BFGS start by s^T y / s^T s (instead of the default
+            # s^T y / y^T y) took the line search from ~7 trial points per
+            # iteration to ~1 and the K = 35 objective from 2.9 to 1.0 in
+            # the same 1500 iterations (seds-drake bench training).
+            "limited_memory_initialization": "scalar2",
+        }
+    elif solver == "snopt":
+        s = SnoptSolver()
+        values = {
+            "Major iterations limit": int(max_iterations),
+            "Iterations limit": int(max(10000, 50 * max_iterations)),
+            "Major optimality tolerance": float(max(tol, 1e-12)),
+            "Major feasibility tolerance": 1e-9,
+            # The default limits (500) stall problems with ~1000 free variables.
+            "Superbasics limit": int(n_vars + 1),
+            "Reduced Hessian dimension": int(min(n_vars + 1, 200)),
+            "Hessian updates": 20,
+        }
+    else:
+        s = NloptSolver()
+        values = {
+            NloptSolver.AlgorithmName(): "LD_SLSQP",
+            NloptSolver.MaxEvalName(): int(max_iterations),
+            NloptSolver.XRelativeToleranceName(): float(tol),
+            NloptSolver.ConstraintToleranceName(): 1e-9,
+        }
+    values.update(extra or {})
+    sid = s.solver_id()
+    for name, value in values.items():
+        opts.SetOption(sid, name, value)
+    return s, opts
+
+
+def _status(solver: str, result) -> tuple[str, int | None]:
+    details = result.get_solver_details()
+    if solver == "ipopt":
+        return f"ipopt status {details.status} ({details.ConvertStatusToString()})", None
+    if solver == "snopt":
+        return f"snopt info {details.info}", None
+    return f"nlopt status {details.status}", None
+
+
+def solve_program(
+    theta0: np.ndarray,
+    xi: np.ndarray,
+    xi_dot: np.ndarray,
+    n_components: int,
+    *,
+    objective: str = "likelihood",
+    eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
+    solver: str = DEFAULT_SOLVER,
+    max_iterations: int = 1000,
+    tol: float = 1e-8,
+    margin: float = DEFAULT_MARGIN,
+    solver_options: dict | None = None,
+    verbose: bool = False,
+    label: str = "",
+) -> tuple[np.ndarray, dict]:
+    """Solve (4.17), optionally with (4.33)-(4.34), from a feasible ``theta0``; never infeasible.
+
+    The cost is one evaluator bound to all variables (the log-sum-exp couples
+    the Gaussians); each Gaussian's eigenvalue bounds are one evaluator bound
+    to its own vech(B_k).
+
+    Parameters
+    ----------
+    theta0 : array of shape (K * block_size(d),), feasible
+    xi, xi_dot : arrays of shape (N, d), attractor at the origin
+    n_components : int
+    objective : {"likelihood", "mse"}
+    eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
+    solver : {"ipopt", "snopt", "nlopt"}
+    max_iterations, tol : solver limits (see :func:`seds_drake.training.fit_seds`)
+    margin : float
+        Stability margin of the parameterisation.
+    solver_options : dict or None
+        Solver options by name, overriding the defaults of this module.
+    verbose : bool
+        Print a periodic log of objective and constraint violation.
+    label : str
+        Prefix of the log lines.
+
+    Returns
+    -------
+    theta : array of shape (K * block_size(d),), feasible
+    info : dict with objective, initial_objective, status, success, evaluations,
+        time_s, constraint_violation, stability_margin, fallback.
+    """
+    from pydrake.solvers import MathematicalProgram
+
+    xi, xi_dot = _check_data(xi, xi_dot)
+    d = xi.shape[1]
+    k = int(n_components)
+    p = block_size(d)
+    o = _offsets(d)
+    obj = objective_function(objective)
+    bounds = EigenvalueBounds.coerce(eigenvalue_bounds)
+    data = _Data(xi, xi_dot)
+
+    def fun(th):
+        return obj(th, xi, xi_dot, k, margin, _data=data)
+
+    def violation(th):
+        return program_violation(th, k, d, margin, bounds)
+
+    tracker = _Tracker(fun, violation, verbose, label)
+    v0, _ = tracker(theta0)
+    if tracker.best_theta is None:
+        raise ValueError("the initial point is not feasible")
+
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(k * p, "theta")
+    cost = _autodiff_wrap(tracker, scalar=True, assume_seed=True)
+    t_cost = [0.0]
+
+    def timed_cost(zz):
+        t = time.perf_counter()
+        out = cost(zz)
+        t_cost[0] += time.perf_counter() - t
+        return out
+
+    prog.AddCost(timed_cost, z)
+    if bounds is not None:
+        lo, hi = bounds.program_limits(d)
+        wrapped = _autodiff_wrap(lambda vb: _eig_bound_values(vb, d), scalar=False)
+        for i in range(k):
+            prog.AddConstraint(wrapped, lo, hi, z[i * p : (i + 1) * p][o["B"]])
+    prog.SetInitialGuess(z, theta0)
+    s, opts = _solver_and_options(solver, max_iterations, tol, k * p, solver_options)
+    t0 = time.perf_counter()
+    result = s.Solve(prog, theta0, opts)
+    elapsed = time.perf_counter() - t0
+    status, iterations = _status(solver, result)
+    theta = np.asarray(result.GetSolution(z), dtype=float)
+    ok = bool(result.is_success())
+    value, viol = np.inf, np.inf
+    if np.all(np.isfinite(theta)):
+        try:
+            value, _ = fun(theta)
+            viol = violation(theta)
+        except (ValueError, np.linalg.LinAlgError):
+            value, viol = np.inf, np.inf
+    feasible = bool(np.isfinite(value) and viol <= 0)
+    fallback = None
+    if not feasible:
+        fallback = (
+            f"solver result infeasible (violation {viol:.3g}); best feasible iterate returned"
+        )
+        repaired = _clip_into_bounds(theta, k, d, bounds) if np.isfinite(value) else None
+        if repaired is not None:
+            # An interior-point iterate stopped early is typically just outside
+            # the eigenvalue bounds; clipping Sigma_xx's eigenvalues into them
+            # is a feasible point close to it.
+            rv = fun(repaired)[0]
+            if violation(repaired) <= 0 and rv < tracker.best_value:
+                tracker.best_theta, tracker.best_value = repaired, rv
+                fallback = (
+                    f"solver result infeasible (violation {viol:.3g}); its Sigma_xx "
+                    "eigenvalues clipped into the bounds"
+                )
+    elif not ok:
+        fallback = "solver stopped early; best of its result and the feasible iterates returned"
+    if not feasible or tracker.best_value < value:
+        # A feasible iterate seen on the way (at worst the initial point) is better.
+        theta, value = tracker.best_theta, tracker.best_value
+        viol = violation(theta)
+    u = unpack_parameters(theta, k, d, margin)
+    info = {
+        "objective": float(value),
+        "initial_objective": float(v0),
+        "status": status,
+        "success": ok,
+        "iterations": iterations,
+        "evaluations": tracker.n_eval,
+        "time_s": elapsed,
+        # Where the solve time went: numpy objective + gradient, the whole cost
+        # callback (adds AutoDiff wrapping and the feasibility check), the rest
+        # is the solver and the constraints.
+        "time_objective_s": tracker.t_objective,
+        "time_cost_callback_s": t_cost[0],
+        "constraint_violation": float(max(viol, 0.0)),
+        "stability_margin": model_stability_margin(u.A),
+        "fallback": fallback,
+    }
+    return theta, info
