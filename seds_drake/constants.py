@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from seds_drake.training.bounds import BETA_OVER_ALPHA
+
 # --- Motion generation -------------------------------------------------------
 
 #: Scale factor of the motion generator in the fast experiments (thesis 5.3.2).
@@ -20,7 +22,7 @@ ROLLOUT_DT = 1e-3
 
 #: Eigenvalue bounds on position covariances, m^2 (thesis 4.6.1: alpha = 1e-3, beta = 100 alpha).
 EIGENVALUE_LOWER_M2 = 1e-3
-EIGENVALUE_UPPER_M2 = 100 * EIGENVALUE_LOWER_M2
+EIGENVALUE_UPPER_M2 = BETA_OVER_ALPHA * EIGENVALUE_LOWER_M2
 
 # --- Reference mapping -------------------------------------------------------
 

@@ -33,8 +33,10 @@ class Cell:
 
     @property
     def bounds(self) -> tuple[float, float] | None:
-        """(alpha, beta) with beta = 100 alpha as in the thesis, or None."""
-        return None if self.alpha is None else (self.alpha, 100.0 * self.alpha)
+        """(alpha, beta) with the thesis's beta (``EigenvalueBounds.from_alpha``), or None."""
+        from seds_drake.training.bounds import EigenvalueBounds
+
+        return None if self.alpha is None else EigenvalueBounds.from_alpha(self.alpha).as_tuple()
 
 
 def load_training_data(spec: str, data_dir: str | os.PathLike | None = None) -> Dataset:
@@ -181,7 +183,7 @@ def _finish_cell(cell: Cell, parts: list[dict], dataset: Dataset, spec: str, met
         "data": spec,
         "n_components": cell.n_components,
         "alpha": cell.alpha,
-        "beta": None if cell.alpha is None else 100.0 * cell.alpha,
+        "beta": None if cell.bounds is None else cell.bounds[1],
         **metrics,
         "stability_margin": model.stability_margin(),
         "objective": p["objective"],

@@ -41,10 +41,10 @@ def run(args: argparse.Namespace) -> dict:
 
     from seds_drake.seds import SEDS
     from seds_drake.sweep import evaluate_model, load_training_data
-    from seds_drake.training import fit_seds
+    from seds_drake.training import EigenvalueBounds, fit_seds
 
     ds = load_training_data(args.data, args.data_dir)
-    bounds = None if args.alpha <= 0 else (args.alpha, 100 * args.alpha)
+    bounds = None if args.alpha <= 0 else EigenvalueBounds.from_alpha(args.alpha).as_tuple()
     limits = dict(args.iterations)
     rows = []
     print(f"data {args.data}: {ds.x.shape[0]} points, d = {ds.x.shape[1]}; "

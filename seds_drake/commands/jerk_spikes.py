@@ -30,14 +30,15 @@ def _run(args: argparse.Namespace) -> int:
     from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
     from seds_drake.seds import SEDS
     from seds_drake.sweep import load_training_data
-    from seds_drake.training import fit_seds
+    from seds_drake.training import EigenvalueBounds, fit_seds
 
     ds = load_training_data(args.data, args.data_dir)
     kw = {"max_iterations": args.max_iterations}
     if args.solver:
         kw["solver"] = args.solver
     models, out = {}, {}
-    cases = (("no bounds", None), (f"alpha={args.alpha:g}", (args.alpha, 100 * args.alpha)))
+    bounded = EigenvalueBounds.from_alpha(args.alpha)
+    cases = (("no bounds", None), (f"alpha={args.alpha:g}", bounded))
     for label, bounds in cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)

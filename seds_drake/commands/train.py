@@ -35,12 +35,13 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.metrics import direction_error, mse
     from seds_drake.seds import SEDS
     from seds_drake.sweep import load_training_data
+    from seds_drake.training import EigenvalueBounds
 
     if args.alpha is not None and not args.alpha > 0:
         raise ValueError(f"--alpha must be > 0, got {args.alpha}")
     ds = load_training_data(args.data)
     print(f"{args.data}: {len(ds)} training tuples from {ds.n_demos} demonstrations")
-    bounds = None if args.alpha is None else (args.alpha, 100 * args.alpha)
+    bounds = None if args.alpha is None else EigenvalueBounds.from_alpha(args.alpha).as_tuple()
     start = time.perf_counter()
     model = SEDS(
         n_components=args.components,
