@@ -91,15 +91,19 @@ class SEDS:
         at every K measured (synthetic set, K = 5..35: training velocity
         MSE 0.0013-0.006 m^2/s^2, largest error 0.27 m/s; README Training);
         "mse" fits the velocities about 3 times closer at K = 10.
-    eigenvalue_bounds : tuple of (float or None, float or None) or None
-        Lower/upper bounds on the eigenvalues of each position covariance
-        (4.33)-(4.37), or None for no bounds.
+    eigenvalue_bounds : (float, float) or None
+        ``(alpha, beta)``, finite with 0 < alpha < beta: bounds on the
+        eigenvalues of each position covariance (4.33)-(4.37), in data units
+        squared; None for no bounds.  The thesis's pair, beta = 100 alpha, is
+        ``EigenvalueBounds.from_alpha(alpha).as_tuple()``
+        (:mod:`seds_drake.training.bounds`).  :meth:`fit` also accepts an
+        ``EigenvalueBounds``, but only a pair is stored by :meth:`save`.
     solver : str
         Nonlinear programming solver used by the training: "ipopt" (default),
         "nlopt" or "snopt".  No solver gave a blow-up model at K = 5..35 on
         the synthetic set or LASA Angle; IPOPT reached the lowest objective
-        at K >= 25 on both and trains K = 35 in ~25 s (``seds-drake bench
-        training``).  At small K, "nlopt" (SLSQP) converges faster.
+        at K >= 25 on both (``seds-drake bench training``).  At small K,
+        "nlopt" (SLSQP) converges faster.
     n_restarts : int
         Number of training runs from different initial GMMs.
     max_iterations : int
@@ -137,7 +141,7 @@ class SEDS:
         n_components: int = 5,
         *,
         objective: str = "likelihood",
-        eigenvalue_bounds: tuple[float | None, float | None] | None = None,
+        eigenvalue_bounds: tuple[float, float] | None = None,
         solver: str = "ipopt",
         n_restarts: int = 1,
         max_iterations: int = 1000,
@@ -191,12 +195,19 @@ class SEDS:
     def fit(self, x, x_dot) -> SEDS:
         """Train the model on demonstrations (4.17) and return self.
 
+        The hyperparameters go unchanged to
+        :func:`seds_drake.training.fit_seds`, which validates them.
+
         Parameters
         ----------
         x : array of shape (N, d)
             Positions in attractor-centred coordinates ``xi = x - x*``.
         x_dot : array of shape (N, d)
             Velocities.
+
+        Returns
+        -------
+        self
         """
         try:
             from seds_drake.training import fit_seds
