@@ -11,36 +11,19 @@ attractor ``q_att``::
 with ``gamma_k`` the posteriors (4.42) of a GMM whose Gaussians live on the
 manifold (Frechet means (4.39), tangent covariances (4.40)).
 
-Fitting (:meth:`QuatDS.fit`)
-----------------------------
-1. Remove sign flips in every trajectory (:func:`~seds_drake.quaternion.make_continuous`);
-   reject jumps of more than ``max_step_deg`` between samples.
-2. Attractor = Frechet mean of the final orientations; each trajectory is
-   shifted by the world-frame rotation ``q_att o q_end*`` (left
-   multiplication), so that it ends exactly at ``q_att``.
-3. Samples are moved into the hemisphere of ``q_att`` (double cover) and
-   mapped to ``T_{q_att}``; EM there (scikit-learn), hard assignment by
-   maximum posterior, then per component the Frechet mean (4.39) and the
-   covariance (4.40) of the logs at that mean; priors are the shares of the
-   hard assignment.
-4. Labels by Algorithm 2: ``Gamma_{q_i -> q_att}( log_{q_i}(q_{i+1}) ) / dt_i``
-   (zero at the last sample).
-5. ``A_k`` by least squares under the stability constraint, a convex SDP
-   solved with pydrake's ``MathematicalProgram`` (Clarabel).
+Fitting (:meth:`QuatDS.fit`) is done by
+:func:`seds_drake.training.quatds.fit_quatds`: sign repair, attractor, EM in
+the tangent space, Algorithm 2 labels, and the ``A_k`` by least squares
+under one LMI per component (a convex SDP).
 
 Stability: why the constraint implies convergence
 -------------------------------------------------
 The Lyapunov matrix of (4.43) is fixed to ``P = I``, and (4.43) is imposed on
-the one-step transition matrices ``M_k = I + dt A_k`` with a margin::
-
-    M_k M_k^T  <=  rho^2 I,   rho = 1 - min_rate * dt  < 1       for every k.
-
-For fixed ``P`` this is an LMI in ``A_k``; it is written as the Schur
-complement ``[[-(A_k + A_k^T) - c I, A_k^T], [A_k, I/dt]] >= 0`` with
-``c = (1 - rho^2)/dt``, which is well scaled (entries of order 1/dt, not
-``1 - 1e-4``).  Because ``M -> [[rho^2 I, M], [M^T, I]]`` is affine, one LMI
-per component implies it for every convex combination, i.e. for
-``M(q) = sum_k gamma_k(q) M_k`` (which contains the double sum of (4.43)).
+the one-step transition matrices ``M_k = I + dt A_k`` with a margin,
+``M_k M_k^T <= rho^2 I`` with ``rho = 1 - min_rate * dt < 1`` for every k.
+That set of ``M`` is convex (an LMI in ``M`` by the Schur complement), so
+the condition holds for every convex combination ``M(q) = sum_k gamma_k(q) M_k``
+(which contains the double sum of (4.43)).
 
 ``P = I`` is chosen because it makes Algorithm 1 itself provably stable, not
 only a linearisation of it.  Let ``V(q) = d(q_att, q)^2`` (geodesic distance
@@ -136,35 +119,54 @@ def _unit_point(q, name: str) -> np.ndarray:
     return arr / n
 
 
-def _as_trajectory(item, index: int) -> tuple[np.ndarray, np.ndarray, str]:
-    """(t, q, name) from a Demonstration with ``q`` set or a ``(t, q)`` pair."""
-    from seds_drake.data.demonstration import Demonstration
+def contraction(mats: np.ndarray, dt: float) -> float:
+    """``max_k ||I + dt A_k||_2``: below 1 the certificate of the module documentation holds."""
+    return float(max(np.linalg.norm(np.eye(3) + dt * a, 2) for a in mats))
 
-    if isinstance(item, Demonstration):
-        if item.q is None:
-            raise ValueError(
-                f"demonstration {index} ({item.name or 'unnamed'}) has no orientations (q)"
-            )
-        t, q, name = item.t, item.q, item.name or f"demonstration {index}"
-    elif isinstance(item, tuple | list) and len(item) == 2:
-        t = np.asarray(item[0], dtype=float)
-        q = item[1]
-        name = f"demonstration {index}"
-    else:
-        raise ValueError(
-            f"demonstration {index} must be a Demonstration with q set or a (t, q) pair, "
-            f"got {type(item).__name__}"
-        )
-    if t.ndim != 1 or not np.all(np.isfinite(t)):
-        raise ValueError(f"{name}: t must be a finite 1-D array, got shape {t.shape}")
-    q = Q.validate_unit(q, f"{name}: q")
-    if q.ndim != 2 or len(q) != len(t):
-        raise ValueError(f"{name}: q must have shape ({len(t)}, 4), got {q.shape}")
-    if len(t) < 2:
-        raise ValueError(f"{name}: at least 2 samples are needed, got {len(t)}")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError(f"{name}: time stamps must be strictly increasing")
-    return t, q, name
+
+def _posterior_factors(priors, means, covariances):
+    """What the posteriors (4.42) reuse: inverse Cholesky factors, log normalisers, L(mu_k*)."""
+    chol = np.linalg.cholesky(covariances)
+    chol_inv = np.linalg.inv(chol)
+    log_norm = (
+        np.log(priors)
+        - np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
+        - 1.5 * np.log(2.0 * np.pi)
+    )
+    conj_means_left = np.array([_left_matrix(Q.conjugate(m)) for m in means])
+    return chol_inv, log_norm, conj_means_left
+
+
+def _posteriors(qm: np.ndarray, chol_inv, log_norm, conj_means_left) -> np.ndarray:
+    """gamma_k (4.42) of hemisphere-aligned orientations (n, 4) from :func:`_posterior_factors`."""
+    rel = np.einsum("kij,nj->nki", conj_means_left, qm)  # mu_k* o q, (n, K, 4)
+    u = _log_identity(
+        rel * np.where(rel[..., :1] < 0.0, -1.0, 1.0)
+    )  # log_{mu_k}(q), body basis
+    z = np.einsum("kij,nkj->nki", chol_inv, u)
+    log_p = log_norm[None] - 0.5 * np.sum(z * z, axis=2)
+    log_p -= log_p.max(axis=1, keepdims=True)
+    p = np.exp(log_p)
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def mixture_posteriors(q: np.ndarray, priors, means, covariances) -> np.ndarray:
+    """Mixing weights gamma_k (4.42) of a tangent-space GMM on S^3.
+
+    Parameters
+    ----------
+    q : array of shape (n, 4)
+        Unit quaternions in the hemisphere of the model's attractor.
+    priors : array of shape (K,)
+    means : array of shape (K, 4)
+    covariances : array of shape (K, 3, 3)
+        Covariances of ``log_{means_k}`` in the body basis at each mean.
+
+    Returns
+    -------
+    array of shape (n, K)
+    """
+    return _posteriors(q, *_posterior_factors(priors, means, covariances))
 
 
 class QuatDS:
@@ -236,22 +238,11 @@ class QuatDS:
 
     # ------------------------------------------------------------------ fitting
 
-    def _check_hyperparameters(self) -> None:
-        if int(self.n_components) != self.n_components or self.n_components < 1:
-            raise ValueError(f"n_components must be a positive integer, got {self.n_components!r}")
-        if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be positive, got {self.dt!r}")
-        if not (np.isfinite(self.min_rate) and self.min_rate > 0):
-            raise ValueError(f"min_rate must be positive, got {self.min_rate!r}")
-        if not (np.isfinite(self.reg_covar) and self.reg_covar >= 0):
-            raise ValueError(f"reg_covar must be non-negative, got {self.reg_covar!r}")
-        if not (np.isfinite(self.ridge) and self.ridge >= 0):
-            raise ValueError(f"ridge must be non-negative, got {self.ridge!r}")
-        if not (0 < self.max_step_deg <= 180):
-            raise ValueError(f"max_step_deg must be in (0, 180], got {self.max_step_deg!r}")
-
     def fit(self, demonstrations: Sequence) -> QuatDS:
         """Learn the model from orientation demonstrations.
+
+        The fit is :func:`seds_drake.training.quatds.fit_quatds` with this
+        model's hyperparameters.
 
         Parameters
         ----------
@@ -267,167 +258,38 @@ class QuatDS:
         -------
         self
         """
-        from sklearn.mixture import GaussianMixture
+        from seds_drake.training.quatds import fit_quatds
 
-        self._check_hyperparameters()
-        if (
-            isinstance(demonstrations, tuple)
-            and len(demonstrations) == 2
-            and np.ndim(demonstrations[0]) == 1
-        ):
-            raise ValueError("pass a list of (t, q) pairs, not a single pair")
-        demos = [_as_trajectory(d, i) for i, d in enumerate(demonstrations)]
-        if not demos:
-            raise ValueError("no demonstrations given")
-        k = int(self.n_components)
-        n_total = sum(len(t) for t, _, _ in demos)
-        if n_total < 2 * k:
-            raise ValueError(
-                f"{n_total} samples for {k} components: at least 2 per component are needed"
-            )
-
-        trajs, periods = [], []
-        for t, q, name in demos:
-            q = Q.make_continuous(q)
-            steps = np.degrees(Q.rotation_angle(q[:-1], q[1:]))
-            if np.any(steps > self.max_step_deg):
-                i = int(np.argmax(steps))
-                raise ValueError(
-                    f"{name}: the orientation jumps by {steps[i]:.1f} degrees between samples "
-                    f"{i} and {i + 1} (max_step_deg={self.max_step_deg})"
-                )
-            trajs.append(q)
-            periods.append(np.diff(t))
-        dt = float(np.median(np.concatenate(periods))) if self.dt is None else float(self.dt)
-        if self.min_rate * dt >= 1.0:
-            raise ValueError(f"min_rate * dt must be < 1, got {self.min_rate} * {dt}")
-
-        att = Q.frechet_mean(np.array([q[-1] for q in trajs]))
-        shifted = []
-        for q in trajs:
-            q = q if np.dot(q[-1], att) >= 0 else -q
-            shifted.append(Q.multiply(Q.multiply(att, Q.conjugate(q[-1])), q))
-
-        # Algorithm 2 labels, per trajectory, on hemisphere-aligned samples.
-        xs, ys, qcs = [], [], []
-        for q, dti in zip(shifted, periods, strict=True):
-            qc = Q.align_hemisphere(q, att)
-            nxt = Q.align_hemisphere(np.vstack([q[1:], q[-1:]]), qc)
-            step = Q.log_map(qc, nxt)
-            at_att = Q.parallel_transport(qc, np.broadcast_to(att, qc.shape), step)
-            y = Q.tangent_to_body(att, at_att) / np.append(dti, 1.0)[:, None]
-            y[-1] = 0.0
-            xs.append(Q.tangent_to_body(att, Q.log_map(att, qc)))
-            ys.append(y)
-            qcs.append(qc)
-        x = np.vstack(xs)
-        y = np.vstack(ys)
-        qc = np.vstack(qcs)
-
-        gmm = GaussianMixture(
-            n_components=k,
-            covariance_type="full",
+        fitted = fit_quatds(
+            demonstrations,
+            n_components=self.n_components,
             random_state=self.random_state,
-            reg_covar=max(self.reg_covar, 1e-9),
+            dt=self.dt,
+            min_rate=self.min_rate,
+            reg_covar=self.reg_covar,
+            max_step_deg=self.max_step_deg,
+            ridge=self.ridge,
         )
-        labels = gmm.fit(x).predict(x)
-        means, covs, priors = [], [], []
-        for j in range(k):
-            members = qc[labels == j]
-            if len(members) < 2:
-                continue  # a hard assignment can leave a component (nearly) empty: drop it
-            mu = Q.frechet_mean(members, double_cover=False, initial=members[0])
-            mu = mu if np.dot(mu, att) >= 0 else -mu
-            u = Q.tangent_to_body(mu, Q.log_map(mu, Q.align_hemisphere(members, mu)))
-            covs.append(u.T @ u / (len(members) - 1) + self.reg_covar * np.eye(3))
-            means.append(mu)
-            priors.append(len(members) / len(qc))
-        self.attractor_ = att
-        self.means_ = np.array(means)
-        self.covariances_ = np.array(covs)
-        self.priors_ = np.array(priors)
-        self.dt_ = dt
-        self.trajectories_ = shifted
-        self._prepare()
-        gamma = self._posteriors_model(qc)
-        self.A_ = self._fit_matrices(x, y, gamma)
+        self.attractor_ = fitted.attractor
+        self.priors_ = fitted.priors
+        self.means_ = fitted.means
+        self.covariances_ = fitted.covariances
+        self.A_ = fitted.A
+        self.dt_ = fitted.dt
+        self.trajectories_ = fitted.trajectories
         self._prepare()
         return self
 
-    def _fit_matrices(self, x: np.ndarray, y: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-        """Least squares ``sum_i |sum_k gamma_ik A_k x_i - y_i|^2`` s.t. the module doc's LMIs."""
-        from pydrake.solvers import ClarabelSolver, MathematicalProgram
-
-        n, k = gamma.shape
-        # f_i = sum_k gamma_ik A_k x_i is linear in vec(A_k) (row-major): rows of Phi per output.
-        phi = np.einsum("nk,nj->nkj", gamma, x)  # (n, k, 3)
-        big = np.zeros((n, 3, k, 3, 3))
-        for r in range(3):
-            big[:, r, :, r, :] = phi
-        big = big.reshape(3 * n, 9 * k) / np.sqrt(n)
-        rhs = y.reshape(3 * n) / np.sqrt(n)
-        h = big.T @ big
-        g = big.T @ rhs
-
-        prog = MathematicalProgram()
-        a_vars = [prog.NewContinuousVariables(3, 3, f"A{j}") for j in range(k)]
-        flat = np.concatenate([a.reshape(-1) for a in a_vars])
-        # A tiny ridge, relative to each component's own data scale, makes the solution
-        # unique where the data leave a direction of A_k free.
-        scale = np.repeat(np.diag(h).reshape(k, 9).mean(axis=1), 9)
-        h = h + self.ridge * np.diag(np.maximum(scale, 1e-12))
-        prog.AddQuadraticCost(2.0 * h, -2.0 * g, float(rhs @ rhs), flat, is_convex=True)
-        dt = self.dt_
-        rho = 1.0 - self.min_rate * dt
-        c = (1.0 - rho**2) / dt
-        # [[-(A + A^T) - c I, A^T], [A, I/dt]] >= 0 as F0 + sum_rs A_rs F_rs, one LMI per component.
-        f0 = np.zeros((6, 6))
-        f0[:3, :3] = -c * np.eye(3)
-        f0[3:, 3:] = np.eye(3) / dt
-        fs = []
-        for r in range(3):
-            for col in range(3):
-                fi = np.zeros((6, 6))
-                fi[r, col] -= 1.0
-                fi[col, r] -= 1.0
-                fi[col, 3 + r] = fi[3 + r, col] = 1.0
-                fs.append(fi)
-        for a in a_vars:
-            prog.AddLinearMatrixInequalityConstraint([f0] + fs, a.reshape(-1))
-        result = ClarabelSolver().Solve(prog)
-        if not result.is_success():
-            raise RuntimeError(
-                f"the stability-constrained fit failed: {result.get_solution_result()}"
-            )
-        mats = np.array([result.GetSolution(a) for a in a_vars])
-        contraction = self._contraction(mats, dt)
-        if contraction >= 1.0:
-            raise RuntimeError(
-                f"fitted matrices are not contracting (max ||I + dt A|| = {contraction})"
-            )
-        return mats
-
-    @staticmethod
-    def _contraction(mats: np.ndarray, dt: float) -> float:
-        return float(max(np.linalg.norm(np.eye(3) + dt * a, 2) for a in mats))
-
     def _prepare(self) -> None:
         """Cache what every evaluation needs (Cholesky factors of the covariances)."""
-        chol = np.linalg.cholesky(self.covariances_)
-        self._chol_inv = np.linalg.inv(chol)
-        self._log_norm = (
-            np.log(self.priors_)
-            - np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
-            - 1.5 * np.log(2.0 * np.pi)
+        for name in ("attractor_", "means_", "A_"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+        self._chol_inv, self._log_norm, self._conj_means_left = _posterior_factors(
+            self.priors_, self.means_, self.covariances_
         )
         self._identity = np.array([1.0, 0.0, 0.0, 0.0])
-        for name in ("attractor_", "means_", "A_"):
-            if hasattr(self, name):
-                setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
         self._conj_att_left = _left_matrix(Q.conjugate(self.attractor_))
-        self._conj_means_left = np.array([_left_matrix(Q.conjugate(m)) for m in self.means_])
-        if hasattr(self, "A_"):
-            self.contraction_ = self._contraction(self.A_, self.dt_)
+        self.contraction_ = contraction(self.A_, self.dt_)
 
     # ------------------------------------------------------------------ evaluation
 
@@ -453,15 +315,7 @@ class QuatDS:
 
     def _posteriors_model(self, qm: np.ndarray) -> np.ndarray:
         """gamma_k (4.42) of hemisphere-aligned model-frame orientations (n, 4); shape (n, K)."""
-        rel = np.einsum("kij,nj->nki", self._conj_means_left, qm)  # mu_k* o q, (n, K, 4)
-        u = _log_identity(
-            rel * np.where(rel[..., :1] < 0.0, -1.0, 1.0)
-        )  # log_{mu_k}(q), body basis
-        z = np.einsum("kij,nkj->nki", self._chol_inv, u)
-        log_p = self._log_norm[None] - 0.5 * np.sum(z * z, axis=2)
-        log_p -= log_p.max(axis=1, keepdims=True)
-        p = np.exp(log_p)
-        return p / p.sum(axis=1, keepdims=True)
+        return _posteriors(qm, self._chol_inv, self._log_norm, self._conj_means_left)
 
     def _velocity_model(self, qm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``e = att* o qm`` (n, 4) and f (4.38) in the body basis at the attractor (n, 3)."""
@@ -671,7 +525,7 @@ class QuatDS:
             raise ValueError(f"{path}: covariances must be symmetric positive definite")
         if dt <= 0:
             raise ValueError(f"{path}: dt must be positive")
-        if cls._contraction(mats, dt) >= 1.0:
+        if contraction(mats, dt) >= 1.0:
             raise ValueError(f"{path}: A is not contracting (max ||I + dt A|| >= 1): not stable")
         model = cls(
             n_components=int(meta.get("n_components", k)),
