@@ -12,8 +12,13 @@ from seds_drake.rollout import rollout
 from seds_drake.seds import SEDS, random_stable_seds
 from seds_drake.training import fit as fit_module
 from seds_drake.training import solve as solve_module
-from seds_drake.training.bounds import _clip_into_bounds, eigenvalue_bound_constraint
-from seds_drake.training.fit import fit_seds
+from seds_drake.training.bounds import (
+    BETA_OVER_ALPHA,
+    EigenvalueBounds,
+    _clip_into_bounds,
+    eigenvalue_bound_constraint,
+)
+from seds_drake.training.fit import FitSettings, fit_seds
 from seds_drake.training.initialisation import (
     feasible_start,
     fit_stable_regressions,
@@ -198,6 +203,57 @@ def test_eigenvalue_bound_constraint_values_and_jacobian(dim):
     np.testing.assert_allclose(lam, np.linalg.eigvalsh(u.sigma[1, :dim, :dim]), rtol=1e-10)
     num = _fd_jacobian(lambda t: eigenvalue_bound_constraint(t)[0], vech_b)
     np.testing.assert_allclose(jac, num, rtol=1e-6, atol=1e-8)
+
+
+def test_eigenvalue_bounds_value_object():
+    b = EigenvalueBounds.from_alpha(1e-3)
+    assert BETA_OVER_ALPHA == 100.0 and b.as_tuple() == (1e-3, 100.0 * 1e-3)
+    assert EigenvalueBounds.coerce((1e-3, 0.1)) == b and EigenvalueBounds.coerce(b) is b
+    assert EigenvalueBounds.coerce(None) is None
+    np.testing.assert_allclose(b.scaled(0.5).as_tuple(), (4e-3, 0.4))  # eigenvalues / sx^2
+    lam = np.array([1e-4, 0.05, 1.0])
+    inside = b.clip(lam, 0.0)
+    np.testing.assert_array_equal(inside, [1e-3, 0.05, 0.1])
+    assert b.violation(inside) <= 0
+    np.testing.assert_allclose(b.violation(lam), (1.0 - 0.1) / 0.1)
+    b.check(inside)
+    with pytest.raises(RuntimeError, match="bounds"):
+        b.check(lam)
+    lo, hi = b.program_limits(3)
+    assert lo.shape == hi.shape == (3,) and np.all(lo > b.alpha) and np.all(hi < b.beta)
+    start_lo, start_hi = b.inset(1e-3)
+    assert lo[0] < start_lo and start_hi < hi[0]  # the feasible start is inside the limits
+    with pytest.raises(ValueError, match="pair"):
+        EigenvalueBounds.coerce(1.0)
+    with pytest.raises(ValueError, match="alpha < beta"):
+        EigenvalueBounds(0.1, 1e-3)
+    from seds_drake import constants
+
+    assert constants.EIGENVALUE_UPPER_M2 == EigenvalueBounds.from_alpha(
+        constants.EIGENVALUE_LOWER_M2).beta
+
+
+def test_fit_settings_validate_once_and_scale():
+    s = FitSettings(n_components=3, eigenvalue_bounds=(0.02, 2.0), margin=0.01, n_restarts=2,
+                    random_state=4)
+    assert s.eigenvalue_bounds == EigenvalueBounds(0.02, 2.0) and s.seeds() == [4, 5]
+    scaled = s.scaled(2.0, 0.5)
+    np.testing.assert_allclose(scaled.margin, 0.01 * 2.0 / 0.5)
+    np.testing.assert_allclose(scaled.eigenvalue_bounds.as_tuple(), (0.005, 0.5))
+    assert scaled.n_components == 3 and scaled.solver_options == {}
+    with pytest.raises(ValueError, match="unknown solver"):
+        FitSettings(solver="fmincon")
+
+
+def test_fit_seds_takes_bounds_as_a_pair_or_an_object():
+    x, v, _, _ = _demo_data(dim=2, seed=7)
+    kw = dict(n_components=2, solver="nlopt", max_iterations=20)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        pair = fit_seds(x, v, eigenvalue_bounds=(0.02, 2.0), **kw)
+        obj = fit_seds(x, v, eigenvalue_bounds=EigenvalueBounds(0.02, 2.0), **kw)
+    np.testing.assert_array_equal(obj.covariances, pair.covariances)
+    assert obj.info["eigenvalue_bounds"] == pair.info["eigenvalue_bounds"] == (0.02, 2.0)
 
 
 # ---------------------------------------------------------------- feasible start

@@ -163,7 +163,7 @@ def _one_restart(xi, xi_dot, seed: int, index: int, settings: FitSettings,
 
     The objective's matrix products are small ((N, D^2) x (D^2, K)); with
     the default BLAS threads they spin against each other and against any
-    other load, so one thread is much faster here.
+    other load (restarts run in parallel processes instead).
     """
     from threadpoolctl import threadpool_limits
 
