@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from seds_drake.training.bounds import BETA_OVER_ALPHA
-
 # --- Motion generation -------------------------------------------------------
 
 #: Scale factor of the motion generator in the fast experiments (thesis 5.3.2).
@@ -20,7 +18,11 @@ FAST_SCALE = 5.0
 #: Euler step of the thesis's rollouts, seconds (thesis 4.6).
 ROLLOUT_DT = 1e-3
 
-#: Eigenvalue bounds on position covariances, m^2 (thesis 4.6.1: alpha = 1e-3, beta = 100 alpha).
+#: Ratio of the upper to the lower eigenvalue bound on position covariances (thesis 4.6.1:
+#: beta = 100 alpha); training.bounds.EigenvalueBounds builds the bounds from it.
+BETA_OVER_ALPHA = 100.0
+
+#: Eigenvalue bounds on position covariances, m^2 (thesis 4.6.1: alpha = 1e-3).
 EIGENVALUE_LOWER_M2 = 1e-3
 EIGENVALUE_UPPER_M2 = BETA_OVER_ALPHA * EIGENVALUE_LOWER_M2
 

@@ -5,7 +5,7 @@
 tightened for the solver, clipped into for the feasible start and the
 repair of an infeasible solver result, measured as a violation, and checked
 on the model that leaves training.  The thesis's upper bound is
-``beta = BETA_OVER_ALPHA * alpha``, written here only.
+``beta = BETA_OVER_ALPHA * alpha`` (the ratio is in :mod:`seds_drake.constants`).
 
 The constraint itself acts on one Gaussian's Cholesky factor B (the
 ``vech(B_k)`` part of the decision vector, diagonal stored as logarithms):
@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from seds_drake.constants import BETA_OVER_ALPHA  # noqa: F401  (re-exported)
 from seds_drake.training.parameters import (
     _chol_from_vech,
     _chol_vech,
@@ -28,9 +29,6 @@ from seds_drake.training.parameters import (
     model_stability_margin,
     stable_matrix,
 )
-
-#: The thesis's ratio of the upper to the lower eigenvalue bound (4.6.1: beta = 100 alpha).
-BETA_OVER_ALPHA = 100.0
 
 # The program's bounds are tighter than required, by this fraction of beta - alpha,
 # so that a solver result within its own feasibility tolerance still passes the check.
