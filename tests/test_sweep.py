@@ -110,10 +110,8 @@ def test_dask_local_cluster_gives_the_same_cells(dataset, tmp_path):
     np.testing.assert_allclose([r["mse"] for r in remote], [r["mse"] for r in local], rtol=1e-8)
 
 
-def test_bad_grid_and_data_spec(dataset, tmp_path):
+def test_bad_grid(dataset, tmp_path):
     with pytest.raises(ValueError, match="components"):
         S.run_sweep(dataset, components=[0], out=tmp_path / "x")
     with pytest.raises(ValueError, match="alphas"):
         S.run_sweep(dataset, components=[1], alphas=[-1.0], out=tmp_path / "x")
-    with pytest.raises(ValueError, match="unknown data"):
-        S.load_training_data("mnist")

@@ -39,8 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict:
     import numpy as np
 
+    from seds_drake.data import load_training_data
+    from seds_drake.evaluation import evaluate_model
     from seds_drake.seds import SEDS
-    from seds_drake.sweep import evaluate_model, load_training_data
     from seds_drake.training import fit_seds
 
     ds = load_training_data(args.data, args.data_dir)

@@ -27,9 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import warnings
 
+    from seds_drake.data import load_training_data
     from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
     from seds_drake.seds import SEDS
-    from seds_drake.sweep import load_training_data
     from seds_drake.training import fit_seds
 
     ds = load_training_data(args.data, args.data_dir)

@@ -35,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from seds_drake.sweep import format_table, load_training_data, run_sweep
+    from seds_drake.data import load_training_data
+    from seds_drake.sweep import format_table, run_sweep
 
     dataset = load_training_data(args.data, args.data_dir)
     kwargs = {"objective": args.objective, "max_iterations": args.max_iterations}

@@ -32,9 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from seds_drake.data import load_training_data
     from seds_drake.metrics import direction_error, mse
     from seds_drake.seds import SEDS
-    from seds_drake.sweep import load_training_data
 
     if args.alpha is not None and not args.alpha > 0:
         raise ValueError(f"--alpha must be > 0, got {args.alpha}")

@@ -3,6 +3,7 @@
 from seds_drake.data.demonstration import Dataset, Demonstration
 from seds_drake.data.loaders import LASA_SHAPES, load_lasa, load_lpvds_3d, load_pos_ori
 from seds_drake.data.preprocess import DroppedSamplesWarning, preprocess, thresholds_for_units
+from seds_drake.data.spec import load_training_data
 from seds_drake.data.synthetic import synthetic_reaching
 
 __all__ = [
@@ -13,6 +14,7 @@ __all__ = [
     "load_lasa",
     "load_lpvds_3d",
     "load_pos_ori",
+    "load_training_data",
     "preprocess",
     "synthetic_reaching",
     "thresholds_for_units",
