@@ -20,6 +20,7 @@ COMMANDS: tuple[str, ...] = (
     "random_starts",
     "steady_state",
     "plot_data",
+    "plot_quatds",
     "sweep",
     "jerk_spikes",
 )

@@ -4,18 +4,13 @@ Like the thesis's Fig. 4.8: one panel per component ``w, x, y, z`` over
 time, the model's reproductions as coloured solid lines and the
 demonstrations as black dashed lines.
 
-The README figure is produced by::
-
-    MPLBACKEND=Agg .venv/bin/python -m seds_drake.quat_plots --task bottle2shelf \\
-        --out docs/images/quatds_bottle2shelf.png
+The README figure is written by ``seds-drake plot-quatds``
+(:mod:`seds_drake.commands.plot_quatds`).
 """
 
 from __future__ import annotations
 
-import argparse
-import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -101,45 +96,3 @@ def plot_quaternion_reproduction(
         fig.suptitle(title)
     fig.tight_layout()
     return fig
-
-
-def _default_data_dir() -> Path:
-    root = Path(__file__).resolve().parents[1]
-    return Path(os.environ.get("SEDS_DRAKE_DATA_DIR", root.parent / "shared" / "data"))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Fit QuatDS on one pos_ori task and write the Fig. 4.8-style PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from seds_drake.data import load_pos_ori
-    from seds_drake.quatds import QuatDS
-
-    parser = argparse.ArgumentParser(
-        prog="python -m seds_drake.quat_plots", description=main.__doc__
-    )
-    parser.add_argument("--task", default="bottle2shelf", help="bottle2shelf or openbox")
-    parser.add_argument("--data-dir", type=Path, default=_default_data_dir())
-    parser.add_argument("--components", type=int, default=4)
-    parser.add_argument("--demos", type=int, nargs="+", default=[0, 4, 8], help="indices to draw")
-    parser.add_argument("--out", type=Path, required=True)
-    args = parser.parse_args(argv)
-    demos = load_pos_ori(args.data_dir / "pos_ori" / f"{args.task}.npy")
-    model = QuatDS(n_components=args.components).fit(demos)
-    chosen = [model.trajectories_[i] for i in args.demos]
-    reps = [model.rollout(tr[0], model.dt_, len(tr) - 1) for tr in chosen]
-    fig = plot_quaternion_reproduction(
-        chosen,
-        reps,
-        model.dt_,
-        title=f"QuatDS (K={len(model.priors_)}) on {args.task}: reproductions vs demonstrations",
-    )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -36,6 +36,23 @@ def test_plot_data_unknown_shape_is_an_error(tmp_path, lasa_dir, capsys):
     assert "unknown LASA shape" in capsys.readouterr().err
 
 
+def test_plot_quatds_writes_the_figure(tmp_path, pos_ori_dir, capsys):
+    out = tmp_path / "img" / "quatds.png"
+    args = ["plot-quatds", "--task", "bottle2shelf", "--data-dir", str(pos_ori_dir.parent)]
+    assert main([*args, "--components", "2", "--demos", "0", "1", "--out", str(out)]) == 0
+    assert _is_png(out)
+    assert str(out) in capsys.readouterr().out
+
+
+def test_plot_quatds_errors(tmp_path, pos_ori_dir, capsys):
+    out = str(tmp_path / "q.png")
+    data = ["--data-dir", str(pos_ori_dir.parent)]
+    assert main(["plot-quatds", *data, "--demos", "99", "--out", out]) == 2
+    assert "out of range" in capsys.readouterr().err
+    assert main(["plot-quatds", *data, "--task", "nope", "--out", out]) == 2
+    assert "nope.npy" in capsys.readouterr().err
+
+
 def test_demo_command(tmp_path, capsys):
     import json
 
