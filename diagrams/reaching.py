@@ -28,14 +28,15 @@ joint velocity reference (thesis 5.3.2), 2 adds acceleration, 3 jerk (5.3.3),
 computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: pydrake's yaml_load_typed
+# reads the field types of ReachingConfig and Event, which must be real types.
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
@@ -68,9 +69,33 @@ SPRINGS = ("progressive", "linear")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
-@dataclass(frozen=True)
+def default_simulator_config() -> SimulatorConfig:
+    """The reaching runs' integration: RK3, error-controlled to 1e-4, steps of at most 1 ms.
+
+    The step limit equals the default ``control_period``, the controller's
+    sampling period.
+    """
+    return SimulatorConfig(
+        integration_scheme="runge_kutta3",
+        max_step_size=1e-3,
+        accuracy=1e-4,
+        use_error_control=True,
+        target_realtime_rate=0.0,
+        publish_every_time_step=False,
+    )
+
+
+def _simulator_fields(config: SimulatorConfig) -> dict[str, Any]:
+    return {f.name: getattr(config, f.name) for f in SimulatorConfig.__fields__}
+
+
+@dataclass(eq=False)
 class ReachingConfig:
     """What a reaching run is made of; every field is a plain value so scenarios are data.
+
+    Construction, :meth:`replace` and :meth:`validate` check the values;
+    :func:`build_reaching_diagram` validates again, so a field changed in
+    place is checked before it is used.
 
     Attributes
     ----------
@@ -106,10 +131,13 @@ class ReachingConfig:
         near a limit, so a joint at its stop is not pushed further into it.
     log_period : float
         Logging period, s.
-    integrator : str
-        Drake integrator for the continuous plant and motors.
-    accuracy : float
-        Integrator accuracy (error-controlled integrators).
+    simulator : pydrake.systems.analysis.SimulatorConfig
+        How the continuous plant and motors are integrated, applied with
+        ``ApplySimulatorConfig`` (default :func:`default_simulator_config`).
+        ``integration_scheme`` is one of :data:`INTEGRATORS`; ``start_time``
+        stays 0 because event times and durations count from the start.
+        ``max_step_size`` is independent of ``control_period``: with a
+        different control period, set it too if the step should follow.
     """
 
     n_dof: int = 5
@@ -126,10 +154,13 @@ class ReachingConfig:
     joint_stops: bool = True
     avoid_joint_limits: bool = True
     log_period: float = 2e-3
-    integrator: str = "runge_kutta3"
-    accuracy: float = 1e-4
+    simulator: SimulatorConfig = field(default_factory=default_simulator_config)
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field whose value is out of range."""
         if self.n_dof not in (5, 7):
             raise ValueError(f"n_dof must be 5 or 7, got {self.n_dof!r}")
         if not (np.isfinite(self.scale) and self.scale > 0):
@@ -146,14 +177,58 @@ class ReachingConfig:
             raise ValueError(f"log_period must be > 0 s, got {self.log_period!r}")
         if self.orientation and self.n_dof != 7:
             raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
-        if self.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
         if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
             raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
+        self._validate_simulator()
 
-    def replace(self, **changes: Any) -> ReachingConfig:
+    def _validate_simulator(self) -> None:
+        sim = self.simulator
+        if not isinstance(sim, SimulatorConfig):
+            raise ValueError(f"simulator must be a SimulatorConfig, got {sim!r}")
+        if sim.integration_scheme not in INTEGRATORS:
+            raise ValueError(
+                f"simulator.integration_scheme must be one of {INTEGRATORS}, "
+                f"got {sim.integration_scheme!r}"
+            )
+        if not (np.isfinite(sim.max_step_size) and sim.max_step_size > 0):
+            raise ValueError(f"simulator.max_step_size must be > 0 s, got {sim.max_step_size!r}")
+        if sim.use_error_control and not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
+            raise ValueError(f"simulator.accuracy must be > 0, got {sim.accuracy!r}")
+        if not sim.target_realtime_rate >= 0:
+            raise ValueError(
+                f"simulator.target_realtime_rate must be >= 0, got {sim.target_realtime_rate!r}"
+            )
+        if sim.start_time != 0:
+            raise ValueError(
+                f"simulator.start_time must be 0 (event times count from the start of a run), "
+                f"got {sim.start_time!r}"
+            )
+
+    def replace(self, **changes: Any) -> "ReachingConfig":
         """A copy with some fields changed (validated again)."""
+        changes.setdefault("simulator", copy.deepcopy(self.simulator))
         return dataclasses.replace(self, **changes)
+
+    def _key(self) -> tuple:
+        return tuple(
+            tuple(_simulator_fields(self.simulator).items())
+            if f.name == "simulator"
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        )
+
+    def __eq__(self, other: object) -> bool:
+        # SimulatorConfig compares by identity; compare its fields instead.
+        if not isinstance(other, ReachingConfig):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # SimulatorConfig cannot be pickled; its fields can.
+        return {**self.__dict__, "simulator": _simulator_fields(self.simulator)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update({**state, "simulator": SimulatorConfig(**state["simulator"])})
 
 
 @dataclass
@@ -196,6 +271,7 @@ def build_reaching_diagram(
     log : bool
         Add a VectorLogSink per signal (off only for pictures of the wiring).
     """
+    config.validate()
     if getattr(seds, "n_features_in_", None) != 3:
         raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
     if config.orientation and quatds is None:
@@ -350,20 +426,31 @@ class ReachingRun:
         return self.target_history[-1][1]
 
 
-@dataclass(frozen=True)
+@dataclass
 class Event:
     """Something that happens during a run, at ``time`` s.
 
     kind "target": ``value`` is the new target position (3,) in world, m.
     kind "wrench": ``value`` is the wrench (6,) applied from ``time`` on
     (set it back to zeros with another event to end a push).
+    ``value`` is kept as a list of floats, whatever sequence is given.
     """
 
-    time: float
-    kind: str
-    value: tuple[float, ...]
+    time: float = 0.0
+    kind: str = "target"
+    value: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     def __post_init__(self) -> None:
+        try:
+            self.value = [float(v) for v in self.value]
+        except TypeError:
+            raise ValueError(
+                f"event value must be a sequence of numbers, got {self.value!r}"
+            ) from None
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the field that is out of range."""
         if self.kind not in ("target", "wrench"):
             raise ValueError(f"event kind must be 'target' or 'wrench', got {self.kind!r}")
         size = 3 if self.kind == "target" else 6
@@ -434,13 +521,7 @@ def simulate_reaching(
             raise ValueError("target_orientation is needed when orientation is tracked")
         qt = np.asarray(target_orientation, dtype=float)
         reaching.input_port("target_orientation").FixValue(context, qt / np.linalg.norm(qt))
-    integrator_name = config.integrator
-    from pydrake.systems.analysis import ResetIntegratorFromFlags
-
-    ResetIntegratorFromFlags(simulator, integrator_name, config.control_period)
-    integrator = simulator.get_mutable_integrator()
-    if not integrator.get_fixed_step_mode():
-        integrator.set_target_accuracy(config.accuracy)
+    ApplySimulatorConfig(config.simulator, simulator)
     n_q = plant.num_positions()
 
     def monitor(root_context):

@@ -1,0 +1,103 @@
+"""ReachingConfig: defaults, validation, copies, and the Drake SimulatorConfig it carries."""
+
+import copy
+import math
+import pickle
+
+import pytest
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig,
+    ExtractSimulatorConfig,
+    ResetIntegratorFromFlags,
+    Simulator,
+    SimulatorConfig,
+)
+from pydrake.systems.primitives import Integrator
+from seds_drake.diagrams.reaching import INTEGRATORS, Event, ReachingConfig
+
+
+def _integrator_settings(simulator: Simulator) -> dict:
+    integrator = simulator.get_integrator()
+    accuracy = integrator.get_target_accuracy()
+    return {
+        "type": type(integrator).__name__,
+        "max_step": integrator.get_maximum_step_size(),
+        "fixed_step": integrator.get_fixed_step_mode(),
+        "accuracy": None if math.isnan(accuracy) else accuracy,
+        "realtime_rate": simulator.get_target_realtime_rate(),
+        "config": repr(ExtractSimulatorConfig(simulator)),
+    }
+
+
+@pytest.mark.parametrize("scheme", INTEGRATORS)
+def test_simulator_config_sets_the_integrator_as_the_flags_did(scheme):
+    """The settings are those of ResetIntegratorFromFlags(scheme, control period) plus
+    the accuracy on error-controlled integrators, which is how runs were set up before."""
+    config = ReachingConfig()
+    config.simulator.integration_scheme = scheme
+    config.validate()
+    by_flags = Simulator(Integrator(2))
+    ResetIntegratorFromFlags(by_flags, scheme, config.control_period)
+    if not by_flags.get_integrator().get_fixed_step_mode():
+        by_flags.get_mutable_integrator().set_target_accuracy(1e-4)
+    by_config = Simulator(Integrator(2))
+    ApplySimulatorConfig(config.simulator, by_config)
+    assert _integrator_settings(by_config) == _integrator_settings(by_flags)
+
+
+def test_default_simulator_is_rk3_error_controlled_with_1ms_steps():
+    sim = ReachingConfig().simulator
+    assert sim.integration_scheme == "runge_kutta3"
+    assert sim.max_step_size == ReachingConfig().control_period == 1e-3
+    assert sim.accuracy == 1e-4 and sim.use_error_control
+    assert sim.target_realtime_rate == 0.0 and not sim.publish_every_time_step
+    assert sim.start_time == 0.0
+
+
+def test_equality_copies_and_pickling():
+    a = ReachingConfig(scale=5.0)
+    assert a == ReachingConfig(scale=5.0)
+    assert a != ReachingConfig(scale=2.0)
+    other = ReachingConfig(scale=5.0)
+    other.simulator.accuracy = 1e-6
+    assert a != other
+    for b in (copy.deepcopy(a), pickle.loads(pickle.dumps(a)), a.replace(scale=5.0)):
+        assert b == a
+        assert b.simulator is not a.simulator
+    changed = a.replace(simulator=SimulatorConfig(integration_scheme="runge_kutta5"))
+    assert changed.simulator.integration_scheme == "runge_kutta5"
+    assert a.simulator.integration_scheme == "runge_kutta3"
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("integration_scheme", "implicit_euler", "simulator.integration_scheme"),
+        ("max_step_size", 0.0, "simulator.max_step_size"),
+        ("accuracy", -1.0, "simulator.accuracy"),
+        ("target_realtime_rate", -1.0, "simulator.target_realtime_rate"),
+        ("start_time", 1.0, "simulator.start_time"),
+    ],
+)
+def test_bad_simulator_settings_are_named(field, value, match):
+    sim = SimulatorConfig()
+    setattr(sim, field, value)
+    with pytest.raises(ValueError, match=match):
+        ReachingConfig(simulator=sim)
+    config = ReachingConfig()
+    with pytest.raises(ValueError, match=match):
+        config.replace(simulator=sim)
+    setattr(config.simulator, field, value)  # changed in place: validate() finds it
+    with pytest.raises(ValueError, match=match):
+        config.validate()
+
+
+def test_events_keep_their_values_as_float_lists():
+    a = Event(0.3, "target", (0.1, 0, 0))
+    assert a.value == [0.1, 0.0, 0.0] and a == Event(0.3, "target", [0.1, 0.0, 0.0])
+    with pytest.raises(ValueError, match="6 numbers"):
+        Event(1.0, "wrench", (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="time"):
+        Event(-1.0, "target", (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="sequence"):
+        Event(1.0, "target", 3.0)
