@@ -6,19 +6,30 @@ plus where the hand starts, how long to run, what happens during the run
 scenarios are in the demonstrations' robot frame *relative to the target*, so
 they stay meaningful for any placement of the robot frame in the world.
 
+The scenarios themselves are in ``scenarios.yaml`` beside this module, read
+with pydrake's ``yaml_load_typed`` into :class:`Scenario` objects
+(:func:`load_scenarios`); :data:`SCENARIOS` holds them by name.
+
 Run one with :func:`run_scenario` or ``seds-drake scenario NAME``.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: pydrake's yaml_load_typed
+# reads the field types of Scenario, which must be real types.
+import copy
+import dataclasses
+import math
+import os
+import typing
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 from seds_drake.diagrams.reaching import (
     ORDER_NAMES,
     Event,
     ReachingConfig,
-    ReachingDiverged,
     ReachingRun,
     build_reaching_diagram,
     simulate_reaching,
@@ -45,10 +56,31 @@ CONVERGENCE_TOLERANCE_M = 0.02
 GRASP_OPEN_DISTANCE_M = 0.15
 GRASP_CLOSED_DISTANCE_M = 0.01
 
+#: The scenario table shipped with the package.
+SCENARIOS_FILE = Path(__file__).with_name("scenarios.yaml")
 
-@dataclass(frozen=True)
+#: Fields every entry of a scenario file must give (the others have defaults).
+REQUIRED_FIELDS = ("description", "config", "duration")
+
+
+def _float_list(values, name: str) -> list[float]:
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a sequence of numbers, got {values!r}") from None
+
+
+def _check_vector(values, name: str, size: int) -> None:
+    if len(values) != size or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be {size} finite numbers, got {values!r}")
+
+
+@dataclass
 class Scenario:
     """One closed-loop experiment.
+
+    Sequences are kept as lists of floats whatever sequence is given, so a
+    scenario built in Python equals the same scenario read from YAML.
 
     Attributes
     ----------
@@ -56,11 +88,11 @@ class Scenario:
     config : ReachingConfig
     duration : float
         Simulated time, s.
-    start_offset : tuple of 3 floats
+    start_offset : list of 3 floats
         Initial TCP position relative to the target, robot frame, m.
-    target : tuple of 3 floats
+    target : list of 3 floats
         Target in the robot frame, m (default: the synthetic set's target).
-    target_orientation : tuple of 4 floats or None
+    target_orientation : list of 4 floats or None
         Target orientation (w, x, y, z) in the robot frame, used when the
         configuration tracks orientation (default: the synthetic grasp).
         None: the orientation the arm's hand has at the target in the
@@ -71,7 +103,7 @@ class Scenario:
         With orientation tracking and a given target orientation, the start
         configuration is chosen with the hand turned this far from it (about
         world x).
-    events : tuple of Event
+    events : list of Event
         Target events carry *offsets from the target*; wrench events carry
         the wrench ([torque; force], world frame, at the TCP).
     thesis : dict
@@ -82,103 +114,159 @@ class Scenario:
     description: str
     config: ReachingConfig
     duration: float
-    start_offset: tuple[float, float, float] = DEFAULT_START_OFFSET
-    target: tuple[float, float, float] = tuple(TARGET)
-    target_orientation: tuple[float, float, float, float] | None = tuple(GRASP_QUATERNION)
+    start_offset: list[float] = field(default_factory=lambda: list(DEFAULT_START_OFFSET))
+    target: list[float] = field(default_factory=lambda: [float(v) for v in TARGET])
+    target_orientation: list[float] | None = field(
+        default_factory=lambda: [float(v) for v in GRASP_QUATERNION]
+    )
     start_tilt_deg: float = 30.0
-    events: tuple[Event, ...] = ()
-    thesis: dict = field(default_factory=dict)
+    events: list[Event] = field(default_factory=list)
+    thesis: dict[str, float | str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.start_offset = _float_list(self.start_offset, "start_offset")
+        self.target = _float_list(self.target, "target")
+        if self.target_orientation is not None:
+            self.target_orientation = _float_list(self.target_orientation, "target_orientation")
+        self.events = list(self.events)
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field whose value is out of range."""
+        if not (isinstance(self.name, str) and self.name):
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.config, ReachingConfig):
+            raise ValueError(f"config must be a ReachingConfig, got {self.config!r}")
+        try:
+            self.config.validate()
+        except ValueError as err:
+            raise ValueError(f"config: {err}") from None
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be > 0 s, got {self.duration!r}")
+        _check_vector(self.start_offset, "start_offset", 3)
+        _check_vector(self.target, "target", 3)
+        if self.target_orientation is not None:
+            _check_vector(self.target_orientation, "target_orientation", 4)
+            if not np.linalg.norm(self.target_orientation) > 0:
+                raise ValueError("target_orientation must not be zero")
+        if not math.isfinite(self.start_tilt_deg):
+            raise ValueError(f"start_tilt_deg must be finite, got {self.start_tilt_deg!r}")
+        for k, event in enumerate(self.events):
+            if not isinstance(event, Event):
+                raise ValueError(f"events[{k}] must be an Event, got {event!r}")
+            try:
+                event.validate()
+            except ValueError as err:
+                raise ValueError(f"events[{k}]: {err}") from None
 
 
-def _fast(orders: int) -> ReachingConfig:
-    return ReachingConfig(scale=5.0, reference_orders=orders)
+#: What pydrake's loader raises for data that does not fit the schema: RuntimeError
+#: or ValueError for mismatched scalars, TypeError for a scalar where a list
+#: belongs, AssertionError for a scalar where a mapping belongs.
+_LOAD_ERRORS = (RuntimeError, TypeError, ValueError, AssertionError)
 
 
-def _push(
-    axis: int, newtons: float = 20.0, at: float = 1.5, length: float = 0.1
-) -> tuple[Event, ...]:
-    wrench = np.zeros(6)
-    wrench[3 + axis] = newtons
-    return (Event(at, "wrench", tuple(wrench)), Event(at + length, "wrench", (0.0,) * 6))
+def _field_types(schema) -> dict[str, typing.Any]:
+    if dataclasses.is_dataclass(schema):
+        return {f.name: f.type for f in dataclasses.fields(schema)}
+    return {f.name: f.type for f in getattr(schema, "__fields__", ())}
 
 
-def _move(axis: int, metres: float = 0.10, at: float = 0.3) -> tuple[Event, ...]:
-    offset = np.zeros(3)
-    offset[axis] = metres
-    return (Event(at, "target", tuple(offset)),)
+def _bad_field(schema, defaults, raw: dict) -> str | None:
+    """The dotted path of the first field of ``raw`` that does not load into ``schema``.
+
+    pydrake's messages do not always name the field (e.g. a word where a
+    number belongs), so each field is loaded on its own to find it.
+    """
+    types = _field_types(schema)
+    for key, value in raw.items():
+        try:
+            yaml_load_typed(schema=schema, data=yaml_dump({key: value}), defaults=defaults)
+        except _LOAD_ERRORS:
+            sub = types.get(key)
+            if isinstance(value, dict) and _field_types(sub):
+                inner = _bad_field(sub, sub(), value)
+                return f"{key}.{inner}" if inner else key
+            (item,) = typing.get_args(sub) if typing.get_origin(sub) is list else (None,)
+            if isinstance(value, list) and _field_types(item):
+                for k, entry in enumerate(value):
+                    if not isinstance(entry, dict):
+                        return f"{key}[{k}]"
+                    inner = _bad_field(item, item(), entry)
+                    if inner:
+                        return f"{key}[{k}].{inner}"
+            return key
+    return None
 
 
-SCENARIOS: dict[str, Scenario] = {
-    s.name: s
-    for s in [
-        Scenario(
-            "unscaled",
-            "Unscaled motion generator with all references (5.3.1)",
-            ReachingConfig(scale=1.0, reference_orders=3),
-            duration=6.0,
-            thesis={"peak_tcp_speed_m_s": 0.25, "acc_and_jerk_refs": "below 1"},
-        ),
-        Scenario(
-            "fast_velocity_only",
-            "Scale 5, velocity reference only (5.3.2)",
-            _fast(1),
-            duration=2.5,
-            thesis={"overshoot_x_y_m": 0.10, "peak_tcp_speed_m_s": 1.43},
-        ),
-        Scenario(
-            "fast_all",
-            "Scale 5, velocity, acceleration and jerk references (5.3.3)",
-            _fast(3),
-            duration=2.5,
-            thesis={"overshoot_x_y_m": 0.0, "peak_tcp_speed_m_s": 1.63},
-        ),
-        Scenario(
-            "fast_snap",
-            "Scale 5, references up to snap (our extension)",
-            _fast(4),
-            duration=2.5,
-        ),
-        *[
-            Scenario(
-                f"perturb_{'xyz'[axis]}",
-                f"Target moved 10 cm along {'xyz'[axis]} during the motion, scale 2 (5.3.5)",
-                ReachingConfig(scale=2.0, reference_orders=3),
-                duration=4.0,
-                events=_move(axis),
-            )
-            for axis in range(3)
-        ],
-        Scenario(
-            "push",
-            "A 20 N, 0.1 s push on the hand along x after reaching, scale 2 (5.3.5)",
-            ReachingConfig(scale=2.0, reference_orders=3),
-            duration=4.0,
-            events=_push(0),
-        ),
-        Scenario(
-            "pose_7dof",
-            "7-DoF arm reaching position and grasp orientation (SEDS + QuatDS), scale 2",
-            ReachingConfig(n_dof=7, scale=2.0, reference_orders=3, orientation=True),
-            duration=4.0,
-            # The synthetic grasp needs the wrist far beyond its limits on this arm;
-            # the target is the hand's orientation at the target in the nominal posture.
-            target_orientation=None,
-        ),
-        Scenario(
-            "reach_and_grasp",
-            "Fast reach with a distance-dependent finger-closure signal, scale 5 (5.3.6)",
-            _fast(3),
-            duration=2.5,
-            thesis={"reach_and_grasp_time_s": 1.16},
-        ),
-    ]
-}
+def load_scenarios(path: str | os.PathLike = SCENARIOS_FILE) -> dict[str, Scenario]:
+    """Read a scenario file: a mapping from scenario names to :class:`Scenario` fields.
+
+    Each entry gives :data:`REQUIRED_FIELDS` and any other field of
+    :class:`Scenario` except ``name`` (the key); ``config`` lists only the
+    :class:`ReachingConfig` fields that differ from their defaults, and
+    ``events`` is a list of ``{time, kind, value}``.  Root keys starting with
+    an underscore are not scenarios (they hold YAML anchors, as in Drake).
+
+    Parameters
+    ----------
+    path : path
+        The YAML file (default: the package's ``scenarios.yaml``).
+
+    Returns
+    -------
+    dict of name -> Scenario, in file order.
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the scenario and the field for a malformed entry.
+    """
+    path = Path(path)
+    text = path.read_text()
+    try:
+        document = yaml_load_data(text)  # drops the root keys that start with "_"
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path}: not valid YAML: {err}") from None
+    if not isinstance(document, dict) or not document:
+        raise ValueError(f"{path}: expected a mapping of scenario names to scenarios")
+    scenarios = {}
+    for name, entry in document.items():
+        where = f"{path}: scenario {name!r}"
+        if not isinstance(name, str):
+            raise ValueError(f"{where}: scenario names must be strings")
+        if not isinstance(entry, dict):
+            raise ValueError(f"{where}: expected a mapping of fields, got {entry!r}")
+        missing = [key for key in REQUIRED_FIELDS if key not in entry]
+        if missing:
+            raise ValueError(f"{where}: missing field(s) {missing}")
+        if "name" in entry:
+            raise ValueError(f"{where}: the key is the name; remove the 'name' field")
+        # The placeholders are overwritten: the entry gives every required field.
+        blank = Scenario(name, "", ReachingConfig(), duration=1.0)
+        try:
+            scenario = yaml_load_typed(schema=Scenario, data=text, child_name=name, defaults=blank)
+        except _LOAD_ERRORS as err:
+            bad = _bad_field(Scenario, blank, entry)
+            why = f"expected a mapping, got {err}" if isinstance(err, AssertionError) else err
+            raise ValueError(f"{where}: {bad + ': ' if bad else ''}{why}") from None
+        try:
+            scenario.validate()
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from None
+        scenarios[name] = scenario
+    return scenarios
+
+
+#: The thesis's experiments by name, as read from :data:`SCENARIOS_FILE`.
+#: Treat as read-only; :func:`get_scenario` hands out copies.
+SCENARIOS: dict[str, Scenario] = load_scenarios()
 
 
 def get_scenario(name: str) -> Scenario:
-    """The scenario called ``name``; ValueError listing the names otherwise."""
+    """A copy of the scenario called ``name``; ValueError listing the names otherwise."""
     try:
-        return SCENARIOS[name]
+        return copy.deepcopy(SCENARIOS[name])
     except KeyError:
         raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS)}") from None
 
@@ -336,138 +424,3 @@ def run_scenario(
     )
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)
-
-
-def random_start_offsets(
-    n: int, rng: np.random.Generator, demos_x0: np.ndarray, margin: float = 0.05
-):
-    """``n`` start offsets (n, 3) drawn uniformly in the box spanned by the demonstrations'
-    start offsets ``demos_x0`` (robot frame, relative to the target), grown by ``margin`` m."""
-    lo = demos_x0.min(axis=0) - margin
-    hi = demos_x0.max(axis=0) + margin
-    return rng.uniform(lo, hi, size=(n, 3))
-
-
-def random_start_study(
-    seds,
-    n: int = 200,
-    seed: int = 0,
-    config: ReachingConfig | None = None,
-    duration: float = 4.0,
-    progress=None,
-) -> dict:
-    """Reach from ``n`` random arm configurations in the workspace; every run must converge.
-
-    Start TCP positions are drawn in the box of the synthetic demonstrations'
-    starts (grown by 5 cm); the arm configuration for each is the
-    inverse-kinematics solution nearest the nominal posture (unreachable
-    draws are replaced).  Returns the worst final error, the worst
-    convergence time and the per-run values; runs stopped by the
-    divergence guard of :func:`simulate_reaching` count as not converged
-    and are listed with their start.
-    """
-    from seds_drake.data import synthetic_reaching
-
-    config = config or ReachingConfig(scale=2.0, reference_orders=3)
-    rng = np.random.default_rng(seed)
-    demo_starts = np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
-    reaching = build_reaching_diagram(config, seds)
-    origin = robot_frame_origin(reaching.arm)
-    target = np.asarray(TARGET) + origin
-    finals, times, starts, diverged = [], [], [], []
-    while len(finals) < n:
-        offset = random_start_offsets(1, rng, demo_starts)[0]
-        try:
-            q0 = solve_configuration(reaching.arm, target + offset)
-        except ValueError:
-            continue
-        try:
-            run = simulate_reaching(reaching, q0, target, duration)
-        except ReachingDiverged as err:
-            diverged.append(
-                {"start_offset_m": offset.tolist(), "q0": q0.tolist(), "reason": str(err)}
-            )
-            finals.append(float("inf"))
-            times.append(float("inf"))
-        else:
-            finals.append(rm.final_error(run["tcp_position"], target))
-            times.append(
-                rm.convergence_time(run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M)
-            )
-        starts.append(offset)
-        if progress is not None:
-            progress(len(finals), n)
-    finals_a, times_a = np.array(finals), np.array(times)
-    return {
-        "n_runs": n,
-        "converged": int(np.sum(finals_a < CONVERGENCE_TOLERANCE_M)),
-        "diverged": diverged,
-        "worst_final_error_m": float(finals_a.max()),
-        "worst_convergence_time_s": float(times_a.max()),
-        "median_convergence_time_s": float(np.median(times_a)),
-        "final_errors_m": finals_a.tolist(),
-        "convergence_times_s": times_a.tolist(),
-        "start_offsets_m": np.array(starts).tolist(),
-    }
-
-
-#: Unmodelled link friction of the steady-state study, as a multiple of the
-#: per-joint defaults in :mod:`seds_drake.constants` (off everywhere else).
-STEADY_STATE_FRICTION = 1.0
-
-
-def steady_state_study(
-    seds,
-    scales=(1.0, 2.0, 3.0, 4.0, 5.0),
-    reference_orders=(1, 3),
-    friction: float = STEADY_STATE_FRICTION,
-    duration: float = 6.0,
-    start_offset=DEFAULT_START_OFFSET,
-    progress=None,
-) -> list[dict]:
-    """Final distance to the target against the scale factor (thesis Table 5.1).
-
-    With unmodelled joint friction (``friction`` times the per-joint viscous
-    and Coulomb defaults of :mod:`seds_drake.constants`) the velocity-level
-    references stop pulling once ``scale * f(xi)`` is too small to overcome
-    it, so the remaining error should shrink roughly like 1/scale (5.3.7).
-    Set ``friction=0`` to see the frictionless case.
-    """
-    rows = []
-    total = len(scales) * len(reference_orders)
-    for scale in scales:
-        for orders in reference_orders:
-            config = ReachingConfig(
-                scale=float(scale),
-                reference_orders=int(orders),
-                link_friction=float(friction),
-            )
-            scenario = Scenario(
-                f"steady_state_s{scale:g}_o{orders}",
-                "steady-state error study",
-                config,
-                duration=duration,
-                start_offset=tuple(start_offset),
-            )
-            result = run_scenario(scenario, seds)
-            rows.append(
-                {
-                    "scale": float(scale),
-                    "reference": ", ".join(("vel", "acc", "jerk", "snap")[:orders]),
-                    "steady_state_error_m": result.metrics["final_error_m"],
-                    "finite": result.metrics["finite"],
-                }
-            )
-            if progress is not None:
-                progress(len(rows), total)
-    return rows
-
-
-def format_steady_state(rows: list[dict]) -> str:
-    """Rows of :func:`steady_state_study` as a table like the thesis's Table 5.1."""
-    lines = [f"{'Scaling':>8}  {'Reference Signal':<18}{'Steady State Error in cm':>26}"]
-    for r in rows:
-        lines.append(
-            f"{r['scale']:>8g}  {r['reference']:<18}{100 * r['steady_state_error_m']:>26.2f}"
-        )
-    return "\n".join(lines)

@@ -12,9 +12,6 @@ import numpy as np
 
 # --- Motion generation -------------------------------------------------------
 
-#: Scale factor of the motion generator in the fast experiments (thesis 5.3.2).
-FAST_SCALE = 5.0
-
 #: Euler step of the thesis's rollouts, seconds (thesis 4.6).
 ROLLOUT_DT = 1e-3
 

@@ -81,7 +81,7 @@ def test_push_is_rejected(seds_model):
 
 
 def test_steady_state_error_shrinks_with_scale_under_friction(seds_model):
-    from seds_drake.diagrams.scenarios import steady_state_study
+    from seds_drake.diagrams.studies import steady_state_study
 
     rows = steady_state_study(seds_model, scales=(1.0, 5.0), reference_orders=(3,), duration=3.0)
     slow, fast = (r["steady_state_error_m"] for r in rows)
@@ -125,7 +125,7 @@ def demo_model():
 @pytest.mark.slow
 def test_random_start_study_small(demo_model):
     """The demo's model reaches from random starts (the README has n = 200)."""
-    from seds_drake.diagrams.scenarios import random_start_study
+    from seds_drake.diagrams.studies import random_start_study
 
     result = random_start_study(demo_model, n=6, seed=0, duration=4.0)
     assert result["n_runs"] == 6 == len(result["final_errors_m"])

@@ -24,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
 
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
-    from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M, random_start_study
+    from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
+    from seds_drake.diagrams.studies import random_start_study
     from seds_drake.seds import SEDS
 
     if args.n < 1:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from seds_drake.diagrams.scenarios import STEADY_STATE_FRICTION
+    from seds_drake.diagrams.studies import STEADY_STATE_FRICTION
 
     parser = sub.add_parser(
         "steady-state", help="steady-state error vs motion-generator scale (Table 5.1)"
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from seds_drake.diagrams.report import write_metrics
-    from seds_drake.diagrams.scenarios import format_steady_state, steady_state_study
+    from seds_drake.diagrams.studies import format_steady_state, steady_state_study
     from seds_drake.seds import SEDS
 
     model = SEDS.load(args.model)
