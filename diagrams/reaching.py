@@ -91,7 +91,7 @@ def _simulator_fields(config: SimulatorConfig) -> dict[str, Any]:
 
 @dataclass(eq=False)
 class ReachingConfig:
-    """What a reaching run is made of; every field is a plain value so scenarios are data.
+    """What a reaching run is made of: plain values and a Drake SimulatorConfig (YAML-loadable).
 
     Construction, :meth:`replace` and :meth:`validate` check the values;
     :func:`build_reaching_diagram` validates again, so a field changed in
