@@ -30,8 +30,9 @@ from ``J_ang,i = a_i``, ``J_trans,i = a_i x (p_E - o_i)``.  It needs one
 only involves differences of points, so it runs in a frame with its origin
 at the TCP (``p_E = 0``), and the axis points are recovered from ``J``
 itself (``o_i - p_E = a_i x J_trans,i`` is on the axis).  With numba
-installed the recursion runs as a compiled kernel (``COMPILED``); the numpy
-version is its reference and the fallback, and the two agree to ~1e-14.
+installed the recursion runs as a compiled kernel
+(:mod:`seds_drake.kernels.kinematics`, ``COMPILED``); the numpy version is
+its reference and the fallback, and the two agree to ~1e-14.
 ``method="autodiff"`` works for any plant: ``J'`` exact from a
 ``MultibodyPlant<AutoDiffXd>`` seeded with ``q'``, ``J''`` by a central
 difference of ``J'`` along the Taylor-propagated state and ``J'''`` by a
@@ -47,14 +48,12 @@ from __future__ import annotations
 from math import comb
 
 import numpy as np
-
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
+
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels.kinematics import serial_derivatives
 
 __all__ = ["METHODS", "COMPILED", "TcpKinematics"]
 
@@ -81,129 +80,10 @@ def _binomial_sum(k: int, products: np.ndarray) -> np.ndarray:
     return (_BINOMIALS[k] @ products.reshape(k + 1, -1)).reshape(products.shape[1:])
 
 
-# ----------------------------------------------------------- compiled kernel
-#
-# The numpy recursion in TcpKinematics._serial_numpy spends nearly all of its
-# ~200 us in numpy's per-call overhead on (c, 3) arrays.  The same recursion
-# as plain loops, compiled with numba when it is installed, costs a few
-# microseconds; without numba the numpy version is used.  ``cache=True``
-# writes the machine code next to this module, so only the first run on a
-# machine pays the compilation (a few seconds).
-
+# The binomial coefficients C(k, m) of the compiled recursion, (4, 4).
 _BINOM = np.array(
     [[float(comb(k, m)) for m in range(MAX_DERIVATIVES)] for k in range(MAX_DERIVATIVES)]
 )
-
-
-def _serial_kernel_py(J0, chain, qd, K, binom):
-    """``[J, J', ..., J^(K)]`` as an array of shape (K + 1, 6, n); see the module docstring.
-
-    ``J0`` (6, n) is the Jacobian, ``chain`` (c,) the velocity indices of the
-    chain's joints root first, ``qd`` (>= K, n) the link derivatives
-    ``q', q'', ...`` and ``binom`` (4, 4) the binomial coefficients.  The
-    same recursion as :meth:`TcpKinematics._serial_numpy`, in a frame with
-    its origin at the TCP.
-    """
-    n = J0.shape[1]
-    c = chain.shape[0]
-    out = np.zeros((K + 1, 6, n))
-    out[0] = J0
-    if K == 0:
-        return out
-    a = np.zeros((K + 1, c, 3))  # world joint axes and their derivatives
-    pts = np.zeros((K + 1, c + 1, 3))  # points on the axes; row c is the TCP
-    w = np.zeros((K, c, 3))  # derivatives of a_i q_i'
-    om = np.zeros((K, c + 1, 3))  # Omega_i^(k) = sum_{j<i} w_j^(k)
-    for i in range(c):
-        col = chain[i]
-        for r in range(3):
-            a[0, i, r] = J0[r, col]
-        # o_i - p_E = a_i x J_trans,i
-        t0, t1, t2 = J0[3, col], J0[4, col], J0[5, col]
-        pts[0, i, 0] = a[0, i, 1] * t2 - a[0, i, 2] * t1
-        pts[0, i, 1] = a[0, i, 2] * t0 - a[0, i, 0] * t2
-        pts[0, i, 2] = a[0, i, 0] * t1 - a[0, i, 1] * t0
-    for k in range(K):
-        for i in range(c):
-            col = chain[i]
-            for r in range(3):
-                acc = 0.0
-                for m in range(k + 1):
-                    acc += binom[k, m] * a[m, i, r] * qd[k - m, col]
-                w[k, i, r] = acc
-        for r in range(3):
-            om[k, 0, r] = 0.0
-        for i in range(c):
-            for r in range(3):
-                om[k, i + 1, r] = om[k, i, r] + w[k, i, r]
-        # S_i = sum_{j<i} sum_m C(k, m) w_j^(m) x o_j^(k-m), accumulated along the chain
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for i in range(c + 1):
-            p0 = 0.0
-            p1 = 0.0
-            p2 = 0.0
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            for m in range(k + 1):
-                b = binom[k, m]
-                x0, x1, x2 = om[m, i, 0], om[m, i, 1], om[m, i, 2]
-                y0, y1, y2 = pts[k - m, i, 0], pts[k - m, i, 1], pts[k - m, i, 2]
-                p0 += b * (x1 * y2 - x2 * y1)
-                p1 += b * (x2 * y0 - x0 * y2)
-                p2 += b * (x0 * y1 - x1 * y0)
-                if i < c:
-                    y0, y1, y2 = a[k - m, i, 0], a[k - m, i, 1], a[k - m, i, 2]
-                    a0 += b * (x1 * y2 - x2 * y1)
-                    a1 += b * (x2 * y0 - x0 * y2)
-                    a2 += b * (x0 * y1 - x1 * y0)
-            # p_i^(k+1) = sum_m C(k, m) Omega_i^(m) x p_i^(k-m) - S_i^(k)
-            pts[k + 1, i, 0] = p0 - s0
-            pts[k + 1, i, 1] = p1 - s1
-            pts[k + 1, i, 2] = p2 - s2
-            if i < c:
-                a[k + 1, i, 0] = a0
-                a[k + 1, i, 1] = a1
-                a[k + 1, i, 2] = a2
-                for m in range(k + 1):
-                    b = binom[k, m]
-                    x0, x1, x2 = w[m, i, 0], w[m, i, 1], w[m, i, 2]
-                    y0, y1, y2 = pts[k - m, i, 0], pts[k - m, i, 1], pts[k - m, i, 2]
-                    s0 += b * (x1 * y2 - x2 * y1)
-                    s1 += b * (x2 * y0 - x0 * y2)
-                    s2 += b * (x0 * y1 - x1 * y0)
-    for k in range(1, K + 1):
-        for i in range(c):
-            col = chain[i]
-            for r in range(3):
-                out[k, r, col] = a[k, i, r]
-            # J_trans,i^(k) = sum_m C(k, m) a_i^(m) x (p_E - o_i)^(k-m)
-            t0 = 0.0
-            t1 = 0.0
-            t2 = 0.0
-            for m in range(k + 1):
-                b = binom[k, m]
-                x0, x1, x2 = a[m, i, 0], a[m, i, 1], a[m, i, 2]
-                y0 = pts[k - m, c, 0] - pts[k - m, i, 0]
-                y1 = pts[k - m, c, 1] - pts[k - m, i, 1]
-                y2 = pts[k - m, c, 2] - pts[k - m, i, 2]
-                t0 += b * (x1 * y2 - x2 * y1)
-                t1 += b * (x2 * y0 - x0 * y2)
-                t2 += b * (x0 * y1 - x1 * y0)
-            out[k, 3, col] = t0
-            out[k, 4, col] = t1
-            out[k, 5, col] = t2
-    return out
-
-
-#: True when the compiled (numba) kernels are in use, False for the numpy fallback.
-COMPILED = _numba is not None
-if COMPILED:
-    _serial_kernel = _numba.njit(cache=True, nogil=True)(_serial_kernel_py)
-else:  # pragma: no cover
-    _serial_kernel = None
 
 
 def _chain_velocity_indices(plant: MultibodyPlant, frame: Frame) -> list[int]:
@@ -383,7 +263,7 @@ class TcpKinematics:
         J0 = self._jacobian()
         K = len(qd)
         rates = np.asarray(qd, dtype=float) if K else np.zeros((1, self.n))
-        return _serial_kernel(J0, self._chain_array, rates, K, _BINOM)
+        return serial_derivatives(J0, self._chain_array, rates, K, _BINOM)
 
     def _serial_numpy(self, q: np.ndarray, qd) -> list[np.ndarray]:
         """The reference implementation of the serial-chain recursion (and the fallback)."""

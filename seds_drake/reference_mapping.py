@@ -12,8 +12,9 @@ the ESP controller wants joint references.  This module holds the math of
 - the null-space PD (5.6).
 
 With numba installed the inverse derivatives and the mapping run as compiled
-kernels (``COMPILED``; one Cholesky factor of ``Z`` for all orders); the
-numpy functions are their reference and the fallback.
+kernels (:mod:`seds_drake.kernels.mapping`, ``COMPILED``; one Cholesky
+factor of ``Z`` for all orders); the numpy functions are their reference and
+the fallback.
 
 Time derivatives of J enter as a sequence ``[J, J', J'', J''']``; they are
 derivatives along the *measured* link motion (see
@@ -48,11 +49,8 @@ from math import comb
 import numpy as np
 
 from seds_drake.constants import DLS_EPSILON
-
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels.mapping import dls_inverse_derivatives, map_references
 
 __all__ = [
     "FORMS",
@@ -61,6 +59,7 @@ __all__ = [
     "dls_pseudo_inverse_derivatives",
     "null_space_projector_derivatives",
     "map_cartesian_references",
+    "map_task_references",
     "null_space_pd",
     "weighted_dls_inverse",
     "joint_limit_weights",
@@ -70,6 +69,9 @@ __all__ = [
 FORMS = ("thesis", "derivative")
 
 MAX_ORDER = 4
+
+# The binomial coefficients C(k, m) of the compiled kernels, (MAX_ORDER, MAX_ORDER).
+_BINOM = np.array([[float(comb(k, m)) for m in range(MAX_ORDER)] for k in range(MAX_ORDER)])
 
 
 def _check_epsilon(epsilon: float) -> float:
@@ -207,7 +209,7 @@ def _pinv_derivatives(J: list[np.ndarray], epsilon: float) -> list[np.ndarray]:
     """Unchecked core of :func:`dls_pseudo_inverse_derivatives` (compiled when available)."""
     if COMPILED:
         m = J[0].shape[0]
-        return list(_pinv_kernel(np.array(J), 0, m, len(J), epsilon, _BINOM))
+        return list(dls_inverse_derivatives(np.array(J), 0, m, len(J), epsilon, _BINOM))
     return _pinv_derivatives_numpy(J, epsilon)
 
 
@@ -301,14 +303,68 @@ def _map(
     """Unchecked core of :func:`map_cartesian_references` (compiled when available)."""
     if COMPILED:
         order = len(x)
-        n = J[0].shape[1]
-        has_null = null is not None
-        null_array = np.array(null) if has_null else np.zeros((order, n))
-        out = _map_kernel(
+        out = map_task_references(
             np.array(J[:order]),
-            0,
+            slice(0, J[0].shape[0]),
             np.array(x),
-            null_array,
+            np.array(null) if null is not None else None,
+            epsilon,
+            form,
+            weights,
+        )
+        return list(out)
+    return _map_numpy(J, x, null, epsilon, form, weights)
+
+
+def map_task_references(
+    J: np.ndarray | Sequence[np.ndarray],
+    rows: slice,
+    cartesian: np.ndarray,
+    null: np.ndarray | None,
+    epsilon: float,
+    form: str,
+    weights: np.ndarray | None = None,
+    compiled: bool = COMPILED,
+) -> np.ndarray:
+    """:func:`map_cartesian_references` on the task rows of a stack of J^(k), without checks.
+
+    The hot path of the JacobianReferenceMapper: the inputs are trusted to
+    be float arrays of the right shapes, finite, ``epsilon > 0``, ``form``
+    in FORMS and ``weights`` in (0, 1].
+
+    Parameters
+    ----------
+    J : array of shape (>= K, R, n), or a sequence of >= K arrays of shape (R, n)
+        ``[J, J', ...]`` with all R rows of the spatial Jacobian.
+    rows : slice
+        The task's rows of J (m of them, step 1).
+    cartesian : array of shape (K, m)
+        ``x', x'', ...``.
+    null : array of shape (K, n) or None
+        ``q'_null, q''_null, ...``; None: no null-space motion.
+    epsilon : float
+        DLS damping.
+    form : {"thesis", "derivative"}
+        Task-space mapping.
+    weights : array of shape (n,), optional
+        Joint weights of the null-space projector.
+    compiled : bool
+        Use the compiled kernel (default: where numba is installed), else
+        the numpy reference.
+
+    Returns
+    -------
+    array of shape (K, n)
+        ``q'_ref, q''_ref, ...``.
+    """
+    if compiled:
+        order, n = cartesian.shape[0], J[0].shape[1]
+        has_null = null is not None
+        return map_references(
+            J if isinstance(J, np.ndarray) else np.array(J),
+            rows.start,
+            cartesian,
+            null if has_null else np.zeros((order, n)),
             has_null,
             epsilon,
             form == "derivative",
@@ -316,8 +372,16 @@ def _map(
             np.ones(n) if weights is None else weights,
             weights is not None,
         )
-        return list(out)
-    return _map_numpy(J, x, null, epsilon, form, weights)
+    return np.array(
+        _map_numpy(
+            [Jk[rows] for Jk in J],
+            list(cartesian),
+            None if null is None else list(null),
+            epsilon,
+            form,
+            weights,
+        )
+    )
 
 
 def _map_numpy(
@@ -421,193 +485,6 @@ def map_cartesian_references(
     if weights is not None:
         weights = _check_weights(weights, n)
     return _map(J, x, null, _check_epsilon(epsilon), form, weights)
-
-
-# ----------------------------------------------------------- compiled kernels
-#
-# The numpy mapping costs ~170 us, nearly all of it numpy's per-call overhead
-# on (3..6, 5..7) matrices.  The same math as loops, compiled with numba when
-# it is installed, costs a few microseconds; without numba the numpy
-# functions above are used.  Z = J J^T + eps I is factored once by Cholesky
-# and W = Z^-1 formed from the factor; every order reuses W.  ``cache=True``
-# keeps the machine code next to this module, so only the first run on a
-# machine compiles (a few seconds).
-
-_BINOM = np.array([[float(comb(k, m)) for m in range(MAX_ORDER)] for k in range(MAX_ORDER)])
-
-
-def _pinv_kernel_py(J, r0, m, order, epsilon, binom):
-    """``[J#, J#', ...]`` (order, n, m) from rows ``r0 .. r0 + m`` of ``J`` (>= order, R, n).
-
-    The loops of :func:`_pinv_derivatives_numpy`, (5.4)-(5.5): ``Z^(k)``,
-    ``W = Z^-1`` through one Cholesky factor, ``W^(k)``, then ``J#^(k)``.
-    """
-    n = J.shape[2]
-    Z = np.zeros((order, m, m))
-    for k in range(order):
-        for l in range(k + 1):
-            b = binom[k, l]
-            for i in range(m):
-                for j in range(m):
-                    acc = 0.0
-                    for c in range(n):
-                        acc += J[l, r0 + i, c] * J[k - l, r0 + j, c]
-                    Z[k, i, j] += b * acc
-    for i in range(m):
-        Z[0, i, i] += epsilon
-    # Cholesky Z0 = L L^T, then W0 = L^-T L^-1 (symmetric).
-    L = np.zeros((m, m))
-    for j in range(m):
-        d = Z[0, j, j]
-        for c in range(j):
-            d -= L[j, c] * L[j, c]
-        d = np.sqrt(d)
-        L[j, j] = d
-        for i in range(j + 1, m):
-            acc = Z[0, i, j]
-            for c in range(j):
-                acc -= L[i, c] * L[j, c]
-            L[i, j] = acc / d
-    Li = np.zeros((m, m))
-    for j in range(m):
-        Li[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, m):
-            acc = 0.0
-            for c in range(j, i):
-                acc -= L[i, c] * Li[c, j]
-            Li[i, j] = acc / L[i, i]
-    W = np.zeros((order, m, m))
-    for i in range(m):
-        for j in range(i + 1):
-            acc = 0.0
-            for c in range(i, m):
-                acc += Li[c, i] * Li[c, j]
-            W[0, i, j] = acc
-            W[0, j, i] = acc
-    # W^(k) = -W sum_{l=1..k} C(k, l) Z^(l) W^(k-l)  (5.4 and beyond)
-    T = np.zeros((m, m))
-    for k in range(1, order):
-        T[:, :] = 0.0
-        for l in range(1, k + 1):
-            b = binom[k, l]
-            for i in range(m):
-                for j in range(m):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += Z[l, i, c] * W[k - l, c, j]
-                    T[i, j] += b * acc
-        for i in range(m):
-            for j in range(m):
-                acc = 0.0
-                for c in range(m):
-                    acc += W[0, i, c] * T[c, j]
-                W[k, i, j] = -acc
-    # J#^(k) = sum_l C(k, l) J^(l)^T W^(k-l)  (5.5)
-    P = np.zeros((order, n, m))
-    for k in range(order):
-        for l in range(k + 1):
-            b = binom[k, l]
-            for i in range(n):
-                for j in range(m):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += J[l, r0 + c, i] * W[k - l, c, j]
-                    P[k, i, j] += b * acc
-    return P
-
-
-def _map_kernel_py(J, r0, x, null, has_null, epsilon, derivative_form, binom, weights, weighted):
-    """Joint references (order, n): the loops of :func:`_map_numpy`, (5.1) and (5.3).
-
-    ``J`` (>= order, R, n) holds ``J^(k)`` whose rows ``r0 .. r0 + m`` are the
-    task's, ``x`` (order, m) the Cartesian references, ``null`` (order, n)
-    the null-space ones (used if ``has_null``); with ``weighted`` the
-    null-space projector is built from the weighted inverse,
-    ``W = diag(weights)`` held constant (:func:`weighted_dls_inverse`).
-    """
-    order, m = x.shape
-    n = J.shape[2]
-    # Only the task part of the thesis form needs J# alone.
-    n_pinv = order if (has_null or derivative_form) else 1
-    P = _pinv_kernel(J, r0, m, n_pinv, epsilon, binom)
-    PN = P
-    if weighted and has_null:
-        # W J^T (J W J^T + eps I)^-1 = S (J S)# with S = W^1/2, order by order.
-        scaled = np.zeros((order, J.shape[1], n))
-        for k in range(order):
-            for c in range(n):
-                root = np.sqrt(weights[c])
-                for r in range(J.shape[1]):
-                    scaled[k, r, c] = J[k, r, c] * root
-        PN = _pinv_kernel(scaled, r0, m, order, epsilon, binom)
-        for k in range(order):
-            for c in range(n):
-                root = np.sqrt(weights[c])
-                for r in range(m):
-                    PN[k, c, r] *= root
-    out = np.zeros((order, n))
-    rhs = np.zeros(m)
-    for k in range(order):
-        if derivative_form:
-            # q^(k+1) = sum_i C(k, i) J#^(i) x^(k-i)
-            for i in range(k + 1):
-                b = binom[k, i]
-                for r in range(n):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += P[i, r, c] * x[k - i, c]
-                    out[k, r] += b * acc
-        else:
-            # (5.1): q^(k+1) = J# (x^(k+1) - sum_{i>=1} C(k, i) J^(i) q^(k+1-i))
-            for c in range(m):
-                rhs[c] = x[k, c]
-            for i in range(1, k + 1):
-                b = binom[k, i]
-                for c in range(m):
-                    acc = 0.0
-                    for r in range(n):
-                        acc += J[i, r0 + c, r] * out[k - i, r]
-                    rhs[c] -= b * acc
-            for r in range(n):
-                acc = 0.0
-                for c in range(m):
-                    acc += P[0, r, c] * rhs[c]
-                out[k, r] = acc
-    if not has_null:
-        return out
-    # N^(i) = -sum_l C(i, l) J#^(l) J^(i-l) (i >= 1), N = I - J# J  (5.3)
-    N = np.zeros((order, n, n))
-    for i in range(order):
-        for l in range(i + 1):
-            b = binom[i, l]
-            for r in range(n):
-                for s in range(n):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += PN[l, r, c] * J[i - l, r0 + c, s]
-                    N[i, r, s] -= b * acc
-    for r in range(n):
-        N[0, r, r] += 1.0
-    # d^k/dt^k (N q'_null) = sum_i C(k, i) N^(i) q_null^(k+1-i)
-    for k in range(order):
-        for i in range(k + 1):
-            b = binom[k, i]
-            for r in range(n):
-                acc = 0.0
-                for s in range(n):
-                    acc += N[i, r, s] * null[k - i, s]
-                out[k, r] += b * acc
-    return out
-
-
-#: True when the compiled (numba) kernels are in use, False for the numpy fallback.
-COMPILED = _numba is not None
-if COMPILED:
-    _pinv_kernel = _numba.njit(cache=True, nogil=True)(_pinv_kernel_py)
-    _map_kernel = _numba.njit(cache=True, nogil=True)(_map_kernel_py)
-else:  # pragma: no cover
-    _pinv_kernel = _pinv_kernel_py
-    _map_kernel = None
 
 
 def _as_gain(name: str, gain: np.ndarray, n: int) -> np.ndarray:

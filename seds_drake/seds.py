@@ -48,6 +48,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels.seds import point_derivatives
 from seds_drake.model_io import load_model, require_array, save_model
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
@@ -481,10 +483,10 @@ class SEDS:
         return self._derivs_batch(x, order, scale)
 
     def _single(self, x: np.ndarray, order: int, s: float) -> np.ndarray:
-        if _kernel_single is None:
+        if not COMPILED:
             return self._derivs_single(x, order, s)
         out = np.empty((order, x.shape[0]))
-        _kernel_single(x, order, s, *self._kernel_args, out)
+        point_derivatives(x, order, s, *self._kernel_args, out)
         return out
 
     def _derivs_batch(self, X: np.ndarray, order: int, s: float) -> np.ndarray:
@@ -678,135 +680,7 @@ class SEDS:
         return model
 
 
-# ----------------------------------------------------------- compiled kernel
-#
-# One point at a time, numpy's per-call overhead (1-2 us a call here) would
-# dominate: the (v, a, j) recursion needs some 40 calls.  The same recursion
-# as SEDS._derivs_batch, written as loops and compiled with numba when it is
-# installed, costs a few microseconds instead.  Without numba the numpy
-# single-point path is used.
-
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
-
-
-def _kernel_point_py(
-    x, order, s, mu, prec, A, b, log_norm, binom, out, pe, y, l, hs, us, dl, pd, ad
-):
-    """Derivatives of one point into ``out`` (order, d); see the module docstring.
-
-    ``pe, y`` (K, d), ``l`` (K,), ``hs, us, dl`` (order, K), ``pd, ad``
-    (order, K, d) are work buffers: P_k (xi - mu_k), A_k xi + b_k, l_k,
-    h^(j), (log h)^(j), shifted l^(j), P_k xi^(j), A_k xi^(j).
-    """
-    K, d = mu.shape
-    for k in range(K):
-        q = 0.0
-        for i in range(d):
-            acc = 0.0
-            for j in range(d):
-                acc += prec[k, i, j] * (x[j] - mu[k, j])
-            pe[k, i] = acc
-            q += acc * (x[i] - mu[k, i])
-            acc = b[k, i]
-            for j in range(d):
-                acc += A[k, i, j] * x[j]
-            y[k, i] = acc
-        l[k] = log_norm[k] - 0.5 * q
-    ref = 0
-    for k in range(1, K):
-        if l[k] > l[ref]:
-            ref = k
-    tot = 0.0
-    for k in range(K):
-        hs[0, k] = np.exp(l[k] - l[ref])
-        tot += hs[0, k]
-    for k in range(K):
-        hs[0, k] /= tot
-    for i in range(d):
-        acc = 0.0
-        for k in range(K):
-            acc += hs[0, k] * y[k, i]
-        out[0, i] = s * acc
-    for n in range(1, order):
-        # P_k xi^(n) and A_k xi^(n) for the newest derivative
-        for k in range(K):
-            for i in range(d):
-                acc_p = 0.0
-                acc_a = 0.0
-                for j in range(d):
-                    acc_p += prec[k, i, j] * out[n - 1, j]
-                    acc_a += A[k, i, j] * out[n - 1, j]
-                pd[n, k, i] = acc_p
-                ad[n, k, i] = acc_a
-        for k in range(K):
-            acc = 0.0
-            for i in range(d):
-                acc -= pe[k, i] * out[n - 1, i]
-            for j in range(1, n):
-                c = 0.5 * binom[n, j]
-                for i in range(d):
-                    acc -= c * out[j - 1, i] * pd[n - j, k, i]
-            dl[n, k] = acc
-        shift = dl[n, ref]
-        big_l = 0.0
-        for k in range(K):
-            dl[n, k] -= shift
-        for j in range(n):
-            c = binom[n - 1, j]
-            for k in range(K):
-                big_l += c * hs[j, k] * dl[n - j, k]
-        for k in range(K):
-            us[n, k] = dl[n, k] - big_l
-        for k in range(K):
-            acc = 0.0
-            for j in range(n):
-                acc += binom[n - 1, j] * hs[j, k] * us[n - j, k]
-            hs[n, k] = acc
-        for i in range(d):
-            acc = 0.0
-            for k in range(K):
-                acc += hs[n, k] * y[k, i]
-                for j in range(n):
-                    acc += binom[n, j] * hs[j, k] * ad[n - j, k, i]
-            out[n, i] = s * acc
-
-
-def _kernel_single_py(x, order, s, mu, prec, A, b, log_norm, binom, out):
-    """Derivatives of one point x (d,) into out (order, d)."""
-    K, d = mu.shape
-    _kernel_point(
-        x,
-        order,
-        s,
-        mu,
-        prec,
-        A,
-        b,
-        log_norm,
-        binom,
-        out,
-        np.empty((K, d)),
-        np.empty((K, d)),
-        np.empty(K),
-        np.empty((order, K)),
-        np.empty((order, K)),
-        np.empty((order, K)),
-        np.empty((order, K, d)),
-        np.empty((order, K, d)),
-    )
-
-
-if _numba is not None:
-    _jit = _numba.njit(cache=True, nogil=True)
-    _kernel_point = _jit(_kernel_point_py)
-    _kernel_single = _jit(_kernel_single_py)
-else:  # pragma: no cover
-    _kernel_point = _kernel_point_py
-    _kernel_single = None
-
+# The binomial coefficients C(n, j) of the derivative recursion (the kernel's too).
 _BINOM = np.array(
     [[comb(n, j) for j in range(_MAX_ORDER + 1)] for n in range(_MAX_ORDER + 1)], float
 )

@@ -16,27 +16,25 @@ last axis (joints), so batches of shape (..., n) work.
 Compiled code
 -------------
 The controller and the motor model evaluate the springs inside compiled
-loops: with numba installed (``COMPILED``), ``spring_torque_kernel``,
-``spring_terms_kernel`` and ``spring_deflection_kernel`` are scalar njit
-functions of one joint's ``(k0, a, linear, x)`` with the same formulas as
+loops: ``spring_torque_kernel``, ``spring_terms_kernel`` and
+``spring_deflection_kernel`` (from :mod:`seds_drake.kernels.springs`,
+compiled where numba is installed, ``COMPILED``) are scalar functions of
+one joint's ``(k0, a, linear, x)`` with the same formulas as
 :meth:`JointSprings.torque`, :meth:`JointSprings.evaluate` and
 :meth:`JointSprings.deflection` (they agree to round-off: numpy's and the C
 library's sinh may differ in the last bit); :meth:`JointSprings.packed`
-gives their per-joint parameters.  Without numba they are the same
-functions uncompiled.
+gives their per-joint parameters.
 """
 
 from __future__ import annotations
 
-from math import asinh, cosh, sinh
-
 import numpy as np
 from numpy.typing import ArrayLike
 
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels.springs import spring_deflection as spring_deflection_kernel
+from seds_drake.kernels.springs import spring_terms as spring_terms_kernel
+from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
 
 __all__ = [
     "COMPILED",
@@ -50,44 +48,6 @@ __all__ = [
     "spring_terms_kernel",
     "spring_torque_kernel",
 ]
-
-
-def _spring_torque_py(k0: float, a: float, linear: bool, phi: float) -> float:
-    """psi(phi) of one joint, Nm, as :meth:`JointSprings.torque`."""
-    if linear:
-        return k0 * phi
-    return k0 * sinh(a * phi) / a
-
-
-def _spring_terms_py(k0: float, a: float, linear: bool, phi: float):
-    """psi(phi) (Nm), kappa(phi) (Nm/rad) and kappa'(phi) (Nm/rad^2) of one joint.
-
-    The formulas of :meth:`JointSprings.evaluate`.
-    """
-    if linear:
-        return k0 * phi, k0, 0.0
-    s = sinh(a * phi)
-    return (k0 / a) * s, k0 * cosh(a * phi), (k0 * a) * s
-
-
-def _spring_deflection_py(k0: float, a: float, linear: bool, tau: float) -> float:
-    """psi^-1(tau) of one joint, rad, as :meth:`JointSprings.deflection`."""
-    if linear:
-        return tau / k0
-    return asinh(a * tau / k0) / a
-
-
-#: True when the spring kernels are compiled (numba), False for plain Python.
-COMPILED = _numba is not None
-if COMPILED:
-    _scalar = _numba.njit(cache=True, nogil=True)
-    spring_torque_kernel = _scalar(_spring_torque_py)
-    spring_terms_kernel = _scalar(_spring_terms_py)
-    spring_deflection_kernel = _scalar(_spring_deflection_py)
-else:  # pragma: no cover
-    spring_torque_kernel = _spring_torque_py
-    spring_terms_kernel = _spring_terms_py
-    spring_deflection_kernel = _spring_deflection_py
 
 
 def _as_joint_array(values: ArrayLike, name: str, n: int | None = None) -> np.ndarray:

@@ -20,12 +20,13 @@ Ports (n joints, SI units):
 Continuous state: theta, theta' with B theta'' = u - psi(theta - q) - tau_f(theta')
 (tau_f: optional motor friction).  Rotor inertia stays out of the plant.
 
-Both run at every integrator stage.  With numba installed (the spring
-kernels' ``COMPILED``), the spring torque (with the finiteness check of
-``link_state``) and the motor accelerations are one compiled call each, on
-the same formulas as :meth:`JointSprings.torque` and
-:meth:`MotorFriction.torque`; ``motor_state`` is the continuous state
-itself (a state output port, no Python call).
+Both run at every integrator stage.  With numba installed
+(:data:`seds_drake.kernels.COMPILED`), the spring torque (with the
+finiteness check of ``link_state``) and the motor accelerations are one
+compiled call each (:mod:`seds_drake.kernels.springs`), on the same
+formulas as :meth:`JointSprings.torque` and :meth:`MotorFriction.torque`;
+``motor_state`` is the continuous state itself (a state output port, no
+Python call).
 """
 
 from __future__ import annotations
@@ -43,20 +44,15 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake import constants
-from seds_drake import springs as _springs
-from seds_drake.esp import ElasticArmModel, cache_keyed_on, equilibrium_motor_position
-from seds_drake.springs import (
-    COMPILED,
-    JointSprings,
-    MotorFriction,
-    default_joint_springs,
-    spring_torque_kernel,
-)
+from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels import springs as _kernels
+from seds_drake.kernels.linalg import all_finite
+from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
+# None selects the numpy formulas (the fallback without numba; tests select it too).
+_spring_torque_kernel = _kernels.joint_spring_torques if COMPILED else None
+_motor_derivatives_kernel = _kernels.motor_derivatives if COMPILED else None
 
 
 def _finite(value: np.ndarray, name: str) -> np.ndarray:
@@ -64,56 +60,6 @@ def _finite(value: np.ndarray, name: str) -> np.ndarray:
     if not math.isfinite(value.sum()):
         raise ValueError(f"ElasticJoints: input {name} is not finite: {value}")
     return value
-
-
-def _spring_torque_py(k0, a, linear, state, link, out):
-    """psi(theta - q) into ``out`` (n,); False (and ``out`` untouched) if ``link`` is not finite.
-
-    ``state`` is the continuous state (theta, theta'), ``link`` the link
-    state (q, q'), both (2n,); ``k0, a, linear`` from :meth:`JointSprings.packed`.
-    """
-    for i in range(link.shape[0]):
-        if not math.isfinite(link[i]):
-            return False
-    for i in range(out.shape[0]):
-        out[i] = spring_torque_kernel(k0[i], a[i], linear[i], state[i] - link[i])
-    return True
-
-
-def _all_finite_py(value):
-    """True if no entry of the 1-D ``value`` is NaN or infinite."""
-    for i in range(value.shape[0]):
-        if not math.isfinite(value[i]):
-            return False
-    return True
-
-
-def _motor_derivatives_py(state, u, psi, inertia, friction, viscous, coulomb, smoothing, out):
-    """(theta', theta'') into ``out`` (2n,): theta'' = (u - psi - tau_f(theta')) / B.
-
-    tau_f = viscous theta' + coulomb tanh(theta' / smoothing) if ``friction``.
-    """
-    n = u.shape[0]
-    for i in range(n):
-        theta_dot = state[n + i]
-        torque = u[i] - psi[i]
-        if friction:
-            torque = torque - (
-                viscous[i] * theta_dot + coulomb[i] * math.tanh(theta_dot / smoothing)
-            )
-        out[i] = theta_dot
-        out[n + i] = torque / inertia[i]
-
-
-if COMPILED and _numba is not None:
-    _jit = _numba.njit(cache=True, nogil=True)
-    _spring_torque_kernel = _jit(_spring_torque_py)
-    _motor_derivatives_kernel = _jit(_motor_derivatives_py)
-    _all_finite = _jit(_all_finite_py)
-    cache_keyed_on((_spring_torque_kernel,), _springs)  # it holds the spring kernel's code
-else:  # pragma: no cover
-    _spring_torque_kernel = _motor_derivatives_kernel = None
-    _all_finite = _all_finite_py
 
 
 class ElasticJoints(LeafSystem):
@@ -224,7 +170,7 @@ class ElasticJoints(LeafSystem):
         state = context.get_continuous_state_vector().value()
         out = self._derivative
         u = self._u_port.Eval(context)
-        if not _all_finite(u):
+        if not all_finite(u):
             raise ValueError(f"ElasticJoints: input motor_torque is not finite: {u}")
         # The spring torque is cached (the plant has usually evaluated it already).
         psi = self._psi_port.Eval(context)

@@ -32,16 +32,15 @@ With ``control_period = None`` the torque is a direct function of the inputs
 (continuous control); with a period T > 0 it is computed at t = 0, T, 2T, ...
 and held (zero-order hold, like a real-time controller).
 
-Cost: the inputs are gathered and checked in one compiled call and the
-torque comes from :meth:`EspLaw.torque <seds_drake.esp.EspLaw.torque>`
-(no EspTerms record); on the compiled backend (``backend``, the default
-for the arm) one update costs ~40 us on the 7-DoF arm, plus whatever the
-sources connected to the reference ports take to compute their outputs.
+Cost: the inputs are gathered and checked in one compiled call
+(:func:`seds_drake.kernels.esp.gather_references`), and the torque comes
+from :meth:`EspLaw.torque <seds_drake.esp.EspLaw.torque>` (no EspTerms
+record), one kernel call on the compiled backend (``backend``, the default
+for the arm); the sources connected to the reference ports add what they
+take to compute their outputs (``seds-drake bench esp`` measures it).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -50,12 +49,14 @@ from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, Leaf
 
 from seds_drake import constants
 from seds_drake.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
+from seds_drake.kernels.esp import (
+    BAD_LINK,
+    BAD_MOTOR,
+    BAD_POSITION,
+    BAD_REFERENCES,
+    gather_references,
+)
 from seds_drake.springs import JointSprings
-
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
 
 #: Names of the reference input ports, by derivative order 0..4.
 REFERENCE_PORTS = (
@@ -65,48 +66,6 @@ REFERENCE_PORTS = (
     "joint_jerk_reference",
     "joint_snap_reference",
 )
-
-# Bits of _gather's result: a non-finite entry on the reference of order k
-# (bit k - 1, k = 1..4), on link_state, motor_state or the position reference.
-_BAD_REFERENCES = 0b1111
-_BAD_LINK = 1 << 4
-_BAD_MOTOR = 1 << 5
-_BAD_POSITION = 1 << 6
-
-
-def _gather_py(x, m, q_d, r1, r2, r3, r4, references):
-    """Copies q_d', q_d'', q_d''', q_d'''' into the rows of ``references`` (4, n).
-
-    Returns the bits of the inputs with a non-finite entry (_BAD_*).
-    """
-    n = references.shape[1]
-    for i in range(n):
-        references[0, i] = r1[i]
-        references[1, i] = r2[i]
-        references[2, i] = r3[i]
-        references[3, i] = r4[i]
-    bad = 0
-    for k in range(4):
-        for i in range(n):
-            if not math.isfinite(references[k, i]):
-                bad |= 1 << k
-                break
-    for i in range(x.shape[0]):
-        if not math.isfinite(x[i]):
-            bad |= _BAD_LINK
-            break
-    for i in range(m.shape[0]):
-        if not math.isfinite(m[i]):
-            bad |= _BAD_MOTOR
-            break
-    for i in range(q_d.shape[0]):
-        if not math.isfinite(q_d[i]):
-            bad |= _BAD_POSITION
-            break
-    return bad
-
-
-_gather = _gather_py if _numba is None else _numba.njit(cache=True, nogil=True)(_gather_py)
 
 
 class EspController(LeafSystem):
@@ -227,19 +186,19 @@ class EspController(LeafSystem):
         ]
         q_d = self._reference(context, 0) if self.mode == "tracking" else None
         references = np.empty((4, n))
-        bad = _gather(x, m, self._zeros if q_d is None else q_d, *rows, references)
-        if bad & _BAD_REFERENCES:
+        bad = gather_references(x, m, self._zeros if q_d is None else q_d, *rows, references)
+        if bad & BAD_REFERENCES:
             names = [REFERENCE_PORTS[i + 1] for i in range(4) if bad & (1 << i)]
             raise ValueError(f"EspController: non-finite values on {names}")
         if self.mode == "tracking" and q_d is None:
             raise ValueError(
                 "EspController in tracking mode: joint_position_reference is not connected"
             )
-        if bad & _BAD_LINK:
+        if bad & BAD_LINK:
             raise ValueError(f"EspController: link_state is not finite: {x}")
-        if bad & _BAD_MOTOR:
+        if bad & BAD_MOTOR:
             raise ValueError(f"EspController: motor_state is not finite: {m}")
-        if bad & _BAD_POSITION:
+        if bad & BAD_POSITION:
             raise ValueError(f"EspController: joint_position_reference is not finite: {q_d}")
         # Shapes are the ports' and finiteness is checked above.
         return x[:n], x[n:], m[:n], m[n:], q_d, references

@@ -69,12 +69,10 @@ from pydrake.systems.framework import (
 from seds_drake.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
 from seds_drake.kinematics import METHODS, TcpKinematics
 from seds_drake.reference_mapping import (
-    _BINOM,
     COMPILED,
     FORMS,
-    _map_kernel,
-    _map_numpy,
     joint_limit_weights,
+    map_task_references,
 )
 
 __all__ = ["JacobianReferenceMapper", "AddJacobianReferenceMapper", "TASKS"]
@@ -171,8 +169,6 @@ class JacobianReferenceMapper(LeafSystem):
         self._cart_buf = self._inputs[ends[1] : ends[2]].reshape(K, m)
         self._null_buf = self._inputs[ends[2] :].reshape(K, n)
         self._q_buf = self._x_buf[:n]
-        self._r0 = self._rows.start
-        self._derivative_form = form == "derivative"
 
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._link = []
@@ -231,30 +227,16 @@ class JacobianReferenceMapper(LeafSystem):
         weighted = self._limits is not None
         if weighted:
             self._weights = joint_limit_weights(self._q_buf, *self._limits)
-        if self._compiled:
-            out = _map_kernel(
-                J if isinstance(J, np.ndarray) else np.array(J),
-                self._r0,
-                self._cart_buf,
-                self._null_buf,
-                has_null,
-                self._epsilon,
-                self._derivative_form,
-                _BINOM,
-                self._weights,
-                weighted,
-            )
-        else:  # the numpy reference, also the fallback without numba
-            out = np.array(
-                _map_numpy(
-                    [Jk[self._rows] for Jk in J],
-                    list(self._cart_buf),
-                    list(self._null_buf) if has_null else None,
-                    self._epsilon,
-                    self._form,
-                    self._weights if weighted else None,
-                )
-            )
+        out = map_task_references(
+            J,
+            self._rows,
+            self._cart_buf,
+            self._null_buf if has_null else None,
+            self._epsilon,
+            self._form,
+            self._weights if weighted else None,
+            compiled=self._compiled,
+        )
         value.set_value(out)
 
     def _raise_if_not_finite(self, context: Context, has_null: bool) -> None:

@@ -1,4 +1,4 @@
-"""The compiled ESP backend (seds_drake.esp kernels) against the pydrake plant backend.
+"""The compiled ESP backend (seds_drake.kernels.esp) against the pydrake plant backend.
 
 Both compute the same mathematics with the same step h; they differ in
 round-off only.  n'' divides a second difference by h^2 = 1e-10, which
@@ -37,6 +37,8 @@ from seds_drake.esp import (
     ModalDamping,
     equilibrium_motor_position,
 )
+from seds_drake.kernels import KERNELS, linalg
+from seds_drake.kernels import esp as esp_kernels
 from seds_drake.springs import JointSprings, default_joint_springs
 
 pytestmark = pytest.mark.skipif(not esp.COMPILED, reason="numba is not installed")
@@ -216,23 +218,23 @@ def test_kernels_linear_algebra():
         factor = rng.normal(size=(n, n))
         m = factor @ factor.T + 0.1 * np.eye(n)
         upper = np.empty((n, n))
-        assert esp._cholesky(m, upper)
+        assert linalg.cholesky(m, upper)
         np.testing.assert_allclose(upper, np.linalg.cholesky(m).T, rtol=1e-12, atol=1e-14)
         b = rng.normal(size=n)
         x = np.empty(n)
-        esp._cholesky_solve(upper, b, x)
+        linalg.cholesky_solve(upper, b, x)
         np.testing.assert_allclose(m @ x, b, rtol=1e-10, atol=1e-12)
-        assert not esp._cholesky(-m, upper)
+        assert not linalg.cholesky(-m, upper)
         not_finite = m.copy()
         not_finite[0, 0] = np.nan
-        assert not esp._cholesky(not_finite, upper)
+        assert not linalg.cholesky(not_finite, upper)
         # Jacobi eigen-decomposition, from the identity and from a nearby eigenbasis.
-        values, vectors = esp._jacobi_eigen(m, np.eye(n))
+        values, vectors = linalg.jacobi_eigen(m, np.eye(n))
         np.testing.assert_allclose(np.sort(values), np.linalg.eigvalsh(m), rtol=1e-12)
         np.testing.assert_allclose(vectors.T @ vectors, np.eye(n), atol=1e-14)
         np.testing.assert_allclose((vectors * values) @ vectors.T, m, rtol=0, atol=1e-13 * n)
         nearby = m + 1e-6 * np.diag(rng.uniform(size=n))
-        warm_values, warm_vectors = esp._jacobi_eigen(nearby, vectors)
+        warm_values, warm_vectors = linalg.jacobi_eigen(nearby, vectors)
         np.testing.assert_allclose(np.sort(warm_values), np.linalg.eigvalsh(nearby), rtol=1e-12)
         np.testing.assert_allclose(
             (warm_vectors * warm_values) @ warm_vectors.T, nearby, rtol=0, atol=1e-13 * n
@@ -244,8 +246,8 @@ def test_kernels_linear_algebra():
     for seed in range(3):
         m = chain.mass_matrix(random_state(7, seed)[0])
         upper = np.empty((7, 7))
-        assert esp._cholesky(m, upper)
-        d, _ = esp._modal_damping(upper, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7))
+        assert linalg.cholesky(m, upper)
+        d, _ = linalg.modal_damping(upper, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7))
         np.testing.assert_allclose(d, damping.matrix(m), rtol=0, atol=1e-12 * np.abs(d).max())
 
 
@@ -266,8 +268,9 @@ def branching_plant() -> MultibodyPlant:
 
 def test_kernel_rows_are_the_record_fields():
     # EspLaw.evaluate builds EspTerms from the kernel's rows by position.
-    assert esp._FIELDS == tuple(field.name for field in dataclasses.fields(EspTerms))
-    assert esp._FIELDS.index("u") == esp._U and esp._FIELDS.index("n_ddot") == esp._N_DDOT
+    assert esp_kernels.FIELDS == tuple(field.name for field in dataclasses.fields(EspTerms))
+    assert esp_kernels.FIELDS.index("u") == esp_kernels.U
+    assert esp_kernels.FIELDS.index("n_ddot") == esp_kernels.N_DDOT
 
 
 def test_backend_selection():
@@ -296,9 +299,9 @@ def test_not_positive_definite_error_names_the_state():
     model = ElasticArmModel(make_arm_plant(5)[0].plant, default_joint_springs(5))
     q, v, q_ddot = np.zeros(5), np.ones(5), np.full(5, 2.0)
     h = model.step
-    error = model._not_positive_definite(esp._NOT_PD_CENTER, q, v, q_ddot)
+    error = model._not_positive_definite(esp_kernels.NOT_PD_CENTER, q, v, q_ddot)
     assert str(error) == f"mass matrix is not positive definite at q = {q}"
-    error = model._not_positive_definite(esp._NOT_PD_MINUS, q, v, q_ddot)
+    error = model._not_positive_definite(esp_kernels.NOT_PD_MINUS, q, v, q_ddot)
     assert str(error).endswith(f"{q - h * v + 0.5 * h * h * q_ddot}")
 
 
@@ -346,16 +349,16 @@ def test_controller_and_estimator_backends_agree():
 
 
 def test_kernel_cache_is_keyed_on_the_modules_it_calls():
-    """An edit of dynamics.py or springs.py must recompile the cached ESP kernels too."""
+    """An edit of the chain, linalg or spring kernels must recompile the cached ESP kernels too."""
     import hashlib
 
-    from seds_drake import dynamics, springs
+    from seds_drake.kernels import chain, springs
 
     digest = hashlib.sha256()
-    for module in (dynamics, springs):
+    for module in (chain, linalg, springs):
         with open(module.__file__, "rb") as source:
             digest.update(source.read())
-    cache_file = getattr(getattr(esp._law, "_cache", None), "_cache_file", None)
+    cache_file = getattr(getattr(esp_kernels.law, "_cache", None), "_cache_file", None)
     if cache_file is None or not hasattr(cache_file, "_source_stamp"):
         pytest.skip("this numba keeps its cache differently")
     stamp = cache_file._source_stamp
@@ -410,22 +413,21 @@ def test_closed_loop_trajectories_agree():
 
 
 def test_controller_input_gather_flags_each_input():
-    from seds_drake.systems import esp_controller
-
     rng = np.random.default_rng(5)
     inputs = [rng.normal(size=14), rng.normal(size=14), rng.normal(size=7)] + [
         rng.normal(size=7) for _ in range(4)
     ]
     expected_bits = [
-        esp_controller._BAD_LINK,
-        esp_controller._BAD_MOTOR,
-        esp_controller._BAD_POSITION,
+        esp_kernels.BAD_LINK,
+        esp_kernels.BAD_MOTOR,
+        esp_kernels.BAD_POSITION,
         1,
         2,
         4,
         8,
     ]
-    for gather in (esp_controller._gather, esp_controller._gather_py):
+    kernel = KERNELS["esp.gather_references"]
+    for gather in (kernel.compiled, kernel.python):
         references = np.empty((4, 7))
         assert gather(*inputs, references) == 0
         np.testing.assert_array_equal(references, np.array(inputs[3:]))

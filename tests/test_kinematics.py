@@ -9,6 +9,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from seds_drake.diagrams.arm import make_arm_plant
 
 from seds_drake import kinematics
+from seds_drake.kernels import KERNELS
 from seds_drake.kinematics import TcpKinematics
 
 LENGTHS = np.array([0.3, 0.25, 0.1])
@@ -182,7 +183,7 @@ def test_uncompiled_kernel_source_matches_numpy_reference():
     kin = TcpKinematics(plant, frame)
     derivs = [np.array([0.3, -0.7, 1.1]), np.array([0.5, 0.2, -0.4]), np.ones(3), -np.ones(3)]
     J0 = kin.jacobian(derivs[0])
-    got = kinematics._serial_kernel_py(
+    got = KERNELS["kinematics.serial_derivatives"].python(
         J0, kin._chain_array, np.array(derivs[1:]), 3, kinematics._BINOM
     )
     for k, expected in enumerate(planar_closed_form(derivs)):

@@ -308,7 +308,7 @@ def test_quaternion_plot_draws_every_pair(decay_model, tmp_path):
 @pytest.mark.parametrize("frame", ["body", "world"])
 @pytest.mark.parametrize("with_target", [False, True])
 def test_single_point_kernel_matches_batched_path(decay_model, frame, with_target):
-    from seds_drake import quatds as module
+    from seds_drake.kernels import KERNELS
 
     _, _, model = decay_model
     qs = Q.random_unit_quaternions(40, 21)
@@ -319,7 +319,7 @@ def test_single_point_kernel_matches_batched_path(decay_model, frame, with_targe
     # the uncompiled kernel gives the same numbers too
     shift = Q.multiply(model.attractor_, Q.conjugate(goal)) if with_target else np.eye(4)[0]
     out = np.empty(3)
-    module._omega_point_py(
+    KERNELS["quatds.angular_velocity_point"].python(
         qs[0],
         shift,
         with_target,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from seds_drake import reference_mapping as rm
+from seds_drake.kernels import KERNELS
 from seds_drake.reference_mapping import (
     dls_pseudo_inverse,
     dls_pseudo_inverse_derivatives,
@@ -264,11 +265,11 @@ def test_kernel_rows_offset_and_uncompiled_source():
         ref = rm._map_numpy(
             list(J6[:, 3:]), list(x), list(null), 1e-4, "derivative" if derivative else "thesis"
         )
-        got = rm._map_kernel_py(
+        got = KERNELS["mapping.map_references"].python(
             J6, 3, x, null, True, 1e-4, derivative, rm._BINOM, np.ones(5), False
         )
         np.testing.assert_allclose(got, np.array(ref), rtol=0, atol=1e-12)
-    P = rm._pinv_kernel_py(J6, 3, 3, 4, 1e-4, rm._BINOM)
+    P = KERNELS["mapping.dls_inverse_derivatives"].python(J6, 3, 3, 4, 1e-4, rm._BINOM)
     np.testing.assert_allclose(
         P, np.array(rm._pinv_derivatives_numpy(list(J6[:, 3:]), 1e-4)), atol=1e-12
     )

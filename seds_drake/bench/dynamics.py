@@ -4,7 +4,8 @@ Times, in microseconds per call on the arm at random states (median of
 ``--repeats`` blocks of ``--calls`` calls each), for each quantity:
 
 - ``in njit``: the compiled kernel of :mod:`seds_drake.dynamics` called
-  from a compiled loop over the states (what other compiled code pays);
+  from a compiled loop over the states (what other compiled code pays;
+  :mod:`seds_drake.kernels.chain_timing`);
 - ``kernel``: the same kernel called from Python with the packed
   parameters (numba's argument unboxing and result boxing included);
 - ``method``: the public :class:`~seds_drake.dynamics.ChainDynamics` method
@@ -49,51 +50,15 @@ def _time(fn, calls: int, repeats: int) -> float:
 
 def _compiled_loops():
     """Compiled loops calling each kernel once per state; they return a checksum."""
-    import numba
+    from seds_drake.kernels import chain_timing as loops
 
-    from seds_drake import dynamics as dyn
-
-    gravity_kernel = dyn.gravity_kernel
-    mass_matrix_kernel = dyn.mass_matrix_kernel
-    bias_term_kernel = dyn.bias_term_kernel
-    inverse_dynamics_kernel = dyn.inverse_dynamics_kernel
-
-    @numba.njit
-    def gravity(params, dof, g, Q, V, A):
-        s = 0.0
-        for i in range(Q.shape[0]):
-            s += gravity_kernel(params, dof, g, Q[i])[0]
-        return s
-
-    @numba.njit
-    def mass_matrix(params, dof, g, Q, V, A):
-        s = 0.0
-        for i in range(Q.shape[0]):
-            s += mass_matrix_kernel(params, dof, Q[i])[0, 0]
-        return s
-
-    @numba.njit
-    def bias_term(params, dof, g, Q, V, A):
-        s = 0.0
-        for i in range(Q.shape[0]):
-            s += bias_term_kernel(params, dof, Q[i], V[i])[0]
-        return s
-
-    @numba.njit
-    def inverse_dynamics(params, dof, g, Q, V, A):
-        s = 0.0
-        for i in range(Q.shape[0]):
-            s += inverse_dynamics_kernel(params, dof, g, Q[i], V[i], A[i], False)[0]
-        return s
-
-    @numba.njit
-    def inverse_dynamics_gravity(params, dof, g, Q, V, A):
-        s = 0.0
-        for i in range(Q.shape[0]):
-            s += inverse_dynamics_kernel(params, dof, g, Q[i], V[i], A[i], True)[0]
-        return s
-
-    return (gravity, mass_matrix, bias_term, inverse_dynamics, inverse_dynamics_gravity)
+    return (
+        loops.gravity_loop,
+        loops.mass_matrix_loop,
+        loops.bias_term_loop,
+        loops.inverse_dynamics_loop,
+        loops.inverse_dynamics_gravity_loop,
+    )
 
 
 def _time_loop(loop, args, calls: int, repeats: int) -> float:

@@ -99,11 +99,11 @@ def _diagram_costs(model, points: np.ndarray, calls: int, repeats: int) -> dict[
 
 
 def run(args: argparse.Namespace) -> dict:
-    from seds_drake import seds as seds_module
+    from seds_drake.kernels import COMPILED
 
     rng = np.random.default_rng(args.seed)
     d = args.dim
-    compiled = seds_module._kernel_single is not None
+    compiled = COMPILED
     points = rng.uniform(-1.0, 1.0, size=(1000, d))
     X = rng.uniform(-1.0, 1.0, size=(args.batch_size, d))
     rows = []

@@ -1,0 +1,412 @@
+"""The ESP terms and law (2.3)-(2.9) as compiled loops over the chain, spring and linalg kernels.
+
+The ``"compiled"`` backend of :class:`seds_drake.esp.ElasticArmModel` and
+:class:`seds_drake.esp.EspLaw`: the same formulas as the ``"plant"`` backend
+(:mod:`seds_drake.esp`, whose docstring derives them) with the operations in
+the same order, so that the two agree to round-off, on the rigid-body
+kernels of :mod:`seds_drake.kernels.chain` for a serial chain of revolute
+joints.  The plant backend is their reference.
+
+- :func:`acceleration_and_jerk`: q'' and q''' of the model (tau_ext = 0);
+- :func:`terms`: q'', q''', n (2.4), n', n'' and psi;
+- :func:`law`: all EspTerms fields, the motor torque u (2.8)-(2.9) among them;
+- :func:`gather_references`: the EspController's inputs, copied and checked
+  for finiteness in one call.
+
+The kernels write their results into the rows of one output block of shape
+(ROWS, n), FIELDS in their order (the fields of
+:class:`seds_drake.esp.EspTerms`) followed by kappa(theta - q) and
+kappa'(theta - q), and return a status code (OK, or which mass matrix was
+not positive definite).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from seds_drake.kernels import cache_keyed_on, chain, jit, linalg, springs
+from seds_drake.kernels.chain import crba, joint_rotations, rnea
+from seds_drake.kernels.linalg import cholesky, cholesky_solve, modal_damping
+from seds_drake.kernels.springs import spring_deflection, spring_terms, spring_torque
+
+__all__ = [
+    "FIELDS",
+    "ROWS",
+    "acceleration_and_jerk",
+    "gather_references",
+    "law",
+    "terms",
+]
+
+# Rows of the kernels' output block, shape (ROWS, n): the EspTerms fields in
+# their order, then psi's stiffness kappa(theta - q) and slope kappa'(theta - q).
+FIELDS = (
+    "q_ddot",
+    "q_dddot",
+    "n",
+    "n_dot",
+    "n_ddot",
+    "q_tilde",
+    "q_tilde_dot",
+    "q_tilde_ddot",
+    "eta",
+    "eta_dot",
+    "A",
+    "A_dot",
+    "a",
+    "a_dot",
+    "spring_torque",
+    "u",
+)
+Q_DDOT, Q_DDDOT, N, N_DOT, N_DDOT = 0, 1, 2, 3, 4
+QT, QT_DOT, QT_DDOT, ETA, ETA_DOT = 5, 6, 7, 8, 9
+A, A_DOT, SA, SA_DOT, PSI, U = 10, 11, 12, 13, 14, 15
+KAPPA, SLOPE = 16, 17
+ROWS = 18
+
+# Status codes of the kernels: the mass matrix was not positive definite at
+# the centre state, or at the stencil state S(+h) or S(-h).
+OK, NOT_PD_CENTER, NOT_PD_PLUS, NOT_PD_MINUS = 0, 1, 2, 3
+
+
+@jit
+def damp(modal, matrix, diagonal, x, out):
+    """D x into ``out``: ``matrix @ x`` for the modal D, else ``diagonal * x``."""
+    n = x.shape[0]
+    if modal:
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += matrix[i, j] * x[j]
+            out[i] = acc
+    else:
+        for i in range(n):
+            out[i] = diagonal[i] * x[i]
+
+
+@jit
+def gravity_at(params, dof, gravity, R):
+    """g(q) at the q of the joint rotations R, shape (n,)."""
+    zeros = np.zeros(R.shape[0])
+    return rnea(params, dof, gravity, R, zeros, zeros, True)
+
+
+@jit
+def coriolis_product(params, dof, gravity, R, v, w, w_dot):
+    """M(q) w' + C(q, v) w by polarization (:mod:`seds_drake.esp`) at the q of R, shape (n,)."""
+    n = v.shape[0]
+    vp = np.empty(n)
+    vm = np.empty(n)
+    ap = np.empty(n)
+    am = np.empty(n)
+    for i in range(n):
+        vp[i] = v[i] + w[i]
+        vm[i] = v[i] - w[i]
+        ap[i] = 2.0 * w_dot[i]
+        am[i] = -2.0 * w_dot[i]
+    plus = rnea(params, dof, gravity, R, vp, ap, False)
+    minus = rnea(params, dof, gravity, R, vm, am, False)
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = 0.25 * (plus[i] - minus[i])
+    return out
+
+
+@jit
+def center(params, dof, gravity, R, v, psi, upper, q_ddot):
+    """q'' = M^-1 (psi - C q' - g) at the q of R into ``q_ddot``, U into ``upper``.
+
+    Returns (False if M is not positive definite, g).
+    """
+    n = v.shape[0]
+    g = gravity_at(params, dof, gravity, R)
+    m = crba(params, dof, R, n)
+    c = rnea(params, dof, gravity, R, v, np.zeros(n), False)
+    if not cholesky(m, upper):
+        return False, g
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = psi[i] - c[i] - g[i]
+    cholesky_solve(upper, rhs, q_ddot)
+    return True, g
+
+
+@jit
+def stencil_state(q, v, q_ddot, sh, h):
+    """S(s h): q + s h q' + h^2/2 q'' and q' + s h q'' (``sh`` = s h)."""
+    n = q.shape[0]
+    q_s = np.empty(n)
+    v_s = np.empty(n)
+    for i in range(n):
+        v_s[i] = v[i] + sh * q_ddot[i]
+        q_s[i] = q[i] + sh * v[i] + 0.5 * h * h * q_ddot[i]
+    return q_s, v_s
+
+
+@jit
+def acceleration_and_jerk(params, dof, gravity, k0, a, linear, h, q, v, theta, theta_dot, out):
+    """q'' and q''' of :meth:`ElasticArmModel.link_acceleration_and_jerk` into ``out``.
+
+    ``k0, a, linear`` from :meth:`JointSprings.packed`.
+    Returns a status code (OK or which mass matrix was not positive definite).
+    """
+    n = q.shape[0]
+    psi = np.empty(n)
+    kappa = np.empty(n)
+    for i in range(n):
+        phi = theta[i] - q[i]
+        psi[i] = spring_torque(k0[i], a[i], linear[i], phi)
+        kappa[i] = spring_terms(k0[i], a[i], linear[i], phi)[1]
+    upper = np.empty((n, n))
+    q_ddot = out[Q_DDOT]
+    ok, _ = center(params, dof, gravity, joint_rotations(params, dof, q), v, psi, upper, q_ddot)
+    if not ok:
+        return NOT_PD_CENTER
+    dyn = np.empty((2, n))
+    for side in range(2):
+        sh = h if side == 0 else -h
+        q_s, v_s = stencil_state(q, v, q_ddot, sh, h)
+        rotations = joint_rotations(params, dof, q_s)
+        g_s = gravity_at(params, dof, gravity, rotations)
+        tau = rnea(params, dof, gravity, rotations, v_s, q_ddot, False)
+        for i in range(n):
+            dyn[side, i] = tau[i] + g_s[i]
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = kappa[i] * (theta_dot[i] - v[i]) - (dyn[0, i] - dyn[1, i]) / (2.0 * h)
+    cholesky_solve(upper, rhs, out[Q_DDDOT])
+    return OK
+
+
+@jit
+def terms(
+    params,
+    dof,
+    gravity,
+    k0,
+    a,
+    linear,
+    modal,
+    damping,
+    twice_ratio,
+    h,
+    q,
+    v,
+    theta,
+    theta_dot,
+    refs,
+    out,
+):
+    """q'', q''', n, n', n'', psi, kappa, kappa' into their rows of ``out`` (ROWS, n).
+
+    ``ElasticArmModel.terms``.  ``k0, a, linear`` from
+    :meth:`JointSprings.packed`; ``modal``: D(q) = ModalDamping with
+    ``damping`` = K^1/2 and ``twice_ratio`` = 2 zeta; else ``damping`` is
+    the constant diagonal.  Returns a status code.
+    """
+    n = q.shape[0]
+    psi = out[PSI]
+    kappa = out[KAPPA]
+    slope = out[SLOPE]
+    for i in range(n):
+        psi[i], kappa[i], slope[i] = spring_terms(k0[i], a[i], linear[i], theta[i] - q[i])
+    qd1, qd2, qd3, qd4 = refs[0], refs[1], refs[2], refs[3]
+    upper = np.empty((n, n))
+    q_ddot = out[Q_DDOT]
+    rotations = joint_rotations(params, dof, q)
+    ok, g = center(params, dof, gravity, rotations, v, psi, upper, q_ddot)
+    if not ok:
+        return NOT_PD_CENTER
+    d_center = upper
+    basis = upper
+    if modal:
+        d_center, basis = modal_damping(upper, damping, twice_ratio, np.eye(n))
+    error = np.empty(n)
+    damped = np.empty(n)
+    for i in range(n):
+        error[i] = v[i] - qd1[i]
+    damp(modal, d_center, damping, error, damped)
+    coriolis = coriolis_product(params, dof, gravity, rotations, v, qd1, qd2)
+    n0 = out[N]
+    for i in range(n):
+        n0[i] = g[i] - damped[i] + coriolis[i]
+    # Reference derivatives at t +- h by Taylor expansion up to the snap.
+    c3 = h**3 / 6.0
+    c2 = 0.5 * h * h
+    dyn = np.empty((2, n))
+    n_s = np.empty((2, n))
+    qd1_s = np.empty(n)
+    qd2_s = np.empty(n)
+    upper_s = np.empty((n, n))
+    for side in range(2):
+        s = 1.0 if side == 0 else -1.0
+        for i in range(n):
+            qd1_s[i] = (qd1[i] + c2 * qd3[i]) + s * (h * qd2[i] + c3 * qd4[i])
+            qd2_s[i] = (qd2[i] + c2 * qd4[i]) + s * (h * qd3[i])
+        q_s, v_s = stencil_state(q, v, q_ddot, s * h, h)
+        rotations_s = joint_rotations(params, dof, q_s)
+        g_s = gravity_at(params, dof, gravity, rotations_s)
+        tau = rnea(params, dof, gravity, rotations_s, v_s, q_ddot, False)
+        for i in range(n):
+            dyn[side, i] = tau[i] + g_s[i]
+            error[i] = v_s[i] - qd1_s[i]
+        d_side = upper_s
+        if modal:
+            if not cholesky(crba(params, dof, rotations_s, n), upper_s):
+                return NOT_PD_PLUS if side == 0 else NOT_PD_MINUS
+            # The centre's eigenvectors start the eigensolver (1e-5 s away, nearly exact).
+            d_side = modal_damping(upper_s, damping, twice_ratio, basis)[0]
+        damp(modal, d_side, damping, error, damped)
+        coriolis = coriolis_product(params, dof, gravity, rotations_s, v_s, qd1_s, qd2_s)
+        for i in range(n):
+            n_s[side, i] = g_s[i] - damped[i] + coriolis[i]
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = kappa[i] * (theta_dot[i] - v[i]) - (dyn[0, i] - dyn[1, i]) / (2.0 * h)
+    q_dddot = out[Q_DDDOT]
+    cholesky_solve(upper, rhs, q_dddot)
+    # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
+    damp(modal, d_center, damping, q_dddot, damped)
+    coriolis = coriolis_product(params, dof, gravity, rotations, q_dddot, qd1, np.zeros(n))
+    for i in range(n):
+        out[N_DOT, i] = (n_s[0, i] - n_s[1, i]) / (2.0 * h)
+        correction = -damped[i] + coriolis[i]
+        out[N_DDOT, i] = (n_s[0, i] - 2.0 * n0[i] + n_s[1, i]) / (h * h) + correction
+    return OK
+
+
+@jit
+def law(
+    params,
+    dof,
+    gravity,
+    k0,
+    a,
+    linear,
+    modal,
+    damping,
+    twice_ratio,
+    h,
+    motor_inertia,
+    kp,
+    kd,
+    tracking,
+    q,
+    v,
+    theta,
+    theta_dot,
+    q_d,
+    refs,
+    out,
+):
+    """All EspTerms fields into their rows of ``out`` (ROWS, n): :meth:`EspLaw.evaluate`.
+
+    ``motor_inertia, kp, kd``: the diagonals of B, K_P, K_D; ``q_d`` is read
+    in tracking mode only.
+    Returns a status code.
+    """
+    status = terms(
+        params,
+        dof,
+        gravity,
+        k0,
+        a,
+        linear,
+        modal,
+        damping,
+        twice_ratio,
+        h,
+        q,
+        v,
+        theta,
+        theta_dot,
+        refs,
+        out,
+    )
+    if status != OK:
+        return status
+    n = q.shape[0]
+    for i in range(n):
+        q_tilde = q[i] - q_d[i] if tracking else 0.0
+        psi = out[PSI, i]
+        kappa1 = out[KAPPA, i]
+        kappa1_dot = out[SLOPE, i] * (theta_dot[i] - v[i])
+        psi2 = psi - out[N, i]  # psi(eta - q~), (2.3)
+        phi2 = spring_deflection(k0[i], a[i], linear[i], psi2)  # eta - q~
+        eta = q_tilde + phi2
+        _, kappa2, slope2 = spring_terms(k0[i], a[i], linear[i], phi2)
+        qt_dot = v[i] - refs[0, i]
+        qt_ddot = out[Q_DDOT, i] - refs[1, i]
+        big_a = kappa2 / kappa1
+        r = out[N_DOT, i] - kappa2 * qt_dot
+        small_a = v[i] + r / kappa1
+        eta_dot = (theta_dot[i] - small_a) / big_a
+        kappa2_dot = slope2 * (eta_dot - qt_dot)
+        big_a_dot = (kappa2_dot * kappa1 - kappa2 * kappa1_dot) / kappa1**2
+        r_dot = out[N_DDOT, i] - kappa2_dot * qt_dot - kappa2 * qt_ddot
+        small_a_dot = out[Q_DDOT, i] + r_dot / kappa1 - r * kappa1_dot / kappa1**2
+        out[QT, i] = q_tilde
+        out[QT_DOT, i] = qt_dot
+        out[QT_DDOT, i] = qt_ddot
+        out[ETA, i] = eta
+        out[ETA_DOT, i] = eta_dot
+        out[A, i] = big_a
+        out[A_DOT, i] = big_a_dot
+        out[SA, i] = small_a
+        out[SA_DOT, i] = small_a_dot
+        out[U, i] = (
+            motor_inertia[i] * small_a_dot + psi - (psi2 + kd[i] * eta_dot + kp[i] * eta) / big_a
+        )
+    return OK
+
+
+# Bits of gather_references's result: a non-finite entry on the reference of order k
+# (bit k - 1, k = 1..4), on link_state, motor_state or the position reference.
+BAD_REFERENCES = 0b1111
+BAD_LINK = 1 << 4
+BAD_MOTOR = 1 << 5
+BAD_POSITION = 1 << 6
+
+
+@jit
+def gather_references(x, m, q_d, r1, r2, r3, r4, references):
+    """Copies q_d', q_d'', q_d''', q_d'''' into the rows of ``references`` (4, n).
+
+    Returns the bits of the inputs with a non-finite entry (BAD_*).
+    """
+    n = references.shape[1]
+    for i in range(n):
+        references[0, i] = r1[i]
+        references[1, i] = r2[i]
+        references[2, i] = r3[i]
+        references[3, i] = r4[i]
+    bad = 0
+    for k in range(4):
+        for i in range(n):
+            if not math.isfinite(references[k, i]):
+                bad |= 1 << k
+                break
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            bad |= BAD_LINK
+            break
+    for i in range(m.shape[0]):
+        if not math.isfinite(m[i]):
+            bad |= BAD_MOTOR
+            break
+    for i in range(q_d.shape[0]):
+        if not math.isfinite(q_d[i]):
+            bad |= BAD_POSITION
+            break
+    return bad
+
+
+# These kernels hold the machine code of the chain, spring and linalg kernels they call.
+cache_keyed_on(
+    (gravity_at, coriolis_product, center, acceleration_and_jerk, terms, law),
+    chain,
+    linalg,
+    springs,
+)
