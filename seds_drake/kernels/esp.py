@@ -403,10 +403,7 @@ def gather_references(x, m, q_d, r1, r2, r3, r4, references):
     return bad
 
 
-# These kernels hold the machine code of the chain, spring and linalg kernels they call.
-cache_keyed_on(
-    (gravity_at, coriolis_product, center, acceleration_and_jerk, terms, law),
-    chain,
-    linalg,
-    springs,
-)
+# The cache of these kernels holds the machine code of the kernels they call in other files.
+cache_keyed_on((gravity_at, coriolis_product), chain)
+cache_keyed_on((center,), chain, linalg)
+cache_keyed_on((acceleration_and_jerk, terms, law), chain, linalg, springs)

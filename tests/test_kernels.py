@@ -1,0 +1,804 @@
+"""Every compiled kernel of seds_drake.kernels against an independent reference.
+
+The registry (:func:`seds_drake.kernels.all_kernels`) lists every kernel;
+each has one case below that runs the compiled kernel on sample inputs and
+compares it with an implementation that does not share its code: the
+chain's numpy references (6x6 spatial algebra), numpy and LAPACK for the
+small linear algebra, the JointSprings / MotorFriction numpy formulas,
+``TcpKinematics._serial_numpy``, ``reference_mapping._map_numpy``,
+``SEDS._derivs_batch``, QuatDS's batched numpy path, and the ESP plant
+backend (pydrake calls).  The tolerances are round-off levels (the ESP
+ones are those of test_esp_compiled.py), which a wrong formula, index or
+sign would exceed by orders of magnitude.  Also: a kernel without a case
+fails, and the numba cache of a kernel that inlines kernels of other files
+is keyed on those files.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from functools import cached_property
+from types import ModuleType
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from seds_drake.diagrams.arm import make_arm_plant
+
+from seds_drake import constants, kernels, kinematics
+from seds_drake import quaternion as Q
+from seds_drake import reference_mapping as rm
+from seds_drake.dynamics import ChainDynamics
+from seds_drake.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
+from seds_drake.esp.damping import damping_arguments
+from seds_drake.esp.plant_backend import PlantBackend
+from seds_drake.kernels import Kernel
+from seds_drake.kernels import esp as esp_kernels
+from seds_drake.kernels.chain import (
+    PARAM_COLUMNS,
+    bias_term_numpy,
+    gravity_numpy,
+    inverse_dynamics_numpy,
+    mass_matrix_numpy,
+)
+from seds_drake.kinematics import TcpKinematics
+from seds_drake.quatds import QuatDS
+from seds_drake.seds import random_stable_seds
+from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
+
+KERNELS = kernels.all_kernels()
+
+compiled_only = pytest.mark.skipif(not kernels.COMPILED, reason="numba is not installed")
+
+#: Largest |compiled - plant backend| / max|plant backend| per ESP quantity (test_esp_compiled).
+ESP_TOLERANCES = {
+    "q_ddot": 1e-12,
+    "q_dddot": 1e-9,
+    "n": 1e-12,
+    "n_dot": 1e-9,
+    "n_ddot": 1e-5,
+    "q_tilde": 1e-12,
+    "q_tilde_dot": 1e-12,
+    "q_tilde_ddot": 1e-12,
+    "eta": 1e-12,
+    "eta_dot": 1e-9,
+    "A": 1e-12,
+    "A_dot": 1e-9,
+    "a": 1e-9,
+    "a_dot": 1e-5,
+    "spring_torque": 1e-12,
+    "u": 2e-6,
+}
+
+
+def rel(actual, expected) -> float:
+    """max |actual - expected| relative to max |expected| (absolute where that is 0)."""
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    scale = np.abs(expected).max()
+    difference = np.abs(actual - expected).max()
+    return difference / scale if scale > 0.0 else difference
+
+
+def skew(x: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+class Samples:
+    """Sample inputs shared by the cases, built on first use."""
+
+    @cached_property
+    def arm(self):
+        return make_arm_plant(7)[0]
+
+    @cached_property
+    def packed(self):
+        return ChainDynamics(self.arm.plant).packed()
+
+    @cached_property
+    def n(self) -> int:
+        return self.arm.plant.num_velocities()
+
+    def states(self, count: int = 4, seed: int = 0):
+        """Link states (q, v, vdot) of the arm within its joint limits."""
+        plant = self.arm.plant
+        rng = np.random.default_rng(seed)
+        low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        return [
+            (rng.uniform(low, high), rng.normal(0.0, 1.5, self.n), rng.normal(0.0, 2.0, self.n))
+            for _ in range(count)
+        ]
+
+    @cached_property
+    def springs(self) -> JointSprings:
+        """Progressive springs on the even joints, linear springs on the odd ones."""
+        springs = default_joint_springs(self.n)
+        progression = np.where(np.arange(self.n) % 2 == 0, springs.progression, 0.0)
+        return JointSprings(springs.stiffness, progression)
+
+    def esp_states(self, count: int = 3):
+        """Link and motor state, position reference and q_d' ... q_d'''' (test_esp_compiled)."""
+        out = []
+        for seed in range(count):
+            rng = np.random.default_rng(seed)
+            q = rng.uniform(-1.0, 1.0, self.n) + np.deg2rad([0, 30, 0, 60, 0, 0, 0])
+            v = rng.uniform(-1.5, 1.5, self.n)
+            theta = q + rng.uniform(-0.1, 0.1, self.n)
+            theta_dot = v + rng.uniform(-1.5, 1.5, self.n)
+            q_d = q + rng.uniform(-0.05, 0.05, self.n)
+            refs = rng.uniform(-1.0, 1.0, (4, self.n)) * np.array([[1.0], [3.0], [10.0], [30.0]])
+            out.append((q, v, theta, theta_dot, q_d, refs))
+        return out
+
+    @cached_property
+    def dampings(self):
+        """A constant diagonal D and the modal D(q) (the kernels' damping arguments too)."""
+        modal = ModalDamping.for_springs(self.springs, constants.ESP_LINK_DAMPING_RATIO)
+        return (constants.ESP_LINK_DAMPING_NMS_PER_RAD[: self.n], modal)
+
+    @cached_property
+    def plant_backend(self) -> PlantBackend:
+        return PlantBackend(self.arm.plant, self.springs, DEFAULT_STEP_S)
+
+    @cached_property
+    def quatds(self) -> QuatDS:
+        """QuatDS fitted to geodesics decaying into an attractor (test_quatds's system)."""
+        rng = np.random.default_rng(0)
+        att = Q.random_unit_quaternions(1, rng)[0]
+        t = np.arange(0, 12.0, 0.01)
+        demos = []
+        for _ in range(4):
+            axis = rng.normal(size=3)
+            rv = np.exp(-t)[:, None] * rng.uniform(0.6, 2.5) * axis / np.linalg.norm(axis)
+            demos.append((t, Q.multiply(att, Q.from_rotation_vector(rv))))
+        return QuatDS(n_components=3).fit(demos)
+
+
+@pytest.fixture(scope="module")
+def samples() -> Samples:
+    return Samples()
+
+
+CASES: dict[str, Callable[[Kernel, Samples], None]] = {}
+
+
+def case(*names: str):
+    """Register the decorated function as the case of the kernels ``names``."""
+
+    def register(function):
+        for name in names:
+            assert name not in CASES, name
+            CASES[name] = function
+        return function
+
+    return register
+
+
+# ------------------------------------------------------------------------------------ linalg
+
+
+def spd_matrices(count: int = 3):
+    rng = np.random.default_rng(4)
+    for n in (1, 3, 7)[:count]:
+        factor = rng.normal(size=(n, n))
+        yield factor @ factor.T + 0.1 * np.eye(n)
+
+
+@case("linalg.all_finite")
+def _(kernel, samples):
+    x = np.random.default_rng(1).normal(size=9)
+    assert kernel.compiled(x)
+    for bad in (np.nan, np.inf, -np.inf):
+        for index in (0, 4, 8):
+            y = x.copy()
+            y[index] = bad
+            assert not kernel.compiled(y)
+
+
+@case("linalg.cholesky")
+def _(kernel, samples):
+    for m in spd_matrices():
+        upper = np.full(m.shape, np.nan)
+        assert kernel.compiled(m, upper)
+        np.testing.assert_allclose(upper, np.linalg.cholesky(m).T, rtol=1e-12, atol=1e-14)
+        assert not kernel.compiled(-m, upper)
+        not_finite = m.copy()
+        not_finite[0, 0] = np.nan
+        assert not kernel.compiled(not_finite, upper)
+
+
+@case("linalg.cholesky_solve")
+def _(kernel, samples):
+    b = np.random.default_rng(2).normal(size=7)
+    for m in spd_matrices():
+        n = m.shape[0]
+        x = np.empty(n)
+        kernel.compiled(np.linalg.cholesky(m).T.copy(), b[:n], x)
+        np.testing.assert_allclose(x, np.linalg.solve(m, b[:n]), rtol=1e-10, atol=1e-12)
+
+
+@case("linalg.modal_inner")
+def _(kernel, samples):
+    for m in spd_matrices():
+        upper = np.linalg.cholesky(m).T.copy()
+        sqrt_k = np.linspace(1.0, 3.0, m.shape[0])
+        factor = sqrt_k[:, None] * np.linalg.inv(upper)
+        expected = factor.T @ factor
+        assert rel(kernel.compiled(upper, sqrt_k), expected) < 1e-12
+
+
+@case("linalg.modal_from_eigen")
+def _(kernel, samples):
+    rng = np.random.default_rng(3)
+    for m in spd_matrices():
+        n = m.shape[0]
+        upper = np.linalg.cholesky(m).T.copy()
+        values = np.r_[-1e-3, rng.uniform(0.1, 2.0, n - 1)][:n]  # a negative one is clipped
+        vectors = np.linalg.qr(rng.normal(size=(n, n)))[0]
+        root = (vectors * np.sqrt(np.maximum(values, 0.0))) @ vectors.T
+        expected = 1.4 * upper.T @ root @ upper
+        assert rel(kernel.compiled(upper, values, vectors, 1.4), expected) < 1e-12
+
+
+@case("linalg.jacobi_eigen")
+def _(kernel, samples):
+    rng = np.random.default_rng(4)
+    for m in spd_matrices():
+        n = m.shape[0]
+        values, vectors = kernel.compiled(m, np.eye(n))
+        np.testing.assert_allclose(np.sort(values), np.linalg.eigvalsh(m), rtol=1e-12)
+        np.testing.assert_allclose(vectors.T @ vectors, np.eye(n), atol=1e-14)
+        np.testing.assert_allclose((vectors * values) @ vectors.T, m, rtol=0, atol=1e-13 * n)
+        nearby = m + 1e-6 * np.diag(rng.uniform(size=n))
+        warm_values, warm_vectors = kernel.compiled(nearby, vectors)
+        np.testing.assert_allclose(np.sort(warm_values), np.linalg.eigvalsh(nearby), rtol=1e-12)
+        np.testing.assert_allclose(
+            (warm_vectors * warm_values) @ warm_vectors.T, nearby, rtol=0, atol=1e-13 * n
+        )
+
+
+@case("linalg.modal_damping")
+def _(kernel, samples):
+    damping = samples.dampings[1]
+    chain = ChainDynamics(samples.arm.plant)
+    for q, _, _ in samples.states(3):
+        upper = np.linalg.cholesky(chain.mass_matrix(q)).T.copy()
+        d, vectors = kernel.compiled(upper, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7))
+        assert rel(d, damping.matrix_from_cholesky(upper)) < 1e-12
+        np.testing.assert_allclose(vectors.T @ vectors, np.eye(7), atol=1e-13)
+
+
+# ------------------------------------------------------------------------------------- chain
+
+
+def numpy_rotations(params, dof, q) -> np.ndarray:
+    """R_PM = R_PF exp(q [axis]x) of every joint, by the matrix exponential."""
+    return np.array(
+        [
+            params[i, PARAM_COLUMNS["R_PF"]].reshape(3, 3)
+            @ expm(q[dof[i]] * skew(params[i, PARAM_COLUMNS["axis"]]))
+            for i in range(params.shape[0])
+        ]
+    )
+
+
+@case("chain.joint_rotations")
+def _(kernel, samples):
+    params, dof, _ = samples.packed
+    for q, _, _ in samples.states():
+        expected = numpy_rotations(params, dof, q)
+        np.testing.assert_allclose(kernel.compiled(params, dof, q), expected, rtol=0, atol=1e-14)
+
+
+@case("chain.rnea")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, v, vdot in samples.states():
+        R = numpy_rotations(params, dof, q)
+        for flag in (False, True):
+            expected = inverse_dynamics_numpy(params, dof, gravity, q, v, vdot, flag)
+            assert rel(kernel.compiled(params, dof, gravity, R, v, vdot, flag), expected) < 1e-12
+
+
+@case("chain.crba")
+def _(kernel, samples):
+    params, dof, _ = samples.packed
+    for q, _, _ in samples.states():
+        R = numpy_rotations(params, dof, q)
+        expected = mass_matrix_numpy(params, dof, q)
+        assert rel(kernel.compiled(params, dof, R, q.shape[0]), expected) < 1e-12
+
+
+@case("chain.inverse_dynamics", "chain.checked_inverse_dynamics")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, v, vdot in samples.states():
+        for flag in (False, True):
+            expected = inverse_dynamics_numpy(params, dof, gravity, q, v, vdot, flag)
+            assert rel(kernel.compiled(params, dof, gravity, q, v, vdot, flag), expected) < 1e-12
+    if kernel.name.startswith("chain.checked"):
+        for index, name in enumerate(("q", "v", "vdot")):
+            args = [q.copy(), v.copy(), vdot.copy()]
+            args[index][1] = np.nan
+            with pytest.raises(ValueError, match=f"^{name} contains NaN or inf"):
+                kernel.compiled(params, dof, gravity, *args, True)
+
+
+@case("chain.mass_matrix", "chain.checked_mass_matrix")
+def _(kernel, samples):
+    params, dof, _ = samples.packed
+    for q, _, _ in samples.states():
+        assert rel(kernel.compiled(params, dof, q), mass_matrix_numpy(params, dof, q)) < 1e-12
+    if kernel.name.startswith("chain.checked"):
+        with pytest.raises(ValueError, match="^q contains NaN or inf"):
+            kernel.compiled(params, dof, np.full(q.shape, np.inf))
+
+
+@case("chain.bias_term", "chain.checked_bias_term")
+def _(kernel, samples):
+    params, dof, _ = samples.packed
+    for q, v, _ in samples.states():
+        assert rel(kernel.compiled(params, dof, q, v), bias_term_numpy(params, dof, q, v)) < 1e-12
+    if kernel.name.startswith("chain.checked"):
+        with pytest.raises(ValueError, match="^v contains NaN or inf"):
+            kernel.compiled(params, dof, q, np.full(v.shape, np.nan))
+
+
+@case("chain.gravity_term", "chain.checked_gravity_term")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, _, _ in samples.states():
+        expected = gravity_numpy(params, dof, gravity, q)
+        assert rel(kernel.compiled(params, dof, gravity, q), expected) < 1e-12
+    if kernel.name.startswith("chain.checked"):
+        with pytest.raises(ValueError, match="^q contains NaN or inf"):
+            kernel.compiled(params, dof, gravity, np.full(q.shape, np.nan))
+
+
+# ------------------------------------------------------------------------------ chain_timing
+
+_LOOP_REFERENCES = {
+    "chain_timing.gravity_loop": lambda p, d, g, q, v, a: gravity_numpy(p, d, g, q)[0],
+    "chain_timing.mass_matrix_loop": lambda p, d, g, q, v, a: mass_matrix_numpy(p, d, q)[0, 0],
+    "chain_timing.bias_term_loop": lambda p, d, g, q, v, a: bias_term_numpy(p, d, q, v)[0],
+    "chain_timing.inverse_dynamics_loop": lambda p, d, g, q, v, a: inverse_dynamics_numpy(
+        p, d, g, q, v, a, False
+    )[0],
+    "chain_timing.inverse_dynamics_gravity_loop": lambda p, d, g, q, v, a: inverse_dynamics_numpy(
+        p, d, g, q, v, a, True
+    )[0],
+}
+
+
+@case(*_LOOP_REFERENCES)
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    states = samples.states(6)
+    Qs, Vs, As = (np.array(column) for column in zip(*states, strict=True))
+    reference = _LOOP_REFERENCES[kernel.name]
+    terms = [reference(params, dof, gravity, *state) for state in states]
+    got = kernel.compiled(params, dof, gravity, Qs, Vs, As)
+    assert abs(got - sum(terms)) <= 1e-12 * sum(abs(t) for t in terms)
+
+
+# ----------------------------------------------------------------------------------- springs
+
+
+@case("springs.spring_torque", "springs.spring_terms", "springs.spring_deflection")
+def _(kernel, samples):
+    springs = samples.springs
+    k0, a, linear = springs.packed()
+    rng = np.random.default_rng(6)
+    for _ in range(4):
+        phi = rng.uniform(-0.3, 0.3, springs.n)
+        if kernel.name == "springs.spring_torque":
+            x, expected = phi, springs.torque(phi)
+        elif kernel.name == "springs.spring_terms":
+            x, expected = phi, np.array(springs.evaluate(phi)).T
+            np.testing.assert_allclose(expected[:, 2], springs.stiffness_slope(phi), rtol=1e-14)
+        else:
+            x = springs.torque(phi)
+            expected = springs.deflection(x)
+        got = np.array([kernel.compiled(k0[i], a[i], linear[i], x[i]) for i in range(springs.n)])
+        np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-15)
+
+
+@case("springs.joint_spring_torques")
+def _(kernel, samples):
+    springs = samples.springs
+    rng = np.random.default_rng(7)
+    state, link = rng.uniform(-0.5, 0.5, 14), rng.uniform(-0.5, 0.5, 14)
+    out = np.empty(7)
+    assert kernel.compiled(*springs.packed(), state, link, out)
+    np.testing.assert_allclose(out, springs.torque(state[:7] - link[:7]), rtol=1e-13, atol=1e-13)
+    before = out.copy()
+    link[9] = np.nan  # a velocity: all of link_state is checked
+    assert not kernel.compiled(*springs.packed(), state, link, out)
+    np.testing.assert_array_equal(out, before)
+
+
+@case("springs.motor_derivatives")
+def _(kernel, samples):
+    rng = np.random.default_rng(8)
+    state, u, psi = rng.uniform(-0.5, 0.5, 14), rng.uniform(-20, 20, 7), rng.uniform(-20, 20, 7)
+    inertia = constants.MOTOR_INERTIA_KGM2
+    friction = MotorFriction(
+        constants.MOTOR_VISCOUS_FRICTION_NMS_PER_RAD, np.linspace(0.1, 0.7, 7), smoothing=0.05
+    )
+    for with_friction in (False, True):
+        out = np.empty(14)
+        kernel.compiled(
+            state,
+            u,
+            psi,
+            inertia,
+            with_friction,
+            friction.viscous,
+            friction.coulomb,
+            friction.smoothing,
+            out,
+        )
+        torque = u - psi - (friction.torque(state[7:]) if with_friction else 0.0)
+        np.testing.assert_allclose(out, np.r_[state[7:], torque / inertia], rtol=1e-14, atol=1e-12)
+
+
+# -------------------------------------------------------------------------------- kinematics
+
+
+@case("kinematics.serial_derivatives")
+def _(kernel, samples):
+    kin = TcpKinematics(samples.arm.plant, samples.arm.tcp_frame)
+    rng = np.random.default_rng(4)
+    for K in range(4):
+        q, *rates = rng.uniform(-2.0, 2.0, (4, samples.n))
+        J0 = kin.jacobian(q)
+        packed_rates = np.array(rates[:K]) if K else np.zeros((1, samples.n))
+        got = kernel.compiled(J0, kin._chain_array, packed_rates, K, kinematics._BINOM)
+        expected = kin._serial_numpy(q, rates[:K])
+        assert got.shape == (K + 1, 6, samples.n)
+        for k in range(K + 1):
+            np.testing.assert_allclose(got[k], expected[k], rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------------- mapping
+
+
+def jacobian_stack(n: int = 7):
+    """``[J, J', J'', J''']`` of a 6 x n spatial Jacobian, random; the task rows are 3..5."""
+    rng = np.random.default_rng(9)
+    return rng.standard_normal((4, 6, n)), rng.standard_normal((4, 3)), rng.standard_normal((4, n))
+
+
+@case("mapping.dls_inverse_derivatives")
+def _(kernel, samples):
+    J, _, _ = jacobian_stack()
+    for order in range(1, 5):
+        for epsilon in (1e-4, 1e-10):
+            got = kernel.compiled(J, 3, 3, order, epsilon, rm._BINOM)
+            expected = rm._pinv_derivatives_numpy(list(J[:order, 3:]), epsilon)
+            scale = max(1.0, max(np.abs(e).max() for e in expected))
+            np.testing.assert_allclose(got, np.array(expected), rtol=0, atol=1e-12 * scale)
+
+
+@case("mapping.map_references")
+def _(kernel, samples):
+    J, x, null = jacobian_stack()
+    weights = np.linspace(0.05, 1.0, 7)
+    for order in range(1, 5):
+        for form in rm.FORMS:
+            for with_null in (False, True):
+                for weighted in (False, True):
+                    got = kernel.compiled(
+                        J[:order],
+                        3,
+                        x[:order],
+                        null[:order],
+                        with_null,
+                        1e-4,
+                        form == "derivative",
+                        rm._BINOM,
+                        weights if weighted else np.ones(7),
+                        weighted,
+                    )
+                    expected = rm._map_numpy(
+                        list(J[:order, 3:]),
+                        list(x[:order]),
+                        list(null[:order]) if with_null else None,
+                        1e-4,
+                        form,
+                        weights if weighted else None,
+                    )
+                    scale = max(1.0, max(np.abs(e).max() for e in expected))
+                    np.testing.assert_allclose(got, np.array(expected), rtol=0, atol=1e-11 * scale)
+
+
+# -------------------------------------------------------------------------------------- seds
+
+
+@case("seds.point_derivatives", "seds.point_derivatives_with_buffers")
+def _(kernel, samples):
+    for K, d in ((1, 2), (5, 3), (15, 3)):
+        model = random_stable_seds(K, d, rng=K)
+        X = np.random.default_rng(5).uniform(-2.0, 2.0, size=(12, d))
+        for order in range(1, 5):
+            expected = model._derivs_batch(X, order, 0.8)
+            got = np.empty_like(expected)
+            for i, x in enumerate(X):
+                out = np.empty((order, d))
+                if kernel.name == "seds.point_derivatives":
+                    kernel.compiled(x, order, 0.8, *model._kernel_args, out)
+                else:
+                    buffers = [np.empty(s) for s in ((K, d), (K, d), (K,))]
+                    buffers += [np.empty((order, K)) for _ in range(3)]
+                    buffers += [np.empty((order, K, d)) for _ in range(2)]
+                    kernel.compiled(x, order, 0.8, *model._kernel_args, out, *buffers)
+                got[:, i] = out
+            scale = np.abs(expected).max(axis=(1, 2))
+            assert np.all(np.abs(got - expected).max(axis=(1, 2)) <= 1e-12 * scale), (K, d, order)
+
+
+# ------------------------------------------------------------------------------------ quatds
+
+
+@case("quatds.angular_velocity_point")
+def _(kernel, samples):
+    model = samples.quatds
+    qs = Q.random_unit_quaternions(30, 21)
+    goal = Q.random_unit_quaternions(1, 22)[0]
+    for target in (None, goal):
+        shift = (
+            model._identity if target is None else Q.multiply(model.attractor_, Q.conjugate(goal))
+        )
+        for frame in ("body", "world"):
+            expected = model.angular_velocity(qs, target=target, frame=frame)  # batched numpy
+            got = np.empty_like(expected)
+            for i, q in enumerate(qs):
+                kernel.compiled(
+                    q,
+                    shift,
+                    target is not None,
+                    frame == "world",
+                    model.attractor_,
+                    model.means_,
+                    model._chol_inv,
+                    model._log_norm,
+                    model.A_,
+                    model.dt_,
+                    got[i],
+                )
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------- esp
+
+
+@case("esp.acceleration_and_jerk")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, v, theta, theta_dot, _, _ in samples.esp_states():
+        out = np.empty((2, samples.n))
+        status = kernel.compiled(
+            params,
+            dof,
+            gravity,
+            *samples.springs.packed(),
+            DEFAULT_STEP_S,
+            q,
+            v,
+            theta,
+            theta_dot,
+            out,
+        )
+        assert status == esp_kernels.OK
+        expected = samples.plant_backend.link_acceleration_and_jerk(q, v, theta, theta_dot)
+        assert rel(out[0], expected[0]) < 1e-12
+        assert rel(out[1], expected[1]) < 1e-9
+
+
+@case("esp.terms")
+def _(kernel, samples):
+    k = esp_kernels
+    springs = samples.springs
+    for damping in samples.dampings:
+        for q, v, theta, theta_dot, _, refs in samples.esp_states():
+            out = np.empty((k.ROWS, samples.n))
+            status = kernel.compiled(
+                *samples.packed,
+                *springs.packed(),
+                *damping_arguments(damping),
+                DEFAULT_STEP_S,
+                q,
+                v,
+                theta,
+                theta_dot,
+                refs,
+                out,
+            )
+            assert status == k.OK
+            spring = springs.evaluate(theta - q)
+            expected = samples.plant_backend.terms(q, v, theta, theta_dot, refs, damping, spring)
+            rows = (k.Q_DDOT, k.Q_DDDOT, k.N, k.N_DOT, k.N_DDOT, k.PSI)
+            names = ("q_ddot", "q_dddot", "n", "n_dot", "n_ddot", "spring_torque")
+            for row, name, value in zip(rows, names, expected, strict=True):
+                assert rel(out[row], value) < ESP_TOLERANCES[name], name
+            assert rel(out[k.KAPPA], spring[1]) < 1e-12
+            assert rel(out[k.SLOPE], spring[2]) < 1e-12
+
+
+@case("esp.law")
+def _(kernel, samples):
+    k = esp_kernels
+    springs, n = samples.springs, samples.n
+    B, kp, kd = (
+        constants.MOTOR_INERTIA_KGM2,
+        constants.ESP_KP_NM_PER_RAD,
+        constants.ESP_KD_NMS_PER_RAD,
+    )
+    for damping in samples.dampings:
+        for mode in ("velocity", "tracking"):
+            model = ElasticArmModel(samples.arm.plant, springs, backend="plant")
+            plant_law = EspLaw(model, B, damping, kp, kd, mode=mode)
+            for q, v, theta, theta_dot, q_d, refs in samples.esp_states():
+                out = np.empty((k.ROWS, n))
+                status = kernel.compiled(
+                    *samples.packed,
+                    *springs.packed(),
+                    *damping_arguments(damping),
+                    DEFAULT_STEP_S,
+                    B,
+                    kp,
+                    kd,
+                    mode == "tracking",
+                    q,
+                    v,
+                    theta,
+                    theta_dot,
+                    q_d,
+                    refs,
+                    out,
+                )
+                assert status == k.OK
+                expected = plant_law.evaluate(q, v, theta, theta_dot, q_d, refs)
+                for row, name in enumerate(k.FIELDS):
+                    assert rel(out[row], getattr(expected, name)) < ESP_TOLERANCES[name], name
+
+
+@case("esp.center")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    psi = np.linspace(-5.0, 5.0, samples.n)
+    for q, v, _ in samples.states():
+        upper, q_ddot = np.empty((7, 7)), np.empty(7)
+        R = numpy_rotations(params, dof, q)
+        ok, g = kernel.compiled(params, dof, gravity, R, v, psi, upper, q_ddot)
+        assert ok
+        m = mass_matrix_numpy(params, dof, q)
+        g_ref = gravity_numpy(params, dof, gravity, q)
+        expected = np.linalg.solve(m, psi - bias_term_numpy(params, dof, q, v) - g_ref)
+        assert rel(g, g_ref) < 1e-12
+        assert rel(upper, np.linalg.cholesky(m).T) < 1e-12
+        assert rel(q_ddot, expected) < 1e-10
+
+
+@case("esp.gravity_at")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, _, _ in samples.states():
+        R = numpy_rotations(params, dof, q)
+        expected = gravity_numpy(params, dof, gravity, q)
+        assert rel(kernel.compiled(params, dof, gravity, R), expected) < 1e-12
+
+
+@case("esp.coriolis_product")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    rng = np.random.default_rng(10)
+    for q, v, _ in samples.states():
+        w, w_dot = rng.normal(size=7), rng.normal(size=7)
+        R = numpy_rotations(params, dof, q)
+
+        def c(x, q=q):
+            return bias_term_numpy(params, dof, q, x)
+
+        # C(q, v) w is the symmetric bilinear form whose quadratic form is C(q, v) v.
+        expected = mass_matrix_numpy(params, dof, q) @ w_dot + 0.5 * (c(v + w) - c(v) - c(w))
+        assert rel(kernel.compiled(params, dof, gravity, R, v, w, w_dot), expected) < 1e-10
+
+
+@case("esp.stencil_state")
+def _(kernel, samples):
+    rng = np.random.default_rng(11)
+    q, v, q_ddot = rng.normal(size=(3, 7))
+    h = 1e-5
+    for s in (1.0, -1.0):
+        q_s, v_s = kernel.compiled(q, v, q_ddot, s * h, h)
+        np.testing.assert_allclose(q_s, q + s * h * v + 0.5 * h**2 * q_ddot, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(v_s, v + s * h * q_ddot, rtol=1e-15, atol=0)
+
+
+@case("esp.damp")
+def _(kernel, samples):
+    rng = np.random.default_rng(12)
+    matrix, diagonal, x = rng.normal(size=(7, 7)), rng.uniform(size=7), rng.normal(size=7)
+    out = np.empty(7)
+    kernel.compiled(True, matrix, diagonal, x, out)
+    assert rel(out, matrix @ x) < 1e-14
+    kernel.compiled(False, matrix, diagonal, x, out)
+    np.testing.assert_array_equal(out, diagonal * x)
+
+
+@case("esp.gather_references")
+def _(kernel, samples):
+    rng = np.random.default_rng(5)
+    inputs = [rng.normal(size=14), rng.normal(size=14), rng.normal(size=7)]
+    inputs += [rng.normal(size=7) for _ in range(4)]
+    bits = [esp_kernels.BAD_LINK, esp_kernels.BAD_MOTOR, esp_kernels.BAD_POSITION, 1, 2, 4, 8]
+    references = np.empty((4, 7))
+    assert kernel.compiled(*inputs, references) == 0
+    np.testing.assert_array_equal(references, np.array(inputs[3:]))
+    for index, bit in enumerate(bits):
+        bad = [value.copy() for value in inputs]
+        bad[index][3] = np.nan if index % 2 else -np.inf
+        assert kernel.compiled(*bad, references) == bit
+
+
+# ----------------------------------------------------------------------------------- the tests
+
+
+def test_every_kernel_has_a_case():
+    assert len(KERNELS) > 0
+    missing = sorted(set(KERNELS) - set(CASES))
+    assert not missing, f"kernels without a case in test_kernels.py: {missing}"
+    unknown = sorted(set(CASES) - set(KERNELS))
+    assert not unknown, f"cases of kernels that are not registered: {unknown}"
+
+
+@compiled_only
+@pytest.mark.parametrize("name", sorted(KERNELS))
+def test_compiled_kernel_matches_its_reference(name, samples):
+    if name not in CASES:
+        pytest.fail(f"kernel {name} has no case")
+    CASES[name](KERNELS[name], samples)
+
+
+def _called_kernels(kernel: Kernel, by_object: dict[int, Kernel]) -> set[str]:
+    """The registered kernels that ``kernel`` calls, directly or through others."""
+    seen: set[str] = set()
+    todo = [kernel]
+    while todo:
+        function = todo.pop().python
+        names = function.__code__.co_names
+        objects = [function.__globals__.get(name) for name in names]
+        for value in list(objects):
+            if isinstance(value, ModuleType):  # module.kernel
+                objects += [getattr(value, name, None) for name in names]
+        for value in objects:
+            callee = by_object.get(id(value))
+            if callee is not None and callee.name != kernel.name and callee.name not in seen:
+                seen.add(callee.name)
+                todo.append(callee)
+    return seen
+
+
+@compiled_only
+def test_cache_of_kernels_that_inline_other_files_is_keyed_on_them():
+    by_object = {id(k.compiled): k for k in KERNELS.values()}
+    checked = 0
+    for kernel in KERNELS.values():
+        own = kernel.python.__module__
+        modules = {
+            sys.modules[KERNELS[name].python.__module__]
+            for name in _called_kernels(kernel, by_object)
+            if KERNELS[name].python.__module__ != own
+        }
+        cache_file = getattr(getattr(kernel.compiled, "_cache", None), "_cache_file", None)
+        if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+            pytest.skip("this numba keeps its cache differently")
+        stamp = cache_file._source_stamp
+        if modules:
+            checked += 1
+            assert isinstance(stamp, tuple), f"{kernel.name} is not keyed on {sorted(modules)}"
+            assert stamp[1] == kernels.source_digest(modules), kernel.name
+        else:
+            assert not isinstance(stamp, tuple), f"{kernel.name} is keyed on other files"
+    assert checked >= 10  # the ESP kernels, the checked chain entry points, the timing loops
