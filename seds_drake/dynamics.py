@@ -19,8 +19,7 @@ all in generalized forces, N m for revolute joints.  The kernels live in
 (``COMPILED``) and can be called from other compiled code.  The numpy
 implementations (6x6 spatial algebra, Featherstone's textbook form) are
 their reference and the fallback, and the two agree to ~1e-14; the numpy
-path is slower than the pydrake calls, so it is there for checking, not for
-a control loop.
+path is there for checking, not for a control loop.
 
 What is and is not included
 ---------------------------
