@@ -39,7 +39,8 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
-from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
+from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
 from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import AddEspController
 from seds_drake.systems.hand_wrench import AddHandWrench
@@ -49,10 +50,12 @@ from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
 from seds_drake.systems.null_space_pd import AddNullSpacePD
 from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
+from seds_drake.systems.reaching_controller_system import AddReachingController
 from seds_drake.systems.seds_system import AddSedsSystem
 from seds_drake.systems.tcp_pose import AddTcpPose
 
 from seds_drake import constants
+from seds_drake.esp import ModalDamping
 from seds_drake.springs import default_joint_springs
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
@@ -66,6 +69,11 @@ class ReachingDiverged(RuntimeError):
 
 
 SPRINGS = ("progressive", "linear")
+#: "fast": one ReachingControllerSystem; "modular": one LeafSystem per module.
+CONTROLLERS = ("fast", "modular")
+#: "symbolic": the drive side in C++ (ElasticDrive);
+#: "python": ElasticJoints, JointStops and LinkFriction (the reference).
+DRIVES = ("symbolic", "python")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
@@ -155,6 +163,9 @@ class ReachingConfig:
     avoid_joint_limits: bool = True
     log_period: float = 2e-3
     simulator: SimulatorConfig = field(default_factory=default_simulator_config)
+    controller: str = "fast"
+    drive: str = "symbolic"
+    actuator_limits: bool = True
 
     def __post_init__(self) -> None:
         self.validate()
@@ -179,6 +190,12 @@ class ReachingConfig:
             raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
         if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
             raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.drive not in DRIVES:
+            raise ValueError(f"drive must be one of {DRIVES}, got {self.drive!r}")
+        if self.controller == "fast" and self.esp_mode != "velocity":
+            raise ValueError("the fast controller runs velocity mode; use controller='modular'")
         self._validate_simulator()
 
     def _validate_simulator(self) -> None:
@@ -269,7 +286,7 @@ def build_reaching_diagram(
     meshcat : pydrake.geometry.Meshcat, optional
         Adds a MeshcatVisualizer when given.
     log : bool
-        Add a VectorLogSink per signal (off only for pictures of the wiring).
+        Add the loggers (off only for pictures of the wiring).
     """
     config.validate()
     if getattr(seds, "n_features_in_", None) != 3:
@@ -279,15 +296,149 @@ def build_reaching_diagram(
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=config.n_dof)
     plant = arm.plant
+    springs = default_joint_springs(arm.n_dof, linear=config.spring == "linear")
+    limits = motor_effort_limits(arm) if config.actuator_limits else None
+    systems: dict[str, Any] = {"plant": plant}
+    drive = _add_drive(builder, arm, config, springs, limits, systems)
+    if config.controller == "fast":
+        logged = _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems)
+    else:
+        logged = _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems)
+    wrench = AddHandWrench(builder, plant, arm.tcp_frame)
+    builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
+    systems["hand_wrench"] = wrench
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
+    loggers = {}
+    for name, port in logged.items() if log else ():
+        logger = LogVectorOutput(port, builder, config.log_period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("reaching")
+    return ReachingDiagram(
+        diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
+    )
+
+
+def _add_drive(builder, arm, config, springs, limits, systems):
+    """The motors, springs, stops and friction: C++ (ElasticDrive) or the Python reference."""
+    plant = arm.plant
+    n = arm.n_dof
+    if config.drive == "symbolic":
+        model = default_drive_model(
+            arm,
+            springs=springs,
+            joint_stops=config.joint_stops,
+            link_friction=config.link_friction,
+            torque_limits=limits,
+        )
+        drive = AddElasticDrive(builder, arm, model)
+        systems["elastic_joints"] = drive
+        return drive
+    joints = AddElasticJoints(builder, arm, springs=springs, torque_limits=limits)
+    systems["elastic_joints"] = joints
+    link_forces = []
+    if config.link_friction > 0:
+        systems["link_friction"] = AddLinkFriction(
+            builder,
+            arm,
+            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
+            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
+            connect=False,
+        )
+        link_forces.append(systems["link_friction"].get_generalized_force_output_port())
+    if config.joint_stops:
+        systems["joint_stops"] = AddJointStops(builder, arm)
+        link_forces.append(systems["joint_stops"].get_generalized_force_output_port())
+    if link_forces:
+        total = link_forces[0]
+        if len(link_forces) > 1:
+            adder = builder.AddNamedSystem("link_forces", Adder(len(link_forces), n))
+            for i, port in enumerate(link_forces):
+                builder.Connect(port, adder.get_input_port(i))
+            total = adder.get_output_port()
+        builder.Connect(total, plant.get_applied_generalized_force_input_port())
+    return joints
+
+
+def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant | None = None):
+    """The :class:`~seds_drake.reaching_controller.ReachingController` a config describes.
+
+    The same control chain as the modular diagram, as one object with a
+    ``step(t, q, v, theta, theta_dot, target[, target_orientation]) -> u``
+    method; ``arm`` defaults to a standalone plant of ``config.n_dof`` joints.
+    """
+    from seds_drake.systems.null_space_pd import default_null_space_gains
+
+    from seds_drake.reaching_controller import ControllerSettings, ReachingController
+
+    config.validate()
+    if config.esp_mode != "velocity":
+        raise ValueError(
+            "the fast controller runs the thesis's velocity mode; tracking mode needs an "
+            "integrated joint position reference (use controller='modular' and connect one)"
+        )
+    if arm is None:
+        arm, _ = make_arm_plant(config.n_dof)
+    plant = arm.plant
     n = arm.n_dof
     springs = default_joint_springs(n, linear=config.spring == "linear")
-    joints = AddElasticJoints(builder, arm, springs=springs)
+    limits = None
+    if config.avoid_joint_limits:
+        limits = (
+            plant.GetPositionLowerLimits(),
+            plant.GetPositionUpperLimits(),
+            constants.JOINT_LIMIT_BUFFER_RAD,
+            constants.JOINT_LIMIT_WEIGHT_FLOOR,
+        )
+    settings = ControllerSettings(
+        scale=config.scale,
+        reference_orders=config.reference_orders,
+        springs=springs,
+        motor_inertia=constants.MOTOR_INERTIA_KGM2[:n],
+        damping=ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO),
+        K_P=constants.ESP_KP_NM_PER_RAD[:n],
+        K_D=constants.ESP_KD_NMS_PER_RAD[:n],
+        ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
+        null_space=default_null_space_gains(n) if config.null_space else None,
+        joint_limits=limits,
+        mapper_form=config.mapper_form,
+        task="pose" if config.orientation else "position",
+        torque_limits=motor_effort_limits(arm) if config.actuator_limits else None,
+        max_joint_speed=MAX_JOINT_SPEED_RAD_S,
+    )
+    return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)
+
+
+def _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems):
+    """One ReachingControllerSystem: the whole chain in one compiled call per tick."""
+    controller = reaching_controller(config, seds, quatds if config.orientation else None, arm)
+    system = AddReachingController(builder, arm, drive, controller, config.control_period)
+    builder.ExportInput(system.get_target_position_input_port(), "target_position")
+    if config.orientation:
+        builder.ExportInput(system.get_target_orientation_input_port(), "target_orientation")
+    systems["reaching_controller"] = system
+    return {"signals": system.get_signals_output_port()}
+
+
+def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems):
+    """One LeafSystem per module of the thesis's chain (the design card's diagram)."""
+    plant = arm.plant
+    springs = drive.springs
     esp = AddEspController(
-        builder, arm, joints, mode=config.esp_mode, control_period=config.control_period
+        builder,
+        arm,
+        drive,
+        mode=config.esp_mode,
+        control_period=config.control_period,
+        torque_limits=limits,
     )
     estimator = builder.AddNamedSystem("link_derivatives", LinkDerivativeEstimator(plant, springs))
     builder.Connect(plant.get_state_output_port(), estimator.get_link_state_input_port())
-    builder.Connect(joints.get_motor_state_output_port(), estimator.get_motor_state_input_port())
+    builder.Connect(drive.get_motor_state_output_port(), estimator.get_motor_state_input_port())
     tcp = AddTcpPose(builder, plant, arm.tcp_frame)
 
     computed_orders = max(3, config.reference_orders)
@@ -297,14 +448,14 @@ def build_reaching_diagram(
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")
     cartesian = [seds_sys.GetOutputPort(name) for name in ORDER_NAMES[:computed_orders]]
-    systems: dict[str, Any] = {
-        "plant": plant,
-        "elastic_joints": joints,
-        "esp_controller": esp,
-        "link_derivatives": estimator,
-        "tcp_pose": tcp,
-        "seds": seds_sys,
-    }
+    systems.update(
+        {
+            "esp_controller": esp,
+            "link_derivatives": estimator,
+            "tcp_pose": tcp,
+            "seds": seds_sys,
+        }
+    )
     task = "position"
     if config.orientation:
         from seds_drake.systems.quatds_system import AddQuatDsSystem
@@ -352,41 +503,11 @@ def build_reaching_diagram(
             mapper.GetOutputPort(f"joint_{name}_reference"),
             esp.GetInputPort(f"joint_{name}_reference"),
         )
-    wrench = AddHandWrench(builder, plant, arm.tcp_frame)
-    builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
-    systems["hand_wrench"] = wrench
-    link_forces = []
-    if config.link_friction > 0:
-        systems["link_friction"] = AddLinkFriction(
-            builder,
-            arm,
-            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
-            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
-            connect=False,
-        )
-        link_forces.append(systems["link_friction"].get_generalized_force_output_port())
-    if config.joint_stops:
-        systems["joint_stops"] = AddJointStops(builder, arm)
-        link_forces.append(systems["joint_stops"].get_generalized_force_output_port())
-    if link_forces:
-        total = link_forces[0]
-        if len(link_forces) > 1:
-            adder = builder.AddNamedSystem("link_forces", Adder(len(link_forces), n))
-            for i, port in enumerate(link_forces):
-                builder.Connect(port, adder.get_input_port(i))
-            total = adder.get_output_port()
-        builder.Connect(total, plant.get_applied_generalized_force_input_port())
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
-
-        systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
-
-    period = config.log_period
     logged = {
         "tcp_position": tcp.get_tcp_position_output_port(),
         "tcp_velocity": tcp.get_tcp_velocity_output_port(),
         "link_state": plant.get_state_output_port(),
-        "motor_state": joints.get_motor_state_output_port(),
+        "motor_state": drive.get_motor_state_output_port(),
         "motor_torque": esp.get_motor_torque_output_port(),
         "link_acceleration": estimator.get_link_acceleration_output_port(),
         "link_jerk": estimator.get_link_jerk_output_port(),
@@ -397,16 +518,7 @@ def build_reaching_diagram(
         logged[f"joint_{name}_reference"] = mapper.GetOutputPort(f"joint_{name}_reference")
     if config.orientation:
         logged["tcp_orientation"] = tcp.get_tcp_orientation_output_port()
-    loggers = {}
-    for name, port in logged.items() if log else ():
-        logger = LogVectorOutput(port, builder, period)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
-    diagram = builder.Build()
-    diagram.set_name("reaching")
-    return ReachingDiagram(
-        diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
-    )
+    return logged
 
 
 @dataclass
@@ -522,17 +634,24 @@ def simulate_reaching(
         qt = np.asarray(target_orientation, dtype=float)
         reaching.input_port("target_orientation").FixValue(context, qt / np.linalg.norm(qt))
     ApplySimulatorConfig(config.simulator, simulator)
-    n_q = plant.num_positions()
+    fast = "reaching_controller" in reaching.systems
+    if fast:
+        # The controller checks the link speed at every tick (no per-step Python monitor).
+        reaching.systems["reaching_controller"].controller.max_joint_speed = float(
+            max_joint_speed
+        )
+    else:
+        n_q = plant.num_positions()
 
-    def monitor(root_context):
-        v = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root_context))[n_q:]
-        if not np.all(np.abs(v) < max_joint_speed):
-            return EventStatus.Failed(
-                diagram, f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
-            )
-        return EventStatus.Succeeded()
+        def monitor(root_context):
+            v = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root_context))[n_q:]
+            if not np.all(np.abs(v) < max_joint_speed):
+                return EventStatus.Failed(
+                    diagram, f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
+                )
+            return EventStatus.Succeeded()
 
-    simulator.set_monitor(monitor)
+        simulator.set_monitor(monitor)
     simulator.Initialize()
     history = [(0.0, target.copy())]
     breakpoints = sorted({e.time for e in events if e.time < duration} | {duration})
@@ -555,11 +674,34 @@ def simulate_reaching(
         if progress is not None:
             progress(t_next, duration)
     wall = _time.perf_counter() - start
-    signals = {}
-    t = None
-    for name, logger in reaching.loggers.items():
-        log = logger.FindLog(context)
-        if t is None:
-            t = log.sample_times().copy()
-        signals[name] = log.data().T.copy()
+    if fast:
+        t, signals = _tick_signals(reaching, context)
+    else:
+        signals = {}
+        t = None
+        for name, logger in reaching.loggers.items():
+            log = logger.FindLog(context)
+            if t is None:
+                t = log.sample_times().copy()
+            signals[name] = log.data().T.copy()
     return ReachingRun(t=t, signals=signals, target_history=history, wall_time_s=wall)
+
+
+def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The fast controller's logged signal rows, split by name, at the ticks that computed them.
+
+    A logger samples at ``t`` before the controller's update due at ``t`` (Drake
+    publishes at the end of a step), so a sample at t > 0 holds the tick at
+    ``t - control_period``; the sample at 0 holds the initialization tick.
+    """
+    system = reaching.systems["reaching_controller"]
+    log = reaching.loggers["signals"].FindLog(context)
+    period = system.control_period
+    t_log = log.sample_times()
+    t = np.where(t_log > 0.0, t_log - period, 0.0)
+    rows = log.data().T
+    layout = system.controller.layout
+    signals = {name: rows[:, part].copy() for name, part in layout.slices.items()}
+    if not reaching.config.orientation:
+        signals.pop("tcp_orientation")
+    return t, signals

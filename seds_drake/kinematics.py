@@ -53,9 +53,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 
 from seds_drake.kernels import COMPILED
-from seds_drake.kernels.kinematics import serial_derivatives
+from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
 
-__all__ = ["METHODS", "COMPILED", "TcpKinematics"]
+__all__ = ["METHODS", "COMPILED", "TcpKinematics", "compiled_pose_arguments"]
 
 #: The two implementations of the Jacobian derivatives.
 METHODS = ("serial", "autodiff")
@@ -111,6 +111,31 @@ def _chain_velocity_indices(plant: MultibodyPlant, frame: Frame) -> list[int]:
     return chain[::-1]
 
 
+def compiled_pose_arguments(plant: MultibodyPlant, frame: Frame):
+    """``(params, dof, R_LT, p_LT)`` of :func:`~seds_drake.kernels.kinematics.tcp_kinematics`.
+
+    For a plant that is one serial chain of revolute joints
+    (:class:`~seds_drake.dynamics.ChainDynamics`) with ``frame`` beyond its
+    last joint (``R_LT``, ``p_LT``: the frame in the last joint's child
+    frame); None where that does not hold or numba is not installed.
+    """
+    if not COMPILED:
+        return None
+    from seds_drake.dynamics import ChainDynamics
+
+    try:
+        chain = ChainDynamics(plant)
+        joints = _chain_velocity_indices(plant, frame)
+    except ValueError:
+        return None
+    if joints != [int(i) for i in chain.dof]:
+        return None
+    last = plant.GetJointByName(chain.joint_names[-1])
+    X = plant.CalcRelativeTransform(plant.CreateDefaultContext(), last.frame_on_child(), frame)
+    params, dof, _ = chain.packed()
+    return params, dof, np.ascontiguousarray(X.rotation().matrix()), X.translation().copy()
+
+
 class TcpKinematics:
     """J, J', J'', J''' of a frame of a MultibodyPlant, along the measured link motion.
 
@@ -143,6 +168,8 @@ class TcpKinematics:
         self._origin = np.zeros(3)  # the task point in the frame
         self._chain = _chain_velocity_indices(plant, frame) if method == "serial" else None
         self._chain_array = np.array(self._chain or [], dtype=np.int64)
+        # The compiled pose and Jacobian where the plant is a revolute chain ending at the frame.
+        self._pose_args = compiled_pose_arguments(plant, frame) if method == "serial" else None
         self._q_set: bytes | None = None  # the positions last written into the context
         self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
         self._ad_plant = None
@@ -195,6 +222,31 @@ class TcpKinematics:
             self._world,
             self._world,
         )
+
+    def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """TCP position (3,), orientation (w, x, y, z) with w >= 0 (4,) and Jacobian (6, n) at q.
+
+        One compiled call where the plant is a revolute chain ending at the
+        frame (:func:`compiled_pose_arguments`), else Drake's.
+        """
+        q = self._vector("q", q)
+        return self._pose_and_jacobian(q)
+
+    def _pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._pose_args is not None:
+            J = np.empty((6, self.n))
+            p = np.empty(3)
+            R = np.empty((3, 3))
+            tcp_kinematics(self._pose_args[0], self._pose_args[1], q, *self._pose_args[2:], J, p, R)
+            quaternion = np.empty(4)
+            rotation_to_quaternion(R, quaternion)
+            return p, quaternion, J
+        self._set_positions(q)
+        X = self.frame.CalcPoseInWorld(self._context)
+        quaternion = X.rotation().ToQuaternion().wxyz()
+        if quaternion[0] < 0.0:
+            quaternion = -quaternion
+        return X.translation().copy(), quaternion, self._jacobian()
 
     def bias_acceleration(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         """The product ``J'(q, q') q'``, exact from Drake's bias acceleration.
@@ -258,9 +310,12 @@ class TcpKinematics:
     # -- serial chain: exact Taylor propagation --------------------------------------
 
     def _serial_compiled(self, q: np.ndarray, qd) -> np.ndarray:
-        """:meth:`_serial_numpy` by the compiled kernel; array of shape (K + 1, 6, n)."""
-        self._set_positions(q)
-        J0 = self._jacobian()
+        """:meth:`_serial_numpy` by the compiled kernels; array of shape (K + 1, 6, n)."""
+        if self._pose_args is not None:
+            J0 = self._pose_and_jacobian(q)[2]
+        else:
+            self._set_positions(q)
+            J0 = self._jacobian()
         K = len(qd)
         rates = np.asarray(qd, dtype=float) if K else np.zeros((1, self.n))
         return serial_derivatives(J0, self._chain_array, rates, K, _BINOM)

@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 from seds_drake import quaternion as Q
-from seds_drake.kernels.quatds import angular_velocity_point
+from seds_drake.kernels.quatds import angular_velocity_toward
 
 _FORMAT_VERSION = 1
 _KIND = "QuatDS"
@@ -407,16 +407,19 @@ class QuatDS:
     def _angular_velocity_point(self, q, target, world: bool) -> np.ndarray:
         """One quaternion through the compiled kernel (same result as the batched path)."""
         self._check_fitted()
-        qq = _unit_point(q, "q")
+        q = np.asarray(q, dtype=float)
+        _unit_point(q, "q")
         if target is None:
-            shift, use_shift = self._identity, False
+            target, use_target = self._identity, False
         else:
-            shift, use_shift = _mul(self.attractor_, _unit_point(target, "target") * _CONJ), True
+            target = np.asarray(target, dtype=float)
+            _unit_point(target, "target")
+            use_target = True
         out = np.empty(3)
-        angular_velocity_point(
-            qq,
-            shift,
-            use_shift,
+        angular_velocity_toward(
+            q,
+            target,
+            use_target,
             world,
             self.attractor_,
             self.means_,

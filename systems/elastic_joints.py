@@ -49,6 +49,7 @@ from seds_drake.kernels import COMPILED
 from seds_drake.kernels import springs as _kernels
 from seds_drake.kernels.linalg import all_finite
 from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.validation import as_per_joint
 
 # None selects the numpy formulas (the fallback without numba; tests select it too).
 _spring_torque_kernel = _kernels.joint_spring_torques if COMPILED else None
@@ -73,6 +74,9 @@ class ElasticJoints(LeafSystem):
         Reflected motor inertia B, kg m^2 (> 0).
     motor_friction : MotorFriction, optional
         Motor-side friction; None for none.
+    torque_limits : float or array of shape (n,), optional
+        Motor torque limits u_max, Nm (> 0): the motor applies
+        clip(u, -u_max, u_max), as a real motor saturates; None: unlimited.
     """
 
     def __init__(
@@ -80,6 +84,7 @@ class ElasticJoints(LeafSystem):
         springs: JointSprings,
         motor_inertia: ArrayLike,
         motor_friction: MotorFriction | None = None,
+        torque_limits: ArrayLike | None = None,
     ):
         super().__init__()
         if not isinstance(springs, JointSprings):
@@ -101,6 +106,11 @@ class ElasticJoints(LeafSystem):
         self.springs = springs
         self.motor_inertia = inertia
         self.motor_friction = motor_friction
+        self.torque_limits = (
+            None
+            if torque_limits is None
+            else as_per_joint(torque_limits, n, "torque limits", positive=True)
+        )
         self._derivative = np.zeros(2 * n)
         self.DeclareContinuousState(n, n, 0)
         self._u_port = self.DeclareVectorInputPort("motor_torque", n)
@@ -172,6 +182,8 @@ class ElasticJoints(LeafSystem):
         u = self._u_port.Eval(context)
         if not all_finite(u):
             raise ValueError(f"ElasticJoints: input motor_torque is not finite: {u}")
+        if self.torque_limits is not None:
+            u = np.clip(u, -self.torque_limits, self.torque_limits)
         # The spring torque is cached (the plant has usually evaluated it already).
         psi = self._psi_port.Eval(context)
         friction = self.motor_friction
@@ -208,6 +220,7 @@ def AddElasticJoints(  # noqa: N802
     springs: JointSprings | None = None,
     motor_inertia: ArrayLike | None = None,
     motor_friction: MotorFriction | None = None,
+    torque_limits: ArrayLike | None = None,
 ) -> ElasticJoints:
     """Add ElasticJoints for ``arm_plant`` (a :class:`seds_drake.diagrams.arm.ArmPlant`), wired.
 
@@ -219,7 +232,9 @@ def AddElasticJoints(  # noqa: N802
     springs = default_joint_springs(n) if springs is None else springs
     if motor_inertia is None:
         motor_inertia = constants.MOTOR_INERTIA_KGM2[:n]
-    joints = builder.AddSystem(ElasticJoints(springs, motor_inertia, motor_friction))
+    joints = builder.AddSystem(
+        ElasticJoints(springs, motor_inertia, motor_friction, torque_limits)
+    )
     joints.set_name("elastic_joints")
     plant = arm_plant.plant
     builder.Connect(plant.get_state_output_port(), joints.get_link_state_input_port())

@@ -42,6 +42,8 @@ take to compute their outputs (``seds-drake bench esp`` measures it).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
@@ -57,6 +59,7 @@ from seds_drake.kernels.esp import (
     gather_references,
 )
 from seds_drake.springs import JointSprings
+from seds_drake.validation import as_per_joint
 
 #: Names of the reference input ports, by derivative order 0..4.
 REFERENCE_PORTS = (
@@ -91,6 +94,9 @@ class EspController(LeafSystem):
         None for continuous control, else the sampling period in seconds.
     step : float
         Finite-difference step along the motion for n', n'' (seconds).
+    torque_limits : float or array of shape (n,), optional
+        The motors' torque limits, Nm (> 0): the command is clipped to them,
+        as the controller of a real arm is told its motors' limits.
     backend : {"auto", "compiled", "plant"}
         How the ESP terms are computed (:class:`~seds_drake.esp.ElasticArmModel`):
         by default one compiled kernel per evaluation where the plant is a
@@ -109,6 +115,7 @@ class EspController(LeafSystem):
         control_period: float | None = None,
         step: float = DEFAULT_STEP_S,
         backend: str = "auto",
+        torque_limits: ArrayLike | None = None,
     ):
         super().__init__()
         if mode not in MODES:
@@ -120,6 +127,11 @@ class EspController(LeafSystem):
         )
         n = self.law.n
         self.n = n
+        self.torque_limits = (
+            None
+            if torque_limits is None
+            else as_per_joint(torque_limits, n, "torque limits", positive=True)
+        )
         self.mode = mode
         self.control_period = control_period
         self._x_port = self.DeclareVectorInputPort("link_state", 2 * n)
@@ -203,11 +215,22 @@ class EspController(LeafSystem):
         # Shapes are the ports' and finiteness is checked above.
         return x[:n], x[n:], m[:n], m[n:], q_d, references
 
+    def _torque(self, context: Context) -> np.ndarray:
+        u = self.law.torque(*self._inputs(context), validate=False)
+        if not math.isfinite(u.sum()):
+            raise RuntimeError(
+                f"EspController: the motor_torque output would not be finite ({u}) at "
+                f"link_state {self._x_port.Eval(context)}, motor_state {self._m_port.Eval(context)}"
+            )
+        if self.torque_limits is not None:
+            u = np.clip(u, -self.torque_limits, self.torque_limits)
+        return u
+
     def _calc_torque(self, context: Context, output: BasicVector):
-        output.SetFromVector(self.law.torque(*self._inputs(context), validate=False))
+        output.SetFromVector(self._torque(context))
 
     def _update(self, context: Context, discrete_state):
-        discrete_state.set_value(self.law.torque(*self._inputs(context), validate=False))
+        discrete_state.set_value(self._torque(context))
 
 
 def AddEspController(  # noqa: N802
@@ -221,6 +244,7 @@ def AddEspController(  # noqa: N802
     control_period: float | None = None,
     step: float = DEFAULT_STEP_S,
     backend: str = "auto",
+    torque_limits: ArrayLike | None = None,
 ) -> EspController:
     """Add an EspController for ``arm_plant`` and wire it to the plant and ``elastic_joints``.
 
@@ -249,6 +273,7 @@ def AddEspController(  # noqa: N802
             control_period=control_period,
             step=step,
             backend=backend,
+            torque_limits=torque_limits,
         )
     )
     controller.set_name("esp_controller")

@@ -7,6 +7,11 @@
                    │  TcpPose ├──► tcp_orientation  (4, w x y z, world)
                    │          ├──► tcp_velocity     (3, m/s, world)
                    └──────────┘
+
+For a serial chain of revolute joints ending at the frame the pose and the
+Jacobian come from one compiled call on the chain's parameters
+(:func:`seds_drake.kinematics.compiled_pose_arguments`), the same kernel as
+the reference mapper's and the fast controller's; otherwise from Drake.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
+
+from seds_drake.kinematics import TcpKinematics
 
 
 class TcpPose(LeafSystem):
@@ -37,6 +44,10 @@ class TcpPose(LeafSystem):
         self._plant_context = plant.CreateDefaultContext()
         nx = plant.num_positions() + plant.num_velocities()
         self._nq = plant.num_positions()
+        kinematics = TcpKinematics(plant, frame) if plant.num_positions() == nx // 2 else None
+        self._kinematics = (
+            kinematics if kinematics is not None and kinematics._pose_args is not None else None
+        )
         self._state = self.DeclareVectorInputPort("link_state", nx)
         cache = self.DeclareCacheEntry(
             "tcp",
@@ -67,10 +78,18 @@ class TcpPose(LeafSystem):
         x = self._state.Eval(context)
         if not np.all(np.isfinite(x)):
             raise ValueError("TcpPose: link_state contains NaN or infinite values")
+        cache = value.get_mutable_value()
+        if self._kinematics is not None:
+            # One compiled call on the plant's chain parameters (Drake's results to round-off).
+            n = self._nq
+            p, quaternion, J = self._kinematics._pose_and_jacobian(x[:n])
+            cache.position = p
+            cache.quaternion = quaternion
+            cache.velocity = J[3:] @ x[n:]
+            return
         plant, pc = self._plant, self._plant_context
         plant.SetPositionsAndVelocities(pc, x)
         X: RigidTransform = self._frame.CalcPoseInWorld(pc)
-        cache = value.get_mutable_value()
         cache.position = X.translation().copy()
         cache.quaternion = X.rotation().ToQuaternion().wxyz()
         Jv = plant.CalcJacobianTranslationalVelocity(

@@ -1,4 +1,10 @@
-"""Time derivatives of a serial chain's TCP Jacobian as a compiled loop (Taylor propagation).
+"""The TCP pose and Jacobian of a serial chain, and their time derivatives, as compiled loops.
+
+:func:`tcp_kinematics` gives the TCP pose and spatial Jacobian from the
+chain's packed parameters (:mod:`seds_drake.kernels.chain`), the same
+quantities as Drake's ``CalcPoseInWorld`` and ``CalcJacobianSpatialVelocity``
+(its reference); :func:`rotation_to_quaternion` the quaternion of a rotation
+matrix as Drake's ``RotationMatrix.ToQuaternion`` (w >= 0).
 
 :func:`serial_derivatives` is the recursion of ``method="serial"`` of
 :class:`seds_drake.kinematics.TcpKinematics` (whose module docstring derives
@@ -11,9 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from seds_drake.kernels import jit
+from seds_drake.kernels import cache_keyed_on, chain, jit
+from seds_drake.kernels.chain import joint_rotations
 
-__all__ = ["serial_derivatives"]
+__all__ = ["rotation_to_quaternion", "serial_derivatives", "tcp_kinematics"]
 
 
 @jit
@@ -118,3 +125,114 @@ def serial_derivatives(J0, chain, qd, K, binom):
             out[k, 4, col] = t1
             out[k, 5, col] = t2
     return out
+
+
+# Parameter columns of the chain rows (seds_drake.kernels.chain.PARAM_COLUMNS).
+_R = 0
+_P = 9
+_AX = 12
+
+
+@jit
+def tcp_kinematics(params, dof, q, R_LT, p_LT, J, p_E, R_WT):
+    """TCP pose and spatial Jacobian of a serial revolute chain at q.
+
+    ``params``/``dof`` as in :mod:`seds_drake.kernels.chain` (rows root
+    first, each joint's frame pose in the previous moving frame);
+    ``R_LT`` (3, 3) and ``p_LT`` (3,) the TCP frame in the last moving frame.
+    Writes ``J`` (6, n) (rows [angular; translational], world frame, the TCP
+    origin; columns at ``dof``), ``p_E`` (3,) and ``R_WT`` (3, 3).
+    """
+    n = params.shape[0]
+    R = joint_rotations(params, dof, q)
+    Rw = np.eye(3)
+    o = np.zeros(3)
+    axes = np.zeros((n, 3))
+    origins = np.zeros((n, 3))
+    for i in range(n):
+        # o_i = o_{i-1} + R_W,M(i-1) p_PF; the joint origin is on the axis.
+        for r in range(3):
+            acc = 0.0
+            for c in range(3):
+                acc += Rw[r, c] * params[i, _P + c]
+            origins[i, r] = o[r] + acc
+        Rn = np.zeros((3, 3))
+        for r in range(3):
+            for c in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += Rw[r, k] * R[i, k, c]
+                Rn[r, c] = acc
+        Rw = Rn
+        for r in range(3):
+            o[r] = origins[i, r]
+            acc = 0.0
+            for c in range(3):
+                acc += Rw[r, c] * params[i, _AX + c]
+            axes[i, r] = acc
+    for r in range(3):
+        acc = 0.0
+        for c in range(3):
+            acc += Rw[r, c] * p_LT[c]
+        p_E[r] = o[r] + acc
+        for c in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += Rw[r, k] * R_LT[k, c]
+            R_WT[r, c] = acc
+    for j in range(J.shape[1]):
+        for r in range(6):
+            J[r, j] = 0.0
+    for i in range(n):
+        col = dof[i]
+        a0, a1, a2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        l0 = p_E[0] - origins[i, 0]
+        l1 = p_E[1] - origins[i, 1]
+        l2 = p_E[2] - origins[i, 2]
+        J[0, col] = a0
+        J[1, col] = a1
+        J[2, col] = a2
+        J[3, col] = a1 * l2 - a2 * l1
+        J[4, col] = a2 * l0 - a0 * l2
+        J[5, col] = a0 * l1 - a1 * l0
+
+
+@jit
+def rotation_to_quaternion(R, out):
+    """Unit quaternion (w, x, y, z) with w >= 0 of the rotation matrix R into ``out`` (4,)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr >= R[0, 0] and tr >= R[1, 1] and tr >= R[2, 2]:
+        s = np.sqrt(1.0 + tr) * 2.0
+        w = 0.25 * s
+        x = (R[2, 1] - R[1, 2]) / s
+        y = (R[0, 2] - R[2, 0]) / s
+        z = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
+        w = (R[2, 1] - R[1, 2]) / s
+        x = 0.25 * s
+        y = (R[0, 1] + R[1, 0]) / s
+        z = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
+        w = (R[0, 2] - R[2, 0]) / s
+        x = (R[0, 1] + R[1, 0]) / s
+        y = 0.25 * s
+        z = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
+        w = (R[1, 0] - R[0, 1]) / s
+        x = (R[0, 2] + R[2, 0]) / s
+        y = (R[1, 2] + R[2, 1]) / s
+        z = 0.25 * s
+    norm = np.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        norm = -norm
+    out[0] = w / norm
+    out[1] = x / norm
+    out[2] = y / norm
+    out[3] = z / norm
+
+
+# The cache of this kernel holds the machine code of the chain's joint rotations.
+cache_keyed_on((tcp_kinematics,), chain)

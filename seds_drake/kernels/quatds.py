@@ -12,7 +12,7 @@ import numpy as np
 
 from seds_drake.kernels import jit
 
-__all__ = ["angular_velocity_point"]
+__all__ = ["angular_velocity_point", "angular_velocity_toward"]
 
 
 @jit
@@ -95,3 +95,35 @@ def angular_velocity_point(
             o2 + qw * t2 + (u0 * t1 - u1 * t0),
         )
     out[0], out[1], out[2] = o0, o1, o2
+
+
+@jit
+def angular_velocity_toward(
+    q, target, use_target, world, att, means, chol_inv, log_norm, mats, dt, out
+):
+    """Algorithm 1 at ``q`` (4,) toward ``target`` (4,) (the attractor without ``use_target``).
+
+    Both are normalised here; the model is evaluated at ``att o target* o q``
+    (:mod:`seds_drake.quatds`, "Arbitrary goals") by :func:`angular_velocity_point`.
+    """
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    qq = np.empty(4)
+    for i in range(4):
+        qq[i] = q[i] / norm
+    shift = np.zeros(4)
+    shift[0] = 1.0
+    if use_target:
+        tn = np.sqrt(
+            target[0] * target[0]
+            + target[1] * target[1]
+            + target[2] * target[2]
+            + target[3] * target[3]
+        )
+        tw, tx, ty, tz = target[0] / tn, -target[1] / tn, -target[2] / tn, -target[3] / tn
+        shift[0] = att[0] * tw - att[1] * tx - att[2] * ty - att[3] * tz
+        shift[1] = att[0] * tx + att[1] * tw + att[2] * tz - att[3] * ty
+        shift[2] = att[0] * ty - att[1] * tz + att[2] * tw + att[3] * tx
+        shift[3] = att[0] * tz + att[1] * ty - att[2] * tx + att[3] * tw
+    angular_velocity_point(
+        qq, shift, use_target, world, att, means, chol_inv, log_norm, mats, dt, out
+    )

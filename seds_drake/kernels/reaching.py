@@ -1,0 +1,293 @@
+"""One control tick of the reaching controller as one compiled call.
+
+:func:`controller_step` composes the kernels of the other modules in the
+order of the modular diagram (``seds_drake.diagrams.reaching``), so that its
+torque is the modular chain's to round-off:
+
+1. link q'', q''' from the model (:func:`seds_drake.kernels.esp.acceleration_and_jerk`,
+   the LinkDerivativeEstimator);
+2. the TCP pose and Jacobian from the chain's joint rotations
+   (:func:`seds_drake.kernels.kinematics.tcp_kinematics`, as TcpPose and the mapper);
+3. SEDS derivatives at xi = x - target + x* (:func:`seds_drake.kernels.seds.point_derivatives`),
+   optionally the QuatDS angular velocity (world frame);
+4. ramp-up factors min(1, rho_k t) per order (5.10);
+5. the null-space PD (5.6)-(5.9) and the joint-limit weights;
+6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
+   (:func:`seds_drake.kernels.mapping.map_references`);
+7. the ESP+ law (:func:`seds_drake.kernels.esp.law`) and the torque limits.
+
+Everything it computes on the way is written to one ``signals`` row (the
+layout is :class:`seds_drake.reaching_controller.SignalLayout`), so a run
+can log it without recomputing.  ``tests/test_kernels.py`` compares each
+kernel here with the numpy code of the system it replaces, and
+``tests/test_reaching_controller.py`` the whole tick with the modular diagram.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
+from seds_drake.kernels import quatds as quatds_kernels
+from seds_drake.kernels import seds as seds_kernels
+from seds_drake.kernels.esp import U, acceleration_and_jerk, law
+from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
+from seds_drake.kernels.mapping import map_references
+from seds_drake.kernels.quatds import angular_velocity_toward
+from seds_drake.kernels.seds import point_derivatives
+
+__all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
+
+@jit
+def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, order, out):
+    """Null-space motion (5.6) and its derivatives into ``out`` (>= order, n).
+
+    v_null = K (q_nom - q) - D q', then -K q' - D q'', -K q'' - D q''', and
+    -K q''' for the snap (q'''' taken as zero, as in NullSpacePD).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        k = stiffness[i]
+        d = damping[i]
+        out[0, i] = k * (nominal[i] - q[i]) - d * v[i]
+        if order > 1:
+            out[1, i] = -k * v[i] - d * q_ddot[i]
+        if order > 2:
+            out[2, i] = -k * q_ddot[i] - d * q_dddot[i]
+        if order > 3:
+            out[3, i] = -k * q_dddot[i]
+
+
+@jit
+def joint_limit_weights(q, lower, upper, buffer, floor, out):
+    """``seds_drake.reference_mapping.joint_limit_weights`` into ``out`` (n,)."""
+    for i in range(q.shape[0]):
+        dist = min(q[i] - lower[i], upper[i] - q[i])
+        t = min(max(dist / buffer, 0.0), 1.0)
+        out[i] = floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
+
+
+@jit
+def controller_step(
+    t,
+    q,
+    v,
+    theta,
+    theta_dot,
+    target,
+    target_orientation,
+    # chain and TCP
+    params,
+    dof,
+    gravity,
+    R_LT,
+    p_LT,
+    chain_joints,
+    binom_kinematics,
+    # springs and ESP
+    k0,
+    a,
+    linear,
+    modal,
+    damping,
+    twice_ratio,
+    h,
+    motor_inertia,
+    kp,
+    kd,
+    torque_limits,
+    limited,
+    # SEDS
+    attractor,
+    mu,
+    prec,
+    A,
+    b,
+    log_norm,
+    binom_seds,
+    scale,
+    # QuatDS
+    pose,
+    q_att,
+    q_means,
+    q_chol_inv,
+    q_log_norm,
+    q_mats,
+    q_dt,
+    # ramp-up, null space, limits, mapping
+    ramp,
+    rates,
+    start_time,
+    null_space,
+    ns_stiffness,
+    ns_damping,
+    ns_nominal,
+    weighted,
+    lower,
+    upper,
+    limit_buffer,
+    limit_floor,
+    epsilon,
+    derivative_form,
+    binom_mapping,
+    computed_orders,
+    reference_orders,
+    # outputs and work buffers
+    signals,
+    offsets,
+    terms_out,
+):
+    """u into ``signals[offsets[0]:]`` and every intermediate signal into ``signals``.
+
+    ``offsets`` (11,) int64: where u, tcp_position, tcp_velocity,
+    tcp_orientation, link_acceleration, link_jerk, cartesian references
+    (computed_orders, m), joint references (computed_orders, n), the
+    saturation flags (n), the link state [q; q'] and the motor state
+    [theta; theta'] start in ``signals``.  ``terms_out`` (ROWS, n) is the
+    ESP law's work array.  Returns the ESP status code.
+    """
+    n = q.shape[0]
+    K = computed_orders
+    m = 6 if pose else 3
+    # 1. link q'', q'''
+    lj = np.empty((2, n))
+    acceleration_and_jerk(params, dof, gravity, k0, a, linear, h, q, v, theta, theta_dot, lj)
+    # 2. TCP pose and Jacobian
+    J0 = np.empty((6, n))
+    p_E = np.empty(3)
+    R_WT = np.empty((3, 3))
+    tcp_kinematics(params, dof, q, R_LT, p_LT, J0, p_E, R_WT)
+    quat = np.empty(4)
+    rotation_to_quaternion(R_WT, quat)
+    # 3. motion generators
+    xi = np.empty(3)
+    for i in range(3):
+        xi[i] = p_E[i] - target[i] + attractor[i]
+    seds_out = np.empty((K, 3))
+    point_derivatives(xi, K, scale, mu, prec, A, b, log_norm, binom_seds, seds_out)
+    cart = np.zeros((K, m))
+    r_lin = 3 if pose else 0
+    for k in range(K):
+        for i in range(3):
+            cart[k, r_lin + i] = seds_out[k, i]
+    if pose:
+        omega = np.empty(3)
+        angular_velocity_toward(
+            quat,
+            target_orientation,
+            True,
+            True,
+            q_att,
+            q_means,
+            q_chol_inv,
+            q_log_norm,
+            q_mats,
+            q_dt,
+            omega,
+        )
+        for i in range(3):
+            cart[0, i] = omega[i]
+    # 4. ramp-up (5.10)
+    if ramp:
+        for k in range(K):
+            psi = min(1.0, max(0.0, rates[k] * (t - start_time)))
+            for i in range(m):
+                cart[k, i] *= psi
+    # 5. null space and joint-limit weights
+    null = np.zeros((K, n))
+    if null_space:
+        null_space_references(
+            q, v, lj[0], lj[1], ns_stiffness, ns_damping, ns_nominal, K, null
+        )
+    weights = np.ones(n)
+    if weighted:
+        joint_limit_weights(q, lower, upper, limit_buffer, limit_floor, weights)
+    # 6. J^(k) along the measured motion, then (5.1)-(5.5)
+    link_rates = np.empty((max(K - 1, 1), n))
+    for i in range(n):
+        link_rates[0, i] = v[i]
+        if K > 2:
+            link_rates[1, i] = lj[0, i]
+        if K > 3:
+            link_rates[2, i] = lj[1, i]
+    Jd = serial_derivatives(J0, chain_joints, link_rates, K - 1, binom_kinematics)
+    r0 = 0 if pose else 3
+    joint = map_references(
+        Jd, r0, cart, null, null_space, epsilon, derivative_form, binom_mapping, weights, weighted
+    )
+    # 7. ESP+ with the orders that reach the controller
+    refs = np.zeros((4, n))
+    for k in range(reference_orders):
+        for i in range(n):
+            refs[k, i] = joint[k, i]
+    status = law(
+        params,
+        dof,
+        gravity,
+        k0,
+        a,
+        linear,
+        modal,
+        damping,
+        twice_ratio,
+        h,
+        motor_inertia,
+        kp,
+        kd,
+        False,
+        q,
+        v,
+        theta,
+        theta_dot,
+        q,
+        refs,
+        terms_out,
+    )
+    # signals
+    o = offsets
+    for i in range(n):
+        u = terms_out[U, i]
+        saturated = 0.0
+        if limited:
+            if u > torque_limits[i]:
+                u = torque_limits[i]
+                saturated = 1.0
+            elif u < -torque_limits[i]:
+                u = -torque_limits[i]
+                saturated = 1.0
+        signals[o[0] + i] = u
+        signals[o[8] + i] = saturated
+        signals[o[4] + i] = lj[0, i]
+        signals[o[5] + i] = lj[1, i]
+        signals[o[9] + i] = q[i]
+        signals[o[9] + n + i] = v[i]
+        signals[o[10] + i] = theta[i]
+        signals[o[10] + n + i] = theta_dot[i]
+    for i in range(3):
+        signals[o[1] + i] = p_E[i]
+        acc = 0.0
+        for c in range(n):
+            acc += J0[3 + i, c] * v[c]
+        signals[o[2] + i] = acc
+    for i in range(4):
+        signals[o[3] + i] = quat[i]
+    for k in range(K):
+        for i in range(m):
+            signals[o[6] + k * m + i] = cart[k, i]
+        for i in range(n):
+            signals[o[7] + k * n + i] = joint[k, i]
+    return status
+
+
+# The cache of these kernels holds the machine code of the kernels they call in other files.
+cache_keyed_on(
+    (controller_step,),
+    chain,
+    esp,
+    kinematics,
+    linalg,
+    mapping,
+    quatds_kernels,
+    seds_kernels,
+    springs,
+)
