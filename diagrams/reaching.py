@@ -146,6 +146,21 @@ class ReachingConfig:
         stays 0 because event times and durations count from the start.
         ``max_step_size`` is independent of ``control_period``: with a
         different control period, set it too if the step should follow.
+    controller : {"fast", "modular"}
+        "fast": the control chain as one ReachingControllerSystem (one
+        compiled call per tick, :mod:`seds_drake.reaching_controller`);
+        "modular": one LeafSystem per module (TcpPose, SedsSystem, RampUpScaler,
+        NullSpacePD, LinkDerivativeEstimator, JacobianReferenceMapper,
+        EspController).  Both compute the same torques.
+    drive : {"symbolic", "python"}
+        The motors, springs, stops and friction as C++ symbolic systems
+        (ElasticDrive) or as the Python reference systems (ElasticJoints,
+        JointStops, LinkFriction).
+    actuator_limits : bool
+        The motors saturate at their torque limits (the URDF's effort values
+        times ``torque_limit_scale``), and the controller is told them.
+    torque_limit_scale : float
+        Multiple of the URDF's effort limits (> 0).
     """
 
     n_dof: int = 5
@@ -166,6 +181,7 @@ class ReachingConfig:
     controller: str = "fast"
     drive: str = "symbolic"
     actuator_limits: bool = True
+    torque_limit_scale: float = 1.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -190,6 +206,10 @@ class ReachingConfig:
             raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
         if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
             raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
+        if not (np.isfinite(self.torque_limit_scale) and self.torque_limit_scale > 0):
+            raise ValueError(
+                f"torque_limit_scale must be a number > 0, got {self.torque_limit_scale!r}"
+            )
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.drive not in DRIVES:
@@ -297,7 +317,7 @@ def build_reaching_diagram(
     arm = add_arm_plant(builder, n_dof=config.n_dof)
     plant = arm.plant
     springs = default_joint_springs(arm.n_dof, linear=config.spring == "linear")
-    limits = motor_effort_limits(arm) if config.actuator_limits else None
+    limits = torque_limits(config, arm)
     systems: dict[str, Any] = {"plant": plant}
     drive = _add_drive(builder, arm, config, springs, limits, systems)
     if config.controller == "fast":
@@ -321,6 +341,14 @@ def build_reaching_diagram(
     return ReachingDiagram(
         diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
     )
+
+
+def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
+    """The motors' torque limits of a run, N m: the URDF's effort limits times
+    ``config.torque_limit_scale``, or None with ``actuator_limits`` off."""
+    if not config.actuator_limits:
+        return None
+    return config.torque_limit_scale * motor_effort_limits(arm)
 
 
 def _add_drive(builder, arm, config, springs, limits, systems):
@@ -407,7 +435,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
         joint_limits=limits,
         mapper_form=config.mapper_form,
         task="pose" if config.orientation else "position",
-        torque_limits=motor_effort_limits(arm) if config.actuator_limits else None,
+        torque_limits=torque_limits(config, arm),
         max_joint_speed=MAX_JOINT_SPEED_RAD_S,
     )
     return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)

@@ -51,10 +51,14 @@ from seds_drake.validation import (
     require_stable_model,
 )
 
-__all__ = ["ControllerSettings", "ReachingController", "SignalLayout"]
+__all__ = ["ControllerSettings", "LinkSpeedExceeded", "ReachingController", "SignalLayout"]
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 _BINOM = np.array([[float(math.comb(k, m)) for m in range(5)] for k in range(5)])
+
+
+class LinkSpeedExceeded(RuntimeError):
+    """A link moved faster than the controller's ``max_joint_speed``: the run is diverging."""
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.quatds import QuatDS
+from seds_drake.quaternion import UNIT_TOLERANCE
 
 __all__ = ["QuatDsSystem", "AddQuatDsSystem"]
 
@@ -44,13 +45,18 @@ _FRAMES = ("world", "body")
 
 
 def _normalised(v: np.ndarray, name: str) -> np.ndarray:
-    """``v / |v|`` for one (4,) input; raises on a zero or non-finite quaternion."""
+    """One (4,) input, normalised if its norm is off; raises on a zero or non-finite quaternion.
+
+    The model's compiled path normalises its inputs itself, so a quaternion
+    within ``UNIT_TOLERANCE`` of unit norm is passed on unchanged (the fast
+    controller then computes bit for bit what this system does).
+    """
     n = float(np.sqrt(v @ v))
     if not np.isfinite(n):
         raise ValueError(f"{name} contains NaN or infinite values")
     if n < 1e-9:
         raise ValueError(f"{name} is a zero quaternion")
-    return v / n
+    return v if abs(n - 1.0) <= 0.5 * UNIT_TOLERANCE else v / n
 
 
 class QuatDsSystem(LeafSystem):

@@ -23,7 +23,8 @@
 Both outputs are discrete state, so evaluating them (the plant's actuation at
 every integrator stage, a logger) calls no Python.  The tick also guards the
 run: a link speed above the controller's ``max_joint_speed`` fails the update
-with a message, which stops the simulation.
+by raising :class:`~seds_drake.reaching_controller.LinkSpeedExceeded`,
+which stops the simulation.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, LeafSystem
 
-from seds_drake.reaching_controller import ReachingController
+from seds_drake.reaching_controller import LinkSpeedExceeded, ReachingController
 
 __all__ = ["AddReachingController", "ReachingControllerSystem"]
 
@@ -80,9 +81,10 @@ class ReachingControllerSystem(LeafSystem):
         m = self._m.Eval(context)
         q, v = x[:n], x[n:]
         if controller.speed_exceeded(v):
-            return EventStatus.Failed(
-                self,
-                f"a link speed exceeded {controller.max_joint_speed} rad/s: {np.round(v, 2)}",
+            # Raised, not returned as EventStatus.Failed: pydrake 1.51 crashes on a failed
+            # status from a Python discrete update.  The simulator passes the error on.
+            raise LinkSpeedExceeded(
+                f"a link speed exceeded {controller.max_joint_speed} rad/s: {np.round(v, 2)}"
             )
         orientation = self._orientation.Eval(context) if self._orientation is not None else None
         target = self._target.Eval(context)

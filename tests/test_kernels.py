@@ -23,6 +23,9 @@ from types import ModuleType
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.linalg import expm
 from seds_drake.diagrams.arm import make_arm_plant
 
@@ -460,6 +463,42 @@ def _(kernel, samples):
             np.testing.assert_allclose(got[k], expected[k], rtol=0, atol=1e-12)
 
 
+@case("kinematics.tcp_kinematics")
+def _(kernel, samples):
+    plant, frame = samples.arm.plant, samples.arm.tcp_frame
+    params, dof, R_LT, p_LT = kinematics.compiled_pose_arguments(plant, frame)
+    context = plant.CreateDefaultContext()
+    for q, _, _ in samples.states(6, seed=11):
+        J = np.empty((6, samples.n))
+        p = np.empty(3)
+        R = np.empty((3, 3))
+        kernel.compiled(params, dof, q, R_LT, p_LT, J, p, R)
+        plant.SetPositions(context, q)
+        X = frame.CalcPoseInWorld(context)
+        np.testing.assert_allclose(p, X.translation(), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(R, X.rotation().matrix(), rtol=0, atol=1e-15)
+        world = plant.world_frame()
+        expected = plant.CalcJacobianSpatialVelocity(
+            context, JacobianWrtVariable.kV, frame, np.zeros(3), world, world
+        )
+        np.testing.assert_allclose(J, expected, rtol=0, atol=1e-15)
+
+
+@case("kinematics.rotation_to_quaternion")
+def _(kernel, samples):
+    # Random rotations plus the branches of the trace test (w, x, y, z largest).
+    angles = np.random.default_rng(12).normal(0, 2, (20, 3))
+    rotations = [RotationMatrix(RollPitchYaw(r)) for r in angles]
+    rotations += [RotationMatrix(Quaternion(w)) for w in np.eye(4)]
+    for rotation in rotations:
+        out = np.empty(4)
+        kernel.compiled(rotation.matrix(), out)
+        expected = rotation.ToQuaternion().wxyz()
+        expected = expected if expected[0] >= 0 else -expected
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-15)
+        assert out[0] >= 0.0
+
+
 # ----------------------------------------------------------------------------------- mapping
 
 
@@ -556,6 +595,34 @@ def _(kernel, samples):
                 kernel.compiled(
                     q,
                     shift,
+                    target is not None,
+                    frame == "world",
+                    model.attractor_,
+                    model.means_,
+                    model._chol_inv,
+                    model._log_norm,
+                    model.A_,
+                    model.dt_,
+                    got[i],
+                )
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
+@case("quatds.angular_velocity_toward")
+def _(kernel, samples):
+    model = samples.quatds
+    qs = Q.random_unit_quaternions(30, 23) * 1.0000001  # normalised by the kernel
+    goal = Q.random_unit_quaternions(1, 24)[0]
+    for target in (None, goal):
+        for frame in ("body", "world"):
+            expected = model.angular_velocity(
+                qs / np.linalg.norm(qs, axis=1, keepdims=True), target=target, frame=frame
+            )
+            got = np.empty_like(expected)
+            for i, q in enumerate(qs):
+                kernel.compiled(
+                    q,
+                    model._identity if target is None else goal,
                     target is not None,
                     frame == "world",
                     model.attractor_,
@@ -743,6 +810,104 @@ def _(kernel, samples):
 
 
 # ----------------------------------------------------------------------------------- the tests
+
+
+# ---------------------------------------------------------------------------------- reaching
+
+
+@case("reaching.null_space_references")
+def _(kernel, samples):
+    rng = np.random.default_rng(13)
+    n = samples.n
+    q, v, a, j, k, d, nominal = rng.normal(size=(7, n))
+    for order in range(1, 5):
+        out = np.full((order, n), np.nan)
+        kernel.compiled(q, v, a, j, k, d, nominal, order, out)
+        expected = [k * (nominal - q) - d * v, -k * v - d * a, -k * a - d * j, -k * j]
+        np.testing.assert_allclose(out, np.array(expected[:order]), rtol=1e-15, atol=0)
+
+
+@case("reaching.joint_limit_weights")
+def _(kernel, samples):
+    plant = samples.arm.plant
+    low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    for q in np.random.default_rng(14).uniform(low - 0.3, high + 0.3, (20, samples.n)):
+        out = np.empty(samples.n)
+        kernel.compiled(q, low, high, 0.2, 0.01, out)
+        expected = rm.joint_limit_weights(q, low, high, 0.2, 0.01)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-15)
+
+
+def _reference_tick(controller, arm, seds, quatds, t, q, v, theta, theta_dot, target, goal):
+    """The modular chain's arithmetic from the numpy and pydrake references, for one tick."""
+    from seds_drake.systems.ramp_up_scaler import ramp_up_factor
+
+    settings = controller.settings
+    plant, frame = arm.plant, arm.tcp_frame
+    K = controller.computed_orders
+    pose = settings.task == "pose"
+    model = ElasticArmModel(plant, settings.springs, backend="plant")
+    q_ddot, q_dddot = model.link_acceleration_and_jerk(q, v, theta, theta_dot)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    X = frame.CalcPoseInWorld(context)
+    xi = X.translation() - target + seds.attractor_
+    cart = seds._derivs_batch(xi[None], K, settings.scale)[:, 0]
+    if pose:
+        orientation = X.rotation().ToQuaternion().wxyz()
+        omega = quatds.angular_velocity(orientation, target=goal, frame="world")
+        cart = np.hstack([np.vstack([omega, np.zeros((K - 1, 3))]), cart])
+    psi = [ramp_up_factor(t, rate) for rate in settings.ramp_rates[:K]]
+    cart = [p * c for p, c in zip(psi, cart, strict=True)]
+    stiffness, damping, nominal = settings.null_space
+    null = [stiffness * (nominal - q) - damping * v, -stiffness * v - damping * q_ddot,
+            -stiffness * q_ddot - damping * q_dddot, -stiffness * q_dddot][:K]
+    lower, upper, buffer, floor = settings.joint_limits
+    weights = rm.joint_limit_weights(q, lower, upper, buffer, floor)
+    kin = TcpKinematics(plant, frame)
+    rows = slice(0, 6) if pose else slice(3, 6)
+    J = [Jk[rows] for Jk in kin._serial_numpy(q, [v, q_ddot, q_dddot][: K - 1])]
+    joint = rm._map_numpy(J, cart, null, settings.epsilon, settings.mapper_form, weights)
+    refs = np.zeros((4, len(q)))
+    refs[: settings.reference_orders] = joint[: settings.reference_orders]
+    law = EspLaw(model, settings.motor_inertia, settings.damping, settings.K_P, settings.K_D)
+    u = law.torque(q, v, theta, theta_dot, None, refs)
+    return u, np.array(joint), np.array(cart), X.translation()
+
+
+@case("reaching.controller_step")
+def _(kernel, samples):
+    from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
+
+    seds = random_stable_seds(5, 3, rng=3)
+    seds.attractor_ = np.zeros(3)
+    rng = np.random.default_rng(15)
+    for config, quatds in (
+        (ReachingConfig(n_dof=5, scale=5.0, reference_orders=4), None),
+        (ReachingConfig(n_dof=7, scale=2.0, reference_orders=3, orientation=True), samples.quatds),
+    ):
+        controller = reaching_controller(config, seds, quatds)
+        arm = make_arm_plant(config.n_dof)[0]
+        plant = arm.plant
+        low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        goal = Q.random_unit_quaternions(1, rng)[0]
+        for t in (0.004, 0.5):
+            q = rng.uniform(low, high)
+            v = rng.normal(0, 0.5, arm.n_dof)
+            theta = q + rng.normal(0, 0.02, arm.n_dof)
+            theta_dot = v + rng.normal(0, 0.1, arm.n_dof)
+            target = rng.normal([0.4, -0.3, 1.2], 0.1)
+            u = controller.step(t, q, v, theta, theta_dot, target, goal if quatds else None)
+            u_ref, joint, cart, tcp = _reference_tick(
+                controller, arm, seds, quatds, t, q, v, theta, theta_dot, target, goal
+            )
+            np.testing.assert_allclose(controller.signal("tcp_position"), tcp, atol=1e-15)
+            K = controller.computed_orders
+            for k in range(K):
+                name = ("velocity", "acceleration", "jerk", "snap")[k]
+                assert rel(controller.signal(f"cartesian_{name}"), cart[k]) < 1e-12, name
+                assert rel(controller.signal(f"joint_{name}_reference"), joint[k]) < 1e-9, name
+            assert rel(u, u_ref) < ESP_TOLERANCES["u"]
 
 
 def test_every_kernel_has_a_case():

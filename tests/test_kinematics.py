@@ -107,12 +107,34 @@ def test_arm_serial_matches_autodiff_and_bias_acceleration(arm):
     for _ in range(3):
         q, v, a, j = (rng.uniform(-1.5, 1.5, n) for _ in range(4))
         S, A = serial.derivatives(q, v, a, j), autodiff.derivatives(q, v, a, j)
-        np.testing.assert_array_equal(S[0], A[0])
+        # J comes from the compiled chain kinematics, A[0] from Drake: equal to round-off.
+        np.testing.assert_allclose(S[0], A[0], rtol=0, atol=1e-15)
         np.testing.assert_allclose(S[1], A[1], atol=1e-13)
         np.testing.assert_allclose(S[2], A[2], atol=1e-8)
         np.testing.assert_allclose(S[3], A[3], atol=1e-7)
         np.testing.assert_allclose(S[1] @ v, serial.bias_acceleration(q, v), atol=1e-13)
-        np.testing.assert_array_equal(S[0], serial.jacobian(q))
+        np.testing.assert_allclose(S[0], serial.jacobian(q), rtol=0, atol=1e-15)
+
+
+def test_compiled_pose_and_jacobian_match_drake(arm):
+    """The chain kernel's TCP pose and Jacobian against Drake's CalcPoseInWorld and Jacobian."""
+    plant = arm.plant
+    kin = TcpKinematics(plant, arm.tcp_frame)
+    assert kin._pose_args is not None
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    for _ in range(20):
+        q = rng.uniform(low - 0.5, high + 0.5)
+        p, quaternion, J = kin.pose_and_jacobian(q)
+        plant.SetPositions(context, q)
+        X = arm.tcp_frame.CalcPoseInWorld(context)
+        np.testing.assert_allclose(p, X.translation(), rtol=0, atol=1e-15)
+        expected = X.rotation().ToQuaternion().wxyz()
+        expected = expected if expected[0] >= 0 else -expected
+        np.testing.assert_allclose(quaternion, expected, rtol=0, atol=1e-15)
+        assert quaternion[0] >= 0
+        np.testing.assert_allclose(J, kin.jacobian(q), rtol=0, atol=1e-15)
 
 
 def test_arm_derivatives_against_finite_differences_along_a_trajectory(arm):

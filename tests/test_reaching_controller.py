@@ -1,0 +1,239 @@
+"""The fast reaching loop against the modular one and the C++ drive against the Python reference.
+
+- ReachingController (one compiled call per tick) and the modular diagram
+  (one LeafSystem per module) give the same motor torques on full scenarios;
+- ElasticDrive (symbolic, evaluated in C++) gives the spring torques, stop
+  and friction torques and motor accelerations of ElasticJoints + JointStops
+  + LinkFriction, and the same trajectories;
+- the controller as a plain object: input checks, torque limits, saturation.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from seds_drake.diagrams.arm import add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
+from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M, get_scenario, run_scenario
+from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
+from seds_drake.systems.elastic_joints import ElasticJoints
+from seds_drake.systems.joint_stops import default_joint_stops
+from seds_drake.systems.link_friction import LinkFriction
+
+from seds_drake import constants
+from seds_drake.data import preprocess, synthetic_reaching
+from seds_drake.quatds import QuatDS
+from seds_drake.seds import SEDS
+from seds_drake.springs import default_motor_friction
+
+CONTROL_PERIOD = 1e-3
+
+
+@pytest.fixture(scope="module")
+def seds_model():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+        return SEDS(n_components=6, max_iterations=300, eigenvalue_bounds=(1e-3, 1e-1)).fit(
+            ds.x, ds.x_dot
+        )
+
+
+@pytest.fixture(scope="module")
+def quat_model():
+    return QuatDS(n_components=3).fit(synthetic_reaching())
+
+
+def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
+    """Motor torque by the tick (in microseconds) that computed it.
+
+    The fast loop logs each tick's signals at the tick; the modular logger at t
+    holds the torque the EspController computed at t - T (Drake publishes
+    before the update due at t).
+    """
+    times = run.t if fast else run.t - CONTROL_PERIOD
+    return {
+        round(t * 1e6): u
+        for t, u in zip(times, run["motor_torque"], strict=True)
+        if fast or t >= 0
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["fast_all", "push", "perturb_x", "pose_7dof"])
+def test_fast_and_modular_controllers_give_the_same_torques(name, seds_model, quat_model):
+    torques, metrics = {}, {}
+    for controller in ("fast", "modular"):
+        scenario = get_scenario(name)
+        scenario.config = scenario.config.replace(controller=controller)
+        result = run_scenario(scenario, seds_model, quat_model)
+        torques[controller] = _tick_torques(result.run, controller == "fast")
+        metrics[controller] = result.metrics
+    common = sorted(set(torques["fast"]) & set(torques["modular"]))
+    assert len(common) > 0.45 * get_scenario(name).duration / CONTROL_PERIOD
+    scale = max(np.abs(torques["modular"][k]).max() for k in common)
+    worst = max(np.abs(torques["fast"][k] - torques["modular"][k]).max() for k in common)
+    assert worst <= 1e-9 * scale, (worst, scale)
+    # The fast loop logs at its ticks, the modular one 1 ms later: the arm moves in between.
+    assert metrics["fast"]["final_error_m"] == pytest.approx(
+        metrics["modular"]["final_error_m"], abs=1e-5
+    )
+
+
+def test_fast_loop_reaches_the_target(seds_model):
+    result = run_scenario("fast_all", seds_model)
+    m = result.metrics
+    assert m["finite"]
+    assert m["final_error_m"] < 0.05 * CONVERGENCE_TOLERANCE_M, m["final_error_m"]
+    assert m["peak_tcp_speed_m_s"] > 0.5
+
+
+def _drive_diagram(model):
+    builder = DiagramBuilder()
+    arm = add_arm_plant(builder, 5)
+    drive = AddElasticDrive(builder, arm, model)
+    builder.ExportInput(drive.get_motor_torque_input_port(), "u")
+    return builder.Build(), arm, drive
+
+
+def test_symbolic_drive_matches_the_python_systems():
+    """Spring, stop and friction torques and motor accelerations to 1e-12 at random states."""
+    n = 5
+    arm, _ = make_arm_plant(n)
+    limits = motor_effort_limits(arm)
+    model = default_drive_model(
+        arm, motor_friction=default_motor_friction(n), link_friction=1.0, torque_limits=limits
+    )
+    diagram, arm, drive = _drive_diagram(model)
+    context = diagram.CreateDefaultContext()
+    joints = ElasticJoints(model.springs, model.motor_inertia, model.motor_friction, limits)
+    joints_context = joints.CreateDefaultContext()
+    stops = default_joint_stops(arm)
+    friction = LinkFriction(
+        constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n], constants.LINK_COULOMB_FRICTION_NM[:n], n
+    )
+    plant = arm.plant
+    low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    rng = np.random.default_rng(0)
+    saturated = 0
+    for _ in range(20):
+        q = rng.uniform(low - 0.1, high + 0.1)  # also inside the stops
+        v = rng.normal(0, 1.0, n)
+        theta = q + rng.normal(0, 0.1, n)
+        theta_dot = rng.normal(0, 1.0, n)
+        u = rng.normal(0, 250.0, n)  # some beyond the limits
+        saturated += int(np.any(np.abs(u) > limits))
+        plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context), np.r_[q, v])
+        drive_context = drive.GetMyMutableContextFromRoot(context)
+        drive.set_motor_state(drive_context, theta, theta_dot)
+        diagram.GetInputPort("u").FixValue(context, u)
+        link_torque = drive.get_link_torque_output_port().Eval(drive_context)
+        expected = (
+            model.springs.torque(theta - q) + stops.torque(q, v) + friction.torque(v)
+        )
+        np.testing.assert_allclose(link_torque, expected, rtol=1e-12, atol=1e-12)
+        applied = drive.get_applied_motor_torque_output_port().Eval(drive_context)
+        np.testing.assert_array_equal(applied, np.clip(u, -limits, limits))
+        # Motor accelerations: the drive's derivatives against ElasticJoints'.
+        derivatives = drive.AllocateTimeDerivatives()
+        drive.CalcTimeDerivatives(drive_context, derivatives)
+        joints.set_motor_state(joints_context, theta, theta_dot)
+        joints.get_motor_torque_input_port().FixValue(joints_context, u)
+        joints.get_link_state_input_port().FixValue(joints_context, np.r_[q, v])
+        reference = joints.AllocateTimeDerivatives()
+        joints.CalcTimeDerivatives(joints_context, reference)
+        np.testing.assert_allclose(
+            derivatives.CopyToVector(), reference.CopyToVector(), rtol=1e-12, atol=1e-12
+        )
+    assert saturated > 5
+
+
+def test_symbolic_and_python_drives_give_the_same_trajectories(seds_model):
+    runs = {}
+    for drive in ("symbolic", "python"):
+        scenario = get_scenario("perturb_y")
+        scenario.config = scenario.config.replace(drive=drive, link_friction=1.0)
+        scenario.duration = 1.5
+        runs[drive] = run_scenario(scenario, seds_model).run
+    x_cpp, x_py = runs["symbolic"]["tcp_position"], runs["python"]["tcp_position"]
+    assert x_cpp.shape == x_py.shape
+    # Same model, different evaluation order: the integrator's accuracy (1e-4) bounds it.
+    assert np.abs(x_cpp - x_py).max() < 1e-6
+
+
+@pytest.fixture(scope="module")
+def controller(seds_model):
+    return reaching_controller(ReachingConfig(n_dof=5, scale=5.0), seds_model)
+
+
+def _state(controller, seed=1):
+    rng = np.random.default_rng(seed)
+    q = np.deg2rad([10.0, 40.0, 5.0, 60.0, 3.0]) + rng.normal(0, 0.05, controller.n)
+    v = rng.normal(0, 0.3, controller.n)
+    return q, v, q + 0.01, v * 1.1, np.array([0.45, -0.3, 1.25])
+
+
+def test_controller_step_is_a_plain_call(controller):
+    q, v, theta, theta_dot, target = _state(controller)
+    u = controller.step(0.3, q, v, theta, theta_dot, target)
+    assert u.shape == (controller.n,) and np.all(np.isfinite(u))
+    # The same inputs give the same torque (no hidden state between ticks).
+    np.testing.assert_array_equal(controller.step(0.3, q, v, theta, theta_dot, target), u)
+    for name in ("tcp_position", "joint_velocity_reference", "link_acceleration"):
+        assert np.all(np.isfinite(controller.signal(name))), name
+
+
+@pytest.mark.parametrize("name", ["q", "v", "theta", "theta_dot", "target"])
+def test_controller_names_a_non_finite_input(controller, name):
+    q, v, theta, theta_dot, target = _state(controller)
+    values = {"q": q, "v": v, "theta": theta, "theta_dot": theta_dot, "target": target}
+    values[name] = values[name].copy()
+    values[name][0] = np.nan
+    with pytest.raises(ValueError, match=f"^{name} contains 1 NaN"):
+        controller.step(0.3, *values.values())
+
+
+def test_pose_controller_needs_the_target_orientation(seds_model, quat_model):
+    pose = reaching_controller(
+        ReachingConfig(n_dof=7, scale=2.0, orientation=True), seds_model, quat_model
+    )
+    q = np.deg2rad([10.0, 40.0, 5.0, 60.0, 3.0, 5.0, 0.0])
+    with pytest.raises(ValueError, match="target_orientation"):
+        pose.step(0.3, q, np.zeros(7), q, np.zeros(7), np.array([0.45, -0.3, 1.25]))
+    u = pose.step(0.3, q, np.zeros(7), q, np.zeros(7), [0.45, -0.3, 1.25], [1.0, 0, 0, 0])
+    assert np.all(np.isfinite(u))
+
+
+def test_torque_above_the_limit_is_clipped_and_flagged(seds_model):
+    unlimited = reaching_controller(
+        ReachingConfig(n_dof=5, scale=5.0, actuator_limits=False), seds_model
+    )
+    q, v, theta, theta_dot, target = _state(unlimited)
+    theta = q + 0.3  # a large spring deflection asks for a large torque
+    u_free = unlimited.step(0.5, q, v, theta, theta_dot, target)
+    limited = reaching_controller(ReachingConfig(n_dof=5, scale=5.0), seds_model)
+    limits = limited.settings.torque_limits
+    assert np.any(np.abs(u_free) > limits), (u_free, limits)
+    u = limited.step(0.5, q, v, theta, theta_dot, target)
+    np.testing.assert_array_equal(u, np.clip(u_free, -limits, limits))
+    np.testing.assert_array_equal(limited.signal("saturated"), np.abs(u_free) > limits)
+
+
+def test_run_with_saturating_limits_still_converges(seds_model):
+    """Motors weaker than the run's peak torque saturate and the arm still arrives."""
+    result_free = run_scenario("fast_all", seds_model)
+    arm, _ = make_arm_plant(5)
+    ratio = np.abs(result_free.run["motor_torque"]).max(axis=0) / motor_effort_limits(arm)
+    scale = 0.8 * ratio.max()  # the most loaded motor gets 80 % of the torque it used
+    scenario = get_scenario("fast_all")
+    scenario.config = scenario.config.replace(torque_limit_scale=scale)
+    result = run_scenario(scenario, seds_model)
+    weak = scale * motor_effort_limits(arm)
+    saturated = result.run["saturated"]
+    assert saturated.any(), "the weak motors never saturated"
+    assert np.all(np.abs(result.run["motor_torque"]).max(axis=0) <= weak + 1e-12)
+    assert result.metrics["finite"]
+    assert result.metrics["final_error_m"] < 0.1 * CONVERGENCE_TOLERANCE_M, result.metrics
