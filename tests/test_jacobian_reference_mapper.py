@@ -171,8 +171,10 @@ def test_null_inputs_unconnected_means_no_null_motion(arm):
     mapper.get_cartesian_acceleration_input_port().FixValue(context, np.zeros(3))
     J = TcpKinematics(arm.plant, arm.tcp_frame).jacobian(q(0))[3:]
     expected = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), x)
+    # J from the compiled chain kinematics vs Drake's: equal to round-off (the wrist's
+    # entry is zero to round-off on the 5-DoF arm).
     np.testing.assert_allclose(
-        mapper.get_joint_velocity_reference_output_port().Eval(context), expected
+        mapper.get_joint_velocity_reference_output_port().Eval(context), expected, atol=1e-15
     )
     mapper.get_null_velocity_input_port().FixValue(context, np.ones(n))
     with pytest.raises(ValueError, match="null_acceleration"):
