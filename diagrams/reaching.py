@@ -723,6 +723,8 @@ def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[
     ``t - control_period``; the sample at 0 holds the initialization tick.
     """
     system = reaching.systems["reaching_controller"]
+    if "signals" not in reaching.loggers:  # built with log=False
+        return np.zeros(0), {}
     log = reaching.loggers["signals"].FindLog(context)
     period = system.control_period
     t_log = log.sample_times()

@@ -37,6 +37,7 @@ from seds_drake.dynamics import ChainDynamics
 from seds_drake.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.esp.damping import damping_arguments
 from seds_drake.kernels import esp as esp_kernels
+from seds_drake.kernels import reaching as step_kernels
 from seds_drake.kernels.reaching import controller_step
 from seds_drake.reference_mapping import FORMS
 from seds_drake.springs import JointSprings
@@ -45,6 +46,7 @@ from seds_drake.validation import (
     as_int,
     as_number,
     as_per_joint,
+    as_positive,
     as_scale,
     as_unit_quaternions,
     as_vector,
@@ -160,6 +162,14 @@ class SignalLayout:
         return np.array([s[name].start for name in names], dtype=np.int64)
 
 
+def _vector(value, n: int, name: str) -> np.ndarray:
+    # The cheap part of validation.as_vector (shape); finiteness is checked once for all inputs.
+    array = np.asarray(value, dtype=float)
+    if array.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {array.shape}")
+    return array
+
+
 def _require_stable(model, name: str) -> None:
     if hasattr(model, "require_stable"):
         require_stable_model(model, name)
@@ -227,115 +237,116 @@ class ReachingController:
         context = plant.CreateDefaultContext()
         X_LT = plant.CalcRelativeTransform(context, last.frame_on_child(), tcp_frame)
         self._tcp = (np.ascontiguousarray(X_LT.rotation().matrix()), X_LT.translation().copy())
-        self._chain_joints = dof.copy()
         self.m = 6 if task == "pose" else 3
         self.pose = task == "pose"
         self.layout = SignalLayout.create(n, self.m, self.computed_orders)
+        self._u_slice = self.layout.slices["motor_torque"]
         self._offsets = self.layout.offsets(self.computed_orders)
         self.signals = np.zeros(self.layout.size)
         self._terms = np.zeros((esp_kernels.ROWS, n))
+        k = step_kernels
+        joints = np.zeros((k.JOINT_ROWS, n))
+        scalars = np.zeros(k.SCALARS)
+        flags = np.zeros(k.FLAGS, dtype=np.int64)
         # springs and ESP
         k0, a, linear = settings.springs.packed()
         modal, damping, twice_ratio = damping_arguments(self.law.damping)
-        self._torque_limits = (
-            np.zeros(n)
-            if settings.torque_limits is None
-            else as_per_joint(settings.torque_limits, n, "torque limits", positive=True)
-        )
-        self._esp = (
-            k0,
-            a,
-            linear,
-            modal,
-            damping,
-            twice_ratio,
-            self._model.step,
+        joints[k.K0], joints[k.SPRING_A], joints[k.DAMPING] = k0, a, damping
+        joints[k.MOTOR_INERTIA], joints[k.KP], joints[k.KD] = (
             self.law.motor_inertia,
             self.law.kp,
             self.law.kd,
-            self._torque_limits,
-            settings.torque_limits is not None,
         )
+        scalars[k.H], scalars[k.TWICE_RATIO] = self._model.step, twice_ratio
+        flags[k.MODAL] = modal
+        if settings.torque_limits is not None:
+            joints[k.TORQUE_LIMIT] = as_per_joint(
+                settings.torque_limits, n, "torque limits", positive=True
+            )
+            flags[k.LIMITED] = 1
         # SEDS
         mu, prec, A, b, log_norm, binom = seds._kernel_args
-        self._seds = (
-            np.asarray(seds.attractor_, dtype=float),
-            mu,
-            prec,
-            A,
-            b,
-            log_norm,
-            binom,
-            self.scale,
-        )
+        self._seds = (np.asarray(seds.attractor_, dtype=float), mu, prec, A, b, log_norm, binom)
+        scalars[k.SCALE] = self.scale
         # QuatDS
         if self.pose:
             quatds._check_fitted()
             self._quatds = (
-                True,
                 quatds.attractor_,
                 quatds.means_,
                 quatds._chol_inv,
                 quatds._log_norm,
                 quatds.A_,
-                float(quatds.dt_),
             )
+            scalars[k.QUATDS_DT] = float(quatds.dt_)
+            flags[k.POSE] = 1
         else:
             z4 = np.array([1.0, 0.0, 0.0, 0.0])
             self._quatds = (
-                False,
                 z4,
                 z4[None, :].copy(),
                 np.eye(3)[None],
                 np.zeros(1),
                 np.zeros((1, 3, 3)),
-                1.0,
             )
+            scalars[k.QUATDS_DT] = 1.0
         # ramp-up, null space, joint limits, mapping
-        ramp = settings.ramp_rates is not None
-        rates = np.ones(4) if not ramp else np.asarray(settings.ramp_rates, dtype=float)
-        if rates.shape != (4,) or not np.all(np.isfinite(rates)) or np.any(rates <= 0):
-            raise ValueError(f"ramp_rates must be 4 numbers > 0, got {settings.ramp_rates!r}")
-        if settings.null_space is None:
-            ns = (False, np.zeros(n), np.zeros(n), np.zeros(n))
-        else:
+        rates = np.ones(4)
+        if settings.ramp_rates is not None:
+            rates = np.asarray(settings.ramp_rates, dtype=float)
+            if rates.shape != (4,) or not np.all(np.isfinite(rates)) or np.any(rates <= 0):
+                raise ValueError(f"ramp_rates must be 4 numbers > 0, got {settings.ramp_rates!r}")
+            flags[k.RAMP] = 1
+        self._rates = rates
+        scalars[k.RAMP_START] = as_number(settings.ramp_start_time, "ramp_start_time")
+        if settings.null_space is not None:
             stiffness, damping_ns, nominal = settings.null_space
-            ns = (
-                True,
-                as_per_joint(stiffness, n, "null-space stiffness", nonnegative=True),
-                as_per_joint(damping_ns, n, "null-space damping", nonnegative=True),
-                as_vector(nominal, n, "null-space nominal posture"),
+            joints[k.NS_STIFFNESS] = as_per_joint(
+                stiffness, n, "null-space stiffness", nonnegative=True
             )
-        if settings.joint_limits is None:
-            limits = (False, np.zeros(n), np.ones(n), 1.0, 1.0)
-        else:
+            joints[k.NS_DAMPING] = as_per_joint(
+                damping_ns, n, "null-space damping", nonnegative=True
+            )
+            joints[k.NS_NOMINAL] = as_vector(nominal, n, "null-space nominal posture")
+            flags[k.NULL_SPACE] = 1
+        joints[k.UPPER] = 1.0
+        scalars[k.LIMIT_BUFFER] = scalars[k.LIMIT_FLOOR] = 1.0
+        if settings.joint_limits is not None:
             lower, upper, buffer, floor = settings.joint_limits
             lower = as_vector(lower, n, "lower joint limits", finite=False)
             upper = as_vector(upper, n, "upper joint limits", finite=False)
             if not np.all(lower < upper):
                 raise ValueError("joint limits need lower < upper")
-            limits = (
-                True,
-                lower,
-                upper,
-                as_number(buffer, "limit buffer", minimum=0.0, strict_minimum=True),
-                as_number(floor, "limit floor", minimum=0.0, strict_minimum=True, maximum=1.0),
+            joints[k.LOWER], joints[k.UPPER] = lower, upper
+            scalars[k.LIMIT_BUFFER] = as_positive(buffer, "limit buffer")
+            scalars[k.LIMIT_FLOOR] = as_number(
+                floor, "limit floor", minimum=0.0, strict_minimum=True, maximum=1.0
             )
-        self._rest = (
-            ramp,
-            rates,
-            float(settings.ramp_start_time),
-            *ns,
-            *limits,
-            as_number(settings.epsilon, "epsilon", minimum=0.0, strict_minimum=True),
-            settings.mapper_form == "derivative",
-            _BINOM[:4, :4].copy(),
-            self.computed_orders,
-            self.reference_orders,
+            flags[k.WEIGHTED] = 1
+        scalars[k.EPSILON] = as_positive(settings.epsilon, "epsilon")
+        flags[k.DERIVATIVE_FORM] = settings.mapper_form == "derivative"
+        flags[k.COMPUTED_ORDERS] = self.computed_orders
+        flags[k.REFERENCE_ORDERS] = self.reference_orders
+        self._linear = linear
+        self._joints = joints
+        self._scalars = scalars
+        self._flags = flags
+        self._binom = _BINOM[:4, :4].copy()
+        self.max_joint_speed = as_positive(
+            settings.max_joint_speed, "max_joint_speed", allow_inf=True
         )
-        self._binom_kinematics = _BINOM[:4, :4].copy()
-        self.max_joint_speed = float(settings.max_joint_speed)
         self._no_orientation = np.array([1.0, 0.0, 0.0, 0.0])
+
+    @property
+    def max_joint_speed(self) -> float:
+        """Link speed (rad/s) at which a tick raises :class:`LinkSpeedExceeded`."""
+        return float(self._scalars[step_kernels.MAX_SPEED])
+
+    @max_joint_speed.setter
+    def max_joint_speed(self, value: float) -> None:
+        self._scalars[step_kernels.MAX_SPEED] = as_positive(
+            value, "max_joint_speed", allow_inf=True
+        )
 
     # -- the tick ---------------------------------------------------------------------------------
 
@@ -355,62 +366,75 @@ class ReachingController:
         target_orientation : array of shape (4,), optional
             Target orientation (w, x, y, z), world frame; the pose task needs it.
 
-        Raises ValueError naming the input when one is not finite, and
-        RuntimeError when the torque is not finite.
+        Raises ValueError naming the input when one is not finite,
+        :class:`LinkSpeedExceeded` when a link is faster than
+        ``max_joint_speed``, and RuntimeError when the torque is not finite.
         """
-        return self._step(t, q, v, theta, theta_dot, target, target_orientation, check=True)
-
-    def _step(self, t, q, v, theta, theta_dot, target, target_orientation, check: bool):
         n = self.n
-        if check:
-            q = as_vector(q, n, "q")
-            v = as_vector(v, n, "v")
-            theta = as_vector(theta, n, "theta")
-            theta_dot = as_vector(theta_dot, n, "theta_dot")
-            target = as_vector(target, 3, "target")
-            t = as_number(t, "t")
+        x = np.concatenate((_vector(q, n, "q"), _vector(v, n, "v")))
+        m = np.concatenate((_vector(theta, n, "theta"), _vector(theta_dot, n, "theta_dot")))
+        target = _vector(target, 3, "target")
+        if not math.isfinite(x.sum() + m.sum() + target.sum()):
+            for name, value in (
+                ("q", q),
+                ("v", v),
+                ("theta", theta),
+                ("theta_dot", theta_dot),
+                ("target", target),
+            ):
+                as_vector(value, len(value), name)
+        t = as_number(t, "t")
         if self.pose:
             if target_orientation is None:
                 raise ValueError("the pose task needs target_orientation")
-            if check:
-                target_orientation = as_unit_quaternions(target_orientation, "target_orientation")
-        else:
+            target_orientation = as_unit_quaternions(target_orientation, "target_orientation")
+        return self.tick(t, x, m, target, target_orientation).copy()
+
+    def tick(self, t: float, x, m, target, target_orientation=None) -> np.ndarray:
+        """:meth:`step` on checked inputs, the hot path: ``x = [q; q']``, ``m = [theta; theta']``.
+
+        The arrays must be finite float64 of the right shapes (ReachingControllerSystem's
+        ports are); returns a view of the torque in :attr:`signals`.
+        """
+        if not self.pose:
             target_orientation = self._no_orientation
         status = controller_step(
             t,
-            q,
-            v,
-            theta,
-            theta_dot,
+            x,
+            m,
             target,
             target_orientation,
             *self._chain,
             *self._tcp,
-            self._chain_joints,
-            self._binom_kinematics,
-            *self._esp,
+            self._linear,
+            self._joints,
+            self._scalars,
+            self._flags,
+            self._binom,
             *self._seds,
             *self._quatds,
-            *self._rest,
+            self._rates,
             self.signals,
             self._offsets,
             self._terms,
         )
+        n = self.n
+        if status == step_kernels.SPEED_EXCEEDED:
+            raise LinkSpeedExceeded(
+                f"a link speed exceeded {self.max_joint_speed} rad/s: {np.round(x[n:], 2)}"
+            )
         if status != esp_kernels.OK:
-            raise self._model._not_positive_definite(status, q, v, self._terms[esp_kernels.Q_DDOT])
-        u = self.signals[self.layout.slices["motor_torque"]]
+            raise self._model._not_positive_definite(
+                status, x[:n], x[n:], self._terms[esp_kernels.Q_DDOT]
+            )
+        u = self.signals[self._u_slice]
         if not math.isfinite(u.sum()):
             raise RuntimeError(
                 f"ReachingController: the motor torque is not finite ({u}) at t = {t} s, "
-                f"q = {np.asarray(q)}, v = {np.asarray(v)}, theta = {np.asarray(theta)}, "
-                f"theta_dot = {np.asarray(theta_dot)}"
+                f"q = {x[:n]}, v = {x[n:]}, theta = {m[:n]}, theta_dot = {m[n:]}"
             )
-        return u.copy()
+        return u
 
     def signal(self, name: str) -> np.ndarray:
         """A copy of one signal of the last :meth:`step` (see :class:`SignalLayout`)."""
         return self.signals[self.layout.slices[name]].copy()
-
-    def speed_exceeded(self, v) -> bool:
-        """True if a link speed exceeds ``settings.max_joint_speed``."""
-        return not bool(np.all(np.abs(v) < self.max_joint_speed))

@@ -32,9 +32,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
-from seds_drake.reaching_controller import LinkSpeedExceeded, ReachingController
+from seds_drake.reaching_controller import ReachingController
 
 __all__ = ["AddReachingController", "ReachingControllerSystem"]
 
@@ -74,44 +74,34 @@ class ReachingControllerSystem(LeafSystem):
         self._u_port = self.DeclareStateOutputPort("motor_torque", torque)
         self._signals_port = self.DeclareStateOutputPort("signals", signals)
 
-    def _update(self, context: Context, discrete_state) -> EventStatus:
-        controller = self.controller
-        n = self.n
+    def _update(self, context: Context, discrete_state) -> None:
         x = self._x.Eval(context)
         m = self._m.Eval(context)
-        q, v = x[:n], x[n:]
-        if controller.speed_exceeded(v):
-            # Raised, not returned as EventStatus.Failed: pydrake 1.51 crashes on a failed
-            # status from a Python discrete update.  The simulator passes the error on.
-            raise LinkSpeedExceeded(
-                f"a link speed exceeded {controller.max_joint_speed} rad/s: {np.round(v, 2)}"
-            )
-        orientation = self._orientation.Eval(context) if self._orientation is not None else None
         target = self._target.Eval(context)
-        if not (math.isfinite(x.sum()) and math.isfinite(m.sum()) and math.isfinite(target.sum())):
-            bad = [
-                name
-                for name, value in (
-                    ("link_state", x),
-                    ("motor_state", m),
-                    ("target_position", target),
-                )
-                if not np.all(np.isfinite(value))
-            ]
-            raise ValueError(f"ReachingControllerSystem: input {bad} is not finite")
+        orientation = self._orientation.Eval(context) if self._orientation is not None else None
+        if not math.isfinite(x.sum() + m.sum() + target.sum()):
+            self._raise_not_finite(x, m, target)
         if orientation is not None:
-            norm = float(np.linalg.norm(orientation))
-            if not (math.isfinite(norm) and abs(norm - 1.0) < 1e-6):
+            norm = math.sqrt(float(orientation @ orientation))
+            if not abs(norm - 1.0) < 1e-6:
                 raise ValueError(
                     f"ReachingControllerSystem: target_orientation must be a unit quaternion, "
                     f"got {orientation}"
                 )
-        u = controller._step(
-            context.get_time(), q, v, m[:n], m[n:], target, orientation, check=False
-        )
+        # A link speed above the limit raises LinkSpeedExceeded from the tick, which stops
+        # the simulation (a failed EventStatus from a Python update crashes pydrake 1.51).
+        u = self.controller.tick(context.get_time(), x, m, target, orientation)
         discrete_state.get_mutable_vector(0).SetFromVector(u)
-        discrete_state.get_mutable_vector(1).SetFromVector(controller.signals)
-        return EventStatus.Succeeded()
+        discrete_state.get_mutable_vector(1).SetFromVector(self.controller.signals)
+
+    @staticmethod
+    def _raise_not_finite(x, m, target) -> None:
+        bad = [
+            name
+            for name, value in (("link_state", x), ("motor_state", m), ("target_position", target))
+            if not np.all(np.isfinite(value))
+        ]
+        raise ValueError(f"ReachingControllerSystem: input {bad} is not finite")
 
     # -- ports ------------------------------------------------------------------------------
 

@@ -730,6 +730,84 @@ def _(kernel, samples):
                     assert rel(out[row], getattr(expected, name)) < ESP_TOLERANCES[name], name
 
 
+@case("esp.link_model", "esp.reference_terms")
+def _(kernel, samples):
+    """link_model, then reference_terms (the fast controller's split of terms), vs the plant."""
+    k = esp_kernels
+    link_model = KERNELS["esp.link_model"].compiled
+    reference_terms = KERNELS["esp.reference_terms"].compiled
+    springs = samples.springs
+    for damping in samples.dampings:
+        modal, damping_array, twice_ratio = damping_arguments(damping)
+        for q, v, theta, theta_dot, _, refs in samples.esp_states():
+            out = np.full((k.ROWS, samples.n), np.nan)
+            status, rotations, g, _, d_center, v_s, rotations_s, g_s, d_side = link_model(
+                *samples.packed,
+                *springs.packed(),
+                modal,
+                damping_array,
+                twice_ratio,
+                DEFAULT_STEP_S,
+                q,
+                v,
+                theta,
+                theta_dot,
+                out,
+            )
+            assert status == k.OK
+            spring = springs.evaluate(theta - q)
+            expected = samples.plant_backend.terms(q, v, theta, theta_dot, refs, damping, spring)
+            assert rel(out[k.Q_DDOT], expected[0]) < ESP_TOLERANCES["q_ddot"]
+            assert rel(out[k.Q_DDDOT], expected[1]) < ESP_TOLERANCES["q_dddot"]
+            reference_terms(
+                *samples.packed,
+                modal,
+                damping_array,
+                DEFAULT_STEP_S,
+                v,
+                refs,
+                out,
+                rotations,
+                g,
+                d_center,
+                v_s,
+                rotations_s,
+                g_s,
+                d_side,
+            )
+            rows = (k.N, k.N_DOT, k.N_DDOT, k.PSI)
+            names = ("n", "n_dot", "n_ddot", "spring_torque")
+            for row, name, value in zip(rows, names, expected[2:], strict=True):
+                assert rel(out[row], value) < ESP_TOLERANCES[name], name
+
+
+@case("esp.law_from_terms")
+def _(kernel, samples):
+    """terms then law_from_terms against the plant backend's EspLaw."""
+    k = esp_kernels
+    springs, n = samples.springs, samples.n
+    B, kp, kd = (
+        constants.MOTOR_INERTIA_KGM2,
+        constants.ESP_KP_NM_PER_RAD,
+        constants.ESP_KD_NMS_PER_RAD,
+    )
+    terms = KERNELS["esp.terms"].compiled
+    damping = samples.dampings[-1]
+    for mode in ("velocity", "tracking"):
+        model = ElasticArmModel(samples.arm.plant, springs, backend="plant")
+        plant_law = EspLaw(model, B, damping, kp, kd, mode=mode)
+        for q, v, theta, theta_dot, q_d, refs in samples.esp_states():
+            out = np.empty((k.ROWS, n))
+            args = (*springs.packed(), *damping_arguments(damping), DEFAULT_STEP_S)
+            assert terms(*samples.packed, *args, q, v, theta, theta_dot, refs, out) == k.OK
+            kernel.compiled(
+                *springs.packed(), B, kp, kd, mode == "tracking", q, v, theta_dot, q_d, refs, out
+            )
+            expected = plant_law.evaluate(q, v, theta, theta_dot, q_d, refs)
+            for row, name in enumerate(k.FIELDS):
+                assert rel(out[row], getattr(expected, name)) < ESP_TOLERANCES[name], name
+
+
 @case("esp.center")
 def _(kernel, samples):
     params, dof, gravity = samples.packed

@@ -56,9 +56,7 @@ def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
     """
     times = run.t if fast else run.t - CONTROL_PERIOD
     return {
-        round(t * 1e6): u
-        for t, u in zip(times, run["motor_torque"], strict=True)
-        if fast or t >= 0
+        round(t * 1e6): u for t, u in zip(times, run["motor_torque"], strict=True) if fast or t >= 0
     }
 
 
@@ -131,9 +129,7 @@ def test_symbolic_drive_matches_the_python_systems():
         drive.set_motor_state(drive_context, theta, theta_dot)
         diagram.GetInputPort("u").FixValue(context, u)
         link_torque = drive.get_link_torque_output_port().Eval(drive_context)
-        expected = (
-            model.springs.torque(theta - q) + stops.torque(q, v) + friction.torque(v)
-        )
+        expected = model.springs.torque(theta - q) + stops.torque(q, v) + friction.torque(v)
         np.testing.assert_allclose(link_torque, expected, rtol=1e-12, atol=1e-12)
         applied = drive.get_applied_motor_torque_output_port().Eval(drive_context)
         np.testing.assert_array_equal(applied, np.clip(u, -limits, limits))

@@ -1,13 +1,36 @@
-"""Real-time factor of the full reaching diagram (5- and 7-DoF) and where the time goes."""
+"""Closed-loop cost of the reaching diagram against the bare plant, and one controller tick's cost.
+
+Every case runs ``--duration`` seconds of a scale-5 reach from the
+comparison start, the controller at 1 kHz, the plant and motors integrated
+as the reaching runs are (``default_simulator_config``: RK3, max step 1 ms).
+Its verdict is a ratio measured in the same process: the wall time of the
+closed loop divided by the wall time of the **bare plant** (the rigid
+MultibodyPlant of the same arm with constant actuation, the same
+integrator), so it holds on any machine.  Each time is the best of
+``--repeats`` runs.
+
+Cases: the 5-DoF arm with the velocity reference only, with velocity,
+acceleration and jerk, and up to snap; the 7-DoF arm with velocity,
+acceleration and jerk; the 7-DoF pose task (SEDS + QuatDS).  Each runs with
+the fast controller (one compiled call per tick, the default) and, unless
+``--no-modular``, with the modular diagram (one LeafSystem per module).
+
+"Step latency" times single calls in the same process, in microseconds
+(median of blocks at one state): one ``ReachingController.step`` (with and
+without its input checks) against one ``CalcTimeDerivatives`` of the bare
+plant; the ESP law alone; one time-derivative evaluation of the C++ drive.
+"Loop parts" gives what the loggers cost (the fast case without them) and
+what the per-tick divergence check costs.
+"""
 
 from __future__ import annotations
 
 import argparse
-import cProfile
-import pstats
 import time
 import warnings
 from pathlib import Path
+
+import numpy as np
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
     parser.add_argument("--repeats", type=int, default=2, help="runs per case (best is kept)")
-    parser.add_argument("--no-profile", action="store_true", help="skip the cProfile breakdown")
+    parser.add_argument("--no-modular", action="store_true", help="skip the modular diagram")
 
 
 def _model(path: Path | None):
@@ -35,20 +58,6 @@ def _model(path: Path | None):
         return SEDS(n_components=6, eigenvalue_bounds=(1e-3, 1e-1)).fit(ds.x, ds.x_dot)
 
 
-def _cases():
-    from seds_drake.diagrams.reaching import ReachingConfig
-
-    return {
-        "5-DoF, velocity only": ReachingConfig(n_dof=5, scale=5.0, reference_orders=1),
-        "5-DoF, vel+acc+jerk": ReachingConfig(n_dof=5, scale=5.0, reference_orders=3),
-        "5-DoF, up to snap": ReachingConfig(n_dof=5, scale=5.0, reference_orders=4),
-        "7-DoF, vel+acc+jerk": ReachingConfig(n_dof=7, scale=5.0, reference_orders=3),
-        "7-DoF pose (+QuatDS)": ReachingConfig(
-            n_dof=7, scale=5.0, reference_orders=3, orientation=True
-        ),
-    }
-
-
 def _quatds():
     from seds_drake.data import synthetic_reaching
     from seds_drake.quatds import QuatDS
@@ -56,61 +65,216 @@ def _quatds():
     return QuatDS(n_components=3).fit(synthetic_reaching())
 
 
-def _run_once(config, model, duration: float, quatds=None):
-    from seds_drake.diagrams.scenarios import Scenario, run_scenario
+CASES = {
+    # name: (n_dof, reference_orders, orientation)
+    "5-DoF, velocity only": (5, 1, False),
+    "5-DoF, vel+acc+jerk": (5, 3, False),
+    "5-DoF, up to snap": (5, 4, False),
+    "7-DoF, vel+acc+jerk": (7, 3, False),
+    "7-DoF pose (+QuatDS)": (7, 3, True),
+}
 
-    scenario = Scenario("bench", "benchmark run", config, duration=duration)
-    return run_scenario(scenario, model, quatds if config.orientation else None)
+
+def _config(n_dof: int, orders: int, orientation: bool, controller: str):
+    from seds_drake.diagrams.reaching import ReachingConfig
+
+    return ReachingConfig(
+        n_dof=n_dof,
+        scale=5.0,
+        reference_orders=orders,
+        orientation=orientation,
+        controller=controller,
+    )
 
 
-def _profile(config, model, duration: float) -> list[tuple[str, float]]:
-    profiler = cProfile.Profile()
-    profiler.enable()
-    _run_once(config, model, duration)
-    profiler.disable()
-    stats = pstats.Stats(profiler)
-    total = 0.0
-    by_file: dict[str, float] = {}
-    for (filename, _line, name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
-        total += tottime
-        if "pydrake" in name or "AdvanceTo" in name:
-            key = "pydrake C++ (plant, integrator, ports)"
-        elif "numpy" in filename or "numpy" in name or "scipy" in filename:
-            key = "numpy / scipy"
-        else:
-            key = "other Python"
-        for marker in ("/systems/", "/seds_drake/", "/diagrams/"):
-            if marker in filename:
-                key = marker.strip("/") + "/" + Path(filename).name
-                break
-        by_file[key] = by_file.get(key, 0.0) + tottime
-    rows = sorted(by_file.items(), key=lambda kv: -kv[1])
-    return [(name, seconds / total) for name, seconds in rows[:12]]
+def _prepared(config, model, quatds, log: bool = True):
+    """A reaching diagram and its start, built outside the timed part."""
+    from seds_drake.data.synthetic import TARGET
+    from seds_drake.diagrams.reaching import build_reaching_diagram
+    from seds_drake.diagrams.scenarios import DEFAULT_START_OFFSET
+    from seds_drake.diagrams.workspace import (
+        robot_frame_origin,
+        solve_configuration,
+        tcp_orientation,
+    )
+
+    reaching = build_reaching_diagram(config, model, quatds, log=log)
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    q0 = solve_configuration(reaching.arm, target + np.asarray(DEFAULT_START_OFFSET))
+    orientation = None
+    if config.orientation:
+        orientation = tcp_orientation(reaching.arm, solve_configuration(reaching.arm, target))
+    return reaching, q0, target, orientation
+
+
+def _timed_run(prepared, duration: float) -> float:
+    from seds_drake.diagrams.reaching import simulate_reaching
+
+    reaching, q0, target, orientation = prepared
+    start = time.perf_counter()
+    simulate_reaching(reaching, q0, target, duration, target_orientation=orientation)
+    return time.perf_counter() - start
+
+
+def _bare_plant(n_dof: int):
+    """The rigid arm with constant actuation: gravity compensation at the nominal pose."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from seds_drake.diagrams.arm import add_arm_plant
+    from seds_drake.diagrams.workspace import nominal_configuration
+
+    builder = DiagramBuilder()
+    arm = add_arm_plant(builder, n_dof=n_dof)
+    plant = arm.plant
+    q0 = nominal_configuration(n_dof)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    tau = -plant.CalcGravityGeneralizedForces(context)
+    source = builder.AddSystem(ConstantVectorSource(tau))
+    builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
+    diagram = builder.Build()
+    return diagram, plant, q0
+
+
+def _bare_run(n_dof: int, duration: float) -> float:
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    from seds_drake.diagrams.reaching import default_simulator_config
+
+    diagram, plant, q0 = _bare_plant(n_dof)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    # At rest in its gravity-compensated pose: the integrator takes the loop's 1 ms steps,
+    # so this is what integrating the arm alone costs per simulated second.
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
+    ApplySimulatorConfig(default_simulator_config(), simulator)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - start
+
+
+def _best(fn, repeats: int) -> float:
+    return min(fn() for _ in range(repeats))
+
+
+def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, quatds) -> dict:
+    """One controller tick against one time-derivative evaluation of the bare plant (us)."""
+    from seds_drake.bench.timing import median_call_us
+    from seds_drake.diagrams.arm import make_arm_plant
+    from seds_drake.diagrams.reaching import reaching_controller
+    from seds_drake.diagrams.workspace import nominal_configuration
+    from seds_drake.systems.elastic_drive import ElasticDrive, default_drive_model
+
+    rng = np.random.default_rng(0)
+    config = _config(n_dof, orders, orientation, "fast")
+    controller = reaching_controller(config, model, quatds if orientation else None)
+    q = nominal_configuration(n_dof) + rng.normal(0, 0.05, n_dof)
+    v = rng.normal(0, 0.3, n_dof)
+    theta, theta_dot = q + 0.01, 1.1 * v
+    target = np.array([0.45, -0.3, 1.25])
+    goal = np.array([1.0, 0.0, 0.0, 0.0]) if orientation else None
+    state = (0.5, q, v, theta, theta_dot, target, goal)
+    controller.step(*state)
+    checked = median_call_us(lambda i: controller.step(*state), 500, 5)
+    x, m = np.r_[q, v], np.r_[theta, theta_dot]
+    unchecked = median_call_us(lambda i: controller.tick(0.5, x, m, target, goal), 500, 5)
+    refs = np.zeros((4, n_dof))
+    law = controller.law
+    esp = median_call_us(
+        lambda i: law.torque(q, v, theta, theta_dot, None, refs, validate=False), 500, 5
+    )
+    diagram, plant, _ = _bare_plant(n_dof)
+    context = diagram.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
+    derivatives = diagram.AllocateTimeDerivatives()
+    bare = median_call_us(lambda i: diagram.CalcTimeDerivatives(context, derivatives), 500, 5)
+    arm, _ = make_arm_plant(n_dof)
+    drive = ElasticDrive(default_drive_model(arm))
+    drive_context = drive.CreateDefaultContext()
+    drive.get_motor_torque_input_port().FixValue(drive_context, np.zeros(n_dof))
+    drive.get_link_state_input_port().FixValue(drive_context, np.r_[q, v])
+    drive.set_motor_state(drive_context, theta, theta_dot)
+    drive_derivatives = drive.AllocateTimeDerivatives()
+    drive_us = median_call_us(
+        lambda i: drive.CalcTimeDerivatives(drive_context, drive_derivatives), 500, 5
+    )
+    return {
+        "case": name,
+        "controller_step_us": checked,
+        "controller_step_unchecked_us": unchecked,
+        "esp_law_us": esp,
+        "bare_plant_derivatives_us": bare,
+        "drive_derivatives_us": drive_us,
+        "step_over_plant_derivatives": checked / bare,
+    }
 
 
 def run(args: argparse.Namespace) -> dict:
+
     model = _model(args.model)
-    print(
-        f"SEDS K={len(model.priors_)}; {args.duration} s simulated per run, best of {args.repeats}"
-    )
-    print("controller chain sampled at 1 kHz, plant + motors RK3 (max step 1 ms)\n")
-    results = {}
     quatds = _quatds()
-    print(f"{'case':<24}{'wall [s]':>10}{'real-time factor':>18}")
-    for name, config in _cases().items():
-        best = float("inf")
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            _run_once(config, model, args.duration, quatds)
-            best = min(best, time.perf_counter() - start)
-        results[name] = {"wall_s": best, "real_time_factor": args.duration / best}
-        print(f"{name:<24}{best:>10.2f}{args.duration / best:>18.2f}")
-    out = {"duration_s": args.duration, "cases": results}
-    if not args.no_profile:
-        config = _cases()["5-DoF, vel+acc+jerk"]
-        rows = _profile(config, model, args.duration)
-        print("\nwhere the time goes (5-DoF, vel+acc+jerk; share of profiled self time):")
-        for name, share in rows:
-            print(f"  {name:<40}{100 * share:6.1f} %")
-        out["profile"] = dict(rows)
-    return out
+    print(
+        f"SEDS K={len(model.priors_)}; {args.duration} s simulated per run, best of {args.repeats};"
+        " controller at 1 kHz, plant and motors RK3 (max step 1 ms)\n"
+    )
+    controllers = ("fast",) if args.no_modular else ("fast", "modular")
+    bare = {n: _best(lambda n=n: _bare_run(n, args.duration), args.repeats) for n in (5, 7)}
+    head = f"{'case':<24}{'bare plant [s]':>15}"
+    for c in controllers:
+        head += f"{c + ' [s]':>13}{c + ' / bare':>14}{c + ' RTF':>11}"
+    print(head)
+    cases = {}
+    for name, (n_dof, orders, orientation) in CASES.items():
+        row = {"n_dof": n_dof, "bare_plant_wall_s": bare[n_dof]}
+        line = f"{name:<24}{bare[n_dof]:>15.3f}"
+        for controller in controllers:
+            prepared = _prepared(_config(n_dof, orders, orientation, controller), model, quatds)
+            _timed_run(prepared, min(0.05, args.duration))  # compile and warm up
+            wall = _best(lambda p=prepared: _timed_run(p, args.duration), args.repeats)
+            row[controller] = {
+                "wall_s": wall,
+                "ratio_to_bare_plant": wall / bare[n_dof],
+                "real_time_factor": args.duration / wall,
+            }
+            line += f"{wall:>13.3f}{wall / bare[n_dof]:>14.2f}{args.duration / wall:>11.2f}"
+        cases[name] = row
+        print(line)
+    # What the loggers and the divergence check cost (5-DoF, all references, fast).
+    config = _config(5, 3, False, "fast")
+    unlogged = _prepared(config, model, quatds, log=False)
+    _timed_run(unlogged, 0.05)
+    wall_unlogged = _best(lambda: _timed_run(unlogged, args.duration), args.repeats)
+    logged = cases["5-DoF, vel+acc+jerk"]["fast"]["wall_s"]
+    parts = {
+        "fast_without_loggers_wall_s": wall_unlogged,
+        "loggers_share_of_fast_loop": max(0.0, 1.0 - wall_unlogged / logged),
+    }
+    share = 100 * parts["loggers_share_of_fast_loop"]
+    print(
+        f"\nloop parts (5-DoF, vel+acc+jerk, fast): the loggers cost {share:.1f} % of the loop; "
+        "the divergence check is a loop over n link speeds inside the tick's kernel"
+    )
+    latency = [
+        _latency_row(name, *spec, model, quatds) for name, spec in CASES.items() if spec[1] > 1
+    ]
+    print("\nstep latency [us] (median of blocks of 500 calls at one state):")
+    print(
+        f"{'case':<24}{'step':>8}{'unchecked':>11}{'ESP law':>9}{'plant derivs':>14}"
+        f"{'drive derivs':>14}{'step / plant':>14}"
+    )
+    for r in latency:
+        print(
+            f"{r['case']:<24}{r['controller_step_us']:>8.1f}{r['controller_step_unchecked_us']:>11.1f}"
+            f"{r['esp_law_us']:>9.1f}{r['bare_plant_derivatives_us']:>14.1f}"
+            f"{r['drive_derivatives_us']:>14.1f}{r['step_over_plant_derivatives']:>14.2f}"
+        )
+    return {
+        "duration_s": args.duration,
+        "repeats": args.repeats,
+        "seds_components": int(len(model.priors_)),
+        "cases": cases,
+        "loop_parts": parts,
+        "step_latency": latency,
+    }

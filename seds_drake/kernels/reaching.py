@@ -4,8 +4,9 @@
 order of the modular diagram (``seds_drake.diagrams.reaching``), so that its
 torque is the modular chain's to round-off:
 
-1. link q'', q''' from the model (:func:`seds_drake.kernels.esp.acceleration_and_jerk`,
-   the LinkDerivativeEstimator);
+1. the link model (:func:`seds_drake.kernels.esp.link_model`): q'', q''' as the
+   LinkDerivativeEstimator gives them, and the parts of the ESP terms that do not
+   depend on the references (computed once, used by steps 6 and 7);
 2. the TCP pose and Jacobian from the chain's joint rotations
    (:func:`seds_drake.kernels.kinematics.tcp_kinematics`, as TcpPose and the mapper);
 3. SEDS derivatives at xi = x - target + x* (:func:`seds_drake.kernels.seds.point_derivatives`),
@@ -14,7 +15,10 @@ torque is the modular chain's to round-off:
 5. the null-space PD (5.6)-(5.9) and the joint-limit weights;
 6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
    (:func:`seds_drake.kernels.mapping.map_references`);
-7. the ESP+ law (:func:`seds_drake.kernels.esp.law`) and the torque limits.
+7. the ESP+ law (:func:`seds_drake.kernels.esp.reference_terms` and
+   :func:`~seds_drake.kernels.esp.law_from_terms`, the rest of
+   :func:`~seds_drake.kernels.esp.law` after the link model of step 1) and the
+   torque limits.
 
 Everything it computes on the way is written to one ``signals`` row (the
 layout is :class:`seds_drake.reaching_controller.SignalLayout`), so a run
@@ -30,13 +34,21 @@ import numpy as np
 from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
 from seds_drake.kernels import quatds as quatds_kernels
 from seds_drake.kernels import seds as seds_kernels
-from seds_drake.kernels.esp import U, acceleration_and_jerk, law
+from seds_drake.kernels.esp import (
+    Q_DDDOT,
+    Q_DDOT,
+    U,
+    law_from_terms,
+    link_model,
+    reference_terms,
+)
 from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
 from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
 from seds_drake.kernels.seds import point_derivatives
 
 __all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
+
 
 @jit
 def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, order, out):
@@ -67,37 +79,38 @@ def joint_limit_weights(q, lower, upper, buffer, floor, out):
         out[i] = floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
 
 
+# Rows of the per-joint table of controller_step (JointTable in seds_drake.reaching_controller).
+K0, SPRING_A, DAMPING, MOTOR_INERTIA, KP, KD, TORQUE_LIMIT = 0, 1, 2, 3, 4, 5, 6
+NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER = 7, 8, 9, 10, 11
+JOINT_ROWS = 12
+# Entries of its scalar and flag vectors.
+H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
+EPSILON, MAX_SPEED = 7, 8
+SCALARS = 9
+MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
+COMPUTED_ORDERS, REFERENCE_ORDERS = 7, 8
+FLAGS = 9
+#: Status of controller_step when a link speed reached the limit (before any work).
+SPEED_EXCEEDED = 100
+
+
 @jit
 def controller_step(
     t,
-    q,
-    v,
-    theta,
-    theta_dot,
+    x,
+    m,
     target,
     target_orientation,
-    # chain and TCP
     params,
     dof,
     gravity,
     R_LT,
     p_LT,
-    chain_joints,
-    binom_kinematics,
-    # springs and ESP
-    k0,
-    a,
     linear,
-    modal,
-    damping,
-    twice_ratio,
-    h,
-    motor_inertia,
-    kp,
-    kd,
-    torque_limits,
-    limited,
-    # SEDS
+    joints,
+    scalars,
+    flags,
+    binom,
     attractor,
     mu,
     prec,
@@ -105,53 +118,66 @@ def controller_step(
     b,
     log_norm,
     binom_seds,
-    scale,
-    # QuatDS
-    pose,
     q_att,
     q_means,
     q_chol_inv,
     q_log_norm,
     q_mats,
-    q_dt,
-    # ramp-up, null space, limits, mapping
-    ramp,
     rates,
-    start_time,
-    null_space,
-    ns_stiffness,
-    ns_damping,
-    ns_nominal,
-    weighted,
-    lower,
-    upper,
-    limit_buffer,
-    limit_floor,
-    epsilon,
-    derivative_form,
-    binom_mapping,
-    computed_orders,
-    reference_orders,
-    # outputs and work buffers
     signals,
     offsets,
     terms_out,
 ):
     """u into ``signals[offsets[0]:]`` and every intermediate signal into ``signals``.
 
+    ``x`` = [q; q'] and ``m`` = [theta; theta'] (2n each); ``joints`` (JOINT_ROWS,
+    n), ``scalars`` (SCALARS,) and ``flags`` (FLAGS,) hold the settings (the
+    row and entry names above); ``linear`` (n,) the springs' kind.
     ``offsets`` (11,) int64: where u, tcp_position, tcp_velocity,
     tcp_orientation, link_acceleration, link_jerk, cartesian references
     (computed_orders, m), joint references (computed_orders, n), the
-    saturation flags (n), the link state [q; q'] and the motor state
-    [theta; theta'] start in ``signals``.  ``terms_out`` (ROWS, n) is the
-    ESP law's work array.  Returns the ESP status code.
+    saturation flags (n), the link state and the motor state start in
+    ``signals``.  ``terms_out`` (ROWS, n) is the ESP law's work array.
+    Returns the ESP status code, or SPEED_EXCEEDED (nothing computed).
     """
-    n = q.shape[0]
-    K = computed_orders
-    m = 6 if pose else 3
-    # 1. link q'', q'''
-    lj = np.empty((2, n))
-    acceleration_and_jerk(params, dof, gravity, k0, a, linear, h, q, v, theta, theta_dot, lj)
+    n = dof.shape[0]
+    q = x[:n]
+    v = x[n:]
+    theta = m[:n]
+    theta_dot = m[n:]
+    for i in range(n):
+        if not abs(v[i]) < scalars[MAX_SPEED]:
+            return SPEED_EXCEEDED
+    K = flags[COMPUTED_ORDERS]
+    pose = flags[POSE] != 0
+    msize = 6 if pose else 3
+    k0 = joints[K0]
+    a = joints[SPRING_A]
+    modal = flags[MODAL] != 0
+    damping = joints[DAMPING]
+    h = scalars[H]
+    # 1. the link model: q'', q''' (the LinkDerivativeEstimator's) and what ESP reuses
+    status, rotations, g, _, d_center, v_s, rotations_s, g_s, d_side = link_model(
+        params,
+        dof,
+        gravity,
+        k0,
+        a,
+        linear,
+        modal,
+        damping,
+        scalars[TWICE_RATIO],
+        h,
+        q,
+        v,
+        theta,
+        theta_dot,
+        terms_out,
+    )
+    if status != 0:
+        return status
+    q_ddot = terms_out[Q_DDOT]
+    q_dddot = terms_out[Q_DDDOT]
     # 2. TCP pose and Jacobian
     J0 = np.empty((6, n))
     p_E = np.empty(3)
@@ -164,8 +190,8 @@ def controller_step(
     for i in range(3):
         xi[i] = p_E[i] - target[i] + attractor[i]
     seds_out = np.empty((K, 3))
-    point_derivatives(xi, K, scale, mu, prec, A, b, log_norm, binom_seds, seds_out)
-    cart = np.zeros((K, m))
+    point_derivatives(xi, K, scalars[SCALE], mu, prec, A, b, log_norm, binom_seds, seds_out)
+    cart = np.zeros((K, msize))
     r_lin = 3 if pose else 0
     for k in range(K):
         for i in range(3):
@@ -182,62 +208,93 @@ def controller_step(
             q_chol_inv,
             q_log_norm,
             q_mats,
-            q_dt,
+            scalars[QUATDS_DT],
             omega,
         )
         for i in range(3):
             cart[0, i] = omega[i]
     # 4. ramp-up (5.10)
-    if ramp:
+    if flags[RAMP] != 0:
         for k in range(K):
-            psi = min(1.0, max(0.0, rates[k] * (t - start_time)))
-            for i in range(m):
+            psi = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
+            for i in range(msize):
                 cart[k, i] *= psi
     # 5. null space and joint-limit weights
+    null_space = flags[NULL_SPACE] != 0
     null = np.zeros((K, n))
     if null_space:
         null_space_references(
-            q, v, lj[0], lj[1], ns_stiffness, ns_damping, ns_nominal, K, null
+            q,
+            v,
+            q_ddot,
+            q_dddot,
+            joints[NS_STIFFNESS],
+            joints[NS_DAMPING],
+            joints[NS_NOMINAL],
+            K,
+            null,
         )
+    weighted = flags[WEIGHTED] != 0
     weights = np.ones(n)
     if weighted:
-        joint_limit_weights(q, lower, upper, limit_buffer, limit_floor, weights)
+        joint_limit_weights(
+            q, joints[LOWER], joints[UPPER], scalars[LIMIT_BUFFER], scalars[LIMIT_FLOOR], weights
+        )
     # 6. J^(k) along the measured motion, then (5.1)-(5.5)
     link_rates = np.empty((max(K - 1, 1), n))
     for i in range(n):
         link_rates[0, i] = v[i]
         if K > 2:
-            link_rates[1, i] = lj[0, i]
+            link_rates[1, i] = q_ddot[i]
         if K > 3:
-            link_rates[2, i] = lj[1, i]
-    Jd = serial_derivatives(J0, chain_joints, link_rates, K - 1, binom_kinematics)
+            link_rates[2, i] = q_dddot[i]
+    Jd = serial_derivatives(J0, dof, link_rates, K - 1, binom)
     r0 = 0 if pose else 3
     joint = map_references(
-        Jd, r0, cart, null, null_space, epsilon, derivative_form, binom_mapping, weights, weighted
+        Jd,
+        r0,
+        cart,
+        null,
+        null_space,
+        scalars[EPSILON],
+        flags[DERIVATIVE_FORM] != 0,
+        binom,
+        weights,
+        weighted,
     )
-    # 7. ESP+ with the orders that reach the controller
+    # 7. ESP+ (velocity mode) with the orders that reach the controller
     refs = np.zeros((4, n))
-    for k in range(reference_orders):
+    for k in range(flags[REFERENCE_ORDERS]):
         for i in range(n):
             refs[k, i] = joint[k, i]
-    status = law(
+    reference_terms(
         params,
         dof,
         gravity,
+        modal,
+        damping,
+        h,
+        v,
+        refs,
+        terms_out,
+        rotations,
+        g,
+        d_center,
+        v_s,
+        rotations_s,
+        g_s,
+        d_side,
+    )
+    law_from_terms(
         k0,
         a,
         linear,
-        modal,
-        damping,
-        twice_ratio,
-        h,
-        motor_inertia,
-        kp,
-        kd,
+        joints[MOTOR_INERTIA],
+        joints[KP],
+        joints[KD],
         False,
         q,
         v,
-        theta,
         theta_dot,
         q,
         refs,
@@ -245,20 +302,22 @@ def controller_step(
     )
     # signals
     o = offsets
+    limited = flags[LIMITED] != 0
     for i in range(n):
         u = terms_out[U, i]
         saturated = 0.0
         if limited:
-            if u > torque_limits[i]:
-                u = torque_limits[i]
+            limit = joints[TORQUE_LIMIT, i]
+            if u > limit:
+                u = limit
                 saturated = 1.0
-            elif u < -torque_limits[i]:
-                u = -torque_limits[i]
+            elif u < -limit:
+                u = -limit
                 saturated = 1.0
         signals[o[0] + i] = u
         signals[o[8] + i] = saturated
-        signals[o[4] + i] = lj[0, i]
-        signals[o[5] + i] = lj[1, i]
+        signals[o[4] + i] = q_ddot[i]
+        signals[o[5] + i] = q_dddot[i]
         signals[o[9] + i] = q[i]
         signals[o[9] + n + i] = v[i]
         signals[o[10] + i] = theta[i]
@@ -272,11 +331,11 @@ def controller_step(
     for i in range(4):
         signals[o[3] + i] = quat[i]
     for k in range(K):
-        for i in range(m):
-            signals[o[6] + k * m + i] = cart[k, i]
+        for i in range(msize):
+            signals[o[6] + k * msize + i] = cart[k, i]
         for i in range(n):
             signals[o[7] + k * n + i] = joint[k, i]
-    return status
+    return 0
 
 
 # The cache of these kernels holds the machine code of the kernels they call in other files.
