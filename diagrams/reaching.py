@@ -78,16 +78,20 @@ INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """The reaching runs' integration: RK3, error-controlled to 1e-4, steps of at most 1 ms.
+    """The reaching runs' integration: RK3 with fixed 1 ms steps (the control period).
 
-    The step limit equals the default ``control_period``, the controller's
-    sampling period.
+    A 1 ms RK3 step is well inside its stability limit for the arm's springs,
+    stops and motors, and tests compare it with a quarter of the step and with
+    error control.  Error control gains nothing with a 1 kHz controller (it
+    never shrinks a step here) and costs a quarter more steps after the first
+    second: the periodic event times and the integrator's accumulated time then
+    differ in the last bit, and each such tick adds a tiny step.
     """
     return SimulatorConfig(
         integration_scheme="runge_kutta3",
         max_step_size=1e-3,
         accuracy=1e-4,
-        use_error_control=True,
+        use_error_control=False,
         target_realtime_rate=0.0,
         publish_every_time_step=False,
     )
@@ -229,7 +233,7 @@ class ReachingConfig:
             )
         if not (np.isfinite(sim.max_step_size) and sim.max_step_size > 0):
             raise ValueError(f"simulator.max_step_size must be > 0 s, got {sim.max_step_size!r}")
-        if sim.use_error_control and not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
+        if not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
             raise ValueError(f"simulator.accuracy must be > 0, got {sim.accuracy!r}")
         if not sim.target_realtime_rate >= 0:
             raise ValueError(
@@ -332,8 +336,13 @@ def build_reaching_diagram(
 
         systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
     loggers = {}
+    # The fast loop logs its signal row at every tick and keeps every log_period's worth
+    # afterwards: a logger at the controller's own period publishes at exactly the tick
+    # times, while a 2 ms logger's times differ from the 1 ms ticks' in the last bit after
+    # 1 s, and each such pair makes the integrator take an extra, tiny step.
+    period = config.control_period if config.controller == "fast" else config.log_period
     for name, port in logged.items() if log else ():
-        logger = LogVectorOutput(port, builder, config.log_period)
+        logger = LogVectorOutput(port, builder, period)
         logger.set_name(f"log_{name}")
         loggers[name] = logger
     diagram = builder.Build()
@@ -718,9 +727,10 @@ def simulate_reaching(
 def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The fast controller's logged signal rows, split by name, at the ticks that computed them.
 
-    A logger samples at ``t`` before the controller's update due at ``t`` (Drake
-    publishes at the end of a step), so a sample at t > 0 holds the tick at
-    ``t - control_period``; the sample at 0 holds the initialization tick.
+    The logger runs at the control period and samples at ``t`` before the
+    controller's update due at ``t`` (Drake publishes at the end of a step), so a
+    sample at t > 0 holds the tick at ``t - control_period``; the sample at 0
+    holds the initialization tick.  Every ``log_period``'s tick is kept.
     """
     system = reaching.systems["reaching_controller"]
     if "signals" not in reaching.loggers:  # built with log=False
@@ -728,8 +738,15 @@ def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[
     log = reaching.loggers["signals"].FindLog(context)
     period = system.control_period
     t_log = log.sample_times()
-    t = np.where(t_log > 0.0, t_log - period, 0.0)
     rows = log.data().T
+    # The sample at 0 is the initialization tick; the one at T holds it again.
+    keep = np.ones(len(t_log), dtype=bool)
+    if len(t_log) > 1:
+        keep[1] = False
+    t = np.where(t_log > 0.0, t_log - period, 0.0)[keep]
+    rows = rows[keep]
+    stride = max(1, int(round(reaching.config.log_period / period)))
+    t, rows = t[::stride], rows[::stride]
     layout = system.controller.layout
     signals = {name: rows[:, part].copy() for name, part in layout.slices.items()}
     if not reaching.config.orientation:

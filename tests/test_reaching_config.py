@@ -7,7 +7,6 @@ import pickle
 import pytest
 from pydrake.systems.analysis import (
     ApplySimulatorConfig,
-    ExtractSimulatorConfig,
     ResetIntegratorFromFlags,
     Simulator,
     SimulatorConfig,
@@ -25,31 +24,30 @@ def _integrator_settings(simulator: Simulator) -> dict:
         "fixed_step": integrator.get_fixed_step_mode(),
         "accuracy": None if math.isnan(accuracy) else accuracy,
         "realtime_rate": simulator.get_target_realtime_rate(),
-        "config": repr(ExtractSimulatorConfig(simulator)),
     }
 
 
 @pytest.mark.parametrize("scheme", INTEGRATORS)
 def test_simulator_config_sets_the_integrator_as_the_flags_did(scheme):
-    """The settings are those of ResetIntegratorFromFlags(scheme, control period) plus
-    the accuracy on error-controlled integrators, which is how runs were set up before."""
+    """The settings are those of ResetIntegratorFromFlags(scheme, control period) in fixed-step
+    mode (ExtractSimulatorConfig cannot describe a fixed-step integrator, so the fields are
+    compared one by one)."""
     config = ReachingConfig()
     config.simulator.integration_scheme = scheme
     config.validate()
     by_flags = Simulator(Integrator(2))
     ResetIntegratorFromFlags(by_flags, scheme, config.control_period)
-    if not by_flags.get_integrator().get_fixed_step_mode():
-        by_flags.get_mutable_integrator().set_target_accuracy(1e-4)
+    by_flags.get_mutable_integrator().set_fixed_step_mode(True)
     by_config = Simulator(Integrator(2))
     ApplySimulatorConfig(config.simulator, by_config)
     assert _integrator_settings(by_config) == _integrator_settings(by_flags)
 
 
-def test_default_simulator_is_rk3_error_controlled_with_1ms_steps():
+def test_default_simulator_is_rk3_with_fixed_1ms_steps():
     sim = ReachingConfig().simulator
     assert sim.integration_scheme == "runge_kutta3"
     assert sim.max_step_size == ReachingConfig().control_period == 1e-3
-    assert sim.accuracy == 1e-4 and sim.use_error_control
+    assert sim.accuracy == 1e-4 and not sim.use_error_control
     assert sim.target_realtime_rate == 0.0 and not sim.publish_every_time_step
     assert sim.start_time == 0.0
 

@@ -89,6 +89,26 @@ def test_fast_loop_reaches_the_target(seds_model):
     assert m["peak_tcp_speed_m_s"] > 0.5
 
 
+def test_fixed_1ms_steps_are_accurate(seds_model):
+    """The default fixed 1 ms RK3 steps against a quarter of the step and against error control."""
+    finals = {}
+    for name, changes in (
+        ("default", {}),
+        ("quarter", {"max_step_size": 2.5e-4}),
+        ("error control", {"use_error_control": True}),
+    ):
+        scenario = get_scenario("fast_all")
+        for key, value in changes.items():
+            setattr(scenario.config.simulator, key, value)
+        run = run_scenario(scenario, seds_model).run
+        finals[name] = run["link_state"]
+    for name in ("quarter", "error control"):
+        assert finals[name].shape == finals["default"].shape
+    n = finals["default"].shape[1] // 2
+    assert np.abs(finals["quarter"][:, :n] - finals["default"][:, :n]).max() < 1e-5
+    assert np.abs(finals["error control"][:, :n] - finals["default"][:, :n]).max() < 1e-7
+
+
 def _drive_diagram(model):
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, 5)

@@ -30,12 +30,12 @@ OLD_CONFIG = {
     "avoid_joint_limits": True,
     "log_period": 2e-3,
 }
-#: integrator="runge_kutta3", accuracy=1e-4, max step = control period, as before.
+#: integrator="runge_kutta3", fixed steps of the control period (accuracy unused).
 OLD_SIMULATOR = {
     "integration_scheme": "runge_kutta3",
     "max_step_size": 1e-3,
     "accuracy": 1e-4,
-    "use_error_control": True,
+    "use_error_control": False,
     "start_time": 0.0,
     "target_realtime_rate": 0.0,
     "publish_every_time_step": False,
