@@ -1,17 +1,21 @@
 """Hyperparameter study of SEDS training (thesis 4.6.1, Table 4.1), resumable and distributable.
 
 Every (K, eigenvalue bound) cell of the grid is trained ``n_restarts`` times
-from different k-means/EM seeds; each restart is one task, run with joblib
-on this machine or on a Dask distributed cluster.  When all restarts of a
-cell are done, the best (lowest objective) is evaluated with the thesis's
-metrics (MSE (4.44), direction error (4.45) and DTW (4.46) of rollouts from
-the demonstrations' starts) and one JSON line is appended to the results
-file.  A rerun reads that file back and skips the finished cells.
+from different k-means/EM seeds; each restart is one task, run with
+:func:`seds_drake.parallel.execute` in this process, with joblib or on a
+Dask distributed cluster.  When all restarts of a cell are done, the best
+(lowest objective) is evaluated with the thesis's metrics (MSE (4.44),
+direction error (4.45) and DTW (4.46) of rollouts from the demonstrations'
+starts) and one JSON line is appended to the results file
+(:class:`seds_drake.run_log.RunLog`: locked while the sweep runs, torn and
+foreign lines handled).  A rerun reads that file back and skips the cells
+whose key it finds; the key holds everything that changes a cell's result:
+data set name, data folder and a digest of the training data, K, alpha,
+restarts, seed and every training setting (solver, objective, iterations).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import time
 import warnings
@@ -22,6 +26,8 @@ import numpy as np
 
 from seds_drake.data import Dataset
 from seds_drake.evaluation import evaluate_model
+from seds_drake.parallel import execute
+from seds_drake.run_log import RunLog, array_digest, plain, read_records
 
 
 @dataclass(frozen=True)
@@ -39,10 +45,22 @@ class Cell:
         return None if self.alpha is None else EigenvalueBounds.from_alpha(self.alpha).as_tuple()
 
 
+def _label(cell: Cell) -> str:
+    a = "none" if cell.alpha is None else f"{cell.alpha:g}"
+    return f"cell K={cell.n_components:3d} alpha={a:>6}"
+
+
 def train_restart(x, x_dot, cell: Cell, restart: int, seed: int, train_kwargs: dict) -> dict:
-    """One task: train one restart of one cell; returns its mixture and training info."""
+    """One task: train one restart of one cell; returns its mixture and training info.
+
+    ``train_kwargs`` go to :func:`seds_drake.training.fit_seds`; with
+    ``verbose`` set, the start of the restart and the trainer's own progress
+    are printed (on the worker that runs it).
+    """
     from seds_drake.training import fit_seds
 
+    if train_kwargs.get("verbose"):
+        print(f"{_label(cell)}: restart {restart + 1} started", flush=True)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         res = fit_seds(
@@ -75,29 +93,21 @@ def _cell_key(c: Cell) -> tuple:
     return (int(c.n_components), None if c.alpha is None else float(c.alpha))
 
 
+#: Fields :func:`format_table` needs; a line without them is not a cell.
+_CELL_FIELDS = ("n_components", "alpha", "mse", "dtw", "direction_error", "train_time_s")
+
+
+def _is_cell(record: dict) -> bool:
+    return all(name in record for name in _CELL_FIELDS)
+
+
 def read_results(path: str | os.PathLike) -> list[dict]:
-    """Finished cells from a results file (JSON lines); a missing file gives []."""
-    path = Path(path)
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        line = line.strip()
-        if not line:
-            continue
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            # A line cut by an interrupted write: that cell is simply redone.
-            continue
-    return out
+    """Finished cells from a results file (JSON lines); a missing file gives [].
 
-
-def _append(path: Path, record: dict) -> None:
-    with open(path, "a") as fh:
-        fh.write(json.dumps(record) + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
+    A line cut by an interrupted write is ignored; lines that are not cells
+    are skipped with a :class:`~seds_drake.run_log.RunLogWarning`.
+    """
+    return read_records(path, is_record=_is_cell)
 
 
 def _finish_cell(cell: Cell, parts: list[dict], dataset: Dataset, spec: str, meta: dict) -> dict:
@@ -140,6 +150,7 @@ def run_sweep(
     random_state: int = 0,
     train_kwargs: dict | None = None,
     verbose: bool = False,
+    data_dir: str | os.PathLike | None = None,
 ) -> list[dict]:
     """Train every (K, alpha) cell ``n_restarts`` times and append one JSON line per finished cell.
 
@@ -156,6 +167,8 @@ def run_sweep(
         Restarts per cell (the thesis used 4); the best objective is kept.
     out : path
         Results file (JSON lines); finished cells found in it are skipped.
+        It is locked while the sweep runs: a second sweep on the same file
+        fails at once with :class:`~seds_drake.run_log.RunLogLocked`.
     spec : str
         Name of the data set, stored with every result and part of the
         resume key.
@@ -168,7 +181,14 @@ def run_sweep(
         Restart r of every cell uses seed ``random_state + r``.
     train_kwargs : dict
         Further arguments of :func:`seds_drake.training.fit_seds` (solver,
-        objective, max_iterations, tol).
+        objective, max_iterations, tol); all of them are part of the key.
+    verbose : bool
+        Print a line when a restart of a cell starts (from the worker that
+        trains it, with the trainer's own progress after it) and when a
+        cell is finished.
+    data_dir : path, optional
+        The folder the data set was read from, stored with every result and
+        part of the resume key.
 
     Returns
     -------
@@ -182,92 +202,60 @@ def run_sweep(
         raise ValueError(f"alphas must be positive or None, got {alphas!r}")
     if int(n_restarts) < 1:
         raise ValueError(f"n_restarts must be >= 1, got {n_restarts}")
-    train_kwargs = dict(train_kwargs or {})
+    train_kwargs = {k: v for k, v in (train_kwargs or {}).items() if k != "verbose"}
+    x = np.asarray(dataset.x, dtype=float)
+    v = np.asarray(dataset.x_dot, dtype=float)
     meta = {
         "n_restarts": int(n_restarts),
         "solver": train_kwargs.get("solver", "default"),
         "objective_kind": train_kwargs.get("objective", "likelihood"),
-        # Part of the resume key: a cell trained with another iteration limit
-        # is a different result.
         "max_iterations": train_kwargs.get("max_iterations"),
+        "seed": int(random_state),
+        "data_dir": None if data_dir is None else str(Path(data_dir).resolve()),
+        "data_digest": array_digest(x, v),
     }
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     grid = [Cell(k, a) for k in comps for a in al]
 
-    def key_of(rec):
-        return (rec.get("data"), rec["n_components"], rec["alpha"], rec.get("n_restarts"),
-                rec.get("solver"), rec.get("objective_kind"), rec.get("max_iterations"))
+    def key_of(c: Cell) -> dict:
+        return plain({
+            "data": spec,
+            "data_dir": meta["data_dir"],
+            "data_digest": meta["data_digest"],
+            "n_components": c.n_components,
+            "alpha": c.alpha,
+            "n_restarts": meta["n_restarts"],
+            "seed": meta["seed"],
+            "train": dict(sorted(train_kwargs.items())),
+        })
 
-    done = {key_of(r): r for r in read_results(out)}
-
-    def rec_key(c):
-        return (spec, *_cell_key(c), meta["n_restarts"], meta["solver"], meta["objective_kind"],
-                meta["max_iterations"])
-
-    todo = [c for c in grid if rec_key(c) not in done]
-    if verbose:
-        print(f"{len(grid) - len(todo)} of {len(grid)} cells already in {out}", flush=True)
-    x = np.asarray(dataset.x, dtype=float)
-    v = np.asarray(dataset.x_dot, dtype=float)
-    tasks = [(c, r) for c in todo for r in range(int(n_restarts))]
-    parts: dict[tuple, list[dict]] = {}
-    by_key = {_cell_key(c): c for c in todo}
-    t0 = time.perf_counter()
-
-    def collect(result: dict) -> None:
-        key = tuple(result["cell"])
-        parts.setdefault(key, []).append(result)
-        if len(parts[key]) == int(n_restarts):
+    with RunLog(out) as log:
+        todo = [c for c in grid if not log.has(key_of(c))]
+        if verbose:
+            print(f"{len(grid) - len(todo)} of {len(grid)} cells already in {out}", flush=True)
+        task_kwargs = {**train_kwargs, "verbose": True} if verbose else train_kwargs
+        tasks = [(c, r, int(random_state), task_kwargs) for c in todo
+                 for r in range(int(n_restarts))]
+        parts: dict[tuple, list[dict]] = {}
+        by_key = {_cell_key(c): c for c in todo}
+        t0 = time.perf_counter()
+        # Looked up here, not bound at import, so that a replaced train_restart is used.
+        for _, result in execute(train_restart, tasks, shared=(x, v), n_jobs=n_jobs,
+                                 scheduler=scheduler):
+            key = tuple(result["cell"])
+            parts.setdefault(key, []).append(result)
+            if len(parts[key]) < int(n_restarts):
+                continue
             cell = by_key[key]
             rec = _finish_cell(cell, parts.pop(key), dataset, spec, meta)
-            _append(out, rec)
-            done[rec_key(cell)] = rec
+            rec = log.append({"key": key_of(cell), **rec})
             if verbose:
-                a = "none" if cell.alpha is None else f"{cell.alpha:g}"
                 print(
-                    f"cell K={cell.n_components:3d} alpha={a:>6}: mse {rec['mse']:.4g} "
+                    f"{_label(cell)}: mse {rec['mse']:.4g} "
                     f"dtw {rec['dtw']:.4g} dir {rec['direction_error']:.4g} "
                     f"train {rec['train_time_s']:.1f} s  ({time.perf_counter() - t0:.0f} s)",
                     flush=True,
                 )
-
-    if tasks:
-        if scheduler is not None:
-            _run_dask(scheduler, x, v, tasks, random_state, train_kwargs, collect)
-        else:
-            _run_joblib(n_jobs, x, v, tasks, random_state, train_kwargs, collect)
-    return [done[rec_key(c)] for c in grid]
-
-
-def _run_joblib(n_jobs, x, v, tasks, seed, train_kwargs, collect) -> None:
-    if n_jobs == 1:
-        for c, r in tasks:
-            collect(train_restart(x, v, c, r, seed, train_kwargs))
-        return
-    from joblib import Parallel, delayed
-
-    par = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
-    for result in par(delayed(train_restart)(x, v, c, r, seed, train_kwargs) for c, r in tasks):
-        collect(result)
-
-
-def _run_dask(scheduler, x, v, tasks, seed, train_kwargs, collect) -> None:
-    from dask.distributed import Client, as_completed
-
-    own = not isinstance(scheduler, Client)
-    client = Client(scheduler) if own else scheduler
-    try:
-        xf, vf = client.scatter([x, v], broadcast=True)
-        futures = [
-            client.submit(train_restart, xf, vf, c, r, seed, train_kwargs, pure=False)
-            for c, r in tasks
-        ]
-        for fut in as_completed(futures):
-            collect(fut.result())
-    finally:
-        if own:
-            client.close()
+        return [log.get(key_of(c)) for c in grid]
 
 
 def format_table(records: list[dict]) -> str:

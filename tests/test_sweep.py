@@ -115,3 +115,93 @@ def test_bad_grid(dataset, tmp_path):
         S.run_sweep(dataset, components=[0], out=tmp_path / "x")
     with pytest.raises(ValueError, match="alphas"):
         S.run_sweep(dataset, components=[1], alphas=[-1.0], out=tmp_path / "x")
+
+
+# ---------------------------------------------------------------- resume defects
+
+
+def _counting(monkeypatch, calls):
+    real = S.train_restart
+
+    def counting(x, v, cell, r, seed, kw):
+        calls.append((cell.n_components, cell.alpha, seed))
+        return real(x, v, cell, r, seed, kw)
+
+    monkeypatch.setattr(S, "train_restart", counting)
+
+
+def test_a_torn_last_line_does_not_swallow_the_next_record(dataset, tmp_path, monkeypatch):
+    out = tmp_path / "s.jsonl"
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs=KW)
+    with open(out, "a") as fh:
+        fh.write('{"data": "tiny", "n_comp')  # a line cut by an interrupted write
+    with pytest.warns(UserWarning, match="line 2"):
+        S.run_sweep(dataset, components=[1, 2], alphas=[None], n_restarts=1, out=out,
+                    spec="tiny", train_kwargs=KW)
+    calls = []
+    _counting(monkeypatch, calls)
+    again = S.run_sweep(dataset, components=[1, 2], alphas=[None], n_restarts=1, out=out,
+                        spec="tiny", train_kwargs=KW)
+    assert calls == []  # the second cell's record was kept, so it is not trained again
+    assert [r["n_components"] for r in again] == [1, 2]
+    assert [json.loads(s)["n_components"] for s in out.read_text().splitlines()] == [1, 2]
+
+
+def test_a_json_line_that_is_not_a_record_is_skipped_with_a_warning(dataset, tmp_path):
+    out = tmp_path / "s.jsonl"
+    out.write_text("{}\n[1, 2]\n")
+    with pytest.warns(UserWarning, match="line 1"):
+        recs = S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out,
+                           spec="tiny", train_kwargs=KW)
+    assert [r["n_components"] for r in recs] == [1]
+
+
+def test_seed_and_data_folder_are_part_of_the_resume_key(dataset, tmp_path, monkeypatch):
+    out = tmp_path / "s.jsonl"
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs=KW, random_state=0, data_dir=tmp_path / "a")
+    calls = []
+    _counting(monkeypatch, calls)
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs=KW, random_state=1, data_dir=tmp_path / "a")
+    assert calls == [(1, None, 1)]
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs=KW, random_state=0, data_dir=tmp_path / "b")
+    assert calls == [(1, None, 1), (1, None, 0)]
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
+                train_kwargs=KW, random_state=0, data_dir=tmp_path / "a")
+    assert len(calls) == 2  # the first run's cell is still found
+    assert len(out.read_text().splitlines()) == 3
+
+
+def test_a_second_sweep_on_a_file_in_use_fails_fast_and_writes_nothing(dataset, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "s.jsonl"
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import fcntl, sys, time\n"
+         f"fh = open({str(out)!r}, 'a')\n"
+         "fcntl.flock(fh, fcntl.LOCK_EX)\n"
+         "print('locked', flush=True)\n"
+         "sys.stdin.read()\n"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(OSError, match="in use"):
+            S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out,
+                        spec="tiny", train_kwargs=KW)
+    finally:
+        holder.communicate("")
+    assert out.read_text() == ""
+
+
+def test_verbose_says_when_a_cell_starts_and_ends(dataset, tmp_path, capsys):
+    S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=tmp_path / "s.jsonl",
+                spec="tiny", train_kwargs=KW, verbose=True)
+    lines = capsys.readouterr().out.splitlines()
+    started = [i for i, s in enumerate(lines) if "K=  1" in s and "started" in s]
+    ended = [i for i, s in enumerate(lines) if "K=  1" in s and "mse" in s]
+    assert started and ended and started[0] < ended[0], lines
