@@ -1,17 +1,36 @@
-"""Studies over many closed-loop runs: reaching from random starts, steady-state error vs scale.
+"""Studies over many closed-loop runs: reaching from random starts, steady-state error vs scale,
+and any list of scenarios.
 
-Each study builds its runs from :mod:`seds_drake.diagrams.scenarios` (one
-:class:`~seds_drake.diagrams.scenarios.Scenario` per run, or the reaching
-diagram directly) and returns plain numbers for reports.  Run them with
-``seds-drake random-starts`` and ``seds-drake steady-state``.
+Each run of a study is an independent task of :func:`seds_drake.parallel.run_tasks`,
+so a study runs in this process, on ``n_jobs`` joblib workers or on a Dask
+cluster (``scheduler``), shows a progress bar over its runs (``progress``)
+and, with ``out``, appends every finished run to a JSON-lines results file
+that a rerun resumes from (:mod:`seds_drake.run_log`).  A run's key holds
+everything its result depends on: a digest of the model(s), the whole
+:class:`~seds_drake.diagrams.reaching.ReachingConfig` or
+:class:`~seds_drake.diagrams.scenarios.Scenario`, the duration and, for a
+random start, the seed and the run's index.
+
+Drake diagrams do not pickle, so a task carries the model as the bytes of
+its model file and the configuration as a dataclass; each run builds its own
+diagram.  Run the studies with ``seds-drake random-starts``,
+``seds-drake steady-state`` and ``seds-drake scenario``.
 """
 
 from __future__ import annotations
+
+import functools
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from seds_drake.diagrams.reaching import (
     ReachingConfig,
     ReachingDiverged,
+    ReachingRun,
     build_reaching_diagram,
     simulate_reaching,
 )
@@ -19,12 +38,70 @@ from seds_drake.diagrams.scenarios import (
     CONVERGENCE_TOLERANCE_M,
     DEFAULT_START_OFFSET,
     Scenario,
+    ScenarioResult,
+    get_scenario,
     run_scenario,
 )
 from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
 
 from seds_drake import reaching_metrics as rm
 from seds_drake.data.synthetic import TARGET
+from seds_drake.parallel import Progress, Task, run_tasks
+from seds_drake.run_log import array_digest, plain
+
+# ------------------------------------------------------------------ models as plain data
+
+
+@dataclass(frozen=True)
+class _ModelFile:
+    """A SEDS or QuatDS model as the bytes of its model file: picklable, loadable anywhere."""
+
+    kind: str
+    data: bytes
+    digest: str
+
+    @classmethod
+    def of(cls, model) -> _ModelFile | None:
+        if model is None:
+            return None
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(model.save(Path(folder) / "model.npz"))
+            data = path.read_bytes()
+            with np.load(path, allow_pickle=False) as npz:
+                arrays = [npz[k] for k in sorted(npz.files) if not k.startswith("__")]
+        # The digest covers the numbers only: the file also holds training times.
+        return cls(type(model).__name__, data, array_digest(*arrays))
+
+
+@functools.lru_cache(maxsize=4)
+def _load(model: _ModelFile | None):
+    """The model of ``model`` (loaded once per worker process)."""
+    if model is None:
+        return None
+    if model.kind == "SEDS":
+        from seds_drake.seds import SEDS as cls
+    elif model.kind == "QuatDS":
+        from seds_drake.quatds import QuatDS as cls
+    else:
+        raise ValueError(f"cannot run a {model.kind} model")
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "model.npz"
+        path.write_bytes(model.data)
+        return cls.load(path)
+
+
+def _digest(model: _ModelFile | None) -> str | None:
+    return None if model is None else f"{model.kind}:{model.digest}"
+
+
+def _finite(values) -> np.ndarray:
+    return np.array([np.inf if v is None else v for v in values], dtype=float)
+
+
+# ------------------------------------------------------------------ random starts
+
+#: How often a random start is drawn again when its position is out of the arm's reach.
+MAX_START_DRAWS = 100
 
 
 def random_start_offsets(
@@ -37,68 +114,335 @@ def random_start_offsets(
     return rng.uniform(lo, hi, size=(n, 3))
 
 
+def random_start_rng(seed: int, index: int) -> np.random.Generator:
+    """The random stream of start ``index`` of a study seeded ``seed``.
+
+    Each start has its own stream, so start i is the same whether it runs
+    alone, resumed or in parallel with others.
+    """
+    return np.random.default_rng([int(seed), int(index)])
+
+
+def _demo_start_offsets() -> np.ndarray:
+    from seds_drake.data import synthetic_reaching
+
+    return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
+
+
+def random_start_run(
+    model: _ModelFile,
+    config: ReachingConfig,
+    seed: int,
+    index: int,
+    duration: float,
+    demo_starts: np.ndarray,
+    max_draws: int = MAX_START_DRAWS,
+) -> dict:
+    """One task of :func:`random_start_study`: draw start ``index``, solve its IK, reach.
+
+    The start offset is drawn from :func:`random_start_rng` ``(seed, index)``;
+    a draw out of reach is replaced by the next draw of the same stream, up
+    to ``max_draws`` draws.
+
+    Returns
+    -------
+    dict with ``index``, ``status`` ("converged", "not converged", "diverged"
+    or "unreachable"), ``reason`` (None when converged), ``start_offset_m``
+    (3,), ``q0`` (n,) or None, ``draws``, ``final_error_m`` and
+    ``convergence_time_s`` (infinite unless the run finished).
+    """
+    reaching = build_reaching_diagram(config, _load(model))
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    rng = random_start_rng(seed, index)
+    out = {"index": int(index), "final_error_m": np.inf, "convergence_time_s": np.inf}
+    for draw in range(1, max_draws + 1):
+        offset = random_start_offsets(1, rng, demo_starts)[0]
+        try:
+            q0 = solve_configuration(reaching.arm, target + offset)
+        except ValueError as err:
+            reason = str(err)
+            continue
+        out.update(start_offset_m=offset, q0=q0, draws=draw)
+        break
+    else:
+        return {**out, "status": "unreachable", "start_offset_m": offset, "q0": None,
+                "draws": max_draws, "reason": f"{max_draws} draws out of reach, the last: "
+                f"{reason}"}
+    try:
+        run = simulate_reaching(reaching, q0, target, duration)
+    except ReachingDiverged as err:
+        return {**out, "status": "diverged", "reason": str(err)}
+    final = rm.final_error(run["tcp_position"], target)
+    out["final_error_m"] = final
+    out["convergence_time_s"] = rm.convergence_time(
+        run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M
+    )
+    if final < CONVERGENCE_TOLERANCE_M:
+        return {**out, "status": "converged", "reason": None}
+    return {**out, "status": "not converged", "reason": f"final error {100 * final:.2f} cm "
+            f">= {100 * CONVERGENCE_TOLERANCE_M:g} cm after {duration:g} s"}
+
+
 def random_start_study(
     seds,
     n: int = 200,
     seed: int = 0,
     config: ReachingConfig | None = None,
     duration: float = 4.0,
-    progress=None,
+    progress: Progress = None,
+    *,
+    n_jobs: int = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
+    max_draws: int = MAX_START_DRAWS,
 ) -> dict:
     """Reach from ``n`` random arm configurations in the workspace; every run must converge.
 
     Start TCP positions are drawn in the box of the synthetic demonstrations'
-    starts (grown by 5 cm); the arm configuration for each is the
-    inverse-kinematics solution nearest the nominal posture (unreachable
-    draws are replaced).  Returns the worst final error, the worst
-    convergence time and the per-run values; runs stopped by the
-    divergence guard of :func:`simulate_reaching` count as not converged
-    and are listed with their start.
-    """
-    from seds_drake.data import synthetic_reaching
+    starts (grown by 5 cm), start i from its own stream
+    :func:`random_start_rng` ``(seed, i)`` (draws out of reach are replaced
+    within that stream); the arm configuration for each is the
+    inverse-kinematics solution nearest the nominal posture.  Runs stopped
+    by the divergence guard of :func:`simulate_reaching` count as not
+    converged and are listed with their start.
 
+    Parameters
+    ----------
+    seds : SEDS
+        The position motion generator (3-D).
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the study.
+    config : ReachingConfig, optional
+        Passed to every run as given (default: scale 2, references up to jerk).
+    duration : float
+        Simulated seconds per run.
+    progress : bool or callable(done, total)
+        True: a progress bar over the runs; a callable is called after each.
+    n_jobs, scheduler
+        Where the runs go (see :func:`seds_drake.parallel.execute`).
+    out : path, optional
+        Results file (JSON lines), one record per run, resumed.
+    max_draws : int
+        Draws per start before it is recorded as unreachable.
+
+    Returns
+    -------
+    dict with ``n_runs``, ``converged`` (count), ``diverged`` and
+    ``unreachable`` (lists of dicts with ``index``, ``start_offset_m``,
+    ``q0`` and ``reason``), ``worst_final_error_m``,
+    ``worst_convergence_time_s``, ``median_convergence_time_s``,
+    ``final_errors_m``, ``convergence_times_s``, ``start_offsets_m`` (per
+    run, in index order; infinite for runs that did not finish) and
+    ``runs`` (the records).
+    """
+    if int(n) < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    if int(max_draws) < 1:
+        raise ValueError(f"max_draws must be >= 1, got {max_draws}")
     config = config or ReachingConfig(scale=2.0, reference_orders=3)
-    rng = np.random.default_rng(seed)
-    demo_starts = np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
-    reaching = build_reaching_diagram(config, seds)
-    origin = robot_frame_origin(reaching.arm)
-    target = np.asarray(TARGET) + origin
-    finals, times, starts, diverged = [], [], [], []
-    while len(finals) < n:
-        offset = random_start_offsets(1, rng, demo_starts)[0]
-        try:
-            q0 = solve_configuration(reaching.arm, target + offset)
-        except ValueError:
-            continue
-        try:
-            run = simulate_reaching(reaching, q0, target, duration)
-        except ReachingDiverged as err:
-            diverged.append(
-                {"start_offset_m": offset.tolist(), "q0": q0.tolist(), "reason": str(err)}
-            )
-            finals.append(float("inf"))
-            times.append(float("inf"))
-        else:
-            finals.append(rm.final_error(run["tcp_position"], target))
-            times.append(
-                rm.convergence_time(run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M)
-            )
-        starts.append(offset)
-        if progress is not None:
-            progress(len(finals), n)
-    finals_a, times_a = np.array(finals), np.array(times)
+    model = _ModelFile.of(seds)
+    demo_starts = _demo_start_offsets()
+    base = plain({
+        "study": "random-starts",
+        "model": _digest(model),
+        "config": config,
+        "seed": int(seed),
+        "duration_s": float(duration),
+        "max_draws": int(max_draws),
+        "start_box": array_digest(demo_starts),
+        "target": list(TARGET),
+        "tolerance_m": CONVERGENCE_TOLERANCE_M,
+    })
+    tasks = [
+        Task({**base, "index": i}, (config, int(seed), i, float(duration), demo_starts,
+                                    int(max_draws)))
+        for i in range(int(n))
+    ]
+    records = run_tasks(random_start_run, tasks, shared=(model,), out=out, n_jobs=n_jobs,
+                        scheduler=scheduler, progress=progress, desc="random starts")
+    return summarize_random_starts(records)
+
+
+def summarize_random_starts(records: Sequence[dict]) -> dict:
+    """The summary of :func:`random_start_study` from its run records (in index order)."""
+    records = sorted(records, key=lambda r: r["index"])
+    finals = _finite(r["final_error_m"] for r in records)
+    times = _finite(r["convergence_time_s"] for r in records)
+
+    def listed(status):
+        return [
+            {k: r[k] for k in ("index", "start_offset_m", "q0", "reason")}
+            for r in records
+            if r["status"] == status
+        ]
+
     return {
-        "n_runs": n,
-        "converged": int(np.sum(finals_a < CONVERGENCE_TOLERANCE_M)),
-        "diverged": diverged,
-        "worst_final_error_m": float(finals_a.max()),
-        "worst_convergence_time_s": float(times_a.max()),
-        "median_convergence_time_s": float(np.median(times_a)),
-        "final_errors_m": finals_a.tolist(),
-        "convergence_times_s": times_a.tolist(),
-        "start_offsets_m": np.array(starts).tolist(),
+        "n_runs": len(records),
+        "converged": sum(r["status"] == "converged" for r in records),
+        "diverged": listed("diverged"),
+        "unreachable": listed("unreachable"),
+        "worst_final_error_m": float(finals.max()),
+        "worst_convergence_time_s": float(times.max()),
+        "median_convergence_time_s": float(np.median(times)),
+        "final_errors_m": finals.tolist(),
+        "convergence_times_s": times.tolist(),
+        "start_offsets_m": [r["start_offset_m"] for r in records],
+        "runs": [{k: v for k, v in r.items() if k != "key"} for r in records],
     }
 
+
+# ------------------------------------------------------------------ scenarios
+
+
+#: Fields of a scenario run's result that are its logged run, not its record.
+_RUN_FIELDS = ("t", "signals", "target_history", "wall_time_s")
+
+
+def scenario_run(
+    seds: _ModelFile, quatds: _ModelFile | None, scenario: Scenario, signals: bool = True
+) -> dict:
+    """One task: run ``scenario``; returns its measures and (with ``signals``) its logged run."""
+    result = run_scenario(scenario, _load(seds), _load(quatds))
+    out = {
+        "name": scenario.name,
+        "metrics": result.metrics,
+        "target_world": result.target_world,
+        "start_world": result.start_world,
+    }
+    if not signals:
+        return out
+    run = result.run
+    return {
+        **out,
+        "t": run.t,
+        "signals": run.signals,
+        "target_history": [(float(t), np.asarray(v)) for t, v in run.target_history],
+        "wall_time_s": float(run.wall_time_s),
+    }
+
+
+def _scenario_tasks(
+    scenarios: Sequence[Scenario], seds, quatds, signals: bool = True
+) -> tuple[list[Task], tuple]:
+    seds_file = _ModelFile.of(seds)
+    quat_file = _ModelFile.of(quatds)
+    tasks = []
+    for s in scenarios:
+        key = plain({
+            "study": "scenario",
+            "model": _digest(seds_file),
+            # The orientation model changes only the runs that track orientation.
+            "quatds": _digest(quat_file) if s.config.orientation else None,
+            "scenario": s,
+        })
+        tasks.append(Task(key, (s, signals)))
+    return tasks, (seds_file, quat_file)
+
+
+def _save_signals(folder: Path, result: dict) -> dict:
+    """Write a run's signals to ``folder`` (.npz, no pickle) and return the record to keep."""
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = {"t": np.asarray(result["t"]), "wall_time_s": np.array(result["wall_time_s"])}
+    arrays |= {f"signal:{k}": np.asarray(v) for k, v in result["signals"].items()}
+    arrays["target_times"] = np.array([t for t, _ in result["target_history"]])
+    arrays["target_values"] = np.array([v for _, v in result["target_history"]])
+    fd, tmp = tempfile.mkstemp(prefix=f"{result['name']}.", suffix=".tmp", dir=folder)
+    digest = array_digest(*(arrays[k] for k in sorted(arrays) if k != "wall_time_s"))[:12]
+    path = folder / f"{result['name']}-{digest}.npz"
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    keep = {k: v for k, v in result.items() if k not in _RUN_FIELDS}
+    return {**keep, "signals_file": str(path)}
+
+
+def _load_signals(path: str | os.PathLike) -> ReachingRun:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"the signals of a finished run are missing ({path}); remove its line from the "
+            "results file to run it again"
+        )
+    with np.load(path, allow_pickle=False) as npz:
+        signals = {k.split(":", 1)[1]: npz[k] for k in npz.files if k.startswith("signal:")}
+        history = list(zip(npz["target_times"].tolist(), list(npz["target_values"]),
+                           strict=True))
+        return ReachingRun(t=npz["t"], signals=signals, target_history=history,
+                           wall_time_s=float(npz["wall_time_s"]))
+
+
+def _default_signals_dir(out: str | os.PathLike) -> Path:
+    out = Path(out)
+    return out.with_name(f"{out.stem}_signals")
+
+
+def run_scenarios(
+    scenarios: Sequence[Scenario | str],
+    seds,
+    quatds=None,
+    *,
+    n_jobs: int = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
+    signals_dir: str | os.PathLike | None = None,
+    progress: Progress = None,
+) -> dict[str, ScenarioResult]:
+    """Run several scenarios, each as one task; returns their results by name, in order.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario or str
+        The scenarios (or their names); a name given twice runs once.
+    seds, quatds : SEDS, QuatDS
+        The motion generators (QuatDS only for scenarios that track orientation).
+    n_jobs, scheduler
+        Where the runs go (see :func:`seds_drake.parallel.execute`).
+    out : path, optional
+        Results file (JSON lines): one record per scenario with its
+        measures and the path of its signals file; resumed.
+    signals_dir : path, optional
+        Folder of the runs' logged signals (.npz), read back for plots when
+        a run is resumed; default: ``<out stem>_signals`` beside ``out``.
+        Without ``out`` and ``signals_dir`` the signals stay in memory.
+    progress : bool or callable(done, total)
+
+    Returns
+    -------
+    dict of name -> ScenarioResult (its ``run`` rebuilt from the signals).
+    """
+    chosen = [get_scenario(s) if isinstance(s, str) else s for s in scenarios]
+    chosen = list({s.name: s for s in chosen}.values())
+    tasks, shared = _scenario_tasks(chosen, seds, quatds)
+    if signals_dir is None and out is not None:
+        signals_dir = _default_signals_dir(out)
+    in_memory: dict[str, ReachingRun] = {}
+
+    def keep(result: dict) -> dict:
+        if signals_dir is not None:
+            return _save_signals(Path(signals_dir), result)
+        in_memory[result["name"]] = ReachingRun(
+            t=np.asarray(result["t"]), signals=result["signals"],
+            target_history=result["target_history"], wall_time_s=result["wall_time_s"])
+        return {k: v for k, v in result.items() if k not in _RUN_FIELDS}
+
+    records = run_tasks(scenario_run, tasks, shared=shared, out=out, n_jobs=n_jobs,
+                        scheduler=scheduler, progress=progress, desc="scenarios", store=keep)
+    results = {}
+    for s, rec in zip(chosen, records, strict=True):
+        run = in_memory[s.name] if s.name in in_memory else _load_signals(rec["signals_file"])
+        results[s.name] = ScenarioResult(
+            scenario=s, run=run, target_world=np.asarray(rec["target_world"]),
+            start_world=np.asarray(rec["start_world"]), metrics=rec["metrics"])
+    return results
+
+
+# ------------------------------------------------------------------ steady state
 
 #: Unmodelled link friction of the steady-state study, as a multiple of the
 #: per-joint defaults in :mod:`seds_drake.constants` (off everywhere else).
@@ -112,7 +456,11 @@ def steady_state_study(
     friction: float = STEADY_STATE_FRICTION,
     duration: float = 6.0,
     start_offset=DEFAULT_START_OFFSET,
-    progress=None,
+    progress: Progress = None,
+    *,
+    n_jobs: int = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
 ) -> list[dict]:
     """Final distance to the target against the scale factor (thesis Table 5.1).
 
@@ -121,9 +469,17 @@ def steady_state_study(
     references stop pulling once ``scale * f(xi)`` is too small to overcome
     it, so the remaining error should shrink roughly like 1/scale (5.3.7).
     Set ``friction=0`` to see the frictionless case.
+
+    Every (scale, reference order) pair is one run; ``progress``,
+    ``n_jobs``, ``scheduler`` and ``out`` (results file, resumed) are as in
+    :func:`random_start_study`.
+
+    Returns
+    -------
+    list of dict, one row per run (scales outer, orders inner): ``scale``,
+    ``reference`` (e.g. "vel, acc, jerk"), ``steady_state_error_m``, ``finite``.
     """
-    rows = []
-    total = len(scales) * len(reference_orders)
+    scenarios = []
     for scale in scales:
         for orders in reference_orders:
             config = ReachingConfig(
@@ -131,25 +487,25 @@ def steady_state_study(
                 reference_orders=int(orders),
                 link_friction=float(friction),
             )
-            scenario = Scenario(
+            scenarios.append(Scenario(
                 f"steady_state_s{scale:g}_o{orders}",
                 "steady-state error study",
                 config,
                 duration=duration,
                 start_offset=tuple(start_offset),
-            )
-            result = run_scenario(scenario, seds)
-            rows.append(
-                {
-                    "scale": float(scale),
-                    "reference": ", ".join(("vel", "acc", "jerk", "snap")[:orders]),
-                    "steady_state_error_m": result.metrics["final_error_m"],
-                    "finite": result.metrics["finite"],
-                }
-            )
-            if progress is not None:
-                progress(len(rows), total)
-    return rows
+            ))
+    tasks, shared = _scenario_tasks(scenarios, seds, None, signals=False)
+    records = run_tasks(scenario_run, tasks, shared=shared, out=out, n_jobs=n_jobs,
+                        scheduler=scheduler, progress=progress, desc="steady state")
+    return [
+        {
+            "scale": float(s.config.scale),
+            "reference": ", ".join(("vel", "acc", "jerk", "snap")[: s.config.reference_orders]),
+            "steady_state_error_m": rec["metrics"]["final_error_m"],
+            "finite": rec["metrics"]["finite"],
+        }
+        for s, rec in zip(scenarios, records, strict=True)
+    ]
 
 
 def format_steady_state(rows: list[dict]) -> str:

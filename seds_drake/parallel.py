@@ -128,6 +128,7 @@ def run_tasks(
     scheduler=None,
     progress: Progress = None,
     desc: str = "runs",
+    store: Callable[[dict], dict] | None = None,
     on_record: Callable[[dict], None] | None = None,
 ) -> list[dict]:
     """Run ``fn(*shared, *task.args)`` for every task whose key is not in ``out`` yet.
@@ -149,6 +150,9 @@ def run_tasks(
         True shows a tqdm bar over the runs (those read back count as done).
     desc : str
         Label of the progress bar.
+    store : callable(dict) -> dict, optional
+        Turns a finished run's result into the fields of its record, in this
+        process (e.g. saves large arrays to a file and keeps its path).
     on_record : callable(dict), optional
         Called with each new record once it is written (e.g. to print it).
 
@@ -176,6 +180,8 @@ def run_tasks(
                 fn, [tasks[i].args for i in todo], shared=shared, n_jobs=n_jobs,
                 scheduler=scheduler,
             ):
+                if store is not None:
+                    result = store(result)
                 if KEY_FIELD in result:
                     raise ValueError(f"a run's result must not have a {KEY_FIELD!r} field")
                 record = log.append({KEY_FIELD: tasks[todo[j]].key, **result})

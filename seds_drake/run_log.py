@@ -26,6 +26,7 @@ the run), the record goes to a fallback file in the temporary folder, a
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -55,7 +56,16 @@ class RunLogLocked(OSError):
 
 
 def plain(value: Any) -> Any:
-    """``value`` with NumPy scalars and arrays, tuples and paths turned into JSON types."""
+    """``value`` as JSON types: NumPy values, tuples, paths, dataclasses and Drake config structs.
+
+    Dataclasses and Drake's config structs (which list their ``__fields__``)
+    become dicts of their fields, so a configuration can be part of a key.
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    fields = getattr(type(value), "__fields__", None)
+    if isinstance(fields, tuple) and all(hasattr(f, "name") for f in fields):
+        return {f.name: plain(getattr(value, f.name)) for f in fields}
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -1,0 +1,140 @@
+"""Studies over closed-loop runs on the runner: reproducible random starts, statuses, resume,
+a local Dask cluster giving the serial records, scenarios whose signals survive a resume."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from seds_drake.diagrams import studies as St
+from seds_drake.diagrams.reaching import ReachingConfig, ReachingDiverged
+from seds_drake.diagrams.scenarios import Scenario
+
+from seds_drake.data import preprocess, synthetic_reaching
+from seds_drake.seds import SEDS
+
+SHORT = 0.3  # simulated seconds: enough to exercise a run, not to converge
+
+
+@pytest.fixture(scope="module")
+def model():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+        return SEDS(n_components=4, max_iterations=100, eigenvalue_bounds=(1e-3, 1e-1)).fit(
+            ds.x, ds.x_dot
+        )
+
+
+@pytest.fixture(scope="module")
+def serial(model, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rs") / "random_starts.jsonl"
+    return out, St.random_start_study(model, n=3, seed=0, duration=SHORT, out=out)
+
+
+def _fail(*_args, **_kwargs):
+    pytest.fail("a finished run was run again")
+
+
+def test_each_start_comes_from_its_own_stream(serial):
+    _, result = serial
+    demo = St._demo_start_offsets()
+    assert result["n_runs"] == 3 == len(result["runs"]) == len(result["final_errors_m"])
+    for run in result["runs"]:
+        rng = St.random_start_rng(0, run["index"])
+        draws = St.random_start_offsets(run["draws"], rng, demo)
+        np.testing.assert_array_equal(run["start_offset_m"], draws[-1])
+        assert run["status"] in ("converged", "not converged")
+        assert len(run["q0"]) == 5
+    assert result["start_offsets_m"] == [r["start_offset_m"] for r in result["runs"]]
+
+
+def test_a_rerun_reads_the_runs_back(serial, model, monkeypatch):
+    out, first = serial
+    monkeypatch.setattr(St, "random_start_run", _fail)
+    again = St.random_start_study(model, n=3, seed=0, duration=SHORT, out=out)
+    assert again == first
+    assert [json.loads(s)["key"]["index"] for s in out.read_text().splitlines()] == [0, 1, 2]
+
+
+def test_a_longer_study_reuses_the_first_runs(serial, model, monkeypatch):
+    out, first = serial
+    calls = []
+    real = St.random_start_run
+
+    def counting(model_file, config, seed, index, *rest):
+        calls.append(index)
+        return real(model_file, config, seed, index, *rest)
+
+    monkeypatch.setattr(St, "random_start_run", counting)
+    more = St.random_start_study(model, n=4, seed=0, duration=SHORT, out=out.with_name("b.jsonl"))
+    assert calls == [0, 1, 2, 3]
+    calls.clear()
+    out.with_name("c.jsonl").write_text(out.read_text())
+    resumed = St.random_start_study(model, n=4, seed=0, duration=SHORT,
+                                    out=out.with_name("c.jsonl"))
+    assert calls == [3]
+    assert resumed["runs"] == more["runs"] and resumed["runs"][:3] == first["runs"]
+
+
+def test_a_local_dask_cluster_gives_the_serial_records(serial, model):
+    distributed = pytest.importorskip("dask.distributed")
+    _, local = serial
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = St.random_start_study(model, n=3, seed=0, duration=SHORT,
+                                           scheduler=client)
+    assert remote == local
+
+
+def test_unreachable_and_diverged_runs_are_recorded_with_their_reason(model, monkeypatch):
+    far = np.array([[3.0, 3.0, 3.0], [3.1, 3.1, 3.1]])  # metres beyond the arm's reach
+    model_file = St._ModelFile.of(model)
+    config = ReachingConfig(scale=2.0)
+    run = St.random_start_run(model_file, config, 0, 0, SHORT, far, max_draws=2)
+    assert run["status"] == "unreachable" and run["q0"] is None and run["draws"] == 2
+    assert "2 draws" in run["reason"]
+
+    def runaway(*_args, **_kwargs):
+        raise ReachingDiverged("run stopped at t = 0.1 s: a link speed exceeded 20 rad/s")
+
+    monkeypatch.setattr(St, "simulate_reaching", runaway)
+    result = St.random_start_study(model, n=2, seed=3, duration=SHORT)
+    assert result["converged"] == 0
+    assert [d["index"] for d in result["diverged"]] == [0, 1]
+    assert "link speed" in result["diverged"][0]["reason"]
+    assert result["worst_final_error_m"] == np.inf
+    assert set(result["diverged"][0]) >= {"start_offset_m", "q0", "reason"}
+
+
+def test_steady_state_study_resumes(model, tmp_path, monkeypatch):
+    out = tmp_path / "ss.jsonl"
+    rows = St.steady_state_study(model, scales=(2.0,), reference_orders=(1, 3), duration=SHORT,
+                                 out=out)
+    assert [(r["scale"], r["reference"]) for r in rows] == [(2.0, "vel"), (2.0, "vel, acc, jerk")]
+    assert all(r["finite"] for r in rows)
+    monkeypatch.setattr(St, "scenario_run", _fail)
+    again = St.steady_state_study(model, scales=(2.0,), reference_orders=(1, 3),
+                                  duration=SHORT, out=out)
+    assert again == rows
+
+
+def test_scenario_runs_keep_their_signals_for_a_resume(model, tmp_path, monkeypatch):
+    short = Scenario("short", "a short reach", ReachingConfig(scale=2.0), duration=SHORT)
+    out = tmp_path / "runs.jsonl"
+    first = St.run_scenarios([short, short], model, out=out)
+    assert list(first) == ["short"]
+    files = list((tmp_path / "runs_signals").glob("short-*.npz"))
+    assert len(files) == 1
+    memory = St.run_scenarios([short], model)  # no file: signals kept in memory
+    monkeypatch.setattr(St, "scenario_run", _fail)
+    again = St.run_scenarios([short], model, out=out)
+    for res in (again["short"], memory["short"]):
+        np.testing.assert_array_equal(res.run.t, first["short"].run.t)
+        np.testing.assert_array_equal(res.run["tcp_position"], first["short"].run["tcp_position"])
+        np.testing.assert_array_equal(res.target_world, first["short"].target_world)
+        assert res.metrics["final_error_m"] == first["short"].metrics["final_error_m"]
+    assert again["short"].metrics == first["short"].metrics
