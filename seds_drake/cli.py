@@ -3,6 +3,10 @@
 Each sub-command lives in its own module under :mod:`seds_drake.commands`
 and provides ``register(subparsers)`` (adds its parser and sets
 ``func``).  Add a command by adding its module name to ``COMMANDS``.
+
+A command that fails on bad input (``ValueError``) or on a file it cannot
+read or write (``OSError``: missing model, unwritable ``--out``, a results
+file in use by another run) prints one line and exits with status 2.
 """
 
 from __future__ import annotations
@@ -39,13 +43,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _message(err: Exception) -> str:
+    """One line for the user: an OSError from the system as "path: reason"."""
+    if isinstance(err, OSError) and err.strerror and err.filename:
+        text = f"{err.filename}: {err.strerror}"
+    else:
+        text = str(err)
+    return "; ".join(line for line in text.splitlines() if line.strip())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; bad input and unwritable or missing files end with one line, status 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"seds-drake {args.command}: error: {err}", file=sys.stderr)
+    except (ValueError, OSError) as err:
+        print(f"seds-drake {args.command}: error: {_message(err)}", file=sys.stderr)
         return 2
 
 

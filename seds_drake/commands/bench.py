@@ -27,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
+    from seds_drake.commands._io import Outputs, check_writable
+
+    check_writable(args.json)
+
     # BLAS threads fight over this machine's two cores; pin them for stable timings.
     with threadpool_limits(limits=1):
         results = args.module.run(args)
@@ -41,7 +45,12 @@ def _run(args: argparse.Namespace) -> int:
         **results,
     }
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.json}")
+        text = json.dumps(results, indent=2)
+
+        def write(path: Path) -> None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+
+        with Outputs() as outputs:
+            print(f"wrote {outputs.save(args.json, write)}")
     return 0

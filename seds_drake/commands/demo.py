@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from seds_drake.commands._io import Outputs, check_writable
+
 
 @dataclass
 class DemoContext:
-    """What the stages share: options in, results out."""
+    """What the stages share: options in, results out; stages write files through ``outputs``."""
 
     out: Path
     seed: int = 0
@@ -37,6 +39,7 @@ class DemoContext:
     dataset: Any = None
     summary: dict[str, Any] = field(default_factory=dict)
     files: list[Path] = field(default_factory=list)
+    outputs: Outputs = field(default_factory=Outputs)
 
 
 def stage_load(ctx: DemoContext) -> None:
@@ -59,13 +62,13 @@ def stage_preprocess(ctx: DemoContext) -> None:
 
 
 def stage_plot(ctx: DemoContext) -> None:
-    from seds_drake.plotting import plot_demonstrations, save_figure
+    from seds_drake.plotting import plot_demonstrations
 
     for view in ("top", "side"):
         fig, _ = plot_demonstrations(
             ctx.dataset, view=view, title=f"Pre-processed demonstrations ({view} view)"
         )
-        ctx.files.append(save_figure(fig, ctx.out / f"demonstrations_{view}.png"))
+        ctx.files.append(ctx.outputs.figure(fig, ctx.out / f"demonstrations_{view}.png"))
 
 
 def stage_train(ctx: DemoContext) -> None:
@@ -101,13 +104,13 @@ def stage_train(ctx: DemoContext) -> None:
         "velocity_mse_m2_s2": float(mse(ds.x_dot, pred)),
         "direction_error": float(direction_error(ds.x_dot, pred)),
     }
-    ctx.files.append(ctx.model.save(ctx.out / "seds_model.npz"))
+    ctx.files.append(ctx.outputs.save(ctx.out / "seds_model.npz", ctx.model.save))
 
 
 def stage_rollouts(ctx: DemoContext) -> None:
     import numpy as np
 
-    from seds_drake.plotting import plot_demonstrations, save_figure
+    from seds_drake.plotting import plot_demonstrations
     from seds_drake.rollout import rollout
 
     starts = np.array([x[0] for x, _ in ctx.dataset.demos()])
@@ -120,7 +123,7 @@ def stage_rollouts(ctx: DemoContext) -> None:
     )
     for track in roll.x:
         ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2)
-    ctx.files.append(save_figure(fig, ctx.out / "seds_rollouts.png"))
+    ctx.files.append(ctx.outputs.figure(fig, ctx.out / "seds_rollouts.png"))
     ctx.summary["rollouts converged"] = f"{int(np.sum(roll.converged))}/{len(starts)} within 10 s"
 
 
@@ -151,9 +154,11 @@ def stage_simulate(ctx: DemoContext) -> None:
                 scenario, ctx.model, meshcat=use_meshcat, progress=progress
             )
         if use_meshcat is not None:
-            path = ctx.out / "replay_fast_all.html"
-            path.write_text(meshcat.StaticHtml())
-            ctx.files.append(path)
+            html = meshcat.StaticHtml()
+            ctx.files.append(
+                ctx.outputs.save(ctx.out / "replay_fast_all.html",
+                                 lambda p, html=html: p.write_text(html))
+            )
 
 
 def stage_report(ctx: DemoContext) -> None:
@@ -165,19 +170,18 @@ def stage_report(ctx: DemoContext) -> None:
     )
 
     res = ctx.results
+    title = "Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)"
+    save = ctx.outputs.save
     ctx.files.append(
-        plot_tcp_comparison(
-            res,
-            ctx.out / "tcp_scale5.png",
-            title="Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)",
-        )
+        save(ctx.out / "tcp_scale5.png", lambda p: plot_tcp_comparison(res, p, title=title))
     )
-    ctx.files.append(plot_joint_errors(res, ctx.out / "joint_errors_scale5.png"))
+    ctx.files.append(save(ctx.out / "joint_errors_scale5.png",
+                          lambda p: plot_joint_errors(res, p)))
     metrics = {
         "summary": {k: v for k, v in ctx.summary.items() if k != "notes"},
         "scenarios": {name: r.metrics for name, r in res.items()},
     }
-    ctx.files.append(write_metrics(ctx.out / "metrics.json", metrics))
+    ctx.files.append(save(ctx.out / "metrics.json", lambda p: write_metrics(p, metrics)))
     ctx.summary["comparison"] = "\n" + comparison_table(res)
 
 
@@ -248,19 +252,20 @@ def run(args: argparse.Namespace) -> int:
         replay=not args.no_replay,
         scenarios=tuple(args.scenarios),
     )
-    ctx.out.mkdir(parents=True, exist_ok=True)
-    with tqdm(STAGES, desc="seds-drake demo", unit="stage") as bar:
-        for name, stage in bar:
-            bar.set_postfix_str(name)
-            stage(ctx)
-    for key, value in ctx.summary.items():
-        if key == "notes":
-            for note in value:
-                print(f"note: {note}")
-        elif isinstance(value, dict):
-            continue  # details are in metrics.json
-        else:
-            print(f"{key}: {value}")
-    for path in ctx.files:
-        print(f"wrote {path}")
+    check_writable(ctx.out, folder=True)
+    with ctx.outputs:
+        with tqdm(STAGES, desc="seds-drake demo", unit="stage") as bar:
+            for name, stage in bar:
+                bar.set_postfix_str(name)
+                stage(ctx)
+        for key, value in ctx.summary.items():
+            if key == "notes":
+                for note in value:
+                    print(f"note: {note}")
+            elif isinstance(value, dict):
+                continue  # details are in metrics.json
+            else:
+                print(f"{key}: {value}")
+        for path in ctx.files:
+            print(f"wrote {path}")
     return 0

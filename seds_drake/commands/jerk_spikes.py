@@ -27,11 +27,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import warnings
 
+    from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
     from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
     from seds_drake.seds import SEDS
     from seds_drake.training import EigenvalueBounds, fit_seds
 
+    check_writable(args.png, args.json)
     ds = load_training_data(args.data, args.data_dir)
     kw = {"max_iterations": args.max_iterations}
     if args.solver:
@@ -53,8 +55,11 @@ def _run(args: argparse.Namespace) -> int:
               f"max|jerk|/min|jerk| {out[label]['jerk_ratio']:.4g}   "
               f"(largest of {args.components} cubes of edge {args.edge:g}; "
               f"training velocity MSE {res.info['mse']:.4g})")
-    plot_jerk_slices(models, args.png, args.half_width or 20 * args.edge)
-    print(f"wrote {args.png}")
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=2))
+    half_width = args.half_width or 20 * args.edge
+    with Outputs() as outputs:
+        png = outputs.save(args.png, lambda p: plot_jerk_slices(models, p, half_width))
+        print(f"wrote {png}")
+        if args.json:
+            text = json.dumps(out, indent=2)
+            print(f"wrote {outputs.save(args.json, lambda p: p.write_text(text))}")
     return 0

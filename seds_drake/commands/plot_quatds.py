@@ -56,6 +56,12 @@ def write_quatds_plot(
     Returns
     -------
     Path of the written file.
+
+    Raises
+    ------
+    seds_drake.commands._io.SavedElsewhere
+        When ``out`` cannot be written; the picture is then in a folder of
+        the temporary directory that the message names.
     """
     import matplotlib
 
@@ -79,14 +85,23 @@ def write_quatds_plot(
         model.dt_,
         title=f"QuatDS (K={len(model.priors_)}) on {task}: reproductions vs demonstrations",
     )
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    from seds_drake.commands._io import Outputs
+
+    def save(path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
+
+    try:
+        with Outputs() as outputs:
+            return outputs.save(out, save)
+    finally:
+        plt.close(fig)
 
 
 def run(args: argparse.Namespace) -> int:
+    from seds_drake.commands._io import check_writable
+
+    check_writable(args.out)
     path = write_quatds_plot(args.task, args.out, args.data_dir, args.components, args.demos)
     print(f"wrote {path}")
     return 0

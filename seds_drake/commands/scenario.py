@@ -1,4 +1,4 @@
-"""``seds-drake scenario NAME``: run one closed-loop experiment of thesis 5.3 and report it."""
+"""``seds-drake scenario NAME...``: run closed-loop experiments of thesis 5.3 and report them."""
 
 from __future__ import annotations
 
@@ -7,10 +7,12 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
+
     parser = sub.add_parser(
         "scenario",
         help="run a closed-loop scenario (thesis 5.3) with a trained SEDS model",
-        description="Run one closed-loop scenario on the simulated elastic arm and write "
+        description="Run closed-loop scenarios on the simulated elastic arm and write "
         "plots and metrics. Scenarios are listed with --list.",
     )
     parser.add_argument("names", nargs="*", help="scenario names (several are compared)")
@@ -22,7 +24,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="QuatDS model file for orientation scenarios (default: fit one on the built-in set)",
     )
     parser.add_argument("--out", type=Path, default=Path("report/scenarios"), help="output folder")
-    parser.add_argument("--replay", action="store_true", help="also write a Meshcat HTML replay")
+    parser.add_argument(
+        "--replay",
+        action="store_true",
+        help="also write a Meshcat HTML replay (runs every scenario in this process, "
+        "without --runs)",
+    )
+    add_runs_option(parser, "OUT/runs.jsonl, with the logged signals in OUT/runs_signals/")
+    add_parallel_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -37,19 +46,22 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(
             "--model is required (train one with 'seds-drake train' or 'seds-drake demo')"
         )
-    from tqdm import tqdm
-
+    if args.replay and (args.n_jobs != 1 or args.scheduler is not None):
+        raise ValueError("--replay runs the scenarios in this process; drop --n-jobs/--scheduler")
+    from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.report import (
         comparison_table,
         plot_joint_errors,
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.diagrams.scenarios import run_scenario
     from seds_drake.seds import SEDS
 
+    scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]
+    runs = Path(args.runs) if args.runs else args.out / "runs.jsonl"
+    check_writable(args.out, folder=True)
+    check_writable(None if args.replay else runs)
     model = SEDS.load(args.model)
-    scenarios = [get_scenario(name) for name in args.names]
     quatds = None
     if any(s.config.orientation for s in scenarios):
         from seds_drake.quatds import QuatDS
@@ -61,13 +73,37 @@ def run(args: argparse.Namespace) -> int:
 
             print("fitting a QuatDS (K = 3) on the built-in demonstrations' orientations")
             quatds = QuatDS(n_components=3).fit(synthetic_reaching())
-    meshcat = None
-    if args.replay:
-        from pydrake.geometry import StartMeshcat
+    with Outputs() as outputs:
+        if args.replay:
+            results = _run_with_replay(scenarios, model, quatds, args.out, outputs)
+        else:
+            from seds_drake.diagrams.studies import run_scenarios
 
-        meshcat = StartMeshcat()
+            results = run_scenarios(scenarios, model, quatds, n_jobs=args.n_jobs,
+                                    scheduler=args.scheduler, out=runs, progress=True)
+            print(f"runs in {runs}")
+        stem = "_".join(results)
+        metrics = {n: r.metrics for n, r in results.items()}
+        for path in (
+            outputs.save(args.out / f"tcp_{stem}.png", lambda p: plot_tcp_comparison(results, p)),
+            outputs.save(args.out / f"joint_errors_{stem}.png",
+                         lambda p: plot_joint_errors(results, p)),
+            outputs.save(args.out / f"metrics_{stem}.json", lambda p: write_metrics(p, metrics)),
+        ):
+            print(f"wrote {path}")
+        print(comparison_table(results))
+    return 0
+
+
+def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
+    """Each scenario in this process, recorded in Meshcat; writes one HTML replay each."""
+    from pydrake.geometry import StartMeshcat
+    from tqdm import tqdm
+
+    from seds_drake.diagrams.scenarios import run_scenario
+
+    meshcat = StartMeshcat()
     results = {}
-    args.out.mkdir(parents=True, exist_ok=True)
     for s in scenarios:
         with tqdm(total=s.duration, desc=s.name, unit="sim s") as bar:
             results[s.name] = run_scenario(
@@ -77,19 +113,8 @@ def run(args: argparse.Namespace) -> int:
                 meshcat=meshcat,
                 progress=lambda t, _d, bar=bar: bar.update(t - bar.n),
             )
-        if meshcat is not None:
-            path = args.out / f"replay_{s.name}.html"
-            path.write_text(meshcat.StaticHtml())
-            print(f"wrote {path}")
-            meshcat.Delete()
-    stem = "_".join(args.names)
-    for path in (
-        plot_tcp_comparison(results, args.out / f"tcp_{stem}.png"),
-        plot_joint_errors(results, args.out / f"joint_errors_{stem}.png"),
-        write_metrics(
-            args.out / f"metrics_{stem}.json", {n: r.metrics for n, r in results.items()}
-        ),
-    ):
+        html = meshcat.StaticHtml()
+        path = outputs.save(out / f"replay_{s.name}.html", lambda p, html=html: p.write_text(html))
         print(f"wrote {path}")
-    print(comparison_table(results))
-    return 0
+        meshcat.Delete()
+    return results

@@ -7,6 +7,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
+
     parser = sub.add_parser(
         "steady-state", help="steady-state error vs motion-generator scale (Table 5.1)"
     )
@@ -28,13 +30,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "STEADY_STATE_FRICTION)",
     )
     parser.add_argument("--duration", type=float, default=6.0)
-    parser.add_argument("--out", type=Path, default=Path("report/steady_state.json"))
+    parser.add_argument("--out", type=Path, default=Path("report/steady_state.json"),
+                        help="table rows (JSON; default report/steady_state.json)")
+    add_runs_option(parser, "--out with the suffix .jsonl")
+    add_parallel_options(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+    from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import (
         STEADY_STATE_FRICTION,
@@ -43,19 +47,27 @@ def run(args: argparse.Namespace) -> int:
     )
     from seds_drake.seds import SEDS
 
+    runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
+    if runs.resolve() == args.out.resolve():
+        raise ValueError(f"--runs and --out must be different files, both are {runs}")
+    check_writable(args.out, runs)
     # Resolved here, not in register(), so building the parser imports no Drake.
     friction = STEADY_STATE_FRICTION if args.friction is None else args.friction
     model = SEDS.load(args.model)
-    total = len(args.scales) * len(args.orders)
-    with tqdm(total=total, desc="steady state", unit="run") as bar:
-        rows = steady_state_study(
-            model,
-            scales=args.scales,
-            reference_orders=args.orders,
-            friction=friction,
-            duration=args.duration,
-            progress=lambda done, _n: bar.update(done - bar.n),
-        )
+    rows = steady_state_study(
+        model,
+        scales=args.scales,
+        reference_orders=args.orders,
+        friction=friction,
+        duration=args.duration,
+        progress=True,
+        n_jobs=args.n_jobs,
+        scheduler=args.scheduler,
+        out=runs,
+    )
     print(format_steady_state(rows))
-    print(f"wrote {write_metrics(args.out, {'friction': friction, 'rows': rows})}")
+    print(f"runs in {runs}")
+    summary = {"friction": friction, "rows": rows}
+    with Outputs() as outputs:
+        print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
     return 0

@@ -15,6 +15,8 @@ def _alpha(text: str) -> float | None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands._parallel_options import add_parallel_options
+
     p = sub.add_parser("sweep", help="train SEDS over a (K, eigenvalue bound) grid (Table 4.1)")
     p.add_argument("--data", default="synthetic",
                    help="synthetic | lasa:NAME | lpvds:PATH (default synthetic)")
@@ -23,9 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bounds", type=_alpha, nargs="+", default=[None, 1e-3, 1e-2],
                    help="lower eigenvalue bounds alpha (data units^2) or 'none'; beta = 100 alpha")
     p.add_argument("--restarts", type=int, default=4)
-    p.add_argument("--out", default="sweep.jsonl", help="results file (JSON lines), resumed")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
-    p.add_argument("--n-jobs", type=int, default=1, help="joblib workers without --scheduler")
+    p.add_argument("--out", default="sweep.jsonl",
+                   help="results file (JSON lines), resumed; locked while the sweep runs")
+    add_parallel_options(p)
     p.add_argument("--solver", default=None, help="ipopt | snopt | nlopt (default: fit_seds's)")
     p.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"])
     p.add_argument("--max-iterations", type=int, default=1000)
@@ -35,9 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from seds_drake.commands._io import check_writable
     from seds_drake.data import load_training_data
     from seds_drake.sweep import format_table, run_sweep
 
+    check_writable(args.out)
     dataset = load_training_data(args.data, args.data_dir)
     kwargs = {"objective": args.objective, "max_iterations": args.max_iterations}
     if args.solver:
@@ -54,6 +58,7 @@ def _run(args: argparse.Namespace) -> int:
         random_state=args.seed,
         train_kwargs=kwargs,
         verbose=not args.quiet,
+        data_dir=args.data_dir,
     )
     print(format_table(records))
     return 0

@@ -32,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
     from seds_drake.metrics import direction_error, mse
     from seds_drake.seds import SEDS
@@ -39,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.alpha is not None and not args.alpha > 0:
         raise ValueError(f"--alpha must be > 0, got {args.alpha}")
+    if args.out.suffix != ".npz":
+        raise ValueError(f"--out must be a model file ending in .npz, got {args.out}")
+    check_writable(args.out)
     ds = load_training_data(args.data)
     print(f"{args.data}: {len(ds)} training tuples from {ds.n_demos} demonstrations")
     bounds = None if args.alpha is None else EigenvalueBounds.from_alpha(args.alpha).as_tuple()
@@ -58,5 +62,6 @@ def run(args: argparse.Namespace) -> int:
         f"{model.stability_margin():.3e}, velocity MSE {mse(ds.x_dot, pred):.4g}, "
         f"direction error {direction_error(ds.x_dot, pred):.4f}"
     )
-    print(f"wrote {model.save(args.out)}")
+    with Outputs() as outputs:
+        print(f"wrote {outputs.save(args.out, model.save)}")
     return 0
