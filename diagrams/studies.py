@@ -53,15 +53,25 @@ from seds_drake.run_log import array_digest, plain
 
 
 @dataclass(frozen=True)
-class _ModelFile:
-    """A SEDS or QuatDS model as the bytes of its model file: picklable, loadable anywhere."""
+class ModelFile:
+    """A SEDS or QuatDS model as the bytes of its model file: picklable, loadable anywhere.
+
+    Attributes
+    ----------
+    kind : {"SEDS", "QuatDS"}
+    data : bytes
+        The ``.npz`` model file (:mod:`seds_drake.model_io`).
+    digest : str
+        SHA-256 of the model's arrays, for run keys.
+    """
 
     kind: str
     data: bytes
     digest: str
 
     @classmethod
-    def of(cls, model) -> _ModelFile | None:
+    def of(cls, model) -> ModelFile | None:
+        """The file of a fitted model (None for None)."""
         if model is None:
             return None
         with tempfile.TemporaryDirectory() as folder:
@@ -74,7 +84,7 @@ class _ModelFile:
 
 
 @functools.lru_cache(maxsize=4)
-def _load(model: _ModelFile | None):
+def _load(model: ModelFile | None):
     """The model of ``model`` (loaded once per worker process)."""
     if model is None:
         return None
@@ -90,7 +100,7 @@ def _load(model: _ModelFile | None):
         return cls.load(path)
 
 
-def _digest(model: _ModelFile | None) -> str | None:
+def _digest(model: ModelFile | None) -> str | None:
     return None if model is None else f"{model.kind}:{model.digest}"
 
 
@@ -106,7 +116,7 @@ MAX_START_DRAWS = 100
 
 def random_start_offsets(
     n: int, rng: np.random.Generator, demos_x0: np.ndarray, margin: float = 0.05
-):
+) -> np.ndarray:
     """``n`` start offsets (n, 3) drawn uniformly in the box spanned by the demonstrations'
     start offsets ``demos_x0`` (robot frame, relative to the target), grown by ``margin`` m."""
     lo = demos_x0.min(axis=0) - margin
@@ -130,7 +140,7 @@ def _demo_start_offsets() -> np.ndarray:
 
 
 def random_start_run(
-    model: _ModelFile,
+    model: ModelFile,
     config: ReachingConfig,
     seed: int,
     index: int,
@@ -242,7 +252,7 @@ def random_start_study(
     if int(max_draws) < 1:
         raise ValueError(f"max_draws must be >= 1, got {max_draws}")
     config = config or ReachingConfig(scale=2.0, reference_orders=3)
-    model = _ModelFile.of(seds)
+    model = ModelFile.of(seds)
     demo_starts = _demo_start_offsets()
     base = plain({
         "study": "random-starts",
@@ -301,7 +311,7 @@ _RUN_FIELDS = ("t", "signals", "target_history", "wall_time_s")
 
 
 def scenario_run(
-    seds: _ModelFile, quatds: _ModelFile | None, scenario: Scenario, signals: bool = True
+    seds: ModelFile, quatds: ModelFile | None, scenario: Scenario, signals: bool = True
 ) -> dict:
     """One task: run ``scenario``; returns its measures and (with ``signals``) its logged run."""
     result = run_scenario(scenario, _load(seds), _load(quatds))
@@ -326,8 +336,8 @@ def scenario_run(
 def _scenario_tasks(
     scenarios: Sequence[Scenario], seds, quatds, signals: bool = True
 ) -> tuple[list[Task], tuple]:
-    seds_file = _ModelFile.of(seds)
-    quat_file = _ModelFile.of(quatds)
+    seds_file = ModelFile.of(seds)
+    quat_file = ModelFile.of(quatds)
     tasks = []
     for s in scenarios:
         key = plain({

@@ -84,15 +84,15 @@ def test_a_local_dask_cluster_gives_the_serial_records(serial, model):
     _, local = serial
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        with distributed.Client(cluster) as client:
-            remote = St.random_start_study(model, n=3, seed=0, duration=SHORT,
-                                           scheduler=client)
+        # An address, as the commands' --scheduler gives it: the study opens its own client.
+        remote = St.random_start_study(model, n=3, seed=0, duration=SHORT,
+                                       scheduler=cluster.scheduler_address)
     assert remote == local
 
 
 def test_unreachable_and_diverged_runs_are_recorded_with_their_reason(model, monkeypatch):
     far = np.array([[3.0, 3.0, 3.0], [3.1, 3.1, 3.1]])  # metres beyond the arm's reach
-    model_file = St._ModelFile.of(model)
+    model_file = St.ModelFile.of(model)
     config = ReachingConfig(scale=2.0)
     run = St.random_start_run(model_file, config, 0, 0, SHORT, far, max_draws=2)
     assert run["status"] == "unreachable" and run["q0"] is None and run["draws"] == 2
