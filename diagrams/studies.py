@@ -468,6 +468,7 @@ def steady_state_study(
     start_offset=DEFAULT_START_OFFSET,
     progress: Progress = None,
     *,
+    config: ReachingConfig | None = None,
     n_jobs: int = 1,
     scheduler=None,
     out: str | os.PathLike | None = None,
@@ -480,7 +481,9 @@ def steady_state_study(
     it, so the remaining error should shrink roughly like 1/scale (5.3.7).
     Set ``friction=0`` to see the frictionless case.
 
-    Every (scale, reference order) pair is one run; ``progress``,
+    Every (scale, reference order) pair is one run, with ``config``
+    (default ``ReachingConfig()``) whose ``scale``, ``reference_orders`` and
+    ``link_friction`` are replaced and every other field kept; ``progress``,
     ``n_jobs``, ``scheduler`` and ``out`` (results file, resumed) are as in
     :func:`random_start_study`.
 
@@ -489,10 +492,11 @@ def steady_state_study(
     list of dict, one row per run (scales outer, orders inner): ``scale``,
     ``reference`` (e.g. "vel, acc, jerk"), ``steady_state_error_m``, ``finite``.
     """
+    base = config or ReachingConfig()
     scenarios = []
     for scale in scales:
         for orders in reference_orders:
-            config = ReachingConfig(
+            run_config = base.replace(
                 scale=float(scale),
                 reference_orders=int(orders),
                 link_friction=float(friction),
@@ -500,7 +504,7 @@ def steady_state_study(
             scenarios.append(Scenario(
                 f"steady_state_s{scale:g}_o{orders}",
                 "steady-state error study",
-                config,
+                run_config,
                 duration=duration,
                 start_offset=tuple(start_offset),
             ))

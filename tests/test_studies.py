@@ -138,3 +138,13 @@ def test_scenario_runs_keep_their_signals_for_a_resume(model, tmp_path, monkeypa
         np.testing.assert_array_equal(res.target_world, first["short"].target_world)
         assert res.metrics["final_error_m"] == first["short"].metrics["final_error_m"]
     assert again["short"].metrics == first["short"].metrics
+
+
+def test_steady_state_keeps_the_given_configuration_apart_from_scale_and_orders(model, tmp_path):
+    out = tmp_path / "ss.jsonl"
+    St.steady_state_study(model, scales=(3.0,), reference_orders=(2,), duration=0.2, out=out,
+                          config=ReachingConfig(null_space=False, scale=1.0), friction=0.5)
+    (line,) = out.read_text().splitlines()
+    config = json.loads(line)["key"]["scenario"]["config"]
+    assert config["null_space"] is False
+    assert (config["scale"], config["reference_orders"], config["link_friction"]) == (3.0, 2, 0.5)
