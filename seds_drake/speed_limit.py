@@ -55,7 +55,7 @@ import numpy as np
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import speed_limit as _kernel
 from seds_drake.seds import SEDS
-from seds_drake.validation import as_int, as_positive, as_scale
+from seds_drake.validation import as_positive
 
 __all__ = [
     "SHARPNESS",
@@ -183,9 +183,7 @@ def _time_derivatives(y: np.ndarray, order: int, v_max: float) -> list[np.ndarra
     if order > 2:
         tau.append(s0 * (sigma[1] ** 2 + s0 * sigma[2]))
     if order > 3:
-        tau.append(
-            s0 * (sigma[1] ** 3 + 4.0 * s0 * sigma[1] * sigma[2] + s0**2 * sigma[3])
-        )
+        tau.append(s0 * (sigma[1] ** 3 + 4.0 * s0 * sigma[1] * sigma[2] + s0**2 * sigma[3]))
     return tau
 
 
@@ -228,8 +226,9 @@ def speed_limited_derivatives(
         Positions in model coordinates ``xi``.
     order : int
         Number of derivatives, 1 (velocity) to 4 (up to snap).
-    scale : float > 0
-        Speed factor s of the motion generator; it scales f before sigma.
+    scale : float
+        Speed factor s of the motion generator (finite, as for
+        ``SEDS.derivatives``); it scales f before sigma.
     max_speed : float > 0, inf or None
         Bound ``v_max`` on the speed ``|xi_dot|`` (m/s); None or inf gives
         exactly ``model.derivatives(x, order, scale)``.
@@ -239,9 +238,8 @@ def speed_limited_derivatives(
     array of shape (order, N, d), or (order, d) for a single point
         ``out[n - 1]`` is the n-th time derivative of xi along the limited flow.
     """
-    order = as_int(order, "order", minimum=1, maximum=4)
-    scale = as_scale(scale)
     v_max = check_max_speed(max_speed)
+    # SEDS.derivatives validates x, order and scale
     flow = model.derivatives(x, order, scale)
     if math.isinf(v_max):
         return flow
@@ -289,7 +287,7 @@ class SpeedLimitedSEDS:
         """Velocity ``sigma s f(xi)`` of the limited flow, shape of ``x``."""
         if math.isinf(self.max_speed):
             return self.model.predict(x, scale)
-        v = self.model.predict(x, as_scale(scale))
+        v = self.model.predict(x, scale)
         return v * speed_factor(np.linalg.norm(v, axis=-1), self.max_speed)[..., None]
 
     def derivatives(self, x, order: int = 3, scale: float = 1.0) -> np.ndarray:

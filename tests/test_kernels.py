@@ -6,7 +6,8 @@ compares it with an implementation that does not share its code: the
 chain's numpy references (6x6 spatial algebra), numpy and LAPACK for the
 small linear algebra, the JointSprings / MotorFriction numpy formulas,
 ``TcpKinematics._serial_numpy``, ``reference_mapping._map_numpy``,
-``SEDS._derivs_batch``, QuatDS's batched numpy path, and the ESP plant
+``SEDS._derivs_batch`` (and the speed limit's numpy composition on it),
+QuatDS's batched numpy path, and the ESP plant
 backend (pydrake calls).  The tolerances are round-off levels (the ESP
 ones are those of test_esp_compiled.py), which a wrong formula, index or
 sign would exceed by orders of magnitude.  Also: a kernel without a case
@@ -45,6 +46,7 @@ from seds_drake.kernels.chain import (
 from seds_drake.kinematics import TcpKinematics
 from seds_drake.quatds import QuatDS
 from seds_drake.seds import random_stable_seds
+from seds_drake.speed_limit import time_scaled_derivatives
 from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
 KERNELS = kernels.all_kernels()
@@ -535,6 +537,36 @@ def _(kernel, samples):
                 got[:, i] = out
             scale = np.abs(expected).max(axis=(1, 2))
             assert np.all(np.abs(got - expected).max(axis=(1, 2)) <= 1e-12 * scale), (K, d, order)
+
+
+@case("speed_limit.point_derivatives", "speed_limit.time_scaling")
+def _(kernel, samples):
+    # the reference: speed_limit.time_scaled_derivatives on SEDS._derivs_batch
+    for K, d in ((1, 2), (5, 3), (15, 3)):
+        model = random_stable_seds(K, d, rng=K)
+        X = np.random.default_rng(6).uniform(-2.0, 2.0, size=(12, d))
+        v_max = 0.5 * np.median(np.linalg.norm(model._derivs_batch(X, 1, 0.8)[0], axis=1))
+        for limit in (v_max, np.inf):
+            for order in range(1, 5):
+                flow = model._derivs_batch(X, order, 0.8)
+                expected = time_scaled_derivatives(flow, limit)
+                got = np.empty_like(expected)
+                for i, x in enumerate(X):
+                    out = np.empty((order, d))
+                    if kernel.name == "speed_limit.point_derivatives":
+                        kernel.compiled(x, order, 0.8, limit, *model._kernel_args, out)
+                    else:
+                        kernel.compiled(flow[:, i].copy(), order, limit, out)
+                    got[:, i] = out
+                scale = np.abs(expected).max(axis=(1, 2))
+                error = np.abs(got - expected).max(axis=(1, 2))
+                assert np.all(error <= 1e-12 * scale), (K, d, limit, order)
+        # in place: out may be the flow's array itself
+        flow = model._derivs_batch(X[:1], 4, 0.8)[:, 0].copy()
+        expected = time_scaled_derivatives(flow, v_max)
+        if kernel.name == "speed_limit.time_scaling":
+            kernel.compiled(flow, 4, v_max, flow)
+            np.testing.assert_allclose(flow, expected, rtol=1e-13, atol=0)
 
 
 # ------------------------------------------------------------------------------------ quatds
