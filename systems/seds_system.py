@@ -16,6 +16,11 @@ to the target; the outputs are the time derivatives of the scaled DS
 ``s**n`` (the speed factor s is a numeric parameter of the context).  Only the
 outputs up to ``max_order`` are declared.  All outputs come from one
 :meth:`SEDS.derivatives` evaluation cached per context.
+
+With ``max_speed`` set, the outputs are those of the speed-limited flow
+``sigma(xi) s f(xi)`` of :mod:`seds_drake.speed_limit` instead: the speed
+stays below ``max_speed`` and the higher outputs are its exact time
+derivatives.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.seds import SEDS
+from seds_drake.speed_limit import check_max_speed, speed_limited_derivatives
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 
@@ -49,13 +55,18 @@ class SedsSystem(LeafSystem):
         scale: default speed factor s (finite); stored as the numeric
             parameter "scale" of each context (see :meth:`set_scale`).
         max_order: highest derivative output, 1 (velocity only) to 4 (snap).
+        max_speed: bound on the speed of the velocity output (m/s, > 0) by
+            the time scaling of :mod:`seds_drake.speed_limit`; None (default)
+            for the unlimited flow.
 
     Ports: inputs ``position`` and ``target_position`` (d each); outputs
     ``velocity``, ``acceleration``, ``jerk``, ``snap`` (d each, up to
     ``max_order``).
     """
 
-    def __init__(self, model: SEDS, scale: float = 1.0, max_order: int = 4) -> None:
+    def __init__(
+        self, model: SEDS, scale: float = 1.0, max_order: int = 4, max_speed: float | None = None
+    ) -> None:
         super().__init__()
         if not isinstance(model, SEDS) or not hasattr(model, "A_"):
             raise ValueError(
@@ -68,6 +79,8 @@ class SedsSystem(LeafSystem):
         scale = float(scale)
         if not math.isfinite(scale):
             raise ValueError(f"scale must be finite, got {scale}")
+        max_speed = check_max_speed(max_speed)
+        self._max_speed = None if math.isinf(max_speed) else max_speed
         self._model = model
         self._order = int(max_order)
         d = model.n_features_in_
@@ -101,7 +114,12 @@ class SedsSystem(LeafSystem):
         xi = self._position.Eval(context) - self._target.Eval(context) + self._offset
         scale = context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
         # derivatives() validates xi (NaN inputs raise ValueError naming the problem).
-        value.set_value(self._model.derivatives(xi, self._order, scale))
+        if self._max_speed is None:
+            value.set_value(self._model.derivatives(xi, self._order, scale))
+        else:
+            value.set_value(
+                speed_limited_derivatives(self._model, xi, self._order, scale, self._max_speed)
+            )
 
     # ------------------------------------------------------------ parameters
 
@@ -112,6 +130,11 @@ class SedsSystem(LeafSystem):
     @property
     def max_order(self) -> int:
         return self._order
+
+    @property
+    def max_speed(self) -> float | None:
+        """The speed bound (m/s), or None for the unlimited flow."""
+        return self._max_speed
 
     def get_scale(self, context: Context) -> float:
         """The speed factor s stored in ``context``."""
@@ -159,8 +182,11 @@ def AddSedsSystem(
     scale: float = 1.0,
     max_order: int = 4,
     name: str = "seds",
+    max_speed: float | None = None,
 ) -> SedsSystem:
     """Add a :class:`SedsSystem` named ``name`` to ``builder`` and return it (ports unconnected)."""
-    system = builder.AddSystem(SedsSystem(model, scale=scale, max_order=max_order))
+    system = builder.AddSystem(
+        SedsSystem(model, scale=scale, max_order=max_order, max_speed=max_speed)
+    )
     system.set_name(name)
     return system
