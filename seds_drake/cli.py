@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "plot_quatds",
     "sweep",
     "jerk_spikes",
+    "study",
 )
 
 
