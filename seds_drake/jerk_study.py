@@ -300,6 +300,9 @@ class JerkMap:
         Distance of each point to the nearest demonstration sample.
     gaussian_distance : array
         Smallest Mahalanobis distance of each point to a Gaussian (position marginal).
+    second_weight : array
+        The second largest weight h_k at each point: near 0 inside one
+        Gaussian's region, up to 1/2 on a transition between two.
     limited_speed, limited_acceleration, limited_jerk : arrays or None
         |v|, |a|, |j| of the speed-limited DS (:mod:`seds_drake.speed_limit`).
     demos : list of arrays of shape (T, 2)
@@ -325,6 +328,7 @@ class JerkMap:
     transitions_second: np.ndarray
     data_distance: np.ndarray
     gaussian_distance: np.ndarray
+    second_weight: np.ndarray
     limited_speed: np.ndarray | None
     limited_acceleration: np.ndarray | None
     limited_jerk: np.ndarray | None
@@ -348,6 +352,13 @@ def gaussian_distance(model, points) -> np.ndarray:
     diff = points[:, None, :] - model.means_[None, :, :d]  # (N, K, d)
     white = np.linalg.solve(chol[None], diff[..., None])[..., 0]
     return np.sqrt((white**2).sum(axis=-1)).min(axis=1)
+
+
+def _second_weight(model, points: np.ndarray) -> np.ndarray:
+    h = model.weights(points)
+    if h.shape[1] < 2:
+        return np.zeros(len(points))
+    return np.partition(h, -2, axis=1)[:, -2]
 
 
 def jerk_map(
@@ -433,6 +444,7 @@ def jerk_map(
         transitions_second=norm_map(split.transitions_second),
         data_distance=nearest_distance(points, data).reshape(U.shape),
         gaussian_distance=gaussian_distance(model, points).reshape(U.shape),
+        second_weight=_second_weight(model, points).reshape(U.shape),
         limited_speed=limited[0],
         limited_acceleration=limited[1],
         limited_jerk=limited[2],
@@ -465,9 +477,9 @@ def jerk_map_summary(jmap: JerkMap, threshold: float = 1000.0) -> dict:
     Returns
     -------
     dict (JSON types) with ``max`` (largest of every map), ``spikes`` (count
-    and share of the points with |j| > threshold, the median share
-    |j_h| / |j| and the largest |j_A| there, their distances to the data and
-    to the Gaussians) and ``by_data_distance`` (per band of distance to the
+    and share of the points with |j| > threshold, the share |j_h| / |j| and
+    |j_A| there, their distances to the data and to the Gaussians, and the
+    second largest weight there and elsewhere) and ``by_data_distance`` (per band of distance to the
     nearest demonstration sample: point count and median / 99th percentile /
     max of |v|, |a|, |j|, |j_A|, |j_h| and the limited maps).
     """
@@ -510,6 +522,8 @@ def jerk_map_summary(jmap: JerkMap, threshold: float = 1000.0) -> dict:
             "mixture": _stats(jmap.mixture[spike]),
             "data_distance_m": _stats(jmap.data_distance[spike]),
             "gaussian_distance": _stats(jmap.gaussian_distance[spike]),
+            "second_weight": _stats(jmap.second_weight[spike]),
+            "second_weight_elsewhere": _stats(jmap.second_weight[~spike]),
         },
         "by_data_distance": bands,
     }

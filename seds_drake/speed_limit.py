@@ -36,7 +36,7 @@ own flow, not each order clipped on its own.
 Stability: ``dV/dt = sigma dV/dt|_F`` for any Lyapunov function V of F, and
 sigma > 0, so the limited flow keeps SEDS's Lyapunov function decreasing;
 its paths are F's, so the attractor and its region of attraction are the
-same; sigma = 1 + O(|F|^(4p)) near the attractor, so the linearisation there
+same; sigma = 1 - O(|F|^(2p)) near the attractor, so the linearisation there
 is the same too (docs/design/speed-limit.md gives the argument).
 
 For one point the composition runs as the compiled kernel

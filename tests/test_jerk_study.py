@@ -131,6 +131,7 @@ def test_jerk_map_values_match_direct_computations():
         "transitions",
         "data_distance",
         "gaussian_distance",
+        "second_weight",
         "limited_speed",
         "limited_acceleration",
         "limited_jerk",
@@ -152,6 +153,7 @@ def test_jerk_map_values_match_direct_computations():
         for mu, S in zip(model.means_, model.covariances_, strict=True)
     ]
     assert jmap.gaussian_distance[i, j] == pytest.approx(min(mahalanobis), rel=1e-10)
+    assert jmap.second_weight[i, j] == pytest.approx(np.sort(model.weights(point))[-2])
     # the projections of the demonstrations and means
     np.testing.assert_allclose(jmap.demos[0], (demos[0] - jmap.origin) @ jmap.basis.T)
     assert jmap.means.shape == (5, 2) and jmap.attractor.shape == (2,)

@@ -212,14 +212,14 @@ def test_velocity_is_the_flow_slowed_by_sigma():
 
 
 def test_lyapunov_function_decreases_along_the_limited_flow():
-    # SEDS's Lyapunov function V = |xi - xi*|^2 (4.6): dV/dt = 2 (xi - xi*) . xi_dot
+    # SEDS's Lyapunov function (4.7), V = |xi - xi*|^2 / 2: dV/dt = (xi - xi*) . xi_dot
     attractor = np.array([0.2, -0.1, 0.3])
     model = _model(15, 3, attractor=attractor)
     x = np.random.default_rng(10).uniform(-3.0, 3.0, size=(5000, 3))
     for v_max in (0.05, 1.0, 20.0):
         v = speed_limited_derivatives(model, x, 1, 5.0, v_max)[0]
-        v_dot = 2.0 * np.einsum("ni,ni->n", x - attractor, v)
-        free = 2.0 * np.einsum("ni,ni->n", x - attractor, model.predict(x, scale=5.0))
+        v_dot = np.einsum("ni,ni->n", x - attractor, v)
+        free = np.einsum("ni,ni->n", x - attractor, model.predict(x, scale=5.0))
         assert np.all(v_dot < 0.0)
         # the same rate, slowed by sigma in (0, 1]
         ratio = v_dot / free

@@ -144,7 +144,9 @@ def _print_summary(results: dict, max_speed: float | None) -> None:
         f"there |j_h|/|j| has median {spikes['transitions_share']['median']:.3g} and |j_A| is at "
         f"most {spikes['mixture']['max']:.4g}; median distance "
         f"{100 * spikes['data_distance_m']['median']:.1f} cm from the data and "
-        f"{spikes['gaussian_distance']['median']:.2g} standard deviations from every Gaussian"
+        f"{spikes['gaussian_distance']['median']:.2g} standard deviations from every Gaussian; "
+        f"second largest weight median {spikes['second_weight']['median']:.2g} "
+        f"(elsewhere {spikes['second_weight_elsewhere']['median']:.2g})"
         if spikes["points"]
         else f"|j| stays below {spikes['threshold']:g} everywhere on the plane"
     )
