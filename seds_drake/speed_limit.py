@@ -55,7 +55,7 @@ import numpy as np
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import speed_limit as _kernel
 from seds_drake.seds import SEDS
-from seds_drake.validation import as_positive
+from seds_drake.validation import as_array, as_positive
 
 __all__ = [
     "SHARPNESS",
@@ -126,7 +126,7 @@ def time_scaled_derivatives(flow_derivatives, max_speed) -> np.ndarray:
         ``out[n - 1]`` is the n-th time derivative of xi along g's flow.
     """
     v_max = check_max_speed(max_speed)
-    y = np.asarray(flow_derivatives, dtype=float)
+    y = as_array(flow_derivatives, "flow_derivatives")
     if y.ndim not in (2, 3) or not 1 <= y.shape[0] <= 4:
         raise ValueError(
             f"flow_derivatives must have shape (order, N, d) or (order, d) with order 1..4, "
