@@ -27,6 +27,7 @@ COMMANDS: tuple[str, ...] = (
     "plot_quatds",
     "sweep",
     "jerk_spikes",
+    "study",
 )
 
 
