@@ -32,6 +32,7 @@ computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
 # reads the field types of ReachingConfig and Event, which must be real types.
 import copy
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,6 +57,7 @@ from seds_drake.systems.tcp_pose import AddTcpPose
 
 from seds_drake import constants
 from seds_drake.esp import ModalDamping
+from seds_drake.speed_limit import check_max_speed
 from seds_drake.springs import default_joint_springs
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
@@ -165,6 +167,10 @@ class ReachingConfig:
         times ``torque_limit_scale``), and the controller is told them.
     torque_limit_scale : float
         Multiple of the URDF's effort limits (> 0).
+    max_speed : float or None
+        Speed limit of the motion generator, m/s: the flow is time-scaled so that
+        the reference speed stays below it, with exact derivatives
+        (:mod:`seds_drake.speed_limit`); None: off.
     """
 
     n_dof: int = 5
@@ -186,6 +192,7 @@ class ReachingConfig:
     drive: str = "symbolic"
     actuator_limits: bool = True
     torque_limit_scale: float = 1.0
+    max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -214,6 +221,8 @@ class ReachingConfig:
             raise ValueError(
                 f"torque_limit_scale must be a number > 0, got {self.torque_limit_scale!r}"
             )
+        if self.max_speed is not None:
+            check_max_speed(self.max_speed)
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.drive not in DRIVES:
@@ -446,6 +455,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
         task="pose" if config.orientation else "position",
         torque_limits=torque_limits(config, arm),
         max_joint_speed=MAX_JOINT_SPEED_RAD_S,
+        max_speed=config.max_speed,
     )
     return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)
 
@@ -480,7 +490,12 @@ def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, system
 
     computed_orders = max(3, config.reference_orders)
     seds_sys = AddSedsSystem(
-        builder, seds, scale=config.scale, max_order=computed_orders, name="seds"
+        builder,
+        seds,
+        scale=config.scale,
+        max_order=computed_orders,
+        name="seds",
+        max_speed=config.max_speed,
     )
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")

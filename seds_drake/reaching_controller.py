@@ -40,6 +40,7 @@ from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels import reaching as step_kernels
 from seds_drake.kernels.reaching import controller_step
 from seds_drake.reference_mapping import FORMS
+from seds_drake.speed_limit import check_max_speed
 from seds_drake.springs import JointSprings
 from seds_drake.validation import (
     as_choice,
@@ -93,7 +94,11 @@ class ControllerSettings:
     step : float
         Finite-difference step of the ESP terms, s.
     max_joint_speed : float
-        A link speed above this (rad/s) is reported as divergence (:meth:`check_state`).
+        A link speed above this (rad/s) stops a tick with :class:`LinkSpeedExceeded`.
+    max_speed : float or None
+        Speed limit of the motion generator, m/s (:mod:`seds_drake.speed_limit`:
+        the flow is time-scaled so that its speed stays below it, with exact
+        derivatives); None: off.
     """
 
     scale: float
@@ -112,6 +117,7 @@ class ControllerSettings:
     torque_limits: np.ndarray | None = None
     step: float = DEFAULT_STEP_S
     max_joint_speed: float = math.inf
+    max_speed: float | None = None
     ramp_start_time: float = field(default=0.0)
 
 
@@ -268,6 +274,7 @@ class ReachingController:
         mu, prec, A, b, log_norm, binom = seds._kernel_args
         self._seds = (np.asarray(seds.attractor_, dtype=float), mu, prec, A, b, log_norm, binom)
         scalars[k.SCALE] = self.scale
+        scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
         # QuatDS
         if self.pose:
             quatds._check_fitted()

@@ -61,17 +61,30 @@ def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["fast_all", "push", "perturb_x", "pose_7dof"])
-def test_fast_and_modular_controllers_give_the_same_torques(name, seds_model, quat_model):
+@pytest.mark.parametrize(
+    ("name", "max_speed"),
+    [
+        ("fast_all", None),
+        ("push", None),
+        ("perturb_x", None),
+        ("pose_7dof", None),
+        ("fast_all", 0.8),
+    ],
+)
+def test_fast_and_modular_controllers_give_the_same_torques(
+    name, max_speed, seds_model, quat_model
+):
     torques, metrics = {}, {}
     for controller in ("fast", "modular"):
         scenario = get_scenario(name)
-        scenario.config = scenario.config.replace(controller=controller)
+        scenario.config = scenario.config.replace(
+            controller=controller, max_speed=max_speed, log_period=CONTROL_PERIOD
+        )
         result = run_scenario(scenario, seds_model, quat_model)
         torques[controller] = _tick_torques(result.run, controller == "fast")
         metrics[controller] = result.metrics
     common = sorted(set(torques["fast"]) & set(torques["modular"]))
-    assert len(common) > 0.45 * get_scenario(name).duration / CONTROL_PERIOD
+    assert len(common) > 0.95 * get_scenario(name).duration / CONTROL_PERIOD
     scale = max(np.abs(torques["modular"][k]).max() for k in common)
     worst = max(np.abs(torques["fast"][k] - torques["modular"][k]).max() for k in common)
     assert worst <= 1e-9 * scale, (worst, scale)

@@ -9,8 +9,9 @@ torque is the modular chain's to round-off:
    depend on the references (computed once, used by steps 6 and 7);
 2. the TCP pose and Jacobian from the chain's joint rotations
    (:func:`seds_drake.kernels.kinematics.tcp_kinematics`, as TcpPose and the mapper);
-3. SEDS derivatives at xi = x - target + x* (:func:`seds_drake.kernels.seds.point_derivatives`),
-   optionally the QuatDS angular velocity (world frame);
+3. SEDS derivatives at xi = x - target + x*, time-scaled by the optional speed
+   limit (:func:`seds_drake.kernels.speed_limit.point_derivatives`), and the
+   QuatDS angular velocity (world frame) for the pose task;
 4. ramp-up factors min(1, rho_k t) per order (5.10);
 5. the null-space PD (5.6)-(5.9) and the joint-limit weights;
 6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
@@ -34,6 +35,7 @@ import numpy as np
 from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
 from seds_drake.kernels import quatds as quatds_kernels
 from seds_drake.kernels import seds as seds_kernels
+from seds_drake.kernels import speed_limit as speed_limit_kernels
 from seds_drake.kernels.esp import (
     Q_DDDOT,
     Q_DDOT,
@@ -45,7 +47,7 @@ from seds_drake.kernels.esp import (
 from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
 from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
-from seds_drake.kernels.seds import point_derivatives
+from seds_drake.kernels.speed_limit import point_derivatives
 
 __all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
 
@@ -85,8 +87,8 @@ NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER = 7, 8, 9, 10, 11
 JOINT_ROWS = 12
 # Entries of its scalar and flag vectors.
 H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
-EPSILON, MAX_SPEED = 7, 8
-SCALARS = 9
+EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
+SCALARS = 10
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS = 7, 8
 FLAGS = 9
@@ -190,7 +192,19 @@ def controller_step(
     for i in range(3):
         xi[i] = p_E[i] - target[i] + attractor[i]
     seds_out = np.empty((K, 3))
-    point_derivatives(xi, K, scalars[SCALE], mu, prec, A, b, log_norm, binom_seds, seds_out)
+    point_derivatives(
+        xi,
+        K,
+        scalars[SCALE],
+        scalars[MAX_REFERENCE_SPEED],
+        mu,
+        prec,
+        A,
+        b,
+        log_norm,
+        binom_seds,
+        seds_out,
+    )
     cart = np.zeros((K, msize))
     r_lin = 3 if pose else 0
     for k in range(K):
@@ -348,5 +362,6 @@ cache_keyed_on(
     mapping,
     quatds_kernels,
     seds_kernels,
+    speed_limit_kernels,
     springs,
 )
