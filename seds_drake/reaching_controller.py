@@ -339,10 +339,21 @@ class ReachingController:
         self._scalars = scalars
         self._flags = flags
         self._binom = _BINOM[:4, :4].copy()
+        self._kernel_args = (
+            *self._chain,
+            *self._tcp,
+            linear,
+            joints,
+            scalars,
+            flags,
+            self._binom,
+            *self._seds,
+            *self._quatds,
+            self._rates,
+        )
         self.max_joint_speed = as_positive(
             settings.max_joint_speed, "max_joint_speed", allow_inf=True
         )
-        self._no_orientation = np.array([1.0, 0.0, 0.0, 0.0])
 
     @property
     def max_joint_speed(self) -> float:
@@ -378,69 +389,57 @@ class ReachingController:
         ``max_joint_speed``, and RuntimeError when the torque is not finite.
         """
         n = self.n
-        x = np.concatenate((_vector(q, n, "q"), _vector(v, n, "v")))
-        m = np.concatenate((_vector(theta, n, "theta"), _vector(theta_dot, n, "theta_dot")))
-        target = _vector(target, 3, "target")
-        if not math.isfinite(x.sum() + m.sum() + target.sum()):
-            for name, value in (
-                ("q", q),
-                ("v", v),
-                ("theta", theta),
-                ("theta_dot", theta_dot),
-                ("target", target),
-            ):
-                as_vector(value, len(value), name)
-        t = as_number(t, "t")
+        parts = [
+            _vector(q, n, "q"),
+            _vector(v, n, "v"),
+            _vector(theta, n, "theta"),
+            _vector(theta_dot, n, "theta_dot"),
+            _vector(target, 3, "target"),
+        ]
         if self.pose:
             if target_orientation is None:
                 raise ValueError("the pose task needs target_orientation")
-            target_orientation = as_unit_quaternions(target_orientation, "target_orientation")
-        return self.tick(t, x, m, target, target_orientation).copy()
+            parts.append(as_unit_quaternions(target_orientation, "target_orientation"))
+        return self.tick(as_number(t, "t"), np.concatenate(parts), self.signals).copy()
 
-    def tick(self, t: float, x, m, target, target_orientation=None) -> np.ndarray:
-        """:meth:`step` on checked inputs, the hot path: ``x = [q; q']``, ``m = [theta; theta']``.
-
-        The arrays must be finite float64 of the right shapes (ReachingControllerSystem's
-        ports are); returns a view of the torque in :attr:`signals`.
-        """
-        if not self.pose:
-            target_orientation = self._no_orientation
-        status = controller_step(
-            t,
-            x,
-            m,
-            target,
-            target_orientation,
-            *self._chain,
-            *self._tcp,
-            self._linear,
-            self._joints,
-            self._scalars,
-            self._flags,
-            self._binom,
-            *self._seds,
-            *self._quatds,
-            self._rates,
-            self.signals,
-            self._offsets,
-            self._terms,
-        )
+    def input_names(self) -> list[tuple[str, int]]:
+        """The blocks of :meth:`tick`'s ``inputs``: (name, size) in order."""
         n = self.n
+        names = [("q", n), ("v", n), ("theta", n), ("theta_dot", n), ("target", 3)]
+        return names + ([("target_orientation", 4)] if self.pose else [])
+
+    def tick(self, t: float, inputs: np.ndarray, signals: np.ndarray) -> np.ndarray:
+        """One tick on packed inputs, the hot path; returns the torque (a view of ``signals``).
+
+        ``inputs`` = [q; q'; theta; theta'; target (3); target orientation (4,
+        pose task)] (float64, :meth:`input_names`); ``signals`` (``layout.size``,
+        float64) receives the torque and every signal of :class:`SignalLayout`
+        (:attr:`signals` or, in ReachingControllerSystem, its discrete state).
+        """
+        status = controller_step(t, inputs, *self._kernel_args, signals, self._offsets, self._terms)
+        if status != esp_kernels.OK:
+            self._raise(status, t, inputs)
+        return signals[self._u_slice]
+
+    def _raise(self, status: int, t: float, inputs: np.ndarray) -> None:
+        n = self.n
+        q, v = inputs[:n], inputs[n : 2 * n]
+        if status == step_kernels.NOT_FINITE_INPUT:
+            start = 0
+            for name, size in self.input_names():
+                as_vector(inputs[start : start + size], size, name)
+                start += size
         if status == step_kernels.SPEED_EXCEEDED:
             raise LinkSpeedExceeded(
-                f"a link speed exceeded {self.max_joint_speed} rad/s: {np.round(x[n:], 2)}"
+                f"a link speed exceeded {self.max_joint_speed} rad/s: {np.round(v, 2)}"
             )
-        if status != esp_kernels.OK:
-            raise self._model._not_positive_definite(
-                status, x[:n], x[n:], self._terms[esp_kernels.Q_DDOT]
-            )
-        u = self.signals[self._u_slice]
-        if not math.isfinite(u.sum()):
+        if status == step_kernels.NOT_FINITE_TORQUE:
             raise RuntimeError(
-                f"ReachingController: the motor torque is not finite ({u}) at t = {t} s, "
-                f"q = {x[:n]}, v = {x[n:]}, theta = {m[:n]}, theta_dot = {m[n:]}"
+                f"ReachingController: the motor torque would not be finite "
+                f"({self._terms[esp_kernels.U]}) at t = {t} s, q = {q}, v = {v}, "
+                f"theta = {inputs[2 * n : 3 * n]}, theta_dot = {inputs[3 * n : 4 * n]}"
             )
-        return u
+        raise self._model._not_positive_definite(status, q, v, self._terms[esp_kernels.Q_DDOT])
 
     def signal(self, name: str) -> np.ndarray:
         """A copy of one signal of the last :meth:`step` (see :class:`SignalLayout`)."""

@@ -1,13 +1,13 @@
-"""ReachingControllerSystem: the whole control chain of the reaching diagram as one LeafSystem.
+"""ReachingControllerSystem: the whole control chain of the reaching diagram as one system.
 
 ::
 
-                             ┌─────────────────────────┐
-           link_state ──────►│                         ├──► motor_torque (n, N m)
-          motor_state ──────►│ ReachingControllerSystem│
-      target_position ──────►│                         ├──► signals (SignalLayout.size)
-   target_orientation ──────►│   (pose task only)      │
-                             └─────────────────────────┘
+                             ┌──────────────────────────┐
+           link_state ──────►│                          ├──► motor_torque (n, N m)
+          motor_state ──────►│ ReachingControllerSystem │
+      target_position ──────►│                          ├──► signals (SignalLayout.size)
+   target_orientation ──────►│   (pose task only)       │
+                             └──────────────────────────┘
 
 - ``link_state`` (2n): the plant's ``[q; q']``; ``motor_state`` (2n):
   ``[theta; theta']``; ``target_position`` (3, world, m);
@@ -17,30 +17,58 @@
   per ``control_period`` by a periodic discrete update (and at
   initialization) and held in between, as a real-time controller does.
 - ``signals``: the row of everything the tick computed
-  (:class:`~seds_drake.reaching_controller.SignalLayout`: TCP pose and
-  velocity, q'', q''', Cartesian and joint references, saturation flags).
+  (:class:`~seds_drake.reaching_controller.SignalLayout`, the torque first:
+  TCP pose and velocity, q'', q''', Cartesian and joint references,
+  saturation flags, the link and motor state it saw).
 
-Both outputs are discrete state, so evaluating them (the plant's actuation at
-every integrator stage, a logger) calls no Python.  The tick also guards the
-run: a link speed above the controller's ``max_joint_speed`` fails the update
-by raising :class:`~seds_drake.reaching_controller.LinkSpeedExceeded`,
-which stops the simulation.
+One LeafSystem holds the tick; a multiplexer gathers its inputs into one port
+and a demultiplexer takes the torque out of its state, both in C++.  So a tick
+costs one Python call, one port evaluation and one compiled kernel, which
+writes straight into the discrete state, and evaluating the outputs (the
+drive at every integrator stage, a logger) calls no Python at all.  The tick
+also guards the run: a link speed above the controller's ``max_joint_speed``
+raises :class:`~seds_drake.reaching_controller.LinkSpeedExceeded`, which
+stops the simulation.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from seds_drake.reaching_controller import ReachingController
 
 __all__ = ["AddReachingController", "ReachingControllerSystem"]
 
 
-class ReachingControllerSystem(LeafSystem):
-    """One LeafSystem around a :class:`ReachingController` (module docstring).
+class _ControllerTick(LeafSystem):
+    """The periodic tick: packed inputs in, the signal row (torque first) as discrete state."""
+
+    def __init__(self, controller: ReachingController, control_period: float) -> None:
+        super().__init__()
+        self.controller = controller
+        size = sum(size for _, size in controller.input_names())
+        self._inputs = self.DeclareVectorInputPort("inputs", size)
+        state = self.DeclareDiscreteState(controller.layout.size)
+        self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclareStateOutputPort("signals", state)
+
+    def _update(self, context: Context, discrete_state) -> None:
+        # The kernel writes the torque and the signals into the state vector itself; a
+        # non-finite input, a link speed above the limit or a non-finite torque raises
+        # (a failed EventStatus from a Python update crashes pydrake 1.51).
+        self.controller.tick(
+            context.get_time(),
+            self._inputs.Eval(context),
+            discrete_state.get_mutable_vector(0).get_mutable_value(),
+        )
+
+
+class ReachingControllerSystem(Diagram):
+    """One control tick per period around a :class:`ReachingController` (module docstring).
 
     Parameters
     ----------
@@ -59,71 +87,50 @@ class ReachingControllerSystem(LeafSystem):
             raise ValueError(f"control_period must be > 0 s, got {control_period!r}")
         self.controller = controller
         self.control_period = float(control_period)
-        n = controller.n
-        self.n = n
-        self._x = self.DeclareVectorInputPort("link_state", 2 * n)
-        self._m = self.DeclareVectorInputPort("motor_state", 2 * n)
-        self._target = self.DeclareVectorInputPort("target_position", 3)
-        self._orientation = (
-            self.DeclareVectorInputPort("target_orientation", 4) if controller.pose else None
+        self.n = n = controller.n
+        names = controller.input_names()
+        builder = DiagramBuilder()
+        tick = builder.AddNamedSystem("tick", _ControllerTick(controller, self.control_period))
+        mux = builder.AddNamedSystem(
+            "inputs", Multiplexer([2 * n, 2 * n, *[s for _, s in names[4:]]])
         )
-        torque = self.DeclareDiscreteState(n)
-        signals = self.DeclareDiscreteState(controller.layout.size)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.control_period, 0.0, self._update)
-        self.DeclareInitializationDiscreteUpdateEvent(self._update)
-        self._u_port = self.DeclareStateOutputPort("motor_torque", torque)
-        self._signals_port = self.DeclareStateOutputPort("signals", signals)
-
-    def _update(self, context: Context, discrete_state) -> None:
-        x = self._x.Eval(context)
-        m = self._m.Eval(context)
-        target = self._target.Eval(context)
-        orientation = self._orientation.Eval(context) if self._orientation is not None else None
-        if not math.isfinite(x.sum() + m.sum() + target.sum()):
-            self._raise_not_finite(x, m, target)
-        if orientation is not None:
-            norm = math.sqrt(float(orientation @ orientation))
-            if not abs(norm - 1.0) < 1e-6:
-                raise ValueError(
-                    f"ReachingControllerSystem: target_orientation must be a unit quaternion, "
-                    f"got {orientation}"
-                )
-        # A link speed above the limit raises LinkSpeedExceeded from the tick, which stops
-        # the simulation (a failed EventStatus from a Python update crashes pydrake 1.51).
-        u = self.controller.tick(context.get_time(), x, m, target, orientation)
-        discrete_state.get_mutable_vector(0).SetFromVector(u)
-        discrete_state.get_mutable_vector(1).SetFromVector(self.controller.signals)
-
-    @staticmethod
-    def _raise_not_finite(x, m, target) -> None:
-        bad = [
-            name
-            for name, value in (("link_state", x), ("motor_state", m), ("target_position", target))
-            if not np.all(np.isfinite(value))
-        ]
-        raise ValueError(f"ReachingControllerSystem: input {bad} is not finite")
+        builder.Connect(mux.get_output_port(), tick.get_input_port())
+        builder.ExportInput(mux.get_input_port(0), "link_state")
+        builder.ExportInput(mux.get_input_port(1), "motor_state")
+        builder.ExportInput(mux.get_input_port(2), "target_position")
+        if controller.pose:
+            builder.ExportInput(mux.get_input_port(3), "target_orientation")
+        size = controller.layout.size
+        torque = controller.layout.slices["motor_torque"]
+        split = builder.AddNamedSystem("torque", Demultiplexer([torque.stop, size - torque.stop]))
+        builder.Connect(tick.get_output_port(), split.get_input_port())
+        builder.ExportOutput(split.get_output_port(0), "motor_torque")
+        builder.ExportOutput(tick.get_output_port(), "signals")
+        builder.BuildInto(self)
+        if torque.start != 0:  # pragma: no cover - SignalLayout puts the torque first
+            raise RuntimeError("the signal layout must start with the motor torque")
 
     # -- ports ------------------------------------------------------------------------------
 
     def get_link_state_input_port(self):
-        return self._x
+        return self.GetInputPort("link_state")
 
     def get_motor_state_input_port(self):
-        return self._m
+        return self.GetInputPort("motor_state")
 
     def get_target_position_input_port(self):
-        return self._target
+        return self.GetInputPort("target_position")
 
     def get_target_orientation_input_port(self):
-        if self._orientation is None:
+        if not self.controller.pose:
             raise ValueError("the position task has no target_orientation input")
-        return self._orientation
+        return self.GetInputPort("target_orientation")
 
     def get_motor_torque_output_port(self):
-        return self._u_port
+        return self.GetOutputPort("motor_torque")
 
     def get_signals_output_port(self):
-        return self._signals_port
+        return self.GetOutputPort("signals")
 
 
 def AddReachingController(  # noqa: N802

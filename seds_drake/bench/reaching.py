@@ -16,9 +16,11 @@ the fast controller (one compiled call per tick, the default) and, unless
 ``--no-modular``, with the modular diagram (one LeafSystem per module).
 
 "Step latency" times single calls in the same process, in microseconds
-(median of blocks at one state): one ``ReachingController.step`` (with and
-without its input checks) against one ``CalcTimeDerivatives`` of the bare
-plant; the ESP law alone; one time-derivative evaluation of the C++ drive.
+(median of blocks): one ``ReachingController.step`` (with its input checks)
+and one ``tick`` (packed, checked inputs, the system's call) against one
+``CalcTimeDerivatives`` of the bare plant at a new state (the state write
+subtracted); the ESP law alone; one time-derivative evaluation of the C++
+drive at a new motor state.
 "Loop parts" gives what the loggers cost (the fast case without them) and
 what the per-tick divergence check costs.
 """
@@ -178,8 +180,9 @@ def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, q
     state = (0.5, q, v, theta, theta_dot, target, goal)
     controller.step(*state)
     checked = median_call_us(lambda i: controller.step(*state), 500, 5)
-    x, m = np.r_[q, v], np.r_[theta, theta_dot]
-    unchecked = median_call_us(lambda i: controller.tick(0.5, x, m, target, goal), 500, 5)
+    inputs = np.concatenate([q, v, theta, theta_dot, target] + ([goal] if orientation else []))
+    signals = np.zeros(controller.layout.size)
+    unchecked = median_call_us(lambda i: controller.tick(0.5, inputs, signals), 500, 5)
     refs = np.zeros((4, n_dof))
     law = controller.law
     esp = median_call_us(
@@ -187,19 +190,34 @@ def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, q
     )
     diagram, plant, _ = _bare_plant(n_dof)
     context = diagram.CreateDefaultContext()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    states = [np.r_[q, v], np.r_[q + 1e-3, v]]  # a new state each call: nothing cached
     derivatives = diagram.AllocateTimeDerivatives()
-    bare = median_call_us(lambda i: diagram.CalcTimeDerivatives(context, derivatives), 500, 5)
+
+    def plant_derivatives(i):
+        plant.SetPositionsAndVelocities(plant_context, states[i % 2])
+        diagram.CalcTimeDerivatives(context, derivatives)
+
+    set_only = median_call_us(
+        lambda i: plant.SetPositionsAndVelocities(plant_context, states[i % 2]), 500, 5
+    )
+    bare = max(median_call_us(plant_derivatives, 500, 5) - set_only, 0.0)
     arm, _ = make_arm_plant(n_dof)
     drive = ElasticDrive(default_drive_model(arm))
     drive_context = drive.CreateDefaultContext()
     drive.get_motor_torque_input_port().FixValue(drive_context, np.zeros(n_dof))
     drive.get_link_state_input_port().FixValue(drive_context, np.r_[q, v])
-    drive.set_motor_state(drive_context, theta, theta_dot)
     drive_derivatives = drive.AllocateTimeDerivatives()
-    drive_us = median_call_us(
-        lambda i: drive.CalcTimeDerivatives(drive_context, drive_derivatives), 500, 5
+    thetas = [theta, theta + 1e-3]
+
+    def drive_step(i):
+        drive.set_motor_state(drive_context, thetas[i % 2], theta_dot)
+        drive.CalcTimeDerivatives(drive_context, drive_derivatives)
+
+    drive_set = median_call_us(
+        lambda i: drive.set_motor_state(drive_context, thetas[i % 2], theta_dot), 500, 5
     )
+    drive_us = max(median_call_us(drive_step, 500, 5) - drive_set, 0.0)
     return {
         "case": name,
         "controller_step_us": checked,

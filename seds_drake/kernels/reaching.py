@@ -30,6 +30,8 @@ kernel here with the numpy code of the system it replaces, and
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
@@ -92,17 +94,17 @@ SCALARS = 10
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS = 7, 8
 FLAGS = 9
-#: Status of controller_step when a link speed reached the limit (before any work).
+#: Status codes of controller_step besides the ESP kernels': a link speed reached the
+#: limit, an input was not finite (both before any work), the torque was not finite.
 SPEED_EXCEEDED = 100
+NOT_FINITE_INPUT = 101
+NOT_FINITE_TORQUE = 102
 
 
 @jit
 def controller_step(
     t,
-    x,
-    m,
-    target,
-    target_orientation,
+    inputs,
     params,
     dof,
     gravity,
@@ -132,7 +134,9 @@ def controller_step(
 ):
     """u into ``signals[offsets[0]:]`` and every intermediate signal into ``signals``.
 
-    ``x`` = [q; q'] and ``m`` = [theta; theta'] (2n each); ``joints`` (JOINT_ROWS,
+    ``inputs`` = [q; q'; theta; theta'; target (3); target orientation (4, the
+    pose task only)], as the ReachingControllerSystem's one input port carries
+    them; ``joints`` (JOINT_ROWS,
     n), ``scalars`` (SCALARS,) and ``flags`` (FLAGS,) hold the settings (the
     row and entry names above); ``linear`` (n,) the springs' kind.
     ``offsets`` (11,) int64: where u, tcp_position, tcp_velocity,
@@ -140,13 +144,21 @@ def controller_step(
     (computed_orders, m), joint references (computed_orders, n), the
     saturation flags (n), the link state and the motor state start in
     ``signals``.  ``terms_out`` (ROWS, n) is the ESP law's work array.
-    Returns the ESP status code, or SPEED_EXCEEDED (nothing computed).
+    Returns the ESP status code, NOT_FINITE_INPUT or SPEED_EXCEEDED (nothing
+    computed), or NOT_FINITE_TORQUE.
     """
     n = dof.shape[0]
-    q = x[:n]
-    v = x[n:]
-    theta = m[:n]
-    theta_dot = m[n:]
+    total = 0.0
+    for i in range(inputs.shape[0]):
+        total += inputs[i]
+    if not math.isfinite(total):
+        return NOT_FINITE_INPUT
+    q = inputs[:n]
+    v = inputs[n : 2 * n]
+    theta = inputs[2 * n : 3 * n]
+    theta_dot = inputs[3 * n : 4 * n]
+    target = inputs[4 * n : 4 * n + 3]
+    target_orientation = inputs[4 * n + 3 :]
     for i in range(n):
         if not abs(v[i]) < scalars[MAX_SPEED]:
             return SPEED_EXCEEDED
@@ -317,6 +329,11 @@ def controller_step(
     # signals
     o = offsets
     limited = flags[LIMITED] != 0
+    total = 0.0
+    for i in range(n):
+        total += terms_out[U, i]
+    if not math.isfinite(total):
+        return NOT_FINITE_TORQUE
     for i in range(n):
         u = terms_out[U, i]
         saturated = 0.0
