@@ -32,6 +32,7 @@ computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
 # reads the field types of ReachingConfig and Event, which must be real types.
 import copy
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,6 +42,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.diagrams.workspace import solve_configuration
 from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
 from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import AddEspController
@@ -59,6 +61,7 @@ from seds_drake import constants
 from seds_drake.esp import ModalDamping
 from seds_drake.speed_limit import check_max_speed
 from seds_drake.springs import default_joint_springs
+from seds_drake.validation import as_positive, as_vector, require_stable_model
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 
@@ -322,10 +325,13 @@ def build_reaching_diagram(
         Add the loggers (off only for pictures of the wiring).
     """
     config.validate()
+    require_stable_model(seds, "the SEDS model")
     if getattr(seds, "n_features_in_", None) != 3:
         raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
-    if config.orientation and quatds is None:
-        raise ValueError("config.orientation is set but no QuatDS model was given")
+    if config.orientation:
+        if quatds is None:
+            raise ValueError("config.orientation is set but no QuatDS model was given")
+        require_stable_model(quatds, "the QuatDS model")
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=config.n_dof)
     plant = arm.plant
@@ -620,8 +626,10 @@ class Event:
         size = 3 if self.kind == "target" else 6
         if len(self.value) != size:
             raise ValueError(f"a {self.kind} event needs {size} numbers, got {len(self.value)}")
-        if not self.time >= 0:
-            raise ValueError(f"event time must be >= 0, got {self.time!r}")
+        if not all(math.isfinite(v) for v in self.value):
+            raise ValueError(f"a {self.kind} event's value must be finite, got {self.value!r}")
+        if not (math.isfinite(self.time) and self.time >= 0):
+            raise ValueError(f"event time must be a finite number >= 0 s, got {self.time!r}")
 
 
 def simulate_reaching(
@@ -660,14 +668,28 @@ def simulate_reaching(
     config = reaching.config
     arm = reaching.arm
     plant = arm.plant
-    q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (arm.n_dof,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q0 must be a finite ({arm.n_dof},) joint vector, got {q0!r}")
-    target = np.asarray(target_position, dtype=float)
-    if target.shape != (3,) or not np.all(np.isfinite(target)):
-        raise ValueError(f"target_position must be a finite (3,) vector, got {target!r}")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    q0 = as_vector(q0, arm.n_dof, "q0")
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    beyond = np.flatnonzero((q0 < lower - 1e-9) | (q0 > upper + 1e-9))
+    if beyond.size:
+        joints = ", ".join(
+            f"{arm.joint_names[i]} = {q0[i]:.3f} rad (limits {lower[i]:.3f}, {upper[i]:.3f})"
+            for i in beyond
+        )
+        raise ValueError(f"q0 is beyond the joint limits: {joints}")
+    target = as_vector(target_position, 3, "target_position")
+    duration = as_positive(duration, "duration")
+    for event in events:
+        if not isinstance(event, Event):
+            raise ValueError(f"events must be Event objects, got {type(event).__name__}")
+        event.validate()
+    # A target out of reach would only be noticed when the arm runs away; say so first.
+    targets = [target] + [np.asarray(e.value) for e in events if e.kind == "target"]
+    for goal in targets:
+        try:
+            solve_configuration(arm, goal, q_guess=q0)
+        except ValueError as err:
+            raise ValueError(f"target {np.round(goal, 4)} is unreachable: {err}") from None
     diagram = reaching.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
