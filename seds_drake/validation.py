@@ -11,13 +11,23 @@ The rules:
 
 - arrays are real: complex input is an error, not silently cast;
 - numbers and arrays are finite unless a rule says otherwise;
+- time stamps are finite and strictly increasing;
 - a motion-generator scale is finite and > 0 (0 stops the flow, a negative
   scale reverses it and diverges from the attractor);
+- mixture priors are > 0 and sum to 1 (to :data:`PRIOR_SUM_TOLERANCE`);
+  covariance matrices are symmetric (to :data:`SYMMETRY_RTOL` of their
+  largest entry) and positive definite;
 - quaternions are scalar first ``(w, x, y, z)`` with norm 1 to
   :data:`UNIT_QUATERNION_TOLERANCE`;
-- a learned model is usable only with its stability certificate; the model
+- a learned model is usable only once it has parameters
+  (:func:`require_fitted`) and with its stability certificate; the model
   classes provide ``require_stable`` (the checks differ per model) and
   :func:`require_stable_model` calls it.
+
+Hot paths (a system's Calc, one-point evaluation) call the same rules: a
+float64 array skips the conversion, small arrays are checked for finiteness
+without a ufunc call, and :func:`require_finite` checks an array that is
+already float without converting it.
 """
 
 from __future__ import annotations
@@ -29,11 +39,23 @@ from typing import Any
 
 import numpy as np
 
-#: Largest accepted deviation of a quaternion's norm from 1.
-UNIT_QUATERNION_TOLERANCE = 1e-6
+#: Largest accepted deviation of a quaternion's norm from 1 (quaternions are renormalised).
+UNIT_QUATERNION_TOLERANCE = 1e-3
+
+#: Largest accepted ``|sum(priors) - 1|`` of a mixture.
+PRIOR_SUM_TOLERANCE = 1e-6
+
+#: Largest accepted asymmetry of a covariance matrix, relative to its largest entry.
+SYMMETRY_RTOL = 1e-8
+
+_F64 = np.dtype(np.float64)
+# Up to this many entries, finiteness is checked in Python: cheaper than a ufunc call.
+_SMALL_ARRAY = 16
 
 
 def _real(value: Any, name: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype is _F64:
+        return value
     try:
         array = np.asarray(value)
     except Exception as err:  # noqa: BLE001 - any conversion failure is a bad input
@@ -48,15 +70,43 @@ def _real(value: Any, name: str) -> np.ndarray:
         raise ValueError(f"{name} must hold numbers ({err})") from err
 
 
-def _shape_text(shape: Sequence[int | None]) -> str:
-    parts = ["n" if s is None else str(s) for s in shape]
+def require_finite(array: np.ndarray, name: str) -> np.ndarray:
+    """``array`` (already a float array) if every entry is finite; for hot paths.
+
+    Raises ``ValueError("<name> contains NaN or infinite values (k of n)")``
+    otherwise, the message of every finiteness rule here.
+    """
+    if array.size <= _SMALL_ARRAY:
+        ok = all(map(math.isfinite, array.ravel().tolist()))
+    else:
+        ok = bool(np.isfinite(array).all())
+    if not ok:
+        bad = int(np.count_nonzero(~np.isfinite(array)))
+        raise ValueError(f"{name} contains NaN or infinite values ({bad} of {array.size})")
+    return array
+
+
+def _shape_text(shape: Sequence[Any]) -> str:
+    parts = ["..." if s is Ellipsis else "n" if s is None else str(s) for s in shape]
     return "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
+
+
+def _shape_matches(actual: tuple[int, ...], shape: tuple[Any, ...]) -> bool:
+    if shape and shape[0] is Ellipsis:
+        tail = shape[1:]
+        if len(actual) < len(tail):
+            return False
+        actual = actual[len(actual) - len(tail) :]
+        shape = tail
+    return len(actual) == len(shape) and all(
+        s is None or s == a for s, a in zip(shape, actual, strict=True)
+    )
 
 
 def as_array(
     value: Any,
     name: str,
-    shape: Sequence[int | None] | None = None,
+    shape: Sequence[Any] | None = None,
     *,
     ndim: int | None = None,
     finite: bool = True,
@@ -68,8 +118,9 @@ def as_array(
     value : array-like
     name : str
         The argument's name, for the message.
-    shape : sequence of int or None, optional
-        Required shape; None entries match any size.
+    shape : sequence of int or None, optionally led by ``...``
+        Required shape; None entries match any size, a leading ``...`` any
+        number of leading axes (``(..., 4)``: quaternions batched any way).
     ndim : int, optional
         Required number of dimensions (when ``shape`` is not given).
     finite : bool
@@ -78,15 +129,12 @@ def as_array(
     array = _real(value, name)
     if shape is not None:
         shape = tuple(shape)
-        if array.ndim != len(shape) or any(
-            s is not None and s != a for s, a in zip(shape, array.shape, strict=False)
-        ):
+        if not _shape_matches(array.shape, shape):
             raise ValueError(f"{name} must have shape {_shape_text(shape)}, got {array.shape}")
     elif ndim is not None and array.ndim != ndim:
         raise ValueError(f"{name} must be {ndim}-D, got shape {array.shape}")
-    if finite and not np.all(np.isfinite(array)):
-        bad = int(np.count_nonzero(~np.isfinite(array)))
-        raise ValueError(f"{name} contains {bad} NaN or infinite values")
+    if finite:
+        require_finite(array, name)
     return array
 
 
@@ -105,10 +153,47 @@ def as_samples(
     if dim is not None and array.shape[1] != dim:
         raise ValueError(f"{name} must have {dim} columns, got {array.shape[1]}")
     if len(array) < min_samples:
-        raise ValueError(f"{name} needs at least {min_samples} samples, got {len(array)}")
-    if not np.all(np.isfinite(array)):
-        bad = int(np.count_nonzero(~np.isfinite(array)))
-        raise ValueError(f"{name} contains {bad} NaN or infinite values")
+        plural = "" if min_samples == 1 else "s"
+        raise ValueError(
+            f"{name} needs at least {min_samples} sample{plural}, got {len(array)}"
+        )
+    return require_finite(array, name)
+
+
+def as_points(value: Any, name: str, dim: int) -> tuple[np.ndarray, bool]:
+    """One point of shape (dim,) or points as rows (n, dim), real and finite.
+
+    Returns
+    -------
+    (array, single)
+        The float array and whether it was one point.
+    """
+    array = _real(value, name)
+    shape = array.shape
+    if len(shape) == 1 and shape[0] == dim:
+        single = True
+    elif len(shape) == 2 and shape[1] == dim:
+        single = False
+    else:
+        raise ValueError(f"{name} must have shape ({dim},) or (n, {dim}), got {shape}")
+    require_finite(array, name)
+    return array, single
+
+
+def as_times(value: Any, name: str = "t", *, min_samples: int = 2) -> np.ndarray:
+    """Time stamps: a finite real vector, strictly increasing, of at least ``min_samples``."""
+    array = as_array(value, name, ndim=1)
+    if len(array) < min_samples:
+        raise ValueError(
+            f"{name} has {len(array)} samples; at least {min_samples} are needed"
+        )
+    steps = np.diff(array)
+    if not np.all(steps > 0.0):
+        i = int(np.argmax(~(steps > 0.0)))
+        raise ValueError(
+            f"{name} must be strictly increasing "
+            f"({name}[{i}]={float(array[i])!r}, {name}[{i + 1}]={float(array[i + 1])!r})"
+        )
     return array
 
 
@@ -126,8 +211,7 @@ def as_per_joint(
         array = np.full(n, float(array))
     if array.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have shape ({n},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array}")
+    require_finite(array, name)
     if positive and np.any(array <= 0.0):
         raise ValueError(f"{name} must be > 0, got {array}")
     if nonnegative and np.any(array < 0.0):
@@ -145,11 +229,14 @@ def as_number(
     allow_inf: bool = False,
 ) -> float:
     """A real number as float, optionally bounded (``strict_minimum``: > minimum)."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.ndarray)):
-        if not (isinstance(value, np.generic) and np.isrealobj(value)):
+    if type(value) is not float:
+        if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.ndarray)):
+            if not (isinstance(value, np.generic) and np.isrealobj(value)):
+                raise ValueError(f"{name} must be a real number, got {value!r}")
+        if isinstance(value, np.ndarray) and value.shape != ():
+            raise ValueError(f"{name} must be a number, got an array of shape {value.shape}")
+        if isinstance(value, np.ndarray) and not np.isrealobj(value):
             raise ValueError(f"{name} must be a real number, got {value!r}")
-    if isinstance(value, np.ndarray) and value.shape != ():
-        raise ValueError(f"{name} must be a number, got an array of shape {value.shape}")
     number = float(value)
     if math.isnan(number) or (math.isinf(number) and not allow_inf):
         raise ValueError(f"{name} must be a finite number, got {number}")
@@ -170,7 +257,9 @@ def as_positive(value: Any, name: str, *, allow_inf: bool = False) -> float:
 
 def as_int(value: Any, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
     """An integer (bool is not one), optionally bounded."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+    if type(value) is not int and (
+        isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer))
+    ):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     number = int(value)
     if minimum is not None and number < minimum:
@@ -203,23 +292,90 @@ def as_choice(value: Any, choices: Iterable[Any], name: str) -> Any:
     return value
 
 
-def as_unit_quaternions(value: Any, name: str, *, normalize: bool = True) -> np.ndarray:
-    """Quaternions (w, x, y, z) of shape (4,) or (n, 4) with norm 1 (within the tolerance).
+def as_priors(value: Any, name: str = "priors", n: int | None = None) -> np.ndarray:
+    """Mixture priors: a finite vector of ``n`` (any number >= 1) entries > 0 summing to 1."""
+    array = as_array(value, name, (n,))
+    if len(array) == 0:
+        raise ValueError(f"{name} must have at least one entry")
+    if np.any(array <= 0.0):
+        raise ValueError(f"{name} must be positive (> 0), got min {array.min():g}")
+    total = float(array.sum())
+    if abs(total - 1.0) > PRIOR_SUM_TOLERANCE:
+        raise ValueError(f"{name} must sum to 1, got {total:.12g}")
+    return array
 
-    Returns them normalised to round-off when ``normalize``.
+
+def as_covariances(value: Any, name: str, shape: Sequence[Any]) -> np.ndarray:
+    """Covariance matrices of shape (K, D, D): finite, symmetric, positive definite.
+
+    Returns them symmetrised exactly (``(S + S^T) / 2``).
     """
+    array = as_array(value, name, shape)
+    if array.ndim != 3 or array.shape[1] != array.shape[2]:
+        raise ValueError(f"{name} must have shape (K, D, D), got {array.shape}")
+    asym = np.abs(array - array.transpose(0, 2, 1)).max(axis=(1, 2), initial=0.0)
+    size = np.abs(array).max(axis=(1, 2), initial=0.0)
+    bad = np.flatnonzero(asym > SYMMETRY_RTOL * size)
+    if bad.size:
+        raise ValueError(f"{name} of components {bad.tolist()} are not symmetric")
+    array = 0.5 * (array + array.transpose(0, 2, 1))
+    try:
+        np.linalg.cholesky(array)
+    except np.linalg.LinAlgError:
+        eig_min = np.linalg.eigvalsh(array).min(axis=1)
+        bad = np.flatnonzero(eig_min <= 0).tolist() or [int(np.argmin(eig_min))]
+        raise ValueError(
+            f"{name} of components {bad} are not positive definite "
+            f"(smallest eigenvalue {eig_min.min():.3g})"
+        ) from None
+    return array
+
+
+def as_unit_quaternions(
+    value: Any, name: str, *, normalize: bool = True, tol: float = UNIT_QUATERNION_TOLERANCE
+) -> np.ndarray:
+    """Quaternions (w, x, y, z) of shape (4,) or (n, 4) with norm 1 within ``tol``.
+
+    Parameters
+    ----------
+    value : array-like of shape (4,) or (n, 4)
+    name : str
+    normalize : bool
+        Return them divided by their norms (unit to round-off).
+    tol : float
+        Largest accepted ``| |q| - 1 |``; ``inf`` accepts any non-zero norm.
+    """
+    if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (4,):
+        # One quaternion per Calc of a system: four multiplies instead of ufunc calls.
+        w, x, y, z = value.tolist()
+        norm2 = w * w + x * x + y * y + z * z
+        if math.isfinite(norm2) and norm2 >= 1e-18:
+            norm = math.sqrt(norm2)
+            if abs(norm - 1.0) <= tol:
+                return value / norm if normalize else value
     array = _real(value, name)
     if array.shape[-1:] != (4,) or array.ndim not in (1, 2):
         raise ValueError(f"{name} must have shape (4,) or (n, 4), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} contains NaN or infinite values")
+    require_finite(array, name)
     norm = np.linalg.norm(array, axis=-1, keepdims=True)
     if np.any(norm < 1e-9):
         raise ValueError(f"{name} contains {int(np.sum(norm < 1e-9))} zero quaternions")
     worst = float(np.max(np.abs(norm - 1.0)))
-    if worst > UNIT_QUATERNION_TOLERANCE:
-        raise ValueError(f"{name} must hold unit quaternions: a norm is off by {worst:.3g}")
+    if worst > tol:
+        raise ValueError(
+            f"{name} must hold unit quaternions: a norm is off by {worst:.3g} (> {tol:g})"
+        )
     return array / norm if normalize else array
+
+
+def require_fitted(model: Any, attribute: str, how: str) -> Any:
+    """``model`` if it has ``attribute`` (its parameters); ``how`` says how to get them."""
+    if not hasattr(model, attribute):
+        raise ValueError(
+            f"this {type(model).__name__} model has no parameters (not fitted yet); "
+            f"call {how} first"
+        )
+    return model
 
 
 def require_stable_model(model: Any, name: str = "model") -> Any:
