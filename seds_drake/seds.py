@@ -51,14 +51,25 @@ import numpy as np
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.seds import point_derivatives
 from seds_drake.model_io import load_model, require_array, save_model
+from seds_drake.validation import (
+    as_array,
+    as_covariances,
+    as_int,
+    as_points,
+    as_positive,
+    as_priors,
+    as_scale,
+    as_vector,
+    require_finite,
+    require_fitted,
+)
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
 
 _KIND = "SEDS"
 _VERSION = 1
 _MAX_ORDER = 4
-_PRIOR_SUM_TOL = 1e-6
-_SYMMETRY_RTOL = 1e-8
+_HOW_TO_FIT = "fit, from_gmm or load"
 
 
 class StabilityReport(NamedTuple):
@@ -104,8 +115,7 @@ class SEDS:
         Nonlinear programming solver used by the training: "ipopt" (default),
         "nlopt" or "snopt".  No solver gave a blow-up model at K = 5..35 on
         the synthetic set or LASA Angle; IPOPT reached the lowest objective
-        at K >= 25 on both (``seds-drake bench training``).  At small K,
-        "nlopt" (SLSQP) converges faster.
+        at K >= 25 on both (``seds-drake bench training`` compares them).
     n_restarts : int
         Number of training runs from different initial GMMs.
     max_iterations : int
@@ -256,54 +266,17 @@ class SEDS:
     def _is_set(self) -> bool:
         return hasattr(self, "A_")
 
-    def _check_set(self) -> None:
-        if not self._is_set():
-            raise ValueError(
-                "this SEDS model has no parameters yet; call fit, from_gmm or load first"
-            )
-
     def _set_gmm(self, priors, means, covariances, attractor) -> None:
-        priors = np.array(priors, dtype=float)
-        means = np.array(means, dtype=float)
-        covariances = np.array(covariances, dtype=float)
-        if priors.ndim != 1 or priors.shape[0] < 1:
-            raise ValueError(f"priors must have shape (K,) with K >= 1, got {priors.shape}")
+        priors = as_priors(priors, "priors").copy()
         K = priors.shape[0]
-        if means.ndim != 2 or means.shape[0] != K or means.shape[1] % 2 or means.shape[1] == 0:
-            raise ValueError(f"means must have shape (K={K}, 2d), got {means.shape}")
+        means = as_array(means, "means", (K, None)).copy()
         D = means.shape[1]
+        if D == 0 or D % 2:
+            raise ValueError(f"means must have an even number 2d > 0 of columns, got {D}")
         d = D // 2
-        if covariances.shape != (K, D, D):
-            raise ValueError(f"covariances must have shape {(K, D, D)}, got {covariances.shape}")
-        for name, arr in (("priors", priors), ("means", means), ("covariances", covariances)):
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name} contain NaN or infinite values")
-        if np.any(priors <= 0.0):
-            raise ValueError(f"priors must be positive, got min {priors.min():g}")
-        if abs(priors.sum() - 1.0) > _PRIOR_SUM_TOL:
-            raise ValueError(f"priors must sum to 1, got {priors.sum():.12g}")
-        asym = np.abs(covariances - covariances.transpose(0, 2, 1)).max(axis=(1, 2))
-        scale = np.abs(covariances).max(axis=(1, 2))
-        bad = np.flatnonzero(asym > _SYMMETRY_RTOL * scale)
-        if bad.size:
-            raise ValueError(f"covariances of components {bad.tolist()} are not symmetric")
-        covariances = 0.5 * (covariances + covariances.transpose(0, 2, 1))
-        try:
-            np.linalg.cholesky(covariances)
-        except np.linalg.LinAlgError as err:
-            eig_min = np.linalg.eigvalsh(covariances).min(axis=1)
-            bad = np.flatnonzero(eig_min <= 0).tolist() or [int(np.argmin(eig_min))]
-            raise ValueError(
-                f"covariances of components {bad} are not positive definite "
-                f"(smallest eigenvalue {eig_min.min():.3g})"
-            ) from err
-        if attractor is None:
-            attractor = np.zeros(d)
-        attractor = np.array(attractor, dtype=float)
-        if attractor.shape != (d,):
-            raise ValueError(f"attractor must have shape ({d},), got {attractor.shape}")
-        if not np.all(np.isfinite(attractor)):
-            raise ValueError("attractor contains NaN or infinite values")
+        covariances = as_covariances(covariances, "covariances", (K, D, D))
+        attractor = np.zeros(d) if attractor is None else as_vector(attractor, d, "attractor")
+        attractor = attractor.copy()
 
         s_xx = covariances[:, :d, :d]
         s_vx = covariances[:, d:, :d]
@@ -368,22 +341,40 @@ class SEDS:
 
     # ------------------------------------------------------------- evaluation
 
-    def _validate_x(self, x) -> tuple[np.ndarray, bool]:
-        self._check_set()
-        x = np.asarray(x, dtype=float)
-        d = self.n_features_in_
-        if x.ndim == 1:
-            if x.shape[0] != d:
-                raise ValueError(f"x must have shape ({d},) or (N, {d}), got {x.shape}")
-            single = True
-        elif x.ndim == 2 and x.shape[1] == d:
-            single = False
+    def _points(self, x) -> tuple[np.ndarray, bool]:
+        """``x`` checked as one point (d,) or rows (N, d) of model coordinates; single flag."""
+        try:
+            d = self.n_features_in_
+        except AttributeError:
+            require_fitted(self, "A_", _HOW_TO_FIT)
+            raise
+        return as_points(x, "x", d)
+
+    def _finite_result(self, out: np.ndarray, x: np.ndarray, single: bool, what: str):
+        """``out`` if finite; otherwise a ValueError naming the points of ``x`` it fails at.
+
+        Only a point too far from every Gaussian (or a huge scale) overflows.
+        """
+        try:
+            return require_finite(out, what)
+        except ValueError:
+            pass
+        if single:
+            where = f"x = {_text(x)} (|x| = {np.linalg.norm(x):.3g})"
         else:
-            raise ValueError(f"x must have shape ({d},) or (N, {d}), got {x.shape}")
-        # math.isfinite on a few floats is ~10x cheaper than np.isfinite for one point.
-        if not (all(map(math.isfinite, x.tolist())) if single else np.isfinite(x).all()):
-            raise ValueError("x contains NaN or infinite values")
-        return x, single
+            bad = ~np.isfinite(out)
+            bad = bad.any(axis=(0, 2)) if bad.ndim == 3 else bad.reshape(len(x), -1).any(axis=1)
+            rows = np.flatnonzero(bad)
+            first = x[rows[0]]
+            where = (
+                f"rows {rows[:10].tolist()} of x (first x = {_text(first)}, "
+                f"|x| = {np.linalg.norm(first):.3g})"
+            )
+        raise ValueError(
+            f"SEDS.{what}: the result at {where} is not finite: the point is too far from the "
+            "model's Gaussians (or the scale too large) for float64, whose range the "
+            "log-weights or the derivative terms exceed"
+        )
 
     def weights(self, x) -> np.ndarray:
         """Activations h_k(xi) (4.5), computed by log-sum-exp.
@@ -396,9 +387,9 @@ class SEDS:
         -------
         h : array of shape (N, K) or (K,)
         """
-        x, single = self._validate_x(x)
+        x, single = self._points(x)
         X = x[None, :] if single else x
-        h = self._weights(X)
+        h = self._finite_result(self._weights(X), x, single, "weights")
         return h[0] if single else h
 
     def log_density(self, x) -> np.ndarray:
@@ -412,11 +403,12 @@ class SEDS:
         -------
         array of shape (N,) or scalar array
         """
-        x, single = self._validate_x(x)
+        x, single = self._points(x)
         X = x[None, :] if single else x
         l = self._log_weights(X)
         m = l.max(axis=1)
         out = m + np.log(np.exp(l - m[:, None]).sum(axis=1))
+        out = self._finite_result(out, x, single, "log_density")
         return out[0] if single else out
 
     def _log_weights(self, X: np.ndarray) -> np.ndarray:
@@ -447,10 +439,13 @@ class SEDS:
         -------
         xi_dot : array of the shape of ``x``
         """
-        x, single = self._validate_x(x)
-        scale = _check_scale(scale)
+        x, single = self._points(x)
+        scale = as_scale(scale)
         if single:
-            return self._single(x, 1, scale)[0]
+            out = self._single(x, 1, scale)
+            if math.isfinite(sum(out[0].tolist())):
+                return out[0]
+            return self._finite_result(out, x, True, "predict")[0]
         N, d = x.shape
         dd = d * d
         # unnormalised weights; the normaliser comes out of the same product (last column)
@@ -462,7 +457,7 @@ class SEDS:
         v = np.einsum("nij,nj->ni", m[:, :dd].reshape(N, d, d), x) + m[:, dd:-1]
         if scale != 1.0:
             v *= scale
-        return v
+        return self._finite_result(v, x, False, "predict")
 
     def derivatives(self, x, order: int = 3, scale: float = 1.0) -> np.ndarray:
         """Velocity and its exact time derivatives along the flow.
@@ -486,12 +481,18 @@ class SEDS:
         array of shape (order, N, d), or (order, d) for a single point
             ``out[n - 1]`` is the n-th time derivative of xi.
         """
-        x, single = self._validate_x(x)
-        order = _check_order(order)
-        scale = _check_scale(scale)
+        x, single = self._points(x)
+        order = as_int(order, "order", minimum=1, maximum=_MAX_ORDER)
+        scale = as_scale(scale)
         if single:
-            return self._single(x, order, scale)
-        return self._derivs_batch(x, order, scale)
+            out = self._single(x, order, scale)
+            # A NaN or inf anywhere in the recursion reaches its last order: checking that
+            # row (a few floats) is as good as checking them all.
+            if math.isfinite(sum(out[-1].tolist())):
+                return out
+        else:
+            out = self._derivs_batch(x, order, scale)
+        return self._finite_result(out, x, single, "derivatives")
 
     def _single(self, x: np.ndarray, order: int, s: float) -> np.ndarray:
         if not COMPILED:
@@ -602,21 +603,53 @@ class SEDS:
 
     def stability_margin(self) -> float:
         """``max_k lambda_max(A_k + A_k^T)``; negative means (4.6b) holds for every k."""
-        self._check_set()
+        require_fitted(self, "A_", _HOW_TO_FIT)
         sym = self.A_ + self.A_.transpose(0, 2, 1)
         return float(np.linalg.eigvalsh(sym)[:, -1].max())
 
     def attractor_residual(self) -> float:
         """``max_k ||b_k + A_k xi*||_inf``: how far condition (4.6a) is from holding."""
-        self._check_set()
+        require_fitted(self, "A_", _HOW_TO_FIT)
         return float(np.abs(self.b_ + self.A_ @ self.attractor_).max())
 
     def is_stable(self, atol: float = 1e-9) -> bool:
         """True when (4.6b) holds strictly and (4.6a) to ``atol`` relative to the velocity scale."""
-        self._check_set()
+        return self._stability_failure(atol) is None
+
+    def require_stable(self, atol: float = 1e-9) -> SEDS:
+        """``self`` if :meth:`is_stable`; otherwise ValueError naming the failed condition.
+
+        The message names the Gaussian whose ``A_k + A_k^T`` has the largest
+        eigenvalue >= 0 (4.6b), or the one with the largest attractor
+        residual ``||b_k + A_k xi*||_inf`` (4.6a) above ``atol`` times the
+        velocity scale.  Used by :func:`seds_drake.validation.require_stable_model`.
+        """
+        failure = self._stability_failure(atol)
+        if failure is not None:
+            raise ValueError(f"SEDS model is not stable: {failure}")
+        return self
+
+    def _stability_failure(self, atol: float) -> str | None:
+        require_fitted(self, "A_", _HOW_TO_FIT)
         d = self.n_features_in_
-        vel_scale = max(1.0, float(np.abs(self.means_[:, d:]).max()))
-        return self.stability_margin() < 0.0 and self.attractor_residual() <= atol * vel_scale
+        lam = np.linalg.eigvalsh(self.A_ + self.A_.transpose(0, 2, 1))[:, -1]
+        bad = np.flatnonzero(~(lam < 0.0))
+        if bad.size:
+            k = int(bad[np.argmax(np.where(np.isnan(lam[bad]), np.inf, lam[bad]))])
+            return (
+                f"A_[{k}] + A_[{k}]^T has eigenvalue {lam[k]:.3g} >= 0, so (4.6b) fails "
+                f"({bad.size} of {len(lam)} Gaussians)"
+            )
+        residual = np.abs(self.b_ + self.A_ @ self.attractor_).max(axis=1)
+        tol = atol * max(1.0, float(np.abs(self.means_[:, d:]).max()))
+        bad = np.flatnonzero(~(residual <= tol))
+        if bad.size:
+            k = int(bad[np.argmax(residual[bad])])
+            return (
+                f"the attractor residual ||b_[{k}] + A_[{k}] xi*||_inf = {residual[k]:.3g} "
+                f"exceeds {tol:.3g}, so (4.6a) fails ({bad.size} of {len(residual)} Gaussians)"
+            )
+        return None
 
     # --------------------------------------------------------------- file I/O
 
@@ -639,7 +672,7 @@ class SEDS:
         ``b_`` are derived on load, so a file cannot hold an inconsistent
         pair.  Returns the path written.
         """
-        self._check_set()
+        require_fitted(self, "A_", _HOW_TO_FIT)
         meta = {
             "params": _jsonable(self.get_params()),
             "fit_info": _jsonable(getattr(self, "fit_info_", None)),
@@ -664,8 +697,10 @@ class SEDS:
             If there is no file.
         ValueError
             Naming the file and the problem: not a model file, another kind
-            or version, corrupted or pickled content, wrong shapes, NaN,
-            priors that are not a distribution, covariances that are not SPD.
+            or version, corrupted or pickled content, wrong shapes, NaN or
+            complex entries, priors that are not a distribution, covariances
+            that are not SPD, invalid hyperparameters, or a model that fails
+            its stability conditions (4.6) (:meth:`require_stable`).
         """
         _, arrays, meta = load_model(path, _KIND, frozenset({_VERSION}))
         priors = require_array(arrays, "priors", (None,), path)
@@ -676,16 +711,21 @@ class SEDS:
             raise ValueError(f"{path}: means have {D} columns; expected an even number 2d > 0")
         covariances = require_array(arrays, "covariances", (K, D, D), path)
         attractor = require_array(arrays, "attractor", (D // 2,), path)
-        params = meta.get("params", {}) if isinstance(meta, dict) else None
+        params = meta.get("params", {})
         if not isinstance(params, dict) or set(params) - set(cls._PARAM_NAMES):
             raise ValueError(f"{path}: metadata 'params' is malformed")
         if isinstance(params.get("eigenvalue_bounds"), list):
             params["eigenvalue_bounds"] = tuple(params["eigenvalue_bounds"])
+        try:
+            _hyperparameters(params)
+        except ValueError as err:
+            raise ValueError(f"{path}: metadata 'params' is invalid: {err}") from None
         model = cls(**params)
         try:
             model._set_gmm(priors, means, covariances, attractor)
+            model.require_stable()
         except ValueError as err:
-            raise ValueError(f"{path}: {err}") from err
+            raise ValueError(f"{path}: {err}") from None
         if meta.get("fit_info") is not None:
             model.fit_info_ = meta["fit_info"]
         return model
@@ -697,22 +737,29 @@ _BINOM = np.array(
 )
 
 
-def _check_order(order) -> int:
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
-        raise ValueError(f"order must be an integer 1..{_MAX_ORDER}, got {order!r}")
-    if not 1 <= order <= _MAX_ORDER:
-        raise ValueError(f"order must be in 1..{_MAX_ORDER}, got {order}")
-    return int(order)
+def _hyperparameters(params: dict[str, Any]) -> None:
+    """Check hyperparameters read from a file by :func:`seds_drake.training.fit_seds`'s rules.
+
+    ``FitSettings`` holds those rules; the integer, tolerance and flag fields
+    are checked here first because ``FitSettings`` converts rather than rejects
+    them (``int(2.5)``).
+    """
+    from seds_drake.training.fit import FitSettings
+
+    for name in ("n_components", "n_restarts", "max_iterations", "n_jobs"):
+        if name in params:
+            as_int(params[name], name)
+    if params.get("random_state") is not None:
+        as_int(params["random_state"], "random_state")
+    if "tol" in params:
+        as_positive(params["tol"], "tol")
+    if not isinstance(params.get("verbose", False), bool):
+        raise ValueError(f"verbose must be true or false, got {params['verbose']!r}")
+    FitSettings(**params)
 
 
-def _check_scale(scale) -> float:
-    try:
-        scale = float(scale)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"scale must be a finite number, got {scale!r}") from err
-    if not math.isfinite(scale):
-        raise ValueError(f"scale must be a finite number, got {scale}")
-    return scale
+def _text(x: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.3g}" for v in x.tolist()) + "]"
 
 
 def _jsonable(value: Any) -> Any:
@@ -776,13 +823,14 @@ def random_stable_seds(
     -------
     SEDS
     """
-    if int(n_components) < 1 or int(dim) < 1:
-        raise ValueError(f"need n_components >= 1 and dim >= 1, got {n_components}, {dim}")
-    if not (extent > 0 and 0 < width[0] <= width[1] and 0 < contraction[0] <= contraction[1]):
-        raise ValueError("extent, width and contraction must be positive (and ranges ordered)")
-    K, d = int(n_components), int(dim)
+    K = as_int(n_components, "n_components", minimum=1)
+    d = as_int(dim, "dim", minimum=1)
+    as_positive(extent, "extent")
+    for name, (low, high) in (("width", width), ("contraction", contraction)):
+        if not as_positive(low, f"{name}[0]") <= as_positive(high, f"{name}[1]"):
+            raise ValueError(f"{name} must be a range (low, high), low <= high, got {low, high}")
     rng = np.random.default_rng(rng)
-    xs = np.zeros(d) if attractor is None else np.asarray(attractor, dtype=float)
+    xs = np.zeros(d) if attractor is None else as_vector(attractor, d, "attractor")
     mu_x = rng.uniform(-extent, extent, size=(K, d))
     Q, _ = np.linalg.qr(rng.standard_normal((K, d, d)))
     std = rng.uniform(width[0], width[1], size=(K, d)) * extent

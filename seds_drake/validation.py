@@ -77,6 +77,10 @@ def require_finite(array: np.ndarray, name: str) -> np.ndarray:
     otherwise, the message of every finiteness rule here.
     """
     if array.size <= _SMALL_ARRAY:
+        # A NaN or inf entry makes the sum non-finite; a non-finite sum of finite
+        # entries (overflow) is told apart by the exact test.
+        if math.isfinite(sum(array.ravel().tolist())):
+            return array
         ok = all(map(math.isfinite, array.ravel().tolist()))
     else:
         ok = bool(np.isfinite(array).all())
@@ -168,9 +172,11 @@ def as_points(value: Any, name: str, dim: int) -> tuple[np.ndarray, bool]:
     (array, single)
         The float array and whether it was one point.
     """
-    array = _real(value, name)
+    array = value if type(value) is np.ndarray and value.dtype is _F64 else _real(value, name)
     shape = array.shape
     if len(shape) == 1 and shape[0] == dim:
+        if math.isfinite(sum(array.tolist())):  # one point: the common, hot case
+            return array, True
         single = True
     elif len(shape) == 2 and shape[1] == dim:
         single = False

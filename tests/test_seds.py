@@ -180,7 +180,7 @@ def test_derivatives_along_exact_rollouts(K, d):
         assert err.max() <= 1e-6, (n + 1, err.max())
 
 
-@pytest.mark.parametrize("s", [0.3, 5.0, -1.5])
+@pytest.mark.parametrize("s", [0.3, 5.0, 0.05])
 def test_scaling_gives_s_power_n(s):
     model = _model(12, 3)
     x = np.random.default_rng(8).uniform(-1, 1, size=(20, 3))
@@ -257,8 +257,8 @@ def test_stability_margin_brute_force_and_unstable_model():
 def test_from_gmm_validation():
     model = _model(3, 2)
     p, m, c = model.priors_, model.means_, model.covariances_
-    with pytest.raises(ValueError, match=r"means must have shape \(K=2"):
-        SEDS.from_gmm(p[:2], m, c)
+    with pytest.raises(ValueError, match=r"means must have shape \(2, n\)"):
+        SEDS.from_gmm(p[:2] / p[:2].sum(), m, c)
     with pytest.raises(ValueError, match="priors"):
         SEDS.from_gmm(p[None], m, c)
     with pytest.raises(ValueError, match="sum to 1"):
@@ -441,3 +441,96 @@ def test_load_rejects_malformed_files(tmp_path):
         SEDS.load(path)
     with pytest.raises(FileNotFoundError):
         SEDS.load(tmp_path / "nothing.npz")
+
+
+# ------------------------------------------------------------ bad input, bad models
+
+
+def _unstable(model):
+    """``model`` with Gaussian 0's A flipped (Sigma_vx -> -Sigma_vx keeps the joint SPD)."""
+    d = model.n_features_in_
+    cov = model.covariances_.copy()
+    cov[0, d:, :d] *= -1
+    cov[0, :d, d:] *= -1
+    means = model.means_.copy()
+    means[0, d:] *= -1
+    return SEDS.from_gmm(model.priors_, means, cov, attractor=model.attractor_)
+
+
+def test_require_stable_names_the_failed_condition():
+    model = _model(9, 3)
+    assert model.require_stable() is model
+    flipped = _unstable(model)
+    lam = np.linalg.eigvalsh(flipped.A_[0] + flipped.A_[0].T)[-1]
+    with pytest.raises(ValueError, match=rf"A_\[0\] \+ A_\[0\]\^T has eigenvalue {lam:.3g} >= 0"):
+        flipped.require_stable()
+    means = model.means_.copy()
+    means[2, 3:] += 0.5
+    shifted = SEDS.from_gmm(model.priors_, means, model.covariances_)
+    with pytest.raises(ValueError, match=r"attractor residual .*b_\[2\].* = 0\.5"):
+        shifted.require_stable()
+    with pytest.raises(ValueError, match="no parameters"):
+        SEDS().require_stable()
+
+
+def test_load_rejects_an_unstable_model(tmp_path):
+    path = tmp_path / "unstable.npz"
+    _unstable(_model(5, 3)).save(path)
+    with pytest.raises(ValueError, match=r"unstable\.npz.*not stable.*A_\[0\]"):
+        SEDS.load(path)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.5, -1e-9])
+def test_scale_zero_or_negative_is_rejected(bad):
+    model = _model(4, 3)
+    x = np.zeros((2, 3)) + 0.1
+    for call in (
+        lambda: model.derivatives(x, scale=bad),
+        lambda: model.derivatives(x[0], scale=bad),
+        lambda: model.predict(x, scale=bad),
+        lambda: model.predict(x[0], scale=bad),
+    ):
+        with pytest.raises(ValueError, match="scale must be a finite number > 0"):
+            call()
+
+
+def test_huge_inputs_raise_instead_of_returning_nan():
+    model = _model(10, 3)
+    direction = np.array([0.6, -0.48, 0.64])
+    far = 1e155 * direction
+    # far but representable: finite (one Gaussian's linear system)
+    assert np.isfinite(model.derivatives(1e150 * direction, order=4)).all()
+    calls = {
+        "derivatives": lambda x: model.derivatives(x, order=4),
+        "predict": lambda x: model.predict(x),
+        "weights": lambda x: model.weights(x),
+        "log_density": lambda x: model.log_density(x),
+    }
+    for name, call in calls.items():
+        with pytest.raises(ValueError, match=rf"SEDS\.{name}: .*x = \[6e\+154"):
+            call(far)
+        batch = np.vstack([np.zeros(3), far, -far])
+        with pytest.raises(ValueError, match=rf"SEDS\.{name}: .*rows \[1, 2\] of x"):
+            call(batch)
+
+
+def test_model_file_hyperparameters_are_validated(tmp_path):
+    _, path = _saved(tmp_path)
+    good = path.read_bytes()
+    _, _, meta = load_model(path, "SEDS", {1})
+    for key, value, message in (
+        ("n_components", "five", "n_components must be an integer"),
+        ("objective", "fastest", "objective"),
+        ("solver", 3, "solver"),
+        ("tol", -1.0, "tol must be > 0"),
+        ("n_restarts", 0, "n_restarts must be >= 1"),
+        ("max_iterations", 2.5, "max_iterations must be an integer"),
+        ("eigenvalue_bounds", [2.0, 1.0], "alpha < beta"),
+        ("random_state", "seed", "random_state must be an integer"),
+        ("n_jobs", None, "n_jobs must be an integer"),
+        ("verbose", "yes", "verbose must be true or false"),
+    ):
+        path.write_bytes(good)
+        _rewrite(path, __meta__=dict(meta, params=dict(meta["params"], **{key: value})))
+        with pytest.raises(ValueError, match=rf"m\.npz: metadata 'params' is invalid: .*{message}"):
+            SEDS.load(path)
