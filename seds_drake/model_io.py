@@ -15,7 +15,9 @@ anything else      a float or int array of the model (documented by the kind)
 Files are read with ``allow_pickle=False`` and written atomically (to a
 temporary file next to the target, then renamed), so an interrupted save
 never leaves a half-written model in place of a good one.  Each model class
-validates the arrays it gets back (shapes, symmetry, definiteness, finiteness).
+validates the arrays it gets back (shapes, symmetry, definiteness, finiteness,
+stability); :func:`require_array` applies :mod:`seds_drake.validation`'s array
+rule (real, finite, of a shape) to each.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from seds_drake.validation import as_array, as_int
 
 FORMAT_TAG = "seds-drake-model"
 
@@ -82,7 +86,15 @@ def load_model(
     if not path.is_file():
         raise FileNotFoundError(f"no model file at {path}")
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        loaded = np.load(path, allow_pickle=False)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, KeyError) as err:
+        raise ValueError(
+            f"{path} is not a readable model file ({type(err).__name__}: {err})"
+        ) from err
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path} is a single .npy array, not a model file (an .npz archive)")
+    try:
+        with loaded as npz:
             data = {key: npz[key] for key in npz.files}
     except (zipfile.BadZipFile, OSError, EOFError, ValueError, KeyError) as err:
         raise ValueError(
@@ -97,10 +109,11 @@ def load_model(
         )
     if str(data["__kind__"]) != kind:
         raise ValueError(f"{path} holds a {str(data['__kind__'])!r} model, not {kind!r}")
+    stored = data["__version__"]
     try:
-        version = int(data["__version__"])
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path} has a malformed format version") from err
+        version = as_int(stored.item() if stored.shape == () else stored, "format version")
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
     if version not in supported_versions:
         readable = sorted(supported_versions)
         raise ValueError(
@@ -110,6 +123,8 @@ def load_model(
         meta = json.loads(str(data["__meta__"]))
     except json.JSONDecodeError as err:
         raise ValueError(f"{path} has corrupted metadata ({err})") from err
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: metadata must be a JSON object, got {json.dumps(meta)}")
     arrays = {k: v for k, v in data.items() if not k.startswith("__")}
     return version, arrays, meta
 
@@ -117,17 +132,13 @@ def load_model(
 def require_array(
     arrays: dict[str, np.ndarray], key: str, shape: tuple[int | None, ...], path: str | os.PathLike
 ) -> np.ndarray:
-    """Fetch ``arrays[key]`` as finite floats of the given shape (None matches any size)."""
+    """Fetch ``arrays[key]`` as real finite floats of the given shape (None matches any size).
+
+    Complex arrays are rejected, not cast; the message names the file and the array.
+    """
     if key not in arrays:
         raise ValueError(f"{path}: missing array {key!r}")
     arr = np.asarray(arrays[key])
     if not np.issubdtype(arr.dtype, np.number):
         raise ValueError(f"{path}: array {key!r} is not numeric (dtype {arr.dtype})")
-    arr = arr.astype(float)
-    if arr.ndim != len(shape) or any(
-        s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
-    ):
-        raise ValueError(f"{path}: array {key!r} has shape {arr.shape}, expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{path}: array {key!r} contains NaN or infinite values")
-    return arr
+    return as_array(arr, f"{path}: array {key!r}", shape)
