@@ -65,11 +65,23 @@ import numpy as np
 
 from seds_drake import quaternion as Q
 from seds_drake.kernels.quatds import angular_velocity_point
+from seds_drake.model_io import load_model, require_array, save_model
+from seds_drake.validation import (
+    as_choice,
+    as_covariances,
+    as_int,
+    as_number,
+    as_positive,
+    as_priors,
+    as_unit_quaternions,
+    require_fitted,
+)
 
 _FORMAT_VERSION = 1
 _KIND = "QuatDS"
 _FRAMES = ("body", "world")
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+_HOW_TO_FIT = "fit or load"
 
 
 def _left_matrix(p: np.ndarray) -> np.ndarray:
@@ -107,22 +119,14 @@ def _exp_identity(u: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(n), sinc * u], axis=-1)
 
 
-def _unit_point(q, name: str) -> np.ndarray:
-    """Cheap :func:`~seds_drake.quaternion.validate_unit` for one (4,) quaternion."""
-    arr = np.asarray(q, dtype=float)
-    n = float(np.sqrt(arr @ arr))
-    if not np.isfinite(n):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    if n < 1e-9:
-        raise ValueError(f"{name} contains 1 zero quaternions")
-    if abs(n - 1.0) > Q.UNIT_TOLERANCE:
-        raise ValueError(f"{name} must hold unit quaternions: norm {n:.6g}")
-    return arr / n
-
-
 def contraction(mats: np.ndarray, dt: float) -> float:
     """``max_k ||I + dt A_k||_2``: below 1 the certificate of the module documentation holds."""
-    return float(max(np.linalg.norm(np.eye(3) + dt * a, 2) for a in mats))
+    return float(_step_norms(mats, dt).max())
+
+
+def _step_norms(mats: np.ndarray, dt: float) -> np.ndarray:
+    """``||I + dt A_k||_2`` of every component, shape (K,)."""
+    return np.linalg.norm(np.eye(3) + dt * np.asarray(mats, dtype=float), 2, axis=(1, 2))
 
 
 def _posterior_factors(priors, means, covariances):
@@ -237,6 +241,41 @@ class QuatDS:
         self.max_step_deg = max_step_deg
         self.ridge = ridge
 
+    _PARAM_NAMES = (
+        "n_components",
+        "random_state",
+        "dt",
+        "min_rate",
+        "reg_covar",
+        "max_step_deg",
+        "ridge",
+    )
+
+    @classmethod
+    def validated_params(cls, **params) -> dict:
+        """The hyperparameters given (names as in ``__init__``), checked and converted.
+
+        ``n_components`` and ``random_state`` are integers (>= 1 for the
+        first), ``dt`` None or > 0, ``min_rate`` > 0, ``reg_covar`` and
+        ``ridge`` >= 0, ``max_step_deg`` in (0, 180].  Raises ``ValueError``
+        naming the first invalid one (or an unknown name).
+        """
+        unknown = set(params) - set(cls._PARAM_NAMES)
+        if unknown:
+            raise ValueError(f"unknown QuatDS hyperparameters {sorted(unknown)}")
+        rules = {
+            "n_components": lambda v: as_int(v, "n_components", minimum=1),
+            "random_state": lambda v: as_int(v, "random_state"),
+            "dt": lambda v: None if v is None else as_positive(v, "dt"),
+            "min_rate": lambda v: as_positive(v, "min_rate"),
+            "reg_covar": lambda v: as_number(v, "reg_covar", minimum=0.0),
+            "max_step_deg": lambda v: as_number(
+                v, "max_step_deg", minimum=0.0, strict_minimum=True, maximum=180.0
+            ),
+            "ridge": lambda v: as_number(v, "ridge", minimum=0.0),
+        }
+        return {name: rules[name](value) for name, value in params.items()}
+
     # ------------------------------------------------------------------ fitting
 
     def fit(self, demonstrations: Sequence) -> QuatDS:
@@ -294,21 +333,34 @@ class QuatDS:
 
     # ------------------------------------------------------------------ evaluation
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "A_"):
-            raise ValueError("this QuatDS is not fitted yet; call fit() or load()")
+    def require_stable(self) -> QuatDS:
+        """``self`` if every step matrix contracts, ``||I + dt_ A_k||_2 < 1``; else ValueError.
+
+        That is the certificate of the module documentation; the message
+        names the component with the largest norm.  Used by
+        :func:`seds_drake.validation.require_stable_model`.
+        """
+        require_fitted(self, "A_", _HOW_TO_FIT)
+        norms = _step_norms(self.A_, self.dt_)
+        bad = np.flatnonzero(~(norms < 1.0))
+        if bad.size:
+            k = int(bad[np.argmax(np.where(np.isnan(norms[bad]), np.inf, norms[bad]))])
+            raise ValueError(
+                f"QuatDS model is not stable (not contracting): ||I + dt_ A_[{k}]||_2 = "
+                f"{norms[k]:.4g} >= 1, "
+                f"so the contraction fails ({bad.size} of {len(norms)} Gaussians)"
+            )
+        return self
 
     def _model_frame(self, q, target) -> tuple[np.ndarray, np.ndarray, bool]:
         """Validated input, its image in the attractor's frame (hemisphere-aligned), single flag."""
-        self._check_fitted()
-        qq = Q.validate_unit(q, "q")
+        require_fitted(self, "A_", _HOW_TO_FIT)
+        qq = as_unit_quaternions(q, "q")
         single = qq.ndim == 1
         qq = np.atleast_2d(qq)
-        if qq.ndim != 2:
-            raise ValueError(f"q must have shape (4,) or (n, 4), got {np.shape(q)}")
         qm = qq
         if target is not None:
-            g = Q.validate_unit(target, "target")
+            g = as_unit_quaternions(target, "target")
             if g.shape != (4,) and g.shape != qq.shape:
                 raise ValueError(f"target must have shape (4,) or {qq.shape}, got {g.shape}")
             qm = _mul(_mul(self.attractor_, g * _CONJ), qq)
@@ -371,7 +423,7 @@ class QuatDS:
         out = Q.body_to_tangent(self.attractor_, self.dt_ * self._velocity_model(qm)[1])
         if target is not None:
             # T_att -> T_target by the same left multiplication that maps att onto the target
-            g = Q.validate_unit(target, "target")
+            g = as_unit_quaternions(target, "target")
             out = Q.multiply(Q.multiply(g, Q.conjugate(self.attractor_)), out)
         return out[0] if single else out
 
@@ -394,7 +446,7 @@ class QuatDS:
             Angular velocity in rad/s.
         """
         if frame not in _FRAMES:
-            raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
+            as_choice(frame, _FRAMES, "frame")
         if np.shape(q) == (4,) and (target is None or np.shape(target) == (4,)):
             return self._angular_velocity_point(q, target, frame == "world")
         qq, qm, single = self._model_frame(q, target)
@@ -406,12 +458,13 @@ class QuatDS:
 
     def _angular_velocity_point(self, q, target, world: bool) -> np.ndarray:
         """One quaternion through the compiled kernel (same result as the batched path)."""
-        self._check_fitted()
-        qq = _unit_point(q, "q")
+        require_fitted(self, "A_", _HOW_TO_FIT)
+        qq = as_unit_quaternions(q, "q")
         if target is None:
             shift, use_shift = self._identity, False
         else:
-            shift, use_shift = _mul(self.attractor_, _unit_point(target, "target") * _CONJ), True
+            g = as_unit_quaternions(target, "target")
+            shift, use_shift = _mul(self.attractor_, g * _CONJ), True
         out = np.empty(3)
         angular_velocity_point(
             qq,
@@ -447,13 +500,11 @@ class QuatDS:
         -------
         array of shape (steps + 1, 4) or (n, steps + 1, 4)
         """
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive, got {dt!r}")
-        if int(steps) != steps or steps < 0:
-            raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+        dt = as_positive(dt, "dt")
+        steps = as_int(steps, "steps", minimum=0)
         qq, _, single = self._model_frame(q0, target)
         if target is not None:
-            g = Q.validate_unit(target, "target")
+            g = as_unit_quaternions(target, "target")
             if g.shape != (4,):
                 raise ValueError(f"rollout takes one target of shape (4,), got {g.shape}")
             shift = Q.multiply(self.attractor_, Q.conjugate(g))
@@ -479,9 +530,7 @@ class QuatDS:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the model as a ``QuatDS`` version-1 file (see :mod:`seds_drake.model_io`)."""
-        from seds_drake.model_io import save_model
-
-        self._check_fitted()
+        require_fitted(self, "A_", _HOW_TO_FIT)
         arrays = {
             "attractor": self.attractor_,
             "priors": self.priors_,
@@ -504,39 +553,42 @@ class QuatDS:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> QuatDS:
-        """Read a model written by :meth:`save`; every array is validated."""
-        from seds_drake.model_io import load_model, require_array
+        """Read a model written by :meth:`save`, validating everything.
 
+        Raises
+        ------
+        FileNotFoundError
+            If there is no file.
+        ValueError
+            Naming the file and the problem: not a model file, another kind
+            or version, wrong shapes, NaN or complex entries, priors that are
+            not a distribution, non-unit quaternions, covariances that are not
+            SPD, invalid hyperparameters in the metadata, or a model that is
+            not contracting (:meth:`require_stable`).
+        """
         _, arrays, meta = load_model(path, _KIND, {_FORMAT_VERSION})
-        att = require_array(arrays, "attractor", (4,), path)
         priors = require_array(arrays, "priors", (None,), path)
         k = len(priors)
+        att = require_array(arrays, "attractor", (4,), path)
         means = require_array(arrays, "means", (k, 4), path)
         covs = require_array(arrays, "covariances", (k, 3, 3), path)
         mats = require_array(arrays, "A", (k, 3, 3), path)
-        dt = float(require_array(arrays, "dt", (), path))
-        if k == 0 or np.any(priors < 0) or abs(priors.sum() - 1.0) > 1e-6:
-            raise ValueError(f"{path}: priors must be non-negative and sum to 1")
-        for name, arr in (("attractor", att), ("means", means)):
-            if np.any(np.abs(np.linalg.norm(arr, axis=-1) - 1.0) > 1e-6):
-                raise ValueError(f"{path}: {name} must be unit quaternions")
-        if not np.allclose(covs, np.swapaxes(covs, 1, 2), atol=1e-12) or np.any(
-            np.linalg.eigvalsh(covs) <= 0
-        ):
-            raise ValueError(f"{path}: covariances must be symmetric positive definite")
-        if dt <= 0:
-            raise ValueError(f"{path}: dt must be positive")
-        if contraction(mats, dt) >= 1.0:
-            raise ValueError(f"{path}: A is not contracting (max ||I + dt A|| >= 1): not stable")
-        model = cls(
-            n_components=int(meta.get("n_components", k)),
-            random_state=int(meta.get("random_state", 0)),
-            dt=meta.get("dt"),
-            min_rate=float(meta.get("min_rate", 0.5)),
-            reg_covar=float(meta.get("reg_covar", 1e-6)),
-            max_step_deg=float(meta.get("max_step_deg", 30.0)),
-            ridge=float(meta.get("ridge", 1e-6)),
-        )
+        dt = require_array(arrays, "dt", (), path)
+        try:
+            priors = as_priors(priors, "priors")
+            att = as_unit_quaternions(att, "attractor")
+            means = as_unit_quaternions(means, "means")
+            covs = as_covariances(covs, "covariances", (k, 3, 3))
+            dt = as_positive(dt, "dt")
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
+        try:
+            params = cls.validated_params(
+                **{name: meta[name] for name in cls._PARAM_NAMES if name in meta}
+            )
+        except ValueError as err:
+            raise ValueError(f"{path}: metadata is invalid: {err}") from None
+        model = cls(**params)
         model.attractor_ = att
         model.priors_ = priors
         model.means_ = means
@@ -545,4 +597,8 @@ class QuatDS:
         model.dt_ = dt
         model.trajectories_ = []
         model._prepare()
+        try:
+            model.require_stable()
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from None
         return model

@@ -168,6 +168,75 @@ def test_load_rejects_unstable_or_foreign_files(decay_model, tmp_path):
         QuatDS.load(tmp_path / "shape.npz")
 
 
+def test_require_stable_names_the_component(decay_model, tmp_path):
+    _, _, model = decay_model
+    assert model.require_stable() is model
+    bad = QuatDS.load(model.save(tmp_path / "copy.npz"))
+    bad.A_ = bad.A_.copy()
+    bad.A_[1] = -bad.A_[1]
+    bad._prepare()
+    norm = np.linalg.norm(np.eye(3) + bad.dt_ * bad.A_[1], 2)
+    with pytest.raises(ValueError, match=rf"\|\|I \+ dt_ A_\[1\]\|\|_2 = {norm:.4g} >= 1"):
+        bad.require_stable()
+    with pytest.raises(ValueError, match="not fitted"):
+        QuatDS().require_stable()
+
+
+def _model_file(model, path, meta):
+    from seds_drake.model_io import save_model
+
+    arrays = {
+        "attractor": model.attractor_,
+        "priors": model.priors_,
+        "means": model.means_,
+        "covariances": model.covariances_,
+        "A": model.A_,
+        "dt": np.array(model.dt_),
+    }
+    return save_model(path, "QuatDS", 1, arrays, meta)
+
+
+def test_load_checks_metadata_and_hyperparameters(decay_model, tmp_path):
+    import json
+    import zipfile
+
+    _, _, model = decay_model
+    path = model.save(tmp_path / "good.npz")
+    # __meta__ = null: a bad file, not an AttributeError
+    with zipfile.ZipFile(path) as zf:
+        members = {name: zf.read(name) for name in zf.namelist()}
+    null = tmp_path / "null_meta.npy"
+    np.save(null, np.array("null"))
+    members["__meta__.npy"] = null.read_bytes()
+    with zipfile.ZipFile(tmp_path / "null.npz", "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    with pytest.raises(ValueError, match="metadata must be a JSON object, got null"):
+        QuatDS.load(tmp_path / "null.npz")
+    meta = json.loads(str(np.load(path)["__meta__"]))
+    for key, value, message in (
+        ("n_components", "four", "n_components must be an integer"),
+        ("n_components", 0, "n_components must be >= 1"),
+        ("random_state", 1.5, "random_state must be an integer"),
+        ("dt", -0.01, "dt must be > 0"),
+        ("min_rate", None, "min_rate must be a real number"),
+        ("reg_covar", -1.0, "reg_covar must be >= 0"),
+        ("max_step_deg", 200.0, "max_step_deg must be <= 180"),
+        ("ridge", "small", "ridge must be a real number"),
+    ):
+        bad = _model_file(model, tmp_path / "bad.npz", dict(meta, **{key: value}))
+        with pytest.raises(ValueError, match=rf"bad\.npz: metadata is invalid: {message}"):
+            QuatDS.load(bad)
+    # complex arrays are rejected, not cast
+    from seds_drake.model_io import save_model
+
+    arrays = {"attractor": model.attractor_ + 0j, "priors": model.priors_, "means": model.means_,
+              "covariances": model.covariances_, "A": model.A_, "dt": np.array(model.dt_)}
+    save_model(tmp_path / "complex.npz", "QuatDS", 1, arrays, meta)
+    with pytest.raises(ValueError, match="array 'attractor' must be real"):
+        QuatDS.load(tmp_path / "complex.npz")
+
+
 # ---------------------------------------------------------------------- bad input
 
 
@@ -283,7 +352,8 @@ def test_pos_ori_lyapunov_and_dtw(pos_ori_model):
         cost, length = Q.geodesic_dtw(rep[::4], tr[::4])
         dtw.append(np.degrees(cost / length))
     print(f"{task}: mean geodesic DTW {np.mean(dtw):.2f} deg per aligned sample")
-    assert np.mean(dtw) < 10.0
+    # Achieved: 2.80 deg (bottle2shelf) and 4.00 deg (openbox); a quarter above that.
+    assert np.mean(dtw) < {"bottle2shelf": 3.5, "openbox": 5.0}[task], (task, np.mean(dtw))
 
 
 def test_quaternion_plot_draws_every_pair(decay_model, tmp_path):
