@@ -11,7 +11,8 @@
 Inputs are unit quaternions ``(w, x, y, z)`` (scalar first, like Drake's
 ``Quaternion``) of the TCP and of the goal, both relative to the world frame.
 They are normalised on every evaluation (so a slightly drifting quaternion
-from an integrator is fine); a zero or NaN input raises ``ValueError``.
+from an integrator is fine); a zero or NaN input raises ``ValueError``.  The
+model must pass its stability check (:meth:`QuatDS.require_stable`).
 ``q`` and ``-q`` give the same output.
 
 The output is the angular velocity of Algorithm 1 (thesis 4.5.2), expressed
@@ -37,27 +38,19 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.quatds import QuatDS
+from seds_drake.validation import as_choice, as_unit_quaternions, require_stable_model
 
 __all__ = ["QuatDsSystem", "AddQuatDsSystem"]
 
 _FRAMES = ("world", "body")
 
 
-def _normalised(v: np.ndarray, name: str) -> np.ndarray:
-    """``v / |v|`` for one (4,) input; raises on a zero or non-finite quaternion."""
-    n = float(np.sqrt(v @ v))
-    if not np.isfinite(n):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    if n < 1e-9:
-        raise ValueError(f"{name} is a zero quaternion")
-    return v / n
-
-
 class QuatDsSystem(LeafSystem):
     """Angular-velocity reference of a learned QuatDS, as a Drake system.
 
     Args:
-        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS`.
+        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS` that
+            passes its stability check.
         frame: ``"world"`` (default) or ``"body"``: the frame of the output.
 
     Ports: inputs ``orientation`` (4) and ``target_orientation`` (4, optional);
@@ -66,10 +59,12 @@ class QuatDsSystem(LeafSystem):
 
     def __init__(self, model: QuatDS, frame: str = "world") -> None:
         super().__init__()
-        if not isinstance(model, QuatDS) or not hasattr(model, "A_"):
-            raise ValueError("QuatDsSystem needs a fitted or loaded QuatDS model")
-        if frame not in _FRAMES:
-            raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
+        if not isinstance(model, QuatDS):
+            raise ValueError(
+                f"QuatDsSystem needs a fitted or loaded QuatDS model, got {type(model).__name__}"
+            )
+        require_stable_model(model)
+        as_choice(frame, _FRAMES, "frame")
         self._model = model
         self._frame = frame
         self._orientation = self.DeclareVectorInputPort("orientation", 4)
@@ -99,10 +94,13 @@ class QuatDsSystem(LeafSystem):
         return self._omega
 
     def _calc_angular_velocity(self, context: Context, output: BasicVector) -> None:
-        q = _normalised(self._orientation.Eval(context), "orientation")
+        # Any non-zero norm is accepted: an integrated quaternion drifts off the sphere.
+        q = as_unit_quaternions(self._orientation.Eval(context), "orientation", tol=np.inf)
         target = None
         if self._target.HasValue(context):
-            target = _normalised(self._target.Eval(context), "target_orientation")
+            target = as_unit_quaternions(
+                self._target.Eval(context), "target_orientation", tol=np.inf
+            )
         output.SetFromVector(self._model.angular_velocity(q, target=target, frame=self._frame))
 
 

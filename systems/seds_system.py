@@ -13,14 +13,13 @@ Both inputs are in the same (world) frame.  The model is evaluated at
 ``xi = position - target_position + model.attractor_``, so the flow converges
 to the target; the outputs are the time derivatives of the scaled DS
 ``s f(xi)`` along its own flow, (4.4), (4.21)-(4.27), (4.32), which scale as
-``s**n`` (the speed factor s is a numeric parameter of the context).  Only the
-outputs up to ``max_order`` are declared.  All outputs come from one
-:meth:`SEDS.derivatives` evaluation cached per context.
+``s**n`` (the speed factor s > 0 is a numeric parameter of the context).  Only
+the outputs up to ``max_order`` are declared.  All outputs come from one
+:meth:`SEDS.derivatives` evaluation cached per context.  The model must pass
+its stability check (:meth:`SEDS.require_stable`).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -35,6 +34,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.seds import SEDS
+from seds_drake.validation import as_int, as_scale, require_stable_model
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 
@@ -45,8 +45,9 @@ class SedsSystem(LeafSystem):
     """Reference signals of a learned SEDS motion generator, as a Drake system.
 
     Args:
-        model: a SEDS model with parameters (fitted, from a GMM, or loaded).
-        scale: default speed factor s (finite); stored as the numeric
+        model: a SEDS model with parameters (fitted, from a GMM, or loaded)
+            that satisfies the stability conditions (4.6).
+        scale: default speed factor s (finite, > 0); stored as the numeric
             parameter "scale" of each context (see :meth:`set_scale`).
         max_order: highest derivative output, 1 (velocity only) to 4 (snap).
 
@@ -57,19 +58,14 @@ class SedsSystem(LeafSystem):
 
     def __init__(self, model: SEDS, scale: float = 1.0, max_order: int = 4) -> None:
         super().__init__()
-        if not isinstance(model, SEDS) or not hasattr(model, "A_"):
+        if not isinstance(model, SEDS):
             raise ValueError(
-                "SedsSystem needs a SEDS model with parameters (fit, from_gmm or load)"
+                f"SedsSystem needs a SEDS model with parameters, got {type(model).__name__}"
             )
-        if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)):
-            raise ValueError(f"max_order must be an integer 1..4, got {max_order!r}")
-        if not 1 <= max_order <= 4:
-            raise ValueError(f"max_order must be in 1..4, got {max_order}")
-        scale = float(scale)
-        if not math.isfinite(scale):
-            raise ValueError(f"scale must be finite, got {scale}")
+        require_stable_model(model)
+        self._order = as_int(max_order, "max_order", minimum=1, maximum=4)
+        scale = as_scale(scale)
         self._model = model
-        self._order = int(max_order)
         d = model.n_features_in_
         self._dim = d
         self._offset = np.array(model.attractor_, dtype=float)
@@ -118,10 +114,8 @@ class SedsSystem(LeafSystem):
         return context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
 
     def set_scale(self, context: Context, scale: float) -> None:
-        """Set the speed factor s (finite) in ``context``."""
-        scale = float(scale)
-        if not math.isfinite(scale):
-            raise ValueError(f"scale must be finite, got {scale}")
+        """Set the speed factor s (finite, > 0) in ``context``."""
+        scale = as_scale(scale)
         context.get_mutable_numeric_parameter(self._scale_index).SetAtIndex(0, scale)
 
     # ----------------------------------------------------------------- ports

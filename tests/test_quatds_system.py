@@ -76,6 +76,14 @@ def test_zero_quaternion_and_bad_construction_raise(model):
         QuatDsSystem(QuatDS())
 
 
+def test_unstable_model_is_rejected(model, tmp_path):
+    bad = QuatDS.load(model.save(tmp_path / "copy.npz"))
+    bad.A_ = -bad.A_
+    bad._prepare()
+    with pytest.raises(ValueError, match=r"model is not usable: QuatDS model is not stable"):
+        QuatDsSystem(bad)
+
+
 def test_add_helper_wires_sources_in_a_diagram(model):
     builder = DiagramBuilder()
     q = Q.random_unit_quaternions(1, 5)[0]

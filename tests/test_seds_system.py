@@ -122,6 +122,31 @@ def test_construction_validation_and_nan_input():
         system.get_velocity_output_port().Eval(context)
 
 
+@pytest.mark.parametrize("bad", [0.0, -5.0])
+def test_zero_or_negative_scale_is_rejected(bad):
+    model = _model()
+    with pytest.raises(ValueError, match="scale must be a finite number > 0"):
+        SedsSystem(model, scale=bad)
+    system = SedsSystem(model)
+    context = system.CreateDefaultContext()
+    with pytest.raises(ValueError, match="scale must be a finite number > 0"):
+        system.set_scale(context, bad)
+
+
+def test_unstable_model_is_rejected():
+    from seds_drake.seds import SEDS
+
+    model = _model()
+    cov = model.covariances_.copy()
+    cov[0, 3:, :3] *= -1
+    cov[0, :3, 3:] *= -1
+    means = model.means_.copy()
+    means[0, 3:] *= -1
+    unstable = SEDS.from_gmm(model.priors_, means, cov)
+    with pytest.raises(ValueError, match=r"model is not usable: SEDS model is not stable: A_\[0\]"):
+        SedsSystem(unstable)
+
+
 def test_closed_loop_reaches_target_in_diagram():
     """position' = velocity: the diagram's flow is the model's rollout and ends at the target."""
     model = _model()
