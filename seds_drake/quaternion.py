@@ -28,10 +28,22 @@ from __future__ import annotations
 
 import numpy as np
 
-UNIT_TOLERANCE = 1e-3
-"""Largest accepted deviation of a quaternion's norm from 1 in :func:`validate_unit`."""
+from seds_drake.validation import (
+    UNIT_QUATERNION_TOLERANCE,
+    as_array,
+    as_int,
+    as_unit_quaternions,
+    as_vector,
+)
+
+UNIT_TOLERANCE = UNIT_QUATERNION_TOLERANCE
+"""Largest accepted deviation of a quaternion's norm from 1 in :func:`validate_unit`
+(:data:`seds_drake.validation.UNIT_QUATERNION_TOLERANCE`)."""
 
 _SMALL = 1e-12
+# Shapes of batched quaternions and 3-vectors.
+_Q = (..., 4)
+_V3 = (..., 3)
 
 
 # --------------------------------------------------------------------------- validation
@@ -56,49 +68,20 @@ def validate_unit(
     Raises
     ------
     ValueError
-        Wrong last dimension, NaN/inf, zero norm, or norm off by more than ``tol``.
+        Wrong last dimension, complex or NaN/inf entries, zero norm, or norm
+        off by more than ``tol`` (the rule of
+        :func:`seds_drake.validation.as_unit_quaternions`, for any leading shape).
     """
-    arr = np.asarray(q, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != 4:
-        raise ValueError(f"{name} must have shape (..., 4) (w, x, y, z), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"{name} contains {int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite values"
-        )
-    norms = np.linalg.norm(arr, axis=-1)
-    if np.any(norms < 1e-9):
-        raise ValueError(f"{name} contains {int(np.count_nonzero(norms < 1e-9))} zero quaternions")
-    bad = np.abs(norms - 1.0) > tol
-    if np.any(bad):
-        raise ValueError(
-            f"{name} must hold unit quaternions: {int(np.count_nonzero(bad))} have norms off "
-            "by more "
-            f"than {tol:g} (range {norms.min():.6g}..{norms.max():.6g})"
-        )
-    return arr / norms[..., None] if normalize else arr
+    arr = as_array(q, name, _Q)
+    if arr.size == 0:
+        return arr
+    flat = as_unit_quaternions(arr.reshape(-1, 4), name, normalize=normalize, tol=tol)
+    return flat.reshape(arr.shape)
 
 
 def normalize(q) -> np.ndarray:
     """``q / |q|`` for non-zero finite quaternions of shape (..., 4); raises on zero or NaN."""
     return validate_unit(q, "q", tol=np.inf)
-
-
-def _vec3(v, name: str) -> np.ndarray:
-    arr = np.asarray(v, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != 3:
-        raise ValueError(f"{name} must have shape (..., 3), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    return arr
-
-
-def _vec4(v, name: str) -> np.ndarray:
-    arr = np.asarray(v, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != 4:
-        raise ValueError(f"{name} must have shape (..., 4), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    return arr
 
 
 # --------------------------------------------------------------------------- algebra
@@ -116,8 +99,8 @@ def multiply(q1, q2) -> np.ndarray:
     -------
     array of shape (..., 4)
     """
-    a = _vec4(q1, "q1")
-    b = _vec4(q2, "q2")
+    a = as_array(q1, "q1", _Q)
+    b = as_array(q2, "q2", _Q)
     a1, b1, c1, d1 = np.moveaxis(a, -1, 0)
     a2, b2, c2, d2 = np.moveaxis(b, -1, 0)
     return np.stack(
@@ -133,13 +116,13 @@ def multiply(q1, q2) -> np.ndarray:
 
 def conjugate(q) -> np.ndarray:
     """Conjugate ``q* = (w, -x, -y, -z)``, (2.21); the inverse of a unit quaternion."""
-    arr = _vec4(q, "q")
+    arr = as_array(q, "q", _Q)
     return arr * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def inverse(q) -> np.ndarray:
     """Inverse ``q* / |q|^2`` of non-zero quaternions of shape (..., 4), (2.21)."""
-    arr = _vec4(q, "q")
+    arr = as_array(q, "q", _Q)
     n2 = np.sum(arr * arr, axis=-1, keepdims=True)
     if np.any(n2 < 1e-18):
         raise ValueError("cannot invert a zero quaternion")
@@ -167,8 +150,8 @@ def align_hemisphere(q, reference) -> np.ndarray:
     q : array_like of shape (..., 4)
     reference : array_like of shape (..., 4), broadcast against ``q``
     """
-    a = _vec4(q, "q")
-    r = _vec4(reference, "reference")
+    a = as_array(q, "q", _Q)
+    r = as_array(reference, "reference", _Q)
     sign = np.where(np.sum(a * r, axis=-1, keepdims=True) < 0.0, -1.0, 1.0)
     return a * sign
 
@@ -188,7 +171,7 @@ def make_continuous(q) -> np.ndarray:
     -------
     array of shape (T, 4)
     """
-    arr = _vec4(q, "q")
+    arr = as_array(q, "q", _Q)
     if arr.ndim != 2:
         raise ValueError(f"q must have shape (T, 4), got {arr.shape}")
     dots = np.sum(arr[1:] * arr[:-1], axis=1)
@@ -220,7 +203,7 @@ def geodesic_distance(p, q, *, double_cover: bool = False) -> np.ndarray:
     array of shape (...,)
         In ``[0, pi]`` (``[0, pi/2]`` with ``double_cover``).
     """
-    c = np.sum(_vec4(p, "p") * _vec4(q, "q"), axis=-1)
+    c = np.sum(as_array(p, "p", _Q) * as_array(q, "q", _Q), axis=-1)
     if double_cover:
         c = np.abs(c)
     return np.arccos(np.clip(c, -1.0, 1.0))
@@ -250,14 +233,15 @@ def log_map(base, q) -> np.ndarray:
     array of shape (..., 4)
         Tangent vectors, orthogonal to ``base``.
     """
-    p = _vec4(base, "base")
-    x = _vec4(q, "q")
-    c = np.clip(_dot(p, x), -1.0, 1.0)
+    p = as_array(base, "base", _Q)
+    x = as_array(q, "q", _Q)
+    c = _dot(p, x)
     u = x - c * p
     nu = np.linalg.norm(u, axis=-1, keepdims=True)
-    theta = np.arccos(c)
-    # theta/sin(theta) with sin(theta) = |u|; the series keeps q -> p smooth.
-    scale = np.where(nu > 1e-8, theta / np.maximum(nu, _SMALL), 1.0 + theta**2 / 6.0)
+    # arctan2(sin, cos) keeps full relative precision at small angles, where
+    # arccos(cos) loses it (cos is 1 to round-off); |u| = sin(theta).
+    theta = np.arctan2(nu, c)
+    scale = np.where(nu > _SMALL, theta / np.maximum(nu, _SMALL), 1.0)
     return u * scale
 
 
@@ -276,8 +260,8 @@ def exp_map(base, v) -> np.ndarray:
     array of shape (..., 4)
         Unit quaternions at geodesic distance ``|v|`` from ``base``.
     """
-    p = _vec4(base, "base")
-    t = _vec4(v, "v")
+    p = as_array(base, "base", _Q)
+    t = as_array(v, "v", _Q)
     n = np.linalg.norm(t, axis=-1, keepdims=True)
     sinc = np.where(n > 1e-8, np.sin(n) / np.maximum(n, _SMALL), 1.0 - n**2 / 6.0)
     out = np.cos(n) * p + sinc * t
@@ -302,9 +286,9 @@ def parallel_transport(p, h, v) -> np.ndarray:
     array of shape (..., 4)
         Tangent vectors at ``h``.
     """
-    a = _vec4(p, "p")
-    b = _vec4(h, "h")
-    t = _vec4(v, "v")
+    a = as_array(p, "p", _Q)
+    b = as_array(h, "h", _Q)
+    t = as_array(v, "v", _Q)
     denom = 1.0 + _dot(a, b)
     if np.any(denom < 1e-10):
         raise ValueError("parallel transport between antipodal points is undefined")
@@ -318,7 +302,7 @@ def tangent_to_body(base, v) -> np.ndarray:
 
 def body_to_tangent(base, u) -> np.ndarray:
     """Tangent 4-vectors ``base o (0, u)`` at ``base`` from body-basis coordinates ``u`` (...,3)."""
-    uu = _vec3(u, "u")
+    uu = as_array(u, "u", _V3)
     pure = np.concatenate([np.zeros(uu.shape[:-1] + (1,)), uu], axis=-1)
     return multiply(base, pure)
 
@@ -361,9 +345,9 @@ def frechet_mean(
     if weights is None:
         w = np.ones(len(x))
     else:
-        w = np.asarray(weights, dtype=float)
-        if w.shape != (len(x),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
-            raise ValueError("weights must be finite, non-negative, not all zero, of shape (N,)")
+        w = as_vector(weights, len(x), "weights")
+        if np.any(w < 0) or w.sum() <= 0:
+            raise ValueError("weights must be non-negative and not all zero")
     w = w / w.sum()
     if initial is None:
         ref = x[np.argmax(w)]
@@ -402,7 +386,7 @@ def to_rotation_vector(q) -> np.ndarray:
 
 def from_rotation_vector(r) -> np.ndarray:
     """Unit quaternions (..., 4), ``w >= 0`` for angles up to pi, from rotation vectors (..., 3)."""
-    rv = _vec3(r, "r")
+    rv = as_array(r, "r", _V3)
     angle = np.linalg.norm(rv, axis=-1, keepdims=True)
     half = 0.5 * angle
     sinc = np.where(angle > 1e-8, np.sin(half) / np.maximum(angle, _SMALL), 0.5 - angle**2 / 48.0)
@@ -428,7 +412,7 @@ def to_matrix(q) -> np.ndarray:
 
 def rotate(q, v) -> np.ndarray:
     """Rotate 3-vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4): ``vec(q o v o q*)``."""
-    vv = _vec3(v, "v")
+    vv = as_array(v, "v", _V3)
     pure = np.concatenate([np.zeros(vv.shape[:-1] + (1,)), vv], axis=-1)
     return multiply(multiply(q, pure), conjugate(q))[..., 1:]
 
@@ -460,11 +444,7 @@ def from_rotation_matrix(rotation) -> np.ndarray:
     from pydrake.math import RotationMatrix
 
     if not isinstance(rotation, RotationMatrix):
-        m = np.asarray(rotation, dtype=float)
-        if m.shape != (3, 3) or not np.all(np.isfinite(m)):
-            raise ValueError(
-                f"rotation must be a RotationMatrix or a finite (3, 3) array, got {m.shape}"
-            )
+        m = as_array(rotation, "rotation", (3, 3))
         if not np.allclose(m @ m.T, np.eye(3), atol=1e-6) or np.linalg.det(m) <= 0:
             raise ValueError("rotation matrix is not orthonormal with determinant +1")
         rotation = RotationMatrix(m)
@@ -477,10 +457,9 @@ def from_rotation_matrix(rotation) -> np.ndarray:
 
 def random_unit_quaternions(n: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
     """``n`` unit quaternions uniformly distributed over S^3 (hence over SO(3)), shape (n, 4)."""
-    if int(n) != n or n < 0:
-        raise ValueError(f"n must be a non-negative integer, got {n!r}")
+    n = as_int(n, "n", minimum=0)
     gen = np.random.default_rng(rng)
-    x = gen.standard_normal((int(n), 4))
+    x = gen.standard_normal((n, 4))
     return x / np.linalg.norm(x, axis=1, keepdims=True)
 
 

@@ -117,6 +117,24 @@ def test_log_exp_are_inverse_and_have_closed_form(qs):
     np.testing.assert_allclose(Q.exp_map(p, np.zeros_like(p)), p)
 
 
+@pytest.mark.parametrize("theta", [1e-9, 1e-7, 1e-5, 1e-3, 0.5, 3.0])
+def test_log_map_is_accurate_at_small_angles(theta):
+    """log_p(q) = theta p o (0, u) to round-off for q = p o (cos theta, sin theta u)."""
+    rng = np.random.default_rng(3)
+    p = Q.random_unit_quaternions(20, rng)
+    u = rng.standard_normal((20, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    step = np.concatenate([np.full((20, 1), np.cos(theta)), np.sin(theta) * u], axis=1)
+    q = Q.multiply(p, step)
+    v = Q.log_map(p, q)
+    # q is known to round-off (1e-16) per entry, so theta to about 1e-16 / theta relative;
+    # arccos(p . q) is off by 3e-2 at 1e-7 rad and by 20 at 1e-9 rad.
+    rtol = 1e-15 / theta + 1e-14
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), theta, rtol=rtol)
+    # pointing along the geodesic: the tangent vector p o (0, u) scaled by theta
+    np.testing.assert_allclose(v, theta * Q.body_to_tangent(p, u), rtol=0, atol=rtol * theta)
+
+
 def test_exp_map_follows_the_great_circle():
     p = np.array([1.0, 0, 0, 0])
     v = np.array([0.0, 0.3, 0, 0])
