@@ -130,7 +130,7 @@ def test_missing_and_bad_files(tmp_path):
     arr[0, :, 3] = 1.0
     arr[0, 4, 3:] = 0.0
     np.save(bad, arr)
-    with pytest.raises(ValueError, match="zero norm"):
+    with pytest.raises(ValueError, match="demo 0: q contains 1 zero quaternions"):
         load_pos_ori(bad)
     arr[0, 4, 3] = 1.0
     arr[0, 2, 0] = np.nan

@@ -218,5 +218,80 @@ def test_bad_inputs():
         Demonstration(t=t[::-1], x=np.zeros((10, 2)), x_dot=np.zeros((10, 2)))
     with pytest.raises(ValueError, match="at least"):
         Demonstration(t=t[:2], x=np.zeros((2, 2)), x_dot=np.zeros((2, 2)))
-    with pytest.raises(ValueError, match="zero norm"):
+    with pytest.raises(ValueError, match="10 zero quaternions"):
         Demonstration(t=t, x=np.zeros((10, 2)), x_dot=np.zeros((10, 2)), q=np.zeros((10, 4)))
+
+
+# ------------------------------------------------------------------ defects found in use
+
+EPOCH = 1.7e9  # robot logs carry absolute (epoch) time stamps, seconds
+
+
+def test_moving_average_does_not_depend_on_the_time_origin():
+    rng = np.random.default_rng(4)
+    t = np.arange(3000) / 1000.0
+    x = rng.normal(size=(3000, 2))
+    ref = moving_average(t, x, 0.150)
+    for origin in (-EPOCH, -1e4, 1e4, EPOCH):
+        np.testing.assert_allclose(moving_average(t + origin, x, 0.150), ref, rtol=0, atol=1e-12)
+
+
+def test_preprocess_does_not_depend_on_the_time_origin():
+    demo = _bell_demo()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedSamplesWarning)
+        ref = preprocess([demo])
+        ds = preprocess([_demo(demo.t + EPOCH, demo.x)])
+    np.testing.assert_array_equal(ds.demo_index, ref.demo_index)
+    np.testing.assert_allclose(ds.x, ref.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ds.t, ref.t, rtol=0, atol=1e-6)
+    # epoch stamps are rounded to 2.4e-7 s: velocities differ by that over a 2 ms difference
+    np.testing.assert_allclose(ds.x_dot, ref.x_dot, rtol=0, atol=1e-3 * np.abs(ref.x_dot).max())
+
+
+@pytest.mark.parametrize("window", [-0.1, np.nan, np.inf, "150 ms"])
+def test_bad_smoothing_window_is_an_error(window):
+    with pytest.raises(ValueError, match="smoothing_window"):
+        preprocess([_bell_demo()], smoothing_window=window)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"start_speed": -1.0}, "start_speed must be >= 0"),
+        ({"end_speed": np.nan}, "end_speed must be a finite number"),
+        ({"n_points": 2.5}, "n_points must be an integer"),
+        ({"truncate_radius": 0.0, "truncate_demos": [0]}, "truncate_radius must be > 0"),
+    ],
+)
+def test_bad_preprocess_parameters_are_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        preprocess([_bell_demo()], **kwargs)
+
+
+def test_a_demo_that_never_comes_to_rest_is_reported():
+    from seds_drake.data import NotAtRestWarning
+
+    demo = _bell_demo()
+    cut = demo.t < 2.5  # the reach takes 3 s after 0.5 s of rest: still moving at 0.25 m/s
+    moving = _demo(demo.t[cut], demo.x[cut], name="cut short")
+    with pytest.warns(NotAtRestWarning, match=r"'cut short'.*still moves at 0\.\d+.*end_speed"):
+        preprocess([demo, moving])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotAtRestWarning)  # a demo that ends at rest: no warning
+        warnings.simplefilter("ignore", DroppedSamplesWarning)
+        preprocess([demo, demo])
+
+
+def test_complex_input_is_an_error_not_a_warning():
+    demo = _bell_demo()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning either
+        with pytest.raises(ValueError, match="x must be real"):
+            Demonstration(t=demo.t, x=demo.x + 1e-3j, x_dot=demo.x_dot)
+        with pytest.raises(ValueError, match="t must be real"):
+            Demonstration(t=demo.t + 0j, x=demo.x, x_dot=demo.x_dot)
+        with pytest.raises(ValueError, match="x must be real"):
+            moving_average(demo.t, demo.x + 1j)
+        with pytest.raises(ValueError, match="x_dot must be real"):
+            trim_by_speed(demo.x_dot + 1j)

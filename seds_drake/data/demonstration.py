@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from seds_drake.validation import as_samples, as_times, as_unit_quaternions
+
 MIN_SAMPLES = 5
 """A demonstration needs at least this many samples to be differentiated and smoothed."""
-
-
-def _as_finite_array(name: str, value, ndim: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != ndim:
-        raise ValueError(f"{name} must be {ndim}-D, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        n_bad = int(np.count_nonzero(~np.isfinite(arr)))
-        raise ValueError(f"{name} contains {n_bad} NaN or infinite values")
-    return arr
 
 
 @dataclass(frozen=True)
@@ -45,45 +38,26 @@ class Demonstration:
     name: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        t = _as_finite_array("t", self.t, 1)
-        x = _as_finite_array("x", self.x, 2)
-        x_dot = _as_finite_array("x_dot", self.x_dot, 2)
         label = f" ({self.name})" if self.name else ""
-        if len(t) < MIN_SAMPLES:
-            raise ValueError(
-                f"demonstration{label} has {len(t)} samples; at least {MIN_SAMPLES} are needed"
-            )
+        where = f"demonstration{label}: " if label else ""
+        t = as_times(self.t, f"{where}t", min_samples=MIN_SAMPLES)
+        x = as_samples(self.x, f"{where}x")
+        x_dot = as_samples(self.x_dot, f"{where}x_dot")
         if x.shape[0] != len(t) or x_dot.shape != x.shape:
             raise ValueError(
                 f"demonstration{label}: t {t.shape}, x {x.shape} and x_dot {x_dot.shape} "
                 "must have the same number of rows and x, x_dot the same shape"
             )
-        dt = np.diff(t)
-        if np.any(dt <= 0):
-            i = int(np.argmax(dt <= 0))
-            raise ValueError(
-                f"demonstration{label}: time stamps must be strictly increasing "
-                f"(t[{i}]={t[i]!r}, t[{i + 1}]={t[i + 1]!r})"
-            )
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "x_dot", x_dot)
         if self.q is not None:
-            q = _as_finite_array("q", self.q, 2)
+            q = as_samples(self.q, f"{where}q")
             if q.shape != (len(t), 4):
                 raise ValueError(
                     f"demonstration{label}: q must have shape ({len(t)}, 4), got {q.shape}"
                 )
-            norms = np.linalg.norm(q, axis=1)
-            if np.any(norms < 1e-9):
-                n_zero = int(np.count_nonzero(norms < 1e-9))
-                raise ValueError(f"demonstration{label}: {n_zero} quaternions have zero norm")
-            if np.any(np.abs(norms - 1.0) > 1e-3):
-                raise ValueError(
-                    f"demonstration{label}: quaternions must be unit length "
-                    f"(norms range {norms.min():.4g}..{norms.max():.4g})"
-                )
-            object.__setattr__(self, "q", q / norms[:, None])
+            object.__setattr__(self, "q", as_unit_quaternions(q, f"{where}q"))
 
     @property
     def dim(self) -> int:
@@ -137,3 +111,26 @@ class Dataset:
 
     def __len__(self) -> int:
         return len(self.x)
+
+
+def as_demonstrations(demos: Demonstration | Iterable[Demonstration]) -> list[Demonstration]:
+    """One Demonstration or a non-empty sequence of them, all of one dimension, as a list.
+
+    Raises
+    ------
+    ValueError
+        For no demonstrations, an item that is not a :class:`Demonstration`,
+        or demonstrations of different dimensions.
+    """
+    if isinstance(demos, Demonstration):
+        demos = [demos]
+    demos = list(demos)
+    if not demos:
+        raise ValueError("no demonstrations given")
+    for i, d in enumerate(demos):
+        if not isinstance(d, Demonstration):
+            raise ValueError(f"demos[{i}] is a {type(d).__name__}, not a Demonstration")
+    dims = {d.dim for d in demos}
+    if len(dims) != 1:
+        raise ValueError(f"demonstrations have different dimensions {sorted(dims)}")
+    return demos

@@ -24,7 +24,13 @@ or pass your own. LASA is already smoothed and trimmed, and its peak speeds
 
 Rows that a step drops because of the data (speed trimming, radius
 truncation) are reported with a :class:`DroppedSamplesWarning` that says how
-many; downsampling is reported in the returned count only.
+many; downsampling is reported in the returned count only.  A demonstration
+whose last sample still moves at ``end_speed`` or faster never came to rest,
+so the sample taken as its attractor is not a rest point: that is reported
+with a :class:`NotAtRestWarning`.
+
+Time stamps may have any origin (robot logs carry epoch times): every step
+depends only on time differences.
 """
 
 from __future__ import annotations
@@ -34,13 +40,23 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from seds_drake.data.demonstration import MIN_SAMPLES, Dataset, Demonstration
+from seds_drake.data.demonstration import (
+    MIN_SAMPLES,
+    Dataset,
+    Demonstration,
+    as_demonstrations,
+)
+from seds_drake.validation import as_int, as_number, as_positive, as_samples, as_times
 
 _UNIT_PER_METRE = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
 
 
 class DroppedSamplesWarning(UserWarning):
     """Samples were removed from demonstrations; the message says how many."""
+
+
+class NotAtRestWarning(UserWarning):
+    """Demonstrations end while still moving; the message names them and their final speed."""
 
 
 def thresholds_for_units(unit: str) -> dict[str, float]:
@@ -63,48 +79,13 @@ def thresholds_for_units(unit: str) -> dict[str, float]:
     return {"start_speed": 0.1 * s, "end_speed": 0.01 * s, "truncate_radius": 0.10 * s}
 
 
-def _check_times(t, label: str = "") -> np.ndarray:
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1:
-        raise ValueError(f"t{label} must be 1-D, got shape {t.shape}")
-    if len(t) < MIN_SAMPLES:
-        raise ValueError(f"t{label} has {len(t)} samples; at least {MIN_SAMPLES} are needed")
-    if not np.all(np.isfinite(t)):
-        n_bad = int(np.count_nonzero(~np.isfinite(t)))
-        raise ValueError(f"t{label} contains {n_bad} NaN or infinite values")
-    if np.any(np.diff(t) <= 0.0):
-        i = int(np.argmax(np.diff(t) <= 0.0))
-        raise ValueError(
-            f"t{label} must be strictly increasing (t[{i}]={t[i]!r}, t[{i + 1}]={t[i + 1]!r})"
-        )
-    return t
-
-
-def _check_samples(x, n: int | None = None, name: str = "x") -> np.ndarray:
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 2:
-        raise ValueError(f"{name} must be 2-D (n_samples, dim), got shape {x.shape}")
-    if n is not None and len(x) != n:
-        raise ValueError(f"{name} has {len(x)} rows but t has {n}")
-    if not np.all(np.isfinite(x)):
-        n_bad = int(np.count_nonzero(~np.isfinite(x)))
-        raise ValueError(f"{name} contains {n_bad} NaN or infinite values")
-    return x
-
-
-def _check_demos(demos) -> list[Demonstration]:
-    if isinstance(demos, Demonstration):
-        demos = [demos]
-    demos = list(demos)
-    if not demos:
-        raise ValueError("no demonstrations given")
-    for i, d in enumerate(demos):
-        if not isinstance(d, Demonstration):
-            raise ValueError(f"demos[{i}] is a {type(d).__name__}, not a Demonstration")
-    dims = {d.dim for d in demos}
-    if len(dims) != 1:
-        raise ValueError(f"demonstrations have different dimensions {sorted(dims)}")
-    return demos
+def _samples_of(t, x) -> tuple[np.ndarray, np.ndarray]:
+    """Time stamps and samples of one signal: ``as_times``, ``as_samples`` and one row each."""
+    t = as_times(t, "t", min_samples=MIN_SAMPLES)
+    x = as_samples(x, "x")
+    if len(x) != len(t):
+        raise ValueError(f"x has {len(x)} rows but t has {len(t)}")
+    return t, x
 
 
 def shift_to_origin(x) -> np.ndarray:
@@ -118,9 +99,7 @@ def shift_to_origin(x) -> np.ndarray:
     -------
     array of shape (T, d)
     """
-    x = _check_samples(x)
-    if len(x) == 0:
-        raise ValueError("x has no samples")
+    x = as_samples(x, "x")
     return x - x[-1]
 
 
@@ -129,7 +108,8 @@ def moving_average(t, x, window: float = 0.150) -> np.ndarray:
 
     Sample i becomes the mean of all samples j with ``|t_j - t_i| <= window/2``;
     near the ends the window is cut to the samples that exist (so the end point
-    is averaged only with earlier samples). Works for non-uniform sampling.
+    is averaged only with earlier samples). Works for non-uniform sampling and
+    any time origin.
 
     Parameters
     ----------
@@ -143,16 +123,15 @@ def moving_average(t, x, window: float = 0.150) -> np.ndarray:
     -------
     array of shape (T, d)
     """
-    t = _check_times(t)
-    x = _check_samples(x, len(t))
-    window = float(window)
-    if not np.isfinite(window) or window < 0.0:
-        raise ValueError(f"window must be a non-negative number of seconds, got {window}")
+    t, x = _samples_of(t, x)
+    window = as_number(window, "window", minimum=0.0)
     if window == 0.0:
         return x.copy()
     half = 0.5 * window
-    # A relative tolerance keeps samples exactly window/2 away inside despite rounding of t.
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(t))))
+    # Keeps samples exactly window/2 away inside despite the rounding of t, which is a
+    # few ulps of the largest |t| (2.4e-7 s for epoch stamps): a tolerance from the
+    # stamps' resolution and the window, never from the time origin itself.
+    tol = 1e-9 * window + 4.0 * float(np.spacing(np.max(np.abs(t))))
     lo = np.searchsorted(t, t - half - tol, side="left")
     hi = np.searchsorted(t, t + half + tol, side="right")
     csum = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
@@ -174,8 +153,7 @@ def differentiate(t, x) -> np.ndarray:
     -------
     array of shape (T, d), units of x per second.
     """
-    t = _check_times(t)
-    x = _check_samples(x, len(t))
+    t, x = _samples_of(t, x)
     return np.gradient(x, t, axis=0, edge_order=2)
 
 
@@ -208,14 +186,12 @@ def trim_by_speed(
         If the speed never exceeds ``start_speed`` or fewer than a handful of
         samples remain.
     """
-    x_dot = _check_samples(x_dot, name="x_dot")
+    x_dot = as_samples(x_dot, "x_dot")
     speed = np.linalg.norm(x_dot, axis=1)
     where = f" in {label}" if label else ""
     first = 0
     if start_speed is not None:
-        start_speed = float(start_speed)
-        if not np.isfinite(start_speed) or start_speed < 0.0:
-            raise ValueError(f"start_speed must be a non-negative number, got {start_speed}")
+        start_speed = as_number(start_speed, "start_speed", minimum=0.0)
         above = np.flatnonzero(speed > start_speed)
         if len(above) == 0:
             raise ValueError(
@@ -227,9 +203,7 @@ def trim_by_speed(
         first = int(above[0])
     last = len(speed) - 1
     if end_speed is not None:
-        end_speed = float(end_speed)
-        if not np.isfinite(end_speed) or end_speed < 0.0:
-            raise ValueError(f"end_speed must be a non-negative number, got {end_speed}")
+        end_speed = as_number(end_speed, "end_speed", minimum=0.0)
         moving = np.flatnonzero(speed[first:] >= end_speed)
         last = first + int(moving[-1]) if len(moving) else first
     if last + 1 - first < MIN_SAMPLES:
@@ -257,19 +231,17 @@ def downsample_indices(n_samples: int, n_points: int | None = 300) -> np.ndarray
     -------
     int array of shape (M,)
     """
-    if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
-        raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
+    n_samples = as_int(n_samples, "n_samples", minimum=1)
     if n_points is None:
         return np.arange(n_samples)
-    if not isinstance(n_points, (int, np.integer)) or n_points < MIN_SAMPLES:
-        raise ValueError(f"n_points must be an integer >= {MIN_SAMPLES} or None, got {n_points!r}")
-    step = max(1, int(n_samples) // int(n_points))
+    n_points = as_int(n_points, "n_points", minimum=MIN_SAMPLES)
+    step = max(1, n_samples // n_points)
     return np.arange(0, n_samples, step)
 
 
 def downsample(x, n_points: int | None = 300) -> np.ndarray:
     """Rows of x kept by :func:`downsample_indices`; x (T, d) -> (M, d)."""
-    x = _check_samples(x)
+    x = as_samples(x, "x")
     return x[downsample_indices(len(x), n_points)]
 
 
@@ -296,10 +268,8 @@ def truncate_radius(x, radius: float = 0.10, *, label: str = "") -> int:
     ValueError
         If fewer than a handful of rows would remain (the demo starts inside).
     """
-    x = _check_samples(x)
-    radius = float(radius)
-    if not np.isfinite(radius) or radius <= 0.0:
-        raise ValueError(f"radius must be a positive number, got {radius}")
+    x = as_samples(x, "x")
+    radius = as_positive(radius, "radius")
     inside = np.flatnonzero(np.linalg.norm(x, axis=1) < radius)
     n = int(inside[0]) if len(inside) else len(x)
     if n < MIN_SAMPLES:
@@ -335,14 +305,16 @@ def preprocess(
     shift_to_origin : bool
         Shift each demo to end at the origin (the attractor xi* = 0).
     smoothing_window : float or None
-        Centred moving-average window in seconds (thesis 0.150); None or 0 skips.
+        Centred moving-average window in seconds (thesis 0.150), >= 0; None or 0
+        skips.
     start_speed, end_speed : float or None
         Speed thresholds in **data units per second** (thesis 0.1 and 0.01 m/s;
         LASA needs mm/s, see :func:`thresholds_for_units`). None skips a cut.
     n_points : int or None
-        Roughly how many points each demo keeps (thesis ~300); None keeps all.
+        Roughly how many points each demo keeps (thesis ~300, at least 5); None
+        keeps all.
     truncate_radius : float or None
-        Radius in **data units** (thesis 0.10 m) of the ball around the attractor
+        Radius > 0 in **data units** (thesis 0.10 m) of the ball around the attractor
         that the demos listed in ``truncate_demos`` stop before entering; None
         disables the truncation (then ``truncate_demos`` must be None too).
     truncate_demos : sequence of int or None
@@ -362,9 +334,31 @@ def preprocess(
         Once per call, with the numbers of samples cut by the speed thresholds
         and by the radius truncation; also when orientations are dropped because
         only some demos have them.
+    NotAtRestWarning
+        Once per call, naming the demos whose last sample still moves at
+        ``end_speed`` or faster (none when ``end_speed`` is None).
+
+    Raises
+    ------
+    ValueError
+        For bad demonstrations or parameters (a negative or NaN window, speed
+        or radius, a non-integer ``n_points``), and for demos the thresholds
+        leave too few samples of.
     """
-    demos = _check_demos(demos)
-    window = 0.0 if smoothing_window is None else float(smoothing_window)
+    demos = as_demonstrations(demos)
+    window = (
+        0.0
+        if smoothing_window is None
+        else as_number(smoothing_window, "smoothing_window", minimum=0.0)
+    )
+    if start_speed is not None:
+        start_speed = as_number(start_speed, "start_speed", minimum=0.0)
+    if end_speed is not None:
+        end_speed = as_number(end_speed, "end_speed", minimum=0.0)
+    if n_points is not None:
+        n_points = as_int(n_points, "n_points", minimum=MIN_SAMPLES)
+    if truncate_radius is not None:
+        truncate_radius = as_positive(truncate_radius, "truncate_radius")
     selected: set[int] = set()
     if truncate_demos is not None and truncate_radius is None:
         raise ValueError("truncate_demos is given but truncate_radius is None")
@@ -380,6 +374,7 @@ def preprocess(
     keep_q = all(with_q)
     xs, vs, idx, ts, qs = [], [], [], [], []
     n_raw = n_trim = n_trunc = 0
+    moving: list[str] = []
     for i, demo in enumerate(demos):
         label = demo.name or f"#{i}"
         x = _shift(demo.x) if shift_to_origin else demo.x
@@ -387,6 +382,8 @@ def preprocess(
             x = moving_average(demo.t, x, window)
         v = differentiate(demo.t, x)
         keep = trim_by_speed(v, start_speed, end_speed, label=label)
+        if end_speed is not None and keep.stop == len(x):
+            moving.append(f"{label!r} still moves at {np.linalg.norm(v[-1]):.3g}")
         n_raw += len(x)
         n_trim += len(x) - (keep.stop - keep.start)
         rows = np.arange(keep.start, keep.stop)
@@ -408,6 +405,14 @@ def preprocess(
             + (f"; the radius {truncate_radius:g} truncation dropped {n_trunc} downsampled rows "
                f"from {len(selected)} demos" if selected else ""),
             DroppedSamplesWarning,
+            stacklevel=2,
+        )
+    if moving:
+        warnings.warn(
+            f"preprocess: {len(moving)} of {len(demos)} demos never come to rest "
+            f"({'; '.join(moving)} at its last sample, end_speed {end_speed:g} in data "
+            "units per second): the last sample of a demo, its attractor, should be at rest",
+            NotAtRestWarning,
             stacklevel=2,
         )
     if any(with_q) and not keep_q:

@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from seds_drake.data.demonstration import Demonstration
+from seds_drake.validation import as_int
 
 SAMPLE_RATE_HZ = 1000.0
 """Sampling rate of the synthetic recordings (thesis robot: 1 kHz)."""
@@ -185,7 +186,5 @@ def synthetic_reaching(seed: int = 0) -> list[Demonstration]:
         the noisy positions) and ``q`` (T, 4) scalar-first unit quaternions.
         T is about 3,000-7,000. All end (up to hand noise) at :data:`TARGET`.
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
-    rng = np.random.default_rng(int(seed))
+    rng = np.random.default_rng(as_int(seed, "seed"))
     return [_one_demo(rng, i) for i in range(N_DEMOS)]
