@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from seds_drake.validation import as_int, as_number, as_samples
+
 
 @dataclass(frozen=True)
 class GaussianMixtureParams:
@@ -29,20 +31,11 @@ class GaussianMixtureParams:
 
 
 def validate_xy(x, x_dot) -> tuple[np.ndarray, np.ndarray]:
-    """Check training pairs: both (N, d), same shape, finite. Returns float arrays."""
-    x = np.asarray(x, dtype=float)
-    x_dot = np.asarray(x_dot, dtype=float)
-    if x.ndim != 2 or x_dot.ndim != 2:
-        raise ValueError(
-            f"x and x_dot must be 2-D (n_samples, dim); got {x.shape} and {x_dot.shape}"
-        )
+    """Check training pairs: both (N, d), same shape, real, finite. Returns float arrays."""
+    x = as_samples(x, "x")
+    x_dot = as_samples(x_dot, "x_dot")
     if x.shape != x_dot.shape:
         raise ValueError(f"x {x.shape} and x_dot {x_dot.shape} must have the same shape")
-    for name, arr in (("x", x), ("x_dot", x_dot)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(
-                f"{name} contains {int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite values"
-            )
     return x, x_dot
 
 
@@ -76,15 +69,16 @@ def fit_initial_gmm(
 
     x, x_dot = validate_xy(x, x_dot)
     n = len(x)
-    if not isinstance(n_components, (int, np.integer)) or n_components < 1:
-        raise ValueError(f"n_components must be a positive integer, got {n_components!r}")
+    n_components = as_int(n_components, "n_components", minimum=1)
+    reg_covar = as_number(reg_covar, "reg_covar", minimum=0.0)
+    max_iter = as_int(max_iter, "max_iter", minimum=1)
     if n_components > n:
         raise ValueError(f"n_components={n_components} exceeds the number of samples ({n})")
     if isinstance(random_state, np.random.Generator):
         random_state = int(random_state.integers(2**31 - 1))
     z = np.hstack([x, x_dot])
     gm = GaussianMixture(
-        n_components=int(n_components),
+        n_components=n_components,
         covariance_type="full",
         init_params="kmeans",
         reg_covar=reg_covar,

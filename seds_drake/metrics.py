@@ -25,31 +25,19 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from seds_drake.validation import as_array, as_number, as_samples
+
 DEFAULT_EPS = 1e-12
 """epsilon of (4.45): keeps the cosine defined when a vector is zero (then the cosine is 0)."""
 
 
-def _pair(a, b, name_a: str = "y_true", name_b: str = "y_pred") -> tuple[np.ndarray, np.ndarray]:
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim != 2 or b.ndim != 2:
-        raise ValueError(f"{name_a} and {name_b} must be 2-D (N, d); got {a.shape} and {b.shape}")
+def _pair(a, b) -> tuple[np.ndarray, np.ndarray]:
+    """``y_true`` and ``y_pred`` as samples (N >= 1, d) of one shape."""
+    a = as_samples(a, "y_true")
+    b = as_samples(b, "y_pred")
     if a.shape != b.shape:
-        raise ValueError(f"{name_a} {a.shape} and {name_b} {b.shape} must have the same shape")
-    if len(a) == 0:
-        raise ValueError(f"{name_a} and {name_b} have no rows")
-    for name, arr in ((name_a, a), (name_b, b)):
-        if not np.all(np.isfinite(arr)):
-            n_bad = int(np.count_nonzero(~np.isfinite(arr)))
-            raise ValueError(f"{name} contains {n_bad} NaN or infinite values")
+        raise ValueError(f"y_true {a.shape} and y_pred {b.shape} must have the same shape")
     return a, b
-
-
-def _check_eps(eps: float) -> float:
-    eps = float(eps)
-    if not np.isfinite(eps) or eps < 0.0:
-        raise ValueError(f"eps must be a non-negative number, got {eps}")
-    return eps
 
 
 def _cosines(a: np.ndarray, b: np.ndarray, eps: float) -> np.ndarray:
@@ -97,7 +85,7 @@ def direction_error(y_true, y_pred, eps: float = DEFAULT_EPS) -> float:
     float, dimensionless, in [0, 4].
     """
     a, b = _pair(y_true, y_pred)
-    return float(np.mean((1.0 - _cosines(a, b, _check_eps(eps))) ** 2))
+    return float(np.mean((1.0 - _cosines(a, b, as_number(eps, "eps", minimum=0.0))) ** 2))
 
 
 def cosine_direction_error(y_true, y_pred, eps: float = DEFAULT_EPS) -> float:
@@ -115,7 +103,7 @@ def cosine_direction_error(y_true, y_pred, eps: float = DEFAULT_EPS) -> float:
     float, dimensionless, in [0, 2].
     """
     a, b = _pair(y_true, y_pred)
-    return float(np.mean(np.abs(1.0 - _cosines(a, b, _check_eps(eps)))))
+    return float(np.mean(np.abs(1.0 - _cosines(a, b, as_number(eps, "eps", minimum=0.0)))))
 
 
 def velocity_rmse(y_true, y_pred) -> float:
@@ -155,18 +143,8 @@ def dtw(a, b) -> float:
     -------
     float, in data units (e.g. m).
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
-        raise ValueError(
-            f"a and b must be 2-D with the same number of columns; got {a.shape}, {b.shape}"
-        )
-    if len(a) == 0 or len(b) == 0:
-        raise ValueError(f"a and b need at least one row each; got {a.shape}, {b.shape}")
-    for name, arr in (("a", a), ("b", b)):
-        if not np.all(np.isfinite(arr)):
-            n_bad = int(np.count_nonzero(~np.isfinite(arr)))
-            raise ValueError(f"{name} contains {n_bad} NaN or infinite values")
+    a = as_samples(a, "a")
+    b = as_samples(b, "b", a.shape[1])
     if len(a) < len(b):
         a, b = b, a  # the diagonals are at most len(b) long; keep the loop vectors short
     n, m = len(a), len(b)
@@ -211,9 +189,9 @@ def reproduction_metrics(
     """
     if not callable(model_predict):
         raise ValueError("model_predict must be callable: positions (N, d) -> velocities (N, d)")
-    x = np.asarray(dataset.x, dtype=float)
-    y_true = np.asarray(dataset.x_dot, dtype=float)
-    y_pred = np.asarray(model_predict(x), dtype=float)
+    x = as_samples(dataset.x, "dataset.x")
+    y_true = as_samples(dataset.x_dot, "dataset.x_dot")
+    y_pred = as_array(model_predict(x), "model_predict(x)", finite=False)
     if y_pred.shape != y_true.shape:
         raise ValueError(f"model_predict returned shape {y_pred.shape}, expected {y_true.shape}")
     result: dict[str, float | list[float]] = {

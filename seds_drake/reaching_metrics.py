@@ -8,20 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from seds_drake.validation import as_array, as_positive, as_samples, as_vector
 
-def _check_traj(t, x, name: str = "x") -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
+
+def _signal(t, x, name: str = "x") -> tuple[np.ndarray, np.ndarray]:
+    """Time stamps (T,) and a logged signal (T, d) (a (T,) signal becomes a column), T >= 2."""
+    t = as_vector(t, None, "t")
+    x = as_array(x, name)
     if x.ndim == 1:
         x = x[:, None]
-    if t.ndim != 1 or x.ndim != 2 or len(t) != len(x):
+    if x.ndim != 2 or len(t) != len(x):
         raise ValueError(
             f"t must be (T,) and {name} (T, d) with the same T; got {t.shape} and {x.shape}"
         )
     if len(t) < 2:
         raise ValueError(f"need at least 2 samples, got {len(t)}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
-        raise ValueError(f"t or {name} contains NaN or infinite values")
     return t, x
 
 
@@ -33,10 +34,8 @@ def axis_overshoot(x, target) -> np.ndarray:
     went beyond the target in its direction of travel.  Axes with no travel
     (|g_i - s_i| < 1e-9) count any excursion past the target on either side.
     """
-    x = np.asarray(x, dtype=float)
-    g = np.asarray(target, dtype=float)
-    if x.ndim != 2 or g.shape != (x.shape[1],):
-        raise ValueError(f"x must be (T, d) and target (d,); got {x.shape} and {g.shape}")
+    x = as_samples(x, "x")
+    g = as_vector(target, x.shape[1], "target")
     direction = np.sign(g - x[0])
     past = (x - g) * direction
     past = np.where(direction == 0, np.abs(x - g), past)
@@ -45,7 +44,7 @@ def axis_overshoot(x, target) -> np.ndarray:
 
 def peak_speed(t, x_dot) -> tuple[float, float]:
     """Largest speed ||x_dot|| and the time it occurs."""
-    t, v = _check_traj(t, x_dot, "x_dot")
+    t, v = _signal(t, x_dot, "x_dot")
     speed = np.linalg.norm(v, axis=1)
     i = int(np.argmax(speed))
     return float(speed[i]), float(t[i])
@@ -53,10 +52,9 @@ def peak_speed(t, x_dot) -> tuple[float, float]:
 
 def convergence_time(t, x, target, tolerance: float) -> float:
     """First time after which ||x - target|| stays below ``tolerance``; ``inf`` if never."""
-    t, x = _check_traj(t, x)
-    if tolerance <= 0:
-        raise ValueError(f"tolerance must be positive, got {tolerance}")
-    err = np.linalg.norm(x - np.asarray(target, dtype=float), axis=1)
+    t, x = _signal(t, x)
+    tolerance = as_positive(tolerance, "tolerance")
+    err = np.linalg.norm(x - as_vector(target, x.shape[1], "target"), axis=1)
     outside = np.flatnonzero(err >= tolerance)
     if len(outside) == 0:
         return float(t[0])
@@ -67,14 +65,14 @@ def convergence_time(t, x, target, tolerance: float) -> float:
 
 def final_error(x, target) -> float:
     """Distance of the last sample from the target."""
-    x = np.asarray(x, dtype=float)
-    return float(np.linalg.norm(x[-1] - np.asarray(target, dtype=float)))
+    x = as_samples(x, "x")
+    return float(np.linalg.norm(x[-1] - as_vector(target, x.shape[1], "target")))
 
 
 def rms_error(reference, actual, axis: int = 0) -> np.ndarray:
     """Root-mean-square of ``actual - reference`` over time (per component)."""
-    reference = np.asarray(reference, dtype=float)
-    actual = np.asarray(actual, dtype=float)
+    reference = as_array(reference, "reference")
+    actual = as_array(actual, "actual")
     if reference.shape != actual.shape:
         raise ValueError(f"reference {reference.shape} and actual {actual.shape} differ in shape")
     return np.sqrt(np.mean((actual - reference) ** 2, axis=axis))
@@ -82,5 +80,5 @@ def rms_error(reference, actual, axis: int = 0) -> np.ndarray:
 
 def time_derivative(t, x) -> np.ndarray:
     """Second-order accurate finite-difference derivative of samples x(t), shape like x."""
-    t, x = _check_traj(t, x)
+    t, x = _signal(t, x)
     return np.gradient(x, t, axis=0, edge_order=2)

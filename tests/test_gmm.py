@@ -54,8 +54,8 @@ def test_bad_input():
     x, x_dot, _ = _two_clusters(n=5)
     with pytest.raises(ValueError, match="exceeds the number of samples"):
         fit_initial_gmm(x, x_dot, 11)
-    for k in (0, -1, 2.5):
-        with pytest.raises(ValueError, match="positive integer"):
+    for k, message in ((0, "must be >= 1"), (-1, "must be >= 1"), (2.5, "must be an integer")):
+        with pytest.raises(ValueError, match=f"n_components {message}"):
             fit_initial_gmm(x, x_dot, k)
     bad = x.copy()
     bad[1, 0] = np.nan

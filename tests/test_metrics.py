@@ -120,14 +120,14 @@ def test_bad_input(fn):
     bad[2, 1] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         fn(a, bad)
-    with pytest.raises(ValueError, match="no rows"):
+    with pytest.raises(ValueError, match="y_true needs at least 1 sample, got 0"):
         fn(np.ones((0, 2)), np.ones((0, 2)))
 
 
 def test_dtw_bad_input():
     with pytest.raises(ValueError, match="columns"):
         dtw(np.ones((3, 2)), np.ones((3, 3)))
-    with pytest.raises(ValueError, match="at least one row"):
+    with pytest.raises(ValueError, match="a needs at least 1 sample, got 0"):
         dtw(np.ones((0, 2)), np.ones((3, 2)))
     with pytest.raises(ValueError, match="NaN"):
         dtw(np.array([[np.inf, 0.0]]), np.ones((3, 2)))
