@@ -14,6 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from seds_drake.validation import (
+    as_choice,
+    as_int,
+    as_number,
+    as_points,
+    as_positive,
+    as_samples,
+    as_scale,
+    as_vector,
+)
+
 __all__ = ["Rollout", "rollout", "plot_streamlines"]
 
 
@@ -82,7 +93,7 @@ def rollout(
     method : {"euler", "rk4"}
         Explicit Euler (as in the thesis) or classic 4th-order Runge-Kutta.
     scale : float
-        Speed factor s.
+        Speed factor s, > 0.
     tol : float
         Convergence radius around the attractor (Euclidean distance).
     record_every : int
@@ -93,33 +104,24 @@ def rollout(
     -------
     Rollout
     """
-    x0 = np.asarray(x0, dtype=float)
-    attractor = np.asarray(getattr(model, "attractor_", None), dtype=float)
-    if attractor.ndim != 1:
+    attractor = getattr(model, "attractor_", None)
+    if attractor is None:
         raise ValueError("model must have parameters (an attractor_ of shape (d,))")
+    attractor = as_vector(attractor, None, "model.attractor_")
     d = attractor.shape[0]
-    single = x0.ndim == 1
+    x0, single = as_points(x0, "x0", d)
     X = x0[None, :] if single else x0
-    if X.ndim != 2 or X.shape[1] != d or X.shape[0] == 0:
-        raise ValueError(f"x0 must have shape ({d},) or (M, {d}) with M >= 1, got {x0.shape}")
-    if not np.isfinite(X).all():
-        raise ValueError("x0 contains NaN or infinite values")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive and finite, got {dt}")
-    if method not in ("euler", "rk4"):
-        raise ValueError(f"method must be 'euler' or 'rk4', got {method!r}")
-    if not (math.isfinite(tol) and tol >= 0):
-        raise ValueError(f"tol must be non-negative and finite, got {tol}")
-    if int(record_every) < 1:
-        raise ValueError(f"record_every must be >= 1, got {record_every}")
-    record_every = int(record_every)
+    if X.shape[0] == 0:
+        raise ValueError(f"x0 needs at least one start point, got shape {x0.shape}")
+    dt = as_positive(dt, "dt")
+    as_choice(method, ("euler", "rk4"), "method")
+    scale = as_scale(scale)
+    tol = as_number(tol, "tol", minimum=0.0)
+    record_every = as_int(record_every, "record_every", minimum=1)
     if n_steps is not None:
-        if int(n_steps) < 0:
-            raise ValueError(f"n_steps must be >= 0, got {n_steps}")
-        total, freeze = int(n_steps), False
+        total, freeze = as_int(n_steps, "n_steps", minimum=0), False
     else:
-        if not (math.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be positive and finite, got {t_max}")
+        t_max = as_positive(t_max, "t_max")
         total, freeze = int(math.ceil(t_max / dt - 1e-9)), True
 
     def f(z: np.ndarray) -> np.ndarray:
@@ -199,14 +201,12 @@ def plot_streamlines(
         raise ValueError(
             f"plot_streamlines draws 2-D models; this one has attractor shape {attractor.shape}"
         )
-    if int(resolution) < 2:
-        raise ValueError(f"resolution must be >= 2, got {resolution}")
-    demos = []
-    for demo in demonstrations or []:
-        arr = np.asarray(getattr(demo, "x", demo), dtype=float)
-        if arr.ndim != 2 or arr.shape[1] != 2:
-            raise ValueError(f"demonstrations must be (T, 2) arrays, got shape {arr.shape}")
-        demos.append(arr)
+    n = as_int(resolution, "resolution", minimum=2)
+    scale = as_scale(scale)
+    demos = [
+        as_samples(getattr(demo, "x", demo), f"demonstrations[{i}]", 2)
+        for i, demo in enumerate(demonstrations or [])
+    ]
     if bounds is None:
         pts = [attractor[None, :]]
         means = getattr(model, "means_", None)
@@ -218,14 +218,13 @@ def plot_streamlines(
         span = np.maximum(hi - lo, 1e-9)
         lo, hi = lo - 0.2 * span, hi + 0.2 * span
         bounds = (lo[0], hi[0], lo[1], hi[1])
-    xmin, xmax, ymin, ymax = (float(b) for b in bounds)
+    xmin, xmax, ymin, ymax = as_vector(bounds, 4, "bounds").tolist()
     if not (xmin < xmax and ymin < ymax):
         raise ValueError(f"bounds must be (xmin < xmax, ymin < ymax), got {bounds}")
     if ax is None:
         import matplotlib.pyplot as plt
 
         _, ax = plt.subplots()
-    n = int(resolution)
     gx, gy = np.meshgrid(np.linspace(xmin, xmax, n), np.linspace(ymin, ymax, n))
     v = model.predict(np.column_stack([gx.ravel(), gy.ravel()]), scale=scale)
     u, w = v[:, 0].reshape(n, n), v[:, 1].reshape(n, n)
