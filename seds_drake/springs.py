@@ -35,6 +35,7 @@ from seds_drake.kernels import COMPILED
 from seds_drake.kernels.springs import spring_deflection as spring_deflection_kernel
 from seds_drake.kernels.springs import spring_terms as spring_terms_kernel
 from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
+from seds_drake.validation import as_array, as_int, as_per_joint, as_positive
 
 __all__ = [
     "COMPILED",
@@ -50,19 +51,7 @@ __all__ = [
 ]
 
 
-def _as_joint_array(values: ArrayLike, name: str, n: int | None = None) -> np.ndarray:
-    array = np.atleast_1d(np.asarray(values, dtype=float)).copy()
-    if array.ndim != 1:
-        raise ValueError(
-            f"{name} must be a scalar or a 1-D array over joints, got shape {array.shape}"
-        )
-    if n is not None:
-        if array.size == 1:
-            array = np.full(n, array[0])
-        elif array.size != n:
-            raise ValueError(f"{name} has {array.size} entries, expected {n}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array}")
+def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
 
@@ -84,12 +73,12 @@ class JointSprings:
     def __init__(self, stiffness: ArrayLike, progression: ArrayLike = 0.0, n: int | None = None):
         if n is None:
             n = max(np.size(stiffness), np.size(progression))
-        self.stiffness = _as_joint_array(stiffness, "stiffness", n)
-        self.progression = _as_joint_array(progression, "progression", n)
-        if np.any(self.stiffness <= 0.0):
-            raise ValueError(f"spring stiffness must be > 0 Nm/rad, got {self.stiffness}")
-        if np.any(self.progression < 0.0):
-            raise ValueError(f"spring progression must be >= 0 1/rad, got {self.progression}")
+        n = as_int(n, "n", minimum=1)
+        self.stiffness = _read_only(as_per_joint(stiffness, n, "stiffness", positive=True))
+        self.progression = _read_only(
+            as_per_joint(progression, n, "progression", nonnegative=True)
+        )
+        self._shape = (n,)
         self._linear = self.progression == 0.0
         self._all_linear = bool(np.all(self._linear))
         self._all_progressive = not bool(np.any(self._linear))
@@ -112,15 +101,17 @@ class JointSprings:
         """Number of joints."""
         return self.stiffness.size
 
-    def _check(self, phi: np.ndarray, name: str) -> np.ndarray:
-        phi = np.asarray(phi, dtype=float)
-        if phi.shape[-1:] != (self.n,):
-            raise ValueError(f"{name} must have shape (..., {self.n}), got {phi.shape}")
-        return phi
+    def _joints(self, phi: ArrayLike, name: str) -> np.ndarray:
+        """``phi`` as a float array of shape (..., n) (NaN passes through, as in numpy)."""
+        # Called in every Calc of ElasticJoints and the ESP law: a float64 array of the
+        # right shape is returned as is; anything else goes through the full rule.
+        if type(phi) is np.ndarray and phi.dtype.char == "d" and phi.shape[-1:] == self._shape:
+            return phi
+        return as_array(phi, name, (..., self.n), finite=False)
 
     def torque(self, phi: ArrayLike) -> np.ndarray:
         """Spring torque psi(phi), Nm, for deflections phi = theta - q of shape (..., n)."""
-        phi = self._check(phi, "deflection")
+        phi = self._joints(phi, "deflection")
         a, k0 = self._a, self.stiffness
         if self._all_progressive:
             return k0 * np.sinh(a * phi) / a
@@ -128,20 +119,20 @@ class JointSprings:
 
     def stiffness_at(self, phi: ArrayLike) -> np.ndarray:
         """Stiffness kappa(phi) = dpsi/dphi, Nm/rad, shape (..., n)."""
-        phi = self._check(phi, "deflection")
+        phi = self._joints(phi, "deflection")
         if self._all_progressive:
             return self.stiffness * np.cosh(self._a * phi)
         return self.stiffness * np.where(self._linear, 1.0, np.cosh(self._a * phi))
 
     def stiffness_slope(self, phi: ArrayLike) -> np.ndarray:
         """kappa'(phi) = d kappa / d phi, Nm/rad^2, shape (..., n) (zero for linear springs)."""
-        phi = self._check(phi, "deflection")
+        phi = self._joints(phi, "deflection")
         a = self._a
         return np.where(self._linear, 0.0, self.stiffness * a * np.sinh(a * phi))
 
     def deflection(self, tau: ArrayLike) -> np.ndarray:
         """Inverse psi^-1(tau), rad: the deflection at which the spring carries torque tau."""
-        tau = self._check(tau, "torque")
+        tau = self._joints(tau, "torque")
         a, k0 = self._a, self.stiffness
         if self._all_progressive:
             return np.arcsinh(a * tau / k0) / a
@@ -167,7 +158,7 @@ class JointSprings:
 
     def energy(self, phi: ArrayLike) -> np.ndarray:
         """Potential energy int_0^phi psi, J, per joint, shape (..., n)."""
-        phi = self._check(phi, "deflection")
+        phi = self._joints(phi, "deflection")
         a, k0 = self._a, self.stiffness
         # 2 sinh^2(x/2) = cosh(x) - 1 without cancellation for small x.
         return np.where(
@@ -192,9 +183,10 @@ def LinearSpring(stiffness: ArrayLike, n: int | None = None) -> JointSprings:  #
 
 def ProgressiveSpring(k0: ArrayLike, a: ArrayLike, n: int | None = None) -> JointSprings:  # noqa: N802
     """Progressive springs psi(phi) = (k0/a) sinh(a phi), k0 > 0 Nm/rad, a > 0 1/rad."""
-    if np.any(np.asarray(a, dtype=float) <= 0.0):
-        raise ValueError(f"progressive spring needs a > 0 1/rad, got {a}")
-    return JointSprings(k0, a, n=n)
+    if n is None:
+        n = max(np.size(k0), np.size(a))
+    n = as_int(n, "n", minimum=1)
+    return JointSprings(k0, as_per_joint(a, n, "progression", positive=True), n=n)
 
 
 def default_joint_springs(n_dof: int = 7, linear: bool = False) -> JointSprings:
@@ -244,13 +236,10 @@ class MotorFriction:
     ):
         if n is None:
             n = max(np.size(viscous), np.size(coulomb))
-        self.viscous = _as_joint_array(viscous, "viscous friction", n)
-        self.coulomb = _as_joint_array(coulomb, "Coulomb friction", n)
-        if np.any(self.viscous < 0.0) or np.any(self.coulomb < 0.0):
-            raise ValueError("friction coefficients must be >= 0")
-        if not (np.isfinite(smoothing) and smoothing > 0.0):
-            raise ValueError(f"friction smoothing must be > 0 rad/s, got {smoothing!r}")
-        self.smoothing = float(smoothing)
+        n = as_int(n, "n", minimum=1)
+        self.viscous = _read_only(as_per_joint(viscous, n, "viscous friction", nonnegative=True))
+        self.coulomb = _read_only(as_per_joint(coulomb, n, "Coulomb friction", nonnegative=True))
+        self.smoothing = as_positive(smoothing, "friction smoothing")
 
     @property
     def n(self) -> int:

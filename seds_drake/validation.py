@@ -96,15 +96,21 @@ def _shape_text(shape: Sequence[Any]) -> str:
 
 
 def _shape_matches(actual: tuple[int, ...], shape: tuple[Any, ...]) -> bool:
+    if actual == shape:
+        return True
     if shape and shape[0] is Ellipsis:
-        tail = shape[1:]
-        if len(actual) < len(tail):
+        shape = shape[1:]
+        if len(actual) < len(shape):
             return False
-        actual = actual[len(actual) - len(tail) :]
-        shape = tail
-    return len(actual) == len(shape) and all(
-        s is None or s == a for s, a in zip(shape, actual, strict=True)
-    )
+        actual = actual[len(actual) - len(shape) :] if shape else ()
+        if actual == shape:
+            return True
+    if len(actual) != len(shape):
+        return False
+    for s, a in zip(shape, actual, strict=True):
+        if s is not None and s != a:
+            return False
+    return True
 
 
 def as_array(
@@ -130,9 +136,10 @@ def as_array(
     finite : bool
         Reject NaN and infinite entries.
     """
-    array = _real(value, name)
+    array = value if type(value) is np.ndarray and value.dtype is _F64 else _real(value, name)
     if shape is not None:
-        shape = tuple(shape)
+        if type(shape) is not tuple:
+            shape = tuple(shape)
         if not _shape_matches(array.shape, shape):
             raise ValueError(f"{name} must have shape {_shape_text(shape)}, got {array.shape}")
     elif ndim is not None and array.ndim != ndim:
@@ -211,10 +218,11 @@ def as_per_joint(
     positive: bool = False,
     nonnegative: bool = False,
 ) -> np.ndarray:
-    """A per-joint parameter: a scalar (broadcast) or shape (n,), finite, optionally > 0 or >= 0."""
+    """A per-joint parameter: a scalar or shape (1,) (broadcast) or shape (n,), finite,
+    optionally > 0 or >= 0; a new array."""
     array = _real(value, name)
-    if array.ndim == 0:
-        array = np.full(n, float(array))
+    if array.ndim == 0 or array.shape == (1,):
+        array = np.full(n, float(array.ravel()[0]))
     if array.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have shape ({n},), got {array.shape}")
     require_finite(array, name)

@@ -35,6 +35,9 @@ def test_as_samples_and_vector():
 
 def test_per_joint_numbers_and_ints():
     np.testing.assert_array_equal(V.as_per_joint(2.0, 3, "B", positive=True), [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(V.as_per_joint([2.0], 3, "B"), [2.0, 2.0, 2.0])
+    with pytest.raises(ValueError, match=r"B must be a scalar or have shape \(3,\), got \(2,\)"):
+        V.as_per_joint([1.0, 2.0], 3, "B")
     with pytest.raises(ValueError, match="B must be > 0"):
         V.as_per_joint([1.0, 0.0, 1.0], 3, "B", positive=True)
     with pytest.raises(ValueError, match="D must be >= 0"):
