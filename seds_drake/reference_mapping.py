@@ -51,6 +51,7 @@ import numpy as np
 from seds_drake.constants import DLS_EPSILON
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.mapping import dls_inverse_derivatives, map_references
+from seds_drake.validation import as_array, as_choice, as_number, as_positive, as_vector
 
 __all__ = [
     "FORMS",
@@ -74,46 +75,27 @@ MAX_ORDER = 4
 _BINOM = np.array([[float(comb(k, m)) for m in range(MAX_ORDER)] for k in range(MAX_ORDER)])
 
 
-def _check_epsilon(epsilon: float) -> float:
-    epsilon = float(epsilon)
-    if not np.isfinite(epsilon) or epsilon <= 0.0:
-        raise ValueError(f"DLS damping epsilon must be finite and > 0, got {epsilon}")
-    return epsilon
+def _epsilon(epsilon: float) -> float:
+    return as_positive(epsilon, "DLS damping epsilon")
 
 
-def _check_jacobians(J_derivatives: Sequence[np.ndarray]) -> list[np.ndarray]:
+def _jacobians(J_derivatives: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """``[J, J', ...]``: 1 to MAX_ORDER real finite (m, n) arrays of one shape, m, n >= 1."""
     if len(J_derivatives) < 1 or len(J_derivatives) > MAX_ORDER:
         raise ValueError(
             f"expected 1 to {MAX_ORDER} Jacobian derivatives [J, J', ...], got {len(J_derivatives)}"
         )
-    out = []
-    for k, Jk in enumerate(J_derivatives):
-        Jk = np.asarray(Jk, dtype=float)
-        if Jk.ndim != 2:
-            raise ValueError(
-                f"Jacobian derivative {k} must be a 2-D (m, n) array, got shape {Jk.shape}"
-            )
-        if out and Jk.shape != out[0].shape:
-            raise ValueError(f"Jacobian derivative {k} has shape {Jk.shape}, J has {out[0].shape}")
-        if not np.all(np.isfinite(Jk)):
-            raise ValueError(f"Jacobian derivative {k} contains NaN or inf")
-        out.append(Jk)
-    m, n = out[0].shape
-    if m < 1 or n < 1:
-        raise ValueError(f"Jacobian must be non-empty, got shape {out[0].shape}")
-    return out
+    J = as_array(J_derivatives[0], "Jacobian derivative 0", ndim=2)
+    if J.shape[0] < 1 or J.shape[1] < 1:
+        raise ValueError(f"Jacobian must be non-empty, got shape {J.shape}")
+    return [J] + [
+        as_array(Jk, f"Jacobian derivative {k}", J.shape)
+        for k, Jk in enumerate(J_derivatives[1:], start=1)
+    ]
 
 
-def _check_vectors(name: str, vectors: Sequence[np.ndarray], size: int) -> list[np.ndarray]:
-    out = []
-    for k, v in enumerate(vectors):
-        v = np.asarray(v, dtype=float)
-        if v.shape != (size,):
-            raise ValueError(f"{name}[{k}] must have shape ({size},), got {v.shape}")
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name}[{k}] contains NaN or inf")
-        out.append(v)
-    return out
+def _vectors(name: str, vectors: Sequence[np.ndarray], size: int) -> list[np.ndarray]:
+    return [as_vector(v, size, f"{name}[{k}]") for k, v in enumerate(vectors)]
 
 
 def dls_pseudo_inverse(J: np.ndarray, epsilon: float = DLS_EPSILON) -> np.ndarray:
@@ -133,11 +115,9 @@ def dls_pseudo_inverse(J: np.ndarray, epsilon: float = DLS_EPSILON) -> np.ndarra
     return dls_pseudo_inverse_derivatives([J], epsilon)[0]
 
 
-def _check_weights(weights: np.ndarray, n: int) -> np.ndarray:
-    weights = np.asarray(weights, dtype=float)
-    if weights.shape != (n,):
-        raise ValueError(f"weights must have shape ({n},), got {weights.shape}")
-    if not (np.all(np.isfinite(weights)) and np.all(weights > 0.0) and np.all(weights <= 1.0)):
+def _weights(weights: np.ndarray, n: int) -> np.ndarray:
+    weights = as_vector(weights, n, "weights")
+    if not (np.all(weights > 0.0) and np.all(weights <= 1.0)):
         raise ValueError(f"weights must lie in (0, 1], got {weights}")
     return weights
 
@@ -165,9 +145,9 @@ def weighted_dls_inverse(
     -------
     array of shape (n, m)
     """
-    (J,) = _check_jacobians([J])
-    JW = J * _check_weights(weights, J.shape[1])
-    return JW.T @ np.linalg.inv(JW @ J.T + _check_epsilon(epsilon) * np.eye(J.shape[0]))
+    (J,) = _jacobians([J])
+    JW = J * _weights(weights, J.shape[1])
+    return JW.T @ np.linalg.inv(JW @ J.T + _epsilon(epsilon) * np.eye(J.shape[0]))
 
 
 def joint_limit_weights(
@@ -196,11 +176,9 @@ def joint_limit_weights(
     -------
     array of shape (n,), in [floor, 1]
     """
-    if not (np.isfinite(buffer) and buffer > 0.0):
-        raise ValueError(f"buffer must be > 0 rad, got {buffer!r}")
-    if not (0.0 < floor <= 1.0):
-        raise ValueError(f"floor must lie in (0, 1], got {floor!r}")
-    q = np.asarray(q, dtype=float)
+    buffer = as_positive(buffer, "buffer")
+    floor = as_number(floor, "floor", minimum=0.0, strict_minimum=True, maximum=1.0)
+    q = as_array(q, "q", finite=False)
     t = np.clip(np.minimum(q - lower, upper - q) / buffer, 0.0, 1.0)
     return floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
 
@@ -255,8 +233,8 @@ def dls_pseudo_inverse_derivatives(
     list of arrays of shape (n, m)
         ``[J#, J#', ...]``, as many as Jacobian derivatives were given.
     """
-    J = _check_jacobians(J_derivatives)
-    return _pinv_derivatives(J, _check_epsilon(epsilon))
+    J = _jacobians(J_derivatives)
+    return _pinv_derivatives(J, _epsilon(epsilon))
 
 
 def _projector_derivatives(J: list[np.ndarray], P: list[np.ndarray]) -> list[np.ndarray]:
@@ -287,8 +265,8 @@ def null_space_projector_derivatives(
     list of arrays of shape (n, n)
         ``[N, N', ...]``.
     """
-    J = _check_jacobians(J_derivatives)
-    P = _pinv_derivatives(J, _check_epsilon(epsilon))
+    J = _jacobians(J_derivatives)
+    P = _pinv_derivatives(J, _epsilon(epsilon))
     return _projector_derivatives(J, P)
 
 
@@ -467,9 +445,8 @@ def map_cartesian_references(
     list of arrays of shape (n,)
         ``[q'_ref, q''_ref, q'''_ref, q''''_ref]``, as many as ``cartesian``.
     """
-    if form not in FORMS:
-        raise ValueError(f"unknown mapping form {form!r}; expected one of {FORMS}")
-    J = _check_jacobians(J_derivatives)
+    as_choice(form, FORMS, "form")
+    J = _jacobians(J_derivatives)
     m, n = J[0].shape
     if len(cartesian) < 1 or len(cartesian) > MAX_ORDER:
         raise ValueError(f"expected 1 to {MAX_ORDER} Cartesian references, got {len(cartesian)}")
@@ -477,26 +454,25 @@ def map_cartesian_references(
         raise ValueError(
             f"{len(cartesian)} Cartesian orders need as many Jacobian derivatives, got {len(J)}"
         )
-    x = _check_vectors("cartesian", cartesian, m)
+    x = _vectors("cartesian", cartesian, m)
     if null is not None:
         if len(null) != len(cartesian):
             raise ValueError(f"null has {len(null)} orders, cartesian has {len(cartesian)}")
-        null = _check_vectors("null", null, n)
+        null = _vectors("null", null, n)
     if weights is not None:
-        weights = _check_weights(weights, n)
-    return _map(J, x, null, _check_epsilon(epsilon), form, weights)
+        weights = _weights(weights, n)
+    return _map(J, x, null, _epsilon(epsilon), form, weights)
 
 
-def _as_gain(name: str, gain: np.ndarray, n: int) -> np.ndarray:
-    gain = np.asarray(gain, dtype=float)
+def _gain(name: str, gain: np.ndarray, n: int) -> np.ndarray:
+    """A gain matrix (n, n), or its diagonal (n,)."""
+    gain = as_array(gain, name)
     if gain.shape == (n,):
         gain = np.diag(gain)
     if gain.shape != (n, n):
         raise ValueError(
             f"{name} must have shape ({n},) (a diagonal) or ({n}, {n}), got {gain.shape}"
         )
-    if not np.all(np.isfinite(gain)):
-        raise ValueError(f"{name} contains NaN or inf")
     return gain
 
 
@@ -537,27 +513,17 @@ def null_space_pd(
     list of 4 arrays of shape (n,)
         ``[q'_null, q''_null, q'''_null, q''''_null]``.
     """
-    q = np.asarray(q, dtype=float)
-    if q.ndim != 1 or q.size < 1:
-        raise ValueError(f"q must be a non-empty 1-D array, got shape {q.shape}")
+    q = as_vector(q, None, "q")
     n = q.size
-    names = ["q", "q_dot", "q_ddot", "q_dddot", "q_nominal"]
-    vectors = [q, q_dot, q_ddot, q_dddot, q_nominal]
-    if q_ddddot is not None:
-        names.append("q_ddddot")
-        vectors.append(q_ddddot)
-    checked = []
-    for name, v in zip(names, vectors, strict=True):
-        v = np.asarray(v, dtype=float)
-        if v.shape != (n,):
-            raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"{name} contains NaN or inf")
-        checked.append(v)
-    q, q_dot, q_ddot, q_dddot, q_nominal = checked[:5]
-    q_ddddot = checked[5] if q_ddddot is not None else np.zeros(n)
-    K = _as_gain("K_null", K_null, n)
-    D = _as_gain("D_null", D_null, n)
+    if n < 1:
+        raise ValueError("q must be a non-empty 1-D array, got shape (0,)")
+    q_dot = as_vector(q_dot, n, "q_dot")
+    q_ddot = as_vector(q_ddot, n, "q_ddot")
+    q_dddot = as_vector(q_dddot, n, "q_dddot")
+    q_nominal = as_vector(q_nominal, n, "q_nominal")
+    q_ddddot = np.zeros(n) if q_ddddot is None else as_vector(q_ddddot, n, "q_ddddot")
+    K = _gain("K_null", K_null, n)
+    D = _gain("D_null", D_null, n)
     return [
         K @ (q_nominal - q) - D @ q_dot,
         -K @ q_dot - D @ q_ddot,
