@@ -93,6 +93,9 @@ from seds_drake.kernels.chain import (
     inverse_dynamics_numpy,
     mass_matrix_numpy,
 )
+from seds_drake.validation import as_vector, require_finite
+
+_F64 = np.dtype(np.float64)
 
 __all__ = [
     "COMPILED",
@@ -320,15 +323,11 @@ class ChainDynamics:
 
     def _vector(self, name: str, value) -> np.ndarray:
         """``value`` as a float array of shape (n,); finiteness is checked by the callers."""
-        value = np.asarray(value, dtype=float)
-        if value.shape != self._shape:
-            raise ValueError(f"{name} must have shape ({self.n},), got {value.shape}")
-        return value
-
-    def _finite(self, **arrays: np.ndarray) -> None:
-        for name, value in arrays.items():
-            if not np.isfinite(value).all():
-                raise ValueError(f"{name} contains NaN or inf")
+        # Per-call cost matters here (the methods are benchmarked one call at a time): a
+        # float64 vector of the right shape passes as is, anything else takes the full rule.
+        if type(value) is np.ndarray and value.dtype is _F64 and value.shape == self._shape:
+            return value
+        return as_vector(value, self.n, name, finite=False)
 
     # -- public API ------------------------------------------------------------------------------
 
@@ -350,7 +349,7 @@ class ChainDynamics:
             return _chain_kernels.checked_gravity_term(
                 self.params, self.dof, self.gravity_vector, q
             )
-        self._finite(q=q)
+        require_finite(q, "q")
         return gravity_numpy(self.params, self.dof, self.gravity_vector, q)
 
     def mass_matrix(self, q) -> np.ndarray:
@@ -369,7 +368,7 @@ class ChainDynamics:
         q = self._vector("q", q)
         if self._compiled:
             return _chain_kernels.checked_mass_matrix(self.params, self.dof, q)
-        self._finite(q=q)
+        require_finite(q, "q")
         return mass_matrix_numpy(self.params, self.dof, q)
 
     def bias_term(self, q, v) -> np.ndarray:
@@ -391,7 +390,8 @@ class ChainDynamics:
         v = self._vector("v", v)
         if self._compiled:
             return _chain_kernels.checked_bias_term(self.params, self.dof, q, v)
-        self._finite(q=q, v=v)
+        require_finite(q, "q")
+        require_finite(v, "v")
         return bias_term_numpy(self.params, self.dof, q, v)
 
     def inverse_dynamics(self, q, v, vdot, with_gravity: bool = False) -> np.ndarray:
@@ -423,5 +423,7 @@ class ChainDynamics:
         args = (self.params, self.dof, self.gravity_vector, q, v, vdot, bool(with_gravity))
         if self._compiled:
             return _chain_kernels.checked_inverse_dynamics(*args)
-        self._finite(q=q, v=v, vdot=vdot)
+        require_finite(q, "q")
+        require_finite(v, "v")
+        require_finite(vdot, "vdot")
         return inverse_dynamics_numpy(*args)

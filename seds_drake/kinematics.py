@@ -54,6 +54,7 @@ from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceInde
 
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.kinematics import serial_derivatives
+from seds_drake.validation import as_choice, as_vector
 
 __all__ = ["METHODS", "COMPILED", "TcpKinematics"]
 
@@ -126,8 +127,7 @@ class TcpKinematics:
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame, method: str = "serial") -> None:
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
+        as_choice(method, METHODS, "method")
         if not plant.is_finalized():
             raise ValueError("the plant must be finalized")
         if plant.num_positions() != plant.num_velocities():
@@ -151,16 +151,6 @@ class TcpKinematics:
             self._ad_context = self._ad_plant.CreateDefaultContext()
             self._ad_frame = self._ad_plant.GetFrameByName(frame.name(), frame.model_instance())
 
-    # -- validation -----------------------------------------------------------------------------
-
-    def _vector(self, name: str, value: np.ndarray) -> np.ndarray:
-        value = np.asarray(value, dtype=float)
-        if value.shape != (self.n,):
-            raise ValueError(f"{name} must have shape ({self.n},), got {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} contains NaN or inf")
-        return value
-
     # -- public API ------------------------------------------------------------------------------
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -175,7 +165,7 @@ class TcpKinematics:
         J : array of shape (6, n)
             Rows [angular; translational].
         """
-        q = self._vector("q", q)
+        q = as_vector(q, self.n, "q")
         self._set_positions(q)
         return self._jacobian()
 
@@ -208,8 +198,8 @@ class TcpKinematics:
         array of shape (6,)
             [angular; translational].
         """
-        q = self._vector("q", q)
-        q_dot = self._vector("q_dot", q_dot)
+        q = as_vector(q, self.n, "q")
+        q_dot = as_vector(q_dot, self.n, "q_dot")
         self._set_positions(q)
         self.plant.SetVelocities(self._context, q_dot)
         a = self.plant.CalcBiasSpatialAcceleration(
@@ -237,9 +227,9 @@ class TcpKinematics:
             raise ValueError(
                 f"at most {MAX_DERIVATIVES - 1} link derivatives, got {len(link_derivatives)}"
             )
-        q = self._vector("q", q)
+        q = as_vector(q, self.n, "q")
         names = ("q_dot", "q_ddot", "q_dddot")
-        qd = [self._vector(names[k], v) for k, v in enumerate(link_derivatives)]
+        qd = [as_vector(v, self.n, names[k]) for k, v in enumerate(link_derivatives)]
         return list(self._derivatives(q, qd))
 
     def _derivatives(self, q: np.ndarray, qd) -> list[np.ndarray] | np.ndarray:

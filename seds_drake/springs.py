@@ -37,6 +37,8 @@ from seds_drake.kernels.springs import spring_terms as spring_terms_kernel
 from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
 from seds_drake.validation import as_array, as_int, as_per_joint, as_positive
 
+_F64 = np.dtype(np.float64)
+
 __all__ = [
     "COMPILED",
     "JointSprings",
@@ -105,7 +107,7 @@ class JointSprings:
         """``phi`` as a float array of shape (..., n) (NaN passes through, as in numpy)."""
         # Called in every Calc of ElasticJoints and the ESP law: a float64 array of the
         # right shape is returned as is; anything else goes through the full rule.
-        if type(phi) is np.ndarray and phi.dtype.char == "d" and phi.shape[-1:] == self._shape:
+        if type(phi) is np.ndarray and phi.dtype is _F64 and phi.shape[-1:] == self._shape:
             return phi
         return as_array(phi, name, (..., self.n), finite=False)
 
