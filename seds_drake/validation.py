@@ -217,15 +217,22 @@ def as_per_joint(
     *,
     positive: bool = False,
     nonnegative: bool = False,
+    allow_inf: bool = False,
 ) -> np.ndarray:
-    """A per-joint parameter: a scalar or shape (1,) (broadcast) or shape (n,), finite,
-    optionally > 0 or >= 0; a new array."""
+    """A per-joint parameter: a scalar or shape (1,) (broadcast) or shape (n,); a new array.
+
+    Finite (``allow_inf``: +-inf allowed, e.g. a joint limit that does not
+    exist; NaN never), optionally > 0 (``positive``) or >= 0 (``nonnegative``).
+    """
     array = _real(value, name)
     if array.ndim == 0 or array.shape == (1,):
         array = np.full(n, float(array.ravel()[0]))
     if array.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have shape ({n},), got {array.shape}")
-    require_finite(array, name)
+    if not allow_inf:
+        require_finite(array, name)
+    elif np.any(np.isnan(array)):
+        raise ValueError(f"{name} contains NaN ({int(np.count_nonzero(np.isnan(array)))} of {n})")
     if positive and np.any(array <= 0.0):
         raise ValueError(f"{name} must be > 0, got {array}")
     if nonnegative and np.any(array < 0.0):

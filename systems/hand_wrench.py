@@ -13,12 +13,13 @@ physical interaction (a push on the hand, thesis 5.3.5).
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from seds_drake.validation import require_finite
 
 
 class HandWrench(LeafSystem):
@@ -46,9 +47,7 @@ class HandWrench(LeafSystem):
         )
 
     def _calc(self, context, output) -> None:
-        w = self._wrench.Eval(context)
-        if not np.all(np.isfinite(w)):
-            raise ValueError("HandWrench: wrench contains NaN or infinite values")
+        w = require_finite(self._wrench.Eval(context), "HandWrench: wrench")
         force = ExternallyAppliedSpatialForce()
         force.body_index = self._body_index
         force.p_BoBq_B = self._p_BoBq_B

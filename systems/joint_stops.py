@@ -29,17 +29,7 @@ from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from seds_drake import constants
-
-
-def _per_joint(value: ArrayLike, n: int, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        array = np.full(n, float(array))
-    if array.shape != (n,):
-        raise ValueError(
-            f"JointStops: {name} must be a scalar or have shape ({n},), got {array.shape}"
-        )
-    return array.copy()
+from seds_drake.validation import as_array, as_per_joint
 
 
 class JointStops(LeafSystem):
@@ -59,22 +49,17 @@ class JointStops(LeafSystem):
         self, lower: ArrayLike, upper: ArrayLike, stiffness: ArrayLike, damping: ArrayLike
     ):
         super().__init__()
-        lower = np.asarray(lower, dtype=float)
-        if lower.ndim != 1 or lower.size == 0:
-            raise ValueError(
-                f"JointStops: lower limits must be a non-empty 1-D array, got {lower.shape}"
-            )
+        lower = as_array(lower, "JointStops: lower limits", ndim=1, finite=False)
+        if lower.size == 0:
+            raise ValueError("JointStops: lower limits must be a non-empty 1-D array")
         n = lower.size
-        upper = _per_joint(upper, n, "upper limits")
-        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower >= upper):
+        lower = as_per_joint(lower, n, "JointStops: lower limits", allow_inf=True)
+        upper = as_per_joint(upper, n, "JointStops: upper limits", allow_inf=True)
+        if np.any(lower >= upper):
             raise ValueError(f"JointStops: need lower < upper, got {lower} and {upper}")
-        self._lower, self._upper = lower.copy(), upper
-        self._k = _per_joint(stiffness, n, "stiffness")
-        self._c = _per_joint(damping, n, "damping")
-        if not np.all(np.isfinite(self._k)) or np.any(self._k <= 0):
-            raise ValueError(f"JointStops: stiffness must be finite and > 0, got {self._k}")
-        if not np.all(np.isfinite(self._c)) or np.any(self._c < 0):
-            raise ValueError(f"JointStops: damping must be finite and >= 0, got {self._c}")
+        self._lower, self._upper = lower, upper
+        self._k = as_per_joint(stiffness, n, "JointStops: stiffness", positive=True)
+        self._c = as_per_joint(damping, n, "JointStops: damping", nonnegative=True)
         self.n = n
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._out = self.DeclareVectorOutputPort("generalized_force", n, self._calc)

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from seds_drake.constants import LINK_COULOMB_SMOOTHING_RAD_PER_S
+from seds_drake.validation import as_int, as_per_joint, as_positive
 
 
 class LinkFriction(LeafSystem):
@@ -38,16 +39,10 @@ class LinkFriction(LeafSystem):
         smoothing: float = LINK_COULOMB_SMOOTHING_RAD_PER_S,
     ):
         super().__init__()
-        self._c = np.broadcast_to(np.asarray(viscous, dtype=float), (n,)).copy()
-        self._f = np.broadcast_to(np.asarray(coulomb, dtype=float), (n,)).copy()
-        for name, value in (("viscous", self._c), ("coulomb", self._f)):
-            if not np.all(np.isfinite(value)) or np.any(value < 0):
-                raise ValueError(
-                    f"LinkFriction: {name} friction must be finite and >= 0, got {value}"
-                )
-        if not smoothing > 0:
-            raise ValueError(f"LinkFriction: smoothing must be > 0 rad/s, got {smoothing!r}")
-        self._vs = float(smoothing)
+        n = as_int(n, "LinkFriction: n", minimum=1)
+        self._c = as_per_joint(viscous, n, "LinkFriction: viscous friction", nonnegative=True)
+        self._f = as_per_joint(coulomb, n, "LinkFriction: coulomb friction", nonnegative=True)
+        self._vs = as_positive(smoothing, "LinkFriction: smoothing")
         self._n = n
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._out = self.DeclareVectorOutputPort("generalized_force", n, self._calc)

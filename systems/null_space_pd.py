@@ -36,6 +36,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake import constants
+from seds_drake.validation import as_int, as_per_joint, as_vector, require_finite
 
 __all__ = ["NullSpacePD", "AddNullSpacePD", "default_null_space_gains"]
 
@@ -62,25 +63,12 @@ def default_null_space_gains(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     raise ValueError(f"no default null-space gains for {n} joints (only 5 and 7); pass them")
 
 
-def _diagonal(name: str, value, n: int, strict: bool) -> np.ndarray:
-    value = np.asarray(value, dtype=float)
-    if value.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},) (the diagonal), got {value.shape}")
-    if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name} contains NaN or inf")
-    if strict and np.any(value <= 0):
-        raise ValueError(f"{name} must be > 0, got {value}")
-    if not strict and np.any(value < 0):
-        raise ValueError(f"{name} must be >= 0, got {value}")
-    return value
-
-
 class NullSpacePD(LeafSystem):
     """PD pull towards ``q_nominal`` for the null space of the task, (5.6).
 
     Args:
-        stiffness: diagonal of K_null, 1/s, > 0 (shape (n,)).
-        damping: diagonal of D_null, dimensionless, >= 0 (shape (n,)).
+        stiffness: diagonal of K_null, 1/s, > 0 (shape (n,), or one value for all).
+        damping: diagonal of D_null, dimensionless, >= 0 (shape (n,), or one value).
         q_nominal: resting configuration, rad (shape (n,)).
         n_dof: number of joints when all three are left None: 5 or 7 take
             the defaults of ``seds_drake.constants``; a missing one of the
@@ -102,20 +90,15 @@ class NullSpacePD(LeafSystem):
             if not given:
                 raise ValueError("NullSpacePD needs n_dof or the gains")
             n_dof = given[0]
-        n = int(n_dof)
-        if n < 1:
-            raise ValueError(f"n_dof must be >= 1, got {n_dof}")
+        n = as_int(n_dof, "n_dof", minimum=1)
         if len(given) < 3:
             K0, D0, q0 = default_null_space_gains(n)
             stiffness = K0 if stiffness is None else stiffness
             damping = D0 if damping is None else damping
             q_nominal = q0 if q_nominal is None else q_nominal
-        self._K = _diagonal("stiffness", stiffness, n, strict=True)
-        self._D = _diagonal("damping", damping, n, strict=False)
-        q_nominal = np.asarray(q_nominal, dtype=float)
-        if q_nominal.shape != (n,) or not np.all(np.isfinite(q_nominal)):
-            raise ValueError(f"q_nominal must be a finite array of shape ({n},), got {q_nominal}")
-        self._q_nominal = q_nominal
+        self._K = as_per_joint(stiffness, n, "stiffness", positive=True)
+        self._D = as_per_joint(damping, n, "damping", nonnegative=True)
+        self._q_nominal = as_vector(q_nominal, n, "q_nominal").copy()
         self._n = n
 
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
@@ -158,10 +141,8 @@ class NullSpacePD(LeafSystem):
         ]
 
     def _finite(self, port: InputPort, context: Context) -> np.ndarray:
-        value = port.Eval(context)
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"NullSpacePD: input {port.get_name()!r} contains NaN or inf")
-        return value
+        # Every output's Calc: the input's value, checked without a copy.
+        return require_finite(port.Eval(context), f"NullSpacePD: input {port.get_name()!r}")
 
     @property
     def stiffness(self) -> np.ndarray:

@@ -36,6 +36,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.constants import RAMP_UP_RATES
+from seds_drake.validation import as_array, as_int, as_number, as_per_joint, require_finite
 
 __all__ = ["RampUpScaler", "AddRampUpScaler", "ramp_up_factor"]
 
@@ -81,24 +82,14 @@ class RampUpScaler(LeafSystem):
         n_orders: int = 4,
     ) -> None:
         super().__init__()
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
-            raise ValueError(f"size must be a positive integer, got {size!r}")
-        if isinstance(n_orders, bool) or not isinstance(n_orders, (int, np.integer)):
-            raise ValueError(f"n_orders must be an integer 1..4, got {n_orders!r}")
-        if not 1 <= n_orders <= 4:
-            raise ValueError(f"n_orders must be in 1..4, got {n_orders}")
-        rates = np.asarray(rates, dtype=float).ravel()
+        size = as_int(size, "size", minimum=1)
+        n_orders = as_int(n_orders, "n_orders", minimum=1, maximum=4)
+        rates = as_array(rates, "rates", finite=False).ravel()
         if rates.size < n_orders:
             raise ValueError(f"need {n_orders} rates, got {rates.size}")
-        rates = rates[:n_orders]
-        if not np.all(np.isfinite(rates)) or np.any(rates <= 0):
-            raise ValueError(f"rates must be finite and > 0, got {rates}")
-        start_time = float(start_time)
-        if not np.isfinite(start_time):
-            raise ValueError(f"start_time must be finite, got {start_time}")
-        self._rates = rates
-        self._start = start_time
-        self._size = int(size)
+        self._rates = as_per_joint(rates[:n_orders], n_orders, "rates", positive=True)
+        self._start = as_number(start_time, "start_time")
+        self._size = size
         self._inputs = [self.DeclareVectorInputPort(name, self._size) for name in _NAMES[:n_orders]]
         self._outputs = [
             self.DeclareVectorOutputPort(
@@ -111,9 +102,7 @@ class RampUpScaler(LeafSystem):
         ]
 
     def _scaled(self, context: Context, k: int) -> np.ndarray:
-        value = self._inputs[k].Eval(context)
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"RampUpScaler: input {_NAMES[k]!r} contains NaN or inf")
+        value = require_finite(self._inputs[k].Eval(context), f"RampUpScaler: input {_NAMES[k]!r}")
         return ramp_up_factor(context.get_time(), self._rates[k], self._start) * value
 
     @property

@@ -18,6 +18,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
 
+from seds_drake.validation import require_finite
+
 
 class TcpPose(LeafSystem):
     """Pose and translational velocity of a frame of ``plant`` from its state.
@@ -64,9 +66,7 @@ class TcpPose(LeafSystem):
         )
 
     def _calc_cache(self, context: Context, value) -> None:
-        x = self._state.Eval(context)
-        if not np.all(np.isfinite(x)):
-            raise ValueError("TcpPose: link_state contains NaN or infinite values")
+        x = require_finite(self._state.Eval(context), "TcpPose: link_state")
         plant, pc = self._plant, self._plant_context
         plant.SetPositionsAndVelocities(pc, x)
         X: RigidTransform = self._frame.CalcPoseInWorld(pc)

@@ -38,6 +38,10 @@ def test_per_joint_numbers_and_ints():
     np.testing.assert_array_equal(V.as_per_joint([2.0], 3, "B"), [2.0, 2.0, 2.0])
     with pytest.raises(ValueError, match=r"B must be a scalar or have shape \(3,\), got \(2,\)"):
         V.as_per_joint([1.0, 2.0], 3, "B")
+    limits = V.as_per_joint([np.inf, -1.0], 2, "upper", allow_inf=True)
+    assert limits[0] == np.inf
+    with pytest.raises(ValueError, match=r"upper contains NaN \(1 of 2\)"):
+        V.as_per_joint([np.nan, 1.0], 2, "upper", allow_inf=True)
     with pytest.raises(ValueError, match="B must be > 0"):
         V.as_per_joint([1.0, 0.0, 1.0], 3, "B", positive=True)
     with pytest.raises(ValueError, match="D must be >= 0"):
