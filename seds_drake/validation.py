@@ -49,7 +49,7 @@ PRIOR_SUM_TOLERANCE = 1e-6
 SYMMETRY_RTOL = 1e-8
 
 _F64 = np.dtype(np.float64)
-# Up to this many entries, finiteness is checked in Python: cheaper than a ufunc call.
+# Up to this many entries, finiteness is checked in Python, without a ufunc call.
 _SMALL_ARRAY = 16
 
 
