@@ -33,7 +33,10 @@ Numerics: the weights are computed in the log domain (log-sum-exp), so a
 point far from every Gaussian gets finite, correct outputs instead of 0/0;
 the time derivatives of the log-weights are shifted by those of the dominant
 Gaussian before centring, which removes the cancellation that would
-otherwise grow with the distance.  All per-component work is a matrix
+otherwise grow with the distance.  Only where float64 itself overflows (the
+log-weights of a point some 1e154 away, or derivative terms at a huge scale)
+is a result not finite; then a ``ValueError`` names the point instead of
+returning NaN.  All per-component work is a matrix
 product against matrices precomputed once per model (inverses, Cholesky
 log-determinants, stacked ``A_k``/``b_k``), so there is no Python loop over
 samples or components.

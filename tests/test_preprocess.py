@@ -275,8 +275,10 @@ def test_a_demo_that_never_comes_to_rest_is_reported():
     demo = _bell_demo()
     cut = demo.t < 2.5  # the reach takes 3 s after 0.5 s of rest: still moving at 0.25 m/s
     moving = _demo(demo.t[cut], demo.x[cut], name="cut short")
-    with pytest.warns(NotAtRestWarning, match=r"'cut short'.*still moves at 0\.\d+.*end_speed"):
-        preprocess([demo, moving])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DroppedSamplesWarning)
+        with pytest.warns(NotAtRestWarning, match=r"'cut short'.*still moves at 0\.\d+.*end_speed"):
+            preprocess([demo, moving])
     with warnings.catch_warnings():
         warnings.simplefilter("error", NotAtRestWarning)  # a demo that ends at rest: no warning
         warnings.simplefilter("ignore", DroppedSamplesWarning)

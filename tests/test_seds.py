@@ -494,6 +494,7 @@ def test_scale_zero_or_negative_is_rejected(bad):
             call()
 
 
+@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
 def test_huge_inputs_raise_instead_of_returning_nan():
     model = _model(10, 3)
     direction = np.array([0.6, -0.48, 0.64])
