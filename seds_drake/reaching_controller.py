@@ -51,6 +51,7 @@ from seds_drake.validation import (
     as_scale,
     as_unit_quaternions,
     as_vector,
+    require_fitted,
     require_stable_model,
 )
 
@@ -176,13 +177,6 @@ def _vector(value, n: int, name: str) -> np.ndarray:
     return array
 
 
-def _require_stable(model, name: str) -> None:
-    if hasattr(model, "require_stable"):
-        require_stable_model(model, name)
-    elif hasattr(model, "is_stable") and not model.is_stable():
-        raise ValueError(f"{name} is not stable (margin {model.stability_margin():.3g})")
-
-
 class ReachingController:
     """SEDS (+ QuatDS) -> ramp-up -> mapping with null space -> ESP+, one call per tick.
 
@@ -211,14 +205,14 @@ class ReachingController:
     ) -> None:
         if not isinstance(settings, ControllerSettings):
             raise ValueError("settings must be a ControllerSettings")
-        _require_stable(seds, "the SEDS model")
+        require_stable_model(seds, "the SEDS model")
         if getattr(seds, "n_features_in_", None) != 3:
             raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
         task = as_choice(settings.task, ("position", "pose"), "task")
         if task == "pose":
             if quatds is None:
                 raise ValueError("the pose task needs a QuatDS model")
-            _require_stable(quatds, "the QuatDS model")
+            require_stable_model(quatds, "the QuatDS model")
         as_choice(settings.mapper_form, FORMS, "mapper_form")
         self.settings = settings
         self.scale = as_scale(settings.scale)
@@ -277,7 +271,7 @@ class ReachingController:
         scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
         # QuatDS
         if self.pose:
-            quatds._check_fitted()
+            require_fitted(quatds, "A_", "fit or load the QuatDS model first")
             self._quatds = (
                 quatds.attractor_,
                 quatds.means_,

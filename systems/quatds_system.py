@@ -11,7 +11,8 @@
 Inputs are unit quaternions ``(w, x, y, z)`` (scalar first, like Drake's
 ``Quaternion``) of the TCP and of the goal, both relative to the world frame.
 They are normalised on every evaluation (so a slightly drifting quaternion
-from an integrator is fine); a zero or NaN input raises ``ValueError``.
+from an integrator is fine); a zero or NaN input raises ``ValueError``.  The
+model must pass its stability check (:meth:`QuatDS.require_stable`).
 ``q`` and ``-q`` give the same output.
 
 The output is the angular velocity of Algorithm 1 (thesis 4.5.2), expressed
@@ -37,33 +38,37 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.quatds import QuatDS
-from seds_drake.quaternion import UNIT_TOLERANCE
+from seds_drake.validation import (
+    UNIT_QUATERNION_TOLERANCE,
+    as_choice,
+    as_unit_quaternions,
+    require_stable_model,
+)
 
 __all__ = ["QuatDsSystem", "AddQuatDsSystem"]
 
 _FRAMES = ("world", "body")
 
 
-def _normalised(v: np.ndarray, name: str) -> np.ndarray:
-    """One (4,) input, normalised if its norm is off; raises on a zero or non-finite quaternion.
+def _quaternion(value: np.ndarray, name: str) -> np.ndarray:
+    """One (4,) input of any non-zero norm (an integrated quaternion drifts off the sphere).
 
-    The model's compiled path normalises its inputs itself, so a quaternion
-    within ``UNIT_TOLERANCE`` of unit norm is passed on unchanged (the fast
-    controller then computes bit for bit what this system does).
+    It is normalised only when its norm is off by more than the unit tolerance:
+    the model's compiled path normalises its inputs itself, so a unit quaternion
+    passes unchanged (and the fast controller computes bit for bit what this
+    system does).
     """
-    n = float(np.sqrt(v @ v))
-    if not np.isfinite(n):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    if n < 1e-9:
-        raise ValueError(f"{name} is a zero quaternion")
-    return v if abs(n - 1.0) <= 0.5 * UNIT_TOLERANCE else v / n
+    q = as_unit_quaternions(value, name, normalize=False, tol=np.inf)
+    norm = float(np.sqrt(q @ q))
+    return q if abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE else q / norm
 
 
 class QuatDsSystem(LeafSystem):
     """Angular-velocity reference of a learned QuatDS, as a Drake system.
 
     Args:
-        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS`.
+        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS` that
+            passes its stability check.
         frame: ``"world"`` (default) or ``"body"``: the frame of the output.
 
     Ports: inputs ``orientation`` (4) and ``target_orientation`` (4, optional);
@@ -72,10 +77,12 @@ class QuatDsSystem(LeafSystem):
 
     def __init__(self, model: QuatDS, frame: str = "world") -> None:
         super().__init__()
-        if not isinstance(model, QuatDS) or not hasattr(model, "A_"):
-            raise ValueError("QuatDsSystem needs a fitted or loaded QuatDS model")
-        if frame not in _FRAMES:
-            raise ValueError(f"frame must be one of {_FRAMES}, got {frame!r}")
+        if not isinstance(model, QuatDS):
+            raise ValueError(
+                f"QuatDsSystem needs a fitted or loaded QuatDS model, got {type(model).__name__}"
+            )
+        require_stable_model(model)
+        as_choice(frame, _FRAMES, "frame")
         self._model = model
         self._frame = frame
         self._orientation = self.DeclareVectorInputPort("orientation", 4)
@@ -105,10 +112,10 @@ class QuatDsSystem(LeafSystem):
         return self._omega
 
     def _calc_angular_velocity(self, context: Context, output: BasicVector) -> None:
-        q = _normalised(self._orientation.Eval(context), "orientation")
+        q = _quaternion(self._orientation.Eval(context), "orientation")
         target = None
         if self._target.HasValue(context):
-            target = _normalised(self._target.Eval(context), "target_orientation")
+            target = _quaternion(self._target.Eval(context), "target_orientation")
         output.SetFromVector(self._model.angular_velocity(q, target=target, frame=self._frame))
 
 

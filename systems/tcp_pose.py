@@ -24,6 +24,7 @@ from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
 
 from seds_drake.kinematics import TcpKinematics
+from seds_drake.validation import require_finite
 
 
 class TcpPose(LeafSystem):
@@ -75,9 +76,7 @@ class TcpPose(LeafSystem):
         )
 
     def _calc_cache(self, context: Context, value) -> None:
-        x = self._state.Eval(context)
-        if not np.all(np.isfinite(x)):
-            raise ValueError("TcpPose: link_state contains NaN or infinite values")
+        x = require_finite(self._state.Eval(context), "TcpPose: link_state")
         cache = value.get_mutable_value()
         if self._kinematics is not None:
             # One compiled call on the plant's chain parameters (Drake's results to round-off).
