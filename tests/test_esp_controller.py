@@ -17,7 +17,7 @@ from seds_drake.systems.esp_controller import REFERENCE_PORTS, AddEspController,
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 
 from seds_drake import constants
-from seds_drake.esp import ElasticArmModel
+from seds_drake.esp import ElasticArmModel, EspLaw
 from seds_drake.springs import default_joint_springs
 
 Q_NOMINAL = np.deg2rad([10.0, 30.0, -10.0, 60.0, 10.0, 10.0, -5.0])
@@ -93,7 +93,8 @@ def test_holds_a_pose_against_gravity_from_rest():
     sag = np.abs(error).max()
     print(f"hold from rest: peak sag {sag:.4f} rad, final error {np.abs(error[-1]).max():.2e} rad")
     assert 1e-3 < sag < 0.2
-    assert np.abs(error[-1]).max() < 1e-4
+    # It settles to round-off (about 4e-12 rad); 1e-9 leaves a margin a real error breaks.
+    assert np.abs(error[-1]).max() < 1e-9
 
 
 def test_velocity_mode_rests_at_a_pose():
@@ -172,9 +173,10 @@ def test_tracking_with_and_without_feed_forward_derivatives():
         f"all derivatives {full:.2e} rad, without snap {no_snap:.2e} rad, "
         f"position only {none:.2e} rad (max {full_max:.2e} / {none_max:.2e})"
     )
-    assert full < 1e-3
-    assert full < 0.1 * none
-    assert no_snap < 0.5 * none
+    # About 1.8e-6, 1.2e-5 and 3.6e-2 rad: each order of feed-forward must pay its way.
+    assert full < 1e-5
+    assert full < 0.3 * no_snap  # the snap reference lowers the error six-fold
+    assert no_snap < 1e-3 * none
 
 
 def test_continuous_and_sampled_controllers_agree_and_derivative_estimator():
@@ -277,3 +279,56 @@ def test_bad_input():
     source = builder.AddSystem(ConstantVectorSource(np.zeros(5)))
     with pytest.raises(Exception):  # noqa: B017
         builder.Connect(source.get_output_port(), esp.get_joint_velocity_reference_input_port())
+
+
+def test_controller_stops_instead_of_emitting_a_non_finite_torque():
+    """A spring deflection of 50 rad overflows sinh: the controller names the port and state."""
+    arm, _ = make_arm_plant(7)
+    controller = EspController(
+        arm.plant,
+        default_joint_springs(7),
+        constants.MOTOR_INERTIA_KGM2,
+        constants.ESP_LINK_DAMPING_NMS_PER_RAD,
+        constants.ESP_KP_NM_PER_RAD,
+        constants.ESP_KD_NMS_PER_RAD,
+        mode="velocity",
+    )
+    context = controller.CreateDefaultContext()
+    x = np.r_[Q_NOMINAL, np.zeros(7)]
+    controller.get_link_state_input_port().FixValue(context, x)
+    controller.get_motor_state_input_port().FixValue(context, np.r_[Q_NOMINAL + 50.0, np.zeros(7)])
+    with np.errstate(all="ignore"):
+        with pytest.raises(RuntimeError, match=r"(?s)motor_torque.*not be finite.*motor_state"):
+            controller.get_motor_torque_output_port().Eval(context)
+
+
+def test_velocity_mode_keeps_kp_on_the_torque_error():
+    """Velocity mode (thesis 5.2): q_d := q, so q~ = 0 and K_P acts on no position error; it
+    still acts on eta, the torque-error coordinate (psi(eta) = psi(theta - q) - n), exactly as
+    -A^-1 K_P eta in u (2.9)."""
+    arm, _ = make_arm_plant(7)
+    springs = default_joint_springs(7)
+    model = ElasticArmModel(arm.plant, springs)
+    rng = np.random.default_rng(3)
+    q = Q_NOMINAL + rng.uniform(-0.1, 0.1, 7)
+    v = rng.uniform(-0.5, 0.5, 7)
+    theta = q + rng.uniform(-0.05, 0.05, 7)
+    theta_dot = v + rng.uniform(-0.2, 0.2, 7)
+    refs = rng.uniform(-0.5, 0.5, (4, 7))
+    terms = {}
+    for kp in (np.zeros(7), constants.ESP_KP_NM_PER_RAD):
+        law = EspLaw(
+            model,
+            constants.MOTOR_INERTIA_KGM2,
+            constants.ESP_LINK_DAMPING_NMS_PER_RAD,
+            kp,
+            constants.ESP_KD_NMS_PER_RAD,
+            mode="velocity",
+        )
+        terms[kp.any()] = law.evaluate(q, v, theta, theta_dot, None, refs)
+    with_kp, without = terms[True], terms[False]
+    np.testing.assert_array_equal(with_kp.q_tilde, 0.0)  # no position error
+    assert np.abs(with_kp.eta).max() > 1e-3  # but a torque error
+    np.testing.assert_allclose(with_kp.eta, without.eta, rtol=1e-12)
+    expected = -constants.ESP_KP_NM_PER_RAD * with_kp.eta / with_kp.A
+    np.testing.assert_allclose(with_kp.u - without.u, expected, rtol=1e-9, atol=1e-12)

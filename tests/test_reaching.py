@@ -46,7 +46,8 @@ def test_fast_reach_converges_without_nan(fast_runs):
     for name, result in fast_runs.items():
         m = result.metrics
         assert m["finite"], name
-        assert m["final_error_m"] < CONVERGENCE_TOLERANCE_M, (name, m["final_error_m"])
+        # The runs end about 0.2 mm from the target; 1 mm leaves a margin a regression breaks.
+        assert m["final_error_m"] < 1e-3, (name, m["final_error_m"])
         assert np.isfinite(m["convergence_time_s"]), name
         assert m["peak_tcp_speed_m_s"] > 0.5, (name, m["peak_tcp_speed_m_s"])
 
@@ -60,14 +61,16 @@ def test_full_references_overshoot_less_than_velocity_only(fast_runs):
 def test_full_references_track_joint_velocity_better(fast_runs):
     vel = fast_runs["fast_velocity_only"].metrics
     full = fast_runs["fast_all"].metrics
-    assert full["joint_acceleration_rms_error"] < vel["joint_acceleration_rms_error"]
+    # About half the error of the velocity-only run in both (thesis Fig. 5.9).
+    assert full["joint_velocity_rms_error"] < 0.7 * vel["joint_velocity_rms_error"]
+    assert full["joint_acceleration_rms_error"] < 0.75 * vel["joint_acceleration_rms_error"]
 
 
 def test_target_moved_mid_run_is_reached(seds_model):
     result = run_scenario("perturb_z", seds_model)
     final_target = result.run.final_target
     assert not np.allclose(final_target, result.target_world)
-    assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
+    assert result.metrics["final_error_m"] < 2e-3  # about 0.5 mm
 
 
 def test_push_is_rejected(seds_model):
@@ -77,7 +80,8 @@ def test_push_is_rejected(seds_model):
     err = np.linalg.norm(run["tcp_position"] - result.target_world, axis=1)
     after = run.t > push_time
     assert err[after].max() > 2 * err[run.t <= push_time][-1], "the push did not move the hand"
-    assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
+    assert err[after].max() > 5e-3  # a push of about 1.6 cm
+    assert result.metrics["final_error_m"] < 2e-3  # back to about 0.5 mm
 
 
 def test_steady_state_error_shrinks_with_scale_under_friction(seds_model):
@@ -96,8 +100,9 @@ def test_pose_reaching_on_the_7dof_arm_with_quatds(seds_model):
     result = run_scenario("pose_7dof", seds_model, quat_model)
     m = result.metrics
     assert m["finite"]
-    assert m["final_error_m"] < CONVERGENCE_TOLERANCE_M
-    assert m["orientation_final_error_deg"] < 0.3 * m["orientation_start_error_deg"], m
+    assert m["final_error_m"] < 2e-3  # about 0.4 mm
+    # From about 30 to 4.4 deg in 4 s (QuatDS moves at the demonstrations' pace).
+    assert m["orientation_final_error_deg"] < 0.2 * m["orientation_start_error_deg"], m
 
 
 def test_divergence_guard_stops_a_runaway_run(seds_model):
@@ -153,7 +158,6 @@ HARD_STARTS = (
     "q0", HARD_STARTS, ids=["shoulder-a", "shoulder-b", "elbow-stop", "joint1-stop"]
 )
 def test_hard_random_starts_converge(demo_model, q0):
-    from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
     from seds_drake.diagrams.workspace import robot_frame_origin
 
     reaching = build_reaching_diagram(ReachingConfig(scale=2.0, reference_orders=3), demo_model)
@@ -192,3 +196,28 @@ def test_bad_configuration_and_inputs(seds_model):
         simulate_reaching(reaching, np.zeros(3), np.zeros(3), 0.1)
     with pytest.raises(ValueError, match="target_position"):
         simulate_reaching(reaching, np.zeros(5), [np.nan, 0, 0], 0.1)
+
+
+def test_simulate_reaching_rejects_what_would_hang_or_run_away(seds_model):
+    from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+    reaching = build_reaching_diagram(ReachingConfig(), seds_model)
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    q0 = solve_configuration(reaching.arm, target + np.array([-0.2, -0.3, 0.05]))
+    with pytest.raises(ValueError, match="duration must be a finite number"):
+        simulate_reaching(reaching, q0, target, float("inf"))
+    with pytest.raises(ValueError, match="event's value must be finite"):
+        Event(0.1, "target", (np.nan, 0.0, 0.0))
+    with pytest.raises(ValueError, match="event time"):
+        Event(float("inf"), "wrench", (0.0,) * 6)
+    beyond = q0.copy()
+    beyond[3] = reaching.arm.plant.GetPositionUpperLimits()[3] + 0.3
+    with pytest.raises(
+        ValueError, match="q0 is beyond the joint limits: " + reaching.arm.joint_names[3]
+    ):
+        simulate_reaching(reaching, beyond, target, 0.1)
+    far = target + np.array([2.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="unreachable"):
+        simulate_reaching(reaching, q0, far, 0.1)
+    with pytest.raises(ValueError, match="unreachable"):
+        simulate_reaching(reaching, q0, target, 0.1, events=[Event(0.05, "target", tuple(far))])

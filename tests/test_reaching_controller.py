@@ -221,7 +221,7 @@ def test_controller_names_a_non_finite_input(controller, name):
     values = {"q": q, "v": v, "theta": theta, "theta_dot": theta_dot, "target": target}
     values[name] = values[name].copy()
     values[name][0] = np.nan
-    with pytest.raises(ValueError, match=f"^{name} contains 1 NaN"):
+    with pytest.raises(ValueError, match=f"^{name} contains NaN or infinite values"):
         controller.step(0.3, *values.values())
 
 
