@@ -34,6 +34,7 @@ from seds_drake.diagrams.reaching import (
     build_reaching_diagram,
     simulate_reaching,
 )
+from seds_drake.diagrams.replay import decorate_replay
 from seds_drake.diagrams.workspace import (
     robot_frame_origin,
     solve_configuration,
@@ -415,6 +416,8 @@ def run_scenario(
     if visualizer is not None:
         visualizer.StopRecording()
         visualizer.PublishRecording()
+    if meshcat is not None:
+        decorate_replay(meshcat, visualizer, run, seds, scenario.config.scale)
     metrics = summarize(
         run,
         target,

@@ -1,0 +1,98 @@
+"""What a reaching replay shows besides the arm: the camera on the arm, the target, the paths.
+
+After a run recorded by a ``MeshcatVisualizer`` (``run_scenario(...,
+meshcat=...)``), :func:`decorate_replay` adds to the same Meshcat scene:
+
+- a camera framed on the arm's workspace (front right of the shoulder, looking
+  at the midpoint of the TCP path) instead of the whole floor;
+- the target as a green sphere, animated in the recording where events move it;
+- the TCP path the arm took (blue) and the reference path: the motion
+  generator's own flow integrated from the start to each target (orange), so
+  the replay shows how closely the elastic arm followed the learned motion.
+
+``meshcat.StaticHtml()`` then writes all of it into the self-contained page.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import Meshcat, Rgba, Sphere
+from pydrake.math import RigidTransform
+
+__all__ = ["decorate_replay", "reference_path"]
+
+TARGET_PATH = "/reaching/target"
+TCP_PATH = "/reaching/tcp_path"
+REFERENCE_PATH = "/reaching/reference_path"
+
+
+def reference_path(
+    seds, start, target, scale: float, dt: float = 1e-3, steps: int = 20000, tol: float = 1e-4
+) -> np.ndarray:
+    """The motion generator's flow from ``start`` towards ``target`` (world, m), shape (3, N).
+
+    Euler steps of ``dt`` on ``scale * f(x - target + x*)`` until within ``tol``
+    of the target (or ``steps`` steps).
+    """
+    x = np.asarray(start, dtype=float).copy()
+    target = np.asarray(target, dtype=float)
+    offset = np.asarray(seds.attractor_, dtype=float) - target
+    points = [x.copy()]
+    for _ in range(steps):
+        x = x + dt * seds.predict(x + offset, scale=scale)
+        points.append(x.copy())
+        if np.linalg.norm(x - target) < tol:
+            break
+    return np.array(points).T
+
+
+def _segments(run, seds, scale: float) -> np.ndarray:
+    """Reference paths from the start and from where the hand was when the target moved."""
+    pieces = []
+    history = run.target_history
+    x = run["tcp_position"]
+    for k, (t_move, target) in enumerate(history):
+        i = int(np.searchsorted(run.t, t_move))
+        start = x[min(i, len(x) - 1)]
+        path = reference_path(seds, start, target, scale)
+        if k + 1 < len(history):  # until the next move, at the generator's pace
+            t_next = history[k + 1][0] - t_move
+            path = path[:, : max(2, int(t_next / 1e-3) + 1)]
+        pieces.append(path)
+    return pieces
+
+
+def decorate_replay(meshcat: Meshcat, visualizer, run, seds, scale: float) -> None:
+    """Frame the camera, show the target (and its moves) and draw the TCP and reference paths.
+
+    Parameters
+    ----------
+    meshcat : Meshcat
+    visualizer : MeshcatVisualizer or None
+        The run's visualizer; its recording gets the target's moves.
+    run : ReachingRun
+    seds : SEDS
+        The position motion generator of the run.
+    scale : float
+        The run's scale factor.
+    """
+    x = run["tcp_position"]
+    meshcat.SetLine(TCP_PATH, np.ascontiguousarray(x.T), 3.0, Rgba(0.1, 0.35, 0.9, 1.0))
+    for k, piece in enumerate(_segments(run, seds, scale)):
+        meshcat.SetLine(
+            f"{REFERENCE_PATH}/{k}", np.asfortranarray(piece), 2.0, Rgba(0.95, 0.55, 0.1, 1.0)
+        )
+    meshcat.SetObject(TARGET_PATH, Sphere(0.015), Rgba(0.1, 0.8, 0.2, 0.8))
+    history = run.target_history
+    meshcat.SetTransform(TARGET_PATH, RigidTransform(np.asarray(history[0][1], dtype=float)))
+    if visualizer is not None and len(history) > 1:
+        animation = visualizer.get_mutable_recording()
+        for t_move, target in history:
+            frame = animation.frame(float(t_move))
+            animation.SetTransform(frame, TARGET_PATH, RigidTransform(np.asarray(target, float)))
+        meshcat.SetAnimation(animation)
+    # Look at the middle of the motion from front right, a little above.
+    centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
+    extent = max(0.3, float(np.linalg.norm(x.max(axis=0) - x.min(axis=0))))
+    camera = centre + extent * np.array([1.6, -1.4, 0.8])
+    meshcat.SetCameraPose(camera, centre)
