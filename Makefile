@@ -1,13 +1,15 @@
 # Two entry points for a fresh machine (see README):
 #   make demo   -- create .venv, install, run the main job (no external data needed)
 #   make test   -- create .venv, install with test extras, run the test suite
+# and one that measures everything again on this machine (a long run, not part of the tests):
+#   make results -- rerun the commands behind docs/results.md into docs/results/, then the page
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test venv clean
+.PHONY: demo test results venv clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +23,51 @@ demo: venv
 
 test: venv
 	$(BIN)/python -m pytest -q
+
+# Each step writes one JSON result (with its command line, date and machine) into
+# $(RESULTS); per-run logs and pictures go to report/.  random-starts exits 1 when a run
+# does not converge: that is a result for the page, so make carries on.
+RESULTS ?= docs/results
+SEDS := $(BIN)/seds-drake
+MODEL := report/seds_model.npz
+
+results: venv
+	mkdir -p $(RESULTS) report
+	rm -f $(RESULTS)/*.json $(RESULTS)/*.jsonl
+	$(SEDS) demo --out report
+	cp report/metrics.json $(RESULTS)/demo.json
+	rm -rf report/results_scenarios
+	$(SEDS) scenario $$($(SEDS) scenario --list | awk '{print $$1}') --model $(MODEL) \
+		--out report/results_scenarios
+	cp report/results_scenarios/metrics_*.json $(RESULTS)/scenario.json
+	$(SEDS) steady-state --model $(MODEL) --out $(RESULTS)/steady_state.json \
+		--runs report/steady_state_runs.jsonl
+	-$(SEDS) random-starts --model $(MODEL) -n 200 --out $(RESULTS)/random_starts.json \
+		--runs report/random_starts_runs.jsonl
+	$(SEDS) sweep --data synthetic --components 5 10 15 25 35 --bounds none 1e-3 1e-2 \
+		--restarts 1 --quiet --out $(RESULTS)/sweep.jsonl
+	$(SEDS) jerk-spikes --data synthetic --png report/jerk_spikes.png \
+		--json $(RESULTS)/jerk_spikes.json
+	$(SEDS) study jerk-map --model $(MODEL) --out report/jerk_map
+	cp report/jerk_map/jerk_map.json $(RESULTS)/jerk_map.json
+	$(SEDS) bench training --components 5 10 15 --solvers ipopt nlopt snopt \
+		--json $(RESULTS)/bench_training_k5-15.json
+	$(SEDS) bench training --components 25 35 --solvers ipopt nlopt snopt \
+		--iterations nlopt=150 snopt=300 --json $(RESULTS)/bench_training_k25-35.json
+	$(SEDS) bench seds --json $(RESULTS)/bench_seds.json
+	$(SEDS) bench quatds --components 2 4 6 --json $(RESULTS)/bench_quatds.json
+	$(SEDS) bench dynamics --json $(RESULTS)/bench_dynamics.json
+	$(SEDS) bench esp --json $(RESULTS)/bench_esp_7dof.json
+	$(SEDS) bench esp --n-dof 5 --json $(RESULTS)/bench_esp_5dof.json
+	$(SEDS) bench mapping --repeats 7 --autodiff --json $(RESULTS)/bench_mapping_5dof_4.json
+	$(SEDS) bench mapping --repeats 7 --max-order 3 --json $(RESULTS)/bench_mapping_5dof_3.json
+	$(SEDS) bench mapping --repeats 7 --n-dof 7 --json $(RESULTS)/bench_mapping_7dof_4.json
+	$(SEDS) bench mapping --repeats 7 --n-dof 7 --max-order 3 \
+		--json $(RESULTS)/bench_mapping_7dof_3.json
+	$(SEDS) bench mapping --repeats 7 --n-dof 7 --task pose \
+		--json $(RESULTS)/bench_mapping_7dof_pose_4.json
+	$(SEDS) bench reaching --model $(MODEL) --json $(RESULTS)/bench_reaching.json
+	$(SEDS) results --dir $(RESULTS) --out docs/results.md
 
 clean:
 	rm -rf $(VENV) report build *.egg-info

@@ -4,6 +4,10 @@ Each sub-command lives in its own module under :mod:`seds_drake.commands`
 and provides ``register(subparsers)`` (adds its parser and sets
 ``func``).  Add a command by adding its module name to ``COMMANDS``.
 
+Every command finds its own command line in ``args.argv`` (the arguments
+after ``seds-drake``), which the JSON results store as their provenance
+(:func:`seds_drake.results.provenance`).
+
 A command that fails on bad input (``ValueError``) or on a file it cannot
 read or write (``OSError``: missing model, unwritable ``--out``, a results
 file in use by another run) prints one line and exits with status 2.
@@ -28,6 +32,7 @@ COMMANDS: tuple[str, ...] = (
     "sweep",
     "jerk_spikes",
     "study",
+    "results",
 )
 
 
@@ -56,7 +61,9 @@ def _message(err: Exception) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run one command; bad input and unwritable or missing files end with one line, status 2."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except (ValueError, OSError) as err:

@@ -151,6 +151,7 @@ def run_sweep(
     train_kwargs: dict | None = None,
     verbose: bool = False,
     data_dir: str | os.PathLike | None = None,
+    provenance: dict | None = None,
 ) -> list[dict]:
     """Train every (K, alpha) cell ``n_restarts`` times and append one JSON line per finished cell.
 
@@ -189,6 +190,9 @@ def run_sweep(
     data_dir : path, optional
         The folder the data set was read from, stored with every result and
         part of the resume key.
+    provenance : dict, optional
+        Stored with every new record and not part of the key: what ran and
+        where (:func:`seds_drake.results.provenance`).
 
     Returns
     -------
@@ -246,7 +250,7 @@ def run_sweep(
             if len(parts[key]) < int(n_restarts):
                 continue
             cell = by_key[key]
-            rec = _finish_cell(cell, parts.pop(key), dataset, spec, meta)
+            rec = {**_finish_cell(cell, parts.pop(key), dataset, spec, meta), **(provenance or {})}
             rec = log.append({"key": key_of(cell), **rec})
             if verbose:
                 print(

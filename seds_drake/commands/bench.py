@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import os
-import platform
 from pathlib import Path
 
 
@@ -28,22 +26,16 @@ def _run(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.results import provenance
 
     check_writable(args.json)
 
     # BLAS threads fight over this machine's two cores; pin them for stable timings.
     with threadpool_limits(limits=1):
         results = args.module.run(args)
-    results = {
-        "topic": args.topic,
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "python": platform.python_version(),
-            "blas_threads": 1,
-        },
-        **results,
-    }
+    made = provenance(args.argv)
+    made["machine"]["blas_threads"] = 1
+    results = {"topic": args.topic, **made, **results}
     if args.json is not None:
         text = json.dumps(results, indent=2)
 

@@ -33,6 +33,7 @@ class DemoContext:
     solver: str = "ipopt"
     replay: bool = True
     scenarios: tuple[str, ...] = ("fast_velocity_only", "fast_all", "fast_snap")
+    argv: list[str] | None = None  # the command line, stored in metrics.json
     model: Any = None
     results: dict[str, Any] = field(default_factory=dict)
     demos: list | None = None
@@ -168,6 +169,7 @@ def stage_report(ctx: DemoContext) -> None:
         plot_tcp_comparison,
         write_metrics,
     )
+    from seds_drake.results import provenance
 
     res = ctx.results
     title = "Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)"
@@ -178,6 +180,7 @@ def stage_report(ctx: DemoContext) -> None:
     ctx.files.append(save(ctx.out / "joint_errors_scale5.png",
                           lambda p: plot_joint_errors(res, p)))
     metrics = {
+        **provenance(ctx.argv),
         "summary": {k: v for k, v in ctx.summary.items() if k != "notes"},
         "scenarios": {name: r.metrics for name, r in res.items()},
     }
@@ -251,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
         solver=args.solver,
         replay=not args.no_replay,
         scenarios=tuple(args.scenarios),
+        argv=args.argv,
     )
     check_writable(ctx.out, folder=True)
     with ctx.outputs:

@@ -30,6 +30,7 @@ def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
     from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
+    from seds_drake.results import provenance
     from seds_drake.seds import SEDS
     from seds_drake.training import EigenvalueBounds, fit_seds
 
@@ -60,6 +61,6 @@ def _run(args: argparse.Namespace) -> int:
         png = outputs.save(args.png, lambda p: plot_jerk_slices(models, p, half_width))
         print(f"wrote {png}")
         if args.json:
-            text = json.dumps(out, indent=2)
+            text = json.dumps({**provenance(args.argv), **out}, indent=2)
             print(f"wrote {outputs.save(args.json, lambda p: p.write_text(text))}")
     return 0

@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
     from seds_drake.diagrams.studies import random_start_study
+    from seds_drake.results import provenance
     from seds_drake.seds import SEDS
 
     if args.n < 1:
@@ -62,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         for r in result[status]:
             print(f"run {r['index']} {status}: {r['reason']}")
     print(f"runs in {runs}")
+    summary = {**provenance(args.argv), **result}
     with Outputs() as outputs:
-        print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, result))}")
+        print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
     return 0 if result["converged"] == result["n_runs"] else 1

@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         plot_tcp_comparison,
         write_metrics,
     )
+    from seds_drake.results import provenance
     from seds_drake.seds import SEDS
 
     scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                                     scheduler=args.scheduler, out=runs, progress=True)
             print(f"runs in {runs}")
         stem = "_".join(results)
-        metrics = {n: r.metrics for n, r in results.items()}
+        metrics = {**provenance(args.argv), **{n: r.metrics for n, r in results.items()}}
         for path in (
             outputs.save(args.out / f"tcp_{stem}.png", lambda p: plot_tcp_comparison(results, p)),
             outputs.save(args.out / f"joint_errors_{stem}.png",

@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
         format_steady_state,
         steady_state_study,
     )
+    from seds_drake.results import provenance
     from seds_drake.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(format_steady_state(rows))
     print(f"runs in {runs}")
-    summary = {"friction": friction, "rows": rows}
+    summary = {**provenance(args.argv), "friction": friction, "rows": rows}
     with Outputs() as outputs:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
     return 0

@@ -66,6 +66,7 @@ def _jerk_map(args: argparse.Namespace) -> int:
 
     from seds_drake import jerk_study as J
     from seds_drake.data import load_training_data
+    from seds_drake.results import provenance
     from seds_drake.seds import SEDS
     from seds_drake.speed_limit import speed_limited_derivatives
     from seds_drake.validation import as_scale
@@ -90,6 +91,7 @@ def _jerk_map(args: argparse.Namespace) -> int:
         norms = [float(np.linalg.norm(d, axis=1).max()) for d in limited]
         on_data["limited"] = {"max": dict(zip(names, norms, strict=True))}
     results = {
+        **provenance(args.argv),
         "model": str(args.model),
         "data": args.data,
         "demonstrations_top_speed": top_speed,

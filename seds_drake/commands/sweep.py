@@ -39,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import check_writable
     from seds_drake.data import load_training_data
+    from seds_drake.results import provenance
     from seds_drake.sweep import format_table, run_sweep
 
     check_writable(args.out)
@@ -59,6 +60,7 @@ def _run(args: argparse.Namespace) -> int:
         train_kwargs=kwargs,
         verbose=not args.quiet,
         data_dir=args.data_dir,
+        provenance=provenance(args.argv),
     )
     print(format_table(records))
     return 0
