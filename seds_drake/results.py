@@ -711,8 +711,10 @@ def _bench_training(data: dict) -> Section:
         elif _is_table(value):
             rows = [{key: name, **row} for name, row in value.items()]
             blocks.append(f"`{key}`:\n\n" + records_table(rows))
+    ks = [r.get("n_components") for r in data.get("rows", []) if isinstance(r, dict)]
+    ks = [str(k) for k in dict.fromkeys(ks) if k is not None]
     return Section(
-        "SEDS training",
+        "SEDS training" + (f" (K = {', '.join(ks)})" if ks else ""),
         "Constrained SEDS training (4.17), (4.33)-(4.37) per number of Gaussians K and "
         "solver: time, objective and training velocity MSE against the start, the "
         "stability margin and how the solver ended.",
@@ -877,7 +879,7 @@ def _steady_state(data: dict) -> Section:
         "Steady-state error against the scale (thesis Table 5.1)",
         "Distance to the target at the end of each run, per motion-generator scale and set "
         "of references, with unmodelled link friction"
-        + (f" at {cell(friction)} times the per-joint defaults" if friction is not None else "")
+        + (f" at {cell(friction)}× the per-joint defaults" if friction is not None else "")
         + ".",
         _blocks(body, note),
     )
@@ -888,7 +890,8 @@ def _random_starts(data: dict) -> Section:
     runs = data.get("runs")
     if isinstance(runs, list) and runs and all(isinstance(r, dict) for r in runs):
         statuses = [r.get("status") for r in runs]
-        counts = {s: statuses.count(s) for s in dict.fromkeys(statuses)}
+        order = _in_order(dict.fromkeys(statuses), ("converged", "not converged"))
+        counts = {s: statuses.count(s) for s in order}
     else:
         counts = {"converged": data.get("converged")}
         for status in ("diverged", "unreachable"):

@@ -232,6 +232,7 @@ def test_bench_training_renders_any_row_dicts_in_first_seen_order(tmp_path):
         "per_k": {"5": {"em_s": 0.2, "ratio": 35.0}, "10": {"em_s": 0.3, "ratio": 58.1}},
     }
     text = _page(tmp_path, "bench_training.json", data)
+    assert "## SEDS training (K = 5, 10)" in text
     assert "Settings: n points 5451; bounds 0.001 / 0.1." in text
     assert _head(text, "n components") == ["n components", "solver", "time [s]", "objective",
                                            "status"]
@@ -307,7 +308,7 @@ def test_steady_state_is_scale_by_references(tmp_path):
     assert _head(text, "scale") == ["scale", "vel [cm]", "vel, acc, jerk [cm]"]
     assert _rows(text, "1") == [["1", "0.54", "0.5"]]
     assert _rows(text, "2") == [["2", "0.04", "0.06"]]
-    assert "1 times the per-joint defaults" in text
+    assert "1× the per-joint defaults" in text
 
 
 def test_random_starts_counts_and_quantiles(tmp_path):
