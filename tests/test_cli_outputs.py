@@ -4,6 +4,7 @@ write fails; study commands take --n-jobs, --scheduler and a resumable --runs fi
 from __future__ import annotations
 
 import json
+import shlex
 
 import numpy as np
 import pytest
@@ -142,7 +143,13 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
 
     monkeypatch.setattr(studies, "scenario_run", lambda *a: pytest.fail("run again"))
     assert main(args) == 0
-    assert json.loads(out.read_text()) == first
+    # The same results, read back; only the provenance (command line, date) is the new run's.
+    from seds_drake.results import PROVENANCE_KEYS
+
+    second = json.loads(out.read_text())
+    assert {k: v for k, v in second.items() if k not in PROVENANCE_KEYS} == {
+        k: v for k, v in first.items() if k not in PROVENANCE_KEYS}
+    assert second["command"] == shlex.join(["seds-drake", *args])
     assert main([*args, "--runs", str(out)]) == 2  # the summary would overwrite the runs
     assert "must be different" in capsys.readouterr().err
 
