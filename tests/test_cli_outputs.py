@@ -144,7 +144,7 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
     monkeypatch.setattr(studies, "scenario_run", lambda *a: pytest.fail("run again"))
     assert main(args) == 0
     # The same results, read back; only the provenance (command line, date) is the new run's.
-    from seds_drake.results import PROVENANCE_KEYS
+    from seds_drake.provenance import PROVENANCE_KEYS
 
     second = json.loads(out.read_text())
     assert {k: v for k, v in second.items() if k not in PROVENANCE_KEYS} == {

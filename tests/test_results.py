@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from seds_drake import provenance as P
+from seds_drake import result_renderers as RR
+from seds_drake import result_tables as T
 from seds_drake import results as R
 from seds_drake.cli import main
 
@@ -60,9 +63,9 @@ def _head(text: str, first_cell: str) -> list[str]:
 
 def test_provenance_names_the_command_the_date_and_the_machine():
     before = datetime.now(timezone.utc).replace(microsecond=0)
-    made = R.provenance(["bench", "seds", "--json", "a file.json"])
+    made = P.provenance(["bench", "seds", "--json", "a file.json"])
     after = datetime.now(timezone.utc)
-    assert set(made) == set(R.PROVENANCE_KEYS)
+    assert set(made) == set(P.PROVENANCE_KEYS)
     assert shlex.split(made["command"]) == ["seds-drake", "bench", "seds", "--json", "a file.json"]
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", made["created"])
     created = datetime.fromisoformat(made["created"].replace("Z", "+00:00"))
@@ -83,22 +86,22 @@ def test_kind_comes_from_the_bench_topic_or_the_command():
 
 
 def test_numbers_have_four_significant_digits_and_short_exponents():
-    assert R.cell(0.0036123) == "0.003612"
-    assert R.cell(1234.56) == "1235"
-    assert R.cell(2.97e6) == "2.97e6"
-    assert R.cell(1.5e-7) == "1.5e-7"
-    assert R.cell(None) == "-" and R.cell(True) == "yes" and R.cell(7) == "7"
-    assert R.cell(float("inf")) == "inf" and R.cell(float("nan")) == "nan"
-    assert R.cell([1.0, 2.0, 3.0]) == "1 / 2 / 3"
-    assert R.cell(list(range(10))) == "10 values: min 0, median 4.5, max 9"
-    assert R.cell("a|b") == "a\\|b"
-    assert R.label("wall_s") == "wall [s]" and R.label("real_time_factor") == "real-time factor"
+    assert T.cell(0.0036123) == "0.003612"
+    assert T.cell(1234.56) == "1235"
+    assert T.cell(2.97e6) == "2.97e6"
+    assert T.cell(1.5e-7) == "1.5e-7"
+    assert T.cell(None) == "-" and T.cell(True) == "yes" and T.cell(7) == "7"
+    assert T.cell(float("inf")) == "inf" and T.cell(float("nan")) == "nan"
+    assert T.cell([1.0, 2.0, 3.0]) == "1 / 2 / 3"
+    assert T.cell(list(range(10))) == "10 values: min 0, median 4.5, max 9"
+    assert T.cell("a|b") == "a\\|b"
+    assert T.label("wall_s") == "wall [s]" and T.label("real_time_factor") == "real-time factor"
 
 
 def test_quantiles_match_numpy():
     values = list(np.random.default_rng(0).uniform(size=17))
     for q in (0.0, 0.5, 0.9, 1.0):
-        assert R._quantile(values, q) == pytest.approx(np.quantile(values, q))
+        assert T.quantile(values, q) == pytest.approx(np.quantile(values, q))
 
 
 # ------------------------------------------------------------------ benchmark renderers
@@ -328,9 +331,9 @@ def test_random_starts_counts_and_quantiles(tmp_path):
                                    "unreachable"]
     assert _rows(text, "5") == [["5", "3", "1", "1", "0"]]
     final = _rows(text, "final error [cm]")[0]
-    assert final == ["final error [cm]", "5", R.cell(100 * np.median(finals)),
-                     R.cell(100 * np.quantile(finals, 0.9)), "0.82"]
-    assert _rows(text, "convergence time [s]")[0][2] == R.cell(float(np.median(times)))
+    assert final == ["final error [cm]", "5", T.cell(100 * np.median(finals)),
+                     T.cell(100 * np.quantile(finals, 0.9)), "0.82"]
+    assert _rows(text, "convergence time [s]")[0][2] == T.cell(float(np.median(times)))
     assert _rows(text, "4") == [["4", "diverged", "link speed 25 rad/s"]]
 
 
@@ -348,7 +351,7 @@ def test_sweep_table_is_the_layout_of_format_table(tmp_path):
     records = [_sweep_record(k, a, m, **made) for k, a, m in
                ((10, None, 0.00384), (5, 1e-3, 0.00591), (5, None, 0.00625), (10, 1e-2, 0.0318))]
     text = _page(tmp_path, "sweep.jsonl", records)
-    head, rows = R.sweep_rows(records)
+    head, rows = RR.sweep_rows(records)
     expected = [re.split(r"\s{2,}", line.strip()) for line in format_table(records).splitlines()]
     assert [head, *rows] == expected
     assert "| " + " | ".join(head) + " |" in text

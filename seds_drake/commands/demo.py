@@ -169,7 +169,7 @@ def stage_report(ctx: DemoContext) -> None:
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
 
     res = ctx.results
     title = "Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)"

@@ -30,7 +30,7 @@ def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
     from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
     from seds_drake.training import EigenvalueBounds, fit_seds
 

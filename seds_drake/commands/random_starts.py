@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
     from seds_drake.diagrams.studies import random_start_study
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
 
     if args.n < 1:

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
 
     scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         format_steady_state,
         steady_state_study,
     )
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")

@@ -66,7 +66,7 @@ def _jerk_map(args: argparse.Namespace) -> int:
 
     from seds_drake import jerk_study as J
     from seds_drake.data import load_training_data
-    from seds_drake.results import provenance
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
     from seds_drake.speed_limit import speed_limited_derivatives
     from seds_drake.validation import as_scale
