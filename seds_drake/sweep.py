@@ -192,7 +192,7 @@ def run_sweep(
         part of the resume key.
     provenance : dict, optional
         Stored with every new record and not part of the key: what ran and
-        where (:func:`seds_drake.results.provenance`).
+        where (:func:`seds_drake.provenance.provenance`).
 
     Returns
     -------
