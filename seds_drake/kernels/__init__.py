@@ -73,7 +73,9 @@ def jit(function: Callable) -> Callable:
 
     Returns the compiled dispatcher, or ``function`` itself without numba.
     """
-    compiled = _numba.njit(cache=True, nogil=True)(function) if COMPILED else function
+    compiled = (
+        _numba.njit(cache=True, nogil=True, error_model="numpy")(function) if COMPILED else function
+    )
     name = f"{function.__module__.rpartition('.')[2]}.{function.__name__}"
     KERNELS[name] = Kernel(name, compiled, function)
     return compiled
