@@ -19,9 +19,12 @@ the MultibodyPlant sit, per joint (thesis (2.1b) and what a real arm adds):
 - ``u_max``: optional motor torque limits (the URDF's effort values).
 
 :class:`DriveModel` holds these parameters; its numpy methods are the
-reference, and :meth:`DriveModel.symbolic` writes the same formulas as
-``pydrake.symbolic`` expressions, which a ``SymbolicVectorSystem`` evaluates
-in C++ at every integrator stage (:mod:`seds_drake.systems.elastic_drive`).
+reference.  For the C++ drive (:mod:`seds_drake.systems.elastic_drive`) the
+model splits into what is linear, the motors (:meth:`DriveModel.motor_matrices`,
+a ``LinearSystem``) and the torque limits (a ``Saturation``), and what is not,
+the spring, stops and friction torques (:meth:`DriveModel.symbolic_torques`,
+``pydrake.symbolic`` expressions that a ``SymbolicVectorSystem`` evaluates once
+per integrator stage).
 """
 
 from __future__ import annotations
@@ -122,11 +125,10 @@ class LinkFrictionModel:
         return link_friction_torque(v, self.viscous, self.coulomb, self.smoothing)
 
 
-def _clip_symbolic(u, limit):
-    from pydrake.symbolic import max as sym_max
-    from pydrake.symbolic import min as sym_min
+def _expression(value):
+    from pydrake.symbolic import Expression
 
-    return sym_min(sym_max(u, -limit), limit)
+    return value if isinstance(value, Expression) else Expression(value)
 
 
 class DriveModel:
@@ -211,38 +213,34 @@ class DriveModel:
 
     # -- symbolic -------------------------------------------------------------------------------
 
-    def symbolic(self):
-        """The same formulas as ``pydrake.symbolic`` expressions.
+    def symbolic_torques(self):
+        """The drive's nonlinear torques as ``pydrake.symbolic`` expressions.
+
+        The motors themselves are linear, ``B theta'' = u_m - load``; what is
+        nonlinear is the spring, the stops and the friction, written here.
 
         Returns
         -------
-        state : array of Variable, shape (2n,)
-            ``[theta; theta']``.
-        inputs : array of Variable, shape (3n,)
-            ``[u; q; q']``.
-        dynamics : array of Expression, shape (2n,)
-            ``[theta'; theta'']``.
-        outputs : array of Expression, shape (4n,)
-            ``[tau_link; theta; theta'; u_m]``.
+        inputs : array of Variable, shape (4n,)
+            ``[phi; q; q'; theta']`` with ``phi = theta - q``.
+        outputs : array of Expression, shape (2n,)
+            ``[tau_link; load]``: the generalized force on the links
+            (spring + stops + link friction) and the motors' load torque
+            (spring + motor friction).
         """
-        from pydrake.symbolic import MakeVectorVariable, cosh, sinh, tanh  # noqa: F401
+        from pydrake.symbolic import MakeVectorVariable, sinh, tanh
         from pydrake.symbolic import max as sym_max
 
         n = self.n
-        theta = MakeVectorVariable(n, "theta")
-        theta_dot = MakeVectorVariable(n, "theta_dot")
-        u = MakeVectorVariable(n, "u")
+        phi = MakeVectorVariable(n, "phi")
         q = MakeVectorVariable(n, "q")
         v = MakeVectorVariable(n, "v")
+        theta_dot = MakeVectorVariable(n, "theta_dot")
         k0, a, linear = self.springs.packed()
-        applied, psi, link, accel = [], [], [], []
+        link, load = [], []
         for i in range(n):
-            ui = u[i] if self.torque_limits is None else _clip_symbolic(u[i], self.torque_limits[i])
-            applied.append(ui)
-            phi = theta[i] - q[i]
-            psi_i = k0[i] * phi if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi)
-            psi.append(psi_i)
-            tau = psi_i
+            psi = k0[i] * phi[i] if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi[i])
+            tau = psi
             if self.stops is not None:
                 s = self.stops
                 k, c = s.stiffness[i], s.damping[i]
@@ -255,16 +253,23 @@ class DriveModel:
             if self.link_friction is not None:
                 f = self.link_friction
                 tau = tau - f.viscous[i] * v[i] - f.coulomb[i] * tanh(v[i] / f.smoothing)
-            link.append(tau)
-            torque = ui - psi_i
+            link.append(_expression(tau))
+            motor = psi
             if self.motor_friction is not None:
                 m = self.motor_friction
-                torque = torque - (
+                motor = motor + (
                     m.viscous[i] * theta_dot[i] + m.coulomb[i] * tanh(theta_dot[i] / m.smoothing)
                 )
-            accel.append(torque / self.motor_inertia[i])
-        state = np.concatenate([theta, theta_dot])
-        inputs = np.concatenate([u, q, v])
-        dynamics = np.concatenate([theta_dot, np.array(accel)])
-        outputs = np.concatenate([np.array(link), theta, theta_dot, np.array(applied)])
-        return state, inputs, dynamics, outputs
+            load.append(_expression(motor))
+        inputs = np.concatenate([phi, q, v, theta_dot])
+        return inputs, np.array(link + load)
+
+    def motor_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` of the motors' dynamics ``x' = A x + B [u_m; load]``, x = [theta; theta']."""
+        n = self.n
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        B = np.zeros((2 * n, 2 * n))
+        B[n:, :n] = np.diag(1.0 / self.motor_inertia)
+        B[n:, n:] = -np.diag(1.0 / self.motor_inertia)
+        return A, B

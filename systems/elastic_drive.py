@@ -11,9 +11,12 @@
 The model is :class:`seds_drake.elastic_drive.DriveModel` (its docstring has
 the formulas): ``link_torque = psi(theta - q) + tau_stop + tau_friction`` goes
 into the plant's actuation input; the continuous state is the motors'
-``[theta; theta']``.  The formulas are ``pydrake.symbolic`` expressions in a
-``SymbolicVectorSystem``, so the integrator evaluates them in C++ with no
-Python call; a multiplexer and a demultiplexer (also C++) arrange the ports.
+``[theta; theta']``.  Every part is a C++ system, so the integrator calls no
+Python: the motors are a ``LinearSystem``, the torque limits a ``Saturation``,
+and the nonlinear torques (spring, stops, friction) one ``SymbolicVectorSystem``
+whose inputs (theta - q, q, q', theta') a ``MatrixGain`` picks from the motor
+and link states.  Splitting it so keeps the symbolic part small and evaluated
+once per integrator stage, which is what makes it cheap.
 It is a drop-in for :class:`~seds_drake.systems.elastic_joints.ElasticJoints`
 (plus :class:`~seds_drake.systems.joint_stops.JointStops` and
 :class:`~seds_drake.systems.link_friction.LinkFriction`), which stay as the
@@ -29,9 +32,17 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydrake.symbolic import Expression
+from pydrake.symbolic import Expression, Variable
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, Multiplexer, SymbolicVectorSystem
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    PassThrough,
+    Saturation,
+    SymbolicVectorSystem,
+)
 
 from seds_drake import constants
 from seds_drake.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
@@ -39,10 +50,6 @@ from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
 __all__ = ["AddElasticDrive", "ElasticDrive", "default_drive_model"]
-
-
-def _expression(value) -> Expression:
-    return value if isinstance(value, Expression) else Expression(value)
 
 
 class ElasticDrive(Diagram):
@@ -61,28 +68,57 @@ class ElasticDrive(Diagram):
         self.n = n = model.n
         self.springs = model.springs
         self.motor_inertia = model.motor_inertia
-        state, inputs, dynamics, outputs = model.symbolic()
         builder = DiagramBuilder()
-        self._symbolic = builder.AddNamedSystem(
-            "drive_dynamics",
+        # The motors: linear, x = [theta; theta'], input [u_m; load], output x.
+        A, B = model.motor_matrices()
+        self._motors = builder.AddNamedSystem(
+            "motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
+        )
+        # [theta; theta'; q; q'] -> [theta - q; q; q'; theta'], the torques' inputs.
+        gather = builder.AddNamedSystem("drive_state", Multiplexer([2 * n, 2 * n]))
+        select = np.zeros((4 * n, 4 * n))
+        eye = np.eye(n)
+        select[:n, :n], select[:n, 2 * n : 3 * n] = eye, -eye
+        select[n : 2 * n, 2 * n : 3 * n] = eye
+        select[2 * n : 3 * n, 3 * n :] = eye
+        select[3 * n :, n : 2 * n] = eye
+        arguments = builder.AddNamedSystem("torque_arguments", MatrixGain(select))
+        inputs, torques = model.symbolic_torques()
+        # The torques have no state; Drake needs one for a SymbolicVectorSystem in a
+        # continuous diagram, so it carries one constant.
+        rest = Variable("rest")
+        nonlinear = builder.AddNamedSystem(
+            "torques",
             SymbolicVectorSystem(
-                state=state,
-                input=inputs,
-                dynamics=[_expression(e) for e in dynamics],
-                output=[_expression(e) for e in outputs],
+                state=[rest], input=inputs, dynamics=[Expression(0.0)], output=list(torques)
             ),
         )
-        mux = builder.AddNamedSystem("drive_inputs", Multiplexer([n, 2 * n]))
-        demux = builder.AddNamedSystem("drive_outputs", Demultiplexer([n, 2 * n, n]))
-        builder.Connect(mux.get_output_port(), self._symbolic.get_input_port())
-        builder.Connect(self._symbolic.get_output_port(), demux.get_input_port())
-        builder.ExportInput(mux.get_input_port(0), "motor_torque")
-        builder.ExportInput(mux.get_input_port(1), "link_state")
-        builder.ExportOutput(demux.get_output_port(0), "link_torque")
-        builder.ExportOutput(demux.get_output_port(1), "motor_state")
-        builder.ExportOutput(demux.get_output_port(2), "applied_motor_torque")
+        split = builder.AddNamedSystem("link_torque_and_load", Demultiplexer([n, n]))
+        motor_inputs = builder.AddNamedSystem("motor_inputs", Multiplexer([n, n]))
+        builder.Connect(self._motors.get_output_port(), gather.get_input_port(0))
+        builder.Connect(gather.get_output_port(), arguments.get_input_port())
+        builder.Connect(arguments.get_output_port(), nonlinear.get_input_port())
+        builder.Connect(nonlinear.get_output_port(), split.get_input_port())
+        builder.Connect(split.get_output_port(1), motor_inputs.get_input_port(1))
+        builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())
+        if model.torque_limits is None:
+            applied = builder.AddNamedSystem("applied_torque", PassThrough(n))
+        else:
+            limits = model.torque_limits
+            applied = builder.AddNamedSystem("applied_torque", Saturation(-limits, limits))
+        builder.Connect(applied.get_output_port(), motor_inputs.get_input_port(0))
+        builder.ExportInput(applied.get_input_port(), "motor_torque")
+        builder.ExportInput(gather.get_input_port(1), "link_state")
+        builder.ExportOutput(split.get_output_port(0), "link_torque")
+        builder.ExportOutput(self._motors.get_output_port(), "motor_state")
+        builder.ExportOutput(applied.get_output_port(), "applied_motor_torque")
         builder.BuildInto(self)
         self.set_name("elastic_drive")
+
+    @property
+    def motors(self):
+        """The motors' LinearSystem (its continuous state is [theta; theta'])."""
+        return self._motors
 
     # -- ports ----------------------------------------------------------------------------
 
@@ -113,7 +149,7 @@ class ElasticDrive(Diagram):
             raise ValueError(f"motor state must be two arrays of shape ({self.n},)")
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))):
             raise ValueError("ElasticDrive: motor state is not finite")
-        inner = self.GetMutableSubsystemContext(self._symbolic, context)
+        inner = self.GetMutableSubsystemContext(self._motors, context)
         inner.SetContinuousState(np.r_[theta, theta_dot])
 
     def equilibrium_motor_position(self, plant, q: ArrayLike) -> np.ndarray:

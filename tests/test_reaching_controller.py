@@ -167,8 +167,9 @@ def test_symbolic_drive_matches_the_python_systems():
         applied = drive.get_applied_motor_torque_output_port().Eval(drive_context)
         np.testing.assert_array_equal(applied, np.clip(u, -limits, limits))
         # Motor accelerations: the drive's derivatives against ElasticJoints'.
-        derivatives = drive.AllocateTimeDerivatives()
-        drive.CalcTimeDerivatives(drive_context, derivatives)
+        motors_context = drive.GetSubsystemContext(drive.motors, drive_context)
+        derivatives = drive.motors.AllocateTimeDerivatives()
+        drive.motors.CalcTimeDerivatives(motors_context, derivatives)
         joints.set_motor_state(joints_context, theta, theta_dot)
         joints.get_motor_torque_input_port().FixValue(joints_context, u)
         joints.get_link_state_input_port().FixValue(joints_context, np.r_[q, v])

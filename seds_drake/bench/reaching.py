@@ -238,25 +238,36 @@ def run(args: argparse.Namespace) -> dict:
         " controller at 1 kHz, plant and motors RK3 (max step 1 ms)\n"
     )
     controllers = ("fast",) if args.no_modular else ("fast", "modular")
-    bare = {n: _best(lambda n=n: _bare_run(n, args.duration), args.repeats) for n in (5, 7)}
     head = f"{'case':<24}{'bare plant [s]':>15}"
     for c in controllers:
         head += f"{c + ' [s]':>13}{c + ' / bare':>14}{c + ' RTF':>11}"
     print(head)
     cases = {}
     for name, (n_dof, orders, orientation) in CASES.items():
-        row = {"n_dof": n_dof, "bare_plant_wall_s": bare[n_dof]}
-        line = f"{name:<24}{bare[n_dof]:>15.3f}"
+        prepared = {
+            controller: _prepared(_config(n_dof, orders, orientation, controller), model, quatds)
+            for controller in controllers
+        }
+        for p in prepared.values():
+            _timed_run(p, min(0.05, args.duration))  # compile and warm up
+        # Bare plant and closed loops alternate, so that each ratio compares runs made
+        # under the same load; the best of each is kept.
+        bare_runs, walls = [], {c: [] for c in controllers}
+        for _ in range(args.repeats):
+            bare_runs.append(_bare_run(n_dof, args.duration))
+            for controller, p in prepared.items():
+                walls[controller].append(_timed_run(p, args.duration))
+        bare = min(bare_runs)
+        row = {"n_dof": n_dof, "bare_plant_wall_s": bare}
+        line = f"{name:<24}{bare:>15.3f}"
         for controller in controllers:
-            prepared = _prepared(_config(n_dof, orders, orientation, controller), model, quatds)
-            _timed_run(prepared, min(0.05, args.duration))  # compile and warm up
-            wall = _best(lambda p=prepared: _timed_run(p, args.duration), args.repeats)
+            wall = min(walls[controller])
             row[controller] = {
                 "wall_s": wall,
-                "ratio_to_bare_plant": wall / bare[n_dof],
+                "ratio_to_bare_plant": wall / bare,
                 "real_time_factor": args.duration / wall,
             }
-            line += f"{wall:>13.3f}{wall / bare[n_dof]:>14.2f}{args.duration / wall:>11.2f}"
+            line += f"{wall:>13.3f}{wall / bare:>14.2f}{args.duration / wall:>11.2f}"
         cases[name] = row
         print(line)
     # What the loggers and the divergence check cost (5-DoF, all references, fast).
