@@ -62,7 +62,9 @@ def _segments(run, seds, scale: float) -> np.ndarray:
     return pieces
 
 
-def decorate_replay(meshcat: Meshcat, visualizer, run, seds, scale: float) -> None:
+def decorate_replay(
+    meshcat: Meshcat, visualizer, run, seds, scale: float, shoulder=None
+) -> None:
     """Frame the camera, show the target (and its moves) and draw the TCP and reference paths.
 
     Parameters
@@ -75,6 +77,8 @@ def decorate_replay(meshcat: Meshcat, visualizer, run, seds, scale: float) -> No
         The position motion generator of the run.
     scale : float
         The run's scale factor.
+    shoulder : array of shape (3,), optional
+        The arm's shoulder (world, m): the camera frames it with the motion.
     """
     x = run["tcp_position"]
     meshcat.SetLine(TCP_PATH, np.ascontiguousarray(x.T), 3.0, Rgba(0.1, 0.35, 0.9, 1.0))
@@ -91,8 +95,12 @@ def decorate_replay(meshcat: Meshcat, visualizer, run, seds, scale: float) -> No
             frame = animation.frame(float(t_move))
             animation.SetTransform(frame, TARGET_PATH, RigidTransform(np.asarray(target, float)))
         meshcat.SetAnimation(animation)
-    # Look at the middle of the motion from front right, a little above.
-    centre = 0.5 * (x.min(axis=0) + x.max(axis=0))
-    extent = max(0.3, float(np.linalg.norm(x.max(axis=0) - x.min(axis=0))))
-    camera = centre + extent * np.array([1.6, -1.4, 0.8])
+    # Look at the arm and its motion from front right, a little above; no floor grid or axes.
+    points = x if shoulder is None else np.vstack([x, np.asarray(shoulder, dtype=float)])
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    extent = max(0.4, float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))))
+    direction = np.array([1.0, -0.8, 0.45])
+    camera = centre + 0.8 * extent * direction / np.linalg.norm(direction)
     meshcat.SetCameraPose(camera, centre)
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)

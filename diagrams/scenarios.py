@@ -37,6 +37,7 @@ from seds_drake.diagrams.reaching import (
 from seds_drake.diagrams.replay import decorate_replay
 from seds_drake.diagrams.workspace import (
     robot_frame_origin,
+    shoulder_position,
     solve_configuration,
     tcp_orientation,
 )
@@ -417,7 +418,9 @@ def run_scenario(
         visualizer.StopRecording()
         visualizer.PublishRecording()
     if meshcat is not None:
-        decorate_replay(meshcat, visualizer, run, seds, scenario.config.scale)
+        decorate_replay(
+            meshcat, visualizer, run, seds, scenario.config.scale, shoulder_position(reaching.arm)
+        )
     metrics = summarize(
         run,
         target,
