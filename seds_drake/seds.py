@@ -100,18 +100,19 @@ class SEDS:
         ``EigenvalueBounds.from_alpha(alpha).as_tuple()``
         (:mod:`seds_drake.training.bounds`).  :meth:`fit` also accepts an
         ``EigenvalueBounds``, but only a pair is stored by :meth:`save`.
-    solver : str
-        Nonlinear programming solver used by the training: "ipopt" (default),
-        "nlopt" or "snopt".  No solver gave a blow-up model at K = 5..35 on
-        the synthetic set or LASA Angle; IPOPT reached the lowest objective
-        at K >= 25 on both (``seds-drake bench training``).  At small K,
-        "nlopt" (SLSQP) converges faster.
+    solver : str or None
+        Training solver: "em" (the constrained EM of
+        :mod:`seds_drake.training.em`), "ipopt", "snopt" or "nlopt" (the
+        program as a Drake MathematicalProgram); None for the default of
+        the objective (:func:`seds_drake.training.fit_seds`: "em" for the
+        likelihood, "ipopt" for "mse").
     n_restarts : int
         Number of training runs from different initial GMMs.
     max_iterations : int
         Iteration limit of the solver.
-    tol : float
-        Convergence tolerance of the solver.
+    tol : float or None
+        Convergence tolerance of the solver; None for its default
+        (:func:`seds_drake.training.fit_seds`).
     random_state : int
         Seed of the initialisation.
     n_jobs : int
@@ -135,7 +136,12 @@ class SEDS:
     n_features_in_ : int
         The dimension d.
     fit_info_ : dict
-        Training information (only after :meth:`fit`, or loaded from a file).
+        Training information (only after :meth:`fit`, or loaded from a
+        file): :attr:`seds_drake.training.TrainingResult.info`, among it how
+        the training ended (``status``: "solved" when the solver's
+        convergence test was met, else "iteration limit" or "failed";
+        ``converged``), the ``kkt_error`` reached, ``iterations`` and the
+        per-restart details (``restarts``).
     """
 
     def __init__(
@@ -144,10 +150,10 @@ class SEDS:
         *,
         objective: str = "likelihood",
         eigenvalue_bounds: tuple[float, float] | None = None,
-        solver: str = "ipopt",
+        solver: str | None = None,
         n_restarts: int = 1,
         max_iterations: int = 1000,
-        tol: float = 1e-8,
+        tol: float | None = None,
         random_state: int = 0,
         n_jobs: int = 1,
         verbose: bool = False,

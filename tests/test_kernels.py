@@ -742,6 +742,87 @@ def _(kernel, samples):
         assert kernel.compiled(*bad, references) == bit
 
 
+# -------------------------------------------------------------------------------- regression
+
+
+def regression_problems():
+    """Stable-regression problems (d = 2, 3) whose least-squares matrix is unstable, or stable."""
+    from seds_drake.training.regression import project_stable
+
+    rng = np.random.default_rng(9)
+    for d in (2, 3):
+        for unstable in (True, False):
+            lam = rng.normal(size=(4, d, d))
+            lam_inv = lam @ np.swapaxes(lam, 1, 2) + 0.05 * np.eye(d)
+            g = rng.normal(size=(4, d, d))
+            gxx = g @ np.swapaxes(g, 1, 2) + 0.05 * np.eye(d)
+            target = rng.normal(size=(4, d, d)) + (1.5 if unstable else -3.0) * np.eye(d)
+            gvx = target @ gxx
+            a0 = project_stable(rng.normal(size=(4, d, d)), -0.1)
+            yield a0, lam_inv, gxx, gvx, -0.1
+
+
+def regression_cost_numpy(a, lam_inv, gxx, gvx):
+    return np.trace(lam_inv @ (a @ gxx @ a.T - 2.0 * gvx @ a.T))
+
+
+@case("regression.regression_cost")
+def _(kernel, samples):
+    for a0, lam_inv, gxx, gvx, _ in regression_problems():
+        for i in range(len(a0)):
+            expected = regression_cost_numpy(a0[i], lam_inv[i], gxx[i], gvx[i])
+            assert abs(kernel.compiled(a0[i], lam_inv[i], gxx[i], gvx[i]) - expected) <= (
+                1e-12 * abs(expected))
+
+
+@case("regression.largest_symmetric_eigenvalue")
+def _(kernel, samples):
+    for a0, _, _, gvx, _ in regression_problems():
+        for m in (a0, gvx):
+            for i in range(len(m)):
+                expected = np.linalg.eigvalsh(0.5 * (m[i] + m[i].T)).max()
+                assert abs(kernel.compiled(m[i]) - expected) <= 1e-12 * np.abs(m[i]).max()
+
+
+@case("regression.stable_regression", "regression.stable_regressions")
+def _(kernel, samples):
+    from seds_drake.training.regression import _stable_regressions_numpy
+
+    batched = kernel.name.endswith("s")
+    for a0, lam_inv, gxx, gvx, sym_max in regression_problems():
+        k, d, _ = a0.shape
+        for n_iter in (7, 400):
+            mult_ref = np.zeros((k, d, d))
+            expected = _stable_regressions_numpy(a0, lam_inv, gxx, gvx, sym_max, n_iter, 0.0,
+                                                 mult_ref)
+            out = np.empty_like(a0)
+            mult = np.zeros((k, d, d))
+            if batched:
+                kernel.compiled(a0, lam_inv, gxx, gvx, sym_max, n_iter, 0.0, mult, out)
+            else:
+                for i in range(k):
+                    kernel.compiled(a0[i], lam_inv[i], gxx[i], gvx[i], sym_max, n_iter, 0.0,
+                                    mult[i], out[i])
+            assert rel(out, expected) < 1e-9 and rel(mult, mult_ref) < 1e-8
+            for i in range(k):
+                assert np.linalg.eigvalsh(out[i] + out[i].T).max() <= 2 * sym_max + 1e-12
+                assert regression_cost_numpy(out[i], lam_inv[i], gxx[i], gvx[i]) <= (
+                    regression_cost_numpy(a0[i], lam_inv[i], gxx[i], gvx[i]) + 1e-12)
+        # converged: the KKT conditions of the convex program hold, with the
+        # multiplier M = -sym(grad) >= 0 and M (sym(A) - sym_max I) = 0
+        out = np.empty_like(a0)
+        kernel_all = KERNELS["regression.stable_regressions"].compiled
+        kernel_all(a0, lam_inv, gxx, gvx, sym_max, 50000, 1e-15, np.zeros((k, d, d)), out)
+        for i in range(k):
+            grad = 2.0 * lam_inv[i] @ (out[i] @ gxx[i] - gvx[i])
+            scale = np.abs(2.0 * lam_inv[i] @ gvx[i]).max()
+            multiplier = -0.5 * (grad + grad.T)
+            assert np.abs(0.5 * (grad - grad.T)).max() <= 1e-7 * scale
+            assert np.linalg.eigvalsh(multiplier).min() >= -1e-7 * scale
+            slack = 0.5 * (out[i] + out[i].T) - sym_max * np.eye(d)
+            assert np.abs(multiplier @ slack).max() <= 1e-7 * scale
+
+
 # ----------------------------------------------------------------------------------- the tests
 
 

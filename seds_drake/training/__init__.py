@@ -8,9 +8,14 @@ Modules, bottom up:
   MSE with analytic gradients;
 * :mod:`~seds_drake.training.bounds` — :class:`EigenvalueBounds`, the
   eigenvalue bounds (4.33)-(4.37) of the position covariances;
+* :mod:`~seds_drake.training.regression` — the stable regressions of the
+  A_k (4.6b);
 * :mod:`~seds_drake.training.initialisation` — the feasible start (4.1.2);
-* :mod:`~seds_drake.training.solve` — the MathematicalProgram, solvers and
-  their options;
+* :mod:`~seds_drake.training.em` — the constrained EM, the default solver of
+  the likelihood;
+* :mod:`~seds_drake.training.solve` — the MathematicalProgram, the NLP
+  solvers and their options;
+* :mod:`~seds_drake.training.optimality` — the KKT error of a result;
 * :mod:`~seds_drake.training.fit` — :class:`FitSettings`, the restarts and
   :func:`fit_seds`;
 * :mod:`~seds_drake.training.quatds` — ``fit_quatds``, the fit of
@@ -25,15 +30,11 @@ from seds_drake.training.bounds import (
     EigenvalueBounds,
     eigenvalue_bound_constraint,
 )
+from seds_drake.training.em import Mixture, solve_em
 from seds_drake.training.fit import FitSettings, TrainingResult, data_scales, fit_seds
-from seds_drake.training.initialisation import (
-    feasible_start,
-    fit_stable_regressions,
-    initial_theta,
-    make_feasible,
-    project_stable,
-)
+from seds_drake.training.initialisation import feasible_start, initial_theta, make_feasible
 from seds_drake.training.objectives import OBJECTIVES, likelihood_objective, mse_objective
+from seds_drake.training.optimality import kkt_error
 from seds_drake.training.parameters import (
     DEFAULT_MARGIN,
     Unpacked,
@@ -43,6 +44,7 @@ from seds_drake.training.parameters import (
     stable_matrix,
     unpack_parameters,
 )
+from seds_drake.training.regression import fit_stable_regressions, project_stable
 from seds_drake.training.solve import DEFAULT_SOLVER, SOLVERS, solve_program
 
 __all__ = [
@@ -53,6 +55,7 @@ __all__ = [
     "SOLVERS",
     "EigenvalueBounds",
     "FitSettings",
+    "Mixture",
     "TrainingResult",
     "Unpacked",
     "block_size",
@@ -62,12 +65,14 @@ __all__ = [
     "fit_seds",
     "fit_stable_regressions",
     "initial_theta",
+    "kkt_error",
     "likelihood_objective",
     "make_feasible",
     "model_stability_margin",
     "mse_objective",
     "pack_parameters",
     "project_stable",
+    "solve_em",
     "solve_program",
     "stable_matrix",
     "unpack_parameters",

@@ -183,6 +183,19 @@ def _eig_bound_values(vech_b: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarra
     return lam, jac
 
 
+def _eig_bound_values_batch(vech_b: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`eigenvalue_bound_constraint` for K Gaussians at once: (K, n) -> (K, d), (K, d, n)."""
+    rows, cols = np.tril_indices(d)
+    diag = rows == cols
+    B = np.zeros((len(vech_b), d, d))
+    B[:, rows, cols] = np.where(diag, np.exp(vech_b), vech_b)
+    lam, V = np.linalg.eigh(B @ np.swapaxes(B, 1, 2))
+    VB = np.swapaxes(V, 1, 2) @ B  # row i: v_i^T B
+    jac = 2.0 * np.swapaxes(V, 1, 2)[:, :, rows] * VB[:, :, cols]
+    jac[:, :, diag] *= B[:, rows[diag], cols[diag]][:, None, :]
+    return lam, jac
+
+
 def program_violation(theta, k: int, d: int, margin: float, bounds) -> float:
     """How far a decision vector is outside the feasible set of (4.17); ``<= 0`` is feasible.
 

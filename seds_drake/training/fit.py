@@ -14,16 +14,25 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from seds_drake.gmm import validate_xy
+from seds_drake.gmm import fit_initial_gmm
 from seds_drake.training.bounds import EigenvalueBounds
+from seds_drake.training.em import Mixture, solve_em
 from seds_drake.training.initialisation import feasible_start
 from seds_drake.training.objectives import OBJECTIVES, mse_objective
+from seds_drake.training.optimality import kkt_error
 from seds_drake.training.parameters import (
     DEFAULT_MARGIN,
     model_stability_margin,
     unpack_parameters,
 )
-from seds_drake.training.solve import DEFAULT_SOLVER, SOLVERS, solve_program
+from seds_drake.training.solve import (
+    DEFAULT_TOLERANCES,
+    SOLVERS,
+    check_solver_options,
+    default_solver,
+    solve_program,
+)
+from seds_drake.validation import as_int, as_positive, as_samples, as_vector
 
 # A restart warns when its training velocity MSE exceeds this factor times the
 # feasible start's.  The start's A_k are least-squares fits, so a likelihood
@@ -32,13 +41,23 @@ from seds_drake.training.solve import DEFAULT_SOLVER, SOLVERS, solve_program
 _MSE_GUARD = 1.25
 
 
+def _choice(value, choices: tuple[str, ...], what: str) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"unknown {what} {value!r}; choose one of {choices}")
+    return value
+
+
 @dataclass(frozen=True)
 class FitSettings:
     """The hyperparameters of :func:`fit_seds`, validated and normalised at construction.
 
     The fields are :func:`fit_seds`'s keyword arguments of the same names
     (without the data and the attractor); ``eigenvalue_bounds`` is stored
-    as an :class:`~seds_drake.training.bounds.EigenvalueBounds` or None.
+    as an :class:`~seds_drake.training.bounds.EigenvalueBounds` or None,
+    ``solver`` and ``tol`` as the values they resolve to (see
+    :func:`fit_seds`), and ``solver_options`` are checked by the solver
+    itself (:func:`~seds_drake.training.solve.check_solver_options`), so a
+    wrong option fails here, before any work.
 
     Raises
     ------
@@ -49,10 +68,10 @@ class FitSettings:
     n_components: int = 5
     objective: str = "likelihood"
     eigenvalue_bounds: EigenvalueBounds | None = None
-    solver: str = DEFAULT_SOLVER
+    solver: str | None = None
     n_restarts: int = 1
     max_iterations: int = 1000
-    tol: float = 1e-8
+    tol: float | None = None
     random_state: int | None = 0
     n_jobs: int = 1
     verbose: bool = False
@@ -60,33 +79,36 @@ class FitSettings:
     solver_options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        k = self.n_components
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
-            raise ValueError(f"n_components must be an integer, got {k!r}")
-        if k < 1:
-            raise ValueError(f"n_components must be >= 1, got {k}")
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"unknown objective {self.objective!r}; choose one of {OBJECTIVES}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"unknown solver {self.solver!r}; choose one of {SOLVERS}")
-        bounds = EigenvalueBounds.coerce(self.eigenvalue_bounds)
-        if int(self.n_restarts) < 1:
-            raise ValueError(f"n_restarts must be >= 1, got {self.n_restarts}")
-        if int(self.max_iterations) < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
-        if not (self.tol > 0):
-            raise ValueError(f"tol must be > 0, got {self.tol}")
-        if not (self.margin > 0):
-            raise ValueError(f"margin must be > 0, got {self.margin}")
+        objective = _choice(self.objective, OBJECTIVES, "objective")
+        solver = default_solver(objective) if self.solver is None else self.solver
+        solver = _choice(solver, SOLVERS, "solver")
+        if solver == "em" and objective != "likelihood":
+            raise ValueError("the em solver maximises the likelihood; for objective="
+                             f"{objective!r} choose one of {SOLVERS[1:]}")
+        tol = DEFAULT_TOLERANCES[solver] if self.tol is None else as_positive(self.tol, "tol")
+        if self.random_state is not None:
+            as_int(self.random_state, "random_state")
+        n_jobs = as_int(self.n_jobs, "n_jobs")
+        if n_jobs == 0:
+            raise ValueError("n_jobs must not be 0 (1: serial, -1: every core)")
+        options = self.solver_options
+        if options is None:
+            options = {}
+        if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+            raise ValueError("solver_options must be a dict of option names to values")
+        check_solver_options(solver, options)
         for name, value in (
-            ("n_components", int(k)),
-            ("eigenvalue_bounds", bounds),
-            ("n_restarts", int(self.n_restarts)),
-            ("max_iterations", int(self.max_iterations)),
-            ("tol", float(self.tol)),
+            ("n_components", as_int(self.n_components, "n_components", minimum=1)),
+            ("objective", objective),
+            ("eigenvalue_bounds", EigenvalueBounds.coerce(self.eigenvalue_bounds)),
+            ("solver", solver),
+            ("n_restarts", as_int(self.n_restarts, "n_restarts", minimum=1)),
+            ("max_iterations", as_int(self.max_iterations, "max_iterations", minimum=1)),
+            ("tol", tol),
+            ("n_jobs", n_jobs),
             ("verbose", bool(self.verbose)),
-            ("margin", float(self.margin)),
-            ("solver_options", dict(self.solver_options or {})),
+            ("margin", as_positive(self.margin, "margin")),
+            ("solver_options", dict(options)),
         ):
             object.__setattr__(self, name, value)
 
@@ -123,9 +145,17 @@ class TrainingResult:
     info : dict
         ``restarts`` (list of per-restart dicts: seed, objective,
         initial_objective, mse and initial_mse (training-data velocity MSE
-        (4.44) of the result and of the feasible start, data units), status,
-        success, iterations, evaluations, time_s, constraint_violation,
-        stability_margin, fallback), ``best_restart``, ``objective``, ``mse``,
+        (4.44) of the result and of the feasible start, data units),
+        status ("solved": the solver's convergence test was met;
+        "iteration limit"; "failed"), solver_status (the solver's own
+        words), success, iterations, evaluations, kkt_error (the largest
+        entry of the gradient of the Lagrangian at the result, in the
+        program's units, :func:`~seds_drake.training.optimality.kkt_error`),
+        time_s, constraint_violation, stability_margin, fallback (why the
+        result is not the solver's converged point, or None), and for EM
+        relative_change and tol, for the NLP solvers
+        violation_before_repair), ``best_restart``, ``objective``,
+        ``status``, ``converged``, ``kkt_error``, ``iterations``, ``mse``,
         ``initial_mse`` (of the best restart), ``stability_margin``,
         ``time_s``, ``solver``, ``objective_kind``, ``eigenvalue_bounds``
         (``(alpha, beta)`` or None), ``n_points``, ``scales`` (sx, sv).
@@ -174,31 +204,38 @@ def _one_restart(xi, xi_dot, seed: int, index: int, settings: FitSettings,
 def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
     t0 = time.perf_counter()
     s = settings
-    theta0 = feasible_start(
-        xi, xi_dot, s.n_components, seed, objective=s.objective, margin=s.margin,
-        eigenvalue_bounds=s.eigenvalue_bounds,
-    )
+    k, d = s.n_components, xi.shape[1]
+    gmm = fit_initial_gmm(xi, xi_dot, k, random_state=seed)
     if s.verbose:
         print(f"restart {index + 1}/{s.n_restarts} (seed {seed})", flush=True)
-    theta, info = solve_program(
-        theta0,
-        xi,
-        xi_dot,
-        s.n_components,
-        objective=s.objective,
-        eigenvalue_bounds=s.eigenvalue_bounds,
-        solver=s.solver,
-        max_iterations=s.max_iterations,
-        tol=s.tol,
-        margin=s.margin,
-        solver_options=s.solver_options,
-        verbose=s.verbose,
-        label=f"[restart {index + 1}]",
-    )
+    label = f"[restart {index + 1}]"
+    if s.solver == "em":
+        # EM re-fits every A_k in its first M-step, so only the cheaper local
+        # re-fit is built (it starts the likelihood lower; feasible_start).
+        theta0 = feasible_start(
+            xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,
+            eigenvalue_bounds=s.eigenvalue_bounds, regressions=("local",), gmm=gmm,
+        )
+        theta, info = solve_em(
+            Mixture.from_theta(theta0, k, d, s.margin), xi, xi_dot,
+            eigenvalue_bounds=s.eigenvalue_bounds, max_iterations=s.max_iterations, tol=s.tol,
+            margin=s.margin, verbose=s.verbose, label=label,
+        )
+    else:
+        theta0 = feasible_start(
+            xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,
+            eigenvalue_bounds=s.eigenvalue_bounds, gmm=gmm,
+        )
+        theta, info = solve_program(
+            theta0, xi, xi_dot, k, objective=s.objective, eigenvalue_bounds=s.eigenvalue_bounds,
+            solver=s.solver, max_iterations=s.max_iterations, tol=s.tol, margin=s.margin,
+            solver_options=s.solver_options, verbose=s.verbose, label=label,
+        )
+    info["kkt_error"] = kkt_error(theta, xi, xi_dot, k, s.margin, s.eigenvalue_bounds,
+                                  s.objective)
     # Quality guard: the likelihood (4.17a) does not measure the GMR velocity
     # error directly, so every restart is also scored by the training-data
     # velocity MSE (4.44), in data units (the program's velocities are / sv).
-    k = s.n_components
     to_data = velocity_scale**2
     info["mse"] = mse_objective(theta, xi, xi_dot, k, s.margin)[0] * to_data
     info["initial_mse"] = mse_objective(theta0, xi, xi_dot, k, s.margin)[0] * to_data
@@ -259,18 +296,43 @@ def _warn_about_restarts(infos: list[dict], settings: FitSettings, stacklevel: i
 
 
 def _check_problem(x: np.ndarray, settings: FitSettings, attractor) -> np.ndarray:
-    """What the settings alone cannot check: K <= N and the attractor; returns the attractor."""
+    """What the settings alone cannot check: the data's spread and the attractor.
+
+    Positions with fewer distinct rows than Gaussians (or all equal) give
+    EM nothing to fit and the likelihood no maximum; they are refused
+    before any work.  Returns the attractor (the origin when None).
+    """
     n, d = x.shape
-    if settings.n_components > n:
+    distinct = len(np.unique(x, axis=0))
+    need = max(settings.n_components, 2)
+    if distinct < need:
+        if settings.n_components > n:
+            raise ValueError(f"n_components={settings.n_components} exceeds the number of "
+                             f"points ({n})")
         raise ValueError(
-            f"n_components={settings.n_components} exceeds the number of points ({n})"
+            f"x has {distinct} distinct position(s): no spread to fit "
+            f"{settings.n_components} Gaussian(s) to (needs at least {need}); "
+            f"n_components={settings.n_components} exceeds what the data support"
         )
     if attractor is None:
-        attractor = np.zeros(d)
-    attractor = np.asarray(attractor, dtype=float)
-    if attractor.shape != (d,) or not np.all(np.isfinite(attractor)):
-        raise ValueError(f"attractor must be a finite array of shape ({d},), got {attractor.shape}")
-    return attractor
+        return np.zeros(d)
+    return as_vector(attractor, d, "attractor")
+
+
+def _check_margin(settings: FitSettings, sx: float, sv: float) -> None:
+    """Refuse a margin that forces every model to outrun the demonstrations.
+
+    eig(A + A^T) <= -margin makes |f(xi)| >= margin/2 |xi| for every
+    Gaussian, so above sv / sx (the data's RMS speed over RMS distance to
+    the attractor) the model is faster than the demonstrations everywhere.
+    """
+    limit = sv / sx
+    if settings.margin > limit:
+        raise ValueError(
+            f"margin={settings.margin:g} 1/s is above what the data allow ({limit:.3g} 1/s, "
+            "their RMS speed over RMS distance to the attractor): every model would move at "
+            "least margin/2 |x - x*|, faster than the demonstrations"
+        )
 
 
 def _unscale(theta, k: int, margin: float, sx: float, sv: float, attractor: np.ndarray):
@@ -303,6 +365,10 @@ def _summary(infos: list[dict], best: int, margin_now: float, settings: FitSetti
         "restarts": infos,
         "best_restart": best,
         "objective": infos[best]["objective"],
+        "status": infos[best]["status"],
+        "converged": infos[best]["status"] == "solved",
+        "kkt_error": infos[best]["kkt_error"],
+        "iterations": infos[best]["iterations"],
         "mse": infos[best]["mse"],
         "initial_mse": infos[best]["initial_mse"],
         "stability_margin": margin_now,
@@ -322,10 +388,10 @@ def fit_seds(
     n_components: int = 5,
     objective: str = "likelihood",
     eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
-    solver: str = DEFAULT_SOLVER,
+    solver: str | None = None,
     n_restarts: int = 1,
     max_iterations: int = 1000,
-    tol: float = 1e-8,
+    tol: float | None = None,
     random_state: int | None = 0,
     n_jobs: int = 1,
     verbose: bool = False,
@@ -338,42 +404,52 @@ def fit_seds(
     Each restart starts from k-means -> EM (seeded ``random_state + r``) made
     feasible by :func:`~seds_drake.training.initialisation.feasible_start`
     (stable A_k re-fitted to the data), then solves the program; the
-    restart with the lowest objective wins.  Every restart is also scored
-    by its training-data velocity MSE, and one that ends with an MSE more
-    than 1.25 times its feasible start's warns.  A solver failure or early
-    stop returns the best feasible iterate of that restart with a warning;
-    the returned mixture always has ``max_k max eig(A_k + A_k^T) <= -margin
-    < 0`` and, with bounds, every eigenvalue of Sigma_xx^k in [alpha, beta].
+    restart with the lowest objective wins.  The default solver, ``"em"``
+    (:mod:`seds_drake.training.em`), keeps every iterate feasible and ends
+    by its convergence test; every restart reports how it ended
+    (``status``: ``"solved"``, ``"iteration limit"`` or ``"failed"``) and
+    its first-order optimality error (``kkt_error``,
+    :func:`~seds_drake.training.optimality.kkt_error`).  Every restart is
+    also scored by its training-data velocity MSE, and one that ends with
+    an MSE more than 1.25 times its feasible start's warns.  A restart that
+    stops at its iteration limit or whose solver fails warns too and
+    returns its best feasible iterate (an NLP result outside the bounds is
+    repaired by clipping, and ``violation_before_repair`` says by how
+    much); the returned mixture always has ``max_k max eig(A_k + A_k^T) <=
+    -margin < 0`` and, with bounds, every eigenvalue of Sigma_xx^k in
+    [alpha, beta].
 
     Parameters
     ----------
     x, x_dot : arrays of shape (N, d)
-        Positions and velocities of the demonstrations.
+        Positions and velocities of the demonstrations; the positions need
+        at least max(K, 2) distinct rows.
     n_components : int
-        K, 1 <= K <= N.
+        K >= 1.
     objective : {"likelihood", "mse"}
         Negative log-likelihood (4.17a) or mean squared velocity error.
     eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
         Bounds on the eigenvalues of every Sigma_xx, data units squared;
         0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha
         (``EigenvalueBounds.from_alpha(1e-3)``).
-    solver : {"ipopt", "nlopt", "snopt"}
-        IPOPT (limited-memory BFGS) is the default: on ``seds-drake bench
-        training`` (synthetic set with alpha = 1e-3, and LASA Angle) no
-        solver gave a blow-up model at K = 5..35 from the re-fitted start,
-        and IPOPT reached the lowest objective at K >= 25 on both, with
-        cheap iterations (NLopt's SLSQP is dense).  At small K SLSQP
-        converges quickly; pass ``solver="nlopt"`` there.
+    solver : {"em", "ipopt", "snopt", "nlopt"} or None
+        ``"em"``, the constrained EM of :mod:`seds_drake.training.em`, is
+        the default for the likelihood; the others solve the program as a
+        Drake MathematicalProgram (:mod:`seds_drake.training.solve`), and
+        ``"ipopt"`` is the default for the MSE objective, which EM does not
+        optimise.  ``seds-drake bench training`` compares them.
     n_restarts : int
         Number of initialisations; the best is kept (the thesis used 4).
     max_iterations : int
-        Solver iteration limit (IPOPT iterations, SNOPT major iterations,
-        NLopt evaluations).  IPOPT rarely meets ``tol`` before it: the
-        likelihood keeps improving slowly, and without eigenvalue bounds it
-        is unbounded below (covariances collapse onto the demonstrations),
-        so the limit is what sets the training time.
-    tol : float
-        Optimality tolerance of the solver.
+        Iteration limit (EM iterations, IPOPT iterations, SNOPT major
+        iterations, NLopt evaluations).
+    tol : float or None
+        Convergence tolerance, the solver's default when None: for ``"em"``
+        the largest relative decrease of the objective in the last
+        iteration, ``1e-5`` (:data:`seds_drake.training.em.DEFAULT_TOL`);
+        for the others the solver's optimality tolerance, ``1e-8``, which
+        IPOPT and SNOPT rarely meet before the iteration limit on these
+        programs.
     random_state : int or None
         Seed of the first restart; restart r uses ``random_state + r``.
     n_jobs : int
@@ -384,18 +460,29 @@ def fit_seds(
     attractor : array of shape (d,) or None
         x*; the origin when None.
     margin : float
-        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], built into the
-        parameterisation (on the scaled data it is margin * sx / sv, which is
+        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], finite, > 0 and
+        at most the data's RMS speed over RMS distance to the attractor
+        (above, every model would outrun the demonstrations); built into
+        the parameterisation (on the scaled data it is margin * sx / sv,
         the same condition in data units).
     solver_options : dict or None
         Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
-        for IPOPT), overriding this module's defaults.
+        for IPOPT), overriding :mod:`seds_drake.training.solve`'s defaults;
+        checked by the solver before any work.  ``"em"`` takes none.
 
     Returns
     -------
     TrainingResult
+
+    Raises
+    ------
+    ValueError
+        For invalid hyperparameters, solver options or data (NaN, shapes,
+        no spread), before any work.
     """
-    x, x_dot = validate_xy(x, x_dot)
+    x, x_dot = as_samples(x, "x"), as_samples(x_dot, "x_dot")
+    if x.shape != x_dot.shape:
+        raise ValueError(f"x {x.shape} and x_dot {x_dot.shape} must have the same shape")
     settings = FitSettings(
         n_components=n_components, objective=objective, eigenvalue_bounds=eigenvalue_bounds,
         solver=solver, n_restarts=n_restarts, max_iterations=max_iterations, tol=tol,
@@ -408,6 +495,7 @@ def fit_seds(
     # The program is solved on data scaled to unit RMS (better conditioned).
     xi = x - attractor
     sx, sv = data_scales(xi, x_dot)
+    _check_margin(settings, sx, sv)
     scaled = settings.scaled(sx, sv)
     outs = run_restarts(xi / sx, x_dot / sv, scaled, seeds, velocity_scale=sv)
     infos = [info for _, info in outs]

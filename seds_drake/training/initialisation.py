@@ -7,8 +7,6 @@ constraint (4.17b a)) and then into a decision vector.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from seds_drake.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
@@ -22,21 +20,32 @@ from seds_drake.training.objectives import (
     objective_function,
 )
 from seds_drake.training.parameters import DEFAULT_MARGIN, pack_parameters
+from seds_drake.training.regression import fit_stable_regressions, project_stable
+
+__all__ = [
+    "feasible_start",
+    "fit_stable_regressions",
+    "initial_theta",
+    "make_feasible",
+    "project_stable",
+]
 
 
 def feasible_start(
     xi, xi_dot, n_components: int, seed: int, *, objective: str = "likelihood",
     margin: float = DEFAULT_MARGIN,
     eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
+    regressions: tuple[str, ...] = ("local", "joint"),
+    gmm: GaussianMixtureParams | None = None,
 ) -> np.ndarray:
-    """Feasible decision vector from k-means -> EM (4.1.2), the better of two A_k re-fits.
+    """Feasible decision vector from k-means -> EM (4.1.2), the better of the A_k re-fits.
 
-    Both :func:`make_feasible` re-fits (``"local"``, each Gaussian's own
-    stable regression, and ``"joint"``, the stable A_k of least GMR
-    velocity error) are built and the one with the lower value of the
-    objective to be optimised is returned: on the synthetic set the local
-    one starts the likelihood lower (K = 35: 0.71 against 2.98), the joint
-    one the MSE (0.0016 against 0.0026 m^2/s^2).
+    The :func:`make_feasible` re-fits named in ``regressions`` (by default
+    ``"local"``, each Gaussian's own stable regression, and ``"joint"``, the
+    stable A_k of least GMR velocity error) are built and the one with the
+    lower value of the objective to be optimised is returned: on the
+    synthetic set the local one starts the likelihood lower (K = 35: 0.71
+    against 2.98), the joint one the MSE (0.0016 against 0.0026 m^2/s^2).
 
     Parameters
     ----------
@@ -47,6 +56,10 @@ def feasible_start(
     objective : {"likelihood", "mse"}
     margin : float
     eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
+    regressions : tuple of {"local", "joint", "project"}
+        The re-fits to compare.
+    gmm : GaussianMixtureParams or None
+        The EM mixture on (xi, xi_dot), fitted here (seeded ``seed``) when None.
 
     Returns
     -------
@@ -57,10 +70,11 @@ def feasible_start(
     xi, xi_dot = _check_data(xi, xi_dot)
     k = int(n_components)
     origin = np.zeros(xi.shape[1])
-    gmm = fit_initial_gmm(xi, xi_dot, k, random_state=seed)
+    if gmm is None:
+        gmm = fit_initial_gmm(xi, xi_dot, k, random_state=seed)
     data = _Data(xi, xi_dot)
     best, best_value = None, np.inf
-    for regression in ("local", "joint"):
+    for regression in regressions:
         g = make_feasible(gmm, origin, margin=margin, eigenvalue_bounds=bounds,
                           x=xi, x_dot=xi_dot, regression=regression)
         theta = initial_theta(g, origin, margin)
@@ -194,112 +208,6 @@ def make_feasible(
     priors = np.asarray(gmm.priors, dtype=float)
     priors = np.maximum(priors, 1e-12)
     return GaussianMixtureParams(priors=priors / priors.sum(), means=new_means, covariances=new_cov)
-
-
-def project_stable(A, sym_max: float) -> np.ndarray:
-    """Nearest matrix (Frobenius) to A whose symmetric part has every eigenvalue <= sym_max.
-
-    The skew part is kept and the symmetric part's eigenvalues are clipped;
-    with ``sym_max = -margin / 2`` the result satisfies (4.6b) with margin.
-
-    Parameters
-    ----------
-    A : array of shape (..., d, d)
-    sym_max : float
-
-    Returns
-    -------
-    array of shape (..., d, d)
-    """
-    A = np.asarray(A, dtype=float)
-    if A.ndim < 2 or A.shape[-1] != A.shape[-2] or not np.all(np.isfinite(A)):
-        raise ValueError(f"A must be finite square matrices (..., d, d); got shape {A.shape}")
-    At = np.swapaxes(A, -1, -2)
-    ls, Vs = np.linalg.eigh(0.5 * (A + At))
-    return 0.5 * (A - At) + (Vs * np.minimum(ls, sym_max)[..., None, :]) @ np.swapaxes(Vs, -1, -2)
-
-
-def fit_stable_regressions(
-    xi, xi_dot, weights, sym_max: float, *, joint: bool = False, reference=None,
-    ridge: float = 1e-3, max_iterations: int = 3000, tol: float = 1e-10,
-) -> np.ndarray:
-    """Stable A_k that best explain the velocities: a small convex program solved by FISTA.
-
-    ``local`` (``joint=False``): for every Gaussian independently,
-    ``min_A 1/N sum_n w_nk ||xi_dot_n - A xi_n||^2``; ``joint``: the
-    velocity MSE of the mixture prediction ``f(xi) = sum_k w_nk A_k xi``
-    (4.4)-(4.5) with the weights fixed.  Both subject to
-    ``eig((A_k + A_k^T)/2) <= sym_max`` (4.6b), a convex set with the
-    closed-form projection :func:`project_stable`, plus a small ridge
-    ``ridge * mean(diag(Gram)) ||A_k - reference_k||^2`` so that Gaussians
-    with almost no weight keep a defined answer.  Accelerated projected
-    gradient with a per-Gaussian step (local) or one global step (joint).
-
-    Parameters
-    ----------
-    xi, xi_dot : arrays of shape (N, d), attractor at the origin
-    weights : array of shape (N, K), nonnegative
-    sym_max : float
-        Upper bound on the eigenvalues of the symmetric part of every A_k.
-    joint : bool
-    reference : array of shape (K, d, d) or None
-        Ridge target and start (the projection of zero when None).
-    ridge : float >= 0
-    max_iterations : int
-    tol : float
-        Stop when the relative change of the iterate falls below it.
-
-    Returns
-    -------
-    A : array of shape (K, d, d), every one with eig((A + A^T)/2) <= sym_max.
-    """
-    xi, xi_dot = _check_data(xi, xi_dot)
-    w = np.asarray(weights, dtype=float)
-    n, d = xi.shape
-    if w.ndim != 2 or w.shape[0] != n or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"weights must be a finite nonnegative ({n}, K) array; got {w.shape}")
-    k = w.shape[1]
-    if reference is None:
-        reference = project_stable(np.zeros((k, d, d)), sym_max)
-    ref = np.asarray(reference, dtype=float)
-    if ref.shape != (k, d, d):
-        raise ValueError(f"reference must have shape ({k}, {d}, {d}); got {ref.shape}")
-    if not ridge >= 0:
-        raise ValueError(f"ridge must be >= 0, got {ridge}")
-    # Unknown: A_k^T stacked, (K, d, d); the prediction for point n is sum_k w_nk A_k xi_n.
-    if joint:
-        phi = (w[:, :, None] * xi[:, None, :]).reshape(n, k * d)
-        gram = phi.T @ phi / n  # (Kd, Kd)
-        cross = (phi.T @ xi_dot / n).reshape(k, d, d)
-        lam = ridge * float(np.mean(np.diag(gram))) + 1e-15
-        step = np.full(k, 1.0 / (np.linalg.eigvalsh(gram).max() + lam))
-    else:
-        gram_k = np.einsum("nk,ni,nj->kij", w, xi, xi) / n  # (K, d, d)
-        cross = np.einsum("nk,ni,nj->kij", w, xi, xi_dot) / n
-        lam = ridge * np.mean(np.trace(gram_k, axis1=1, axis2=2)) / d + 1e-15
-        step = 1.0 / (np.linalg.eigvalsh(gram_k).max(axis=1) + lam)
-    ref_t = np.swapaxes(ref, 1, 2)
-
-    def grad(Wt):
-        if joint:
-            g = (gram @ Wt.reshape(k * d, d)).reshape(k, d, d)
-        else:
-            g = gram_k @ Wt
-        return g - cross + lam * (Wt - ref_t)
-
-    W = np.swapaxes(project_stable(ref, sym_max), 1, 2)
-    Y, t = W.copy(), 1.0
-    for _ in range(int(max_iterations)):
-        # The constraint set is invariant under transposition, so the
-        # projection acts on A_k^T directly.
-        W_new = project_stable(Y - step[:, None, None] * grad(Y), sym_max)
-        t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
-        Y = W_new + ((t - 1.0) / t_new) * (W_new - W)
-        change = np.linalg.norm(W_new - W) / max(np.linalg.norm(W_new), 1e-300)
-        W, t = W_new, t_new
-        if change < tol:
-            break
-    return np.swapaxes(W, 1, 2)
 
 
 def _joint_logpdf(z: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> np.ndarray:

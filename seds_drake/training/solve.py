@@ -15,7 +15,6 @@ import numpy as np
 from seds_drake.training.bounds import (
     EigenvalueBounds,
     _clip_into_bounds,
-    _eig_bound_values,
     program_violation,
 )
 from seds_drake.training.objectives import _check_data, _Data, objective_function
@@ -27,9 +26,43 @@ from seds_drake.training.parameters import (
     unpack_parameters,
 )
 
-SOLVERS = ("ipopt", "snopt", "nlopt")
-#: Solver used when none is named (chosen by ``seds-drake bench training``).
-DEFAULT_SOLVER = "ipopt"
+#: The solvers of :func:`seds_drake.training.fit_seds`: the constrained EM of
+#: :mod:`seds_drake.training.em`, then the NLP solvers of the Drake program below.
+SOLVERS = ("em", "ipopt", "snopt", "nlopt")
+#: Solver of the likelihood when none is named (``seds-drake bench training``).
+DEFAULT_SOLVER = "em"
+#: Default tolerance per solver: EM's relative objective decrease, the NLP
+#: solvers' optimality tolerance.
+DEFAULT_TOLERANCES = {"em": 1e-5, "ipopt": 1e-8, "snopt": 1e-8, "nlopt": 1e-8}
+
+
+def default_solver(objective: str) -> str:
+    """:data:`DEFAULT_SOLVER` for the likelihood; IPOPT for the MSE, which EM does not optimise."""
+    return DEFAULT_SOLVER if objective == "likelihood" else "ipopt"
+
+
+def check_solver_options(solver: str, options: dict) -> None:
+    """Raise ``ValueError`` now for options the solver would refuse after the feasible start.
+
+    IPOPT and NLopt check names and value types when they start, so the
+    options are tried on a one-variable program.  SNOPT accepts any name
+    (it ignores unknown ones), and ``"em"`` takes no options.
+    """
+    if not options:
+        return
+    if solver == "em":
+        raise ValueError(f"the em solver takes no solver_options, got {sorted(options)}")
+    from pydrake.solvers import MathematicalProgram
+
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1)
+    prog.AddQuadraticCost(np.eye(1), -np.ones(1), x)
+    try:
+        s, opts = _solver_and_options(solver, 1, 1e-8, 1, options)
+        s.Solve(prog, np.zeros(1), opts)
+    except (RuntimeError, TypeError, ValueError) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ValueError(f"invalid {solver} solver option(s) {sorted(options)}: {first}") from None
 
 
 class _Tracker:
@@ -59,7 +92,14 @@ class _Tracker:
 
     def __call__(self, theta):
         t = time.perf_counter()
-        value, grad = self.fun(theta)
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                value, grad = self.fun(theta)
+        except (np.linalg.LinAlgError, FloatingPointError, ValueError):
+            value, grad = np.inf, None
+        if not (np.isfinite(value) and grad is not None and np.all(np.isfinite(grad))):
+            # A point where the objective overflows: the solvers cut the step back.
+            value, grad = np.inf, np.zeros(np.size(theta))
         self.t_objective += time.perf_counter() - t
         self.n_eval += 1
         if np.isfinite(value):
@@ -174,13 +214,107 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
     return s, opts
 
 
-def _status(solver: str, result) -> tuple[str, int | None]:
+# How each solver's return code ends a fit: solved (its convergence test was met)
+# or stopped at the iteration limit; any other code is a failure.
+_SOLVED = {"ipopt": {0, 4}, "snopt": {1}, "nlopt": {1, 2, 3, 4}}
+_LIMIT = {"ipopt": {1}, "snopt": {31, 32}, "nlopt": {5, 6}}
+
+
+def _status(solver: str, result) -> tuple[str, str]:
+    """``("solved" | "iteration limit" | "failed", the solver's own words)``."""
     details = result.get_solver_details()
     if solver == "ipopt":
-        return f"ipopt status {details.status} ({details.ConvertStatusToString()})", None
-    if solver == "snopt":
-        return f"snopt info {details.info}", None
-    return f"nlopt status {details.status}", None
+        code = int(details.status)
+        convert = getattr(details, "ConvertStatusToString", None)
+        text = f"ipopt status {code}" + (f" ({convert()})" if convert else "")
+    elif solver == "snopt":
+        code = int(details.info)
+        text = f"snopt info {code}"
+    else:
+        code = int(details.status)
+        text = f"nlopt status {code}"
+    if code in _SOLVED[solver]:
+        return "solved", text
+    return ("iteration limit" if code in _LIMIT[solver] else "failed"), text
+
+
+# Box on the log-stored diagonals of B and C: far outside any fit, but exp of
+# a bounded number cannot overflow, so no trial point of a solver is singular.
+_LOG_DIAGONAL_BOX = 25.0
+
+
+class _SplitCost:
+    """The coupled cost of all K Gaussians, handed to the solver as K small bindings.
+
+    Drake seeds every variable of a cost binding with a unit gradient (an
+    n x n AutoDiff matrix per evaluation for one cost on all n variables).
+    The solvers evaluate the program's visualization callback with the
+    plain vector just before the costs, so the objective and its gradient
+    are computed there once (:meth:`callback`); binding k, on Gaussian k's
+    block alone, returns its slice of the gradient (and binding 0 the
+    value).  A binding checks that its block is the one the cache was
+    computed at, so a solver that skipped the callback would fail loudly
+    instead of reading stale numbers.
+    """
+
+    def __init__(self, tracker, n_blocks: int, block: int):
+        self.tracker = tracker
+        self.block = block
+        self.x = None
+        self.value = np.nan
+        self.grad = None
+        self.n_blocks = n_blocks
+        self.t_callback = 0.0
+
+    def callback(self, x) -> None:
+        t = time.perf_counter()
+        x = np.asarray(x, dtype=float)
+        if self.x is None or not np.array_equal(x, self.x):
+            self.x = x.copy()
+            self.value, self.grad = self.tracker(self.x)
+        self.t_callback += time.perf_counter() - t
+
+    def binding(self, k: int):
+        from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+        sl = slice(k * self.block, (k + 1) * self.block)
+
+        def f(z):
+            zv = ExtractValue(z).ravel() if z.dtype == object else np.asarray(z, dtype=float)
+            if self.x is None or not np.array_equal(zv, self.x[sl]):
+                raise RuntimeError("internal error: a cost was evaluated without the "
+                                   "solver's callback (stale objective cache)")
+            value = self.value if k == 0 else 0.0
+            if z.dtype != object:
+                return value
+            g = self.grad[sl][None, :]
+            if not _is_identity_seed(z):
+                g = g @ ExtractGradient(z)
+            return InitializeAutoDiff(np.array([value]), g)[0, 0]
+
+        return f
+
+
+def _eigenvalue_bounds_evaluator(k: int, d: int):
+    """All K Gaussians' eigenvalue bounds (4.33)-(4.34) as one evaluator, and its sparsity.
+
+    Bound to the K vech(B_k) blocks in order; row k d + i is eigenvalue i of
+    B_k B_k^T and depends on block k only, which the gradient sparsity
+    pattern tells the solver.
+    """
+    from seds_drake.training.bounds import _eig_bound_values_batch
+
+    t = d * (d + 1) // 2
+
+    def values_and_jacobian(vb):
+        lam, jac = _eig_bound_values_batch(vb.reshape(k, t), d)  # (K, d), (K, d, t)
+        full = np.zeros((k * d, k * t))
+        for i in range(k):
+            full[i * d:(i + 1) * d, i * t:(i + 1) * t] = jac[i]
+        return lam.ravel(), full
+
+    pattern = [(i * d + r, i * t + c) for i in range(k) for r in range(d) for c in range(t)]
+    return values_and_jacobian, pattern
 
 
 def solve_program(
@@ -191,7 +325,7 @@ def solve_program(
     *,
     objective: str = "likelihood",
     eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
-    solver: str = DEFAULT_SOLVER,
+    solver: str = "ipopt",
     max_iterations: int = 1000,
     tol: float = 1e-8,
     margin: float = DEFAULT_MARGIN,
@@ -201,9 +335,12 @@ def solve_program(
 ) -> tuple[np.ndarray, dict]:
     """Solve (4.17), optionally with (4.33)-(4.34), from a feasible ``theta0``; never infeasible.
 
-    The cost is one evaluator bound to all variables (the log-sum-exp couples
-    the Gaussians); each Gaussian's eigenvalue bounds are one evaluator bound
-    to its own vech(B_k).
+    The cost couples all variables (the log-sum-exp over the Gaussians); it
+    is computed once per point in the program's callback and handed to the
+    solver as one small binding per Gaussian (:class:`_SplitCost`).  The
+    eigenvalue bounds of all Gaussians are one evaluator with a block
+    sparsity pattern, and the log-stored diagonals of B_k and C_k lie in a
+    wide box, so that no trial point overflows.
 
     Parameters
     ----------
@@ -226,8 +363,13 @@ def solve_program(
     Returns
     -------
     theta : array of shape (K * block_size(d),), feasible
-    info : dict with objective, initial_objective, status, success, evaluations,
-        time_s, constraint_violation, stability_margin, fallback.
+    info : dict with objective, initial_objective, status ("solved",
+        "iteration limit" or "failed"), solver_status (the solver's own
+        code), success, iterations (None: Drake does not report them),
+        evaluations, time_s, time_objective_s, time_cost_callback_s,
+        constraint_violation, violation_before_repair (of the solver's
+        result, when it was outside the bounds and repaired, else None),
+        stability_margin, fallback.
     """
     from pydrake.solvers import MathematicalProgram
 
@@ -253,29 +395,31 @@ def solve_program(
 
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(k * p, "theta")
-    cost = _autodiff_wrap(tracker, scalar=True, assume_seed=True)
-    t_cost = [0.0]
-
-    def timed_cost(zz):
-        t = time.perf_counter()
-        out = cost(zz)
-        t_cost[0] += time.perf_counter() - t
-        return out
-
-    prog.AddCost(timed_cost, z)
+    split = _SplitCost(tracker, k, p)
+    prog.AddVisualizationCallback(split.callback, z)
+    for i in range(k):
+        prog.AddCost(split.binding(i), z[i * p:(i + 1) * p])
+    blocks = z.reshape(k, p)
+    rows, cols = np.tril_indices(d)
+    on_diag = np.nonzero(rows == cols)[0]
+    for part in ("B", "C"):
+        log_diag = blocks[:, o[part]][:, on_diag].ravel()
+        prog.AddBoundingBoxConstraint(-_LOG_DIAGONAL_BOX, _LOG_DIAGONAL_BOX, log_diag)
     if bounds is not None:
         lo, hi = bounds.program_limits(d)
-        wrapped = _autodiff_wrap(lambda vb: _eig_bound_values(vb, d), scalar=False)
-        for i in range(k):
-            prog.AddConstraint(wrapped, lo, hi, z[i * p : (i + 1) * p][o["B"]])
-    prog.SetInitialGuess(z, theta0)
+        evaluate, pattern = _eigenvalue_bounds_evaluator(k, d)
+        binding = prog.AddConstraint(_autodiff_wrap(evaluate, scalar=False), np.tile(lo, k),
+                                     np.tile(hi, k), blocks[:, o["B"]].ravel())
+        binding.evaluator().SetGradientSparsityPattern(pattern)
+    theta_start = np.asarray(theta0, dtype=float)
+    prog.SetInitialGuess(z, theta_start)
     s, opts = _solver_and_options(solver, max_iterations, tol, k * p, solver_options)
     t0 = time.perf_counter()
-    result = s.Solve(prog, theta0, opts)
+    result = s.Solve(prog, theta_start, opts)
     elapsed = time.perf_counter() - t0
-    status, iterations = _status(solver, result)
+    status, detail = _status(solver, result)
     theta = np.asarray(result.GetSolution(z), dtype=float)
-    ok = bool(result.is_success())
+    ok = status == "solved"
     value, viol = np.inf, np.inf
     if np.all(np.isfinite(theta)):
         try:
@@ -285,6 +429,7 @@ def solve_program(
             value, viol = np.inf, np.inf
     feasible = bool(np.isfinite(value) and viol <= 0)
     fallback = None
+    before_repair = None
     if not feasible:
         fallback = (
             f"solver result infeasible (violation {viol:.3g}); best feasible iterate returned"
@@ -297,6 +442,7 @@ def solve_program(
             rv = fun(repaired)[0]
             if violation(repaired) <= 0 and rv < tracker.best_value:
                 tracker.best_theta, tracker.best_value = repaired, rv
+                before_repair = float(viol)
                 fallback = (
                     f"solver result infeasible (violation {viol:.3g}); its Sigma_xx "
                     "eigenvalues clipped into the bounds"
@@ -312,16 +458,18 @@ def solve_program(
         "objective": float(value),
         "initial_objective": float(v0),
         "status": status,
+        "solver_status": detail,
         "success": ok,
-        "iterations": iterations,
+        "iterations": None,
         "evaluations": tracker.n_eval,
         "time_s": elapsed,
         # Where the solve time went: numpy objective + gradient, the whole cost
-        # callback (adds AutoDiff wrapping and the feasibility check), the rest
-        # is the solver and the constraints.
+        # callback (adds the feasibility check), the rest is the solver, the
+        # AutoDiff marshalling and the constraints.
         "time_objective_s": tracker.t_objective,
-        "time_cost_callback_s": t_cost[0],
+        "time_cost_callback_s": split.t_callback,
         "constraint_violation": float(max(viol, 0.0)),
+        "violation_before_repair": before_repair,
         "stability_margin": model_stability_margin(u.A),
         "fallback": fallback,
     }
