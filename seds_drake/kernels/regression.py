@@ -104,41 +104,87 @@ def stable_regression(a0, lam_inv, gxx, gvx, sym_max, n_iter, tol, multiplier, o
     for i in range(d):
         for j in range(d):
             denom[i, j] = 2.0 * dval[i] * eval_[j] + rho
-    const = 2.0 * (u.T @ (lam_inv @ gvx) @ w)
+    # const = 2 U^T Lambda^-1 G_vx W; small products as loops (BLAS calls cost more)
+    lg = np.zeros((d, d))
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for p in range(d):
+                acc += lam_inv[i, p] * gvx[p, j]
+            lg[i, j] = acc
+    const = np.zeros((d, d))
+    tmp = np.zeros((d, d))
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for p in range(d):
+                acc += lg[i, p] * w[p, j]
+            tmp[i, j] = acc
+    for i in range(d):
+        for j in range(d):
+            acc = 0.0
+            for p in range(d):
+                acc += u[p, i] * tmp[p, j]
+            const[i, j] = 2.0 * acc
     z = a0.copy()
-    y = multiplier / rho
+    y = np.empty((d, d))
+    for i in range(d):
+        for j in range(d):
+            y[i, j] = multiplier[i, j] / rho
     basis = np.eye(d)
     sym = np.empty((d, d))
     z_old = np.empty((d, d))
+    a = np.empty((d, d))
+    m = np.empty((d, d))
+    rhs = np.empty((d, d))
     for _ in range(n_iter):
+        # rhs = (const + rho U^T (Z - Y) W) / denom, then A = U rhs W^T
         for i in range(d):
             for j in range(d):
                 z_old[i, j] = z[i, j]
-        rhs = const + rho * (u.T @ (z - y) @ w)
+                m[i, j] = z[i, j] - y[i, j]
         for i in range(d):
             for j in range(d):
-                rhs[i, j] /= denom[i, j]
-        a = u @ rhs @ w.T
-        m = a + y
+                acc = 0.0
+                for p in range(d):
+                    acc += m[i, p] * w[p, j]
+                tmp[i, j] = acc
+        for i in range(d):
+            for j in range(d):
+                acc = 0.0
+                for p in range(d):
+                    acc += u[p, i] * tmp[p, j]
+                rhs[i, j] = (const[i, j] + rho * acc) / denom[i, j]
+        for i in range(d):
+            for j in range(d):
+                acc = 0.0
+                for p in range(d):
+                    acc += rhs[i, p] * w[j, p]
+                tmp[i, j] = acc
+        for i in range(d):
+            for j in range(d):
+                acc = 0.0
+                for p in range(d):
+                    acc += u[i, p] * tmp[p, j]
+                a[i, j] = acc
+                m[i, j] = acc + y[i, j]
         for i in range(d):
             for j in range(d):
                 sym[i, j] = 0.5 * (m[i, j] + m[j, i])
         values, basis = jacobi_eigen(sym, basis)
+        primal = 0.0
+        change = 0.0
+        size = 0.0
         for i in range(d):
             for j in range(d):
                 acc = 0.5 * (m[i, j] - m[j, i])
                 for p in range(d):
                     acc += basis[i, p] * min(values[p], sym_max) * basis[j, p]
                 z[i, j] = acc
-        y = m - z
-        primal = 0.0
-        change = 0.0
-        size = 0.0
-        for i in range(d):
-            for j in range(d):
-                primal += (a[i, j] - z[i, j]) ** 2
-                change += (z[i, j] - z_old[i, j]) ** 2
-                size += z[i, j] ** 2
+                y[i, j] = m[i, j] - acc
+                primal += (a[i, j] - acc) ** 2
+                change += (acc - z_old[i, j]) ** 2
+                size += acc * acc
         if max(primal, change) <= tol * tol * size:
             break
     for i in range(d):
@@ -147,15 +193,23 @@ def stable_regression(a0, lam_inv, gxx, gvx, sym_max, n_iter, tol, multiplier, o
     # A stable a0 (to round-off) is kept unless the segment towards z lowers the cost.
     t = 1.0
     if largest_symmetric_eigenvalue(a0) <= sym_max + 1e-9 * abs(sym_max):
-        step = z - a0
-        resid = a0 @ gxx - gvx
+        # cost(a0 + t step) = cost(a0) + slope t + curve t^2
         slope = 0.0
         curve = 0.0
-        sg = step @ gxx
         for i in range(d):
             for j in range(d):
-                slope += 2.0 * lam_inv[i, j] * np.dot(resid[j], step[i])
-                curve += lam_inv[i, j] * np.dot(sg[j], step[i])
+                resid_j_step_i = 0.0
+                sg_j_step_i = 0.0
+                for p in range(d):
+                    acc_r = -gvx[j, p]
+                    acc_s = 0.0
+                    for q in range(d):
+                        acc_r += a0[j, q] * gxx[q, p]
+                        acc_s += (z[j, q] - a0[j, q]) * gxx[q, p]
+                    resid_j_step_i += acc_r * (z[i, p] - a0[i, p])
+                    sg_j_step_i += acc_s * (z[i, p] - a0[i, p])
+                slope += 2.0 * lam_inv[i, j] * resid_j_step_i
+                curve += lam_inv[i, j] * sg_j_step_i
         t = min(max(-slope / (2.0 * curve), 0.0), 1.0) if curve > 0.0 else 0.0
         if not slope < 0.0:
             t = 0.0

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from seds_drake.training.bounds import EigenvalueBounds
-from seds_drake.training.objectives import _LOG_2PI, _check_data, _Data, _softmax_rows
+from seds_drake.training.objectives import _LOG_2PI, _check_data, _Data
 from seds_drake.training.parameters import DEFAULT_MARGIN, pack_parameters, unpack_parameters
-from seds_drake.training.regression import stable_regressions
+from seds_drake.training.regression import project_stable, stable_regressions
 
 #: Default convergence tolerance of :func:`solve_em` (relative decrease of the objective).
 DEFAULT_TOL = 1e-5
@@ -47,6 +47,12 @@ _SYMMETRIC_INSET = 1e-6
 _COVARIANCE_FLOOR = 1e-8
 # A Gaussian whose total responsibility falls below this keeps its parameters.
 _MIN_WEIGHT = 1e-10
+# Adaptive over-relaxation (Salakhutdinov and Roweis 2003): the step from the
+# current mixture to EM's next one is stretched by omega, which grows by this
+# factor after every step that lowers the objective and falls back to 1 (EM's
+# own step) after one that does not.
+_OVER_RELAXATION_GROWTH = 1.5
+_OVER_RELAXATION_MAX = 16.0
 
 
 @dataclass
@@ -97,21 +103,42 @@ def _inverse_and_logdet(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def log_joint_densities(data: _Data, mix: Mixture) -> np.ndarray:
-    """(N, K) ``log pi_k + log N(xi_n | m_k, Sigma_xx^k) + log N(xi_dot_n | A_k xi_n, Lambda_k)``.
+    """(K, N) ``log pi_k + log N(xi_n | m_k, Sigma_xx^k) + log N(xi_dot_n | A_k xi_n, Lambda_k)``.
 
-    One (N, D^2) x (D^2, K) product, as in
-    :func:`~seds_drake.training.objectives.likelihood_objective`.
+    The quadratic form in z = (xi, xi_dot) of each Gaussian, its linear
+    term in xi and its constant are one weight row on ``data.features``,
+    so all K N terms are one matrix product.  Gaussians are rows, so that
+    the softmax over them runs along contiguous memory.
     """
     k, d = mix.m.shape
     P, logdet_p = _inverse_and_logdet(mix.sigma_xx)
     Li, logdet_l = _inverse_and_logdet(mix.lam)
     LiA = Li @ mix.A
-    At = np.swapaxes(mix.A, 1, 2)
-    Q = np.block([[At @ LiA + P, -np.swapaxes(LiA, 1, 2)], [-LiA, Li]])
+    Q = np.empty((k, 2 * d, 2 * d))  # the precision of z, only its upper triangle is read
+    Q[:, :d, :d] = np.swapaxes(mix.A, 1, 2) @ LiA + P
+    Q[:, :d, d:] = -np.swapaxes(LiA, 1, 2)
+    Q[:, d:, d:] = Li
     pm = np.einsum("kij,kj->ki", P, mix.m)
     const = (np.log(mix.priors) - 0.5 * np.sum(pm * mix.m, axis=1)
              - 0.5 * (logdet_p + logdet_l) - d * _LOG_2PI)
-    return const - 0.5 * (data.zz @ Q.reshape(k, -1).T) + data.xi @ pm.T
+    i, j = data.pairs
+    weights = np.empty((k, data.features.shape[1]))
+    weights[:, :len(i)] = data.pair_weights * Q[:, i, j]
+    weights[:, len(i):len(i) + d] = pm
+    weights[:, -1] = const
+    return weights @ data.features.T
+
+
+def _responsibilities(logits: np.ndarray) -> tuple[np.ndarray, float]:
+    """Softmax over the Gaussians (axis 0) of ``logits`` (K, N), in place; the mean log-sum-exp."""
+    top = logits.max(axis=0)
+    logits -= top
+    # Clipping keeps exp out of the denormal range (slow, and below 1e-130 anyway).
+    np.maximum(logits, -300.0, out=logits)
+    np.exp(logits, out=logits)
+    total = logits.sum(axis=0)
+    logits /= total
+    return logits, float(np.mean(top) + np.mean(np.log(total)))
 
 
 def _clip_eigenvalues(S: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -119,9 +146,43 @@ def _clip_eigenvalues(S: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return _symmetric((V * np.clip(lam, lo, hi)[:, None, :]) @ np.swapaxes(V, 1, 2))
 
 
+def _eigenvalue_limits(bounds: EigenvalueBounds | None) -> tuple[float, float]:
+    """The interval EM keeps the eigenvalues of every Sigma_xx^k in."""
+    if bounds is None:
+        return _COVARIANCE_FLOOR, np.inf
+    return bounds.inset(_SYMMETRIC_INSET)
+
+
+def _sym_max(margin: float) -> float:
+    """The bound EM keeps the eigenvalues of every (A_k + A_k^T)/2 under."""
+    return -0.5 * margin * (1.0 + _SYMMETRIC_INSET)
+
+
+def _over_relaxed(mix: Mixture, step_to: Mixture, omega: float, limits: tuple[float, float],
+                  sym_max: float) -> Mixture:
+    """``mix + omega (step_to - mix)``, projected back onto the constraints of (4.17).
+
+    Log-priors, means and covariances move linearly; Sigma_xx is clipped
+    into the eigenvalue limits, A onto the stable set (:func:`project_stable`)
+    and Lambda above the floor, so the point is feasible for any omega.
+    """
+    def towards(a, b):
+        return a + omega * (b - a)
+
+    log_priors = towards(np.log(mix.priors), np.log(step_to.priors))
+    priors = np.exp(log_priors - log_priors.max())
+    return Mixture(
+        priors / priors.sum(),
+        towards(mix.m, step_to.m),
+        _clip_eigenvalues(towards(mix.sigma_xx, step_to.sigma_xx), *limits),
+        project_stable(towards(mix.A, step_to.A), sym_max),
+        _clip_eigenvalues(towards(mix.lam, step_to.lam), _COVARIANCE_FLOOR, np.inf),
+    )
+
+
 def m_step(data: _Data, r: np.ndarray, mix: Mixture, margin: float,
            bounds: EigenvalueBounds | None, multipliers: np.ndarray | None = None) -> Mixture:
-    """The constrained M-step: the maximiser of each block given the responsibilities r (N, K).
+    """The constrained M-step: the maximiser of each block given the responsibilities r (K, N).
 
     ``mix`` supplies the regression metric (its Lambda_k), the start of the
     regressions and the parameters of Gaussians that have lost all their
@@ -129,23 +190,23 @@ def m_step(data: _Data, r: np.ndarray, mix: Mixture, margin: float,
     multipliers from one M-step to the next (updated in place).
     """
     n, d = data.n, data.d
-    k = r.shape[1]
-    nk = r.sum(axis=0)
+    k = r.shape[0]
+    sums = r @ data.features  # sum_n r_nk (z_i z_j, xi, 1)
+    nk = sums[:, -1]
     alive = nk > _MIN_WEIGHT * n
     w = np.where(alive, nk, 1.0)
-    G = (r.T @ data.zz).reshape(k, 2 * d, 2 * d) / w[:, None, None]
-    m = (r.T @ data.xi) / w[:, None]
+    i, j = data.pairs
+    G = np.empty((k, 2 * d, 2 * d))
+    G[:, i, j] = sums[:, :len(i)]
+    G[:, j, i] = sums[:, :len(i)]
+    G /= w[:, None, None]
+    m = sums[:, len(i):len(i) + d] / w[:, None]
     gxx, gvx, gvv = G[:, :d, :d], G[:, d:, :d], G[:, d:, d:]
-    if bounds is None:
-        lo, hi = _COVARIANCE_FLOOR, np.inf
-    else:
-        lo, hi = bounds.inset(_SYMMETRIC_INSET)
-    sigma = _clip_eigenvalues(gxx - np.einsum("ki,kj->kij", m, m), lo, hi)
+    sigma = _clip_eigenvalues(gxx - np.einsum("ki,kj->kij", m, m), *_eigenvalue_limits(bounds))
     lam_inv, _ = _inverse_and_logdet(mix.lam)
     if multipliers is None:
         multipliers = np.zeros_like(mix.A)
-    A = stable_regressions(mix.A, lam_inv, gxx, gvx, -0.5 * margin * (1.0 + _SYMMETRIC_INSET),
-                           multipliers)
+    A = stable_regressions(mix.A, lam_inv, gxx, gvx, _sym_max(margin), multipliers)
     Agvx = A @ np.swapaxes(gvx, 1, 2)
     resid = gvv - Agvx - np.swapaxes(Agvx, 1, 2) + A @ gxx @ np.swapaxes(A, 1, 2)
     lam = _clip_eigenvalues(resid, _COVARIANCE_FLOOR, np.inf)
@@ -154,27 +215,6 @@ def m_step(data: _Data, r: np.ndarray, mix: Mixture, margin: float,
     for new, old in ((m, mix.m), (sigma, mix.sigma_xx), (A, mix.A), (lam, mix.lam)):
         new[keep] = old[keep]
     return Mixture(priors / priors.sum(), m, sigma, A, lam)
-
-
-def start_from_responsibilities(data: _Data, r: np.ndarray, lam, A, margin: float,
-                                bounds: EigenvalueBounds | None) -> Mixture:
-    """The feasible mixture of one constrained M-step from given responsibilities (e.g. EM's).
-
-    Parameters
-    ----------
-    data : training data
-    r : array of shape (N, K), rows summing to 1
-    lam, A : arrays of shape (K, d, d)
-        Velocity-noise covariances (the metric of the first regressions)
-        and regression matrices to start them from (they need not be stable).
-    margin : float
-    bounds : EigenvalueBounds or None
-    """
-    k, d = r.shape[1], data.d
-    lam = _clip_eigenvalues(np.asarray(lam, dtype=float), _COVARIANCE_FLOOR, np.inf)
-    seed = Mixture(np.full(k, 1.0 / k), np.zeros((k, d)), np.tile(np.eye(d), (k, 1, 1)),
-                   np.asarray(A, dtype=float), lam)
-    return m_step(data, r, seed, margin, bounds)
 
 
 def solve_em(
@@ -194,7 +234,9 @@ def solve_em(
     Parameters
     ----------
     start : Mixture
-        Feasible (e.g. :func:`start_from_responsibilities` of EM's responsibilities).
+        Feasible, e.g. the feasible start of
+        :func:`~seds_drake.training.initialisation.feasible_start`
+        (``Mixture.from_theta``).
     xi, xi_dot : arrays of shape (N, d), attractor at the origin
     eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
     max_iterations : int
@@ -215,33 +257,63 @@ def solve_em(
     info : dict with objective, initial_objective, status ("solved" or
         "iteration limit"), solver_status, success, iterations, evaluations,
         relative_change (the last iteration's decrease / max(1, |objective|)),
-        tol, time_s, time_objective_s (E-steps), constraint_violation,
+        tol, time_s, time_objective_s (E-steps, which evaluate the objective),
+        time_m_step_s, constraint_violation,
         stability_margin, fallback.
     """
     xi, xi_dot = _check_data(xi, xi_dot)
     bounds = EigenvalueBounds.coerce(eigenvalue_bounds)
     data = _Data(xi, xi_dot)
     t0 = time.perf_counter()
-    t_e = 0.0
+    t_e = t_m = 0.0
     mix = start
     multipliers = np.zeros_like(mix.A)
-    values = []
+    limits = _eigenvalue_limits(bounds)
+    sym_max = _sym_max(margin)
+
+    def e_step(m):
+        t = time.perf_counter()
+        r, mean_lse = _responsibilities(log_joint_densities(data, m))
+        return r, -mean_lse, time.perf_counter() - t
+
+    r, value, dt = e_step(mix)
+    t_e += dt
+    values = [value]
     change = np.inf
     converged = False
-    for it in range(int(max_iterations) + 1):
+    omega = 1.0
+    rejected = 0
+    while len(values) <= max_iterations:
         t = time.perf_counter()
-        r, lse = _softmax_rows(log_joint_densities(data, mix))
-        t_e += time.perf_counter() - t
-        values.append(-float(np.mean(lse)))
-        if it > 0:
-            change = (values[-2] - values[-1]) / max(1.0, abs(values[-1]))
-            converged = change <= tol
-        if verbose and it % 50 == 0:
-            print(f"  {label} EM iteration {it:5d}  objective {values[-1]: .6e}  "
+        plain = m_step(data, r, mix, margin, bounds, multipliers)
+        t_m += time.perf_counter() - t
+        candidate = plain
+        if omega > 1.0:
+            candidate = _over_relaxed(mix, plain, omega, limits, sym_max)
+        r_new, new_value, dt = e_step(candidate)
+        t_e += dt
+        relaxed = omega > 1.0
+        if relaxed and not new_value < value:
+            # The over-relaxed step did not lower the objective: take EM's.
+            omega, rejected, relaxed = 1.0, rejected + 1, False
+            candidate = plain
+            r_new, new_value, dt = e_step(plain)
+            t_e += dt
+        else:
+            omega = min(omega * _OVER_RELAXATION_GROWTH, _OVER_RELAXATION_MAX)
+        change = (value - new_value) / max(1.0, abs(new_value))
+        mix, r, value = candidate, r_new, new_value
+        values.append(value)
+        # The test is EM's own: only a plain EM step that gains less than tol
+        # ends the fit (a small over-relaxed gain makes the next step plain).
+        converged = change <= tol and not relaxed
+        if change <= tol and relaxed:
+            omega = 1.0
+        if verbose and len(values) % 50 == 0:
+            print(f"  {label} EM iteration {len(values) - 1:5d}  objective {value: .6e}  "
                   f"{time.perf_counter() - t0:6.1f} s", flush=True)
-        if converged or it == max_iterations:
+        if converged:
             break
-        mix = m_step(data, r, mix, margin, bounds, multipliers)
     from seds_drake.training.bounds import program_violation
     from seds_drake.training.parameters import model_stability_margin
 
@@ -261,11 +333,13 @@ def solve_em(
         "solver_status": detail,
         "success": converged,
         "iterations": iterations,
-        "evaluations": len(values),
+        "evaluations": len(values) + rejected,
+        "rejected_over_relaxations": rejected,
         "relative_change": float(change),
         "tol": float(tol),
         "time_s": time.perf_counter() - t0,
         "time_objective_s": t_e,
+        "time_m_step_s": t_m,
         "constraint_violation": max(
             program_violation(theta, len(mix.priors), d, margin, bounds), 0.0),
         "stability_margin": model_stability_margin(mix.A),
@@ -275,29 +349,3 @@ def solve_em(
     }
     return theta, info
 
-
-def start_from_gmm(gmm, xi, xi_dot, margin: float,
-                   bounds: EigenvalueBounds | None) -> Mixture:
-    """The feasible start of :func:`solve_em`: one constrained M-step from EM's responsibilities.
-
-    Parameters
-    ----------
-    gmm : GaussianMixtureParams
-        k-means -> EM mixture on (xi, xi_dot), attractor at the origin (4.1.2).
-    xi, xi_dot : arrays of shape (N, d)
-    margin : float
-    bounds : EigenvalueBounds or None
-    """
-    from seds_drake.training.initialisation import _joint_logpdf
-
-    xi, xi_dot = _check_data(xi, xi_dot)
-    data = _Data(xi, xi_dot)
-    d = data.d
-    cov = np.asarray(gmm.covariances, dtype=float)
-    logn = np.stack([_joint_logpdf(data.z, gmm.means[i], cov[i]) for i in range(len(cov))],
-                    axis=1)
-    r, _ = _softmax_rows(np.log(np.maximum(gmm.priors, 1e-300)) + logn)
-    sxx, svx, svv = cov[:, :d, :d], cov[:, d:, :d], cov[:, d:, d:]
-    A = np.swapaxes(np.linalg.solve(sxx, np.swapaxes(svx, 1, 2)), 1, 2)
-    lam = svv - A @ np.swapaxes(svx, 1, 2)
-    return start_from_responsibilities(data, r, lam, A, margin, bounds)

@@ -55,9 +55,8 @@ class FitSettings:
     (without the data and the attractor); ``eigenvalue_bounds`` is stored
     as an :class:`~seds_drake.training.bounds.EigenvalueBounds` or None,
     ``solver`` and ``tol`` as the values they resolve to (see
-    :func:`fit_seds`), and ``solver_options`` are checked by the solver
-    itself (:func:`~seds_drake.training.solve.check_solver_options`), so a
-    wrong option fails here, before any work.
+    :func:`fit_seds`, which also has the solver try ``solver_options``
+    before any work, :func:`~seds_drake.training.solve.check_solver_options`).
 
     Raises
     ------
@@ -96,7 +95,6 @@ class FitSettings:
             options = {}
         if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
             raise ValueError("solver_options must be a dict of option names to values")
-        check_solver_options(solver, options)
         for name, value in (
             ("n_components", as_int(self.n_components, "n_components", minimum=1)),
             ("objective", objective),
@@ -151,7 +149,8 @@ class TrainingResult:
         words), success, iterations, evaluations, kkt_error (the largest
         entry of the gradient of the Lagrangian at the result, in the
         program's units, :func:`~seds_drake.training.optimality.kkt_error`),
-        time_s, constraint_violation, stability_margin, fallback (why the
+        time_s (the restart), time_solve_s (its solver), constraint_violation,
+        stability_margin, fallback (why the
         result is not the solver's converged point, or None), and for EM
         relative_change and tol, for the NLP solvers
         violation_before_repair), ``best_restart``, ``objective``,
@@ -240,6 +239,7 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
     info["mse"] = mse_objective(theta, xi, xi_dot, k, s.margin)[0] * to_data
     info["initial_mse"] = mse_objective(theta0, xi, xi_dot, k, s.margin)[0] * to_data
     info["seed"] = int(seed)
+    info["time_solve_s"] = info["time_s"]
     info["time_s"] = time.perf_counter() - t0
     return theta, info
 
@@ -489,6 +489,7 @@ def fit_seds(
         random_state=random_state, n_jobs=n_jobs, verbose=verbose, margin=margin,
         solver_options=solver_options,
     )
+    check_solver_options(settings.solver, settings.solver_options)
     attractor = _check_problem(x, settings, attractor)
     seeds = settings.seeds()
     t0 = time.perf_counter()

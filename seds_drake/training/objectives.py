@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import cached_property
 
 import numpy as np
 
@@ -71,6 +72,28 @@ class _Data:
         self.z = np.hstack([xi, xi_dot])
         self.zz = _outer_flat(self.z)
         self.xx = _outer_flat(xi)
+
+    @cached_property
+    def pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column indices (i <= j) of the distinct entries of z z^T."""
+        return np.triu_indices(2 * self.d)
+
+    @cached_property
+    def pair_weights(self) -> np.ndarray:
+        """-1/2 on the diagonal pairs, -1 off it: -z^T Q z / 2 = sum pair_weights Q_ij z_i z_j."""
+        i, j = self.pairs
+        return np.where(i == j, -0.5, -1.0)
+
+    @cached_property
+    def features(self) -> np.ndarray:
+        """(N, D(D+1)/2 + d + 1): the distinct z_i z_j, then xi, then 1.
+
+        Every Gaussian's log-density term is linear in these, so the (N, K)
+        terms are one product with a (K, ...) weight matrix, and the weighted
+        sums of the EM's M-step the transposed one.
+        """
+        i, j = self.pairs
+        return np.hstack([self.z[:, i] * self.z[:, j], self.xi, np.ones((self.n, 1))])
 
 
 def _position_logits(data: _Data, m, B, with_velocity_block: np.ndarray | None = None):

@@ -57,8 +57,9 @@ def check_solver_options(solver: str, options: dict) -> None:
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(1)
     prog.AddQuadraticCost(np.eye(1), -np.ones(1), x)
+    quiet = {"print_level": 0} if solver == "ipopt" and "print_level" in options else {}
     try:
-        s, opts = _solver_and_options(solver, 1, 1e-8, 1, options)
+        s, opts = _solver_and_options(solver, 1, 1e-8, 1, {**options, **quiet})
         s.Solve(prog, np.zeros(1), opts)
     except (RuntimeError, TypeError, ValueError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
@@ -238,11 +239,6 @@ def _status(solver: str, result) -> tuple[str, str]:
     return ("iteration limit" if code in _LIMIT[solver] else "failed"), text
 
 
-# Box on the log-stored diagonals of B and C: far outside any fit, but exp of
-# a bounded number cannot overflow, so no trial point of a solver is singular.
-_LOG_DIAGONAL_BOX = 25.0
-
-
 class _SplitCost:
     """The coupled cost of all K Gaussians, handed to the solver as K small bindings.
 
@@ -339,8 +335,9 @@ def solve_program(
     is computed once per point in the program's callback and handed to the
     solver as one small binding per Gaussian (:class:`_SplitCost`).  The
     eigenvalue bounds of all Gaussians are one evaluator with a block
-    sparsity pattern, and the log-stored diagonals of B_k and C_k lie in a
-    wide box, so that no trial point overflows.
+    sparsity pattern.  A trial point where the objective overflows (a
+    log-stored diagonal far out) gets the value +inf, and the solvers cut
+    their step back.
 
     Parameters
     ----------
@@ -367,7 +364,7 @@ def solve_program(
         "iteration limit" or "failed"), solver_status (the solver's own
         code), success, iterations (None: Drake does not report them),
         evaluations, time_s, time_objective_s, time_cost_callback_s,
-        constraint_violation, violation_before_repair (of the solver's
+        time_constraints_s, constraint_violation, violation_before_repair (of the solver's
         result, when it was outside the bounds and repaired, else None),
         stability_margin, fallback.
     """
@@ -400,16 +397,20 @@ def solve_program(
     for i in range(k):
         prog.AddCost(split.binding(i), z[i * p:(i + 1) * p])
     blocks = z.reshape(k, p)
-    rows, cols = np.tril_indices(d)
-    on_diag = np.nonzero(rows == cols)[0]
-    for part in ("B", "C"):
-        log_diag = blocks[:, o[part]][:, on_diag].ravel()
-        prog.AddBoundingBoxConstraint(-_LOG_DIAGONAL_BOX, _LOG_DIAGONAL_BOX, log_diag)
+    t_constraints = [0.0]
     if bounds is not None:
         lo, hi = bounds.program_limits(d)
         evaluate, pattern = _eigenvalue_bounds_evaluator(k, d)
-        binding = prog.AddConstraint(_autodiff_wrap(evaluate, scalar=False), np.tile(lo, k),
-                                     np.tile(hi, k), blocks[:, o["B"]].ravel())
+        wrapped = _autodiff_wrap(evaluate, scalar=False)
+
+        def constraint(zz):
+            t = time.perf_counter()
+            out = wrapped(zz)
+            t_constraints[0] += time.perf_counter() - t
+            return out
+
+        binding = prog.AddConstraint(constraint, np.tile(lo, k), np.tile(hi, k),
+                                     blocks[:, o["B"]].ravel())
         binding.evaluator().SetGradientSparsityPattern(pattern)
     theta_start = np.asarray(theta0, dtype=float)
     prog.SetInitialGuess(z, theta_start)
@@ -464,10 +465,11 @@ def solve_program(
         "evaluations": tracker.n_eval,
         "time_s": elapsed,
         # Where the solve time went: numpy objective + gradient, the whole cost
-        # callback (adds the feasibility check), the rest is the solver, the
-        # AutoDiff marshalling and the constraints.
+        # callback (adds the feasibility check), the constraint evaluator; the
+        # rest is the solver itself and Drake's AutoDiff marshalling.
         "time_objective_s": tracker.t_objective,
         "time_cost_callback_s": split.t_callback,
+        "time_constraints_s": t_constraints[0],
         "constraint_violation": float(max(viol, 0.0)),
         "violation_before_repair": before_repair,
         "stability_margin": model_stability_margin(u.A),
