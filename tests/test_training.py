@@ -385,7 +385,7 @@ def test_refit_start_predicts_far_better_than_the_projected_em_start():
 # ---------------------------------------------------------------- training
 
 
-@pytest.mark.parametrize("solver", ["nlopt", "ipopt", "snopt"])
+@pytest.mark.parametrize("solver", ["nlopt", "ipopt", "snopt", "em"])
 def test_trained_model_is_stable_bounded_and_rollouts_converge(solver):
     x_star = np.array([0.3, -0.4])
     x, v, starts, _ = _demo_data(dim=2, seed=3, attractor=x_star)
@@ -406,17 +406,21 @@ def test_trained_model_is_stable_bounded_and_rollouts_converge(solver):
     np.testing.assert_allclose(res.info["stability_margin"], model.stability_margin(), rtol=1e-9)
     ro = rollout(model, starts, dt=0.01, t_max=60.0, tol=1e-3)
     assert np.all(ro.converged)
-    # the fit is useful: better than predicting zero velocity
-    assert np.mean((model.predict(x) - v) ** 2) < 0.5 * np.mean(v**2)
+    # the fit is useful: every solver reaches 4.5e-4 of predicting zero velocity
+    assert np.mean((model.predict(x) - v) ** 2) < 1e-3 * np.mean(v**2)
 
 
 def test_mse_objective_training_is_stable():
     x, v, _, _ = _demo_data(dim=2, seed=4)
-    res = fit_seds(x, v, n_components=2, objective="mse", solver="nlopt", max_iterations=200)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # SLSQP's evaluation limit
+        res = fit_seds(x, v, n_components=2, objective="mse", solver="nlopt", max_iterations=200)
     model = SEDS.from_gmm(res.priors, res.means, res.covariances)
     assert model.stability_margin() < 0
     info = res.info["restarts"][0]
     assert info["objective"] < info["initial_objective"]
+    # the MSE fit reaches 2.3e-4 of predicting zero velocity (the start: 0.037)
+    assert np.mean(np.sum((model.predict(x) - v) ** 2, axis=1)) < 5e-4 * np.mean(np.sum(v**2, 1))
 
 
 def test_restarts_keep_the_best_and_parallel_matches_serial():
@@ -638,7 +642,13 @@ def _synthetic():
 
 def _velocity_errors(model, x, v):
     err = np.linalg.norm(model.predict(x) - v, axis=1)
-    return float(np.mean(err**2)), float(err.max())
+    return float(np.mean(err**2)), float(np.quantile(err, 0.9))
+
+
+# Predicting zero velocity has MSE 0.030 m^2/s^2 and a 90 % error quantile of
+# 0.23 m/s on the synthetic set; the default fits reach 0.0035-0.0040 and
+# 0.09-0.11 (the largest error, 0.2-0.28 m/s, is about the top speed, 0.26 m/s,
+# so it cannot tell a fit from zero).
 
 
 def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
@@ -650,19 +660,18 @@ def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
         warnings.simplefilter("ignore", RuntimeWarning)  # iteration limit
         model = SEDS(n_components=10, max_iterations=150).fit(x, v)
     assert model.stability_margin() < 0
-    mse_all, max_all = _velocity_errors(model, ds.x, ds.x_dot)
-    assert mse_all < 0.01 and max_all < 0.5
+    mse_all, q90_all = _velocity_errors(model, ds.x, ds.x_dot)
+    assert mse_all < 0.005 and q90_all < 0.13
     np.testing.assert_allclose(model.fit_info_["mse"], _velocity_errors(model, x, v)[0],
                                rtol=1e-8)
 
 
-# The defaults (no bounds) run in the fast suite; the bounded variant is marked slow.
-@pytest.mark.parametrize("bounds", [None, pytest.param((1e-3, 1e-1), marks=pytest.mark.slow)])
+@pytest.mark.parametrize("bounds", [None, (1e-3, 1e-1)])
 def test_k10_default_training_on_the_synthetic_set_predicts_well(bounds):
     ds = _synthetic()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         model = SEDS(n_components=10, eigenvalue_bounds=bounds).fit(ds.x, ds.x_dot)
     assert model.stability_margin() < 0
-    mse_all, max_all = _velocity_errors(model, ds.x, ds.x_dot)
-    assert mse_all < 0.01 and max_all < 0.5
+    mse_all, q90_all = _velocity_errors(model, ds.x, ds.x_dot)
+    assert mse_all < 0.0045 and q90_all < 0.13
