@@ -41,7 +41,7 @@ def test_k10_default_fit_converges_and_predicts_as_well_as_before(synthetic):
     assert info["status"] == "solved" and info["converged"] and info["solver"] == "em"
     assert info["restarts"][0]["fallback"] is None
     assert info["iterations"] < 1000
-    # measured: 0.0035 after 25 iterations, KKT error 0.003
+    # measured: 0.00357 after 21 iterations, KKT error 0.002
     mse = np.mean(np.sum((model.predict(synthetic.x) - synthetic.x_dot) ** 2, axis=1))
     assert mse <= 0.0036
     assert 0 < info["kkt_error"] < 0.05

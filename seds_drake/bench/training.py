@@ -12,9 +12,11 @@ velocity MSE (4.44) of the result and of its feasible start.  The
 synthetic set uses the thesis's bounds (alpha = 1e-3 m^2, beta = 100
 alpha); the LASA Angle row (K = 5, when ``--lasa-dir`` exists) has none,
 as LASA is in mm.  ``--breakdown`` adds where one iteration's time goes:
-for EM its E-step (which evaluates the objective) and M-step, for the
-Drake NLP solvers the objective, the rest of the cost callback, the
-constraint evaluator and the solver with Drake's AutoDiff marshalling.
+for EM its E-step (which evaluates the objective) and M-step (the
+iterations of both starts' runs, :func:`seds_drake.training.em.solve_em`),
+for the Drake NLP solvers, per evaluation of the cost, the objective, the
+rest of the cost callback, the constraint evaluator and the solver with
+Drake's AutoDiff marshalling (Drake does not report IPOPT's iterations).
 """
 
 from __future__ import annotations
@@ -72,11 +74,11 @@ def _em_reference_s(x, x_dot, k: int, seed: int, repeat: int) -> float:
 
 def _breakdown_ms(r: dict, solver: str) -> dict:
     """Milliseconds per iteration of each part of the solve."""
-    if solver == "em":
-        n = max(r["iterations"], 1)
-        return {"e_step_ms": 1e3 * r["time_objective_s"] / n,
+    if solver == "em":  # per M-step, over both starts' runs
+        n = max(r["m_steps"], 1)
+        return {"e_step_ms": 1e3 * r["time_objective_s"] / max(r["evaluations"], 1),
                 "m_step_ms": 1e3 * r["time_m_step_s"] / n,
-                "total_ms": 1e3 * r["time_s_solve"] / n}
+                "total_ms": 1e3 * r["time_s_solve"] / n, "per": "EM iteration"}
     n = max(r["evaluations"], 1)  # Drake does not report IPOPT's iteration count
     glue = r["time_cost_callback_s"] - r["time_objective_s"]
     rest = r["time_s_solve"] - r["time_cost_callback_s"] - r["time_constraints_s"]

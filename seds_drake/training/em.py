@@ -17,22 +17,32 @@ with the constraints of the program (an ECM algorithm, Meng and Rubin
 * ``Lambda_k`` the weighted covariance of the residuals ``xi_dot - A_k xi``.
 
 No step lowers the likelihood and every iterate satisfies every constraint
-of (4.17), so the fit ends by its own convergence test: the objective (the
-negative mean log-likelihood (4.17a), the same number as
-:func:`~seds_drake.training.objectives.likelihood_objective`) decreased by
-less than ``tol * max(1, |objective|)`` in the last iteration.
+of (4.17).  :func:`solve_em` stretches each step towards EM's next mixture
+by a factor that grows while that lowers the objective (adaptive
+over-relaxation, Salakhutdinov and Roweis 2003; the stretched point is
+projected back onto the constraints) and takes EM's own step when it does
+not.  The fit ends by EM's convergence test: a plain EM step lowered the
+objective (the negative mean log-likelihood (4.17a), the same number as
+:func:`~seds_drake.training.objectives.likelihood_objective`) by less than
+``tol * max(1, |objective|)``.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from seds_drake.training.bounds import EigenvalueBounds
+from seds_drake.training.bounds import EigenvalueBounds, program_violation
 from seds_drake.training.objectives import _LOG_2PI, _check_data, _Data
-from seds_drake.training.parameters import DEFAULT_MARGIN, pack_parameters, unpack_parameters
+from seds_drake.training.parameters import (
+    DEFAULT_MARGIN,
+    model_stability_margin,
+    pack_parameters,
+    unpack_parameters,
+)
 from seds_drake.training.regression import project_stable, stable_regressions
 
 #: Default convergence tolerance of :func:`solve_em` (relative decrease of the objective).
@@ -45,6 +55,8 @@ _SYMMETRIC_INSET = 1e-6
 # program's units: data scaled to unit RMS), which keeps the likelihood
 # bounded when data are noise free or repeat points.
 _COVARIANCE_FLOOR = 1e-8
+# ... and never below this fraction of a covariance's largest eigenvalue.
+_CONDITION_FLOOR = 1e-12
 # A Gaussian whose total responsibility falls below this keeps its parameters.
 _MIN_WEIGHT = 1e-10
 # Adaptive over-relaxation (Salakhutdinov and Roweis 2003): the step from the
@@ -53,6 +65,9 @@ _MIN_WEIGHT = 1e-10
 # own step) after one that does not.
 _OVER_RELAXATION_GROWTH = 1.5
 _OVER_RELAXATION_MAX = 16.0
+
+#: Iterations every start of :func:`solve_em` runs before the best one goes on.
+RACE_ITERATIONS = 20
 
 
 @dataclass
@@ -142,7 +157,13 @@ def _responsibilities(logits: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _clip_eigenvalues(S: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Symmetric S with its eigenvalues clipped into [lo, hi].
+
+    The lower limit is at least 1e-12 of the largest eigenvalue, so that the
+    result stays positive definite to round-off (a Cholesky factor exists).
+    """
     lam, V = np.linalg.eigh(_symmetric(S))
+    lo = np.maximum(lo, _CONDITION_FLOOR * lam[:, -1:])
     return _symmetric((V * np.clip(lam, lo, hi)[:, None, :]) @ np.swapaxes(V, 1, 2))
 
 
@@ -217,8 +238,64 @@ def m_step(data: _Data, r: np.ndarray, mix: Mixture, margin: float,
     return Mixture(priors / priors.sum(), m, sigma, A, lam)
 
 
+class _Run:
+    """One EM run: its mixture, responsibilities, objective and over-relaxation state."""
+
+    def __init__(self, data: _Data, start: Mixture, margin: float,
+                 bounds: EigenvalueBounds | None):
+        self.data, self.margin, self.bounds = data, margin, bounds
+        self.limits = _eigenvalue_limits(bounds)
+        self.sym_max = _sym_max(margin)
+        self.mix = start
+        self.multipliers = np.zeros_like(start.A)
+        self.omega = 1.0
+        self.t_e = self.t_m = 0.0
+        self.e_steps = self.rejected = 0
+        self.r, self.value = self._e_step(start)
+        self.values = [self.value]
+        self.change = np.inf
+        self.converged = False
+
+    @property
+    def iterations(self) -> int:
+        return len(self.values) - 1
+
+    def _e_step(self, mix: Mixture) -> tuple[np.ndarray, float]:
+        t = time.perf_counter()
+        r, mean_lse = _responsibilities(log_joint_densities(self.data, mix))
+        self.t_e += time.perf_counter() - t
+        self.e_steps += 1
+        return r, -mean_lse
+
+    def step(self, tol: float) -> None:
+        """One EM iteration (over-relaxed when that lowers the objective)."""
+        t = time.perf_counter()
+        plain = m_step(self.data, self.r, self.mix, self.margin, self.bounds, self.multipliers)
+        self.t_m += time.perf_counter() - t
+        relaxed = self.omega > 1.0
+        candidate = plain
+        if relaxed:
+            candidate = _over_relaxed(self.mix, plain, self.omega, self.limits, self.sym_max)
+        r, value = self._e_step(candidate)
+        if relaxed and not value < self.value:
+            # The over-relaxed step did not lower the objective: take EM's.
+            self.omega, self.rejected, relaxed = 1.0, self.rejected + 1, False
+            candidate = plain
+            r, value = self._e_step(plain)
+        else:
+            self.omega = min(self.omega * _OVER_RELAXATION_GROWTH, _OVER_RELAXATION_MAX)
+        self.change = (self.value - value) / max(1.0, abs(value))
+        self.mix, self.r, self.value = candidate, r, value
+        self.values.append(value)
+        # The test is EM's own: only a plain EM step that gains less than tol
+        # ends the fit (a small over-relaxed gain makes the next step plain).
+        self.converged = self.change <= tol and not relaxed
+        if self.change <= tol and relaxed:
+            self.omega = 1.0
+
+
 def solve_em(
-    start: Mixture,
+    start: Mixture | Sequence[Mixture],
     xi: np.ndarray,
     xi_dot: np.ndarray,
     *,
@@ -229,21 +306,27 @@ def solve_em(
     verbose: bool = False,
     label: str = "",
 ) -> tuple[np.ndarray, dict]:
-    """Maximise the likelihood (4.17) by constrained EM from a feasible mixture.
+    """Maximise the likelihood (4.17) by constrained EM from a feasible mixture (or several).
+
+    With several starts, each runs for up to :data:`RACE_ITERATIONS`
+    iterations and the one with the lowest objective then goes on alone:
+    EM's local optimum depends on the start, and after that many
+    iterations the order of the starts rarely changes any more.
 
     Parameters
     ----------
-    start : Mixture
-        Feasible, e.g. the feasible start of
+    start : Mixture or sequence of Mixture
+        Feasible, e.g. :func:`start_from_gmm` or the feasible start of
         :func:`~seds_drake.training.initialisation.feasible_start`
         (``Mixture.from_theta``).
     xi, xi_dot : arrays of shape (N, d), attractor at the origin
     eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
     max_iterations : int
-        Largest number of EM iterations.
+        Largest number of EM iterations of the run that is kept (accepted
+        steps; a rejected over-relaxed step costs one more E-step).
     tol : float
-        Convergence test: the objective decreased by at most
-        ``tol * max(1, |objective|)`` in the last iteration.
+        Convergence test: a plain EM step decreased the objective by at most
+        ``tol * max(1, |objective|)``.
     margin : float
         Stability margin: eig(A_k + A_k^T) <= -margin.
     verbose : bool
@@ -254,98 +337,93 @@ def solve_em(
     Returns
     -------
     theta : array of shape (K * block_size(d),), feasible
-    info : dict with objective, initial_objective, status ("solved" or
-        "iteration limit"), solver_status, success, iterations, evaluations,
-        relative_change (the last iteration's decrease / max(1, |objective|)),
-        tol, time_s, time_objective_s (E-steps, which evaluate the objective),
-        time_m_step_s, constraint_violation,
-        stability_margin, fallback.
+    info : dict with objective, initial_objective (of the kept run's start),
+        start (its index), status ("solved" or "iteration limit"),
+        solver_status, success, iterations, evaluations and m_steps (E- and
+        M-steps of all runs), rejected_over_relaxations, relative_change (the last
+        iteration's decrease / max(1, |objective|)), tol, time_s,
+        time_objective_s (E-steps, which evaluate the objective),
+        time_m_step_s, constraint_violation, stability_margin, fallback.
     """
     xi, xi_dot = _check_data(xi, xi_dot)
     bounds = EigenvalueBounds.coerce(eigenvalue_bounds)
     data = _Data(xi, xi_dot)
+    starts = [start] if isinstance(start, Mixture) else list(start)
     t0 = time.perf_counter()
-    t_e = t_m = 0.0
-    mix = start
-    multipliers = np.zeros_like(mix.A)
-    limits = _eigenvalue_limits(bounds)
-    sym_max = _sym_max(margin)
-
-    def e_step(m):
-        t = time.perf_counter()
-        r, mean_lse = _responsibilities(log_joint_densities(data, m))
-        return r, -mean_lse, time.perf_counter() - t
-
-    r, value, dt = e_step(mix)
-    t_e += dt
-    values = [value]
-    change = np.inf
-    converged = False
-    omega = 1.0
-    rejected = 0
-    while len(values) <= max_iterations:
-        t = time.perf_counter()
-        plain = m_step(data, r, mix, margin, bounds, multipliers)
-        t_m += time.perf_counter() - t
-        candidate = plain
-        if omega > 1.0:
-            candidate = _over_relaxed(mix, plain, omega, limits, sym_max)
-        r_new, new_value, dt = e_step(candidate)
-        t_e += dt
-        relaxed = omega > 1.0
-        if relaxed and not new_value < value:
-            # The over-relaxed step did not lower the objective: take EM's.
-            omega, rejected, relaxed = 1.0, rejected + 1, False
-            candidate = plain
-            r_new, new_value, dt = e_step(plain)
-            t_e += dt
-        else:
-            omega = min(omega * _OVER_RELAXATION_GROWTH, _OVER_RELAXATION_MAX)
-        change = (value - new_value) / max(1.0, abs(new_value))
-        mix, r, value = candidate, r_new, new_value
-        values.append(value)
-        # The test is EM's own: only a plain EM step that gains less than tol
-        # ends the fit (a small over-relaxed gain makes the next step plain).
-        converged = change <= tol and not relaxed
-        if change <= tol and relaxed:
-            omega = 1.0
-        if verbose and len(values) % 50 == 0:
-            print(f"  {label} EM iteration {len(values) - 1:5d}  objective {value: .6e}  "
+    runs = [_Run(data, s, margin, bounds) for s in starts]
+    if len(runs) > 1:
+        for _ in range(min(RACE_ITERATIONS, int(max_iterations))):
+            for run in runs:
+                if not run.converged:
+                    run.step(tol)
+    index = int(np.argmin([run.value for run in runs]))
+    run = runs[index]
+    while not run.converged and run.iterations < max_iterations:
+        run.step(tol)
+        if verbose and run.iterations % 50 == 0:
+            print(f"  {label} EM iteration {run.iterations:5d}  objective {run.value: .6e}  "
                   f"{time.perf_counter() - t0:6.1f} s", flush=True)
-        if converged:
-            break
-    from seds_drake.training.bounds import program_violation
-    from seds_drake.training.parameters import model_stability_margin
-
-    d = data.d
-    theta = mix.to_theta(margin)
-    iterations = len(values) - 1
-    if converged:
-        detail = (f"em converged: relative objective change {change:.2g} <= tol {tol:g} "
-                  f"after {iterations} iterations")
+    theta = run.mix.to_theta(margin)
+    if run.converged:
+        detail = (f"em converged: relative objective change {run.change:.2g} <= tol {tol:g} "
+                  f"after {run.iterations} iterations")
     else:
-        detail = (f"em stopped at the iteration limit ({iterations}); last relative "
-                  f"objective change {change:.2g} > tol {tol:g}")
+        detail = (f"em stopped at the iteration limit ({run.iterations}); last relative "
+                  f"objective change {run.change:.2g} > tol {tol:g}")
     info = {
-        "objective": values[-1],
-        "initial_objective": values[0],
-        "status": "solved" if converged else "iteration limit",
+        "objective": run.value,
+        "initial_objective": run.values[0],
+        "start": index,
+        "status": "solved" if run.converged else "iteration limit",
         "solver_status": detail,
-        "success": converged,
-        "iterations": iterations,
-        "evaluations": len(values) + rejected,
-        "rejected_over_relaxations": rejected,
-        "relative_change": float(change),
+        "success": run.converged,
+        "iterations": run.iterations,
+        "evaluations": sum(r.e_steps for r in runs),
+        "m_steps": sum(r.iterations for r in runs),
+        "rejected_over_relaxations": run.rejected,
+        "relative_change": float(run.change),
         "tol": float(tol),
         "time_s": time.perf_counter() - t0,
-        "time_objective_s": t_e,
-        "time_m_step_s": t_m,
+        "time_objective_s": sum(r.t_e for r in runs),
+        "time_m_step_s": sum(r.t_m for r in runs),
         "constraint_violation": max(
-            program_violation(theta, len(mix.priors), d, margin, bounds), 0.0),
-        "stability_margin": model_stability_margin(mix.A),
-        "fallback": None if converged else (
+            program_violation(theta, len(run.mix.priors), data.d, margin, bounds), 0.0),
+        "stability_margin": model_stability_margin(run.mix.A),
+        "fallback": None if run.converged else (
             "iteration limit reached before the convergence test; the last (feasible) "
             "iterate returned"),
     }
     return theta, info
 
+
+def start_from_gmm(gmm, xi, xi_dot, margin: float,
+                   bounds: EigenvalueBounds | None) -> Mixture:
+    """EM's own start: one constrained M-step from the responsibilities of the EM mixture.
+
+    The regressions of that first step are fitted in the metric of EM's
+    conditional covariances of xi_dot given xi, from EM's (generally
+    unstable) A_k.
+
+    Parameters
+    ----------
+    gmm : GaussianMixtureParams
+        k-means -> EM mixture on (xi, xi_dot), attractor at the origin (4.1.2).
+    xi, xi_dot : arrays of shape (N, d)
+    margin : float
+    bounds : EigenvalueBounds or None
+    """
+    from seds_drake.training.initialisation import _joint_logpdf
+
+    xi, xi_dot = _check_data(xi, xi_dot)
+    data = _Data(xi, xi_dot)
+    d = data.d
+    cov = np.asarray(gmm.covariances, dtype=float)
+    logits = np.stack([np.log(max(gmm.priors[i], 1e-300))
+                       + _joint_logpdf(data.z, gmm.means[i], cov[i]) for i in range(len(cov))])
+    r, _ = _responsibilities(logits)
+    sxx, svx, svv = cov[:, :d, :d], cov[:, d:, :d], cov[:, d:, d:]
+    A = np.swapaxes(np.linalg.solve(sxx, np.swapaxes(svx, 1, 2)), 1, 2)
+    lam = _clip_eigenvalues(svv - A @ np.swapaxes(svx, 1, 2), _COVARIANCE_FLOOR, np.inf)
+    k = len(cov)
+    seed = Mixture(np.full(k, 1.0 / k), np.zeros((k, d)), np.tile(np.eye(d), (k, 1, 1)), A, lam)
+    return m_step(data, r, seed, margin, bounds)

@@ -16,7 +16,7 @@ import numpy as np
 
 from seds_drake.gmm import fit_initial_gmm
 from seds_drake.training.bounds import EigenvalueBounds
-from seds_drake.training.em import Mixture, solve_em
+from seds_drake.training.em import Mixture, solve_em, start_from_gmm
 from seds_drake.training.initialisation import feasible_start
 from seds_drake.training.objectives import OBJECTIVES, mse_objective
 from seds_drake.training.optimality import kkt_error
@@ -209,17 +209,25 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
         print(f"restart {index + 1}/{s.n_restarts} (seed {seed})", flush=True)
     label = f"[restart {index + 1}]"
     if s.solver == "em":
-        # EM re-fits every A_k in its first M-step, so only the cheaper local
-        # re-fit is built (it starts the likelihood lower; feasible_start).
-        theta0 = feasible_start(
+        # Two starts race (solve_em): the local re-fit of feasible_start (the
+        # NLP solvers' start) and one constrained M-step from EM's own
+        # responsibilities.  EM re-fits every A_k in its first M-step, so the
+        # cheaper local re-fit alone is built (it starts the likelihood lower).
+        local = feasible_start(
             xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,
             eigenvalue_bounds=s.eigenvalue_bounds, regressions=("local",), gmm=gmm,
         )
+        starts = [Mixture.from_theta(local, k, d, s.margin)]
+        try:
+            starts.append(start_from_gmm(gmm, xi, xi_dot, s.margin, s.eigenvalue_bounds))
+        except np.linalg.LinAlgError:
+            pass  # EM's mixture is too degenerate for its own responsibilities to start from
         theta, info = solve_em(
-            Mixture.from_theta(theta0, k, d, s.margin), xi, xi_dot,
-            eigenvalue_bounds=s.eigenvalue_bounds, max_iterations=s.max_iterations, tol=s.tol,
-            margin=s.margin, verbose=s.verbose, label=label,
+            starts, xi, xi_dot, eigenvalue_bounds=s.eigenvalue_bounds,
+            max_iterations=s.max_iterations, tol=s.tol, margin=s.margin, verbose=s.verbose,
+            label=label,
         )
+        theta0 = local if info["start"] == 0 else starts[1].to_theta(s.margin)
     else:
         theta0 = feasible_start(
             xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,

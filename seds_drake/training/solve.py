@@ -1,9 +1,14 @@
-"""Drake's MathematicalProgram for the SEDS program: callbacks, solvers, options and status.
+"""Drake's MathematicalProgram for the SEDS program: the NLP solvers, their options and status.
 
 The math (objectives, constraint values, feasibility) comes from the other
-modules of :mod:`seds_drake.training`; here it is bound to a program, solved,
-and the result made safe: a solver that stops early or returns an infeasible
-point gives back the best feasible iterate it evaluated (or a clipped repair).
+modules of :mod:`seds_drake.training`; here it is bound to a program and
+solved by IPOPT, SNOPT or NLopt, and the result made safe: a solver that
+stops early or returns an infeasible point gives back the best feasible
+iterate it evaluated (or a clipped repair, whose violation before the
+repair is reported).  The solver names, their default tolerances and the
+check of user options for all of :func:`seds_drake.training.fit_seds` are
+here too; the default solver of the likelihood, ``"em"``, is
+:mod:`seds_drake.training.em`.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from seds_drake.training.bounds import (
     _clip_into_bounds,
     program_violation,
 )
+from seds_drake.training.em import DEFAULT_TOL as _EM_TOL
 from seds_drake.training.objectives import _check_data, _Data, objective_function
 from seds_drake.training.parameters import (
     DEFAULT_MARGIN,
@@ -33,7 +39,7 @@ SOLVERS = ("em", "ipopt", "snopt", "nlopt")
 DEFAULT_SOLVER = "em"
 #: Default tolerance per solver: EM's relative objective decrease, the NLP
 #: solvers' optimality tolerance.
-DEFAULT_TOLERANCES = {"em": 1e-5, "ipopt": 1e-8, "snopt": 1e-8, "nlopt": 1e-8}
+DEFAULT_TOLERANCES = {"em": _EM_TOL, "ipopt": 1e-8, "snopt": 1e-8, "nlopt": 1e-8}
 
 
 def default_solver(objective: str) -> str:
