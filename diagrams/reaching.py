@@ -32,6 +32,8 @@ computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
 # reads the field types of ReachingConfig and Event, which must be real types.
 import copy
 import dataclasses
+import math
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,7 +41,9 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
-from seds_drake.diagrams.arm import ArmPlant, add_arm_plant
+from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.diagrams.workspace import solve_configuration
+from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
 from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import AddEspController
 from seds_drake.systems.hand_wrench import AddHandWrench
@@ -49,11 +53,15 @@ from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
 from seds_drake.systems.null_space_pd import AddNullSpacePD
 from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
+from seds_drake.systems.reaching_controller_system import AddReachingController
 from seds_drake.systems.seds_system import AddSedsSystem
 from seds_drake.systems.tcp_pose import AddTcpPose
 
 from seds_drake import constants
+from seds_drake.esp import ModalDamping
+from seds_drake.speed_limit import check_max_speed
 from seds_drake.springs import default_joint_springs
+from seds_drake.validation import as_positive, as_vector, require_stable_model
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 
@@ -66,20 +74,29 @@ class ReachingDiverged(RuntimeError):
 
 
 SPRINGS = ("progressive", "linear")
+#: "fast": one ReachingControllerSystem; "modular": one LeafSystem per module.
+CONTROLLERS = ("fast", "modular")
+#: "symbolic": the drive side in C++ (ElasticDrive);
+#: "python": ElasticJoints, JointStops and LinkFriction (the reference).
+DRIVES = ("symbolic", "python")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """The reaching runs' integration: RK3, error-controlled to 1e-4, steps of at most 1 ms.
+    """The reaching runs' integration: RK3 with fixed 1 ms steps (the control period).
 
-    The step limit equals the default ``control_period``, the controller's
-    sampling period.
+    A 1 ms RK3 step is well inside its stability limit for the arm's springs,
+    stops and motors, and tests compare it with a quarter of the step and with
+    error control.  Error control gains nothing with a 1 kHz controller (it
+    never shrinks a step here) and costs a quarter more steps after the first
+    second: the periodic event times and the integrator's accumulated time then
+    differ in the last bit, and each such tick adds a tiny step.
     """
     return SimulatorConfig(
         integration_scheme="runge_kutta3",
         max_step_size=1e-3,
         accuracy=1e-4,
-        use_error_control=True,
+        use_error_control=False,
         target_realtime_rate=0.0,
         publish_every_time_step=False,
     )
@@ -138,6 +155,25 @@ class ReachingConfig:
         stays 0 because event times and durations count from the start.
         ``max_step_size`` is independent of ``control_period``: with a
         different control period, set it too if the step should follow.
+    controller : {"fast", "modular"}
+        "fast": the control chain as one ReachingControllerSystem (one
+        compiled call per tick, :mod:`seds_drake.reaching_controller`);
+        "modular": one LeafSystem per module (TcpPose, SedsSystem, RampUpScaler,
+        NullSpacePD, LinkDerivativeEstimator, JacobianReferenceMapper,
+        EspController).  Both compute the same torques.
+    drive : {"symbolic", "python"}
+        The motors, springs, stops and friction as C++ symbolic systems
+        (ElasticDrive) or as the Python reference systems (ElasticJoints,
+        JointStops, LinkFriction).
+    actuator_limits : bool
+        The motors saturate at their torque limits (the URDF's effort values
+        times ``torque_limit_scale``), and the controller is told them.
+    torque_limit_scale : float
+        Multiple of the URDF's effort limits (> 0).
+    max_speed : float or None
+        Speed limit of the motion generator, m/s: the flow is time-scaled so that
+        the reference speed stays below it, with exact derivatives
+        (:mod:`seds_drake.speed_limit`); None: off.
     """
 
     n_dof: int = 5
@@ -155,6 +191,11 @@ class ReachingConfig:
     avoid_joint_limits: bool = True
     log_period: float = 2e-3
     simulator: SimulatorConfig = field(default_factory=default_simulator_config)
+    controller: str = "fast"
+    drive: str = "symbolic"
+    actuator_limits: bool = True
+    torque_limit_scale: float = 1.0
+    max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -179,6 +220,18 @@ class ReachingConfig:
             raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
         if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
             raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
+        if not (np.isfinite(self.torque_limit_scale) and self.torque_limit_scale > 0):
+            raise ValueError(
+                f"torque_limit_scale must be a number > 0, got {self.torque_limit_scale!r}"
+            )
+        if self.max_speed is not None:
+            check_max_speed(self.max_speed)
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.drive not in DRIVES:
+            raise ValueError(f"drive must be one of {DRIVES}, got {self.drive!r}")
+        if self.controller == "fast" and self.esp_mode != "velocity":
+            raise ValueError("the fast controller runs velocity mode; use controller='modular'")
         self._validate_simulator()
 
     def _validate_simulator(self) -> None:
@@ -192,7 +245,7 @@ class ReachingConfig:
             )
         if not (np.isfinite(sim.max_step_size) and sim.max_step_size > 0):
             raise ValueError(f"simulator.max_step_size must be > 0 s, got {sim.max_step_size!r}")
-        if sim.use_error_control and not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
+        if not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
             raise ValueError(f"simulator.accuracy must be > 0, got {sim.accuracy!r}")
         if not sim.target_realtime_rate >= 0:
             raise ValueError(
@@ -269,42 +322,198 @@ def build_reaching_diagram(
     meshcat : pydrake.geometry.Meshcat, optional
         Adds a MeshcatVisualizer when given.
     log : bool
-        Add a VectorLogSink per signal (off only for pictures of the wiring).
+        Add the loggers (off only for pictures of the wiring).
     """
     config.validate()
+    require_stable_model(seds, "the SEDS model")
     if getattr(seds, "n_features_in_", None) != 3:
         raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
-    if config.orientation and quatds is None:
-        raise ValueError("config.orientation is set but no QuatDS model was given")
+    if config.orientation:
+        if quatds is None:
+            raise ValueError("config.orientation is set but no QuatDS model was given")
+        require_stable_model(quatds, "the QuatDS model")
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=config.n_dof)
     plant = arm.plant
+    springs = default_joint_springs(arm.n_dof, linear=config.spring == "linear")
+    limits = torque_limits(config, arm)
+    systems: dict[str, Any] = {"plant": plant}
+    drive = _add_drive(builder, arm, config, springs, limits, systems)
+    if config.controller == "fast":
+        logged = _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems)
+    else:
+        logged = _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems)
+    wrench = AddHandWrench(builder, plant, arm.tcp_frame)
+    builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
+    systems["hand_wrench"] = wrench
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
+    loggers = {}
+    # The fast loop logs its signal row at every tick and keeps every log_period's worth
+    # afterwards: a logger at the controller's own period publishes at exactly the tick
+    # times, while a 2 ms logger's times differ from the 1 ms ticks' in the last bit after
+    # 1 s, and each such pair makes the integrator take an extra, tiny step.
+    period = config.control_period if config.controller == "fast" else config.log_period
+    for name, port in logged.items() if log else ():
+        logger = LogVectorOutput(port, builder, period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("reaching")
+    return ReachingDiagram(
+        diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
+    )
+
+
+def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
+    """The motors' torque limits of a run, N m: the URDF's effort limits times
+    ``config.torque_limit_scale``, or None with ``actuator_limits`` off."""
+    if not config.actuator_limits:
+        return None
+    return config.torque_limit_scale * motor_effort_limits(arm)
+
+
+def _add_drive(builder, arm, config, springs, limits, systems):
+    """The motors, springs, stops and friction: C++ (ElasticDrive) or the Python reference."""
+    plant = arm.plant
+    n = arm.n_dof
+    if config.drive == "symbolic":
+        model = default_drive_model(
+            arm,
+            springs=springs,
+            joint_stops=config.joint_stops,
+            link_friction=config.link_friction,
+            torque_limits=limits,
+        )
+        drive = AddElasticDrive(builder, arm, model)
+        systems["elastic_joints"] = drive
+        return drive
+    joints = AddElasticJoints(builder, arm, springs=springs, torque_limits=limits)
+    systems["elastic_joints"] = joints
+    link_forces = []
+    if config.link_friction > 0:
+        systems["link_friction"] = AddLinkFriction(
+            builder,
+            arm,
+            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
+            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
+            connect=False,
+        )
+        link_forces.append(systems["link_friction"].get_generalized_force_output_port())
+    if config.joint_stops:
+        systems["joint_stops"] = AddJointStops(builder, arm)
+        link_forces.append(systems["joint_stops"].get_generalized_force_output_port())
+    if link_forces:
+        total = link_forces[0]
+        if len(link_forces) > 1:
+            adder = builder.AddNamedSystem("link_forces", Adder(len(link_forces), n))
+            for i, port in enumerate(link_forces):
+                builder.Connect(port, adder.get_input_port(i))
+            total = adder.get_output_port()
+        builder.Connect(total, plant.get_applied_generalized_force_input_port())
+    return joints
+
+
+def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant | None = None):
+    """The :class:`~seds_drake.reaching_controller.ReachingController` a config describes.
+
+    The same control chain as the modular diagram, as one object with a
+    ``step(t, q, v, theta, theta_dot, target[, target_orientation]) -> u``
+    method; ``arm`` defaults to a standalone plant of ``config.n_dof`` joints.
+    """
+    from seds_drake.systems.null_space_pd import default_null_space_gains
+
+    from seds_drake.reaching_controller import ControllerSettings, ReachingController
+
+    config.validate()
+    if config.esp_mode != "velocity":
+        raise ValueError(
+            "the fast controller runs the thesis's velocity mode; tracking mode needs an "
+            "integrated joint position reference (use controller='modular' and connect one)"
+        )
+    if arm is None:
+        arm, _ = make_arm_plant(config.n_dof)
+    plant = arm.plant
     n = arm.n_dof
     springs = default_joint_springs(n, linear=config.spring == "linear")
-    joints = AddElasticJoints(builder, arm, springs=springs)
+    limits = None
+    if config.avoid_joint_limits:
+        limits = (
+            plant.GetPositionLowerLimits(),
+            plant.GetPositionUpperLimits(),
+            constants.JOINT_LIMIT_BUFFER_RAD,
+            constants.JOINT_LIMIT_WEIGHT_FLOOR,
+        )
+    settings = ControllerSettings(
+        scale=config.scale,
+        reference_orders=config.reference_orders,
+        springs=springs,
+        motor_inertia=constants.MOTOR_INERTIA_KGM2[:n],
+        damping=ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO),
+        K_P=constants.ESP_KP_NM_PER_RAD[:n],
+        K_D=constants.ESP_KD_NMS_PER_RAD[:n],
+        ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
+        null_space=default_null_space_gains(n) if config.null_space else None,
+        joint_limits=limits,
+        mapper_form=config.mapper_form,
+        task="pose" if config.orientation else "position",
+        torque_limits=torque_limits(config, arm),
+        max_joint_speed=MAX_JOINT_SPEED_RAD_S,
+        max_speed=config.max_speed,
+    )
+    return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)
+
+
+def _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems):
+    """One ReachingControllerSystem: the whole chain in one compiled call per tick."""
+    controller = reaching_controller(config, seds, quatds if config.orientation else None, arm)
+    system = AddReachingController(builder, arm, drive, controller, config.control_period)
+    builder.ExportInput(system.get_target_position_input_port(), "target_position")
+    if config.orientation:
+        builder.ExportInput(system.get_target_orientation_input_port(), "target_orientation")
+    systems["reaching_controller"] = system
+    return {"signals": system.get_signals_output_port()}
+
+
+def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems):
+    """One LeafSystem per module of the thesis's chain (the design card's diagram)."""
+    plant = arm.plant
+    springs = drive.springs
     esp = AddEspController(
-        builder, arm, joints, mode=config.esp_mode, control_period=config.control_period
+        builder,
+        arm,
+        drive,
+        mode=config.esp_mode,
+        control_period=config.control_period,
+        torque_limits=limits,
     )
     estimator = builder.AddNamedSystem("link_derivatives", LinkDerivativeEstimator(plant, springs))
     builder.Connect(plant.get_state_output_port(), estimator.get_link_state_input_port())
-    builder.Connect(joints.get_motor_state_output_port(), estimator.get_motor_state_input_port())
+    builder.Connect(drive.get_motor_state_output_port(), estimator.get_motor_state_input_port())
     tcp = AddTcpPose(builder, plant, arm.tcp_frame)
 
     computed_orders = max(3, config.reference_orders)
     seds_sys = AddSedsSystem(
-        builder, seds, scale=config.scale, max_order=computed_orders, name="seds"
+        builder,
+        seds,
+        scale=config.scale,
+        max_order=computed_orders,
+        name="seds",
+        max_speed=config.max_speed,
     )
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")
     cartesian = [seds_sys.GetOutputPort(name) for name in ORDER_NAMES[:computed_orders]]
-    systems: dict[str, Any] = {
-        "plant": plant,
-        "elastic_joints": joints,
-        "esp_controller": esp,
-        "link_derivatives": estimator,
-        "tcp_pose": tcp,
-        "seds": seds_sys,
-    }
+    systems.update(
+        {
+            "esp_controller": esp,
+            "link_derivatives": estimator,
+            "tcp_pose": tcp,
+            "seds": seds_sys,
+        }
+    )
     task = "position"
     if config.orientation:
         from seds_drake.systems.quatds_system import AddQuatDsSystem
@@ -352,41 +561,11 @@ def build_reaching_diagram(
             mapper.GetOutputPort(f"joint_{name}_reference"),
             esp.GetInputPort(f"joint_{name}_reference"),
         )
-    wrench = AddHandWrench(builder, plant, arm.tcp_frame)
-    builder.ExportInput(wrench.get_wrench_input_port(), "external_wrench")
-    systems["hand_wrench"] = wrench
-    link_forces = []
-    if config.link_friction > 0:
-        systems["link_friction"] = AddLinkFriction(
-            builder,
-            arm,
-            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
-            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
-            connect=False,
-        )
-        link_forces.append(systems["link_friction"].get_generalized_force_output_port())
-    if config.joint_stops:
-        systems["joint_stops"] = AddJointStops(builder, arm)
-        link_forces.append(systems["joint_stops"].get_generalized_force_output_port())
-    if link_forces:
-        total = link_forces[0]
-        if len(link_forces) > 1:
-            adder = builder.AddNamedSystem("link_forces", Adder(len(link_forces), n))
-            for i, port in enumerate(link_forces):
-                builder.Connect(port, adder.get_input_port(i))
-            total = adder.get_output_port()
-        builder.Connect(total, plant.get_applied_generalized_force_input_port())
-    if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer
-
-        systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
-
-    period = config.log_period
     logged = {
         "tcp_position": tcp.get_tcp_position_output_port(),
         "tcp_velocity": tcp.get_tcp_velocity_output_port(),
         "link_state": plant.get_state_output_port(),
-        "motor_state": joints.get_motor_state_output_port(),
+        "motor_state": drive.get_motor_state_output_port(),
         "motor_torque": esp.get_motor_torque_output_port(),
         "link_acceleration": estimator.get_link_acceleration_output_port(),
         "link_jerk": estimator.get_link_jerk_output_port(),
@@ -397,16 +576,7 @@ def build_reaching_diagram(
         logged[f"joint_{name}_reference"] = mapper.GetOutputPort(f"joint_{name}_reference")
     if config.orientation:
         logged["tcp_orientation"] = tcp.get_tcp_orientation_output_port()
-    loggers = {}
-    for name, port in logged.items() if log else ():
-        logger = LogVectorOutput(port, builder, period)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
-    diagram = builder.Build()
-    diagram.set_name("reaching")
-    return ReachingDiagram(
-        diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
-    )
+    return logged
 
 
 @dataclass
@@ -456,8 +626,10 @@ class Event:
         size = 3 if self.kind == "target" else 6
         if len(self.value) != size:
             raise ValueError(f"a {self.kind} event needs {size} numbers, got {len(self.value)}")
-        if not self.time >= 0:
-            raise ValueError(f"event time must be >= 0, got {self.time!r}")
+        if not all(math.isfinite(v) for v in self.value):
+            raise ValueError(f"a {self.kind} event's value must be finite, got {self.value!r}")
+        if not (math.isfinite(self.time) and self.time >= 0):
+            raise ValueError(f"event time must be a finite number >= 0 s, got {self.time!r}")
 
 
 def simulate_reaching(
@@ -496,14 +668,28 @@ def simulate_reaching(
     config = reaching.config
     arm = reaching.arm
     plant = arm.plant
-    q0 = np.asarray(q0, dtype=float)
-    if q0.shape != (arm.n_dof,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q0 must be a finite ({arm.n_dof},) joint vector, got {q0!r}")
-    target = np.asarray(target_position, dtype=float)
-    if target.shape != (3,) or not np.all(np.isfinite(target)):
-        raise ValueError(f"target_position must be a finite (3,) vector, got {target!r}")
-    if not duration > 0:
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    q0 = as_vector(q0, arm.n_dof, "q0")
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    beyond = np.flatnonzero((q0 < lower - 1e-9) | (q0 > upper + 1e-9))
+    if beyond.size:
+        joints = ", ".join(
+            f"{arm.joint_names[i]} = {q0[i]:.3f} rad (limits {lower[i]:.3f}, {upper[i]:.3f})"
+            for i in beyond
+        )
+        raise ValueError(f"q0 is beyond the joint limits: {joints}")
+    target = as_vector(target_position, 3, "target_position")
+    duration = as_positive(duration, "duration")
+    for event in events:
+        if not isinstance(event, Event):
+            raise ValueError(f"events must be Event objects, got {type(event).__name__}")
+        event.validate()
+    # A target out of reach would only be noticed when the arm runs away; say so first.
+    targets = [target] + [np.asarray(e.value) for e in events if e.kind == "target"]
+    for goal in targets:
+        try:
+            solve_configuration(arm, goal, q_guess=q0)
+        except ValueError as err:
+            raise ValueError(f"target {np.round(goal, 4)} is unreachable: {err}") from None
     diagram = reaching.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -522,17 +708,24 @@ def simulate_reaching(
         qt = np.asarray(target_orientation, dtype=float)
         reaching.input_port("target_orientation").FixValue(context, qt / np.linalg.norm(qt))
     ApplySimulatorConfig(config.simulator, simulator)
-    n_q = plant.num_positions()
+    fast = "reaching_controller" in reaching.systems
+    if fast:
+        # The controller checks the link speed at every tick (no per-step Python monitor).
+        reaching.systems["reaching_controller"].controller.max_joint_speed = float(
+            max_joint_speed
+        )
+    else:
+        n_q = plant.num_positions()
 
-    def monitor(root_context):
-        v = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root_context))[n_q:]
-        if not np.all(np.abs(v) < max_joint_speed):
-            return EventStatus.Failed(
-                diagram, f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
-            )
-        return EventStatus.Succeeded()
+        def monitor(root_context):
+            v = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(root_context))[n_q:]
+            if not np.all(np.abs(v) < max_joint_speed):
+                return EventStatus.Failed(
+                    diagram, f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
+                )
+            return EventStatus.Succeeded()
 
-    simulator.set_monitor(monitor)
+        simulator.set_monitor(monitor)
     simulator.Initialize()
     history = [(0.0, target.copy())]
     breakpoints = sorted({e.time for e in events if e.time < duration} | {duration})
@@ -555,11 +748,44 @@ def simulate_reaching(
         if progress is not None:
             progress(t_next, duration)
     wall = _time.perf_counter() - start
-    signals = {}
-    t = None
-    for name, logger in reaching.loggers.items():
-        log = logger.FindLog(context)
-        if t is None:
-            t = log.sample_times().copy()
-        signals[name] = log.data().T.copy()
+    if fast:
+        t, signals = _tick_signals(reaching, context)
+    else:
+        signals = {}
+        t = None
+        for name, logger in reaching.loggers.items():
+            log = logger.FindLog(context)
+            if t is None:
+                t = log.sample_times().copy()
+            signals[name] = log.data().T.copy()
     return ReachingRun(t=t, signals=signals, target_history=history, wall_time_s=wall)
+
+
+def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The fast controller's logged signal rows, split by name, at the ticks that computed them.
+
+    The logger runs at the control period and samples at ``t`` before the
+    controller's update due at ``t`` (Drake publishes at the end of a step), so a
+    sample at t > 0 holds the tick at ``t - control_period``; the sample at 0
+    holds the initialization tick.  Every ``log_period``'s tick is kept.
+    """
+    system = reaching.systems["reaching_controller"]
+    if "signals" not in reaching.loggers:  # built with log=False
+        return np.zeros(0), {}
+    log = reaching.loggers["signals"].FindLog(context)
+    period = system.control_period
+    t_log = log.sample_times()
+    rows = log.data().T
+    # The sample at 0 is the initialization tick; the one at T holds it again.
+    keep = np.ones(len(t_log), dtype=bool)
+    if len(t_log) > 1:
+        keep[1] = False
+    t = np.where(t_log > 0.0, t_log - period, 0.0)[keep]
+    rows = rows[keep]
+    stride = max(1, int(round(reaching.config.log_period / period)))
+    t, rows = t[::stride], rows[::stride]
+    layout = system.controller.layout
+    signals = {name: rows[:, part].copy() for name, part in layout.slices.items()}
+    if not reaching.config.orientation:
+        signals.pop("tcp_orientation")
+    return t, signals

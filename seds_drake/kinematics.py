@@ -53,9 +53,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 
 from seds_drake.kernels import COMPILED
-from seds_drake.kernels.kinematics import serial_derivatives
+from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
+from seds_drake.validation import as_choice, as_vector
 
-__all__ = ["METHODS", "COMPILED", "TcpKinematics"]
+__all__ = ["METHODS", "COMPILED", "TcpKinematics", "compiled_pose_arguments"]
 
 #: The two implementations of the Jacobian derivatives.
 METHODS = ("serial", "autodiff")
@@ -111,6 +112,31 @@ def _chain_velocity_indices(plant: MultibodyPlant, frame: Frame) -> list[int]:
     return chain[::-1]
 
 
+def compiled_pose_arguments(plant: MultibodyPlant, frame: Frame):
+    """``(params, dof, R_LT, p_LT)`` of :func:`~seds_drake.kernels.kinematics.tcp_kinematics`.
+
+    For a plant that is one serial chain of revolute joints
+    (:class:`~seds_drake.dynamics.ChainDynamics`) with ``frame`` beyond its
+    last joint (``R_LT``, ``p_LT``: the frame in the last joint's child
+    frame); None where that does not hold or numba is not installed.
+    """
+    if not COMPILED:
+        return None
+    from seds_drake.dynamics import ChainDynamics
+
+    try:
+        chain = ChainDynamics(plant)
+        joints = _chain_velocity_indices(plant, frame)
+    except ValueError:
+        return None
+    if joints != [int(i) for i in chain.dof]:
+        return None
+    last = plant.GetJointByName(chain.joint_names[-1])
+    X = plant.CalcRelativeTransform(plant.CreateDefaultContext(), last.frame_on_child(), frame)
+    params, dof, _ = chain.packed()
+    return params, dof, np.ascontiguousarray(X.rotation().matrix()), X.translation().copy()
+
+
 class TcpKinematics:
     """J, J', J'', J''' of a frame of a MultibodyPlant, along the measured link motion.
 
@@ -126,8 +152,7 @@ class TcpKinematics:
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame, method: str = "serial") -> None:
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
+        as_choice(method, METHODS, "method")
         if not plant.is_finalized():
             raise ValueError("the plant must be finalized")
         if plant.num_positions() != plant.num_velocities():
@@ -143,6 +168,8 @@ class TcpKinematics:
         self._origin = np.zeros(3)  # the task point in the frame
         self._chain = _chain_velocity_indices(plant, frame) if method == "serial" else None
         self._chain_array = np.array(self._chain or [], dtype=np.int64)
+        # The compiled pose and Jacobian where the plant is a revolute chain ending at the frame.
+        self._pose_args = compiled_pose_arguments(plant, frame) if method == "serial" else None
         self._q_set: bytes | None = None  # the positions last written into the context
         self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
         self._ad_plant = None
@@ -150,16 +177,6 @@ class TcpKinematics:
             self._ad_plant = plant.ToAutoDiffXd()
             self._ad_context = self._ad_plant.CreateDefaultContext()
             self._ad_frame = self._ad_plant.GetFrameByName(frame.name(), frame.model_instance())
-
-    # -- validation -----------------------------------------------------------------------------
-
-    def _vector(self, name: str, value: np.ndarray) -> np.ndarray:
-        value = np.asarray(value, dtype=float)
-        if value.shape != (self.n,):
-            raise ValueError(f"{name} must have shape ({self.n},), got {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"{name} contains NaN or inf")
-        return value
 
     # -- public API ------------------------------------------------------------------------------
 
@@ -175,7 +192,7 @@ class TcpKinematics:
         J : array of shape (6, n)
             Rows [angular; translational].
         """
-        q = self._vector("q", q)
+        q = as_vector(q, self.n, "q")
         self._set_positions(q)
         return self._jacobian()
 
@@ -196,6 +213,31 @@ class TcpKinematics:
             self._world,
         )
 
+    def pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """TCP position (3,), orientation (w, x, y, z) with w >= 0 (4,) and Jacobian (6, n) at q.
+
+        One compiled call where the plant is a revolute chain ending at the
+        frame (:func:`compiled_pose_arguments`), else Drake's.
+        """
+        q = as_vector(q, self.n, "q")
+        return self._pose_and_jacobian(q)
+
+    def _pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._pose_args is not None:
+            J = np.empty((6, self.n))
+            p = np.empty(3)
+            R = np.empty((3, 3))
+            tcp_kinematics(self._pose_args[0], self._pose_args[1], q, *self._pose_args[2:], J, p, R)
+            quaternion = np.empty(4)
+            rotation_to_quaternion(R, quaternion)
+            return p, quaternion, J
+        self._set_positions(q)
+        X = self.frame.CalcPoseInWorld(self._context)
+        quaternion = X.rotation().ToQuaternion().wxyz()
+        if quaternion[0] < 0.0:
+            quaternion = -quaternion
+        return X.translation().copy(), quaternion, self._jacobian()
+
     def bias_acceleration(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         """The product ``J'(q, q') q'``, exact from Drake's bias acceleration.
 
@@ -208,8 +250,8 @@ class TcpKinematics:
         array of shape (6,)
             [angular; translational].
         """
-        q = self._vector("q", q)
-        q_dot = self._vector("q_dot", q_dot)
+        q = as_vector(q, self.n, "q")
+        q_dot = as_vector(q_dot, self.n, "q_dot")
         self._set_positions(q)
         self.plant.SetVelocities(self._context, q_dot)
         a = self.plant.CalcBiasSpatialAcceleration(
@@ -237,9 +279,9 @@ class TcpKinematics:
             raise ValueError(
                 f"at most {MAX_DERIVATIVES - 1} link derivatives, got {len(link_derivatives)}"
             )
-        q = self._vector("q", q)
+        q = as_vector(q, self.n, "q")
         names = ("q_dot", "q_ddot", "q_dddot")
-        qd = [self._vector(names[k], v) for k, v in enumerate(link_derivatives)]
+        qd = [as_vector(v, self.n, names[k]) for k, v in enumerate(link_derivatives)]
         return list(self._derivatives(q, qd))
 
     def _derivatives(self, q: np.ndarray, qd) -> list[np.ndarray] | np.ndarray:
@@ -258,9 +300,12 @@ class TcpKinematics:
     # -- serial chain: exact Taylor propagation --------------------------------------
 
     def _serial_compiled(self, q: np.ndarray, qd) -> np.ndarray:
-        """:meth:`_serial_numpy` by the compiled kernel; array of shape (K + 1, 6, n)."""
-        self._set_positions(q)
-        J0 = self._jacobian()
+        """:meth:`_serial_numpy` by the compiled kernels; array of shape (K + 1, 6, n)."""
+        if self._pose_args is not None:
+            J0 = self._pose_and_jacobian(q)[2]
+        else:
+            self._set_positions(q)
+            J0 = self._jacobian()
         K = len(qd)
         rates = np.asarray(qd, dtype=float) if K else np.zeros((1, self.n))
         return serial_derivatives(J0, self._chain_array, rates, K, _BINOM)

@@ -1,0 +1,384 @@
+"""One control tick of the reaching controller as one compiled call.
+
+:func:`controller_step` composes the kernels of the other modules in the
+order of the modular diagram (``seds_drake.diagrams.reaching``), so that its
+torque is the modular chain's to round-off:
+
+1. the link model (:func:`seds_drake.kernels.esp.link_model`): q'', q''' as the
+   LinkDerivativeEstimator gives them, and the parts of the ESP terms that do not
+   depend on the references (computed once, used by steps 6 and 7);
+2. the TCP pose and Jacobian from the chain's joint rotations
+   (:func:`seds_drake.kernels.kinematics.tcp_kinematics`, as TcpPose and the mapper);
+3. SEDS derivatives at xi = x - target + x*, time-scaled by the optional speed
+   limit (:func:`seds_drake.kernels.speed_limit.point_derivatives`), and the
+   QuatDS angular velocity (world frame) for the pose task;
+4. ramp-up factors min(1, rho_k t) per order (5.10);
+5. the null-space PD (5.6)-(5.9) and the joint-limit weights;
+6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
+   (:func:`seds_drake.kernels.mapping.map_references`);
+7. the ESP+ law (:func:`seds_drake.kernels.esp.reference_terms` and
+   :func:`~seds_drake.kernels.esp.law_from_terms`, the rest of
+   :func:`~seds_drake.kernels.esp.law` after the link model of step 1) and the
+   torque limits.
+
+Everything it computes on the way is written to one ``signals`` row (the
+layout is :class:`seds_drake.reaching_controller.SignalLayout`), so a run
+can log it without recomputing.  ``tests/test_kernels.py`` compares each
+kernel here with the numpy code of the system it replaces, and
+``tests/test_reaching_controller.py`` the whole tick with the modular diagram.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
+from seds_drake.kernels import quatds as quatds_kernels
+from seds_drake.kernels import seds as seds_kernels
+from seds_drake.kernels import speed_limit as speed_limit_kernels
+from seds_drake.kernels.esp import (
+    Q_DDDOT,
+    Q_DDOT,
+    U,
+    law_from_terms,
+    link_model,
+    reference_terms,
+)
+from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
+from seds_drake.kernels.mapping import map_references
+from seds_drake.kernels.quatds import angular_velocity_toward
+from seds_drake.kernels.speed_limit import point_derivatives
+
+__all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
+
+
+@jit
+def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, order, out):
+    """Null-space motion (5.6) and its derivatives into ``out`` (>= order, n).
+
+    v_null = K (q_nom - q) - D q', then -K q' - D q'', -K q'' - D q''', and
+    -K q''' for the snap (q'''' taken as zero, as in NullSpacePD).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        k = stiffness[i]
+        d = damping[i]
+        out[0, i] = k * (nominal[i] - q[i]) - d * v[i]
+        if order > 1:
+            out[1, i] = -k * v[i] - d * q_ddot[i]
+        if order > 2:
+            out[2, i] = -k * q_ddot[i] - d * q_dddot[i]
+        if order > 3:
+            out[3, i] = -k * q_dddot[i]
+
+
+@jit
+def joint_limit_weights(q, lower, upper, buffer, floor, out):
+    """``seds_drake.reference_mapping.joint_limit_weights`` into ``out`` (n,)."""
+    for i in range(q.shape[0]):
+        dist = min(q[i] - lower[i], upper[i] - q[i])
+        t = min(max(dist / buffer, 0.0), 1.0)
+        out[i] = floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
+
+
+# Rows of the per-joint table of controller_step (JointTable in seds_drake.reaching_controller).
+K0, SPRING_A, DAMPING, MOTOR_INERTIA, KP, KD, TORQUE_LIMIT = 0, 1, 2, 3, 4, 5, 6
+NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER = 7, 8, 9, 10, 11
+JOINT_ROWS = 12
+# Entries of its scalar and flag vectors.
+H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
+EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
+SCALARS = 10
+MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
+COMPUTED_ORDERS, REFERENCE_ORDERS = 7, 8
+FLAGS = 9
+#: Status codes of controller_step besides the ESP kernels': a link speed reached the
+#: limit, an input was not finite (both before any work), the torque was not finite.
+SPEED_EXCEEDED = 100
+NOT_FINITE_INPUT = 101
+NOT_FINITE_TORQUE = 102
+
+
+@jit
+def controller_step(
+    t,
+    inputs,
+    params,
+    dof,
+    gravity,
+    R_LT,
+    p_LT,
+    linear,
+    joints,
+    scalars,
+    flags,
+    binom,
+    attractor,
+    mu,
+    prec,
+    A,
+    b,
+    log_norm,
+    binom_seds,
+    q_att,
+    q_means,
+    q_chol_inv,
+    q_log_norm,
+    q_mats,
+    rates,
+    signals,
+    offsets,
+    terms_out,
+):
+    """u into ``signals[offsets[0]:]`` and every intermediate signal into ``signals``.
+
+    ``inputs`` = [q; q'; theta; theta'; target (3); target orientation (4, the
+    pose task only)], as the ReachingControllerSystem's one input port carries
+    them; ``joints`` (JOINT_ROWS,
+    n), ``scalars`` (SCALARS,) and ``flags`` (FLAGS,) hold the settings (the
+    row and entry names above); ``linear`` (n,) the springs' kind.
+    ``offsets`` (11,) int64: where u, tcp_position, tcp_velocity,
+    tcp_orientation, link_acceleration, link_jerk, cartesian references
+    (computed_orders, m), joint references (computed_orders, n), the
+    saturation flags (n), the link state and the motor state start in
+    ``signals``.  ``terms_out`` (ROWS, n) is the ESP law's work array.
+    Returns the ESP status code, NOT_FINITE_INPUT or SPEED_EXCEEDED (nothing
+    computed), or NOT_FINITE_TORQUE.
+    """
+    n = dof.shape[0]
+    total = 0.0
+    for i in range(inputs.shape[0]):
+        total += inputs[i]
+    if not math.isfinite(total):
+        return NOT_FINITE_INPUT
+    q = inputs[:n]
+    v = inputs[n : 2 * n]
+    theta = inputs[2 * n : 3 * n]
+    theta_dot = inputs[3 * n : 4 * n]
+    target = inputs[4 * n : 4 * n + 3]
+    target_orientation = inputs[4 * n + 3 :]
+    for i in range(n):
+        if not abs(v[i]) < scalars[MAX_SPEED]:
+            return SPEED_EXCEEDED
+    K = flags[COMPUTED_ORDERS]
+    pose = flags[POSE] != 0
+    msize = 6 if pose else 3
+    k0 = joints[K0]
+    a = joints[SPRING_A]
+    modal = flags[MODAL] != 0
+    damping = joints[DAMPING]
+    h = scalars[H]
+    # 1. the link model: q'', q''' (the LinkDerivativeEstimator's) and what ESP reuses
+    status, rotations, g, _, d_center, v_s, rotations_s, g_s, d_side = link_model(
+        params,
+        dof,
+        gravity,
+        k0,
+        a,
+        linear,
+        modal,
+        damping,
+        scalars[TWICE_RATIO],
+        h,
+        q,
+        v,
+        theta,
+        theta_dot,
+        terms_out,
+    )
+    if status != 0:
+        return status
+    q_ddot = terms_out[Q_DDOT]
+    q_dddot = terms_out[Q_DDDOT]
+    # 2. TCP pose and Jacobian
+    J0 = np.empty((6, n))
+    p_E = np.empty(3)
+    R_WT = np.empty((3, 3))
+    tcp_kinematics(params, dof, q, R_LT, p_LT, J0, p_E, R_WT)
+    quat = np.empty(4)
+    rotation_to_quaternion(R_WT, quat)
+    # 3. motion generators
+    xi = np.empty(3)
+    for i in range(3):
+        xi[i] = p_E[i] - target[i] + attractor[i]
+    seds_out = np.empty((K, 3))
+    point_derivatives(
+        xi,
+        K,
+        scalars[SCALE],
+        scalars[MAX_REFERENCE_SPEED],
+        mu,
+        prec,
+        A,
+        b,
+        log_norm,
+        binom_seds,
+        seds_out,
+    )
+    cart = np.zeros((K, msize))
+    r_lin = 3 if pose else 0
+    for k in range(K):
+        for i in range(3):
+            cart[k, r_lin + i] = seds_out[k, i]
+    if pose:
+        omega = np.empty(3)
+        angular_velocity_toward(
+            quat,
+            target_orientation,
+            True,
+            True,
+            q_att,
+            q_means,
+            q_chol_inv,
+            q_log_norm,
+            q_mats,
+            scalars[QUATDS_DT],
+            omega,
+        )
+        for i in range(3):
+            cart[0, i] = omega[i]
+    # 4. ramp-up (5.10)
+    if flags[RAMP] != 0:
+        for k in range(K):
+            psi = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
+            for i in range(msize):
+                cart[k, i] *= psi
+    # 5. null space and joint-limit weights
+    null_space = flags[NULL_SPACE] != 0
+    null = np.zeros((K, n))
+    if null_space:
+        null_space_references(
+            q,
+            v,
+            q_ddot,
+            q_dddot,
+            joints[NS_STIFFNESS],
+            joints[NS_DAMPING],
+            joints[NS_NOMINAL],
+            K,
+            null,
+        )
+    weighted = flags[WEIGHTED] != 0
+    weights = np.ones(n)
+    if weighted:
+        joint_limit_weights(
+            q, joints[LOWER], joints[UPPER], scalars[LIMIT_BUFFER], scalars[LIMIT_FLOOR], weights
+        )
+    # 6. J^(k) along the measured motion, then (5.1)-(5.5)
+    link_rates = np.empty((max(K - 1, 1), n))
+    for i in range(n):
+        link_rates[0, i] = v[i]
+        if K > 2:
+            link_rates[1, i] = q_ddot[i]
+        if K > 3:
+            link_rates[2, i] = q_dddot[i]
+    Jd = serial_derivatives(J0, dof, link_rates, K - 1, binom)
+    r0 = 0 if pose else 3
+    joint = map_references(
+        Jd,
+        r0,
+        cart,
+        null,
+        null_space,
+        scalars[EPSILON],
+        flags[DERIVATIVE_FORM] != 0,
+        binom,
+        weights,
+        weighted,
+    )
+    # 7. ESP+ (velocity mode) with the orders that reach the controller
+    refs = np.zeros((4, n))
+    for k in range(flags[REFERENCE_ORDERS]):
+        for i in range(n):
+            refs[k, i] = joint[k, i]
+    reference_terms(
+        params,
+        dof,
+        gravity,
+        modal,
+        damping,
+        h,
+        v,
+        refs,
+        terms_out,
+        rotations,
+        g,
+        d_center,
+        v_s,
+        rotations_s,
+        g_s,
+        d_side,
+    )
+    law_from_terms(
+        k0,
+        a,
+        linear,
+        joints[MOTOR_INERTIA],
+        joints[KP],
+        joints[KD],
+        False,
+        q,
+        v,
+        theta_dot,
+        q,
+        refs,
+        terms_out,
+    )
+    # signals
+    o = offsets
+    limited = flags[LIMITED] != 0
+    total = 0.0
+    for i in range(n):
+        total += terms_out[U, i]
+    if not math.isfinite(total):
+        return NOT_FINITE_TORQUE
+    for i in range(n):
+        u = terms_out[U, i]
+        saturated = 0.0
+        if limited:
+            limit = joints[TORQUE_LIMIT, i]
+            if u > limit:
+                u = limit
+                saturated = 1.0
+            elif u < -limit:
+                u = -limit
+                saturated = 1.0
+        signals[o[0] + i] = u
+        signals[o[8] + i] = saturated
+        signals[o[4] + i] = q_ddot[i]
+        signals[o[5] + i] = q_dddot[i]
+        signals[o[9] + i] = q[i]
+        signals[o[9] + n + i] = v[i]
+        signals[o[10] + i] = theta[i]
+        signals[o[10] + n + i] = theta_dot[i]
+    for i in range(3):
+        signals[o[1] + i] = p_E[i]
+        acc = 0.0
+        for c in range(n):
+            acc += J0[3 + i, c] * v[c]
+        signals[o[2] + i] = acc
+    for i in range(4):
+        signals[o[3] + i] = quat[i]
+    for k in range(K):
+        for i in range(msize):
+            signals[o[6] + k * msize + i] = cart[k, i]
+        for i in range(n):
+            signals[o[7] + k * n + i] = joint[k, i]
+    return 0
+
+
+# The cache of these kernels holds the machine code of the kernels they call in other files.
+cache_keyed_on(
+    (controller_step,),
+    chain,
+    esp,
+    kinematics,
+    linalg,
+    mapping,
+    quatds_kernels,
+    seds_kernels,
+    speed_limit_kernels,
+    springs,
+)

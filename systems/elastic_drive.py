@@ -1,0 +1,211 @@
+"""ElasticDrive: motors, springs, stops, friction and torque limits evaluated in Drake's C++.
+
+::
+
+                          ┌──────────────┐
+        motor_torque ────►│              ├──► link_torque           (n, N m)
+          link_state ────►│ ElasticDrive ├──► motor_state           (2n, [theta; theta'])
+                          │              ├──► applied_motor_torque  (n, N m, after the limits)
+                          └──────────────┘
+
+The model is :class:`seds_drake.elastic_drive.DriveModel` (its docstring has
+the formulas): ``link_torque = psi(theta - q) + tau_stop + tau_friction`` goes
+into the plant's actuation input; the continuous state is the motors'
+``[theta; theta']``.  Every part is a C++ system, so the integrator calls no
+Python: the motors are a ``LinearSystem``, the torque limits a ``Saturation``,
+and the nonlinear torques (spring, stops, friction) one ``SymbolicVectorSystem``
+whose inputs (theta - q, q, q', theta') a ``MatrixGain`` picks from the motor
+and link states.  Splitting it so keeps the symbolic part small and evaluated
+once per integrator stage, which is what makes it cheap.
+It is a drop-in for :class:`~seds_drake.systems.elastic_joints.ElasticJoints`
+(plus :class:`~seds_drake.systems.joint_stops.JointStops` and
+:class:`~seds_drake.systems.link_friction.LinkFriction`), which stay as the
+Python reference; tests compare the two.
+
+``link_torque`` depends on ``link_state`` and the motor state, not on
+``motor_torque``, but Drake sees one symbolic output and reports direct
+feedthrough from both inputs; the plant's state output has none to its
+actuation input, so wiring it to the plant makes no algebraic loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydrake.symbolic import Expression, Variable
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    PassThrough,
+    Saturation,
+    SymbolicVectorSystem,
+)
+
+from seds_drake import constants
+from seds_drake.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
+from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
+
+__all__ = ["AddElasticDrive", "ElasticDrive", "default_drive_model"]
+
+
+class ElasticDrive(Diagram):
+    """The drive side of an elastic-joint arm as C++ systems (module docstring).
+
+    Parameters
+    ----------
+    model : DriveModel
+    """
+
+    def __init__(self, model: DriveModel) -> None:
+        super().__init__()
+        if not isinstance(model, DriveModel):
+            raise ValueError(f"model must be a DriveModel, got {type(model).__name__}")
+        self.model = model
+        self.n = n = model.n
+        self.springs = model.springs
+        self.motor_inertia = model.motor_inertia
+        builder = DiagramBuilder()
+        # The motors: linear, x = [theta; theta'], input [u_m; load], output x.
+        A, B = model.motor_matrices()
+        self._motors = builder.AddNamedSystem(
+            "motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
+        )
+        # [theta; theta'; q; q'] -> [theta - q; q; q'; theta'], the torques' inputs.
+        gather = builder.AddNamedSystem("drive_state", Multiplexer([2 * n, 2 * n]))
+        select = np.zeros((4 * n, 4 * n))
+        eye = np.eye(n)
+        select[:n, :n], select[:n, 2 * n : 3 * n] = eye, -eye
+        select[n : 2 * n, 2 * n : 3 * n] = eye
+        select[2 * n : 3 * n, 3 * n :] = eye
+        select[3 * n :, n : 2 * n] = eye
+        arguments = builder.AddNamedSystem("torque_arguments", MatrixGain(select))
+        inputs, torques = model.symbolic_torques()
+        # The torques have no state; Drake needs one for a SymbolicVectorSystem in a
+        # continuous diagram, so it carries one constant.
+        rest = Variable("rest")
+        nonlinear = builder.AddNamedSystem(
+            "torques",
+            SymbolicVectorSystem(
+                state=[rest], input=inputs, dynamics=[Expression(0.0)], output=list(torques)
+            ),
+        )
+        split = builder.AddNamedSystem("link_torque_and_load", Demultiplexer([n, n]))
+        motor_inputs = builder.AddNamedSystem("motor_inputs", Multiplexer([n, n]))
+        builder.Connect(self._motors.get_output_port(), gather.get_input_port(0))
+        builder.Connect(gather.get_output_port(), arguments.get_input_port())
+        builder.Connect(arguments.get_output_port(), nonlinear.get_input_port())
+        builder.Connect(nonlinear.get_output_port(), split.get_input_port())
+        builder.Connect(split.get_output_port(1), motor_inputs.get_input_port(1))
+        builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())
+        if model.torque_limits is None:
+            applied = builder.AddNamedSystem("applied_torque", PassThrough(n))
+        else:
+            limits = model.torque_limits
+            applied = builder.AddNamedSystem("applied_torque", Saturation(-limits, limits))
+        builder.Connect(applied.get_output_port(), motor_inputs.get_input_port(0))
+        builder.ExportInput(applied.get_input_port(), "motor_torque")
+        builder.ExportInput(gather.get_input_port(1), "link_state")
+        builder.ExportOutput(split.get_output_port(0), "link_torque")
+        builder.ExportOutput(self._motors.get_output_port(), "motor_state")
+        builder.ExportOutput(applied.get_output_port(), "applied_motor_torque")
+        builder.BuildInto(self)
+        self.set_name("elastic_drive")
+
+    @property
+    def motors(self):
+        """The motors' LinearSystem (its continuous state is [theta; theta'])."""
+        return self._motors
+
+    # -- ports ----------------------------------------------------------------------------
+
+    def get_motor_torque_input_port(self):
+        return self.GetInputPort("motor_torque")
+
+    def get_link_state_input_port(self):
+        return self.GetInputPort("link_state")
+
+    def get_link_torque_output_port(self):
+        return self.GetOutputPort("link_torque")
+
+    def get_motor_state_output_port(self):
+        return self.GetOutputPort("motor_state")
+
+    def get_applied_motor_torque_output_port(self):
+        return self.GetOutputPort("applied_motor_torque")
+
+    # -- state ------------------------------------------------------------------------------
+
+    def set_motor_state(
+        self, context: Context, theta: ArrayLike, theta_dot: ArrayLike | None = None
+    ) -> None:
+        """Write theta (n,) and theta' (n,) into this system's own context."""
+        theta = np.asarray(theta, dtype=float)
+        theta_dot = np.zeros(self.n) if theta_dot is None else np.asarray(theta_dot, dtype=float)
+        if theta.shape != (self.n,) or theta_dot.shape != (self.n,):
+            raise ValueError(f"motor state must be two arrays of shape ({self.n},)")
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))):
+            raise ValueError("ElasticDrive: motor state is not finite")
+        inner = self.GetMutableSubsystemContext(self._motors, context)
+        inner.SetContinuousState(np.r_[theta, theta_dot])
+
+    def equilibrium_motor_position(self, plant, q: ArrayLike) -> np.ndarray:
+        """theta = q + psi^-1(g(q)): the arm rests at q under gravity (shape (n,))."""
+        return equilibrium_motor_position(ElasticArmModel(plant, self.model.springs), q)
+
+
+def default_drive_model(
+    arm_plant,
+    springs: JointSprings | None = None,
+    motor_inertia: ArrayLike | None = None,
+    motor_friction: MotorFriction | None = None,
+    joint_stops: bool = True,
+    link_friction: float = 0.0,
+    torque_limits: ArrayLike | None = None,
+) -> DriveModel:
+    """The drive of ``arm_plant`` (an ``ArmPlant``) with :mod:`seds_drake.constants` defaults.
+
+    ``joint_stops`` puts stops at the plant's joint limits; ``link_friction``
+    is a multiple of the per-joint link friction defaults (0: none).
+    """
+    plant = arm_plant.plant
+    n = arm_plant.n_dof
+    springs = default_joint_springs(n) if springs is None else springs
+    inertia = constants.MOTOR_INERTIA_KGM2[:n] if motor_inertia is None else motor_inertia
+    stops = None
+    if joint_stops:
+        stops = JointStopModel.create(
+            plant.GetPositionLowerLimits(),
+            plant.GetPositionUpperLimits(),
+            constants.JOINT_STOP_STIFFNESS_NM_PER_RAD[:n],
+            constants.JOINT_STOP_DAMPING_NMS_PER_RAD2[:n],
+        )
+    friction = None
+    if link_friction:
+        friction = LinkFrictionModel.create(
+            link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
+            link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
+            constants.LINK_COULOMB_SMOOTHING_RAD_PER_S,
+            n,
+        )
+    return DriveModel(springs, inertia, motor_friction, stops, friction, torque_limits)
+
+
+def AddElasticDrive(  # noqa: N802
+    builder: DiagramBuilder, arm_plant, model: DriveModel | None = None, name: str = "elastic_drive"
+) -> ElasticDrive:
+    """Add an ElasticDrive (default: :func:`default_drive_model`) wired to ``arm_plant``.
+
+    Connects the plant's state output -> ``link_state`` and ``link_torque`` ->
+    the plant's actuation input.
+    """
+    drive = builder.AddNamedSystem(name, ElasticDrive(model or default_drive_model(arm_plant)))
+    if drive.n != arm_plant.n_dof:
+        raise ValueError(f"the drive has {drive.n} joints, the arm {arm_plant.n_dof}")
+    plant = arm_plant.plant
+    builder.Connect(plant.get_state_output_port(), drive.get_link_state_input_port())
+    builder.Connect(drive.get_link_torque_output_port(), plant.get_actuation_input_port())
+    return drive
