@@ -761,7 +761,7 @@ def _hyperparameters(params: dict[str, Any]) -> None:
             as_int(params[name], name)
     if params.get("random_state") is not None:
         as_int(params["random_state"], "random_state")
-    if "tol" in params:
+    if params.get("tol") is not None:  # None: the solver's default
         as_positive(params["tol"], "tol")
     if not isinstance(params.get("verbose", False), bool):
         raise ValueError(f"verbose must be true or false, got {params['verbose']!r}")

@@ -1,13 +1,15 @@
 """Training time of SEDS against scikit-learn's EM on the same data, per K and solver.
 
 For every K (and solver) the table gives the time of
-``GaussianMixture(K).fit`` on the joint data (the EM reference, the same
-k-means -> EM that starts our fit), the time of ``fit_seds`` and their
+``GaussianMixture(K).fit`` on the joint data (the EM reference: the
+k-means -> EM that also starts our fit, there on the data scaled to unit
+RMS), the time of ``fit_seds`` and their
 ratio, measured side by side in one process with BLAS on one thread (each
 the best of ``--repeat`` runs, after one untimed warm-up fit that loads the
-compiled kernels); how the fit ended (status, iterations, the KKT error
-reached, :func:`seds_drake.training.optimality.kkt_error`), the objective
-(in the program's units: data scaled to unit RMS) and the training
+compiled kernels; a fit slower than ``_ONCE_S`` is timed once); how the
+fit ended (status, iterations, the KKT error reached,
+:func:`seds_drake.training.optimality.kkt_error`), the objective (in the
+program's units: data scaled to unit RMS) and the training
 velocity MSE (4.44) of the result and of its feasible start.  The
 synthetic set uses the thesis's bounds (alpha = 1e-3 m^2, beta = 100
 alpha); the LASA Angle row (K = 5, when ``--lasa-dir`` exists) has none,
@@ -25,6 +27,10 @@ import argparse
 import time
 import warnings
 from pathlib import Path
+
+# A fit slower than this is timed once: its ratio is far from the verdict's
+# threshold, and repeating it would only lengthen the run.
+_ONCE_S = 10.0
 
 
 def _iterations(text: str) -> tuple[str, int]:
@@ -45,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tol", type=float, default=None, help="default: the solver's")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=3,
-                        help="timed runs of each fit and of EM; the fastest is reported")
+                        help="timed runs of each fit and of EM, the fastest reported "
+                             f"(a fit slower than {_ONCE_S:g} s runs once)")
     parser.add_argument("--data", default="synthetic", help="synthetic | lasa:NAME | lpvds:PATH")
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--lasa-dir", default="../shared/data/lasa",
@@ -140,6 +147,8 @@ def run(args: argparse.Namespace) -> dict:
                     elapsed = time.perf_counter() - t0
                     if elapsed < best:
                         best, res = elapsed, fitted
+                    if elapsed > _ONCE_S:
+                        break
             r = dict(res.info["restarts"][0])
             model = SEDS.from_gmm(res.priors, res.means, res.covariances, attractor=res.attractor)
             max_err = float(np.linalg.norm(model.predict(ds.x) - ds.x_dot, axis=1).max())
