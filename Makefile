@@ -50,10 +50,7 @@ results: venv
 		--json $(RESULTS)/jerk_spikes.json
 	$(SEDS) study jerk-map --model $(MODEL) --out report/jerk_map
 	cp report/jerk_map/jerk_map.json $(RESULTS)/jerk_map.json
-	$(SEDS) bench training --components 5 10 15 --solvers ipopt nlopt snopt \
-		--json $(RESULTS)/bench_training_k5-15.json
-	$(SEDS) bench training --components 25 35 --solvers ipopt nlopt snopt \
-		--iterations nlopt=150 snopt=300 --json $(RESULTS)/bench_training_k25-35.json
+	$(SEDS) bench training --breakdown --json $(RESULTS)/bench_training.json
 	$(SEDS) bench seds --json $(RESULTS)/bench_seds.json
 	$(SEDS) bench quatds --components 2 4 6 --json $(RESULTS)/bench_quatds.json
 	$(SEDS) bench dynamics --json $(RESULTS)/bench_dynamics.json

@@ -30,7 +30,7 @@ class DemoContext:
     components: int = 10
     max_iterations: int = 1000
     objective: str = "likelihood"
-    solver: str = "ipopt"
+    solver: str | None = None  # the default for the objective (EM for the likelihood)
     replay: bool = True
     scenarios: tuple[str, ...] = ("fast_velocity_only", "fast_all", "fast_snap")
     argv: list[str] | None = None  # the command line, stored in metrics.json
@@ -94,7 +94,8 @@ def stage_train(ctx: DemoContext) -> None:
     ds = ctx.dataset
     pred = ctx.model.predict(ds.x)
     ctx.summary["model"] = (
-        f"SEDS K={ctx.components} ({ctx.objective} objective, {ctx.solver}), eigenvalue bounds "
+        f"SEDS K={ctx.components} ({ctx.objective} objective, "
+        f"{ctx.model.fit_info_.get('solver', ctx.solver)}), eigenvalue bounds "
         f"[{constants.EIGENVALUE_LOWER_M2:g}, {constants.EIGENVALUE_UPPER_M2:g}] m^2, "
         f"trained in {elapsed:.1f} s, stability margin {ctx.model.stability_margin():.2e}"
     )
@@ -228,9 +229,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--solver",
-        choices=("ipopt", "snopt", "nlopt"),
-        default="ipopt",
-        help="training solver (default ipopt)",
+        choices=("em", "ipopt", "snopt", "nlopt"),
+        default=None,
+        help="training solver (default: constrained EM for the likelihood, IPOPT for mse)",
     )
     parser.add_argument("--no-replay", action="store_true", help="skip the Meshcat HTML replay")
     parser.add_argument(
