@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from seds_drake import constants
+from seds_drake.elastic_drive import stop_torque
 from seds_drake.validation import as_array, as_per_joint
 
 
@@ -74,15 +75,7 @@ class JointStops(LeafSystem):
 
     def torque(self, q: ArrayLike, v: ArrayLike) -> np.ndarray:
         """Stop torque (n,), N m, at link positions q and velocities v (n,)."""
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        over = np.maximum(q - self._upper, 0.0)
-        under = np.maximum(self._lower - q, 0.0)
-        # Hunt-Crossley: the damping force is proportional to the penetration,
-        # and clipped so the stop only pushes.
-        up = np.maximum(self._k * over + self._c * over * v, 0.0)
-        down = np.maximum(self._k * under - self._c * under * v, 0.0)
-        return down - up
+        return stop_torque(q, v, self._lower, self._upper, self._k, self._c)
 
     def _calc(self, context, output) -> None:
         x = self._state.Eval(context)

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from seds_drake.constants import LINK_COULOMB_SMOOTHING_RAD_PER_S
+from seds_drake.elastic_drive import link_friction_torque
 from seds_drake.validation import as_int, as_per_joint, as_positive
 
 
@@ -49,7 +50,7 @@ class LinkFriction(LeafSystem):
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """Friction torque (n,) at joint velocities v (n,)."""
-        return -self._c * v - self._f * np.tanh(v / self._vs)
+        return link_friction_torque(v, self._c, self._f, self._vs)
 
     def _calc(self, context, output) -> None:
         v = self._state.Eval(context)[self._n :]
