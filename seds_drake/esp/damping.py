@@ -8,8 +8,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import lapack
 
-from seds_drake.esp._validation import is_finite, positive_diagonal
 from seds_drake.springs import JointSprings
+from seds_drake.validation import as_per_joint
 
 __all__ = ["ModalDamping", "as_damping", "damping_arguments"]
 
@@ -40,7 +40,7 @@ class ModalDamping:
         if stiffness.ndim != 1 or stiffness.size == 0:
             raise ValueError(f"stiffness must be a non-empty 1-D array, got {stiffness.shape}")
         self.ratio = ratio
-        self.stiffness = positive_diagonal(stiffness, stiffness.size, "stiffness K")
+        self.stiffness = as_per_joint(stiffness, stiffness.size, "stiffness K", positive=True)
         self.n = stiffness.size
         self._sqrt_k = np.sqrt(self.stiffness)
 
@@ -65,7 +65,7 @@ class ModalDamping:
                 f"mass matrix must have shape ({self.n}, {self.n}), got {mass_matrix.shape}"
             )
         upper, info = lapack.dpotrf(mass_matrix)
-        if info != 0 or not is_finite(upper):
+        if info != 0 or not math.isfinite(upper.sum()):
             raise ValueError("mass matrix must be finite, symmetric and positive definite")
         return self.matrix_from_cholesky(np.triu(upper))
 
@@ -90,4 +90,4 @@ def as_damping(value: ArrayLike | ModalDamping, n: int) -> np.ndarray | ModalDam
         if value.n != n:
             raise ValueError(f"ModalDamping is for {value.n} joints, the arm has {n}")
         return value
-    return positive_diagonal(value, n, "link damping D", allow_zero=True)
+    return as_per_joint(value, n, "link damping D", nonnegative=True)

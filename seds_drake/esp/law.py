@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from seds_drake.esp import _validation
 from seds_drake.esp.damping import ModalDamping, as_damping, damping_arguments
 from seds_drake.esp.model import ElasticArmModel, EspTerms
 from seds_drake.kernels import esp as _kernels
+from seds_drake.validation import as_array, as_per_joint, as_vector
 
 __all__ = ["MODES", "EspLaw", "equilibrium_motor_position"]
 
@@ -50,22 +50,22 @@ class EspLaw:
         self.model = model
         self.n = n
         self.mode = mode
-        self.motor_inertia = _validation.positive_diagonal(motor_inertia, n, "motor inertia B")
+        self.motor_inertia = as_per_joint(motor_inertia, n, "motor inertia B", positive=True)
         self.damping = as_damping(damping, n)
-        self.kp = _validation.positive_diagonal(kp, n, "K_P", allow_zero=True)
-        self.kd = _validation.positive_diagonal(kd, n, "K_D", allow_zero=True)
+        self.kp = as_per_joint(kp, n, "K_P", nonnegative=True)
+        self.kd = as_per_joint(kd, n, "K_D", nonnegative=True)
 
     def _inputs(self, q, v, theta, theta_dot, q_d, references, validate: bool):
         """The checked inputs; q_d is None in velocity mode."""
         model, n = self.model, self.n
         if validate:
             q, v, theta, theta_dot = model.validate_state(q, v, theta, theta_dot)
-            references = _validation.references(references, n)
+            references = as_array(references, "joint references", (4, n))
         if self.mode == "tracking":
             if q_d is None:
                 raise ValueError("tracking mode needs the joint position reference q_d")
             if validate:
-                q_d = _validation.vector(q_d, n, "joint position reference q_d")
+                q_d = as_vector(q_d, n, "joint position reference q_d")
         else:
             q_d = None
         return q, v, theta, theta_dot, q_d, references
@@ -207,5 +207,5 @@ def equilibrium_motor_position(model: ElasticArmModel, q: ArrayLike) -> np.ndarr
     -------
     ndarray of shape (n,)
     """
-    q = _validation.vector(q, model.n, "link position q")
+    q = as_vector(q, model.n, "link position q")
     return q + model.springs.deflection(model.gravity(q))

@@ -16,12 +16,12 @@ from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 
 from seds_drake.dynamics import ChainDynamics, gravity_kernel
-from seds_drake.esp import _validation
 from seds_drake.esp.damping import ModalDamping, as_damping, damping_arguments
 from seds_drake.esp.plant_backend import PlantBackend
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import esp as _kernels
 from seds_drake.springs import JointSprings
+from seds_drake.validation import as_array, as_vector
 
 __all__ = ["BACKENDS", "DEFAULT_STEP_S", "ElasticArmModel", "EspTerms"]
 
@@ -148,10 +148,10 @@ class ElasticArmModel:
         """Check shapes (n,) and finiteness of link and motor state; returns float arrays."""
         n = self.n
         return (
-            _validation.vector(q, n, "link position q"),
-            _validation.vector(v, n, "link velocity q'"),
-            _validation.vector(theta, n, "motor position theta"),
-            _validation.vector(theta_dot, n, "motor velocity theta'"),
+            as_vector(q, n, "link position q"),
+            as_vector(v, n, "link velocity q'"),
+            as_vector(theta, n, "motor position theta"),
+            as_vector(theta_dot, n, "motor velocity theta'"),
         )
 
     def link_acceleration_and_jerk(
@@ -246,13 +246,13 @@ class ElasticArmModel:
         n, n_dot, n_ddot : ndarray of shape (n,)
         """
         q, v, theta, theta_dot = self.validate_state(q, v, theta, theta_dot)
-        references = _validation.references(references, self.n)
+        references = as_array(references, "joint references", (4, self.n))
         damping = as_damping(damping, self.n)
         return self.terms(q, v, theta, theta_dot, references, damping)[2:5]
 
     def gravity(self, q: ArrayLike) -> np.ndarray:
         """g(q), Nm: the generalized gravity torque the springs must carry at rest (shape (n,))."""
-        q = _validation.vector(q, self.n, "link position q")
+        q = as_vector(q, self.n, "link position q")
         if self._packed is None:
             return self._plant_backend.gravity(q)
         params, dof, gravity = self._packed
