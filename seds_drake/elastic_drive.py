@@ -228,7 +228,7 @@ class DriveModel:
             (spring + stops + link friction) and the motors' load torque
             (spring + motor friction).
         """
-        from pydrake.symbolic import MakeVectorVariable, sinh, tanh
+        from pydrake.symbolic import Expression, MakeVectorVariable, if_then_else, sinh, tanh
         from pydrake.symbolic import max as sym_max
 
         n = self.n
@@ -242,14 +242,20 @@ class DriveModel:
             psi = k0[i] * phi[i] if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi[i])
             tau = psi
             if self.stops is not None:
+                # if_then_else evaluates one branch: inside the limits (almost always)
+                # the stop costs two comparisons.
                 s = self.stops
                 k, c = s.stiffness[i], s.damping[i]
-                if np.isfinite(s.upper[i]):
-                    over = sym_max(q[i] - s.upper[i], 0.0)
-                    tau = tau - sym_max(k * over + c * over * v[i], 0.0)
+                stop = Expression(0.0)
                 if np.isfinite(s.lower[i]):
-                    under = sym_max(s.lower[i] - q[i], 0.0)
-                    tau = tau + sym_max(k * under - c * under * v[i], 0.0)
+                    under = s.lower[i] - q[i]
+                    push = sym_max(k * under - c * under * v[i], 0.0)
+                    stop = if_then_else(q[i] < s.lower[i], push, stop)
+                if np.isfinite(s.upper[i]):
+                    over = q[i] - s.upper[i]
+                    push = sym_max(k * over + c * over * v[i], 0.0)
+                    stop = if_then_else(q[i] > s.upper[i], -push, stop)
+                tau = tau + stop
             if self.link_friction is not None:
                 f = self.link_friction
                 tau = tau - f.viscous[i] * v[i] - f.coulomb[i] * tanh(v[i] / f.smoothing)
