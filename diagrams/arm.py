@@ -158,6 +158,22 @@ def add_arm_plant(builder: DiagramBuilder, n_dof: int = 7, time_step: float = 0.
     )
 
 
+def _urdf_joint_limits(arm: ArmPlant, attribute: str) -> np.ndarray:
+    """One attribute of the URDF's ``<limit>`` elements, per joint of ``arm`` in joint order."""
+    text = urdf_path(ARM_URDF).read_text()
+    limits = []
+    for name in arm.joint_names:
+        match = re.search(
+            rf'<joint name="{name}".*?<limit[^>]*?\b{attribute}="([0-9.eE+-]+)"',
+            text,
+            flags=re.DOTALL,
+        )
+        if match is None:
+            raise RuntimeError(f"{ARM_URDF}: no {attribute} limit for {name}")
+        limits.append(float(match.group(1)))
+    return np.array(limits)
+
+
 def motor_effort_limits(arm: ArmPlant) -> np.ndarray:
     """The motors' nominal torque limits, Nm, from the URDF's ``effort`` values.
 
@@ -166,14 +182,23 @@ def motor_effort_limits(arm: ArmPlant) -> np.ndarray:
     ndarray of shape (n_dof,)
         Limits in joint order (the plant's own actuators are unlimited).
     """
-    text = urdf_path(ARM_URDF).read_text()
-    limits = []
-    for name in arm.joint_names:
-        match = re.search(rf'<joint name="{name}".*?effort="([0-9.eE+-]+)"', text, flags=re.DOTALL)
-        if match is None:
-            raise RuntimeError(f"{ARM_URDF}: no effort limit for {name}")
-        limits.append(float(match.group(1)))
-    return np.array(limits)
+    return _urdf_joint_limits(arm, "effort")
+
+
+def joint_velocity_limits(arm: ArmPlant) -> np.ndarray:
+    """The joints' speed limits, rad/s, from the URDF's ``velocity`` values.
+
+    They bound the link speeds and, the motors sitting behind the springs on
+    the same joint axes, the motor speeds (the speeds a real arm's safety
+    monitor checks); the simulation does not enforce them, the run metrics
+    report them (:func:`seds_drake.reaching_metrics.limit_metrics`).
+
+    Returns
+    -------
+    ndarray of shape (n_dof,)
+        Limits in joint order.
+    """
+    return _urdf_joint_limits(arm, "velocity")
 
 
 def make_arm_plant(n_dof: int = 7) -> tuple[ArmPlant, Context]:

@@ -40,7 +40,14 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
-from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, Multiplexer
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    DiscreteTimeDelay,
+    LogVectorOutput,
+    Multiplexer,
+    ZeroOrderHold,
+)
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant, motor_effort_limits
 from seds_drake.diagrams.workspace import solve_configuration
 from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
@@ -60,7 +67,7 @@ from seds_drake.systems.tcp_pose import AddTcpPose
 from seds_drake import constants
 from seds_drake.esp import ModalDamping
 from seds_drake.speed_limit import check_max_speed
-from seds_drake.springs import default_joint_springs
+from seds_drake.springs import JointSprings, default_joint_springs
 from seds_drake.validation import as_positive, as_vector, require_stable_model
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
@@ -80,6 +87,9 @@ CONTROLLERS = ("fast", "modular")
 #: "python": ElasticJoints, JointStops and LinkFriction (the reference).
 DRIVES = ("symbolic", "python")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
+#: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.esp.ModalDamping); "diagonal": the
+#: thesis's constant diagonal D (constants.ESP_LINK_DAMPING_NMS_PER_RAD).
+LINK_DAMPINGS = ("modal", "diagonal")
 
 
 def default_simulator_config() -> SimulatorConfig:
@@ -174,6 +184,20 @@ class ReachingConfig:
         Speed limit of the motion generator, m/s: the flow is time-scaled so that
         the reference speed stays below it, with exact derivatives
         (:mod:`seds_drake.speed_limit`); None: off.
+    link_damping : {"modal", "diagonal"}
+        The link damping D the ESP controller injects (2.10a): "modal" (default),
+        every link mode damped with ``constants.ESP_LINK_DAMPING_RATIO`` in every
+        configuration; "diagonal", the thesis's constant diagonal
+        ``constants.ESP_LINK_DAMPING_NMS_PER_RAD`` (times the square root of
+        ``spring_stiffness_scale``, which keeps its damping ratios).
+    actuation_delay_ticks : int
+        Control ticks (>= 0) between the controller computing a torque and the
+        motors receiving it, as a real arm's bus adds; 0: the torque acts from
+        the tick that computed it.  For a controller that is a function of the
+        measured state, one tick of actuation delay is one tick of sensing delay.
+    spring_stiffness_scale : float
+        Multiple (> 0) of the springs' stiffness k0 (the progression is kept),
+        for the arm's springs and the controller's model of them alike.
     """
 
     n_dof: int = 5
@@ -196,6 +220,9 @@ class ReachingConfig:
     actuator_limits: bool = True
     torque_limit_scale: float = 1.0
     max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
+    link_damping: str = "modal"
+    actuation_delay_ticks: int = 0
+    spring_stiffness_scale: float = 1.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -226,6 +253,22 @@ class ReachingConfig:
             )
         if self.max_speed is not None:
             check_max_speed(self.max_speed)
+        if self.link_damping not in LINK_DAMPINGS:
+            raise ValueError(
+                f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"
+            )
+        if not (
+            isinstance(self.actuation_delay_ticks, int | np.integer)
+            and not isinstance(self.actuation_delay_ticks, bool)
+            and self.actuation_delay_ticks >= 0
+        ):
+            raise ValueError(
+                f"actuation_delay_ticks must be an integer >= 0, got {self.actuation_delay_ticks!r}"
+            )
+        if not (np.isfinite(self.spring_stiffness_scale) and self.spring_stiffness_scale > 0):
+            raise ValueError(
+                f"spring_stiffness_scale must be a number > 0, got {self.spring_stiffness_scale!r}"
+            )
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.drive not in DRIVES:
@@ -335,7 +378,7 @@ def build_reaching_diagram(
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=config.n_dof)
     plant = arm.plant
-    springs = default_joint_springs(arm.n_dof, linear=config.spring == "linear")
+    springs = joint_springs(config, arm.n_dof)
     limits = torque_limits(config, arm)
     systems: dict[str, Any] = {"plant": plant}
     drive = _add_drive(builder, arm, config, springs, limits, systems)
@@ -365,6 +408,23 @@ def build_reaching_diagram(
     return ReachingDiagram(
         diagram=diagram, config=config, arm=arm, systems=systems, loggers=loggers
     )
+
+
+def joint_springs(config: ReachingConfig, n: int) -> JointSprings:
+    """The springs of a run (the arm's and the controller's model): ``config.spring``'s
+    default springs with their stiffness k0 times ``config.spring_stiffness_scale``."""
+    springs = default_joint_springs(n, linear=config.spring == "linear")
+    if config.spring_stiffness_scale == 1.0:
+        return springs
+    return JointSprings(config.spring_stiffness_scale * springs.stiffness, springs.progression)
+
+
+def link_damping(config: ReachingConfig, springs: JointSprings) -> np.ndarray | ModalDamping:
+    """The link damping D the ESP controller injects in a run (``config.link_damping``)."""
+    if config.link_damping == "diagonal":
+        n = springs.n
+        return math.sqrt(config.spring_stiffness_scale) * constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n]
+    return ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO)
 
 
 def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
@@ -437,7 +497,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
         arm, _ = make_arm_plant(config.n_dof)
     plant = arm.plant
     n = arm.n_dof
-    springs = default_joint_springs(n, linear=config.spring == "linear")
+    springs = joint_springs(config, n)
     limits = None
     if config.avoid_joint_limits:
         limits = (
@@ -451,7 +511,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
         reference_orders=config.reference_orders,
         springs=springs,
         motor_inertia=constants.MOTOR_INERTIA_KGM2[:n],
-        damping=ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO),
+        damping=link_damping(config, springs),
         K_P=constants.ESP_KP_NM_PER_RAD[:n],
         K_D=constants.ESP_KD_NMS_PER_RAD[:n],
         ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
@@ -466,10 +526,35 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
     return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)
 
 
+def _delay_torque(builder, config, torque_port, drive, systems) -> None:
+    """Put ``config.actuation_delay_ticks`` control ticks between a controller and the motors.
+
+    The delay samples at the controller's own ticks, and at tick k both update
+    from the same state: a zero-order hold therefore passes on the torque of
+    tick k - 1 during tick k (one tick of delay), and a DiscreteTimeDelay of
+    m - 1 steps behind it the torque of tick k - m.  :func:`simulate_reaching`
+    fills the buffer with the torque that holds the start posture.
+    """
+    ticks = config.actuation_delay_ticks
+    if ticks == 0:
+        return
+    motor_input = drive.get_motor_torque_input_port()
+    builder.Disconnect(torque_port, motor_input)
+    n, period = motor_input.size(), config.control_period
+    delay = builder.AddNamedSystem(
+        "actuation_delay",
+        ZeroOrderHold(period, n) if ticks == 1 else DiscreteTimeDelay(period, ticks - 1, n),
+    )
+    builder.Connect(torque_port, delay.get_input_port())
+    builder.Connect(delay.get_output_port(), motor_input)
+    systems["actuation_delay"] = delay
+
+
 def _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems):
     """One ReachingControllerSystem: the whole chain in one compiled call per tick."""
     controller = reaching_controller(config, seds, quatds if config.orientation else None, arm)
     system = AddReachingController(builder, arm, drive, controller, config.control_period)
+    _delay_torque(builder, config, system.get_motor_torque_output_port(), drive, systems)
     builder.ExportInput(system.get_target_position_input_port(), "target_position")
     if config.orientation:
         builder.ExportInput(system.get_target_orientation_input_port(), "target_orientation")
@@ -488,7 +573,9 @@ def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, system
         mode=config.esp_mode,
         control_period=config.control_period,
         torque_limits=limits,
+        damping=link_damping(config, springs),
     )
+    _delay_torque(builder, config, esp.get_motor_torque_output_port(), drive, systems)
     estimator = builder.AddNamedSystem("link_derivatives", LinkDerivativeEstimator(plant, springs))
     builder.Connect(plant.get_state_output_port(), estimator.get_link_state_input_port())
     builder.Connect(drive.get_motor_state_output_port(), estimator.get_motor_state_input_port())
@@ -697,9 +784,14 @@ def simulate_reaching(
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, np.zeros(arm.n_dof))
     joints = reaching.systems["elastic_joints"]
-    joints.set_motor_state(
-        joints.GetMyMutableContextFromRoot(context), joints.equilibrium_motor_position(plant, q0)
-    )
+    theta0 = joints.equilibrium_motor_position(plant, q0)
+    joints.set_motor_state(joints.GetMyMutableContextFromRoot(context), theta0)
+    delay = reaching.systems.get("actuation_delay")
+    if delay is not None:
+        # Before the first delayed torque arrives the motors hold the start posture.
+        hold = joints.springs.torque(theta0 - q0)
+        delay_state = delay.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
+        delay_state.SetFromVector(np.tile(hold, delay_state.size() // arm.n_dof))
     reaching.input_port("target_position").FixValue(context, target)
     reaching.input_port("external_wrench").FixValue(context, np.zeros(6))
     if config.orientation:
@@ -764,6 +856,11 @@ def simulate_reaching(
 def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The fast controller's logged signal rows, split by name, at the ticks that computed them.
 
+    Besides the rows of its :class:`~seds_drake.reaching_controller.SignalLayout`,
+    ``saturated_ticks`` (n per sample) counts for each motor the ticks up to that
+    sample (the last sample: up to the run's last tick) whose command was clipped
+    to the torque limit.
+
     The logger runs at the control period and samples at ``t`` before the
     controller's update due at ``t`` (Drake publishes at the end of a step), so a
     sample at t > 0 holds the tick at ``t - control_period``; the sample at 0
@@ -782,10 +879,14 @@ def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[
         keep[1] = False
     t = np.where(t_log > 0.0, t_log - period, 0.0)[keep]
     rows = rows[keep]
+    layout = system.controller.layout
+    # Counted over every tick, not only the logged ones.
+    saturated_ticks = np.cumsum(rows[:, layout.slices["saturated"]], axis=0)
     stride = max(1, int(round(reaching.config.log_period / period)))
     t, rows = t[::stride], rows[::stride]
-    layout = system.controller.layout
     signals = {name: rows[:, part].copy() for name, part in layout.slices.items()}
+    signals["saturated_ticks"] = saturated_ticks[::stride]
+    signals["saturated_ticks"][-1] = saturated_ticks[-1]  # through the run's last tick
     if not reaching.config.orientation:
         signals.pop("tcp_orientation")
     return t, signals

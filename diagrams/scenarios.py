@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
+from seds_drake.diagrams.arm import joint_velocity_limits
 from seds_drake.diagrams.reaching import (
     ORDER_NAMES,
     Event,
@@ -33,6 +34,7 @@ from seds_drake.diagrams.reaching import (
     ReachingRun,
     build_reaching_diagram,
     simulate_reaching,
+    torque_limits,
 )
 from seds_drake.diagrams.replay import decorate_replay
 from seds_drake.diagrams.workspace import (
@@ -308,6 +310,9 @@ def summarize(
     duration: float,
     events: tuple[Event, ...] = (),
     target_orientation=None,
+    velocity_limits=None,
+    torque_limits=None,
+    ticks_per_sample: float = 1.0,
 ) -> dict:
     """The measures of 5.3 for one run (all SI units).
 
@@ -315,6 +320,14 @@ def summarize(
     distance from the target after the event and the recovery time: how
     long after the event until the hand stays within a quarter of
     :data:`CONVERGENCE_TOLERANCE_M` of the target.
+
+    With ``velocity_limits`` (n, rad/s) it adds the run's
+    :func:`~seds_drake.reaching_metrics.limit_metrics`: saturated ticks (total and
+    per joint), peak link and motor speeds against the limits and whether any
+    was exceeded.  The fast controller logs its saturated ticks exactly
+    (``saturated_ticks``); for the modular one they are estimated from the
+    logged torques at ``torque_limits`` (n, N m; None: unlimited), each
+    logged sample counting ``ticks_per_sample`` ticks.
     """
     t = run.t
     x = run["tcp_position"]
@@ -368,7 +381,23 @@ def summarize(
     closure = grasp_closure(np.linalg.norm(x - final_target, axis=1))
     closed = np.flatnonzero(closure >= 1.0)
     out["grasp_closed_time_s"] = float(t[closed[0]]) if len(closed) else float("inf")
+    if velocity_limits is not None:
+        out.update(_limit_measures(run, velocity_limits, torque_limits, ticks_per_sample))
     return out
+
+
+def _limit_measures(run: ReachingRun, velocity_limits, torque_limits, ticks_per_sample) -> dict:
+    n = run["link_state"].shape[1] // 2
+    if "saturated_ticks" in run.signals:
+        ticks = run["saturated_ticks"][-1]
+    elif torque_limits is not None:
+        clipped = np.abs(run["motor_torque"]) >= np.asarray(torque_limits) * (1 - 1e-12)
+        ticks = ticks_per_sample * clipped.sum(axis=0)
+    else:
+        ticks = None
+    return rm.limit_metrics(
+        run["link_state"][:, n:], run["motor_state"][:, n:], velocity_limits, ticks
+    )
 
 
 def run_scenario(
@@ -418,12 +447,16 @@ def run_scenario(
         visualizer.PublishRecording()
     if meshcat is not None:
         decorate_replay(meshcat, visualizer, run, seds, scenario.config.scale)
+    config = scenario.config
     metrics = summarize(
         run,
         target,
         scenario.duration,
         events,
         target_orientation,
+        velocity_limits=joint_velocity_limits(reaching.arm),
+        torque_limits=torque_limits(config, reaching.arm),
+        ticks_per_sample=config.log_period / config.control_period,
     )
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)

@@ -35,7 +35,6 @@ from seds_drake.diagrams.reaching import (
     simulate_reaching,
 )
 from seds_drake.diagrams.scenarios import (
-    CONVERGENCE_TOLERANCE_M,
     DEFAULT_START_OFFSET,
     Scenario,
     ScenarioResult,
@@ -133,10 +132,92 @@ def random_start_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(index)])
 
 
+@functools.lru_cache(maxsize=1)
+def demonstrations_top_speed() -> float:
+    """The synthetic demonstrations' top speed after preprocessing (5.1.3), m/s."""
+    import warnings
+
+    from seds_drake.data import preprocess, synthetic_reaching
+
+    with warnings.catch_warnings():
+        # The speed thresholds' cut is the preprocessing's, as in training.
+        warnings.simplefilter("ignore")
+        data = preprocess(synthetic_reaching())
+    return float(np.linalg.norm(data.x_dot, axis=1).max())
+
+
 def _demo_start_offsets() -> np.ndarray:
     from seds_drake.data import synthetic_reaching
 
     return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
+
+
+#: A random start counts as converged when its run ends this close to the target, m.
+RANDOM_START_TOLERANCE_M = 0.005
+
+#: Outcomes of a random start (``status`` of its record).  "diverged": stopped by the
+#: link-speed guard of :func:`simulate_reaching`; "velocity limit": a link or motor
+#: moved faster than its URDF velocity limit, where a real arm's safety monitor
+#: would have stopped it (the run goes on and keeps its final error); "joint limit":
+#: not converged with a joint resting at a limit; "unreachable": no start
+#: configuration within the joint limits was found.
+RANDOM_START_STATUSES = (
+    "converged",
+    "not converged",
+    "joint limit",
+    "diverged",
+    "velocity limit",
+    "unreachable",
+)
+
+#: The statuses that count as "stopped by a limit".
+STOPPED_BY_LIMIT = ("diverged", "velocity limit")
+
+#: A joint closer than this to a limit at the end of a run is "at the limit", rad
+#: (the joint stops give a few mrad under the springs' torque).
+AT_LIMIT_RAD = 0.02
+
+
+def _run_limits(reaching, run: ReachingRun) -> dict:
+    """The limit metrics (:func:`seds_drake.reaching_metrics.limit_metrics`) of a run."""
+    from seds_drake.diagrams.arm import joint_velocity_limits
+
+    n = reaching.arm.n_dof
+    ticks = run.signals.get("saturated_ticks")
+    return rm.limit_metrics(
+        run["link_state"][:, n:],
+        run["motor_state"][:, n:],
+        joint_velocity_limits(reaching.arm),
+        None if ticks is None else ticks[-1],
+    )
+
+
+def _speed_breaches(reaching, run: ReachingRun, limits: dict) -> str:
+    """Which joints went faster than their velocity limit, how fast and when first."""
+    n = reaching.arm.n_dof
+    names = reaching.arm.joint_names
+    parts = []
+    for kind, rows in (("link", run["link_state"][:, n:]), ("motor", run["motor_state"][:, n:])):
+        for i in np.flatnonzero(limits[f"{kind}_speed_exceeded"]):
+            first = run.t[np.argmax(np.abs(rows[:, i]) > limits["velocity_limits_rad_s"][i])]
+            parts.append(
+                f"{names[i]} {kind} speed {limits[f'peak_{kind}_speed_rad_s'][i]:.2f} rad/s > "
+                f"{limits['velocity_limits_rad_s'][i]:g} rad/s (first at t = {first:.3f} s)"
+            )
+    return "; ".join(parts)
+
+
+def _joints_at_limits(reaching, q) -> str:
+    """The joints of ``q`` within :data:`AT_LIMIT_RAD` of a limit, as text ("" if none)."""
+    plant = reaching.arm.plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    names = reaching.arm.joint_names
+    parts = []
+    for i, qi in enumerate(q):
+        for side, limit in (("lower", lower[i]), ("upper", upper[i])):
+            if abs(qi - limit) < AT_LIMIT_RAD:
+                parts.append(f"{names[i]} at its {side} limit ({qi:.3f} rad, limit {limit:g})")
+    return ", ".join(parts)
 
 
 def random_start_run(
@@ -156,15 +237,19 @@ def random_start_run(
 
     Returns
     -------
-    dict with ``index``, ``status`` ("converged", "not converged", "diverged"
-    or "unreachable"), ``reason`` (None when converged), ``start_offset_m``
-    (3,), ``q0`` (n,) or None, ``draws``, ``final_error_m`` and
-    ``convergence_time_s`` (infinite unless the run finished).
+    dict with ``index``, ``status`` (one of :data:`RANDOM_START_STATUSES`),
+    ``reason`` (None when converged), ``stopped_by_limit`` (status in
+    :data:`STOPPED_BY_LIMIT`), ``start_offset_m`` (3,), ``q0`` (n,) or None,
+    ``draws``, ``final_error_m`` and ``convergence_time_s`` (within
+    :data:`RANDOM_START_TOLERANCE_M`; infinite unless the run finished),
+    ``peak_tcp_speed_m_s`` and ``limits`` (the run's
+    :func:`~seds_drake.reaching_metrics.limit_metrics`; None unless it finished).
     """
     reaching = build_reaching_diagram(config, _load(model))
     target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
     rng = random_start_rng(seed, index)
-    out = {"index": int(index), "final_error_m": np.inf, "convergence_time_s": np.inf}
+    out = {"index": int(index), "final_error_m": np.inf, "convergence_time_s": np.inf,
+           "peak_tcp_speed_m_s": None, "limits": None}
     for draw in range(1, max_draws + 1):
         offset = random_start_offsets(1, rng, demo_starts)[0]
         try:
@@ -175,22 +260,33 @@ def random_start_run(
         out.update(start_offset_m=offset, q0=q0, draws=draw)
         break
     else:
-        return {**out, "status": "unreachable", "start_offset_m": offset, "q0": None,
-                "draws": max_draws, "reason": f"{max_draws} draws out of reach, the last: "
-                f"{reason}"}
+        return {**out, "status": "unreachable", "stopped_by_limit": False,
+                "start_offset_m": offset, "q0": None, "draws": max_draws,
+                "reason": f"{max_draws} draws out of reach, the last: {reason}"}
     try:
         run = simulate_reaching(reaching, q0, target, duration)
     except ReachingDiverged as err:
-        return {**out, "status": "diverged", "reason": str(err)}
+        return {**out, "status": "diverged", "stopped_by_limit": True, "reason": str(err)}
     final = rm.final_error(run["tcp_position"], target)
+    limits = _run_limits(reaching, run)
     out["final_error_m"] = final
     out["convergence_time_s"] = rm.convergence_time(
-        run.t, run["tcp_position"], target, CONVERGENCE_TOLERANCE_M
+        run.t, run["tcp_position"], target, RANDOM_START_TOLERANCE_M
     )
-    if final < CONVERGENCE_TOLERANCE_M:
-        return {**out, "status": "converged", "reason": None}
-    return {**out, "status": "not converged", "reason": f"final error {100 * final:.2f} cm "
-            f">= {100 * CONVERGENCE_TOLERANCE_M:g} cm after {duration:g} s"}
+    out["peak_tcp_speed_m_s"] = rm.peak_speed(run.t, run["tcp_velocity"])[0]
+    out["limits"] = limits
+    if limits["velocity_limit_exceeded"]:
+        return {**out, "status": "velocity limit", "stopped_by_limit": True,
+                "reason": _speed_breaches(reaching, run, limits)}
+    if final < RANDOM_START_TOLERANCE_M:
+        return {**out, "status": "converged", "stopped_by_limit": False, "reason": None}
+    short = (f"final error {1000 * final:.2f} mm >= {1000 * RANDOM_START_TOLERANCE_M:g} mm "
+             f"after {duration:g} s")
+    at_limits = _joints_at_limits(reaching, run["link_state"][-1, : reaching.arm.n_dof])
+    if at_limits:
+        return {**out, "status": "joint limit", "stopped_by_limit": False,
+                "reason": f"{short}, {at_limits}"}
+    return {**out, "status": "not converged", "stopped_by_limit": False, "reason": short}
 
 
 def random_start_study(
@@ -212,9 +308,10 @@ def random_start_study(
     starts (grown by 5 cm), start i from its own stream
     :func:`random_start_rng` ``(seed, i)`` (draws out of reach are replaced
     within that stream); the arm configuration for each is the
-    inverse-kinematics solution nearest the nominal posture.  Runs stopped
-    by the divergence guard of :func:`simulate_reaching` count as not
-    converged and are listed with their start.
+    inverse-kinematics solution nearest the nominal posture.  A run converges
+    when it ends within :data:`RANDOM_START_TOLERANCE_M` of the target with
+    no link or motor faster than its URDF velocity limit; the others are
+    listed with their start and the reason (:data:`RANDOM_START_STATUSES`).
 
     Parameters
     ----------
@@ -239,13 +336,7 @@ def random_start_study(
 
     Returns
     -------
-    dict with ``n_runs``, ``converged`` (count), ``diverged`` and
-    ``unreachable`` (lists of dicts with ``index``, ``start_offset_m``,
-    ``q0`` and ``reason``), ``worst_final_error_m``,
-    ``worst_convergence_time_s``, ``median_convergence_time_s``,
-    ``final_errors_m``, ``convergence_times_s``, ``start_offsets_m`` (per
-    run, in index order; infinite for runs that did not finish) and
-    ``runs`` (the records).
+    dict (:func:`summarize_random_starts`).
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
@@ -263,7 +354,7 @@ def random_start_study(
         "max_draws": int(max_draws),
         "start_box": array_digest(demo_starts),
         "target": list(TARGET),
-        "tolerance_m": CONVERGENCE_TOLERANCE_M,
+        "tolerance_m": RANDOM_START_TOLERANCE_M,
     })
     tasks = [
         Task({**base, "index": i}, (config, int(seed), i, float(duration), demo_starts,
@@ -276,7 +367,23 @@ def random_start_study(
 
 
 def summarize_random_starts(records: Sequence[dict]) -> dict:
-    """The summary of :func:`random_start_study` from its run records (in index order)."""
+    """The summary of :func:`random_start_study` from its run records (in index order).
+
+    Returns
+    -------
+    dict with ``n_runs``, ``converged`` (count), ``statuses`` (count per
+    status of :data:`RANDOM_START_STATUSES`), ``stopped_by_limit`` (count),
+    ``unreachable_fraction``; for each other status a list of dicts with
+    ``index``, ``start_offset_m``, ``q0`` and ``reason`` under its name
+    (``not_converged``, ``joint_limit``, ``diverged``, ``velocity_limit``,
+    ``unreachable``); ``worst_final_error_m``, ``median_final_error_m``,
+    ``worst_convergence_time_s``, ``median_convergence_time_s`` (over every
+    run: infinite for runs that did not finish), ``saturated_runs`` (runs
+    with a saturated tick), ``peak_link_speed_rad_s`` and
+    ``peak_motor_speed_rad_s`` (per joint, over the runs that finished),
+    ``final_errors_m``, ``convergence_times_s``, ``start_offsets_m`` (per
+    run, in index order) and ``runs`` (the records).
+    """
     records = sorted(records, key=lambda r: r["index"])
     finals = _finite(r["final_error_m"] for r in records)
     times = _finite(r["convergence_time_s"] for r in records)
@@ -288,14 +395,26 @@ def summarize_random_starts(records: Sequence[dict]) -> dict:
             if r["status"] == status
         ]
 
+    finished = [r["limits"] for r in records if r.get("limits")]
+
+    def peak(key):
+        return np.max([f[key] for f in finished], axis=0).tolist() if finished else None
+
+    statuses = {s: sum(r["status"] == s for r in records) for s in RANDOM_START_STATUSES}
     return {
         "n_runs": len(records),
-        "converged": sum(r["status"] == "converged" for r in records),
-        "diverged": listed("diverged"),
-        "unreachable": listed("unreachable"),
+        "converged": statuses["converged"],
+        "statuses": statuses,
+        "stopped_by_limit": sum(r["status"] in STOPPED_BY_LIMIT for r in records),
+        "unreachable_fraction": statuses["unreachable"] / len(records) if records else 0.0,
+        **{s.replace(" ", "_"): listed(s) for s in RANDOM_START_STATUSES if s != "converged"},
         "worst_final_error_m": float(finals.max()),
+        "median_final_error_m": float(np.median(finals)),
         "worst_convergence_time_s": float(times.max()),
         "median_convergence_time_s": float(np.median(times)),
+        "saturated_runs": sum(f["saturated_ticks"] > 0 for f in finished),
+        "peak_link_speed_rad_s": peak("peak_link_speed_rad_s"),
+        "peak_motor_speed_rad_s": peak("peak_motor_speed_rad_s"),
         "final_errors_m": finals.tolist(),
         "convergence_times_s": times.tolist(),
         "start_offsets_m": [r["start_offset_m"] for r in records],
@@ -528,5 +647,148 @@ def format_steady_state(rows: list[dict]) -> str:
     for r in rows:
         lines.append(
             f"{r['scale']:>8g}  {r['reference']:<18}{100 * r['steady_state_error_m']:>26.2f}"
+        )
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ overshoot (fidelity)
+
+#: The thesis's fast runs the overshoot study compares (5.3.2, 5.3.3).
+OVERSHOOT_SCENARIOS = ("fast_velocity_only", "fast_all")
+
+#: The ideal arm of the overshoot study: no effect that the controller's model lacks.
+OVERSHOOT_BASE = {"actuator_limits": False}
+
+#: Unmodelled or simplified effects (ReachingConfig fields over :data:`OVERSHOOT_BASE`),
+#: each alone and in combination, that might bring the simulated arm towards the
+#: thesis's real one (10 cm overshoot with the velocity reference only at scale 5).
+OVERSHOOT_CASES: dict[str, dict] = {
+    "ideal": {},
+    "torque limits (URDF)": {"actuator_limits": True},
+    # The fast runs need at most ~6 N m of the URDF's 100-300 N m: only far weaker
+    # motors saturate.
+    "torque limits x0.02": {"actuator_limits": True, "torque_limit_scale": 0.02},
+    "torque limits x0.01": {"actuator_limits": True, "torque_limit_scale": 0.01},
+    "diagonal damping": {"link_damping": "diagonal"},
+    "1-tick delay": {"actuation_delay_ticks": 1},
+    "2-tick delay": {"actuation_delay_ticks": 2},
+    "link friction x1": {"link_friction": 1.0},
+    "link friction x5": {"link_friction": 5.0},
+    "springs x0.5": {"spring_stiffness_scale": 0.5},
+    "springs x0.25": {"spring_stiffness_scale": 0.25},
+    "all: URDF limits, diagonal, 1 tick, friction x1, springs x0.5": {
+        "actuator_limits": True,
+        "link_damping": "diagonal",
+        "actuation_delay_ticks": 1,
+        "link_friction": 1.0,
+        "spring_stiffness_scale": 0.5,
+    },
+    "all, stronger: limits x0.01, diagonal, 2 ticks, friction x5, springs x0.25": {
+        "actuator_limits": True,
+        "torque_limit_scale": 0.01,
+        "link_damping": "diagonal",
+        "actuation_delay_ticks": 2,
+        "link_friction": 5.0,
+        "spring_stiffness_scale": 0.25,
+    },
+}
+
+
+def overshoot_run(seds: ModelFile, case: str, scenario: Scenario) -> dict:
+    """One task of :func:`overshoot_study`: the scenario's measures, or why it stopped."""
+    try:
+        result = run_scenario(scenario, _load(seds))
+    except ReachingDiverged as err:
+        return {"case": case, "run": scenario.name.split("__")[-1], "diverged": str(err),
+                "metrics": None}
+    return {"case": case, "run": scenario.name.split("__")[-1], "diverged": None,
+            "metrics": result.metrics}
+
+
+def overshoot_study(
+    seds,
+    cases: Sequence[str] | None = None,
+    duration: float | None = None,
+    progress: Progress = None,
+    *,
+    n_jobs: int = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
+) -> list[dict]:
+    """Overshoot and peak speed of the fast runs under each unmodelled effect (thesis 5.3.2-3).
+
+    Every case of :data:`OVERSHOOT_CASES` (or the named ``cases``) runs each
+    scenario of :data:`OVERSHOOT_SCENARIOS` with its configuration over
+    :data:`OVERSHOOT_BASE`; ``duration`` (s) replaces the scenarios' own.
+
+    Returns
+    -------
+    list of dict, one row per (case, run), cases outer: ``case``, ``run``,
+    ``config`` (the changed fields), ``diverged`` (reason or None),
+    ``overshoot_m`` (x, y, z in the robot frame), ``max_overshoot_m``,
+    ``peak_tcp_speed_m_s``, ``final_error_m``, ``saturated_ticks`` and
+    ``velocity_limit_exceeded`` (None where the run diverged).
+    """
+    names = list(OVERSHOOT_CASES) if cases is None else list(dict.fromkeys(cases))
+    unknown = [c for c in names if c not in OVERSHOOT_CASES]
+    if unknown:
+        raise ValueError(
+            f"unknown overshoot case(s) {unknown}; choose from {list(OVERSHOOT_CASES)}"
+        )
+    scenarios, labels = [], []
+    for case in names:
+        changes = {**OVERSHOOT_BASE, **OVERSHOOT_CASES[case]}
+        for base_name in OVERSHOOT_SCENARIOS:
+            base = get_scenario(base_name)
+            base.name = f"{case}__{base_name}"
+            base.config = base.config.replace(**changes)
+            if duration is not None:
+                base.duration = float(duration)
+            scenarios.append(base)
+            labels.append(case)
+    seds_file = ModelFile.of(seds)
+    tasks = [
+        Task(plain({"study": "overshoot", "model": _digest(seds_file), "scenario": s}), (case, s))
+        for case, s in zip(labels, scenarios, strict=True)
+    ]
+    records = run_tasks(overshoot_run, tasks, shared=(seds_file,), out=out, n_jobs=n_jobs,
+                        scheduler=scheduler, progress=progress, desc="overshoot")
+    rows = []
+    for rec in records:
+        m = rec["metrics"]
+        row = {"case": rec["case"], "run": rec["run"],
+               "config": {**OVERSHOOT_BASE, **OVERSHOOT_CASES[rec["case"]]},
+               "diverged": rec["diverged"]}
+        if m is None:
+            row |= dict.fromkeys(("overshoot_m", "max_overshoot_m", "peak_tcp_speed_m_s",
+                                  "final_error_m", "saturated_ticks",
+                                  "velocity_limit_exceeded"))
+        else:
+            row |= {
+                "overshoot_m": m["overshoot_m"],
+                "max_overshoot_m": float(max(m["overshoot_m"])),
+                "peak_tcp_speed_m_s": m["peak_tcp_speed_m_s"],
+                "final_error_m": m["final_error_m"],
+                "saturated_ticks": m["saturated_ticks"],
+                "velocity_limit_exceeded": m["velocity_limit_exceeded"],
+            }
+        rows.append(row)
+    return rows
+
+
+def format_overshoot(rows: list[dict]) -> str:
+    """Rows of :func:`overshoot_study` as a table: overshoot per axis and peak speed per run."""
+    head = (f"{'case':<72}{'run':<20}{'overshoot x / y / z [mm]':>28}{'peak speed':>12}"
+            f"{'final':>10}{'sat. ticks':>11}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r["diverged"] is not None:
+            lines.append(f"{r['case']:<72}{r['run']:<20}  diverged: {r['diverged']}")
+            continue
+        shoot = " / ".join(f"{1000 * v:.2f}" for v in r["overshoot_m"])
+        flag = " (velocity limit exceeded)" if r["velocity_limit_exceeded"] else ""
+        lines.append(
+            f"{r['case']:<72}{r['run']:<20}{shoot:>28}{r['peak_tcp_speed_m_s']:>8.2f} m/s"
+            f"{1000 * r['final_error_m']:>7.2f} mm{r['saturated_ticks']:>11d}{flag}"
         )
     return "\n".join(lines)

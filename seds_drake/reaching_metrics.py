@@ -82,3 +82,56 @@ def time_derivative(t, x) -> np.ndarray:
     """Second-order accurate finite-difference derivative of samples x(t), shape like x."""
     t, x = _signal(t, x)
     return np.gradient(x, t, axis=0, edge_order=2)
+
+
+def limit_metrics(
+    link_velocity,
+    motor_velocity,
+    velocity_limits,
+    saturated_ticks=None,
+) -> dict:
+    """How close a run came to the arm's limits, as a real arm's safety monitor reports them.
+
+    Parameters
+    ----------
+    link_velocity, motor_velocity : arrays of shape (T, n)
+        Logged link speeds q' and motor speeds theta', rad/s.
+    velocity_limits : array of shape (n,)
+        The joints' speed limits (the URDF's ``velocity`` values), rad/s.
+    saturated_ticks : array of shape (n,), optional
+        Control ticks at which each motor's command was clipped to its torque
+        limit; None: the run had no torque limits.
+
+    Returns
+    -------
+    dict with ``saturated_ticks`` (total) and ``saturated_ticks_per_joint``
+    (lists of ints; 0 without limits), ``velocity_limits_rad_s``,
+    ``peak_link_speed_rad_s`` and ``peak_motor_speed_rad_s`` (per joint),
+    ``link_speed_exceeded`` and ``motor_speed_exceeded`` (per joint, bool) and
+    ``velocity_limit_exceeded`` (any of them).
+    """
+    link = as_array(link_velocity, "link_velocity")
+    motor = as_array(motor_velocity, "motor_velocity")
+    if link.ndim != 2 or motor.shape != link.shape:
+        raise ValueError(
+            f"link and motor velocities must be (T, n) alike, got {link.shape} and {motor.shape}"
+        )
+    n = link.shape[1]
+    limits = as_vector(velocity_limits, n, "velocity_limits")
+    ticks = np.zeros(n, dtype=int)
+    if saturated_ticks is not None:
+        ticks = np.rint(as_vector(saturated_ticks, n, "saturated_ticks")).astype(int)
+    peak_link = np.abs(link).max(axis=0)
+    peak_motor = np.abs(motor).max(axis=0)
+    link_over = peak_link > limits
+    motor_over = peak_motor > limits
+    return {
+        "saturated_ticks": int(ticks.sum()),
+        "saturated_ticks_per_joint": ticks.tolist(),
+        "velocity_limits_rad_s": limits.tolist(),
+        "peak_link_speed_rad_s": peak_link.tolist(),
+        "peak_motor_speed_rad_s": peak_motor.tolist(),
+        "link_speed_exceeded": link_over.tolist(),
+        "motor_speed_exceeded": motor_over.tolist(),
+        "velocity_limit_exceeded": bool(link_over.any() or motor_over.any()),
+    }

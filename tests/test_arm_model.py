@@ -8,6 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 from seds_drake.diagrams.arm import (
     add_arm_plant,
     arm_urdf_text,
+    joint_velocity_limits,
     make_arm_plant,
     motor_effort_limits,
 )
@@ -107,3 +108,10 @@ def test_bad_n_dof():
         add_arm_plant(DiagramBuilder(), n_dof=6)
     with pytest.raises(ValueError, match="time_step"):
         add_arm_plant(DiagramBuilder(), n_dof=7, time_step=-1.0)
+
+
+@pytest.mark.parametrize("n_dof", [7, 5])
+def test_velocity_and_effort_limits_are_the_urdf_values(n_dof):
+    arm, _ = make_arm_plant(n_dof)
+    np.testing.assert_array_equal(joint_velocity_limits(arm), [4, 4, 4, 4, 5, 5, 5][:n_dof])
+    np.testing.assert_array_equal(motor_effort_limits(arm), [300] * 4 + [100] * (n_dof - 4))

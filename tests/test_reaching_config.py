@@ -99,3 +99,26 @@ def test_events_keep_their_values_as_float_lists():
         Event(-1.0, "target", (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="sequence"):
         Event(1.0, "target", 3.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("link_damping", "viscous"),
+        ("actuation_delay_ticks", -1),
+        ("actuation_delay_ticks", 0.5),
+        ("actuation_delay_ticks", True),
+        ("spring_stiffness_scale", 0.0),
+        ("spring_stiffness_scale", math.inf),
+    ],
+)
+def test_bad_fidelity_options_are_named(field, value):
+    with pytest.raises(ValueError, match=field):
+        ReachingConfig(**{field: value})
+
+
+def test_fidelity_options_default_to_the_ideal_arm():
+    config = ReachingConfig()
+    assert config.link_damping == "modal"
+    assert config.actuation_delay_ticks == 0
+    assert config.spring_stiffness_scale == 1.0

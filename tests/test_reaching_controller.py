@@ -266,3 +266,138 @@ def test_run_with_saturating_limits_still_converges(seds_model):
     assert np.all(np.abs(result.run["motor_torque"]).max(axis=0) <= weak + 1e-12)
     assert result.metrics["finite"]
     assert result.metrics["final_error_m"] < 0.1 * CONVERGENCE_TOLERANCE_M, result.metrics
+
+
+# -- the fidelity options: actuation delay, diagonal damping, softer springs -------------------
+
+
+def _ticks_through_the_delay(seds_model, controller: str, ticks: int):
+    """Torques each controller computed and the torques its motors got, at mid-tick times."""
+    from pydrake.systems.analysis import Simulator
+    from seds_drake.diagrams.reaching import build_reaching_diagram
+    from seds_drake.diagrams.scenarios import DEFAULT_START_OFFSET
+    from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+    from seds_drake.data.synthetic import TARGET
+
+    config = ReachingConfig(scale=5.0, controller=controller, actuation_delay_ticks=ticks)
+    reaching = build_reaching_diagram(config, seds_model, log=False)
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    q0 = solve_configuration(reaching.arm, target + np.asarray(DEFAULT_START_OFFSET))
+    # The start state and the delay's buffer as simulate_reaching sets them, stepped by hand.
+    simulator = Simulator(reaching.diagram)
+    context = simulator.get_mutable_context()
+    plant = reaching.arm.plant
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
+    drive = reaching.systems["elastic_joints"]
+    theta0 = drive.equilibrium_motor_position(plant, q0)
+    drive.set_motor_state(drive.GetMyMutableContextFromRoot(context), theta0)
+    hold = drive.springs.torque(theta0 - q0)
+    if ticks:
+        delay = reaching.systems["actuation_delay"]
+        buffer = delay.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
+        buffer.SetFromVector(np.tile(hold, buffer.size() // 5))
+    reaching.input_port("target_position").FixValue(context, target)
+    reaching.input_port("external_wrench").FixValue(context, np.zeros(6))
+    simulator.Initialize()
+    name = "reaching_controller" if controller == "fast" else "esp_controller"
+    source = reaching.systems[name]
+    computed, applied = [], []
+    for k in range(12):
+        simulator.AdvanceTo((k + 0.5) * CONTROL_PERIOD)
+        computed.append(
+            source.get_motor_torque_output_port().Eval(source.GetMyContextFromRoot(context))
+        )
+        applied.append(
+            drive.get_motor_torque_input_port().Eval(drive.GetMyContextFromRoot(context))
+        )
+    return np.array(computed), np.array(applied), hold
+
+
+@pytest.mark.parametrize("controller", ["fast", "modular"])
+def test_a_one_tick_actuation_delay_applies_each_torque_one_tick_later(seds_model, controller):
+    computed, applied, hold = _ticks_through_the_delay(seds_model, controller, 1)
+    np.testing.assert_array_equal(applied[1:], computed[:-1])
+    # The first tick gets the torque of the controller's initialization, at the same time.
+    np.testing.assert_array_equal(applied[0], computed[0])
+    assert np.abs(np.diff(computed, axis=0)).max() > 1e-6  # the torques do change per tick
+    now, through, _ = _ticks_through_the_delay(seds_model, controller, 0)
+    np.testing.assert_array_equal(through, now)
+
+
+def test_two_ticks_of_delay_shift_by_two(seds_model):
+    computed, applied, hold = _ticks_through_the_delay(seds_model, "fast", 2)
+    np.testing.assert_array_equal(applied[2:], computed[:-2])
+    np.testing.assert_allclose(applied[0], hold, rtol=1e-12)  # the buffer's start torque
+
+
+@pytest.mark.parametrize("options", [{"link_damping": "diagonal"}, {"spring_stiffness_scale": 0.5},
+                                     {"actuation_delay_ticks": 1}])
+def test_fidelity_options_give_the_same_torques_in_both_controllers(seds_model, options):
+    torques = {}
+    for controller in ("fast", "modular"):
+        scenario = get_scenario("fast_all")
+        scenario.duration = 0.3
+        scenario.config = scenario.config.replace(
+            controller=controller, log_period=CONTROL_PERIOD, **options
+        )
+        torques[controller] = _tick_torques(run_scenario(scenario, seds_model).run,
+                                            controller == "fast")
+    common = sorted(set(torques["fast"]) & set(torques["modular"]))
+    assert len(common) > 250
+    scale = max(np.abs(torques["modular"][k]).max() for k in common)
+    worst = max(np.abs(torques["fast"][k] - torques["modular"][k]).max() for k in common)
+    assert worst <= 1e-9 * scale, (worst, scale)
+
+
+def test_diagonal_damping_is_the_constant_and_softer_springs_reach_both_models(seds_model):
+    from seds_drake.diagrams.reaching import build_reaching_diagram
+
+    from seds_drake.esp import ModalDamping
+
+    diagonal = reaching_controller(ReachingConfig(link_damping="diagonal"), seds_model)
+    np.testing.assert_array_equal(
+        diagonal.settings.damping, constants.ESP_LINK_DAMPING_NMS_PER_RAD[:5]
+    )
+    assert isinstance(reaching_controller(ReachingConfig(), seds_model).settings.damping,
+                      ModalDamping)
+    soft = ReachingConfig(spring_stiffness_scale=0.25, link_damping="diagonal")
+    model = reaching_controller(soft, seds_model)
+    k0 = 0.25 * constants.SPRING_STIFFNESS_NM_PER_RAD[:5]
+    np.testing.assert_allclose(model.settings.springs.stiffness, k0)
+    np.testing.assert_allclose(model.settings.springs.progression,
+                               constants.SPRING_PROGRESSION_PER_RAD[:5])
+    # The constant diagonal keeps its damping ratios on the softer springs.
+    np.testing.assert_allclose(model.settings.damping,
+                               0.5 * constants.ESP_LINK_DAMPING_NMS_PER_RAD[:5])
+    reaching = build_reaching_diagram(soft, seds_model, log=False)
+    np.testing.assert_allclose(reaching.systems["elastic_joints"].springs.stiffness, k0)
+
+
+def test_run_metrics_count_saturated_ticks_and_flag_speeds_above_the_limits(seds_model):
+    """A run built to trip both: weak motors, and velocity limits below the run's peaks."""
+    from seds_drake.diagrams.arm import joint_velocity_limits
+    from seds_drake.diagrams.scenarios import summarize
+
+    scenario = get_scenario("fast_velocity_only")
+    scenario.config = scenario.config.replace(torque_limit_scale=0.01,
+                                              log_period=CONTROL_PERIOD)
+    result = run_scenario(scenario, seds_model)
+    m = result.metrics
+    flags = result.run["saturated"]
+    # Logged at every tick, the flags sum to the exact count.
+    assert m["saturated_ticks_per_joint"] == flags.sum(axis=0).astype(int).tolist()
+    assert m["saturated_ticks"] == int(flags.sum()) > 10
+    arm, _ = make_arm_plant(5)
+    assert m["velocity_limits_rad_s"] == joint_velocity_limits(arm).tolist()
+    n = 5
+    peaks = np.abs(result.run["link_state"][:, n:]).max(axis=0)
+    np.testing.assert_allclose(m["peak_link_speed_rad_s"], peaks)
+    low = 0.5 * np.maximum(peaks, 1e-3)
+    tripped = summarize(result.run, result.target_world, scenario.duration,
+                        velocity_limits=low)
+    assert tripped["velocity_limit_exceeded"] and all(tripped["link_speed_exceeded"])
+    # At the default log period the count still covers every tick.
+    scenario.config = scenario.config.replace(log_period=2 * CONTROL_PERIOD)
+    again = run_scenario(scenario, seds_model).metrics
+    assert again["saturated_ticks_per_joint"] == m["saturated_ticks_per_joint"]

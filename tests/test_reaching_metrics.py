@@ -58,3 +58,22 @@ def test_bad_input():
         rm.convergence_time(np.arange(3.0), np.array([[0.0], [np.nan], [1.0]]), [0.0], 0.1)
     with pytest.raises(ValueError, match="differ in shape"):
         rm.rms_error(np.zeros(3), np.zeros(4))
+
+
+def test_limit_metrics_count_saturated_ticks_and_flag_speeds_above_the_limits():
+    t = np.linspace(0.0, 1.0, 101)
+    link = np.column_stack([3.0 * np.sin(2 * np.pi * t), -4.5 * t, 0.0 * t])
+    motor = np.column_stack([link[:, 0], link[:, 1], 5.5 * t])
+    out = rm.limit_metrics(link, motor, [4.0, 5.0, 5.0], saturated_ticks=[0, 12, 3])
+    assert out["saturated_ticks"] == 15 and out["saturated_ticks_per_joint"] == [0, 12, 3]
+    np.testing.assert_allclose(out["peak_link_speed_rad_s"], [3.0, 4.5, 0.0], atol=1e-3)
+    np.testing.assert_allclose(out["peak_motor_speed_rad_s"], [3.0, 4.5, 5.5], atol=1e-3)
+    assert out["link_speed_exceeded"] == [False, False, False]
+    assert out["motor_speed_exceeded"] == [False, False, True]
+    assert out["velocity_limit_exceeded"]
+    calm = rm.limit_metrics(link, link, [4.0, 5.0, 5.0])
+    assert calm["saturated_ticks"] == 0 and not calm["velocity_limit_exceeded"]
+    with pytest.raises(ValueError, match="velocity_limits"):
+        rm.limit_metrics(link, motor, [4.0, 5.0])
+    with pytest.raises(ValueError, match="alike"):
+        rm.limit_metrics(link, motor[:, :2], [4.0, 5.0, 5.0])

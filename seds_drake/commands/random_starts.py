@@ -1,9 +1,18 @@
-"""``seds-drake random-starts``: reach from many random arm configurations; all must converge."""
+"""``seds-drake random-starts``: reach from many random arm configurations; all must converge.
+
+Writes the summary (JSON) and three pictures: histograms of the final error
+and of the convergence time, and the start positions in the robot frame
+coloured by outcome.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
+
+#: What ``--max-speed`` may name besides a number.
+MAX_SPEED_POLICIES = ("demos", "none")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,19 +26,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--scale", type=float, default=2.0, help="motion-generator scale")
     parser.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--max-speed",
+        default="demos",
+        help="speed limit of the motion generator, m/s: a number, 'demos' (the built-in "
+        "demonstrations' top speed times --scale, default) or 'none'",
+    )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
+    parser.add_argument("--images", type=Path, default=None,
+                        help="folder of the pictures (default: beside --out)")
     add_runs_option(parser, "--out with the suffix .jsonl")
     add_parallel_options(parser)
     parser.set_defaults(func=run)
+
+
+def max_speed_of(text: str, scale: float) -> float | None:
+    """The speed limit ``--max-speed`` names at ``scale``, m/s (None: off)."""
+    if text == "none":
+        return None
+    if text == "demos":
+        from seds_drake.diagrams.studies import demonstrations_top_speed
+
+        return demonstrations_top_speed() * scale
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(
+            f"--max-speed must be a number or one of {MAX_SPEED_POLICIES}, got {text!r}"
+        ) from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"--max-speed must be > 0, got {text}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
-    from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M
-    from seds_drake.diagrams.studies import random_start_study
+    from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
     from seds_drake.seds import SEDS
 
     if args.n < 1:
@@ -37,9 +72,14 @@ def run(args: argparse.Namespace) -> int:
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
     if runs.resolve() == args.out.resolve():
         raise ValueError(f"--runs and --out must be different files, both are {runs}")
-    check_writable(args.out, runs)
+    images = args.images if args.images is not None else args.out.parent
+    stem = args.out.stem
+    pictures = [images / f"{stem}_{name}.png" for name in ("final_error", "convergence_time",
+                                                            "starts")]
+    check_writable(args.out, runs, *pictures)
+    max_speed = max_speed_of(args.max_speed, args.scale)
     model = SEDS.load(args.model)
-    config = ReachingConfig(scale=args.scale, reference_orders=3)
+    config = ReachingConfig(scale=args.scale, reference_orders=3, max_speed=max_speed)
     result = random_start_study(
         model,
         n=args.n,
@@ -51,17 +91,121 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         out=runs,
     )
+    result["max_speed_m_s"] = max_speed
+    result["scale"] = args.scale
+    limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     print(
-        f"{result['converged']}/{result['n_runs']} runs within "
-        f"{100 * CONVERGENCE_TOLERANCE_M:.0f} cm "
-        f"after {args.duration} s; worst final error {100 * result['worst_final_error_m']:.2f} cm, "
-        f"worst convergence time {result['worst_convergence_time_s']:.2f} s, "
-        f"median {result['median_convergence_time_s']:.2f} s"
+        f"scale {args.scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
+        f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {args.duration:g} s; "
+        f"worst final error {1000 * result['worst_final_error_m']:.2f} mm "
+        f"(median {1000 * result['median_final_error_m']:.2f} mm), "
+        f"worst convergence time {result['worst_convergence_time_s']:.2f} s "
+        f"(median {result['median_convergence_time_s']:.2f} s); "
+        f"{result['stopped_by_limit']} stopped by a limit, "
+        f"{result['statuses']['unreachable']} unreachable, "
+        f"{result['saturated_runs']} with saturated motors"
     )
-    for status in ("diverged", "unreachable"):
+    for status in ("not_converged", "joint_limit", "diverged", "velocity_limit", "unreachable"):
         for r in result[status]:
-            print(f"run {r['index']} {status}: {r['reason']}")
+            print(f"run {r['index']} {status.replace('_', ' ')}: {r['reason']}")
     print(f"runs in {runs}")
     with Outputs() as outputs:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, result))}")
-    return 0 if result["converged"] == result["n_runs"] else 1
+        for path, plot in zip(pictures, (_plot_final_errors, _plot_convergence_times,
+                                         _plot_starts), strict=True):
+            fig = plot(result)
+            print(f"wrote {outputs.figure(fig, path, dpi=120)}")
+    reachable = result["n_runs"] - result["statuses"]["unreachable"]
+    return 0 if result["converged"] == reachable else 1
+
+
+#: Colours of the outcomes in the pictures.
+_COLOURS = {
+    "converged": "tab:green",
+    "not converged": "tab:orange",
+    "joint limit": "tab:purple",
+    "diverged": "tab:red",
+    "velocity limit": "tab:pink",
+    "unreachable": "tab:gray",
+}
+
+
+def _title(result: dict) -> str:
+    limit = result.get("max_speed_m_s")
+    speed = "no speed limit" if limit is None else f"speed limit {limit:.3g} m/s"
+    return (f"{result['n_runs']} random starts, scale {result.get('scale', float('nan')):g}, "
+            f"{speed}: {result['converged']} converged")
+
+
+def _plot_final_errors(result: dict):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M
+
+    finals = np.array(result["final_errors_m"], dtype=float)
+    finite = 1000 * finals[np.isfinite(finals)]
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    if finite.size:
+        low = max(finite.min(), 1e-4)
+        high = max(finite.max(), 1000 * RANDOM_START_TOLERANCE_M) * 1.2
+        ax.hist(finite, bins=np.geomspace(low * 0.8, high, 40), color="tab:blue")
+        ax.set_xscale("log")
+    ax.axvline(1000 * RANDOM_START_TOLERANCE_M, color="k", ls="--", lw=1, label="5 mm")
+    stopped = int(np.sum(~np.isfinite(finals)))
+    ax.set_xlabel("final distance to the target [mm]")
+    ax.set_ylabel("runs")
+    ax.set_title(_title(result) + (f"; {stopped} did not finish" if stopped else ""), fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def _plot_convergence_times(result: dict):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    times = np.array(result["convergence_times_s"], dtype=float)
+    finite = times[np.isfinite(times)]
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    if finite.size:
+        ax.hist(finite, bins=40, color="tab:blue")
+    ax.set_xlabel("convergence time (within 5 mm for good) [s]")
+    ax.set_ylabel("runs")
+    never = int(np.sum(~np.isfinite(times)))
+    ax.set_title(_title(result) + (f"; {never} never within 5 mm" if never else ""), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def _plot_starts(result: dict):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from seds_drake.data.synthetic import TARGET
+
+    runs = result["runs"]
+    starts = np.array([r["start_offset_m"] for r in runs], dtype=float) + np.asarray(TARGET)
+    status = np.array([r["status"] for r in runs])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+    for ax, (i, j), (a, b) in zip(axes, ((0, 1), (0, 2)), (("x", "y"), ("x", "z")), strict=True):
+        for name, colour in _COLOURS.items():
+            chosen = status == name
+            if not chosen.any():
+                continue
+            big = name != "converged"
+            ax.scatter(starts[chosen, i], starts[chosen, j], s=28 if big else 8, c=colour,
+                       label=f"{name} ({int(chosen.sum())})", zorder=3 if big else 2,
+                       edgecolors="k" if big else "none", linewidths=0.5)
+        ax.scatter(*np.asarray(TARGET)[[i, j]], marker="*", s=200, c="gold", edgecolors="k",
+                   zorder=4, label="target")
+        ax.set_xlabel(f"{a} [m] (robot frame)")
+        ax.set_ylabel(f"{b} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].set_title("start positions, top view", fontsize=9)
+    axes[1].set_title("side view", fontsize=9)
+    axes[1].legend(fontsize=8, loc="best")
+    fig.suptitle(_title(result), fontsize=10)
+    fig.tight_layout()
+    return fig

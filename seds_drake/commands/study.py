@@ -6,6 +6,12 @@ Topics:
   demonstrations' starts, the jerk split into its weight-transition and
   frozen-weight parts (:mod:`seds_drake.jerk_study`), and the same maps with
   the speed limit of :mod:`seds_drake.speed_limit`; writes two PNGs and a JSON.
+- ``overshoot``: the overshoot and peak speed of the scale-5 runs with the
+  velocity reference only and with all references, under each effect the
+  simulated arm may lack (torque saturation, the constant diagonal link
+  damping, actuation delay, link friction, softer springs), alone and in
+  combination (:func:`seds_drake.diagrams.studies.overshoot_study`); prints a
+  table, writes a PNG and a JSON.
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
+
     parser = sub.add_parser("study", help="measure a trained model (see 'study -h' for topics)")
     topics = parser.add_subparsers(dest="topic", metavar="TOPIC")
     topics.required = True
@@ -45,6 +53,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     jerk.add_argument("--out", type=Path, default=Path("report/jerk_map"), help="output folder")
     jerk.set_defaults(func=_jerk_map)
+    shoot = topics.add_parser(
+        "overshoot",
+        help="overshoot and peak speed of the scale-5 runs under unmodelled effects",
+    )
+    shoot.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
+    shoot.add_argument("--cases", nargs="+", default=None,
+                       help="cases to run (default: all; names as printed)")
+    shoot.add_argument("--duration", type=float, default=None,
+                       help="simulated seconds per run (default: the scenarios' 2.5 s)")
+    shoot.add_argument("--out", type=Path, default=Path("report/overshoot"), help="output folder")
+    add_runs_option(shoot, "OUT/overshoot.jsonl")
+    add_parallel_options(shoot)
+    shoot.set_defaults(func=_overshoot)
 
 
 def _max_speed(text: str, top_speed: float, scale: float) -> float | None:
@@ -150,3 +171,74 @@ def _print_summary(results: dict, max_speed: float | None) -> None:
         if spikes["points"]
         else f"|j| stays below {spikes['threshold']:g} everywhere on the plane"
     )
+
+
+def _overshoot(args: argparse.Namespace) -> int:
+    from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.diagrams.report import write_metrics
+    from seds_drake.diagrams.studies import format_overshoot, overshoot_study
+    from seds_drake.seds import SEDS
+
+    runs = Path(args.runs) if args.runs else args.out / "overshoot.jsonl"
+    check_writable(args.out, folder=True)
+    check_writable(runs)
+    model = SEDS.load(args.model)
+    rows = overshoot_study(model, cases=args.cases, duration=args.duration, progress=True,
+                           n_jobs=args.n_jobs, scheduler=args.scheduler, out=runs)
+    print(format_overshoot(rows))
+    print(f"runs in {runs}")
+    summary = {"model": str(args.model), "thesis": _THESIS, "rows": rows}
+    with Outputs() as outputs:
+        path = outputs.save(args.out / "overshoot.json", lambda p: write_metrics(p, summary))
+        print(f"wrote {path}")
+        print(f"wrote {outputs.figure(_plot_overshoot(rows), args.out / 'overshoot.png', dpi=120)}")
+    return 0
+
+
+#: The thesis's real-arm values at scale 5 (5.3.2, 5.3.3).
+_THESIS = {
+    "fast_velocity_only": {"overshoot_m": 0.10, "peak_tcp_speed_m_s": 1.43},
+    "fast_all": {"overshoot_m": 0.0, "peak_tcp_speed_m_s": 1.63},
+}
+
+
+def _plot_overshoot(rows: list[dict]):
+    """Largest overshoot per axis and peak speed against each case, both runs side by side."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    runs = list(dict.fromkeys(r["run"] for r in rows))
+    by = {(r["case"], r["run"]): r for r in rows}
+    y = np.arange(len(cases))
+    height = 0.8 / len(runs)
+    colours = {"fast_velocity_only": "tab:orange", "fast_all": "tab:blue"}
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 0.45 * len(cases) + 2.2), sharey=True)
+    for k, run in enumerate(runs):
+        offset = (k - (len(runs) - 1) / 2) * height
+        shoot, speed = [], []
+        for case in cases:
+            r = by.get((case, run))
+            ok = r is not None and r["diverged"] is None
+            shoot.append(1000 * r["max_overshoot_m"] if ok else np.nan)
+            speed.append(r["peak_tcp_speed_m_s"] if ok else np.nan)
+        colour = colours.get(run, None)
+        left.barh(y + offset, np.maximum(shoot, 1e-3), height, color=colour, label=run)
+        right.barh(y + offset, speed, height, color=colour, label=run)
+        for i, value in enumerate(shoot):
+            if np.isnan(value):
+                left.text(1e-3, y[i] + offset, " diverged", va="center", fontsize=7)
+    left.axvline(100.0, color="tab:orange", ls="--", lw=1, label="thesis, velocity only (10 cm)")
+    left.set_xscale("log")
+    left.set_xlabel("largest overshoot past the target along an axis [mm]")
+    right.axvline(1.43, color="tab:orange", ls="--", lw=1, label="thesis, velocity only")
+    right.axvline(1.63, color="tab:blue", ls="--", lw=1, label="thesis, all references")
+    right.set_xlabel("peak TCP speed [m/s]")
+    left.set_yticks(y, cases, fontsize=8)
+    left.invert_yaxis()
+    left.legend(fontsize=7, loc="lower right")
+    right.legend(fontsize=7, loc="lower right")
+    fig.suptitle("Scale 5: overshoot and peak speed under effects the simulated arm may lack",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
