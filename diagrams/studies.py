@@ -170,6 +170,13 @@ RANDOM_START_STATUSES = (
     "unreachable",
 )
 
+#: The random starts' speed limit of the motion generator, m/s, at every scale: an
+#: absolute TCP speed.  Measured on 200 scale-5 starts (docs/design/fast-reaching.md):
+#: 1.32 m/s (the demonstrations' top speed x 5) left 4 runs diverged and 63 above a
+#: URDF velocity limit, 1.0 m/s 2 and 39, 0.5 m/s 0 and 10, 0.35 m/s 0 and the 2
+#: whose null-space start transient spins a motor up (which no reference speed changes).
+RANDOM_START_MAX_SPEED_M_S = 0.35
+
 #: The statuses that count as "stopped by a limit".
 STOPPED_BY_LIMIT = ("diverged", "velocity limit")
 
@@ -322,7 +329,8 @@ def random_start_study(
     seed : int
         Seed of the study.
     config : ReachingConfig, optional
-        Passed to every run as given (default: scale 2, references up to jerk).
+        Passed to every run as given (default: scale 2, references up to jerk,
+        speed limit :data:`RANDOM_START_MAX_SPEED_M_S`).
     duration : float
         Simulated seconds per run.
     progress : bool or callable(done, total)
@@ -342,7 +350,9 @@ def random_start_study(
         raise ValueError(f"n must be >= 1, got {n}")
     if int(max_draws) < 1:
         raise ValueError(f"max_draws must be >= 1, got {max_draws}")
-    config = config or ReachingConfig(scale=2.0, reference_orders=3)
+    config = config or ReachingConfig(
+        scale=2.0, reference_orders=3, max_speed=RANDOM_START_MAX_SPEED_M_S
+    )
     model = ModelFile.of(seds)
     demo_starts = _demo_start_offsets()
     base = plain({
@@ -366,6 +376,27 @@ def random_start_study(
     return summarize_random_starts(records)
 
 
+def _starts_on_a_joint_limit(records: Sequence[dict]) -> list[int]:
+    """Indices of the runs whose start configuration has a joint on a limit.
+
+    There the configuration nearest the nominal posture lies beyond the limit and
+    the inverse kinematics within the limits pins the joint on it, so the
+    null-space PD is not at rest at the start.
+    """
+    from seds_drake.diagrams.arm import make_arm_plant
+
+    starts = [r for r in records if r.get("q0") is not None]
+    if not starts:
+        return []
+    plant = make_arm_plant(len(starts[0]["q0"]))[0].plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return [
+        r["index"]
+        for r in starts
+        if np.any(np.minimum(np.asarray(r["q0"]) - lower, upper - np.asarray(r["q0"])) < 1e-6)
+    ]
+
+
 def summarize_random_starts(records: Sequence[dict]) -> dict:
     """The summary of :func:`random_start_study` from its run records (in index order).
 
@@ -373,7 +404,10 @@ def summarize_random_starts(records: Sequence[dict]) -> dict:
     -------
     dict with ``n_runs``, ``converged`` (count), ``statuses`` (count per
     status of :data:`RANDOM_START_STATUSES`), ``stopped_by_limit`` (count),
-    ``unreachable_fraction``; for each other status a list of dicts with
+    ``unreachable_fraction``, ``starts_on_a_joint_limit`` (indices of the runs
+    whose start configuration has a joint on a limit) and
+    ``starts_on_a_joint_limit_converged`` (how many of them converged); for
+    each other status a list of dicts with
     ``index``, ``start_offset_m``, ``q0`` and ``reason`` under its name
     (``not_converged``, ``joint_limit``, ``diverged``, ``velocity_limit``,
     ``unreachable``); ``worst_final_error_m``, ``median_final_error_m``,
@@ -401,12 +435,17 @@ def summarize_random_starts(records: Sequence[dict]) -> dict:
         return np.max([f[key] for f in finished], axis=0).tolist() if finished else None
 
     statuses = {s: sum(r["status"] == s for r in records) for s in RANDOM_START_STATUSES}
+    pinned = _starts_on_a_joint_limit(records)
     return {
         "n_runs": len(records),
         "converged": statuses["converged"],
         "statuses": statuses,
         "stopped_by_limit": sum(r["status"] in STOPPED_BY_LIMIT for r in records),
         "unreachable_fraction": statuses["unreachable"] / len(records) if records else 0.0,
+        "starts_on_a_joint_limit": pinned,
+        "starts_on_a_joint_limit_converged": sum(
+            r["status"] == "converged" for r in records if r["index"] in set(pinned)
+        ),
         **{s.replace(" ", "_"): listed(s) for s in RANDOM_START_STATUSES if s != "converged"},
         "worst_final_error_m": float(finals.max()),
         "median_final_error_m": float(np.median(finals)),
@@ -676,6 +715,13 @@ OVERSHOOT_CASES: dict[str, dict] = {
     "link friction x5": {"link_friction": 5.0},
     "springs x0.5": {"spring_stiffness_scale": 0.5},
     "springs x0.25": {"spring_stiffness_scale": 0.25},
+    "springs x0.1": {"spring_stiffness_scale": 0.1},
+    "springs x0.25, 1-tick delay": {"spring_stiffness_scale": 0.25, "actuation_delay_ticks": 1},
+    "springs x0.25, diagonal damping": {"spring_stiffness_scale": 0.25,
+                                        "link_damping": "diagonal"},
+    "springs x0.25, friction x1": {"spring_stiffness_scale": 0.25, "link_friction": 1.0},
+    "springs x0.25, torque limits x0.02": {"spring_stiffness_scale": 0.25,
+                                           "actuator_limits": True, "torque_limit_scale": 0.02},
     "all: URDF limits, diagonal, 1 tick, friction x1, springs x0.5": {
         "actuator_limits": True,
         "link_damping": "diagonal",
@@ -683,9 +729,9 @@ OVERSHOOT_CASES: dict[str, dict] = {
         "link_friction": 1.0,
         "spring_stiffness_scale": 0.5,
     },
-    "all, stronger: limits x0.01, diagonal, 2 ticks, friction x5, springs x0.25": {
+    "all, stronger: limits x0.02, diagonal, 2 ticks, friction x5, springs x0.25": {
         "actuator_limits": True,
-        "torque_limit_scale": 0.01,
+        "torque_limit_scale": 0.02,
         "link_damping": "diagonal",
         "actuation_delay_ticks": 2,
         "link_friction": 5.0,
@@ -778,17 +824,18 @@ def overshoot_study(
 
 def format_overshoot(rows: list[dict]) -> str:
     """Rows of :func:`overshoot_study` as a table: overshoot per axis and peak speed per run."""
-    head = (f"{'case':<72}{'run':<20}{'overshoot x / y / z [mm]':>28}{'peak speed':>12}"
+    w = max([len("case")] + [len(r["case"]) for r in rows]) + 2
+    head = (f"{'case':<{w}}{'run':<20}{'overshoot x / y / z [mm]':>28}{'peak speed':>12}"
             f"{'final':>10}{'sat. ticks':>11}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["diverged"] is not None:
-            lines.append(f"{r['case']:<72}{r['run']:<20}  diverged: {r['diverged']}")
+            lines.append(f"{r['case']:<{w}}{r['run']:<20}  diverged: {r['diverged']}")
             continue
         shoot = " / ".join(f"{1000 * v:.2f}" for v in r["overshoot_m"])
         flag = " (velocity limit exceeded)" if r["velocity_limit_exceeded"] else ""
         lines.append(
-            f"{r['case']:<72}{r['run']:<20}{shoot:>28}{r['peak_tcp_speed_m_s']:>8.2f} m/s"
+            f"{r['case']:<{w}}{r['run']:<20}{shoot:>28}{r['peak_tcp_speed_m_s']:>8.2f} m/s"
             f"{1000 * r['final_error_m']:>7.2f} mm{r['saturated_ticks']:>11d}{flag}"
         )
     return "\n".join(lines)

@@ -53,3 +53,30 @@ def test_draw_diagram_writes_picture_or_source(tmp_path, capsys):
     out = tmp_path / "d.svg"
     assert main(["draw-diagram", "--out", str(out)]) == 0
     assert out.exists() or out.with_suffix(".dot").exists()
+
+
+def test_random_starts_writes_its_pictures(model_file, tmp_path, capsys):
+    out = tmp_path / "rs.json"
+    args = ["random-starts", "--model", str(model_file), "-n", "2", "--duration", "0.3",
+            "--scale", "5", "--max-speed", "demos", "--out", str(out),
+            "--images", str(tmp_path / "img")]
+    main(args)  # 0.3 s is too short to converge: the exit code says so
+    summary = json.loads(out.read_text())
+    assert summary["n_runs"] == 2 and summary["scale"] == 5.0
+    assert summary["max_speed_m_s"] == pytest.approx(5 * 0.2649, rel=1e-3)  # 'demos'
+    for name in ("final_error", "convergence_time", "starts"):
+        assert (tmp_path / "img" / f"rs_{name}.png").stat().st_size > 1000
+    assert "speed limit" in capsys.readouterr().out
+    assert main([*args[:-6], "--max-speed", "fast", "--out", str(out)]) == 2
+
+
+def test_study_overshoot_end_to_end(model_file, tmp_path, capsys):
+    out = tmp_path / "o"
+    args = ["study", "overshoot", "--model", str(model_file), "--cases", "ideal",
+            "springs x0.5", "--duration", "0.3", "--out", str(out)]
+    assert main(args) == 0
+    summary = json.loads((out / "overshoot.json").read_text())
+    assert [r["case"] for r in summary["rows"]] == ["ideal"] * 2 + ["springs x0.5"] * 2
+    assert summary["thesis"]["fast_velocity_only"]["overshoot_m"] == 0.10
+    assert (out / "overshoot.png").stat().st_size > 1000
+    assert "springs x0.5" in capsys.readouterr().out

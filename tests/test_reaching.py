@@ -139,6 +139,22 @@ def test_random_start_study_small(demo_model):
     assert result["worst_convergence_time_s"] > 0
 
 
+@pytest.mark.slow
+def test_scale5_random_starts_with_the_speed_limit_all_converge(demo_model):
+    """Scale 5 from random starts, with the random starts' speed limit: within 5 mm, none
+    stopped by a limit (docs/results/random_starts_scale5.json has n = 1000)."""
+    from seds_drake.diagrams.studies import RANDOM_START_MAX_SPEED_M_S, random_start_study
+
+    config = ReachingConfig(scale=5.0, reference_orders=3, max_speed=RANDOM_START_MAX_SPEED_M_S)
+    result = random_start_study(demo_model, n=6, seed=0, config=config, duration=4.0)
+    assert result["converged"] == 6, result["statuses"]
+    assert result["stopped_by_limit"] == 0
+    assert result["worst_final_error_m"] < 0.005
+    limits = np.array(result["runs"][0]["limits"]["velocity_limits_rad_s"])
+    assert np.all(np.array(result["peak_link_speed_rad_s"]) <= limits)
+    assert np.all(np.array(result["peak_motor_speed_rad_s"]) <= limits)
+
+
 #: Starts (5-DoF joint angles, rad) that once ended in a runaway or a stall: two
 #: through the shoulder near q_2 = 90 deg (a light mode the constant diagonal link
 #: damping over-damped beyond what the 1 kHz controller can follow), one folding

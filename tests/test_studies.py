@@ -148,3 +148,55 @@ def test_steady_state_keeps_the_given_configuration_apart_from_scale_and_orders(
     config = json.loads(line)["key"]["scenario"]["config"]
     assert config["null_space"] is False
     assert (config["scale"], config["reference_orders"], config["link_friction"]) == (3.0, 2, 0.5)
+
+
+def test_run_records_carry_the_limit_metrics_and_statuses(serial):
+    _, result = serial
+    for run in result["runs"]:
+        limits = run["limits"]
+        assert len(limits["peak_link_speed_rad_s"]) == 5 == len(limits["saturated_ticks_per_joint"])
+        assert limits["velocity_limits_rad_s"] == [4.0, 4.0, 4.0, 4.0, 5.0]
+        assert run["stopped_by_limit"] == (run["status"] in St.STOPPED_BY_LIMIT)
+    assert sum(result["statuses"].values()) == result["n_runs"]
+    assert set(result["statuses"]) == set(St.RANDOM_START_STATUSES)
+
+
+def test_a_run_faster_than_a_velocity_limit_is_stopped_by_a_limit(model, monkeypatch):
+    import seds_drake.diagrams.arm as arm
+
+    monkeypatch.setattr(arm, "joint_velocity_limits", lambda a: np.full(a.n_dof, 1e-3))
+    run = St.random_start_run(St.ModelFile.of(model), ReachingConfig(scale=2.0), 0, 0, SHORT,
+                              St._demo_start_offsets())
+    assert run["status"] == "velocity limit" and run["stopped_by_limit"]
+    assert "link speed" in run["reason"] and "> 0.001 rad/s" in run["reason"]
+    assert run["limits"]["velocity_limit_exceeded"]
+
+
+def test_joints_at_their_limits_are_named():
+    from types import SimpleNamespace
+
+    from seds_drake.diagrams.arm import make_arm_plant
+
+    Reaching = SimpleNamespace(arm=make_arm_plant(5)[0])  # the part of a ReachingDiagram read
+
+    q = np.array([-0.99, 0.5, 0.0, 2.49, 0.0])
+    text = St._joints_at_limits(Reaching, q)
+    assert "joint1 at its lower limit" in text and "joint4 at its upper limit" in text
+    assert St._joints_at_limits(Reaching, np.zeros(5) + 0.3) == ""
+
+
+def test_overshoot_study_on_tiny_settings(model, tmp_path):
+    cases = ["ideal", "1-tick delay"]
+    rows = St.overshoot_study(model, cases=cases, duration=SHORT, out=tmp_path / "o.jsonl")
+    assert [(r["case"], r["run"]) for r in rows] == [
+        (c, s) for c in cases for s in St.OVERSHOOT_SCENARIOS
+    ]
+    for r in rows:
+        assert r["diverged"] is None and len(r["overshoot_m"]) == 3
+        assert r["max_overshoot_m"] == max(r["overshoot_m"])
+        assert r["peak_tcp_speed_m_s"] > 0
+    assert rows[2]["config"] == {"actuator_limits": False, "actuation_delay_ticks": 1}
+    text = St.format_overshoot(rows)
+    assert "1-tick delay" in text and "overshoot x / y / z" in text
+    with pytest.raises(ValueError, match="unknown overshoot case"):
+        St.overshoot_study(model, cases=["nope"])

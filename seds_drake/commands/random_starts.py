@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 #: What ``--max-speed`` may name besides a number.
-MAX_SPEED_POLICIES = ("demos", "none")
+MAX_SPEED_POLICIES = ("arm", "demos", "none")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,13 +24,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
     parser.add_argument("-n", type=int, default=200, help="number of runs (default 200)")
     parser.add_argument("--scale", type=float, default=2.0, help="motion-generator scale")
-    parser.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds per run (default: max(4, 12 / scale), the time "
+                        "the slowest starts need)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--max-speed",
-        default="demos",
-        help="speed limit of the motion generator, m/s: a number, 'demos' (the built-in "
-        "demonstrations' top speed times --scale, default) or 'none'",
+        default="arm",
+        help="speed limit of the motion generator, m/s: a number, 'arm' (the absolute TCP "
+        "speed at which random starts stay within the arm's velocity limits, "
+        "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S; default), 'demos' (the "
+        "built-in demonstrations' top speed times --scale) or 'none'",
     )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
@@ -41,10 +45,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def default_duration(scale: float) -> float:
+    """Simulated seconds per random start at ``scale``: max(4, 12 / scale).
+
+    With the speed limit, the slowest starts (in front of the chest, where the
+    model's flow detours) take up to about 5 s at scale 2; at scale 1 the flow
+    is half as fast again.
+    """
+    return max(4.0, 12.0 / scale)
+
+
 def max_speed_of(text: str, scale: float) -> float | None:
     """The speed limit ``--max-speed`` names at ``scale``, m/s (None: off)."""
     if text == "none":
         return None
+    if text == "arm":
+        from seds_drake.diagrams.studies import RANDOM_START_MAX_SPEED_M_S
+
+        return RANDOM_START_MAX_SPEED_M_S
     if text == "demos":
         from seds_drake.diagrams.studies import demonstrations_top_speed
 
@@ -78,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                                                             "starts")]
     check_writable(args.out, runs, *pictures)
     max_speed = max_speed_of(args.max_speed, args.scale)
+    duration = default_duration(args.scale) if args.duration is None else args.duration
     model = SEDS.load(args.model)
     config = ReachingConfig(scale=args.scale, reference_orders=3, max_speed=max_speed)
     result = random_start_study(
@@ -85,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         n=args.n,
         seed=args.seed,
         config=config,
-        duration=args.duration,
+        duration=duration,
         progress=True,
         n_jobs=args.n_jobs,
         scheduler=args.scheduler,
@@ -93,17 +112,20 @@ def run(args: argparse.Namespace) -> int:
     )
     result["max_speed_m_s"] = max_speed
     result["scale"] = args.scale
+    result["duration_s"] = duration
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     print(
         f"scale {args.scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
-        f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {args.duration:g} s; "
+        f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {duration:g} s; "
         f"worst final error {1000 * result['worst_final_error_m']:.2f} mm "
         f"(median {1000 * result['median_final_error_m']:.2f} mm), "
         f"worst convergence time {result['worst_convergence_time_s']:.2f} s "
         f"(median {result['median_convergence_time_s']:.2f} s); "
         f"{result['stopped_by_limit']} stopped by a limit, "
         f"{result['statuses']['unreachable']} unreachable, "
-        f"{result['saturated_runs']} with saturated motors"
+        f"{result['saturated_runs']} with saturated motors; "
+        f"{len(result['starts_on_a_joint_limit'])} started with a joint on a limit "
+        f"({result['starts_on_a_joint_limit_converged']} of them converged)"
     )
     for status in ("not_converged", "joint_limit", "diverged", "velocity_limit", "unreachable"):
         for r in result[status]:

@@ -216,18 +216,26 @@ def _plot_overshoot(rows: list[dict]):
     fig, (left, right) = plt.subplots(1, 2, figsize=(13, 0.45 * len(cases) + 2.2), sharey=True)
     for k, run in enumerate(runs):
         offset = (k - (len(runs) - 1) / 2) * height
-        shoot, speed = [], []
+        shoot, speed, notes = [], [], []
         for case in cases:
             r = by.get((case, run))
             ok = r is not None and r["diverged"] is None
             shoot.append(1000 * r["max_overshoot_m"] if ok else np.nan)
             speed.append(r["peak_tcp_speed_m_s"] if ok else np.nan)
+            if not ok:
+                notes.append("diverged")
+            elif r["final_error_m"] > 0.005:
+                notes.append(f"ends {1000 * r['final_error_m']:.0f} mm away")
+            else:
+                notes.append("")
         colour = colours.get(run, None)
         left.barh(y + offset, np.maximum(shoot, 1e-3), height, color=colour, label=run)
         right.barh(y + offset, speed, height, color=colour, label=run)
-        for i, value in enumerate(shoot):
-            if np.isnan(value):
-                left.text(1e-3, y[i] + offset, " diverged", va="center", fontsize=7)
+        for i, note in enumerate(notes):
+            if note:
+                # x in axes fraction, y in data: readable on the log axis whatever the bar.
+                right.text(0.99, y[i] + offset, note, va="center", ha="right", fontsize=7,
+                           transform=right.get_yaxis_transform())
     left.axvline(100.0, color="tab:orange", ls="--", lw=1, label="thesis, velocity only (10 cm)")
     left.set_xscale("log")
     left.set_xlabel("largest overshoot past the target along an axis [mm]")
@@ -236,8 +244,8 @@ def _plot_overshoot(rows: list[dict]):
     right.set_xlabel("peak TCP speed [m/s]")
     left.set_yticks(y, cases, fontsize=8)
     left.invert_yaxis()
-    left.legend(fontsize=7, loc="lower right")
-    right.legend(fontsize=7, loc="lower right")
+    for ax in (left, right):
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2)
     fig.suptitle("Scale 5: overshoot and peak speed under effects the simulated arm may lack",
                  fontsize=10)
     fig.tight_layout()
