@@ -193,8 +193,9 @@ class ReachingConfig:
     actuation_delay_ticks : int
         Control ticks (>= 0) between the controller computing a torque and the
         motors receiving it, as a real arm's bus adds; 0: the torque acts from
-        the tick that computed it.  For a controller that is a function of the
-        measured state, one tick of actuation delay is one tick of sensing delay.
+        the tick that computed it.  The controller being a function of the
+        measured state (and of time only through the ramp-up), one tick of
+        actuation delay is one tick of sensing delay.
     spring_stiffness_scale : float
         Multiple (> 0) of the springs' stiffness k0 (the progression is kept),
         for the arm's springs and the controller's model of them alike.
@@ -880,7 +881,7 @@ def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[
     t = np.where(t_log > 0.0, t_log - period, 0.0)[keep]
     rows = rows[keep]
     layout = system.controller.layout
-    # Counted over every tick, not only the logged ones.
+    # A count from the logged rows would miss the ticks between them.
     saturated_ticks = np.cumsum(rows[:, layout.slices["saturated"]], axis=0)
     stride = max(1, int(round(reaching.config.log_period / period)))
     t, rows = t[::stride], rows[::stride]

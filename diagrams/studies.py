@@ -180,9 +180,9 @@ RANDOM_START_MAX_SPEED_M_S = 0.35
 #: The statuses that count as "stopped by a limit".
 STOPPED_BY_LIMIT = ("diverged", "velocity limit")
 
-#: A joint closer than this to a limit at the end of a run is "at the limit", rad
-#: (the joint stops give a few mrad under the springs' torque).
-AT_LIMIT_RAD = 0.02
+#: A joint closer than this to a limit at the end of a run is "at the limit", rad:
+#: the joint stops give some 15-25 mrad under the springs' and the controller's torque.
+AT_LIMIT_RAD = 0.05
 
 
 def _run_limits(reaching, run: ReachingRun) -> dict:

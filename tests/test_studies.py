@@ -179,7 +179,7 @@ def test_joints_at_their_limits_are_named():
 
     Reaching = SimpleNamespace(arm=make_arm_plant(5)[0])  # the part of a ReachingDiagram read
 
-    q = np.array([-0.99, 0.5, 0.0, 2.49, 0.0])
+    q = np.array([-0.97, 0.5, 0.0, 2.49, 0.0])
     text = St._joints_at_limits(Reaching, q)
     assert "joint1 at its lower limit" in text and "joint4 at its upper limit" in text
     assert St._joints_at_limits(Reaching, np.zeros(5) + 0.3) == ""
