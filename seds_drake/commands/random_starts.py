@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
 
     if args.n < 1:
@@ -131,8 +132,9 @@ def run(args: argparse.Namespace) -> int:
         for r in result[status]:
             print(f"run {r['index']} {status.replace('_', ' ')}: {r['reason']}")
     print(f"runs in {runs}")
+    summary = {**provenance(args.argv), **result}
     with Outputs() as outputs:
-        print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, result))}")
+        print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
         for path, plot in zip(pictures, (_plot_final_errors, _plot_convergence_times,
                                          _plot_starts), strict=True):
             fig = plot(result)

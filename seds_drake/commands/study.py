@@ -87,6 +87,7 @@ def _jerk_map(args: argparse.Namespace) -> int:
 
     from seds_drake import jerk_study as J
     from seds_drake.data import load_training_data
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
     from seds_drake.speed_limit import speed_limited_derivatives
     from seds_drake.validation import as_scale
@@ -111,6 +112,7 @@ def _jerk_map(args: argparse.Namespace) -> int:
         norms = [float(np.linalg.norm(d, axis=1).max()) for d in limited]
         on_data["limited"] = {"max": dict(zip(names, norms, strict=True))}
     results = {
+        **provenance(args.argv),
         "model": str(args.model),
         "data": args.data,
         "demonstrations_top_speed": top_speed,
@@ -177,6 +179,7 @@ def _overshoot(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import format_overshoot, overshoot_study
+    from seds_drake.provenance import provenance
     from seds_drake.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out / "overshoot.jsonl"
@@ -187,7 +190,8 @@ def _overshoot(args: argparse.Namespace) -> int:
                            n_jobs=args.n_jobs, scheduler=args.scheduler, out=runs)
     print(format_overshoot(rows))
     print(f"runs in {runs}")
-    summary = {"model": str(args.model), "thesis": _THESIS, "rows": rows}
+    summary = {**provenance(args.argv), "model": str(args.model), "thesis": _THESIS,
+               "rows": rows}
     with Outputs() as outputs:
         path = outputs.save(args.out / "overshoot.json", lambda p: write_metrics(p, summary))
         print(f"wrote {path}")
