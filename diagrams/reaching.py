@@ -641,9 +641,22 @@ def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, system
         builder.Connect(port, mapper.GetInputPort(f"cartesian_{name}"))
     systems["mapper"] = mapper
     if config.null_space:
-        systems["null_space_pd"] = AddNullSpacePD(
-            builder, arm, link_derivatives=estimator, mapper=mapper
+        pd = AddNullSpacePD(
+            builder, arm, link_derivatives=estimator, mapper=None if config.ramp_up else mapper
         )
+        systems["null_space_pd"] = pd
+        if config.ramp_up:
+            # The null-space motion is ramped up like the task references: at t = 0 a start
+            # near a joint limit would otherwise get the weighted projector's motion as a step.
+            sources = [pd.GetOutputPort(f"null_{name}") for name in ORDER_NAMES[:computed_orders]]
+            null_ramp = AddRampUpScaler(
+                builder, arm.n_dof, n_orders=computed_orders, sources=sources, name="null_ramp_up"
+            )
+            for name in ORDER_NAMES[:computed_orders]:
+                builder.Connect(
+                    null_ramp.GetOutputPort(name), mapper.GetInputPort(f"null_{name}")
+                )
+            systems["null_ramp_up"] = null_ramp
     for name in ORDER_NAMES[: config.reference_orders]:
         builder.Connect(
             mapper.GetOutputPort(f"joint_{name}_reference"),

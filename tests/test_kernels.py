@@ -1053,6 +1053,7 @@ def _reference_tick(controller, arm, seds, quatds, t, q, v, theta, theta_dot, ta
     stiffness, damping, nominal = settings.null_space
     null = [stiffness * (nominal - q) - damping * v, -stiffness * v - damping * q_ddot,
             -stiffness * q_ddot - damping * q_dddot, -stiffness * q_dddot][:K]
+    null = [p * row for p, row in zip(psi, null, strict=True)]  # ramped like the task
     lower, upper, buffer, floor = settings.joint_limits
     weights = rm.joint_limit_weights(q, lower, upper, buffer, floor)
     kin = TcpKinematics(plant, frame)

@@ -13,7 +13,8 @@ torque is the modular chain's to round-off:
    limit (:func:`seds_drake.kernels.speed_limit.point_derivatives`), and the
    QuatDS angular velocity (world frame) for the pose task;
 4. ramp-up factors min(1, rho_k t) per order (5.10);
-5. the null-space PD (5.6)-(5.9) and the joint-limit weights;
+5. the null-space PD (5.6)-(5.9), ramped up like the task references, and the
+   joint-limit weights;
 6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
    (:func:`seds_drake.kernels.mapping.map_references`);
 7. the ESP+ law (:func:`seds_drake.kernels.esp.reference_terms` and
@@ -260,6 +261,13 @@ def controller_step(
             K,
             null,
         )
+        if flags[RAMP] != 0:
+            # Ramped like the task references: at t = 0 a start near a joint limit would
+            # otherwise get the weighted projector's null-space motion as a step.
+            for k in range(K):
+                psi = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
+                for i in range(n):
+                    null[k, i] *= psi
     weighted = flags[WEIGHTED] != 0
     weights = np.ones(n)
     if weighted:
