@@ -42,8 +42,17 @@ results: venv
 	cp report/results_scenarios/metrics_*.json $(RESULTS)/scenario.json
 	$(SEDS) steady-state --model $(MODEL) --out $(RESULTS)/steady_state.json \
 		--runs report/steady_state_runs.jsonl
-	-$(SEDS) random-starts --model $(MODEL) -n 200 --out $(RESULTS)/random_starts.json \
-		--runs report/random_starts_runs.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_scale5.json --images docs/images \
+		--runs report/random_starts_scale5_runs.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 2 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_scale2.json --images docs/images \
+		--runs report/random_starts_scale2_runs.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 1 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_scale1.json --images docs/images \
+		--runs report/random_starts_scale1_runs.jsonl
+	$(SEDS) study overshoot --model $(MODEL) --out report/overshoot
+	cp report/overshoot/overshoot.json $(RESULTS)/overshoot.json
 	$(SEDS) sweep --data synthetic --components 5 10 15 25 35 --bounds none 1e-3 1e-2 \
 		--restarts 1 --quiet --out $(RESULTS)/sweep.jsonl
 	$(SEDS) jerk-spikes --data synthetic --png report/jerk_spikes.png \
