@@ -16,6 +16,7 @@ import re
 import shlex
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import PurePosixPath
 from typing import Any
 
 from seds_drake.provenance import PROVENANCE_KEYS
@@ -469,22 +470,65 @@ def _random_starts(data: dict) -> Section:
                           max(values)])
     if quant:
         blocks.append(table(["", "finite runs", "median", "90 %", "worst"], quant))
-    failed = [
-        [r.get("index"), status, r.get("reason")]
-        for status in ("diverged", "unreachable")
-        for r in (data.get(status) or [])
-        if isinstance(r, dict)
-    ]
+    # The reasons: in each run's record, or in the lists per outcome (older files).
+    listed = {}
+    for key in ("diverged", "unreachable", "joint_limit", "velocity_limit", "not_converged"):
+        for r in data.get(key) or []:
+            if isinstance(r, dict):
+                listed[r.get("index")] = (key.replace("_", " "), r.get("reason"))
+    if isinstance(runs, list) and runs and all(isinstance(r, dict) for r in runs):
+        failed = [[r.get("index"), r.get("status"),
+                   r.get("reason") or listed.get(r.get("index"), (None, None))[1]]
+                  for r in runs if r.get("status") != "converged"]
+    else:
+        failed = [[index, status, reason] for index, (status, reason) in listed.items()]
     if failed:
         blocks.append(table(["run", "status", "reason"], failed))
+    blocks += _pictures(data.get("command"), data.get("scale"))
+    scale = data.get("scale")
+    speed = data.get("max_speed_m_s")
+    duration = data.get("duration_s")
+    setting = []
+    if is_number(speed):
+        setting.append(f"the TCP speed limited to {cell(speed)} m/s")
+    if is_number(duration):
+        setting.append(f"{cell(duration)} s simulated per run")
     return Section(
-        "Reaching from random starts",
+        "Reaching from random starts" + (f" at scale {cell(scale)}" if is_number(scale) else ""),
         "Closed-loop reaches from random start positions in the box of the demonstrations' "
-        "starts (the arm's configuration by inverse kinematics), with all references; the "
-        "scale and the simulated time are in the command line. A run converges when it "
-        "ends within the convergence tolerance of the target.",
+        "starts (the arm's configuration by inverse kinematics), with all references"
+        + (", " + " and ".join(setting) if setting else "")
+        + ". A run converges when it ends within the convergence tolerance of the target; "
+        "every other run is listed with its reason.",
         _blocks(*blocks),
     )
+
+
+def _pictures(command, scale) -> list[str]:
+    """Links to the pictures ``random-starts`` wrote (``--images``, else beside ``--out``),
+    relative to ``docs/``, where the page is written."""
+    if not isinstance(command, str):
+        return []
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return []
+
+    def option(name):
+        i = words.index(name) if name in words else -1
+        return PurePosixPath(words[i + 1]) if 0 <= i < len(words) - 1 else None
+
+    out = option("--out")
+    if out is None:
+        return []
+    folder = option("--images") or out.parent
+    if folder.parts[:1] == ("docs",):
+        folder = PurePosixPath(*folder.parts[1:])
+    label = f"scale {scale:g}" if is_number(scale) else out.stem
+    names = (("starts", "start positions by outcome"), ("final_error", "final errors"),
+             ("convergence_time", "convergence times"))
+    return [" ".join(f"![{label}: {what}]({folder / f'{out.stem}_{name}.png'})"
+                     for name, what in names)]
 
 
 def sweep_rows(records: Sequence[dict]) -> tuple[list[str], list[list[str]]]:

@@ -335,6 +335,23 @@ def test_random_starts_counts_and_quantiles(tmp_path):
                      T.cell(100 * np.quantile(finals, 0.9)), "0.82"]
     assert _rows(text, "convergence time [s]")[0][2] == T.cell(float(np.median(times)))
     assert _rows(text, "4") == [["4", "diverged", "link speed 25 rad/s"]]
+    assert _rows(text, "2") == [["2", "not converged", "-"]]  # every other run is listed
+    assert "![" not in text  # no --out in the command: no pictures to link
+
+
+def test_random_starts_link_the_pictures_the_command_wrote(tmp_path):
+    runs = [{"index": 0, "status": "converged"}]
+    data = {
+        **_made("seds-drake random-starts --model m.npz --scale 5 --out "
+                "docs/results/rs5.json --images docs/images"),
+        "n_runs": 1, "converged": 1, "scale": 5.0, "max_speed_m_s": 0.35, "duration_s": 4.0,
+        "final_errors_m": [0.0002], "convergence_times_s": [1.4], "runs": runs,
+    }
+    text = _page(tmp_path, "rs5.json", data)
+    assert "## Reaching from random starts at scale 5" in text
+    assert "0.35 m/s" in text and "4 s simulated" in text
+    for name in ("starts", "final_error", "convergence_time"):
+        assert f"(images/rs5_{name}.png)" in text
 
 
 def _sweep_record(k, alpha, mse, **extra):
@@ -599,7 +616,7 @@ def test_the_page_of_real_results_has_a_section_for_each(produced, tmp_path):
         "Main job (`seds-drake demo`)",
         "Closed-loop scenarios (thesis 5.3)",
         "Steady-state error against the scale (thesis Table 5.1)",
-        "Reaching from random starts",
+        "Reaching from random starts at scale 2",
         "Hyperparameter sweep (thesis Table 4.1)",
         "Jerk spikes with and without eigenvalue bounds, synthetic data (thesis 4.4)",
         "Jerk map of the scaled model",
