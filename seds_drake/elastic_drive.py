@@ -222,7 +222,8 @@ class DriveModel:
         Returns
         -------
         inputs : array of Variable, shape (4n,)
-            ``[phi; q; q'; theta']`` with ``phi = theta - q``.
+            ``[theta; theta'; q; q']``, the motor and link states as the drive's
+            multiplexer stacks them.
         outputs : array of Expression, shape (2n,)
             ``[tau_link; load]``: the generalized force on the links
             (spring + stops + link friction) and the motors' load torque
@@ -232,14 +233,15 @@ class DriveModel:
         from pydrake.symbolic import max as sym_max
 
         n = self.n
-        phi = MakeVectorVariable(n, "phi")
+        theta = MakeVectorVariable(n, "theta")
+        theta_dot = MakeVectorVariable(n, "theta_dot")
         q = MakeVectorVariable(n, "q")
         v = MakeVectorVariable(n, "v")
-        theta_dot = MakeVectorVariable(n, "theta_dot")
         k0, a, linear = self.springs.packed()
         link, load = [], []
         for i in range(n):
-            psi = k0[i] * phi[i] if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi[i])
+            phi = theta[i] - q[i]
+            psi = k0[i] * phi if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi)
             tau = psi
             if self.stops is not None:
                 # if_then_else evaluates one branch: inside the limits (almost always)
@@ -267,7 +269,7 @@ class DriveModel:
                     m.viscous[i] * theta_dot[i] + m.coulomb[i] * tanh(theta_dot[i] / m.smoothing)
                 )
             load.append(_expression(motor))
-        inputs = np.concatenate([phi, q, v, theta_dot])
+        inputs = np.concatenate([theta, theta_dot, q, v])
         return inputs, np.array(link + load)
 
     def motor_matrices(self) -> tuple[np.ndarray, np.ndarray]:

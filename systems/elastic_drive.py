@@ -14,9 +14,9 @@ into the plant's actuation input; the continuous state is the motors'
 ``[theta; theta']``.  Every part is a C++ system, so the integrator calls no
 Python: the motors are a ``LinearSystem``, the torque limits a ``Saturation``,
 and the nonlinear torques (spring, stops, friction) one ``SymbolicVectorSystem``
-whose inputs (theta - q, q, q', theta') a ``MatrixGain`` picks from the motor
-and link states.  Splitting it so keeps the symbolic part small and evaluated
-once per integrator stage, which is what makes it cheap.
+on the motor and link states ``[theta; theta'; q; q']``.  Splitting it so keeps
+the symbolic part small and evaluated once per integrator stage, which is what
+makes it cheap.
 It is a drop-in for :class:`~seds_drake.systems.elastic_joints.ElasticJoints`
 (plus :class:`~seds_drake.systems.joint_stops.JointStops` and
 :class:`~seds_drake.systems.link_friction.LinkFriction`), which stay as the
@@ -37,7 +37,6 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Demultiplexer,
     LinearSystem,
-    MatrixGain,
     Multiplexer,
     PassThrough,
     Saturation,
@@ -74,15 +73,7 @@ class ElasticDrive(Diagram):
         self._motors = builder.AddNamedSystem(
             "motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
         )
-        # [theta; theta'; q; q'] -> [theta - q; q; q'; theta'], the torques' inputs.
         gather = builder.AddNamedSystem("drive_state", Multiplexer([2 * n, 2 * n]))
-        select = np.zeros((4 * n, 4 * n))
-        eye = np.eye(n)
-        select[:n, :n], select[:n, 2 * n : 3 * n] = eye, -eye
-        select[n : 2 * n, 2 * n : 3 * n] = eye
-        select[2 * n : 3 * n, 3 * n :] = eye
-        select[3 * n :, n : 2 * n] = eye
-        arguments = builder.AddNamedSystem("torque_arguments", MatrixGain(select))
         inputs, torques = model.symbolic_torques()
         # The torques have no state; Drake needs one for a SymbolicVectorSystem in a
         # continuous diagram, so it carries one constant.
@@ -96,8 +87,7 @@ class ElasticDrive(Diagram):
         split = builder.AddNamedSystem("link_torque_and_load", Demultiplexer([n, n]))
         motor_inputs = builder.AddNamedSystem("motor_inputs", Multiplexer([n, n]))
         builder.Connect(self._motors.get_output_port(), gather.get_input_port(0))
-        builder.Connect(gather.get_output_port(), arguments.get_input_port())
-        builder.Connect(arguments.get_output_port(), nonlinear.get_input_port())
+        builder.Connect(gather.get_output_port(), nonlinear.get_input_port())
         builder.Connect(nonlinear.get_output_port(), split.get_input_port())
         builder.Connect(split.get_output_port(1), motor_inputs.get_input_port(1))
         builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())

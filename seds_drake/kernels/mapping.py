@@ -111,8 +111,9 @@ def map_references(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
     """
     order, m = x.shape
     n = J.shape[2]
-    # Only the task part of the thesis form needs J# alone.
-    n_pinv = order if (has_null or derivative_form) else 1
+    # The thesis form's task part needs J# alone; its derivatives are needed by the
+    # derivative form, and by the null-space projector when that is not weighted.
+    n_pinv = order if (derivative_form or (has_null and not weighted)) else 1
     P = dls_inverse_derivatives(J, r0, m, n_pinv, epsilon, binom)
     PN = P
     if weighted and has_null:
