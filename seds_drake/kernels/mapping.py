@@ -160,26 +160,31 @@ def map_references(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
                 out[k, r] = acc
     if not has_null:
         return out
-    # N^(i) = -sum_l C(i, l) J#^(l) J^(i-l) (i >= 1), N = I - J# J  (5.3)
-    N = np.zeros((order, n, n))
-    for i in range(order):
-        for l in range(i + 1):
-            b = binom[i, l]
-            for r in range(n):
-                for s in range(n):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += PN[l, r, c] * J[i - l, r0 + c, s]
-                    N[i, r, s] -= b * acc
-    for r in range(n):
-        N[0, r, r] += 1.0
-    # d^k/dt^k (N q'_null) = sum_i C(k, i) N^(i) q_null^(k+1-i)
-    for k in range(order):
-        for i in range(k + 1):
-            b = binom[k, i]
-            for r in range(n):
+    # d^k/dt^k (N q'_null) = sum_i C(k, i) N^(i) q_null^(k-i) with N = I - J# J and
+    # N^(i) = -sum_l C(i, l) J#^(l) J^(i-l) (5.3), as products with vectors: the J^(j)
+    # q_null^(p) first (m-vectors, j + p < order), then J#^(l) times their sums.
+    jy = np.zeros((order, order, m))
+    for j in range(order):
+        for p in range(order - j):
+            for c in range(m):
                 acc = 0.0
                 for s in range(n):
-                    acc += N[i, r, s] * null[k - i, s]
-                out[k, r] += b * acc
+                    acc += J[j, r0 + c, s] * null[p, s]
+                jy[j, p, c] = acc
+    y = np.zeros(m)
+    for k in range(order):
+        for r in range(n):
+            out[k, r] += null[k, r]  # the identity in N
+        for l in range(k + 1):
+            # sum over i = l..k of C(k, i) C(i, l) J^(i-l) q_null^(k-i), then times J#^(l)
+            for c in range(m):
+                acc = 0.0
+                for i in range(l, k + 1):
+                    acc += binom[k, i] * binom[i, l] * jy[i - l, k - i, c]
+                y[c] = acc
+            for r in range(n):
+                acc = 0.0
+                for c in range(m):
+                    acc += PN[l, r, c] * y[c]
+                out[k, r] -= acc
     return out
