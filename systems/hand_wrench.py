@@ -8,7 +8,8 @@
 
 ``wrench`` is 6 numbers in Drake's spatial order ``[torque (N m); force (N)]``,
 expressed in the world frame and applied at the tool-centre point.  It models
-physical interaction (a push on the hand, thesis 5.3.5).
+physical interaction (a push on the hand, thesis 5.3.5).  A zero wrench gives an
+empty list.
 """
 
 from __future__ import annotations
@@ -48,6 +49,10 @@ class HandWrench(LeafSystem):
 
     def _calc(self, context, output) -> None:
         w = require_finite(self._wrench.Eval(context), "HandWrench: wrench")
+        if not w.any():
+            # No wrench, no force: the plant then skips the spatial-force pass at every stage.
+            output.set_value([])
+            return
         force = ExternallyAppliedSpatialForce()
         force.body_index = self._body_index
         force.p_BoBq_B = self._p_BoBq_B

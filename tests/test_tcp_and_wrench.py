@@ -66,8 +66,12 @@ def test_hand_wrench_generalized_force_is_jacobian_transpose(arm_with_tcp):
     diagram.get_input_port(1).FixValue(ctx, np.zeros(7))
     diagram.get_input_port(0).FixValue(ctx, np.zeros(6))
     a0 = plant.EvalTimeDerivatives(pc).get_generalized_velocity().CopyToVector()
+    hand = diagram.GetSubsystemByName("hand_wrench")
+    forces = hand.get_applied_spatial_force_output_port()
+    assert forces.Eval(hand.GetMyContextFromRoot(ctx)) == []  # no wrench, no force
     w = np.array([0.3, -0.2, 0.1, 5.0, -3.0, 2.0])
     diagram.get_input_port(0).FixValue(ctx, w)
+    assert len(forces.Eval(hand.GetMyContextFromRoot(ctx))) == 1
     a1 = plant.EvalTimeDerivatives(pc).get_generalized_velocity().CopyToVector()
     J = plant.CalcJacobianSpatialVelocity(
         pc,
