@@ -208,15 +208,21 @@ def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, q
     drive.get_motor_torque_input_port().FixValue(drive_context, np.zeros(n_dof))
     drive.get_link_state_input_port().FixValue(drive_context, np.r_[q, v])
     drive_derivatives = drive.AllocateTimeDerivatives()
-    thetas = [theta, theta + 1e-3]
+    drive.set_motor_state(drive_context, theta, theta_dot)
+    # A new motor state each call: one entry of theta changed, through the mutable
+    # accessor, which is what tells the drive's cached outputs that the state changed.
+    state = drive_context.get_continuous_state_vector().CopyToVector()
+    index = int(np.flatnonzero(state == theta[0])[0])
+    values = [theta[0], theta[0] + 1e-3]
+
+    def set_theta(i):
+        drive_context.get_mutable_continuous_state_vector().SetAtIndex(index, values[i % 2])
 
     def drive_step(i):
-        drive.set_motor_state(drive_context, thetas[i % 2], theta_dot)
+        set_theta(i)
         drive.CalcTimeDerivatives(drive_context, drive_derivatives)
 
-    drive_set = median_call_us(
-        lambda i: drive.set_motor_state(drive_context, thetas[i % 2], theta_dot), 500, 5
-    )
+    drive_set = median_call_us(set_theta, 500, 5)
     drive_us = max(median_call_us(drive_step, 500, 5) - drive_set, 0.0)
     return {
         "case": name,
@@ -240,7 +246,7 @@ def run(args: argparse.Namespace) -> dict:
     controllers = ("fast",) if args.no_modular else ("fast", "modular")
     head = f"{'case':<24}{'bare plant [s]':>15}"
     for c in controllers:
-        head += f"{c + ' [s]':>13}{c + ' / bare':>14}{c + ' RTF':>11}"
+        head += f"{c + ' [s]':>13}{c + ' / bare':>16}{c + ' RTF':>13}"
     print(head)
     cases = {}
     for name, (n_dof, orders, orientation) in CASES.items():
@@ -267,7 +273,7 @@ def run(args: argparse.Namespace) -> dict:
                 "ratio_to_bare_plant": wall / bare,
                 "real_time_factor": args.duration / wall,
             }
-            line += f"{wall:>13.3f}{wall / bare:>14.2f}{args.duration / wall:>11.2f}"
+            line += f"{wall:>13.3f}{wall / bare:>16.2f}{args.duration / wall:>13.2f}"
         cases[name] = row
         print(line)
     # What the loggers and the divergence check cost (5-DoF, all references, fast).
