@@ -157,10 +157,6 @@ def _bare_run(n_dof: int, duration: float) -> float:
     return time.perf_counter() - start
 
 
-def _best(fn, repeats: int) -> float:
-    return min(fn() for _ in range(repeats))
-
-
 def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, quatds) -> dict:
     """One controller tick against one time-derivative evaluation of the bare plant (us)."""
     from seds_drake.bench.timing import median_call_us
@@ -277,12 +273,19 @@ def run(args: argparse.Namespace) -> dict:
         cases[name] = row
         print(line)
     # What the loggers and the divergence check cost (5-DoF, all references, fast).
+    # The two diagrams alternate, as above, so that the share compares runs under one load.
     config = _config(5, 3, False, "fast")
+    with_loggers = _prepared(config, model, quatds)
     unlogged = _prepared(config, model, quatds, log=False)
-    _timed_run(unlogged, 0.05)
-    wall_unlogged = _best(lambda: _timed_run(unlogged, args.duration), args.repeats)
-    logged = cases["5-DoF, vel+acc+jerk"]["fast"]["wall_s"]
+    runs = {"logged": [], "unlogged": []}
+    for p in (with_loggers, unlogged):
+        _timed_run(p, 0.05)
+    for _ in range(args.repeats):
+        runs["logged"].append(_timed_run(with_loggers, args.duration))
+        runs["unlogged"].append(_timed_run(unlogged, args.duration))
+    logged, wall_unlogged = min(runs["logged"]), min(runs["unlogged"])
     parts = {
+        "fast_wall_s": logged,
         "fast_without_loggers_wall_s": wall_unlogged,
         "loggers_share_of_fast_loop": max(0.0, 1.0 - wall_unlogged / logged),
     }
