@@ -48,13 +48,20 @@ from pydrake.systems.primitives import (
     Multiplexer,
     ZeroOrderHold,
 )
-from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.diagrams.arm import (
+    ArmPlant,
+    add_arm_plant,
+    joint_velocity_limits,
+    make_arm_plant,
+    motor_effort_limits,
+)
 from seds_drake.diagrams.workspace import solve_configuration
 from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
 from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import AddEspController
 from seds_drake.systems.hand_wrench import AddHandWrench
 from seds_drake.systems.jacobian_reference_mapper import AddJacobianReferenceMapper
+from seds_drake.systems.joint_speed_limiter import AddJointSpeedLimiter
 from seds_drake.systems.joint_stops import AddJointStops
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
@@ -184,6 +191,12 @@ class ReachingConfig:
         Speed limit of the motion generator, m/s: the flow is time-scaled so that
         the reference speed stays below it, with exact derivatives
         (:mod:`seds_drake.speed_limit`); None: off.
+    joint_speed_fraction : float or None
+        Speed limit of the joint references as a fraction (> 0) of the URDF's
+        joint velocity limits: the joint reference curve is time-scaled so that
+        ``sum_i (q'_i / (fraction v_i))^2`` stays below 1, with exact derivatives
+        (:func:`seds_drake.speed_limit.joint_speed_limited_references`), which
+        slows the motion where the arm nears a singular posture; None: off.
     link_damping : {"modal", "diagonal"}
         The link damping D the ESP controller injects (2.10a): "modal" (default),
         every link mode damped with ``constants.ESP_LINK_DAMPING_RATIO`` in every
@@ -221,6 +234,7 @@ class ReachingConfig:
     actuator_limits: bool = True
     torque_limit_scale: float = 1.0
     max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
+    joint_speed_fraction: typing.Optional[float] = None  # noqa: UP045
     link_damping: str = "modal"
     actuation_delay_ticks: int = 0
     spring_stiffness_scale: float = 1.0
@@ -254,6 +268,12 @@ class ReachingConfig:
             )
         if self.max_speed is not None:
             check_max_speed(self.max_speed)
+        if self.joint_speed_fraction is not None and not (
+            np.isfinite(self.joint_speed_fraction) and self.joint_speed_fraction > 0
+        ):
+            raise ValueError(
+                f"joint_speed_fraction must be a number > 0, got {self.joint_speed_fraction!r}"
+            )
         if self.link_damping not in LINK_DAMPINGS:
             raise ValueError(
                 f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"
@@ -436,6 +456,14 @@ def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
     return config.torque_limit_scale * motor_effort_limits(arm)
 
 
+def joint_speed_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
+    """The joint references' speed limits of a run, rad/s: the URDF's joint velocity
+    limits times ``config.joint_speed_fraction``, or None with it off."""
+    if config.joint_speed_fraction is None:
+        return None
+    return config.joint_speed_fraction * joint_velocity_limits(arm)
+
+
 def _add_drive(builder, arm, config, springs, limits, systems):
     """The motors, springs, stops and friction: C++ (ElasticDrive) or the Python reference."""
     plant = arm.plant
@@ -523,6 +551,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
         torque_limits=torque_limits(config, arm),
         max_joint_speed=MAX_JOINT_SPEED_RAD_S,
         max_speed=config.max_speed,
+        joint_speed_limits=joint_speed_limits(config, arm),
     )
     return ReachingController(plant, arm.tcp_frame, seds, quatds, settings=settings)
 
@@ -657,9 +686,22 @@ def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, system
                     null_ramp.GetOutputPort(name), mapper.GetInputPort(f"null_{name}")
                 )
             systems["null_ramp_up"] = null_ramp
+    joint_references = mapper
+    speed_limits = joint_speed_limits(config, arm)
+    if speed_limits is not None:
+        joint_references = AddJointSpeedLimiter(
+            builder,
+            speed_limits,
+            computed_orders,
+            sources=[
+                mapper.GetOutputPort(f"joint_{name}_reference")
+                for name in ORDER_NAMES[:computed_orders]
+            ],
+        )
+        systems["joint_speed_limiter"] = joint_references
     for name in ORDER_NAMES[: config.reference_orders]:
         builder.Connect(
-            mapper.GetOutputPort(f"joint_{name}_reference"),
+            joint_references.GetOutputPort(f"joint_{name}_reference"),
             esp.GetInputPort(f"joint_{name}_reference"),
         )
     logged = {
@@ -674,7 +716,9 @@ def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, system
     for name, port in zip(ORDER_NAMES, cartesian, strict=False):
         logged[f"cartesian_{name}"] = port
     for name in ORDER_NAMES[:computed_orders]:
-        logged[f"joint_{name}_reference"] = mapper.GetOutputPort(f"joint_{name}_reference")
+        logged[f"joint_{name}_reference"] = joint_references.GetOutputPort(
+            f"joint_{name}_reference"
+        )
     if config.orientation:
         logged["tcp_orientation"] = tcp.get_tcp_orientation_output_port()
     return logged

@@ -177,6 +177,13 @@ RANDOM_START_STATUSES = (
 #: whose null-space start transient spins a motor up (which no reference speed changes).
 RANDOM_START_MAX_SPEED_M_S = 0.35
 
+#: The random starts' speed limit of the joint references, as a fraction of the URDF's
+#: joint velocity limits (ReachingConfig.joint_speed_fraction).  The TCP limit alone
+#: leaves the runs that pass near the shoulder singularity, where a slow TCP needs fast
+#: joints, above a velocity limit; with 0.8 the links of those runs peaked at 0.8 of
+#: their limits (docs/design/fast-reaching.md).
+RANDOM_START_JOINT_SPEED_FRACTION = 0.8
+
 #: The statuses that count as "stopped by a limit".
 STOPPED_BY_LIMIT = ("diverged", "velocity limit")
 
@@ -351,7 +358,10 @@ def random_start_study(
     if int(max_draws) < 1:
         raise ValueError(f"max_draws must be >= 1, got {max_draws}")
     config = config or ReachingConfig(
-        scale=2.0, reference_orders=3, max_speed=RANDOM_START_MAX_SPEED_M_S
+        scale=2.0,
+        reference_orders=3,
+        max_speed=RANDOM_START_MAX_SPEED_M_S,
+        joint_speed_fraction=RANDOM_START_JOINT_SPEED_FRACTION,
     )
     model = ModelFile.of(seds)
     demo_starts = _demo_start_offsets()

@@ -40,7 +40,7 @@ from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels import reaching as step_kernels
 from seds_drake.kernels.reaching import controller_step
 from seds_drake.reference_mapping import FORMS
-from seds_drake.speed_limit import check_max_speed
+from seds_drake.speed_limit import check_joint_speed_limits, check_max_speed
 from seds_drake.springs import JointSprings
 from seds_drake.validation import (
     as_choice,
@@ -100,6 +100,11 @@ class ControllerSettings:
         Speed limit of the motion generator, m/s (:mod:`seds_drake.speed_limit`:
         the flow is time-scaled so that its speed stays below it, with exact
         derivatives); None: off.
+    joint_speed_limits : array of shape (n,) or None
+        Speed limits of the joint references, rad/s: the joint reference curve is
+        time-scaled so that ``sum_i (q'_i / limit_i)^2`` stays below 1, with exact
+        derivatives (:func:`seds_drake.speed_limit.joint_speed_limited_references`);
+        None: off.
     """
 
     scale: float
@@ -119,6 +124,7 @@ class ControllerSettings:
     step: float = DEFAULT_STEP_S
     max_joint_speed: float = math.inf
     max_speed: float | None = None
+    joint_speed_limits: np.ndarray | None = None
     ramp_start_time: float = field(default=0.0)
 
 
@@ -269,6 +275,9 @@ class ReachingController:
         self._seds = (np.asarray(seds.attractor_, dtype=float), mu, prec, A, b, log_norm, binom)
         scalars[k.SCALE] = self.scale
         scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
+        if settings.joint_speed_limits is not None:
+            joints[k.JOINT_SPEED] = check_joint_speed_limits(settings.joint_speed_limits, n)
+            flags[k.JOINT_LIMITED] = 1
         # QuatDS
         if self.pose:
             require_fitted(quatds, "A_", "fit or load the QuatDS model first")

@@ -491,6 +491,9 @@ def _random_starts(data: dict) -> Section:
     setting = []
     if is_number(speed):
         setting.append(f"the TCP speed limited to {cell(speed)} m/s")
+    joint_speed = data.get("joint_speed_fraction")
+    if is_number(joint_speed):
+        setting.append(f"the joint speeds to {cell(joint_speed)} of their limits")
     if is_number(duration):
         setting.append(f"{cell(duration)} s simulated per run")
     return Section(

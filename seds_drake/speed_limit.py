@@ -60,7 +60,9 @@ from seds_drake.validation import as_array, as_positive
 __all__ = [
     "SHARPNESS",
     "SpeedLimitedSEDS",
+    "check_joint_speed_limits",
     "check_max_speed",
+    "joint_speed_limited_references",
     "speed_factor",
     "speed_limited_derivatives",
     "time_scaled_derivatives",
@@ -151,6 +153,54 @@ def time_scaled_derivatives(flow_derivatives, max_speed) -> np.ndarray:
             + t[3] * y[0]
         )
     return out
+
+
+def check_joint_speed_limits(limits, n: int) -> np.ndarray:
+    """Per-joint speed limits (n,), rad/s, each > 0 and finite.
+
+    Raises
+    ------
+    ValueError
+        Naming the first joint whose limit is not a number > 0.
+    """
+    values = np.asarray(limits, dtype=float).ravel()
+    if values.size == 1:
+        values = np.full(n, float(values[0]))
+    if values.shape != (n,):
+        raise ValueError(f"joint speed limits must be one number or {n}, got {values.size}")
+    bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+    if bad.size:
+        raise ValueError(
+            f"joint speed limits must be finite numbers > 0 rad/s: joint {bad[0] + 1} "
+            f"has {values[bad[0]]!r}"
+        )
+    return values
+
+
+def joint_speed_limited_references(references, limits) -> np.ndarray:
+    """Joint references slowed so that ``sum_i (q'_i / limits_i)^2`` stays below 1.
+
+    The time scaling of the module docstring applied to a joint reference
+    curve: ``references`` (order, n) or (order, N, n) holds its q', .., q^(order)
+    (order 1 to 4), and the speed is measured in units of the per-joint
+    ``limits`` (n,), rad/s.  So each joint's reference speed stays below its
+    limit, and the slowed orders are the exact time derivatives of the slowed
+    curve: ``q(t) = r(tau(t))`` with ``tau' = sigma``.  The batched path is the
+    reference of :func:`seds_drake.kernels.speed_limit.joint_time_scaling`, which
+    a single curve point (order, n) runs on when the kernels are compiled.
+    """
+    refs = as_array(references, "references")
+    if refs.ndim not in (2, 3) or not 1 <= refs.shape[0] <= 4:
+        raise ValueError(
+            f"references must have shape (order, n) or (order, N, n) with order 1..4, "
+            f"got {refs.shape}"
+        )
+    limits = check_joint_speed_limits(limits, refs.shape[-1])
+    if refs.ndim == 2 and COMPILED:
+        out = np.empty_like(refs)
+        _kernel.joint_time_scaling(np.ascontiguousarray(refs), refs.shape[0], limits, out)
+        return out
+    return time_scaled_derivatives(refs / limits, 1.0) * limits
 
 
 def _time_derivatives(y: np.ndarray, order: int, v_max: float) -> list[np.ndarray]:

@@ -49,7 +49,7 @@ from seds_drake.kernels.chain import (
 from seds_drake.kinematics import TcpKinematics
 from seds_drake.quatds import QuatDS
 from seds_drake.seds import random_stable_seds
-from seds_drake.speed_limit import time_scaled_derivatives
+from seds_drake.speed_limit import joint_speed_limited_references, time_scaled_derivatives
 from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
 KERNELS = kernels.all_kernels()
@@ -606,6 +606,28 @@ def _(kernel, samples):
         if kernel.name == "speed_limit.time_scaling":
             kernel.compiled(flow, 4, v_max, flow)
             np.testing.assert_allclose(flow, expected, rtol=1e-13, atol=0)
+
+
+@case("speed_limit.joint_time_scaling")
+def _(kernel, samples):
+    # the reference: speed_limit.joint_speed_limited_references (numpy, batched)
+    rng = np.random.default_rng(7)
+    for n in (5, 7):
+        limits = rng.uniform(2.0, 5.0, n)
+        for order in range(1, 5):
+            refs = rng.normal(0.0, 3.0, (order, 20, n))
+            expected = joint_speed_limited_references(refs, limits)
+            got = np.empty_like(expected)
+            for i in range(refs.shape[1]):
+                out = np.empty((order, n))
+                kernel.compiled(refs[:, i].copy(), order, limits, out)
+                got[:, i] = out
+            scale = np.abs(expected).max(axis=(1, 2))
+            assert np.all(np.abs(got - expected).max(axis=(1, 2)) <= 1e-12 * scale), (n, order)
+        # in place
+        y = refs[:, 0].copy()
+        kernel.compiled(y, 4, limits, y)
+        np.testing.assert_allclose(y, expected[:, 0], rtol=1e-13, atol=0)
 
 
 # ------------------------------------------------------------------------------------ quatds

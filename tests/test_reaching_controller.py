@@ -15,7 +15,12 @@ import warnings
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
-from seds_drake.diagrams.arm import add_arm_plant, make_arm_plant, motor_effort_limits
+from seds_drake.diagrams.arm import (
+    add_arm_plant,
+    joint_velocity_limits,
+    make_arm_plant,
+    motor_effort_limits,
+)
 from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
 from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M, get_scenario, run_scenario
 from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
@@ -62,27 +67,40 @@ def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("name", "max_speed"),
+    ("name", "max_speed", "joint_speed_fraction"),
     [
-        ("fast_all", None),
-        ("push", None),
-        ("perturb_x", None),
-        ("pose_7dof", None),
-        ("fast_all", 0.8),
+        ("fast_all", None, None),
+        ("push", None, None),
+        ("perturb_x", None, None),
+        ("pose_7dof", None, None),
+        ("fast_all", 0.8, None),
+        # limits well below the runs' peak joint speeds (2.9 and 1.1 rad/s), so that they act
+        ("fast_all", None, 0.3),
+        ("pose_7dof", None, 0.15),
     ],
 )
 def test_fast_and_modular_controllers_give_the_same_torques(
-    name, max_speed, seds_model, quat_model
+    name, max_speed, joint_speed_fraction, seds_model, quat_model
 ):
     torques, metrics = {}, {}
     for controller in ("fast", "modular"):
         scenario = get_scenario(name)
         scenario.config = scenario.config.replace(
-            controller=controller, max_speed=max_speed, log_period=CONTROL_PERIOD
+            controller=controller,
+            max_speed=max_speed,
+            joint_speed_fraction=joint_speed_fraction,
+            log_period=CONTROL_PERIOD,
         )
         result = run_scenario(scenario, seds_model, quat_model)
         torques[controller] = _tick_torques(result.run, controller == "fast")
         metrics[controller] = result.metrics
+        if joint_speed_fraction is not None:
+            # the joint references stay below the fraction of the URDF limits, the run converges
+            arm, _ = make_arm_plant(scenario.config.n_dof)
+            limits = joint_speed_fraction * joint_velocity_limits(arm)
+            ratio = np.abs(result.run["joint_velocity_reference"]) / limits
+            assert 0.8 < ratio.max() < 1.0, ratio.max()
+            assert result.metrics["final_error_m"] < CONVERGENCE_TOLERANCE_M
     common = sorted(set(torques["fast"]) & set(torques["modular"]))
     assert len(common) > 0.95 * get_scenario(name).duration / CONTROL_PERIOD
     scale = max(np.abs(torques["modular"][k]).max() for k in common)

@@ -318,3 +318,66 @@ def test_compiled_fused_kernel_matches_the_batched_path():
         out = np.empty((4, 3))
         kernel.point_derivatives(xi, 4, 3.0, 0.5, *model._kernel_args, out)
         np.testing.assert_allclose(out, expected[:, i], rtol=1e-12, atol=1e-14)
+
+
+# ------------------------------------------------------------------ joint-space speed limit
+
+
+def _joint_curve(tau):
+    """A smooth 5-joint reference curve r(tau) and its derivatives r', .., r'''' (4, 5)."""
+    a = np.array([2.0, 6.0, 3.5, 1.0, 0.5])  # amplitudes, rad
+    w = np.array([1.3, 2.1, 0.7, 3.0, 1.7])  # rates, 1/s
+    c = np.array([0.1, 0.4, -0.3, 0.9, 0.2])
+    phase = w * tau + c
+    return a * np.sin(phase), np.array(
+        [a * w * np.cos(phase), -a * w**2 * np.sin(phase), -a * w**3 * np.cos(phase),
+         a * w**4 * np.sin(phase)]
+    )
+
+
+def test_joint_limited_references_are_the_derivatives_of_the_slowed_curve():
+    from scipy.integrate import solve_ivp
+
+    from seds_drake.speed_limit import joint_speed_limited_references
+
+    limits = np.array([4.0, 4.0, 4.0, 4.0, 5.0])
+
+    def sigma(tau):
+        r1 = _joint_curve(tau)[1][0]
+        return speed_factor(np.linalg.norm(r1 / limits), 1.0)
+
+    # tau(t) from tau' = sigma(r'(tau)), then q(t) = r(tau(t)), differentiated numerically
+    t = np.linspace(0.0, 3.0, 3001)
+    sol = solve_ivp(lambda _, y: [sigma(y[0])], (0.0, 3.0), [0.0], t_eval=t, rtol=1e-13,
+                    atol=1e-14, method="DOP853")
+    tau = sol.y[0]
+    q = np.array([_joint_curve(s)[0] for s in tau])
+    refs = np.array([joint_speed_limited_references(_joint_curve(s)[1], limits) for s in tau])
+    dt = t[1] - t[0]
+    inner = slice(3, -3)
+    for k in range(3):  # q', q'', q''' against central differences of the order below
+        below = q if k == 0 else refs[:, k - 1]
+        fd = (below[2:] - below[:-2]) / (2 * dt)
+        err = np.abs(fd[inner] - refs[1:-1, k][inner]).max()
+        scale = np.abs(refs[:, k]).max()
+        assert err <= 1e-4 * scale, (k + 1, err / scale)
+    # the bound: every joint below its limit, the fastest close to it
+    speeds = np.abs(refs[:, 0]) / limits
+    assert np.linalg.norm(refs[:, 0] / limits, axis=1).max() < 1.0
+    assert speeds.max() > 0.8
+    # where the curve is slow (r(eps tau): order k scaled by eps^k) it is left nearly as it is
+    eps = 1e-2
+    slow = _joint_curve(0.0)[1] * eps ** np.arange(1, 5)[:, None]
+    change = np.linalg.norm(joint_speed_limited_references(slow, limits) - slow, axis=1)
+    assert np.all(change <= 1e-4 * np.linalg.norm(slow, axis=1)), change
+
+
+def test_joint_speed_limits_are_validated():
+    from seds_drake.speed_limit import check_joint_speed_limits, joint_speed_limited_references
+
+    np.testing.assert_array_equal(check_joint_speed_limits(3.0, 4), np.full(4, 3.0))
+    for bad in ([1.0, 0.0, 2.0], [1.0, np.nan, 2.0], [1.0, -1.0, 2.0], [1.0, 2.0]):
+        with pytest.raises(ValueError, match="joint speed limits"):
+            check_joint_speed_limits(bad, 3)
+    with pytest.raises(ValueError):
+        joint_speed_limited_references(np.ones((2, 3)), [1.0, 0.0, 1.0])

@@ -36,6 +36,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S; default), 'demos' (the "
         "built-in demonstrations' top speed times --scale) or 'none'",
     )
+    parser.add_argument(
+        "--joint-speed",
+        default="arm",
+        help="speed limit of the joint references as a fraction of the URDF's joint velocity "
+        "limits: a number > 0, 'arm' (seds_drake.diagrams.studies."
+        "RANDOM_START_JOINT_SPEED_FRACTION; default) or 'none'",
+    )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
     parser.add_argument("--images", type=Path, default=None,
@@ -78,6 +85,23 @@ def max_speed_of(text: str, scale: float) -> float | None:
     return value
 
 
+def joint_speed_of(text: str) -> float | None:
+    """The joint speed fraction ``--joint-speed`` names (None: off)."""
+    if text == "none":
+        return None
+    if text == "arm":
+        from seds_drake.diagrams.studies import RANDOM_START_JOINT_SPEED_FRACTION
+
+        return RANDOM_START_JOINT_SPEED_FRACTION
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--joint-speed must be a number, 'arm' or 'none', got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"--joint-speed must be > 0, got {text}")
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.reaching import ReachingConfig
@@ -97,9 +121,15 @@ def run(args: argparse.Namespace) -> int:
                                                             "starts")]
     check_writable(args.out, runs, *pictures)
     max_speed = max_speed_of(args.max_speed, args.scale)
+    joint_speed = joint_speed_of(args.joint_speed)
     duration = default_duration(args.scale) if args.duration is None else args.duration
     model = SEDS.load(args.model)
-    config = ReachingConfig(scale=args.scale, reference_orders=3, max_speed=max_speed)
+    config = ReachingConfig(
+        scale=args.scale,
+        reference_orders=3,
+        max_speed=max_speed,
+        joint_speed_fraction=joint_speed,
+    )
     result = random_start_study(
         model,
         n=args.n,
@@ -112,9 +142,12 @@ def run(args: argparse.Namespace) -> int:
         out=runs,
     )
     result["max_speed_m_s"] = max_speed
+    result["joint_speed_fraction"] = joint_speed
     result["scale"] = args.scale
     result["duration_s"] = duration
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
+    if joint_speed is not None:
+        limit += f", joint speeds {joint_speed:g} of their limits"
     print(
         f"scale {args.scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
         f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {duration:g} s; "
@@ -157,6 +190,8 @@ _COLOURS = {
 def _title(result: dict) -> str:
     limit = result.get("max_speed_m_s")
     speed = "no speed limit" if limit is None else f"speed limit {limit:.3g} m/s"
+    if result.get("joint_speed_fraction") is not None:
+        speed += f", joints {result['joint_speed_fraction']:g} of their limits"
     return (f"{result['n_runs']} random starts, scale {result.get('scale', float('nan')):g}, "
             f"{speed}: {result['converged']} converged")
 

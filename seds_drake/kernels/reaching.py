@@ -16,7 +16,8 @@ torque is the modular chain's to round-off:
 5. the null-space PD (5.6)-(5.9), ramped up like the task references, and the
    joint-limit weights;
 6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
-   (:func:`seds_drake.kernels.mapping.map_references`);
+   (:func:`seds_drake.kernels.mapping.map_references`), then the optional joint
+   speed limit (:func:`seds_drake.kernels.speed_limit.joint_time_scaling`);
 7. the ESP+ law (:func:`seds_drake.kernels.esp.reference_terms` and
    :func:`~seds_drake.kernels.esp.law_from_terms`, the rest of
    :func:`~seds_drake.kernels.esp.law` after the link model of step 1) and the
@@ -50,7 +51,7 @@ from seds_drake.kernels.esp import (
 from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
 from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
-from seds_drake.kernels.speed_limit import point_derivatives
+from seds_drake.kernels.speed_limit import joint_time_scaling, point_derivatives
 
 __all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
 
@@ -86,15 +87,15 @@ def joint_limit_weights(q, lower, upper, buffer, floor, out):
 
 # Rows of the per-joint table of controller_step (JointTable in seds_drake.reaching_controller).
 K0, SPRING_A, DAMPING, MOTOR_INERTIA, KP, KD, TORQUE_LIMIT = 0, 1, 2, 3, 4, 5, 6
-NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER = 7, 8, 9, 10, 11
-JOINT_ROWS = 12
+NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER, JOINT_SPEED = 7, 8, 9, 10, 11, 12
+JOINT_ROWS = 13
 # Entries of its scalar and flag vectors.
 H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
 EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
 SCALARS = 10
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
-COMPUTED_ORDERS, REFERENCE_ORDERS = 7, 8
-FLAGS = 9
+COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
+FLAGS = 10
 #: Status codes of controller_step besides the ESP kernels': a link speed reached the
 #: limit, an input was not finite (both before any work), the torque was not finite.
 SPEED_EXCEEDED = 100
@@ -296,6 +297,9 @@ def controller_step(
         weights,
         weighted,
     )
+    if flags[JOINT_LIMITED] != 0:
+        # 6b. the joint speed limit: the joint reference curve slowed by a time scaling
+        joint_time_scaling(joint, K, joints[JOINT_SPEED], joint)
     # 7. ESP+ (velocity mode) with the orders that reach the controller
     refs = np.zeros((4, n))
     for k in range(flags[REFERENCE_ORDERS]):

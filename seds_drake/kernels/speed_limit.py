@@ -7,18 +7,21 @@ Faa di Bruno composition that :mod:`seds_drake.speed_limit` derives (whose
 ``time_scaled_derivatives`` is its reference).  :func:`point_derivatives`
 evaluates the SEDS point kernel first, so that compiled callers get the
 limited derivatives from the model's arrays (``SEDS._kernel_args``) in one
-call.
+call.  :func:`joint_time_scaling` applies the same time scaling to a joint
+reference curve, with the speed measured in units of per-joint limits.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from seds_drake.kernels import cache_keyed_on, jit
 from seds_drake.kernels import seds as _seds
 from seds_drake.kernels.seds import point_derivatives as seds_point_derivatives
 
-__all__ = ["SHARPNESS", "point_derivatives", "time_scaling"]
+__all__ = ["SHARPNESS", "joint_time_scaling", "point_derivatives", "time_scaling"]
 
 #: The exponent p of the saturation (see :data:`seds_drake.speed_limit.SHARPNESS`).
 SHARPNESS = 2
@@ -95,6 +98,25 @@ def time_scaling(y, order, v_max, out):
         if order > 1:
             out[1, i] = t1 * t1 * y[1, i] + t2 * y[0, i]
         out[0, i] = t1 * y[0, i]
+
+
+@jit
+def joint_time_scaling(y, order, limits, out):
+    """Joint references (order, n) slowed by the time scaling of :func:`time_scaling`.
+
+    ``y`` holds q', .., q^(order) of a joint reference curve; the speed is
+    measured as ``|q' / limits|`` (per-joint limits, > 0), so that the slowed
+    curve keeps ``sum_i (q'_i / limits_i)^2 < 1``.  ``out`` may be ``y``.
+    """
+    n = y.shape[1]
+    scaled = np.empty((order, n))
+    for k in range(order):
+        for i in range(n):
+            scaled[k, i] = y[k, i] / limits[i]
+    time_scaling(scaled, order, 1.0, scaled)
+    for k in range(order):
+        for i in range(n):
+            out[k, i] = scaled[k, i] * limits[i]
 
 
 @jit
