@@ -500,11 +500,18 @@ def _random_starts(data: dict) -> Section:
         "Reaching from random starts" + (f" at scale {cell(scale)}" if is_number(scale) else ""),
         "Closed-loop reaches from random start positions in the box of the demonstrations' "
         "starts (the arm's configuration by inverse kinematics), with all references"
-        + (", " + " and ".join(setting) if setting else "")
+        + (", " + _listed(setting) if setting else "")
         + ". A run converges when it ends within the convergence tolerance of the target; "
         "every other run is listed with its reason.",
         _blocks(*blocks),
     )
+
+
+def _listed(parts: list[str]) -> str:
+    """"a", "a and b", "a, b, and c"."""
+    if len(parts) < 3:
+        return " and ".join(parts)
+    return ", ".join(parts[:-1]) + ", and " + parts[-1]
 
 
 def _pictures(command, scale) -> list[str]:
