@@ -80,3 +80,20 @@ def test_study_overshoot_end_to_end(model_file, tmp_path, capsys):
     assert summary["thesis"]["fast_velocity_only"]["overshoot_m"] == 0.10
     assert (out / "overshoot.png").stat().st_size > 1000
     assert "springs x0.5" in capsys.readouterr().out
+
+
+def test_speed_options_take_a_number_or_a_name():
+    from seds_drake.diagrams import studies
+
+    from seds_drake.commands.random_starts import joint_speed_of, max_speed_of
+
+    assert max_speed_of("arm", 5.0) == studies.RANDOM_START_MAX_SPEED_M_S
+    assert max_speed_of("demos", 2.0) == pytest.approx(2.0 * studies.demonstrations_top_speed())
+    assert max_speed_of("none", 5.0) is None and max_speed_of("0.5", 5.0) == 0.5
+    assert joint_speed_of("arm") == studies.RANDOM_START_JOINT_SPEED_FRACTION
+    assert joint_speed_of("none") is None and joint_speed_of("0.6") == 0.6
+    for option, call in (("--max-speed", lambda t: max_speed_of(t, 5.0)),
+                         ("--joint-speed", joint_speed_of)):
+        for bad in ("fast", "0", "-1", "nan", "inf"):
+            with pytest.raises(ValueError, match=option):
+                call(bad)

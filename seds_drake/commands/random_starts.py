@@ -8,11 +8,7 @@ coloured by outcome.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
-
-#: What ``--max-speed`` may name besides a number.
-MAX_SPEED_POLICIES = ("arm", "demos", "none")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,42 +60,25 @@ def default_duration(scale: float) -> float:
 
 def max_speed_of(text: str, scale: float) -> float | None:
     """The speed limit ``--max-speed`` names at ``scale``, m/s (None: off)."""
-    if text == "none":
-        return None
-    if text == "arm":
-        from seds_drake.diagrams.studies import RANDOM_START_MAX_SPEED_M_S
+    from seds_drake.commands._choices import number_or_named
+    from seds_drake.diagrams import studies
 
-        return RANDOM_START_MAX_SPEED_M_S
-    if text == "demos":
-        from seds_drake.diagrams.studies import demonstrations_top_speed
-
-        return demonstrations_top_speed() * scale
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(
-            f"--max-speed must be a number or one of {MAX_SPEED_POLICIES}, got {text!r}"
-        ) from None
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"--max-speed must be > 0, got {text}")
-    return value
+    return number_or_named(text, "--max-speed", {
+        "arm": lambda: studies.RANDOM_START_MAX_SPEED_M_S,
+        "demos": lambda: studies.demonstrations_top_speed() * scale,
+        "none": lambda: None,
+    })
 
 
 def joint_speed_of(text: str) -> float | None:
     """The joint speed fraction ``--joint-speed`` names (None: off)."""
-    if text == "none":
-        return None
-    if text == "arm":
-        from seds_drake.diagrams.studies import RANDOM_START_JOINT_SPEED_FRACTION
+    from seds_drake.commands._choices import number_or_named
+    from seds_drake.diagrams import studies
 
-        return RANDOM_START_JOINT_SPEED_FRACTION
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"--joint-speed must be a number, 'arm' or 'none', got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"--joint-speed must be > 0, got {text}")
-    return value
+    return number_or_named(text, "--joint-speed", {
+        "arm": lambda: studies.RANDOM_START_JOINT_SPEED_FRACTION,
+        "none": lambda: None,
+    })
 
 
 def run(args: argparse.Namespace) -> int:

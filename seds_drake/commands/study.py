@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 
@@ -69,17 +68,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _max_speed(text: str, top_speed: float, scale: float) -> float | None:
-    if text == "none":
-        return None
-    if text == "demos":
-        return top_speed * scale
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"--max-speed must be a number, 'demos' or 'none', got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"--max-speed must be > 0, got {text}")
-    return value
+    from seds_drake.commands._choices import number_or_named
+
+    return number_or_named(
+        text, "--max-speed", {"demos": lambda: top_speed * scale, "none": lambda: None}
+    )
 
 
 def _jerk_map(args: argparse.Namespace) -> int:
