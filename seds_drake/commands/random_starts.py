@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("-n", type=int, default=200, help="number of runs (default 200)")
     parser.add_argument("--scale", type=float, default=2.0, help="motion-generator scale")
     parser.add_argument("--duration", type=float, default=None,
-                        help="simulated seconds per run (default: max(6, 12 / scale), the time "
+                        help="simulated seconds per run (default: max(6, 20 / scale), the time "
                         "the slowest starts need)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -49,13 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def default_duration(scale: float) -> float:
-    """Simulated seconds per random start at ``scale``: max(6, 12 / scale).
+    """Simulated seconds per random start at ``scale``: max(6, 20 / scale).
 
-    With the speed limits, the slowest starts (in front of the chest, where the
-    model's flow detours) take up to about 5 s at scales 5 and 2; at scale 1
-    the flow is half as fast again.
+    With both speed limits the slowest starts (where the model's flow is slow)
+    take up to about 4.5 s at scale 5, 8 s at scale 2 and 15 s at scale 1.
     """
-    return max(6.0, 12.0 / scale)
+    return max(6.0, 20.0 / scale)
 
 
 def max_speed_of(text: str, scale: float) -> float | None:
