@@ -458,8 +458,8 @@ def _random_starts(data: dict) -> Section:
         for status in ("diverged", "unreachable"):
             if isinstance(data.get(status), list):
                 counts[status] = len(data[status])
-    for status in ("converged", "diverged", "unreachable"):
-        counts.setdefault(status, 0)
+    for status in ("converged", "diverged", "velocity limit", "unreachable"):
+        counts.setdefault(status, 0)  # the outcomes the study's bar names, shown even when 0
     blocks = [table(["runs", *counts], [[n, *counts.values()]])]
     quant = []
     for key, name, factor in (("final_errors_m", "final error [cm]", 1e2),

@@ -328,8 +328,8 @@ def test_random_starts_counts_and_quantiles(tmp_path):
     }
     text = _page(tmp_path, "random_starts.json", data)
     assert _head(text, "runs") == ["runs", "converged", "not converged", "diverged",
-                                   "unreachable"]
-    assert _rows(text, "5") == [["5", "3", "1", "1", "0"]]
+                                   "velocity limit", "unreachable"]
+    assert _rows(text, "5") == [["5", "3", "1", "1", "0", "0"]]
     final = _rows(text, "final error [cm]")[0]
     assert final == ["final error [cm]", "5", T.cell(100 * np.median(finals)),
                      T.cell(100 * np.quantile(finals, 0.9)), "0.82"]
