@@ -200,6 +200,21 @@ def _(kernel, samples):
             assert not kernel.compiled(y)
 
 
+@case("linalg.product", "linalg.product_tn", "linalg.product_nt")
+def _(kernel, samples):
+    rng = np.random.default_rng(11)
+    for r, p, c in ((1, 1, 1), (3, 3, 3), (2, 5, 4), (6, 7, 3)):
+        a, b = rng.normal(size=(r, p)), rng.normal(size=(p, c))
+        args = {
+            "linalg.product": (a, b),
+            "linalg.product_tn": (a.T.copy(), b),
+            "linalg.product_nt": (a, b.T.copy()),
+        }[kernel.name]
+        out = np.full((r, c), np.nan)
+        kernel.compiled(*args, out)
+        np.testing.assert_allclose(out, a @ b, rtol=1e-13, atol=1e-14)
+
+
 @case("linalg.cholesky")
 def _(kernel, samples):
     for m in spd_matrices():

@@ -110,6 +110,10 @@ def test_events_keep_their_values_as_float_lists():
         ("actuation_delay_ticks", True),
         ("spring_stiffness_scale", 0.0),
         ("spring_stiffness_scale", math.inf),
+        ("joint_speed_fraction", 0.0),
+        ("joint_speed_fraction", -0.5),
+        ("joint_speed_fraction", math.nan),
+        ("joint_speed_fraction", math.inf),
     ],
 )
 def test_bad_fidelity_options_are_named(field, value):
@@ -122,3 +126,14 @@ def test_fidelity_options_default_to_the_ideal_arm():
     assert config.link_damping == "modal"
     assert config.actuation_delay_ticks == 0
     assert config.spring_stiffness_scale == 1.0
+
+
+def test_joint_speed_limits_are_the_fraction_of_the_urdf_limits():
+    from seds_drake.diagrams.arm import make_arm_plant
+    from seds_drake.diagrams.reaching import joint_speed_limits
+
+    arm, _ = make_arm_plant(5)
+    assert joint_speed_limits(ReachingConfig(), arm) is None
+    # the URDF's velocity limits of the first five joints: 4 rad/s, the wrist 5 rad/s
+    limits = joint_speed_limits(ReachingConfig(joint_speed_fraction=0.8), arm)
+    assert list(limits) == pytest.approx([3.2, 3.2, 3.2, 3.2, 4.0])

@@ -30,6 +30,9 @@ __all__ = [
     "modal_damping",
     "modal_from_eigen",
     "modal_inner",
+    "product",
+    "product_nt",
+    "product_tn",
 ]
 
 
@@ -40,6 +43,39 @@ def all_finite(x):
         if not math.isfinite(x[i]):
             return False
     return True
+
+
+@jit
+def product(a, b, out):
+    """``a @ b`` into ``out`` (a: (r, p), b: (p, c), out: (r, c)), summed over p in order."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+
+
+@jit
+def product_tn(a, b, out):
+    """``a.T @ b`` into ``out`` (a: (p, r), b: (p, c), out: (r, c))."""
+    for i in range(a.shape[1]):
+        for j in range(b.shape[1]):
+            acc = 0.0
+            for k in range(a.shape[0]):
+                acc += a[k, i] * b[k, j]
+            out[i, j] = acc
+
+
+@jit
+def product_nt(a, b, out):
+    """``a @ b.T`` into ``out`` (a: (r, p), b: (c, p), out: (r, c))."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc += a[i, k] * b[j, k]
+            out[i, j] = acc
 
 
 @jit

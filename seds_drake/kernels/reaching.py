@@ -242,11 +242,13 @@ def controller_step(
         for i in range(3):
             cart[0, i] = omega[i]
     # 4. ramp-up (5.10)
-    if flags[RAMP] != 0:
+    ramp = flags[RAMP] != 0
+    psi = np.ones(K)
+    if ramp:
         for k in range(K):
-            psi = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
+            psi[k] = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
             for i in range(msize):
-                cart[k, i] *= psi
+                cart[k, i] *= psi[k]
     # 5. null space and joint-limit weights
     null_space = flags[NULL_SPACE] != 0
     null = np.zeros((K, n))
@@ -262,13 +264,12 @@ def controller_step(
             K,
             null,
         )
-        if flags[RAMP] != 0:
+        if ramp:
             # Ramped like the task references: at t = 0 a start near a joint limit would
             # otherwise get the weighted projector's null-space motion as a step.
             for k in range(K):
-                psi = min(1.0, max(0.0, rates[k] * (t - scalars[RAMP_START])))
                 for i in range(n):
-                    null[k, i] *= psi
+                    null[k, i] *= psi[k]
     weighted = flags[WEIGHTED] != 0
     weights = np.ones(n)
     if weighted:

@@ -28,7 +28,14 @@ import math
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, jit, linalg
-from seds_drake.kernels.linalg import cholesky, cholesky_solve, jacobi_eigen
+from seds_drake.kernels.linalg import (
+    cholesky,
+    cholesky_solve,
+    jacobi_eigen,
+    product,
+    product_nt,
+    product_tn,
+)
 
 __all__ = [
     "largest_symmetric_eigenvalue",
@@ -105,27 +112,15 @@ def stable_regression(a0, lam_inv, gxx, gvx, sym_max, n_iter, tol, multiplier, o
         for j in range(d):
             denom[i, j] = 2.0 * dval[i] * eval_[j] + rho
     # const = 2 U^T Lambda^-1 G_vx W; small products as loops (BLAS calls cost more)
-    lg = np.zeros((d, d))
+    lg = np.empty((d, d))
+    tmp = np.empty((d, d))
+    const = np.empty((d, d))
+    product(lam_inv, gvx, lg)
+    product(lg, w, tmp)
+    product_tn(u, tmp, const)
     for i in range(d):
         for j in range(d):
-            acc = 0.0
-            for p in range(d):
-                acc += lam_inv[i, p] * gvx[p, j]
-            lg[i, j] = acc
-    const = np.zeros((d, d))
-    tmp = np.zeros((d, d))
-    for i in range(d):
-        for j in range(d):
-            acc = 0.0
-            for p in range(d):
-                acc += lg[i, p] * w[p, j]
-            tmp[i, j] = acc
-    for i in range(d):
-        for j in range(d):
-            acc = 0.0
-            for p in range(d):
-                acc += u[p, i] * tmp[p, j]
-            const[i, j] = 2.0 * acc
+            const[i, j] *= 2.0
     z = a0.copy()
     y = np.empty((d, d))
     for i in range(d):
@@ -143,31 +138,16 @@ def stable_regression(a0, lam_inv, gxx, gvx, sym_max, n_iter, tol, multiplier, o
             for j in range(d):
                 z_old[i, j] = z[i, j]
                 m[i, j] = z[i, j] - y[i, j]
+        product(m, w, tmp)
+        product_tn(u, tmp, rhs)
         for i in range(d):
             for j in range(d):
-                acc = 0.0
-                for p in range(d):
-                    acc += m[i, p] * w[p, j]
-                tmp[i, j] = acc
+                rhs[i, j] = (const[i, j] + rho * rhs[i, j]) / denom[i, j]
+        product_nt(rhs, w, tmp)
+        product(u, tmp, a)
         for i in range(d):
             for j in range(d):
-                acc = 0.0
-                for p in range(d):
-                    acc += u[p, i] * tmp[p, j]
-                rhs[i, j] = (const[i, j] + rho * acc) / denom[i, j]
-        for i in range(d):
-            for j in range(d):
-                acc = 0.0
-                for p in range(d):
-                    acc += rhs[i, p] * w[j, p]
-                tmp[i, j] = acc
-        for i in range(d):
-            for j in range(d):
-                acc = 0.0
-                for p in range(d):
-                    acc += u[i, p] * tmp[p, j]
-                a[i, j] = acc
-                m[i, j] = acc + y[i, j]
+                m[i, j] = a[i, j] + y[i, j]
         for i in range(d):
             for j in range(d):
                 sym[i, j] = 0.5 * (m[i, j] + m[j, i])
