@@ -245,9 +245,10 @@ def test_kernels_linear_algebra():
     damping = ModalDamping.for_springs(default_joint_springs(7), 0.7)
     for seed in range(3):
         m = chain.mass_matrix(random_state(7, seed)[0])
-        upper = np.empty((7, 7))
-        assert linalg.cholesky(m, upper)
-        d, _ = linalg.modal_damping(upper, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7))
+        d = np.empty((7, 7))
+        assert linalg.modal_damping(
+            m, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7), d, np.empty((7, 7))
+        )
         np.testing.assert_allclose(d, damping.matrix(m), rtol=0, atol=1e-12 * np.abs(d).max())
 
 

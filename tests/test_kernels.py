@@ -237,27 +237,32 @@ def _(kernel, samples):
         np.testing.assert_allclose(x, np.linalg.solve(m, b[:n]), rtol=1e-10, atol=1e-12)
 
 
-@case("linalg.modal_inner")
-def _(kernel, samples):
-    for m in spd_matrices():
-        upper = np.linalg.cholesky(m).T.copy()
-        sqrt_k = np.linspace(1.0, 3.0, m.shape[0])
-        factor = sqrt_k[:, None] * np.linalg.inv(upper)
-        expected = factor.T @ factor
-        assert rel(kernel.compiled(upper, sqrt_k), expected) < 1e-12
-
-
-@case("linalg.modal_from_eigen")
+@case("linalg.congruence")
 def _(kernel, samples):
     rng = np.random.default_rng(3)
     for m in spd_matrices():
         n = m.shape[0]
-        upper = np.linalg.cholesky(m).T.copy()
-        values = np.r_[-1e-3, rng.uniform(0.1, 2.0, n - 1)][:n]  # a negative one is clipped
-        vectors = np.linalg.qr(rng.normal(size=(n, n)))[0]
-        root = (vectors * np.sqrt(np.maximum(values, 0.0))) @ vectors.T
-        expected = 1.4 * upper.T @ root @ upper
-        assert rel(kernel.compiled(upper, values, vectors, 1.4), expected) < 1e-12
+        basis = np.linalg.qr(rng.normal(size=(n, n)))[0]
+        out = np.empty((n, n))
+        kernel.compiled(m, basis, out)
+        assert rel(out, basis.T @ m @ basis) < 1e-13
+        np.testing.assert_array_equal(out, out.T)
+
+
+@case("linalg.rotate")
+def _(kernel, samples):
+    # One rotation zeroes a_pq and keeps V a V^T (an orthogonal similarity).
+    for m in spd_matrices():
+        n = m.shape[0]
+        if n < 2:
+            continue
+        a, vectors = m.copy(), np.eye(n)
+        kernel.compiled(a, vectors, 0, n - 1)
+        assert a[0, n - 1] == 0.0 and a[n - 1, 0] == 0.0
+        np.testing.assert_allclose(vectors.T @ vectors, np.eye(n), atol=1e-15)
+        assert rel(vectors @ a @ vectors.T, m) < 1e-14
+        expected = np.linalg.eigvalsh(m[np.ix_([0, n - 1], [0, n - 1])])
+        np.testing.assert_allclose(np.sort(a[[0, n - 1], [0, n - 1]]), expected, rtol=1e-14)
 
 
 @case("linalg.jacobi_eigen")
@@ -281,11 +286,26 @@ def _(kernel, samples):
 def _(kernel, samples):
     damping = samples.dampings[1]
     chain = ChainDynamics(samples.arm.plant)
-    for q, _, _ in samples.states(3):
-        upper = np.linalg.cholesky(chain.mass_matrix(q)).T.copy()
-        d, vectors = kernel.compiled(upper, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7))
-        assert rel(d, damping.matrix_from_cholesky(upper)) < 1e-12
+    rng = np.random.default_rng(6)
+    for q, v, _ in samples.states(3):
+        m = chain.mass_matrix(q)
+        d, vectors = np.empty((7, 7)), np.empty((7, 7))
+        assert kernel.compiled(m, damping._sqrt_k, 2.0 * damping.ratio, np.eye(7), d, vectors)
+        assert rel(d, damping.matrix(m)) < 1e-12
         np.testing.assert_allclose(vectors.T @ vectors, np.eye(7), atol=1e-13)
+        # From the eigenvectors of a nearby mass matrix (what the stencil's sides do).
+        nearby = chain.mass_matrix(q + 1e-5 * v)
+        near, _ = np.empty((7, 7)), np.empty((7, 7))
+        assert kernel.compiled(nearby, damping._sqrt_k, 2.0 * damping.ratio, vectors, near, _)
+        assert rel(near, damping.matrix(nearby)) < 1e-12
+        # and from a random orthogonal basis
+        basis = np.linalg.qr(rng.normal(size=(7, 7)))[0]
+        assert kernel.compiled(m, damping._sqrt_k, 2.0 * damping.ratio, basis, near, _)
+        assert rel(near, d) < 1e-12
+    # Not positive definite: False.
+    flipped = -chain.mass_matrix(samples.states(1)[0][0])
+    d = np.empty((7, 7))
+    assert not kernel.compiled(flipped, damping._sqrt_k, 1.0, np.eye(7), d, np.empty((7, 7)))
 
 
 # ------------------------------------------------------------------------------------- chain
@@ -884,12 +904,13 @@ def _(kernel, samples):
     for q, v, _ in samples.states():
         upper, q_ddot = np.empty((7, 7)), np.empty(7)
         R = numpy_rotations(params, dof, q)
-        ok, g = kernel.compiled(params, dof, gravity, R, v, psi, upper, q_ddot)
+        ok, g, mass = kernel.compiled(params, dof, gravity, R, v, psi, upper, q_ddot)
         assert ok
         m = mass_matrix_numpy(params, dof, q)
         g_ref = gravity_numpy(params, dof, gravity, q)
         expected = np.linalg.solve(m, psi - bias_term_numpy(params, dof, q, v) - g_ref)
         assert rel(g, g_ref) < 1e-12
+        assert rel(mass, m) < 1e-12
         assert rel(upper, np.linalg.cholesky(m).T) < 1e-12
         assert rel(q_ddot, expected) < 1e-10
 

@@ -6,8 +6,10 @@ as the reaching runs are (``default_simulator_config``: RK3, max step 1 ms).
 Its verdict is a ratio measured in the same process: the wall time of the
 closed loop divided by the wall time of the **bare plant** (the rigid
 MultibodyPlant of the same arm with constant actuation, the same
-integrator), so it holds on any machine.  Each time is the best of
-``--repeats`` runs.
+integrator), so it holds on any machine.  Both times are of the simulation
+itself (``Simulator.AdvanceTo`` after ``Initialize``); building the
+simulator and setting the start stay outside either.  Each time is the
+best of ``--repeats`` runs.
 
 Cases: the 5-DoF arm with the velocity reference only, with velocity,
 acceleration and jerk, and up to snap; the 7-DoF arm with velocity,
@@ -110,12 +112,16 @@ def _prepared(config, model, quatds, log: bool = True):
 
 
 def _timed_run(prepared, duration: float) -> float:
+    """Wall time of the simulation itself (``AdvanceTo``), as :func:`_bare_run` measures it.
+
+    The run's set-up (the reachability check, the simulator, the initial
+    state) and the reading of its logs stay outside, as the bare plant's do.
+    """
     from seds_drake.diagrams.reaching import simulate_reaching
 
     reaching, q0, target, orientation = prepared
-    start = time.perf_counter()
-    simulate_reaching(reaching, q0, target, duration, target_orientation=orientation)
-    return time.perf_counter() - start
+    run = simulate_reaching(reaching, q0, target, duration, target_orientation=orientation)
+    return run.wall_time_s
 
 
 def _bare_plant(n_dof: int):

@@ -124,19 +124,19 @@ def coriolis_product(params, dof, gravity, R, v, w, w_dot):
 def center(params, dof, gravity, R, v, psi, upper, q_ddot):
     """q'' = M^-1 (psi - C q' - g) at the q of R into ``q_ddot``, U into ``upper``.
 
-    Returns (False if M is not positive definite, g).
+    Returns (False if M is not positive definite, g, M).
     """
     n = v.shape[0]
     g = gravity_at(params, dof, gravity, R)
     m = crba(params, dof, R, n)
     c = rnea(params, dof, gravity, R, v, np.zeros(n), False)
     if not cholesky(m, upper):
-        return False, g
+        return False, g, m
     rhs = np.empty(n)
     for i in range(n):
         rhs[i] = psi[i] - c[i] - g[i]
     cholesky_solve(upper, rhs, q_ddot)
-    return True, g
+    return True, g, m
 
 
 @jit
@@ -176,15 +176,17 @@ def link_model(
     rotations_s = np.empty((2, n, 3, 3))
     g_s = np.empty((2, n))
     d_side = np.empty((2, n, n))
-    ok, g = center(params, dof, gravity, rotations, v, psi, upper, q_ddot)
+    ok, g, mass = center(params, dof, gravity, rotations, v, psi, upper, q_ddot)
     if not ok:
         return NOT_PD_CENTER, rotations, g, upper, upper, v_s, rotations_s, g_s, d_side
     d_center = upper
-    basis = upper
+    basis = np.eye(n)
     if modal:
-        d_center, basis = modal_damping(upper, damping, twice_ratio, np.eye(n))
+        # M is positive definite (its Cholesky factor exists), so this succeeds.
+        d_center = np.empty((n, n))
+        modal_damping(mass, damping, twice_ratio, np.eye(n), d_center, basis)
     dyn = np.empty((2, n))
-    upper_s = np.empty((n, n))
+    vectors = np.empty((n, n))
     for side in range(2):
         s = 1.0 if side == 0 else -1.0
         q_side, v_side = stencil_state(q, v, q_ddot, s * h, h)
@@ -195,11 +197,11 @@ def link_model(
         for i in range(n):
             dyn[side, i] = tau[i] + g_s[side, i]
         if modal:
-            if not cholesky(crba(params, dof, rotations_s[side], n), upper_s):
+            # The centre's eigenvectors start the rotations (1e-5 s away, nearly exact).
+            mass_s = crba(params, dof, rotations_s[side], n)
+            if not modal_damping(mass_s, damping, twice_ratio, basis, d_side[side], vectors):
                 status = NOT_PD_PLUS if side == 0 else NOT_PD_MINUS
                 return status, rotations, g, upper, d_center, v_s, rotations_s, g_s, d_side
-            # The centre's eigenvectors start the eigensolver (1e-5 s away, nearly exact).
-            d_side[side] = modal_damping(upper_s, damping, twice_ratio, basis)[0]
     rhs = np.empty(n)
     for i in range(n):
         rhs[i] = kappa[i] * (theta_dot[i] - v[i]) - (dyn[0, i] - dyn[1, i]) / (2.0 * h)

@@ -26,13 +26,13 @@ __all__ = [
     "all_finite",
     "cholesky",
     "cholesky_solve",
+    "congruence",
     "jacobi_eigen",
     "modal_damping",
-    "modal_from_eigen",
-    "modal_inner",
     "product",
     "product_nt",
     "product_tn",
+    "rotate",
 ]
 
 
@@ -117,61 +117,61 @@ def cholesky_solve(upper, b, out):
 
 
 @jit
-def modal_inner(upper, sqrt_k):
-    """U^-T K U^-1 = (K^1/2 U^-1)^T (K^1/2 U^-1) from the Cholesky factor U, shape (n, n)."""
-    n = upper.shape[0]
-    inv = np.zeros((n, n))  # U^-1, upper triangular
-    for j in range(n):
-        inv[j, j] = 1.0 / upper[j, j]
-        for i in range(j - 1, -1, -1):
-            acc = 0.0
-            for k in range(i + 1, j + 1):
-                acc += upper[i, k] * inv[k, j]
-            inv[i, j] = -acc / upper[i, i]
-    factor = np.empty((n, n))  # K^1/2 U^-1
+def congruence(s, basis, out):
+    """``basis^T s basis`` of the symmetric ``s`` into ``out`` (symmetric, both triangles)."""
+    n = s.shape[0]
+    half = np.empty((n, n))  # s basis
     for i in range(n):
         for j in range(n):
-            factor[i, j] = sqrt_k[i] * inv[i, j]
-    inner = np.empty((n, n))
+            acc = 0.0
+            for k in range(n):
+                acc += s[i, k] * basis[k, j]
+            half[i, j] = acc
     for i in range(n):
         for j in range(i + 1):
             acc = 0.0
             for k in range(n):
-                acc += factor[k, i] * factor[k, j]
-            inner[i, j] = acc
-            inner[j, i] = acc
-    return inner
+                acc += basis[k, i] * half[k, j]
+            out[i, j] = acc
+            out[j, i] = acc
 
 
 @jit
-def modal_from_eigen(upper, values, vectors, twice_ratio):
-    """D = 2 zeta U^T V diag(sqrt(max(w, 0))) V^T U from the eigenpairs (w, V) of U^-T K U^-1."""
-    n = upper.shape[0]
-    roots = np.empty(n)
+def rotate(a, vectors, p, q):
+    """One Jacobi rotation: zero a_pq of the symmetric ``a`` and rotate columns p, q of ``vectors``.
+
+    Rutishauser's form, as in Numerical Recipes' jacobi; the branches skip a
+    square root where it would not change the rounded result.
+    """
+    n = a.shape[0]
+    apq = a[p, q]
+    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+    theta2 = theta * theta
+    if theta2 + 1.0 == theta2:
+        t = 0.5 / theta
+    else:
+        t = 1.0 / (abs(theta) + math.sqrt(theta2 + 1.0))
+        if theta < 0.0:
+            t = -t
+    t2 = t * t
+    c = 1.0 if t2 + 1.0 == 1.0 else 1.0 / math.sqrt(t2 + 1.0)
+    sn = t * c
+    tau = sn / (1.0 + c)
+    a[p, p] -= t * apq
+    a[q, q] += t * apq
+    a[p, q] = 0.0
+    a[q, p] = 0.0
     for k in range(n):
-        roots[k] = math.sqrt(max(values[k], 0.0))
-    root = np.empty((n, n))  # V diag(sqrt(w)) V^T
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += vectors[i, k] * roots[k] * vectors[j, k]
-            root[i, j] = acc
-    left = np.empty((n, n))  # U^T root
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(i + 1):
-                acc += upper[k, i] * root[k, j]
-            left[i, j] = acc
-    out = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(j + 1):
-                acc += left[i, k] * upper[k, j]
-            out[i, j] = twice_ratio * acc
-    return out
+        if k != p and k != q:
+            akp = a[k, p]
+            akq = a[k, q]
+            a[k, p] = a[p, k] = akp - sn * (akq + tau * akp)
+            a[k, q] = a[q, k] = akq + sn * (akp - tau * akq)
+    for k in range(n):
+        vkp = vectors[k, p]
+        vkq = vectors[k, q]
+        vectors[k, p] = vkp - sn * (vkq + tau * vkp)
+        vectors[k, q] = vkq + sn * (vkp - tau * vkq)
 
 
 @jit
@@ -187,61 +187,18 @@ def jacobi_eigen(s, basis):
     needs.
     """
     n = s.shape[0]
-    half = np.empty((n, n))  # s basis
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += s[i, k] * basis[k, j]
-            half[i, j] = acc
-    a = np.empty((n, n))  # basis^T s basis
-    for i in range(n):
-        for j in range(i + 1):
-            acc = 0.0
-            for k in range(n):
-                acc += basis[k, i] * half[k, j]
-            a[i, j] = acc
-            a[j, i] = acc
+    a = np.empty((n, n))
+    congruence(s, basis, a)
     vectors = basis.copy()
     eps = 2.220446049250313e-16
     for _ in range(100):
         rotated = False
         for p in range(n - 1):
             for q in range(p + 1, n):
-                apq = a[p, q]
-                if abs(apq) <= eps * math.sqrt(abs(a[p, p] * a[q, q])):
+                if abs(a[p, q]) <= eps * math.sqrt(abs(a[p, p] * a[q, q])):
                     continue
                 rotated = True
-                # The rotation that zeroes a_pq (Rutishauser's form, as in
-                # Numerical Recipes' jacobi); the branches skip a square root
-                # where it would not change the rounded result.
-                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
-                theta2 = theta * theta
-                if theta2 + 1.0 == theta2:
-                    t = 0.5 / theta
-                else:
-                    t = 1.0 / (abs(theta) + math.sqrt(theta2 + 1.0))
-                    if theta < 0.0:
-                        t = -t
-                t2 = t * t
-                c = 1.0 if t2 + 1.0 == 1.0 else 1.0 / math.sqrt(t2 + 1.0)
-                sn = t * c
-                tau = sn / (1.0 + c)
-                a[p, p] -= t * apq
-                a[q, q] += t * apq
-                a[p, q] = 0.0
-                a[q, p] = 0.0
-                for k in range(n):
-                    if k != p and k != q:
-                        akp = a[k, p]
-                        akq = a[k, q]
-                        a[k, p] = a[p, k] = akp - sn * (akq + tau * akp)
-                        a[k, q] = a[q, k] = akq + sn * (akp - tau * akq)
-                for k in range(n):
-                    vkp = vectors[k, p]
-                    vkq = vectors[k, q]
-                    vectors[k, p] = vkp - sn * (vkq + tau * vkp)
-                    vectors[k, q] = vkq + sn * (vkp - tau * vkq)
+                rotate(a, vectors, p, q)
         if not rotated:
             break
     values = np.empty(n)
@@ -250,13 +207,75 @@ def jacobi_eigen(s, basis):
     return values, vectors
 
 
-@jit
-def modal_damping(upper, sqrt_k, twice_ratio, basis):
-    """D = 2 zeta U^T (U^-T K U^-1)^1/2 U from the Cholesky factor U, and the eigenvectors.
+#: modal_damping rotates until every |a_pq| <= MODAL_TOLERANCE sqrt(a_pp a_qq); the first-order
+#: square root of what is left is then exact to about n MODAL_TOLERANCE^2 of each eigenvalue's.
+MODAL_TOLERANCE = 1e-9
 
-    :meth:`ModalDamping.matrix_from_cholesky` in loops, with the Jacobi
-    eigensolver started from ``basis`` (:func:`jacobi_eigen`); returns
-    D (n, n) and the eigenvectors of U^-T K U^-1 (n, n).
+
+@jit
+def modal_damping(mass, sqrt_k, twice_ratio, basis, d, vectors):
+    """D = 2 zeta (M # K) into ``d``; the eigenvectors of K^-1/2 M K^-1/2 into ``vectors``.
+
+    The geometric mean is symmetric, M # K = K # M = K^1/2 (K^-1/2 M K^-1/2)^1/2
+    K^1/2, and K = diag(sqrt_k)^2 is diagonal, so D needs the square root of
+    N = K^-1/2 M K^-1/2 and no factor of M.  Jacobi rotations (started from
+    ``basis``: the identity, or the eigenvectors of a nearby N, from which one
+    or two sweeps suffice) bring a = V^T N V to within MODAL_TOLERANCE of
+    diagonal, relative to its diagonal; then
+    a^1/2 = Sigma + X + O(X^2), Sigma = diag(sqrt(a_pp)),
+    X_pq = a_pq / (sqrt(a_pp) + sqrt(a_qq)) (the first-order term of the
+    square root, from Sigma X + X Sigma = a - Sigma^2), whose remainder is
+    below n MODAL_TOLERANCE^2 of each sqrt(a_pp): the small eigenvalues keep
+    their relative accuracy, as with the rotations run to round-off.
+    Returns False (``d``, ``vectors`` undefined) when M is not positive definite.
     """
-    values, vectors = jacobi_eigen(modal_inner(upper, sqrt_k), basis)
-    return modal_from_eigen(upper, values, vectors, twice_ratio), vectors
+    n = mass.shape[0]
+    scaled = np.empty((n, n))  # N = K^-1/2 M K^-1/2
+    for i in range(n):
+        for j in range(n):
+            scaled[i, j] = mass[i, j] / (sqrt_k[i] * sqrt_k[j])
+    a = np.empty((n, n))
+    congruence(scaled, basis, a)
+    for i in range(n):
+        for j in range(n):
+            vectors[i, j] = basis[i, j]
+    tolerance2 = MODAL_TOLERANCE * MODAL_TOLERANCE
+    for _ in range(100):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = a[p, q]
+                if apq * apq <= tolerance2 * abs(a[p, p] * a[q, q]):
+                    continue
+                rotated = True
+                rotate(a, vectors, p, q)
+        if not rotated:
+            break
+    sigma = np.empty(n)
+    for p in range(n):
+        if not a[p, p] > 0.0:  # also catches NaN
+            return False
+        sigma[p] = math.sqrt(a[p, p])
+    for p in range(n):
+        a[p, p] = sigma[p]
+        for q in range(p + 1, n):
+            x = a[p, q] / (sigma[p] + sigma[q])
+            a[p, q] = x
+            a[q, p] = x
+    # D = 2 zeta K^1/2 V a^1/2 V^T K^1/2
+    half = np.empty((n, n))  # V a^1/2
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += vectors[i, k] * a[k, j]
+            half[i, j] = acc
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += half[i, k] * vectors[j, k]
+            value = twice_ratio * sqrt_k[i] * acc * sqrt_k[j]
+            d[i, j] = value
+            d[j, i] = value
+    return True
