@@ -340,6 +340,50 @@ def _(kernel, samples):
             assert rel(kernel.compiled(params, dof, gravity, R, v, vdot, flag), expected) < 1e-12
 
 
+@case("chain.rnea_bilinear")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    rng = np.random.default_rng(12)
+    for q, v, vdot in samples.states():
+        w = rng.normal(size=v.shape)
+        R = numpy_rotations(params, dof, q)
+
+        def rnea(x, a, q=q):
+            return inverse_dynamics_numpy(params, dof, gravity, q, x, a, False)
+
+        # The polarization of the quadratic velocity term, with M w' on top.
+        expected = 0.25 * (rnea(v + w, 2.0 * vdot) - rnea(v - w, -2.0 * vdot))
+        assert rel(kernel.compiled(params, dof, R, v, w, vdot), expected) < 1e-12
+        # Symmetric in (v, w) without the acceleration; C(q, v) v at w = v.
+        zero = np.zeros_like(v)
+        vw = kernel.compiled(params, dof, R, v, w, zero)
+        assert rel(kernel.compiled(params, dof, R, w, v, zero), vw) < 1e-13
+        assert rel(kernel.compiled(params, dof, R, v, v, zero), bias_term_numpy(params, dof, q, v)) < 1e-12
+
+
+@case("chain.backward_pass")
+def _(kernel, samples):
+    # Random body forces through the 6x6 transforms of the numpy reference.
+    from seds_drake.kernels.chain import _motion_subspace, _transforms
+
+    params, dof, _ = samples.packed
+    rng = np.random.default_rng(13)
+    for q, _, vdot in samples.states(2):
+        R = numpy_rotations(params, dof, q)
+        forces = rng.normal(size=(params.shape[0], 6))
+        X = _transforms(params, dof, q)
+        expected = np.zeros(q.shape)
+        f = [row.copy() for row in forces]
+        for i in range(len(f) - 1, -1, -1):
+            k = dof[i]
+            expected[k] = _motion_subspace(params, i) @ f[i] + params[i, -1] * vdot[k]
+            if i > 0:
+                f[i - 1] = f[i - 1] + X[i].T @ f[i]
+        tau = np.zeros(q.shape)
+        kernel.compiled(params, dof, R, forces.copy(), vdot, tau)
+        assert rel(tau, expected) < 1e-12
+
+
 @case("chain.crba")
 def _(kernel, samples):
     params, dof, _ = samples.packed

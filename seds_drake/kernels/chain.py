@@ -57,6 +57,7 @@ from seds_drake.kernels.linalg import all_finite
 __all__ = [
     "N_PARAMS",
     "PARAM_COLUMNS",
+    "backward_pass",
     "bias_term",
     "bias_term_numpy",
     "checked_bias_term",
@@ -72,6 +73,7 @@ __all__ = [
     "mass_matrix",
     "mass_matrix_numpy",
     "rnea",
+    "rnea_bilinear",
 ]
 
 #: Columns of the packed parameter rows (module docstring).
@@ -246,7 +248,137 @@ def rnea(params, dof, gravity, R, v, vdot, with_gravity):
             ff2 -= mg * gv2
         f[i, 0], f[i, 1], f[i, 2] = fn0, fn1, fn2
         f[i, 3], f[i, 4], f[i, 5] = ff0, ff1, ff2
-    # Backward: tau_i = s_i . f_i; the parent receives X^T f_i.
+    backward_pass(params, dof, R, f, vdot, tau)
+    return tau
+
+
+@jit
+def rnea_bilinear(params, dof, R, v, w, w_dot):
+    """``M(q) w' + B(q; v, w)`` (n,), N m: B the symmetric bilinear form with B(q; v, v) = C(q, v) v.
+
+    One pass of :func:`rnea` with two velocity sets: each product of two
+    velocity-dependent quantities there (the joint-rate terms of the
+    accelerations, ``v x* (I v)`` in the forces) is replaced by the mean of its
+    two cross products, so the result is the polarization
+    ``(rnea(v + w, 2 w') - rnea(v - w, -2 w')) / 4`` without gravity, at about
+    two thirds of its cost.  ``R`` as in :func:`rnea`.
+    """
+    n = params.shape[0]
+    f = np.empty((n, 6))
+    tau = np.zeros(v.shape[0])
+    # The parent's angular and linear velocities under v (a*) and w (b*), and the
+    # spatial acceleration (dw, du) of M w' + B(v, w).
+    aw0 = aw1 = aw2 = au0 = au1 = au2 = 0.0
+    bw0 = bw1 = bw2 = bu0 = bu1 = bu2 = 0.0
+    dw0 = dw1 = dw2 = 0.0
+    du0 = du1 = du2 = 0.0
+    for i in range(n):
+        k = dof[i]
+        qa = v[k]
+        qb = w[k]
+        qdd = w_dot[k]
+        r0, r1, r2 = params[i, _P], params[i, _P + 1], params[i, _P + 2]
+        a0, a1, a2 = params[i, _AX], params[i, _AX + 1], params[i, _AX + 2]
+        sa0 = au0 + aw1 * r2 - aw2 * r1
+        sa1 = au1 + aw2 * r0 - aw0 * r2
+        sa2 = au2 + aw0 * r1 - aw1 * r0
+        sb0 = bu0 + bw1 * r2 - bw2 * r1
+        sb1 = bu1 + bw2 * r0 - bw0 * r2
+        sb2 = bu2 + bw0 * r1 - bw1 * r0
+        t0 = du0 + dw1 * r2 - dw2 * r1
+        t1 = du1 + dw2 * r0 - dw0 * r2
+        t2 = du2 + dw0 * r1 - dw1 * r0
+        Ri = R[i]
+        naw0 = Ri[0, 0] * aw0 + Ri[1, 0] * aw1 + Ri[2, 0] * aw2 + a0 * qa
+        naw1 = Ri[0, 1] * aw0 + Ri[1, 1] * aw1 + Ri[2, 1] * aw2 + a1 * qa
+        naw2 = Ri[0, 2] * aw0 + Ri[1, 2] * aw1 + Ri[2, 2] * aw2 + a2 * qa
+        nbw0 = Ri[0, 0] * bw0 + Ri[1, 0] * bw1 + Ri[2, 0] * bw2 + a0 * qb
+        nbw1 = Ri[0, 1] * bw0 + Ri[1, 1] * bw1 + Ri[2, 1] * bw2 + a1 * qb
+        nbw2 = Ri[0, 2] * bw0 + Ri[1, 2] * bw1 + Ri[2, 2] * bw2 + a2 * qb
+        nau0 = Ri[0, 0] * sa0 + Ri[1, 0] * sa1 + Ri[2, 0] * sa2
+        nau1 = Ri[0, 1] * sa0 + Ri[1, 1] * sa1 + Ri[2, 1] * sa2
+        nau2 = Ri[0, 2] * sa0 + Ri[1, 2] * sa1 + Ri[2, 2] * sa2
+        nbu0 = Ri[0, 0] * sb0 + Ri[1, 0] * sb1 + Ri[2, 0] * sb2
+        nbu1 = Ri[0, 1] * sb0 + Ri[1, 1] * sb1 + Ri[2, 1] * sb2
+        nbu2 = Ri[0, 2] * sb0 + Ri[1, 2] * sb1 + Ri[2, 2] * sb2
+        ja0, ja1, ja2 = 0.5 * a0 * qa, 0.5 * a1 * qa, 0.5 * a2 * qa
+        jb0, jb1, jb2 = 0.5 * a0 * qb, 0.5 * a1 * qb, 0.5 * a2 * qb
+        # a_i = X a_p + s w'_k + (v_i^v x s w_k + v_i^w x s v_k) / 2
+        ndw0 = (
+            Ri[0, 0] * dw0 + Ri[1, 0] * dw1 + Ri[2, 0] * dw2 + a0 * qdd
+            + (naw1 * jb2 - naw2 * jb1) + (nbw1 * ja2 - nbw2 * ja1)
+        )
+        ndw1 = (
+            Ri[0, 1] * dw0 + Ri[1, 1] * dw1 + Ri[2, 1] * dw2 + a1 * qdd
+            + (naw2 * jb0 - naw0 * jb2) + (nbw2 * ja0 - nbw0 * ja2)
+        )
+        ndw2 = (
+            Ri[0, 2] * dw0 + Ri[1, 2] * dw1 + Ri[2, 2] * dw2 + a2 * qdd
+            + (naw0 * jb1 - naw1 * jb0) + (nbw0 * ja1 - nbw1 * ja0)
+        )
+        ndu0 = (
+            Ri[0, 0] * t0 + Ri[1, 0] * t1 + Ri[2, 0] * t2
+            + (nau1 * jb2 - nau2 * jb1) + (nbu1 * ja2 - nbu2 * ja1)
+        )
+        ndu1 = (
+            Ri[0, 1] * t0 + Ri[1, 1] * t1 + Ri[2, 1] * t2
+            + (nau2 * jb0 - nau0 * jb2) + (nbu2 * ja0 - nbu0 * ja2)
+        )
+        ndu2 = (
+            Ri[0, 2] * t0 + Ri[1, 2] * t1 + Ri[2, 2] * t2
+            + (nau0 * jb1 - nau1 * jb0) + (nbu0 * ja1 - nbu1 * ja0)
+        )
+        aw0, aw1, aw2, au0, au1, au2 = naw0, naw1, naw2, nau0, nau1, nau2
+        bw0, bw1, bw2, bu0, bu1, bu2 = nbw0, nbw1, nbw2, nbu0, nbu1, nbu2
+        dw0, dw1, dw2 = ndw0, ndw1, ndw2
+        du0, du1, du2 = ndu0, ndu1, ndu2
+        m = params[i, _M]
+        h0, h1, h2 = params[i, _H], params[i, _H + 1], params[i, _H + 2]
+        I00, I01, I02 = params[i, _I], params[i, _I + 1], params[i, _I + 2]
+        I10, I11, I12 = params[i, _I + 3], params[i, _I + 4], params[i, _I + 5]
+        I20, I21, I22 = params[i, _I + 6], params[i, _I + 7], params[i, _I + 8]
+        # Momenta I v under v and w, halved (the mean of the two cross products below).
+        pan0 = 0.5 * (I00 * aw0 + I01 * aw1 + I02 * aw2 + h1 * au2 - h2 * au1)
+        pan1 = 0.5 * (I10 * aw0 + I11 * aw1 + I12 * aw2 + h2 * au0 - h0 * au2)
+        pan2 = 0.5 * (I20 * aw0 + I21 * aw1 + I22 * aw2 + h0 * au1 - h1 * au0)
+        paf0 = 0.5 * (m * au0 - (h1 * aw2 - h2 * aw1))
+        paf1 = 0.5 * (m * au1 - (h2 * aw0 - h0 * aw2))
+        paf2 = 0.5 * (m * au2 - (h0 * aw1 - h1 * aw0))
+        pbn0 = 0.5 * (I00 * bw0 + I01 * bw1 + I02 * bw2 + h1 * bu2 - h2 * bu1)
+        pbn1 = 0.5 * (I10 * bw0 + I11 * bw1 + I12 * bw2 + h2 * bu0 - h0 * bu2)
+        pbn2 = 0.5 * (I20 * bw0 + I21 * bw1 + I22 * bw2 + h0 * bu1 - h1 * bu0)
+        pbf0 = 0.5 * (m * bu0 - (h1 * bw2 - h2 * bw1))
+        pbf1 = 0.5 * (m * bu1 - (h2 * bw0 - h0 * bw2))
+        pbf2 = 0.5 * (m * bu2 - (h0 * bw1 - h1 * bw0))
+        fn0 = I00 * dw0 + I01 * dw1 + I02 * dw2 + h1 * du2 - h2 * du1
+        fn1 = I10 * dw0 + I11 * dw1 + I12 * dw2 + h2 * du0 - h0 * du2
+        fn2 = I20 * dw0 + I21 * dw1 + I22 * dw2 + h0 * du1 - h1 * du0
+        ff0 = m * du0 - (h1 * dw2 - h2 * dw1)
+        ff1 = m * du1 - (h2 * dw0 - h0 * dw2)
+        ff2 = m * du2 - (h0 * dw1 - h1 * dw0)
+        # (v^v x* (I v^w) + v^w x* (I v^v)) / 2
+        fn0 += (aw1 * pbn2 - aw2 * pbn1 + au1 * pbf2 - au2 * pbf1) + (
+            bw1 * pan2 - bw2 * pan1 + bu1 * paf2 - bu2 * paf1
+        )
+        fn1 += (aw2 * pbn0 - aw0 * pbn2 + au2 * pbf0 - au0 * pbf2) + (
+            bw2 * pan0 - bw0 * pan2 + bu2 * paf0 - bu0 * paf2
+        )
+        fn2 += (aw0 * pbn1 - aw1 * pbn0 + au0 * pbf1 - au1 * pbf0) + (
+            bw0 * pan1 - bw1 * pan0 + bu0 * paf1 - bu1 * paf0
+        )
+        ff0 += (aw1 * pbf2 - aw2 * pbf1) + (bw1 * paf2 - bw2 * paf1)
+        ff1 += (aw2 * pbf0 - aw0 * pbf2) + (bw2 * paf0 - bw0 * paf2)
+        ff2 += (aw0 * pbf1 - aw1 * pbf0) + (bw0 * paf1 - bw1 * paf0)
+        f[i, 0], f[i, 1], f[i, 2] = fn0, fn1, fn2
+        f[i, 3], f[i, 4], f[i, 5] = ff0, ff1, ff2
+    backward_pass(params, dof, R, f, w_dot, tau)
+    return tau
+
+
+@jit
+def backward_pass(params, dof, R, f, vdot, tau):
+    """The RNEA's backward pass: tau_i = s_i . f_i (+ reflected inertia); X^T f_i to the parent."""
+    n = params.shape[0]
     for i in range(n - 1, -1, -1):
         a0, a1, a2 = params[i, _AX], params[i, _AX + 1], params[i, _AX + 2]
         k = dof[i]
@@ -266,7 +398,6 @@ def rnea(params, dof, gravity, R, v, vdot, with_gravity):
             f[i - 1, 3] += c0
             f[i - 1, 4] += c1
             f[i - 1, 5] += c2
-    return tau
 
 
 @jit

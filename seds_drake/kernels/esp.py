@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, chain, jit, linalg, springs
-from seds_drake.kernels.chain import crba, joint_rotations, rnea
+from seds_drake.kernels.chain import crba, joint_rotations, rnea, rnea_bilinear
 from seds_drake.kernels.linalg import cholesky, cholesky_solve, modal_damping
 from seds_drake.kernels.springs import spring_deflection, spring_terms
 
@@ -101,23 +101,8 @@ def gravity_at(params, dof, gravity, R):
 
 @jit
 def coriolis_product(params, dof, gravity, R, v, w, w_dot):
-    """M(q) w' + C(q, v) w by polarization (:mod:`seds_drake.esp`) at the q of R, shape (n,)."""
-    n = v.shape[0]
-    vp = np.empty(n)
-    vm = np.empty(n)
-    ap = np.empty(n)
-    am = np.empty(n)
-    for i in range(n):
-        vp[i] = v[i] + w[i]
-        vm[i] = v[i] - w[i]
-        ap[i] = 2.0 * w_dot[i]
-        am[i] = -2.0 * w_dot[i]
-    plus = rnea(params, dof, gravity, R, vp, ap, False)
-    minus = rnea(params, dof, gravity, R, vm, am, False)
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = 0.25 * (plus[i] - minus[i])
-    return out
+    """M(q) w' + C(q, v) w (the symmetric bilinear form, :mod:`seds_drake.esp`) at the q of R, (n,)."""
+    return rnea_bilinear(params, dof, R, v, w, w_dot)
 
 
 @jit
