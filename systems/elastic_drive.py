@@ -17,6 +17,11 @@ and the nonlinear torques (spring, stops, friction) one ``SymbolicVectorSystem``
 on the motor and link states ``[theta; theta'; q; q']``.  Splitting it so keeps
 the symbolic part small and evaluated once per integrator stage, which is what
 makes it cheap.
+:func:`AddElasticDrive` adds these systems to the caller's builder itself
+(:class:`ElasticDriveParts`, with the same ports): a diagram level less for
+each of the plant's reads of the link torque and the drive's reads of the
+plant's state, three times per millisecond.  :class:`ElasticDrive` is the
+same systems as one Diagram, for use on its own.
 It is a drop-in for :class:`~seds_drake.systems.elastic_joints.ElasticJoints`
 (plus :class:`~seds_drake.systems.joint_stops.JointStops` and
 :class:`~seds_drake.systems.link_friction.LinkFriction`), which stay as the
@@ -48,11 +53,120 @@ from seds_drake.elastic_drive import DriveModel, JointStopModel, LinkFrictionMod
 from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
 
-__all__ = ["AddElasticDrive", "ElasticDrive", "default_drive_model"]
+__all__ = ["AddElasticDrive", "ElasticDrive", "ElasticDriveParts", "default_drive_model"]
+
+
+class ElasticDriveParts:
+    """The drive's C++ systems added to a builder, with the drive's ports and state.
+
+    :class:`ElasticDrive` is these systems in a Diagram of their own;
+    :func:`AddElasticDrive` adds them to the caller's builder directly, which
+    spares every port evaluation at every integrator stage a level of
+    diagram.  The port getters and :meth:`set_motor_state` are the same for
+    both; the motor state lives in the context of :attr:`motors`, which
+    :meth:`GetMyMutableContextFromRoot` returns.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+    model : DriveModel
+    prefix : str
+        Put before each system's name ("motors", "drive_state", "torques",
+        "link_torque_and_load", "motor_inputs", "applied_torque").
+    """
+
+    def __init__(self, builder: DiagramBuilder, model: DriveModel, prefix: str = "") -> None:
+        if not isinstance(model, DriveModel):
+            raise ValueError(f"model must be a DriveModel, got {type(model).__name__}")
+        self.model = model
+        self.n = n = model.n
+        self.springs = model.springs
+        self.motor_inertia = model.motor_inertia
+        # The motors: linear, x = [theta; theta'], input [u_m; load], output x.
+        A, B = model.motor_matrices()
+        self._motors = builder.AddNamedSystem(
+            f"{prefix}motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
+        )
+        self._gather = builder.AddNamedSystem(
+            f"{prefix}drive_state", Multiplexer([2 * n, 2 * n])
+        )
+        inputs, torques = model.symbolic_torques()
+        # The torques have no state; Drake needs one for a SymbolicVectorSystem in a
+        # continuous diagram, so it carries one constant.
+        rest = Variable("rest")
+        nonlinear = builder.AddNamedSystem(
+            f"{prefix}torques",
+            SymbolicVectorSystem(
+                state=[rest], input=inputs, dynamics=[Expression(0.0)], output=list(torques)
+            ),
+        )
+        self._split = builder.AddNamedSystem(
+            f"{prefix}link_torque_and_load", Demultiplexer([n, n])
+        )
+        motor_inputs = builder.AddNamedSystem(f"{prefix}motor_inputs", Multiplexer([n, n]))
+        builder.Connect(self._motors.get_output_port(), self._gather.get_input_port(0))
+        builder.Connect(self._gather.get_output_port(), nonlinear.get_input_port())
+        builder.Connect(nonlinear.get_output_port(), self._split.get_input_port())
+        builder.Connect(self._split.get_output_port(1), motor_inputs.get_input_port(1))
+        builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())
+        if model.torque_limits is None:
+            applied = PassThrough(n)
+        else:
+            applied = Saturation(-model.torque_limits, model.torque_limits)
+        self._applied = builder.AddNamedSystem(f"{prefix}applied_torque", applied)
+        builder.Connect(self._applied.get_output_port(), motor_inputs.get_input_port(0))
+
+    @property
+    def motors(self):
+        """The motors' LinearSystem (its continuous state is [theta; theta'])."""
+        return self._motors
+
+    # -- ports ----------------------------------------------------------------------------
+
+    def get_motor_torque_input_port(self):
+        return self._applied.get_input_port()
+
+    def get_link_state_input_port(self):
+        return self._gather.get_input_port(1)
+
+    def get_link_torque_output_port(self):
+        return self._split.get_output_port(0)
+
+    def get_motor_state_output_port(self):
+        return self._motors.get_output_port()
+
+    def get_applied_motor_torque_output_port(self):
+        return self._applied.get_output_port()
+
+    # -- state ------------------------------------------------------------------------------
+
+    def GetMyMutableContextFromRoot(self, root_context: Context) -> Context:  # noqa: N802
+        """The context of :attr:`motors` in the diagram's ``root_context``."""
+        return self._motors.GetMyMutableContextFromRoot(root_context)
+
+    def set_motor_state(
+        self, context: Context, theta: ArrayLike, theta_dot: ArrayLike | None = None
+    ) -> None:
+        """Write theta (n,) and theta' (n,) into the motors' ``context``."""
+        context.SetContinuousState(_motor_state(theta, theta_dot, self.n))
+
+    def equilibrium_motor_position(self, plant, q: ArrayLike) -> np.ndarray:
+        """theta = q + psi^-1(g(q)): the arm rests at q under gravity (shape (n,))."""
+        return equilibrium_motor_position(ElasticArmModel(plant, self.model.springs), q)
+
+
+def _motor_state(theta, theta_dot, n: int) -> np.ndarray:
+    theta = np.asarray(theta, dtype=float)
+    theta_dot = np.zeros(n) if theta_dot is None else np.asarray(theta_dot, dtype=float)
+    if theta.shape != (n,) or theta_dot.shape != (n,):
+        raise ValueError(f"motor state must be two arrays of shape ({n},)")
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))):
+        raise ValueError("ElasticDrive: motor state is not finite")
+    return np.r_[theta, theta_dot]
 
 
 class ElasticDrive(Diagram):
-    """The drive side of an elastic-joint arm as C++ systems (module docstring).
+    """The drive side of an elastic-joint arm as one Diagram of C++ systems (module docstring).
 
     Parameters
     ----------
@@ -61,54 +175,25 @@ class ElasticDrive(Diagram):
 
     def __init__(self, model: DriveModel) -> None:
         super().__init__()
-        if not isinstance(model, DriveModel):
-            raise ValueError(f"model must be a DriveModel, got {type(model).__name__}")
-        self.model = model
-        self.n = n = model.n
-        self.springs = model.springs
-        self.motor_inertia = model.motor_inertia
         builder = DiagramBuilder()
-        # The motors: linear, x = [theta; theta'], input [u_m; load], output x.
-        A, B = model.motor_matrices()
-        self._motors = builder.AddNamedSystem(
-            "motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
-        )
-        gather = builder.AddNamedSystem("drive_state", Multiplexer([2 * n, 2 * n]))
-        inputs, torques = model.symbolic_torques()
-        # The torques have no state; Drake needs one for a SymbolicVectorSystem in a
-        # continuous diagram, so it carries one constant.
-        rest = Variable("rest")
-        nonlinear = builder.AddNamedSystem(
-            "torques",
-            SymbolicVectorSystem(
-                state=[rest], input=inputs, dynamics=[Expression(0.0)], output=list(torques)
-            ),
-        )
-        split = builder.AddNamedSystem("link_torque_and_load", Demultiplexer([n, n]))
-        motor_inputs = builder.AddNamedSystem("motor_inputs", Multiplexer([n, n]))
-        builder.Connect(self._motors.get_output_port(), gather.get_input_port(0))
-        builder.Connect(gather.get_output_port(), nonlinear.get_input_port())
-        builder.Connect(nonlinear.get_output_port(), split.get_input_port())
-        builder.Connect(split.get_output_port(1), motor_inputs.get_input_port(1))
-        builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())
-        if model.torque_limits is None:
-            applied = builder.AddNamedSystem("applied_torque", PassThrough(n))
-        else:
-            limits = model.torque_limits
-            applied = builder.AddNamedSystem("applied_torque", Saturation(-limits, limits))
-        builder.Connect(applied.get_output_port(), motor_inputs.get_input_port(0))
-        builder.ExportInput(applied.get_input_port(), "motor_torque")
-        builder.ExportInput(gather.get_input_port(1), "link_state")
-        builder.ExportOutput(split.get_output_port(0), "link_torque")
-        builder.ExportOutput(self._motors.get_output_port(), "motor_state")
-        builder.ExportOutput(applied.get_output_port(), "applied_motor_torque")
+        parts = ElasticDriveParts(builder, model)
+        self._parts = parts
+        self.model = model
+        self.n = parts.n
+        self.springs = parts.springs
+        self.motor_inertia = parts.motor_inertia
+        builder.ExportInput(parts.get_motor_torque_input_port(), "motor_torque")
+        builder.ExportInput(parts.get_link_state_input_port(), "link_state")
+        builder.ExportOutput(parts.get_link_torque_output_port(), "link_torque")
+        builder.ExportOutput(parts.get_motor_state_output_port(), "motor_state")
+        builder.ExportOutput(parts.get_applied_motor_torque_output_port(), "applied_motor_torque")
         builder.BuildInto(self)
         self.set_name("elastic_drive")
 
     @property
     def motors(self):
         """The motors' LinearSystem (its continuous state is [theta; theta'])."""
-        return self._motors
+        return self._parts.motors
 
     # -- ports ----------------------------------------------------------------------------
 
@@ -133,18 +218,12 @@ class ElasticDrive(Diagram):
         self, context: Context, theta: ArrayLike, theta_dot: ArrayLike | None = None
     ) -> None:
         """Write theta (n,) and theta' (n,) into this system's own context."""
-        theta = np.asarray(theta, dtype=float)
-        theta_dot = np.zeros(self.n) if theta_dot is None else np.asarray(theta_dot, dtype=float)
-        if theta.shape != (self.n,) or theta_dot.shape != (self.n,):
-            raise ValueError(f"motor state must be two arrays of shape ({self.n},)")
-        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))):
-            raise ValueError("ElasticDrive: motor state is not finite")
-        inner = self.GetMutableSubsystemContext(self._motors, context)
-        inner.SetContinuousState(np.r_[theta, theta_dot])
+        inner = self.GetMutableSubsystemContext(self.motors, context)
+        inner.SetContinuousState(_motor_state(theta, theta_dot, self.n))
 
     def equilibrium_motor_position(self, plant, q: ArrayLike) -> np.ndarray:
         """theta = q + psi^-1(g(q)): the arm rests at q under gravity (shape (n,))."""
-        return equilibrium_motor_position(ElasticArmModel(plant, self.model.springs), q)
+        return self._parts.equilibrium_motor_position(plant, q)
 
 
 def default_drive_model(
@@ -186,15 +265,20 @@ def default_drive_model(
 
 def AddElasticDrive(  # noqa: N802
     builder: DiagramBuilder, arm_plant, model: DriveModel | None = None, name: str = "elastic_drive"
-) -> ElasticDrive:
-    """Add an ElasticDrive (default: :func:`default_drive_model`) wired to ``arm_plant``.
+) -> ElasticDriveParts:
+    """Add the drive's systems (default model: :func:`default_drive_model`) wired to ``arm_plant``.
 
-    Connects the plant's state output -> ``link_state`` and ``link_torque`` ->
-    the plant's actuation input.
+    They go into ``builder`` itself, named ``f"{name}_motors"`` and so on
+    (:class:`ElasticDriveParts`; :class:`ElasticDrive` is the same as one
+    System).  Connects the plant's state output -> ``link_state`` and
+    ``link_torque`` -> the plant's actuation input.
     """
-    drive = builder.AddNamedSystem(name, ElasticDrive(model or default_drive_model(arm_plant)))
-    if drive.n != arm_plant.n_dof:
-        raise ValueError(f"the drive has {drive.n} joints, the arm {arm_plant.n_dof}")
+    model = model or default_drive_model(arm_plant)
+    if not isinstance(model, DriveModel):
+        raise ValueError(f"model must be a DriveModel, got {type(model).__name__}")
+    if model.n != arm_plant.n_dof:  # checked before any system is added
+        raise ValueError(f"the drive has {model.n} joints, the arm {arm_plant.n_dof}")
+    drive = ElasticDriveParts(builder, model, prefix=f"{name}_")
     plant = arm_plant.plant
     builder.Connect(plant.get_state_output_port(), drive.get_link_state_input_port())
     builder.Connect(drive.get_link_torque_output_port(), plant.get_actuation_input_port())

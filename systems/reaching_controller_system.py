@@ -29,6 +29,11 @@ drive at every integrator stage, a logger) calls no Python at all.  The tick
 also guards the run: a link speed above the controller's ``max_joint_speed``
 raises :class:`~seds_drake.reaching_controller.LinkSpeedExceeded`, which
 stops the simulation.
+
+:func:`AddReachingController` adds the three systems to the caller's builder
+itself (:class:`ReachingControllerParts`, the same ports), which spares the
+drive's read of the torque at every integrator stage a level of diagram;
+:class:`ReachingControllerSystem` is the same as one Diagram.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from seds_drake.reaching_controller import ReachingController
 
-__all__ = ["AddReachingController", "ReachingControllerSystem"]
+__all__ = ["AddReachingController", "ReachingControllerParts", "ReachingControllerSystem"]
 
 
 class _ControllerTick(LeafSystem):
@@ -49,6 +54,7 @@ class _ControllerTick(LeafSystem):
     def __init__(self, controller: ReachingController, control_period: float) -> None:
         super().__init__()
         self.controller = controller
+        self._tick = controller.tick
         size = sum(size for _, size in controller.input_names())
         self._inputs = self.DeclareVectorInputPort("inputs", size)
         state = self.DeclareDiscreteState(controller.layout.size)
@@ -60,11 +66,82 @@ class _ControllerTick(LeafSystem):
         # The kernel writes the torque and the signals into the state vector itself; a
         # non-finite input, a link speed above the limit or a non-finite torque raises
         # (a failed EventStatus from a Python update crashes pydrake 1.51).
-        self.controller.tick(
-            context.get_time(),
-            self._inputs.Eval(context),
-            discrete_state.get_mutable_vector(0).get_mutable_value(),
+        self._tick(
+            context.get_time(), self._inputs.Eval(context), discrete_state.get_mutable_value(0)
         )
+
+
+def _check(controller, control_period: float) -> float:
+    if not isinstance(controller, ReachingController):
+        raise ValueError(
+            f"controller must be a ReachingController, got {type(controller).__name__}"
+        )
+    if not (math.isfinite(control_period) and control_period > 0):
+        raise ValueError(f"control_period must be > 0 s, got {control_period!r}")
+    return float(control_period)
+
+
+class ReachingControllerParts:
+    """The tick, its input multiplexer and its torque demultiplexer, added to a builder.
+
+    The ports of :class:`ReachingControllerSystem`, on the systems themselves
+    (named ``prefix + "tick"``, ``"inputs"`` and ``"torque"``).
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+    controller : ReachingController
+    control_period : float
+        Sampling period, s (> 0).
+    prefix : str
+    """
+
+    def __init__(
+        self,
+        builder: DiagramBuilder,
+        controller: ReachingController,
+        control_period: float,
+        prefix: str = "",
+    ) -> None:
+        self.control_period = _check(controller, control_period)
+        self.controller = controller
+        self.n = n = controller.n
+        names = controller.input_names()
+        self.tick = builder.AddNamedSystem(
+            f"{prefix}tick", _ControllerTick(controller, self.control_period)
+        )
+        self._mux = builder.AddNamedSystem(
+            f"{prefix}inputs", Multiplexer([2 * n, 2 * n, *[s for _, s in names[4:]]])
+        )
+        builder.Connect(self._mux.get_output_port(), self.tick.get_input_port())
+        size = controller.layout.size
+        torque = controller.layout.slices["motor_torque"]
+        if torque.start != 0:  # pragma: no cover - SignalLayout puts the torque first
+            raise RuntimeError("the signal layout must start with the motor torque")
+        self._split = builder.AddNamedSystem(
+            f"{prefix}torque", Demultiplexer([torque.stop, size - torque.stop])
+        )
+        builder.Connect(self.tick.get_output_port(), self._split.get_input_port())
+
+    def get_link_state_input_port(self):
+        return self._mux.get_input_port(0)
+
+    def get_motor_state_input_port(self):
+        return self._mux.get_input_port(1)
+
+    def get_target_position_input_port(self):
+        return self._mux.get_input_port(2)
+
+    def get_target_orientation_input_port(self):
+        if not self.controller.pose:
+            raise ValueError("the position task has no target_orientation input")
+        return self._mux.get_input_port(3)
+
+    def get_motor_torque_output_port(self):
+        return self._split.get_output_port(0)
+
+    def get_signals_output_port(self):
+        return self.tick.get_output_port()
 
 
 class ReachingControllerSystem(Diagram):
@@ -79,36 +156,19 @@ class ReachingControllerSystem(Diagram):
 
     def __init__(self, controller: ReachingController, control_period: float) -> None:
         super().__init__()
-        if not isinstance(controller, ReachingController):
-            raise ValueError(
-                f"controller must be a ReachingController, got {type(controller).__name__}"
-            )
-        if not (math.isfinite(control_period) and control_period > 0):
-            raise ValueError(f"control_period must be > 0 s, got {control_period!r}")
+        self.control_period = _check(controller, control_period)
         self.controller = controller
-        self.control_period = float(control_period)
-        self.n = n = controller.n
-        names = controller.input_names()
+        self.n = controller.n
         builder = DiagramBuilder()
-        tick = builder.AddNamedSystem("tick", _ControllerTick(controller, self.control_period))
-        mux = builder.AddNamedSystem(
-            "inputs", Multiplexer([2 * n, 2 * n, *[s for _, s in names[4:]]])
-        )
-        builder.Connect(mux.get_output_port(), tick.get_input_port())
-        builder.ExportInput(mux.get_input_port(0), "link_state")
-        builder.ExportInput(mux.get_input_port(1), "motor_state")
-        builder.ExportInput(mux.get_input_port(2), "target_position")
+        parts = ReachingControllerParts(builder, controller, self.control_period)
+        builder.ExportInput(parts.get_link_state_input_port(), "link_state")
+        builder.ExportInput(parts.get_motor_state_input_port(), "motor_state")
+        builder.ExportInput(parts.get_target_position_input_port(), "target_position")
         if controller.pose:
-            builder.ExportInput(mux.get_input_port(3), "target_orientation")
-        size = controller.layout.size
-        torque = controller.layout.slices["motor_torque"]
-        split = builder.AddNamedSystem("torque", Demultiplexer([torque.stop, size - torque.stop]))
-        builder.Connect(tick.get_output_port(), split.get_input_port())
-        builder.ExportOutput(split.get_output_port(0), "motor_torque")
-        builder.ExportOutput(tick.get_output_port(), "signals")
+            builder.ExportInput(parts.get_target_orientation_input_port(), "target_orientation")
+        builder.ExportOutput(parts.get_motor_torque_output_port(), "motor_torque")
+        builder.ExportOutput(parts.get_signals_output_port(), "signals")
         builder.BuildInto(self)
-        if torque.start != 0:  # pragma: no cover - SignalLayout puts the torque first
-            raise RuntimeError("the signal layout must start with the motor torque")
 
     # -- ports ------------------------------------------------------------------------------
 
@@ -140,15 +200,16 @@ def AddReachingController(  # noqa: N802
     controller: ReachingController,
     control_period: float,
     name: str = "reaching_controller",
-) -> ReachingControllerSystem:
-    """Add a ReachingControllerSystem wired to ``arm_plant``'s state and ``drive``.
+) -> ReachingControllerParts:
+    """Add the controller's systems (:class:`ReachingControllerParts`) wired to the arm and drive.
 
+    They go into ``builder`` itself, named ``f"{name}_tick"`` and so on.
     ``drive`` is the motor side (ElasticDrive or ElasticJoints): its
     ``motor_state`` feeds the controller and the controller's
     ``motor_torque`` feeds it.  The target inputs are left to the caller.
     """
-    system = builder.AddNamedSystem(name, ReachingControllerSystem(controller, control_period))
-    builder.Connect(arm_plant.plant.get_state_output_port(), system.get_link_state_input_port())
-    builder.Connect(drive.get_motor_state_output_port(), system.get_motor_state_input_port())
-    builder.Connect(system.get_motor_torque_output_port(), drive.get_motor_torque_input_port())
-    return system
+    parts = ReachingControllerParts(builder, controller, control_period, prefix=f"{name}_")
+    builder.Connect(arm_plant.plant.get_state_output_port(), parts.get_link_state_input_port())
+    builder.Connect(drive.get_motor_state_output_port(), parts.get_motor_state_input_port())
+    builder.Connect(parts.get_motor_torque_output_port(), drive.get_motor_torque_input_port())
+    return parts

@@ -23,7 +23,7 @@ from seds_drake.diagrams.arm import (
 )
 from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
 from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M, get_scenario, run_scenario
-from seds_drake.systems.elastic_drive import AddElasticDrive, default_drive_model
+from seds_drake.systems.elastic_drive import AddElasticDrive, ElasticDrive, default_drive_model
 from seds_drake.systems.elastic_joints import ElasticJoints
 from seds_drake.systems.joint_stops import default_joint_stops
 from seds_drake.systems.link_friction import LinkFriction
@@ -140,15 +140,27 @@ def test_fixed_1ms_steps_are_accurate(seds_model):
     assert np.abs(finals["error control"][:, :n] - finals["default"][:, :n]).max() < 1e-7
 
 
-def _drive_diagram(model):
+def _drive_diagram(model, form):
+    """The 5-DoF plant with the drive's systems added flat (AddElasticDrive) or as ElasticDrive."""
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, 5)
-    drive = AddElasticDrive(builder, arm, model)
+    if form == "flat":
+        drive = AddElasticDrive(builder, arm, model)
+    else:
+        drive = builder.AddSystem(ElasticDrive(model))
+        plant = arm.plant
+        builder.Connect(plant.get_state_output_port(), drive.get_link_state_input_port())
+        builder.Connect(drive.get_link_torque_output_port(), plant.get_actuation_input_port())
     builder.ExportInput(drive.get_motor_torque_input_port(), "u")
     return builder.Build(), arm, drive
 
 
-def test_symbolic_drive_matches_the_python_systems():
+def _evaluate(port, root_context):
+    return port.Eval(port.get_system().GetMyContextFromRoot(root_context))
+
+
+@pytest.mark.parametrize("form", ["flat", "diagram"])
+def test_symbolic_drive_matches_the_python_systems(form):
     """Spring, stop and friction torques and motor accelerations to 1e-12 at random states."""
     n = 5
     arm, _ = make_arm_plant(n)
@@ -156,7 +168,7 @@ def test_symbolic_drive_matches_the_python_systems():
     model = default_drive_model(
         arm, motor_friction=default_motor_friction(n), link_friction=1.0, torque_limits=limits
     )
-    diagram, arm, drive = _drive_diagram(model)
+    diagram, arm, drive = _drive_diagram(model, form)
     context = diagram.CreateDefaultContext()
     joints = ElasticJoints(model.springs, model.motor_inertia, model.motor_friction, limits)
     joints_context = joints.CreateDefaultContext()
@@ -179,13 +191,13 @@ def test_symbolic_drive_matches_the_python_systems():
         drive_context = drive.GetMyMutableContextFromRoot(context)
         drive.set_motor_state(drive_context, theta, theta_dot)
         diagram.GetInputPort("u").FixValue(context, u)
-        link_torque = drive.get_link_torque_output_port().Eval(drive_context)
+        link_torque = _evaluate(drive.get_link_torque_output_port(), context)
         expected = model.springs.torque(theta - q) + stops.torque(q, v) + friction.torque(v)
         np.testing.assert_allclose(link_torque, expected, rtol=1e-12, atol=1e-12)
-        applied = drive.get_applied_motor_torque_output_port().Eval(drive_context)
+        applied = _evaluate(drive.get_applied_motor_torque_output_port(), context)
         np.testing.assert_array_equal(applied, np.clip(u, -limits, limits))
         # Motor accelerations: the drive's derivatives against ElasticJoints'.
-        motors_context = drive.GetSubsystemContext(drive.motors, drive_context)
+        motors_context = drive.motors.GetMyContextFromRoot(context)
         derivatives = drive.motors.AllocateTimeDerivatives()
         drive.motors.CalcTimeDerivatives(motors_context, derivatives)
         joints.set_motor_state(joints_context, theta, theta_dot)
@@ -324,12 +336,8 @@ def _ticks_through_the_delay(seds_model, controller: str, ticks: int):
     computed, applied = [], []
     for k in range(12):
         simulator.AdvanceTo((k + 0.5) * CONTROL_PERIOD)
-        computed.append(
-            source.get_motor_torque_output_port().Eval(source.GetMyContextFromRoot(context))
-        )
-        applied.append(
-            drive.get_motor_torque_input_port().Eval(drive.GetMyContextFromRoot(context))
-        )
+        computed.append(_evaluate(source.get_motor_torque_output_port(), context))
+        applied.append(_evaluate(drive.get_motor_torque_input_port(), context))
     return np.array(computed), np.array(applied), hold
 
 
