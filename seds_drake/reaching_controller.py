@@ -38,7 +38,7 @@ from seds_drake.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.esp.damping import damping_arguments
 from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels import reaching as step_kernels
-from seds_drake.kernels.reaching import controller_step
+from seds_drake.kernels.reaching import packed_step
 from seds_drake.reference_mapping import FORMS
 from seds_drake.speed_limit import check_joint_speed_limits, check_max_speed
 from seds_drake.springs import JointSprings
@@ -342,18 +342,29 @@ class ReachingController:
         self._scalars = scalars
         self._flags = flags
         self._binom = _BINOM[:4, :4].copy()
-        self._kernel_args = (
-            *self._chain,
-            *self._tcp,
-            linear,
-            joints,
-            scalars,
-            flags,
-            self._binom,
-            *self._seds,
-            *self._quatds,
-            self._rates,
+        arguments = dict(
+            zip(
+                ("params", "dof", "gravity", "R_LT", "p_LT", "linear", "joints", "scalars"),
+                (*self._chain, *self._tcp, linear, joints, scalars),
+                strict=True,
+            )
         )
+        arguments.update(flags=flags, binom=self._binom, rates=self._rates, offsets=self._offsets)
+        arguments.update(
+            zip(("attractor", "mu", "prec", "A", "b", "log_norm"), self._seds[:6], strict=True)
+        )
+        arguments["binom_seds"] = self._seds[6]
+        arguments.update(
+            zip(
+                ("q_att", "q_means", "q_chol_inv", "q_log_norm", "q_mats"),
+                self._quatds,
+                strict=True,
+            )
+        )
+        # One float and one int vector for the tick's compiled call; the settings below
+        # are views into them, so that a change (max_joint_speed) reaches the kernel.
+        self._floats, self._ints, views = step_kernels.pack_step_arguments(arguments)
+        self._joints, self._scalars, self._flags = views["joints"], views["scalars"], views["flags"]
         self.max_joint_speed = as_positive(
             settings.max_joint_speed, "max_joint_speed", allow_inf=True
         )
@@ -419,7 +430,7 @@ class ReachingController:
         float64) receives the torque and every signal of :class:`SignalLayout`
         (:attr:`signals` or, in ReachingControllerSystem, its discrete state).
         """
-        status = controller_step(t, inputs, *self._kernel_args, signals, self._offsets, self._terms)
+        status = packed_step(t, inputs, self._floats, self._ints, signals, self._terms)
         if status != esp_kernels.OK:
             self._raise(status, t, inputs)
         return signals[self._u_slice]

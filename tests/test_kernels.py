@@ -358,7 +358,8 @@ def _(kernel, samples):
         zero = np.zeros_like(v)
         vw = kernel.compiled(params, dof, R, v, w, zero)
         assert rel(kernel.compiled(params, dof, R, w, v, zero), vw) < 1e-13
-        assert rel(kernel.compiled(params, dof, R, v, v, zero), bias_term_numpy(params, dof, q, v)) < 1e-12
+        bias = bias_term_numpy(params, dof, q, v)
+        assert rel(kernel.compiled(params, dof, R, v, v, zero), bias) < 1e-12
 
 
 @case("chain.backward_pass")
@@ -1202,6 +1203,68 @@ def _(kernel, samples):
                 assert rel(controller.signal(f"cartesian_{name}"), cart[k]) < 1e-12, name
                 assert rel(controller.signal(f"joint_{name}_reference"), joint[k]) < 1e-9, name
             assert rel(u, u_ref) < ESP_TOLERANCES["u"]
+
+
+@case("reaching.packed_step")
+def _(kernel, samples):
+    # The packed call gives controller_step's results bit for bit, and a setting written
+    # through a view (as max_joint_speed is) reaches the kernel.
+    import inspect
+
+    from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
+
+    from seds_drake.kernels import reaching as step_kernels
+
+    seds = random_stable_seds(5, 3, rng=3)
+    seds.attractor_ = np.zeros(3)
+    for config, quatds in (
+        (ReachingConfig(n_dof=5, scale=5.0), None),
+        (ReachingConfig(n_dof=7, scale=2.0, orientation=True), samples.quatds),
+    ):
+        controller = reaching_controller(config, seds, quatds)
+        n = controller.n
+        # Read back by name and packed again: the same two vectors.
+        floats, ints, views = step_kernels.pack_step_arguments(_unpacked(controller, step_kernels))
+        np.testing.assert_array_equal(floats, controller._floats)
+        np.testing.assert_array_equal(ints, controller._ints)
+        q = np.full(n, 0.3)
+        inputs = np.concatenate([q, np.full(n, 0.1), q + 0.01, np.zeros(n), [0.4, -0.3, 1.2]])
+        if quatds is not None:
+            inputs = np.r_[inputs, 1.0, 0.0, 0.0, 0.0]
+        names = list(inspect.signature(step_kernels.controller_step.py_func).parameters)[2:-3]
+        packed, direct = np.zeros(controller.layout.size), np.zeros(controller.layout.size)
+        terms = np.zeros_like(controller._terms)
+        assert kernel.compiled(0.5, inputs, floats, ints, packed, terms) == 0
+        status = step_kernels.controller_step(
+            0.5, inputs, *[views[name] for name in names], direct, views["offsets"], terms
+        )
+        assert status == 0
+        np.testing.assert_array_equal(packed, direct)
+        controller.max_joint_speed = 0.05  # below |v| = 0.1
+        floats, ints = controller._floats, controller._ints
+        status = kernel.compiled(0.5, inputs, floats, ints, packed, terms)
+        assert status == step_kernels.SPEED_EXCEEDED
+
+
+def _unpacked(controller, step_kernels):
+    """The controller's packed arguments read back by name (through pack_step_arguments' views)."""
+    floats, ints = controller._floats, controller._ints
+    n, k, kq, side = (int(x) for x in ints[:4])
+    starts = ints[4 : 4 + len(step_kernels.FLOAT_ARGUMENTS) + 1]
+    shapes = {
+        "params": (n, -1), "R_LT": (3, 3), "joints": (-1, n), "binom": (4, 4), "mu": (k, 3),
+        "prec": (k, 3, 3), "A": (k, 3, 3), "b": (k, 3), "binom_seds": (side, side),
+        "q_means": (kq, 4), "q_chol_inv": (kq, 3, 3), "q_mats": (kq, 3, 3),
+    }  # fmt: skip
+    out = {}
+    for i, name in enumerate(step_kernels.FLOAT_ARGUMENTS):
+        block = floats[starts[i] : starts[i + 1]].copy()
+        out[name] = block.reshape(shapes[name]) if name in shapes else block
+    at = len(starts) + 4
+    for name, size in (("dof", n), ("flags", step_kernels.FLAGS), ("offsets", 11), ("linear", n)):
+        out[name] = ints[at : at + size].copy()
+        at += size
+    return out
 
 
 def test_every_kernel_has_a_case():

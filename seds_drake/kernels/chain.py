@@ -254,7 +254,7 @@ def rnea(params, dof, gravity, R, v, vdot, with_gravity):
 
 @jit
 def rnea_bilinear(params, dof, R, v, w, w_dot):
-    """``M(q) w' + B(q; v, w)`` (n,), N m: B the symmetric bilinear form with B(q; v, v) = C(q, v) v.
+    """``M(q) w' + B(q; v, w)`` (n,), N m: B symmetric bilinear, B(q; v, v) = C(q, v) v.
 
     One pass of :func:`rnea` with two velocity sets: each product of two
     velocity-dependent quantities there (the joint-rate terms of the

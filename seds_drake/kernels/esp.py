@@ -101,7 +101,10 @@ def gravity_at(params, dof, gravity, R):
 
 @jit
 def coriolis_product(params, dof, gravity, R, v, w, w_dot):
-    """M(q) w' + C(q, v) w (the symmetric bilinear form, :mod:`seds_drake.esp`) at the q of R, (n,)."""
+    """M(q) w' + C(q, v) w at the q of R, shape (n,): C(q, v) w the symmetric bilinear form.
+
+    See :mod:`seds_drake.esp`; one pass of :func:`~seds_drake.kernels.chain.rnea_bilinear`.
+    """
     return rnea_bilinear(params, dof, R, v, w, w_dot)
 
 

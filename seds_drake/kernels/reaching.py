@@ -53,7 +53,13 @@ from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
 from seds_drake.kernels.speed_limit import joint_time_scaling, point_derivatives
 
-__all__ = ["controller_step", "joint_limit_weights", "null_space_references"]
+__all__ = [
+    "controller_step",
+    "joint_limit_weights",
+    "null_space_references",
+    "pack_step_arguments",
+    "packed_step",
+]
 
 
 @jit
@@ -382,9 +388,103 @@ def controller_step(
     return 0
 
 
+# The arguments of controller_step between ``inputs`` and ``signals`` in packed_step's two
+# vectors: the float arrays, in this order, and the integer ones.
+FLOAT_ARGUMENTS = (
+    "params", "gravity", "R_LT", "p_LT", "joints", "scalars", "binom", "attractor", "mu",
+    "prec", "A", "b", "log_norm", "binom_seds", "q_att", "q_means", "q_chol_inv",
+    "q_log_norm", "q_mats", "rates",
+)  # fmt: skip
+INT_ARGUMENTS = ("dof", "flags", "offsets", "linear")
+N_OFFSETS = 11
+# ints = [n, K (SEDS), K (QuatDS), binom_seds's side, the float blocks' starts (one more
+# than blocks), dof (n), flags (FLAGS), offsets (N_OFFSETS), linear (n, 0 or 1)]
+_HEADER = 4 + len(FLOAT_ARGUMENTS) + 1
+
+
+def pack_step_arguments(arguments: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+    """controller_step's arguments (by name) as packed_step's ``floats`` and ``ints``.
+
+    One call with six arguments instead of 28: the dispatch of a compiled
+    call costs about 60 ns per argument.  Returns ``(floats, ints, views)``,
+    ``views`` the same arrays by name as views into the two vectors, which is
+    what a later change of a setting must write to.
+    """
+    n = arguments["dof"].shape[0]
+    k = arguments["mu"].shape[0]
+    kq = arguments["q_means"].shape[0]
+    blocks = [np.ascontiguousarray(arguments[name], dtype=float) for name in FLOAT_ARGUMENTS]
+    starts = np.cumsum([0] + [b.size for b in blocks])
+    floats = np.concatenate([b.ravel() for b in blocks])
+    side = arguments["binom_seds"].shape[0]
+    ints = np.concatenate(
+        [
+            [n, k, kq, side],
+            starts,
+            np.asarray(arguments["dof"], dtype=np.int64),
+            np.asarray(arguments["flags"], dtype=np.int64),
+            np.asarray(arguments["offsets"], dtype=np.int64),
+            np.asarray(arguments["linear"], dtype=np.int64),
+        ]
+    ).astype(np.int64)
+    if ints[_HEADER + n + FLAGS : _HEADER + n + FLAGS + N_OFFSETS].size != N_OFFSETS:
+        raise ValueError(f"controller_step takes {N_OFFSETS} offsets")
+    views = {
+        name: floats[starts[i] : starts[i + 1]].reshape(blocks[i].shape)
+        for i, name in enumerate(FLOAT_ARGUMENTS)
+    }
+    at = _HEADER
+    for name, size in (("dof", n), ("flags", FLAGS), ("offsets", N_OFFSETS), ("linear", n)):
+        views[name] = ints[at : at + size]
+        at += size
+    return floats, ints, views
+
+
+@jit
+def packed_step(t, inputs, floats, ints, signals, terms_out):
+    """:func:`controller_step` on the arguments :func:`pack_step_arguments` packed."""
+    n, k, kq, side = ints[0], ints[1], ints[2], ints[3]
+    s = ints[4:_HEADER]
+    at = _HEADER
+    dof = ints[at : at + n]
+    flags = ints[at + n : at + n + FLAGS]
+    offsets = ints[at + n + FLAGS : at + n + FLAGS + N_OFFSETS]
+    linear = ints[at + n + FLAGS + N_OFFSETS : at + 2 * n + FLAGS + N_OFFSETS]
+    return controller_step(
+        t,
+        inputs,
+        floats[s[0] : s[1]].reshape((n, chain.N_PARAMS)),
+        dof,
+        floats[s[1] : s[2]],
+        floats[s[2] : s[3]].reshape((3, 3)),
+        floats[s[3] : s[4]],
+        linear,
+        floats[s[4] : s[5]].reshape((JOINT_ROWS, n)),
+        floats[s[5] : s[6]],
+        flags,
+        floats[s[6] : s[7]].reshape((4, 4)),
+        floats[s[7] : s[8]],
+        floats[s[8] : s[9]].reshape((k, 3)),
+        floats[s[9] : s[10]].reshape((k, 3, 3)),
+        floats[s[10] : s[11]].reshape((k, 3, 3)),
+        floats[s[11] : s[12]].reshape((k, 3)),
+        floats[s[12] : s[13]],
+        floats[s[13] : s[14]].reshape((side, side)),
+        floats[s[14] : s[15]],
+        floats[s[15] : s[16]].reshape((kq, 4)),
+        floats[s[16] : s[17]].reshape((kq, 3, 3)),
+        floats[s[17] : s[18]],
+        floats[s[18] : s[19]].reshape((kq, 3, 3)),
+        floats[s[19] : s[20]],
+        signals,
+        offsets,
+        terms_out,
+    )
+
+
 # The cache of these kernels holds the machine code of the kernels they call in other files.
 cache_keyed_on(
-    (controller_step,),
+    (controller_step, packed_step),
     chain,
     esp,
     kinematics,
