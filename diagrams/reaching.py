@@ -469,12 +469,15 @@ def _add_drive(builder, arm, config, springs, limits, systems):
     plant = arm.plant
     n = arm.n_dof
     if config.drive == "symbolic":
+        # The fast controller's tick clips its torque to these limits itself (and flags
+        # it), so its drive takes them through unchanged: a PassThrough is evaluated only
+        # when the torque changes, a Saturation at every integrator stage.
         model = default_drive_model(
             arm,
             springs=springs,
             joint_stops=config.joint_stops,
             link_friction=config.link_friction,
-            torque_limits=limits,
+            torque_limits=None if config.controller == "fast" else limits,
         )
         drive = AddElasticDrive(builder, arm, model)
         systems["elastic_joints"] = drive
