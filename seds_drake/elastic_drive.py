@@ -217,7 +217,13 @@ class DriveModel:
         """The drive's nonlinear torques as ``pydrake.symbolic`` expressions.
 
         The motors themselves are linear, ``B theta'' = u_m - load``; what is
-        nonlinear is the spring, the stops and the friction, written here.
+        nonlinear is the spring, the stops and the friction, written here.  The
+        spring torque psi is in the link torque and in the motors' load; so
+        that the ``sinh`` of a progressive spring is evaluated once, the load is
+        not an output of its own but ``tau_link - rest``, with
+        ``rest = tau_stop + tau_fl - tau_fm`` (the stops and friction alone:
+        zero inside the stops without friction), which :meth:`motor_matrices`
+        takes as its third input block.
 
         Returns
         -------
@@ -225,9 +231,8 @@ class DriveModel:
             ``[theta; theta'; q; q']``, the motor and link states as the drive's
             multiplexer stacks them.
         outputs : array of Expression, shape (2n,)
-            ``[tau_link; load]``: the generalized force on the links
-            (spring + stops + link friction) and the motors' load torque
-            (spring + motor friction).
+            ``[tau_link; rest]``: the generalized force on the links
+            (spring + stops + link friction) and ``tau_link - load``.
         """
         from pydrake.symbolic import Expression, MakeVectorVariable, if_then_else, sinh, tanh
         from pydrake.symbolic import max as sym_max
@@ -238,11 +243,11 @@ class DriveModel:
         q = MakeVectorVariable(n, "q")
         v = MakeVectorVariable(n, "v")
         k0, a, linear = self.springs.packed()
-        link, load = [], []
+        link, rest = [], []
         for i in range(n):
             phi = theta[i] - q[i]
             psi = k0[i] * phi if linear[i] else (k0[i] / a[i]) * sinh(a[i] * phi)
-            tau = psi
+            other = Expression(0.0)
             if self.stops is not None:
                 # if_then_else evaluates one branch: inside the limits (almost always)
                 # the stop costs two comparisons.
@@ -257,27 +262,32 @@ class DriveModel:
                     over = q[i] - s.upper[i]
                     push = sym_max(k * over + c * over * v[i], 0.0)
                     stop = if_then_else(q[i] > s.upper[i], -push, stop)
-                tau = tau + stop
+                other = other + stop
             if self.link_friction is not None:
                 f = self.link_friction
-                tau = tau - f.viscous[i] * v[i] - f.coulomb[i] * tanh(v[i] / f.smoothing)
-            link.append(_expression(tau))
-            motor = psi
+                other = other - f.viscous[i] * v[i] - f.coulomb[i] * tanh(v[i] / f.smoothing)
+            link.append(_expression(psi + other))
             if self.motor_friction is not None:
                 m = self.motor_friction
-                motor = motor + (
+                other = other - (
                     m.viscous[i] * theta_dot[i] + m.coulomb[i] * tanh(theta_dot[i] / m.smoothing)
                 )
-            load.append(_expression(motor))
+            rest.append(_expression(other))
         inputs = np.concatenate([theta, theta_dot, q, v])
-        return inputs, np.array(link + load)
+        return inputs, np.array(link + rest)
 
     def motor_matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(A, B)`` of the motors' dynamics ``x' = A x + B [u_m; load]``, x = [theta; theta']."""
+        """``(A, B)`` of the motors, ``x' = A x + B [u_m; tau_link; rest]``, x = [theta; theta'].
+
+        ``B theta'' = u_m - load`` with ``load = tau_link - rest``
+        (:meth:`symbolic_torques`).
+        """
         n = self.n
         A = np.zeros((2 * n, 2 * n))
         A[:n, n:] = np.eye(n)
-        B = np.zeros((2 * n, 2 * n))
-        B[n:, :n] = np.diag(1.0 / self.motor_inertia)
-        B[n:, n:] = -np.diag(1.0 / self.motor_inertia)
+        B = np.zeros((2 * n, 3 * n))
+        inverse = np.diag(1.0 / self.motor_inertia)
+        B[n:, :n] = inverse
+        B[n:, n : 2 * n] = -inverse
+        B[n:, 2 * n :] = inverse
         return A, B

@@ -16,7 +16,9 @@ Python: the motors are a ``LinearSystem``, the torque limits a ``Saturation``,
 and the nonlinear torques (spring, stops, friction) one ``SymbolicVectorSystem``
 on the motor and link states ``[theta; theta'; q; q']``.  Splitting it so keeps
 the symbolic part small and evaluated once per integrator stage, which is what
-makes it cheap.
+makes it cheap.  It gives the link torque and the stops' and friction's part,
+so that a progressive spring's ``sinh`` is evaluated once (the motors' load is
+their difference).
 :func:`AddElasticDrive` adds these systems to the caller's builder itself
 (:class:`ElasticDriveParts`, with the same ports): a diagram level less for
 each of the plant's reads of the link torque and the drive's reads of the
@@ -72,7 +74,7 @@ class ElasticDriveParts:
     model : DriveModel
     prefix : str
         Put before each system's name ("motors", "drive_state", "torques",
-        "link_torque_and_load", "motor_inputs", "applied_torque").
+        "link_torque_and_rest", "motor_inputs", "applied_torque").
     """
 
     def __init__(self, builder: DiagramBuilder, model: DriveModel, prefix: str = "") -> None:
@@ -85,7 +87,7 @@ class ElasticDriveParts:
         # The motors: linear, x = [theta; theta'], input [u_m; load], output x.
         A, B = model.motor_matrices()
         self._motors = builder.AddNamedSystem(
-            f"{prefix}motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 2 * n)))
+            f"{prefix}motors", LinearSystem(A, B, np.eye(2 * n), np.zeros((2 * n, 3 * n)))
         )
         self._gather = builder.AddNamedSystem(
             f"{prefix}drive_state", Multiplexer([2 * n, 2 * n])
@@ -100,14 +102,16 @@ class ElasticDriveParts:
                 state=[rest], input=inputs, dynamics=[Expression(0.0)], output=list(torques)
             ),
         )
+        # [tau_link; rest]: the motors' load is tau_link - rest (DriveModel.symbolic_torques).
         self._split = builder.AddNamedSystem(
-            f"{prefix}link_torque_and_load", Demultiplexer([n, n])
+            f"{prefix}link_torque_and_rest", Demultiplexer([n, n])
         )
-        motor_inputs = builder.AddNamedSystem(f"{prefix}motor_inputs", Multiplexer([n, n]))
+        motor_inputs = builder.AddNamedSystem(f"{prefix}motor_inputs", Multiplexer([n, n, n]))
         builder.Connect(self._motors.get_output_port(), self._gather.get_input_port(0))
         builder.Connect(self._gather.get_output_port(), nonlinear.get_input_port())
         builder.Connect(nonlinear.get_output_port(), self._split.get_input_port())
-        builder.Connect(self._split.get_output_port(1), motor_inputs.get_input_port(1))
+        builder.Connect(self._split.get_output_port(0), motor_inputs.get_input_port(1))
+        builder.Connect(self._split.get_output_port(1), motor_inputs.get_input_port(2))
         builder.Connect(motor_inputs.get_output_port(), self._motors.get_input_port())
         if model.torque_limits is None:
             applied = PassThrough(n)
