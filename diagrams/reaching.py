@@ -404,7 +404,7 @@ def build_reaching_diagram(
     systems: dict[str, Any] = {"plant": plant}
     drive = _add_drive(builder, arm, config, springs, limits, systems)
     if config.controller == "fast":
-        logged = _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems)
+        logged = _add_fast_chain(builder, arm, config, seds, quatds, drive, log, systems)
     else:
         logged = _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems)
     wrench = AddHandWrench(builder, plant, arm.tcp_frame)
@@ -415,13 +415,10 @@ def build_reaching_diagram(
 
         systems["visualizer"] = MeshcatVisualizer.AddToBuilder(builder, arm.scene_graph, meshcat)
     loggers = {}
-    # The fast loop logs its signal row at every tick and keeps every log_period's worth
-    # afterwards: a logger at the controller's own period publishes at exactly the tick
-    # times, while a 2 ms logger's times differ from the 1 ms ticks' in the last bit after
-    # 1 s, and each such pair makes the integrator take an extra, tiny step.
-    period = config.control_period if config.controller == "fast" else config.log_period
+    # The fast loop records its signal row at every tick itself (no logger events) and
+    # keeps every log_period's worth afterwards (_tick_signals).
     for name, port in logged.items() if log else ():
-        logger = LogVectorOutput(port, builder, period)
+        logger = LogVectorOutput(port, builder, config.log_period)
         logger.set_name(f"log_{name}")
         loggers[name] = logger
     diagram = builder.Build()
@@ -583,16 +580,18 @@ def _delay_torque(builder, config, torque_port, drive, systems) -> None:
     systems["actuation_delay"] = delay
 
 
-def _add_fast_chain(builder, arm, config, seds, quatds, drive, limits, systems):
-    """One ReachingControllerSystem: the whole chain in one compiled call per tick."""
+def _add_fast_chain(builder, arm, config, seds, quatds, drive, record, systems):
+    """The whole chain in one compiled call per tick, which records its signal rows."""
     controller = reaching_controller(config, seds, quatds if config.orientation else None, arm)
-    system = AddReachingController(builder, arm, drive, controller, config.control_period)
+    system = AddReachingController(
+        builder, arm, drive, controller, config.control_period, record=record
+    )
     _delay_torque(builder, config, system.get_motor_torque_output_port(), drive, systems)
     builder.ExportInput(system.get_target_position_input_port(), "target_position")
     if config.orientation:
         builder.ExportInput(system.get_target_orientation_input_port(), "target_orientation")
     systems["reaching_controller"] = system
-    return {"signals": system.get_signals_output_port()}
+    return {}
 
 
 def _add_modular_chain(builder, arm, config, seds, quatds, drive, limits, systems):
@@ -864,9 +863,10 @@ def simulate_reaching(
     fast = "reaching_controller" in reaching.systems
     if fast:
         # The controller checks the link speed at every tick (no per-step Python monitor).
-        reaching.systems["reaching_controller"].controller.max_joint_speed = float(
-            max_joint_speed
-        )
+        system = reaching.systems["reaching_controller"]
+        system.controller.max_joint_speed = float(max_joint_speed)
+        if system.record is not None:
+            system.record.clear()
     else:
         n_q = plant.num_positions()
 
@@ -922,24 +922,17 @@ def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[
     sample (the last sample: up to the run's last tick) whose command was clipped
     to the torque limit.
 
-    The logger runs at the control period and samples at ``t`` before the
-    controller's update due at ``t`` (Drake publishes at the end of a step), so a
-    sample at t > 0 holds the tick at ``t - control_period``; the sample at 0
-    holds the initialization tick.  Every ``log_period``'s tick is kept.
+    The tick records each row with its time; the initialization tick and the
+    periodic one at t = 0 compute the same row from the same state, and the
+    first is dropped.  Every ``log_period``'s tick is kept.
     """
     system = reaching.systems["reaching_controller"]
-    if "signals" not in reaching.loggers:  # built with log=False
+    if system.record is None:  # built with log=False
         return np.zeros(0), {}
-    log = reaching.loggers["signals"].FindLog(context)
     period = system.control_period
-    t_log = log.sample_times()
-    rows = log.data().T
-    # The sample at 0 is the initialization tick; the one at T holds it again.
-    keep = np.ones(len(t_log), dtype=bool)
-    if len(t_log) > 1:
-        keep[1] = False
-    t = np.where(t_log > 0.0, t_log - period, 0.0)[keep]
-    rows = rows[keep]
+    t, rows = system.record.times.copy(), system.record.rows.copy()
+    if len(t) > 1 and t[0] == t[1] == 0.0:
+        t, rows = t[1:], rows[1:]
     layout = system.controller.layout
     # A count from the logged rows would miss the ticks between them.
     saturated_ticks = np.cumsum(rows[:, layout.slices["saturated"]], axis=0)

@@ -40,21 +40,69 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from seds_drake.reaching_controller import ReachingController
 
-__all__ = ["AddReachingController", "ReachingControllerParts", "ReachingControllerSystem"]
+__all__ = [
+    "AddReachingController",
+    "ReachingControllerParts",
+    "ReachingControllerSystem",
+    "TickRecord",
+]
+
+
+class TickRecord:
+    """The signal rows a tick computed and their times, kept by the tick as it computes them.
+
+    The record belongs to the system, not to a context: it holds what the tick
+    computed since the last :meth:`clear` (``simulate_reaching`` clears it
+    before each run).  To log the ``signals`` port of several contexts at
+    once, use a logger instead.  Recording a row costs a copy in the tick; a
+    logger at the control period costs an event per tick.
+    """
+
+    def __init__(self, size: int, capacity: int = 4096) -> None:
+        self.size = int(size)
+        self._times = np.empty(capacity)
+        self._rows = np.empty((capacity, self.size))
+        self.count = 0
+
+    def clear(self) -> None:
+        self.count = 0
+
+    def append(self, t: float, row: np.ndarray) -> None:
+        k = self.count
+        if k == self._times.shape[0]:  # double the capacity
+            self._times = np.concatenate([self._times, np.empty_like(self._times)])
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        self._times[k] = t
+        self._rows[k] = row
+        self.count = k + 1
+
+    @property
+    def times(self) -> np.ndarray:
+        """The tick times, s (a view; shape (count,))."""
+        return self._times[: self.count]
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The signal rows (a view; shape (count, size))."""
+        return self._rows[: self.count]
 
 
 class _ControllerTick(LeafSystem):
     """The periodic tick: packed inputs in, the signal row (torque first) as discrete state."""
 
-    def __init__(self, controller: ReachingController, control_period: float) -> None:
+    def __init__(
+        self, controller: ReachingController, control_period: float, record: bool = False
+    ) -> None:
         super().__init__()
         self.controller = controller
         self._tick = controller.tick
+        self.record = TickRecord(controller.layout.size) if record else None
         size = sum(size for _, size in controller.input_names())
         self._inputs = self.DeclareVectorInputPort("inputs", size)
         state = self.DeclareDiscreteState(controller.layout.size)
@@ -66,9 +114,11 @@ class _ControllerTick(LeafSystem):
         # The kernel writes the torque and the signals into the state vector itself; a
         # non-finite input, a link speed above the limit or a non-finite torque raises
         # (a failed EventStatus from a Python update crashes pydrake 1.51).
-        self._tick(
-            context.get_time(), self._inputs.Eval(context), discrete_state.get_mutable_value(0)
-        )
+        t = context.get_time()
+        row = discrete_state.get_mutable_value(0)
+        self._tick(t, self._inputs.Eval(context), row)
+        if self.record is not None:
+            self.record.append(t, row)
 
 
 def _check(controller, control_period: float) -> float:
@@ -94,6 +144,8 @@ class ReachingControllerParts:
     control_period : float
         Sampling period, s (> 0).
     prefix : str
+    record : bool
+        Keep every tick's signal row in :attr:`record` (a :class:`TickRecord`).
     """
 
     def __init__(
@@ -102,14 +154,16 @@ class ReachingControllerParts:
         controller: ReachingController,
         control_period: float,
         prefix: str = "",
+        record: bool = False,
     ) -> None:
         self.control_period = _check(controller, control_period)
         self.controller = controller
         self.n = n = controller.n
         names = controller.input_names()
         self.tick = builder.AddNamedSystem(
-            f"{prefix}tick", _ControllerTick(controller, self.control_period)
+            f"{prefix}tick", _ControllerTick(controller, self.control_period, record)
         )
+        self.record = self.tick.record
         self._mux = builder.AddNamedSystem(
             f"{prefix}inputs", Multiplexer([2 * n, 2 * n, *[s for _, s in names[4:]]])
         )
@@ -200,15 +254,19 @@ def AddReachingController(  # noqa: N802
     controller: ReachingController,
     control_period: float,
     name: str = "reaching_controller",
+    record: bool = False,
 ) -> ReachingControllerParts:
     """Add the controller's systems (:class:`ReachingControllerParts`) wired to the arm and drive.
 
     They go into ``builder`` itself, named ``f"{name}_tick"`` and so on.
     ``drive`` is the motor side (ElasticDrive or ElasticJoints): its
     ``motor_state`` feeds the controller and the controller's
-    ``motor_torque`` feeds it.  The target inputs are left to the caller.
+    ``motor_torque`` feeds it.  The target inputs are left to the caller.  With
+    ``record`` the tick keeps its signal rows (:class:`TickRecord`).
     """
-    parts = ReachingControllerParts(builder, controller, control_period, prefix=f"{name}_")
+    parts = ReachingControllerParts(
+        builder, controller, control_period, prefix=f"{name}_", record=record
+    )
     builder.Connect(arm_plant.plant.get_state_output_port(), parts.get_link_state_input_port())
     builder.Connect(drive.get_motor_state_output_port(), parts.get_motor_state_input_port())
     builder.Connect(parts.get_motor_torque_output_port(), drive.get_motor_torque_input_port())

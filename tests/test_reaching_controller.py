@@ -428,3 +428,29 @@ def test_run_metrics_count_saturated_ticks_and_flag_speeds_above_the_limits(seds
     scenario.config = scenario.config.replace(log_period=2 * CONTROL_PERIOD)
     again = run_scenario(scenario, seds_model).metrics
     assert again["saturated_ticks_per_joint"] == m["saturated_ticks_per_joint"]
+
+
+def test_the_tick_record_grows_and_is_cleared_per_run(seds_model):
+    from seds_drake.systems.reaching_controller_system import TickRecord
+
+    record = TickRecord(3, capacity=2)
+    for k in range(5):
+        record.append(0.001 * k, np.full(3, float(k)))
+    np.testing.assert_array_equal(record.times, 0.001 * np.arange(5))
+    np.testing.assert_array_equal(record.rows[:, 0], np.arange(5.0))
+    record.clear()
+    assert record.count == 0 and record.rows.shape == (0, 3)
+    # Two runs of one diagram: each run's signals are its own ticks, at the tick times.
+    from seds_drake.data.synthetic import TARGET
+    from seds_drake.diagrams.reaching import build_reaching_diagram, simulate_reaching
+    from seds_drake.diagrams.scenarios import DEFAULT_START_OFFSET
+    from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+    reaching = build_reaching_diagram(ReachingConfig(scale=5.0, log_period=0.001), seds_model)
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    q0 = solve_configuration(reaching.arm, target + np.asarray(DEFAULT_START_OFFSET))
+    first = simulate_reaching(reaching, q0, target, 0.02)
+    second = simulate_reaching(reaching, q0, target, 0.02)
+    np.testing.assert_array_equal(first.t, 0.001 * np.arange(20))
+    np.testing.assert_array_equal(second.t, first.t)
+    np.testing.assert_array_equal(second["motor_torque"], first["motor_torque"])

@@ -23,7 +23,8 @@ and one ``tick`` (packed, checked inputs, the system's call) against one
 ``CalcTimeDerivatives`` of the bare plant at a new state (the state write
 subtracted); the ESP law alone; one time-derivative evaluation of the C++
 drive at a new motor state.
-"Loop parts" gives what the loggers cost (the fast case without them) and
+"Loop parts" gives what the log costs (each tick records its signal row;
+the fast case without it) and
 what the per-tick divergence check costs.
 """
 
@@ -278,7 +279,7 @@ def run(args: argparse.Namespace) -> dict:
             line += f"{wall:>13.3f}{wall / bare:>16.2f}{args.duration / wall:>13.2f}"
         cases[name] = row
         print(line)
-    # What the loggers and the divergence check cost (5-DoF, all references, fast).
+    # What the log and the divergence check cost (5-DoF, all references, fast).
     # The two diagrams alternate, as above, so that the share compares runs under one load.
     config = _config(5, 3, False, "fast")
     with_loggers = _prepared(config, model, quatds)
@@ -297,7 +298,8 @@ def run(args: argparse.Namespace) -> dict:
     }
     share = 100 * parts["loggers_share_of_fast_loop"]
     print(
-        f"\nloop parts (5-DoF, vel+acc+jerk, fast): the loggers cost {share:.1f} % of the loop; "
+        f"\nloop parts (5-DoF, vel+acc+jerk, fast): the log (each tick's row) costs {share:.1f} % "
+        "of the loop; "
         "the divergence check is a loop over n link speeds inside the tick's kernel"
     )
     latency = [
