@@ -385,6 +385,24 @@ def _(kernel, samples):
         assert rel(tau, expected) < 1e-12
 
 
+@case("chain.gravity_forces")
+def _(kernel, samples):
+    params, dof, gravity = samples.packed
+    for q, _, _ in samples.states():
+        R = numpy_rotations(params, dof, q)
+        expected = gravity_numpy(params, dof, gravity, q)
+        assert rel(kernel.compiled(params, dof, gravity, R), expected) < 1e-12
+
+
+@case("chain._forces_and_torques")
+def _(kernel, samples):
+    f, tau = kernel.compiled(7, 9)
+    assert f.shape == (7, 6) and tau.shape == (9,)
+    np.testing.assert_array_equal(tau, 0.0)
+    f[:] = 1.0  # the two do not overlap
+    np.testing.assert_array_equal(tau, 0.0)
+
+
 @case("chain.crba")
 def _(kernel, samples):
     params, dof, _ = samples.packed

@@ -441,10 +441,11 @@ def test_the_tick_record_grows_and_is_cleared_per_run(seds_model):
     record.clear()
     assert record.count == 0 and record.rows.shape == (0, 3)
     # Two runs of one diagram: each run's signals are its own ticks, at the tick times.
-    from seds_drake.data.synthetic import TARGET
     from seds_drake.diagrams.reaching import build_reaching_diagram, simulate_reaching
     from seds_drake.diagrams.scenarios import DEFAULT_START_OFFSET
     from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+    from seds_drake.data.synthetic import TARGET
 
     reaching = build_reaching_diagram(ReachingConfig(scale=5.0, log_period=0.001), seds_model)
     target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)

@@ -124,7 +124,7 @@ def test_bench_reaching_leads_with_the_ratios_to_the_bare_plant(tmp_path):
             "5-DoF, velocity only": _reaching_case(5, 0.05, 0.2, 0.75),
             "7-DoF pose (+QuatDS)": _reaching_case(7, 0.0656, 0.2523, 0.9652),
         },
-        "loop_parts": {"fast_without_loggers_wall_s": 0.1889, "loggers_share_of_fast_loop": 0.0},
+        "loop_parts": {"fast_without_log_wall_s": 0.1889, "log_share_of_fast_loop": 0.0},
         "step_latency": [
             {"case": "5-DoF, velocity only", "controller_step_us": 26.97,
              "bare_plant_derivatives_us": 9.04, "step_over_plant_derivatives": 2.984},

@@ -293,10 +293,10 @@ def run(args: argparse.Namespace) -> dict:
     logged, wall_unlogged = min(runs["logged"]), min(runs["unlogged"])
     parts = {
         "fast_wall_s": logged,
-        "fast_without_loggers_wall_s": wall_unlogged,
-        "loggers_share_of_fast_loop": max(0.0, 1.0 - wall_unlogged / logged),
+        "fast_without_log_wall_s": wall_unlogged,
+        "log_share_of_fast_loop": max(0.0, 1.0 - wall_unlogged / logged),
     }
-    share = 100 * parts["loggers_share_of_fast_loop"]
+    share = 100 * parts["log_share_of_fast_loop"]
     print(
         f"\nloop parts (5-DoF, vel+acc+jerk, fast): the log (each tick's row) costs {share:.1f} % "
         "of the loop; "

@@ -65,6 +65,7 @@ __all__ = [
     "checked_inverse_dynamics",
     "checked_mass_matrix",
     "crba",
+    "gravity_forces",
     "gravity_numpy",
     "gravity_term",
     "inverse_dynamics",
@@ -164,8 +165,7 @@ def rnea(params, dof, gravity, R, v, vdot, with_gravity):
     Several evaluations at one q (other v, vdot) can share R.
     """
     n = params.shape[0]
-    f = np.empty((n, 6))
-    tau = np.zeros(v.shape[0])
+    f, tau = _forces_and_torques(n, v.shape[0])
     # Parent motion in the parent's frame: angular velocity w, linear velocity u of
     # its origin, spatial acceleration (dw, du), and the gravity vector gv.
     w0 = w1 = w2 = 0.0
@@ -253,6 +253,47 @@ def rnea(params, dof, gravity, R, v, vdot, with_gravity):
 
 
 @jit
+def _forces_and_torques(n, size):
+    """The RNEA's body forces (n, 6) and zeroed torques (size,), one allocation."""
+    work = np.empty(6 * n + size)
+    tau = work[6 * n :]
+    tau[:] = 0.0
+    return work[: 6 * n].reshape((n, 6)), tau
+
+
+@jit
+def gravity_forces(params, dof, gravity, R):
+    """``g(q)`` (n,), N m, at the q of the joint rotations ``R``: :func:`rnea` at rest.
+
+    With q' = q'' = 0 only the weights remain: the gravity vector is carried
+    into each body's frame and the backward pass sums the weights' torques.
+    """
+    n = params.shape[0]
+    work = np.zeros(6 * n + 2 * dof.shape[0])
+    f = work[: 6 * n].reshape((n, 6))
+    size = dof.shape[0]
+    tau = work[6 * n : 6 * n + size]
+    rest = work[6 * n + size :]  # q'' = 0 for the reflected inertia
+    gv0, gv1, gv2 = gravity[0], gravity[1], gravity[2]
+    for i in range(n):
+        Ri = R[i]
+        ngv0 = Ri[0, 0] * gv0 + Ri[1, 0] * gv1 + Ri[2, 0] * gv2
+        ngv1 = Ri[0, 1] * gv0 + Ri[1, 1] * gv1 + Ri[2, 1] * gv2
+        ngv2 = Ri[0, 2] * gv0 + Ri[1, 2] * gv1 + Ri[2, 2] * gv2
+        gv0, gv1, gv2 = ngv0, ngv1, ngv2
+        mg = params[i, _MG]
+        g0, g1, g2 = params[i, _HG], params[i, _HG + 1], params[i, _HG + 2]
+        f[i, 0] = -(g1 * gv2 - g2 * gv1)
+        f[i, 1] = -(g2 * gv0 - g0 * gv2)
+        f[i, 2] = -(g0 * gv1 - g1 * gv0)
+        f[i, 3] = -(mg * gv0)
+        f[i, 4] = -(mg * gv1)
+        f[i, 5] = -(mg * gv2)
+    backward_pass(params, dof, R, f, rest, tau)
+    return tau
+
+
+@jit
 def rnea_bilinear(params, dof, R, v, w, w_dot):
     """``M(q) w' + B(q; v, w)`` (n,), N m: B symmetric bilinear, B(q; v, v) = C(q, v) v.
 
@@ -264,8 +305,7 @@ def rnea_bilinear(params, dof, R, v, w, w_dot):
     two thirds of its cost.  ``R`` as in :func:`rnea`.
     """
     n = params.shape[0]
-    f = np.empty((n, 6))
-    tau = np.zeros(v.shape[0])
+    f, tau = _forces_and_torques(n, v.shape[0])
     # The parent's angular and linear velocities under v (a*) and w (b*), and the
     # spatial acceleration (dw, du) of M w' + B(v, w).
     aw0 = aw1 = aw2 = au0 = au1 = au2 = 0.0
@@ -413,17 +453,19 @@ def crba(params, dof, R, size):
     ``size`` is the number of the plant's velocities (the matrix is size x size).
     """
     n = params.shape[0]
-    # Composite inertias about M_i's origin, in M_i: mass, first moment, rotational.
-    mc = np.empty(n)
-    hc = np.empty((n, 3))
-    Ic = np.empty((n, 3, 3))
+    # Composite inertias about M_i's origin, in M_i: mass, first moment, rotational
+    # (and a 3 x 3 scratch), in one allocation.
+    work = np.empty(13 * n + 9)
+    mc = work[:n]
+    hc = work[n : 4 * n].reshape((n, 3))
+    Ic = work[4 * n : 13 * n].reshape((n, 3, 3))
     for i in range(n):
         mc[i] = params[i, _M]
         for r in range(3):
             hc[i, r] = params[i, _H + r]
             for c in range(3):
                 Ic[i, r, c] = params[i, _I + 3 * r + c]
-    rot = np.empty((3, 3))
+    rot = work[13 * n :].reshape((3, 3))
     for i in range(n - 1, 0, -1):
         Ri = R[i]
         m = mc[i]

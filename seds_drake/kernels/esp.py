@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, chain, jit, linalg, springs
-from seds_drake.kernels.chain import crba, joint_rotations, rnea, rnea_bilinear
+from seds_drake.kernels.chain import crba, gravity_forces, joint_rotations, rnea, rnea_bilinear
 from seds_drake.kernels.linalg import cholesky, cholesky_solve, modal_damping
 from seds_drake.kernels.springs import spring_deflection, spring_terms
 
@@ -95,8 +95,7 @@ def damp(modal, matrix, diagonal, x, out):
 @jit
 def gravity_at(params, dof, gravity, R):
     """g(q) at the q of the joint rotations R, shape (n,)."""
-    zeros = np.zeros(R.shape[0])
-    return rnea(params, dof, gravity, R, zeros, zeros, True)
+    return gravity_forces(params, dof, gravity, R)
 
 
 @jit
