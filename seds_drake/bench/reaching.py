@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="SEDS model file; default: train K=6 on the synthetic set",
     )
     parser.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run")
-    parser.add_argument("--repeats", type=int, default=2, help="runs per case (best is kept)")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per case (best is kept)")
     parser.add_argument("--no-modular", action="store_true", help="skip the modular diagram")
 
 
