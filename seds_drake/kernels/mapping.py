@@ -28,14 +28,21 @@ def dls_inverse_derivatives(J, r0, m, order, epsilon, binom):
     n = J.shape[2]
     Z = np.zeros((order, m, m))
     for k in range(order):
+        # Z and Z' come out symmetric bit for bit (their terms pair up, and a sum of two
+        # commutes), so their upper triangles are copied; from Z'' on a sum has three terms.
+        symmetric = k < 2
         for l in range(k + 1):
             b = binom[k, l]
             for i in range(m):
-                for j in range(m):
+                for j in range(i + 1 if symmetric else m):
                     acc = 0.0
                     for c in range(n):
                         acc += J[l, r0 + i, c] * J[k - l, r0 + j, c]
                     Z[k, i, j] += b * acc
+        if symmetric:
+            for i in range(m):
+                for j in range(i + 1, m):
+                    Z[k, i, j] = Z[k, j, i]
     for i in range(m):
         Z[0, i, i] += epsilon
     # Cholesky Z0 = L L^T, then W0 = L^-T L^-1 (symmetric).
@@ -68,34 +75,33 @@ def dls_inverse_derivatives(J, r0, m, order, epsilon, binom):
             W[0, i, j] = acc
             W[0, j, i] = acc
     # W^(k) = -W sum_{l=1..k} C(k, l) Z^(l) W^(k-l)  (5.4 and beyond)
+    # (as rank-one updates along c, whose inner loops run along contiguous rows)
     T = np.zeros((m, m))
     for k in range(1, order):
         T[:, :] = 0.0
         for l in range(1, k + 1):
             b = binom[k, l]
             for i in range(m):
-                for j in range(m):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += Z[l, i, c] * W[k - l, c, j]
-                    T[i, j] += b * acc
-        for i in range(m):
-            for j in range(m):
-                acc = 0.0
                 for c in range(m):
-                    acc += W[0, i, c] * T[c, j]
-                W[k, i, j] = -acc
+                    x = b * Z[l, i, c]
+                    for j in range(m):
+                        T[i, j] += x * W[k - l, c, j]
+        for i in range(m):
+            for c in range(m):
+                x = W[0, i, c]
+                for j in range(m):
+                    W[k, i, j] -= x * T[c, j]
     # J#^(k) = sum_l C(k, l) J^(l)^T W^(k-l)  (5.5)
+    # (as rank-one updates along c, whose inner loops run along contiguous rows)
     P = np.zeros((order, n, m))
     for k in range(order):
         for l in range(k + 1):
             b = binom[k, l]
-            for i in range(n):
-                for j in range(m):
-                    acc = 0.0
-                    for c in range(m):
-                        acc += J[l, r0 + c, i] * W[k - l, c, j]
-                    P[k, i, j] += b * acc
+            for c in range(m):
+                for i in range(n):
+                    x = b * J[l, r0 + c, i]
+                    for j in range(m):
+                        P[k, i, j] += x * W[k - l, c, j]
     return P
 
 
