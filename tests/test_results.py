@@ -143,7 +143,7 @@ def test_bench_reaching_leads_with_the_ratios_to_the_bare_plant(tmp_path):
     assert _rows(text, "7-DoF pose (+QuatDS)")[0][2] == "3.846"
     latency_head = _rows(text, "case")[1]
     assert latency_head[:2] == ["case", "step ÷ plant derivatives"]
-    assert _rows(text, "fast without loggers wall [s]")[0][1] == "0.1889"
+    assert _rows(text, "fast without log wall [s]")[0][1] == "0.1889"
     assert "Settings: duration [s] 2; repeats 3; seds components 6" in text
     assert ("`seds-drake bench reaching --json r.json` — 2025-03-04 05:06 UTC, 2 cores, "
             "Linux-test-x86_64 (Python 3.11.7)") in text
