@@ -563,7 +563,7 @@ def _(kernel, samples):
             np.testing.assert_allclose(got[k], expected[k], rtol=0, atol=1e-12)
 
 
-@case("kinematics.tcp_kinematics")
+@case("kinematics.tcp_kinematics", "kinematics.tcp_from_rotations")
 def _(kernel, samples):
     plant, frame = samples.arm.plant, samples.arm.tcp_frame
     params, dof, R_LT, p_LT = kinematics.compiled_pose_arguments(plant, frame)
@@ -572,7 +572,18 @@ def _(kernel, samples):
         J = np.empty((6, samples.n))
         p = np.empty(3)
         R = np.empty((3, 3))
-        kernel.compiled(params, dof, q, R_LT, p_LT, J, p, R)
+        if kernel.name.endswith("tcp_from_rotations"):
+            # From the chain's rotations: tcp_kinematics' result bit for bit.
+            from seds_drake.kernels import chain
+            from seds_drake.kernels.kinematics import tcp_kinematics
+
+            kernel.compiled(params, dof, chain.joint_rotations(params, dof, q), R_LT, p_LT, J, p, R)
+            J2, p2, R2 = np.empty_like(J), np.empty(3), np.empty((3, 3))
+            tcp_kinematics(params, dof, q, R_LT, p_LT, J2, p2, R2)
+            for a, b in ((J, J2), (p, p2), (R, R2)):
+                np.testing.assert_array_equal(a, b)
+        else:
+            kernel.compiled(params, dof, q, R_LT, p_LT, J, p, R)
         plant.SetPositions(context, q)
         X = frame.CalcPoseInWorld(context)
         np.testing.assert_allclose(p, X.translation(), rtol=0, atol=1e-15)

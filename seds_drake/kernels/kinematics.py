@@ -20,7 +20,7 @@ import numpy as np
 from seds_drake.kernels import cache_keyed_on, chain, jit
 from seds_drake.kernels.chain import joint_rotations
 
-__all__ = ["rotation_to_quaternion", "serial_derivatives", "tcp_kinematics"]
+__all__ = ["rotation_to_quaternion", "serial_derivatives", "tcp_from_rotations", "tcp_kinematics"]
 
 
 @jit
@@ -143,12 +143,22 @@ def tcp_kinematics(params, dof, q, R_LT, p_LT, J, p_E, R_WT):
     Writes ``J`` (6, n) (rows [angular; translational], world frame, the TCP
     origin; columns at ``dof``), ``p_E`` (3,) and ``R_WT`` (3, 3).
     """
-    n = params.shape[0]
     R = joint_rotations(params, dof, q)
-    Rw = np.eye(3)
-    o = np.zeros(3)
-    axes = np.zeros((n, 3))
-    origins = np.zeros((n, 3))
+    tcp_from_rotations(params, dof, R, R_LT, p_LT, J, p_E, R_WT)
+
+
+@jit
+def tcp_from_rotations(params, dof, R, R_LT, p_LT, J, p_E, R_WT):
+    """:func:`tcp_kinematics` from the joint rotations ``R = joint_rotations(params, dof, q)``."""
+    n = params.shape[0]
+    work = np.zeros(2 * 9 + 3 + 6 * n)
+    Rw = work[0:9].reshape((3, 3))
+    Rn = work[9:18].reshape((3, 3))
+    o = work[18:21]
+    axes = work[21 : 21 + 3 * n].reshape((n, 3))
+    origins = work[21 + 3 * n :].reshape((n, 3))
+    for r in range(3):
+        Rw[r, r] = 1.0
     for i in range(n):
         # o_i = o_{i-1} + R_W,M(i-1) p_PF; the joint origin is on the axis.
         for r in range(3):
@@ -156,14 +166,13 @@ def tcp_kinematics(params, dof, q, R_LT, p_LT, J, p_E, R_WT):
             for c in range(3):
                 acc += Rw[r, c] * params[i, _P + c]
             origins[i, r] = o[r] + acc
-        Rn = np.zeros((3, 3))
         for r in range(3):
             for c in range(3):
                 acc = 0.0
                 for k in range(3):
                     acc += Rw[r, k] * R[i, k, c]
                 Rn[r, c] = acc
-        Rw = Rn
+        Rw, Rn = Rn, Rw
         for r in range(3):
             o[r] = origins[i, r]
             acc = 0.0

@@ -8,7 +8,8 @@ torque is the modular chain's to round-off:
    LinkDerivativeEstimator gives them, and the parts of the ESP terms that do not
    depend on the references (computed once, used by steps 6 and 7);
 2. the TCP pose and Jacobian from the chain's joint rotations
-   (:func:`seds_drake.kernels.kinematics.tcp_kinematics`, as TcpPose and the mapper);
+   (:func:`seds_drake.kernels.kinematics.tcp_from_rotations` on the link model's joint
+   rotations, as TcpPose and the mapper do from q);
 3. SEDS derivatives at xi = x - target + x*, time-scaled by the optional speed
    limit (:func:`seds_drake.kernels.speed_limit.point_derivatives`), and the
    QuatDS angular velocity (world frame) for the pose task;
@@ -48,7 +49,11 @@ from seds_drake.kernels.esp import (
     link_model,
     reference_terms,
 )
-from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
+from seds_drake.kernels.kinematics import (
+    rotation_to_quaternion,
+    serial_derivatives,
+    tcp_from_rotations,
+)
 from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
 from seds_drake.kernels.speed_limit import joint_time_scaling, point_derivatives
@@ -204,7 +209,7 @@ def controller_step(
     J0 = np.empty((6, n))
     p_E = np.empty(3)
     R_WT = np.empty((3, 3))
-    tcp_kinematics(params, dof, q, R_LT, p_LT, J0, p_E, R_WT)
+    tcp_from_rotations(params, dof, rotations, R_LT, p_LT, J0, p_E, R_WT)
     quat = np.empty(4)
     rotation_to_quaternion(R_WT, quat)
     # 3. motion generators
