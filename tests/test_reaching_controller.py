@@ -455,3 +455,34 @@ def test_the_tick_record_grows_and_is_cleared_per_run(seds_model):
     np.testing.assert_array_equal(first.t, 0.001 * np.arange(20))
     np.testing.assert_array_equal(second.t, first.t)
     np.testing.assert_array_equal(second["motor_torque"], first["motor_torque"])
+
+
+def test_the_controller_as_one_system_gives_the_plain_step(controller):
+    """ReachingControllerSystem (the parts in a Diagram of their own) at its initialization tick."""
+    from seds_drake.systems.reaching_controller_system import ReachingControllerSystem
+
+    system = ReachingControllerSystem(controller, 0.001)
+    context = system.CreateDefaultContext()
+    q, v, theta, theta_dot, target = _state(controller)
+    system.get_link_state_input_port().FixValue(context, np.r_[q, v])
+    system.get_motor_state_input_port().FixValue(context, np.r_[theta, theta_dot])
+    system.get_target_position_input_port().FixValue(context, target)
+    system.ExecuteInitializationEvents(context)
+    u = system.get_motor_torque_output_port().Eval(context)
+    np.testing.assert_array_equal(u, controller.step(0.0, q, v, theta, theta_dot, target))
+    signals = system.get_signals_output_port().Eval(context)
+    np.testing.assert_array_equal(signals, controller.signals)
+    with pytest.raises(ValueError, match="no target_orientation"):
+        system.get_target_orientation_input_port()
+
+
+def test_add_elastic_drive_names_a_bad_model_before_adding_anything():
+    builder = DiagramBuilder()
+    arm = add_arm_plant(builder, 5)
+    before = len(builder.GetSystems())
+    with pytest.raises(ValueError, match="model must be a DriveModel"):
+        AddElasticDrive(builder, arm, model="springs")
+    other, _ = make_arm_plant(7)
+    with pytest.raises(ValueError, match="the drive has 7 joints, the arm 5"):
+        AddElasticDrive(builder, arm, default_drive_model(other))
+    assert len(builder.GetSystems()) == before
