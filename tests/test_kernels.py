@@ -361,6 +361,13 @@ def _(kernel, samples):
         bias = bias_term_numpy(params, dof, q, v)
         assert rel(kernel.compiled(params, dof, R, v, v, zero), bias) < 1e-12
 
+        def c(x, q=q):
+            return bias_term_numpy(params, dof, q, x)
+
+        # M w' + the symmetric bilinear form whose quadratic form is C(q, v) v.
+        expected = mass_matrix_numpy(params, dof, q) @ vdot + 0.5 * (c(v + w) - c(v) - c(w))
+        assert rel(kernel.compiled(params, dof, R, v, w, vdot), expected) < 1e-10
+
 
 @case("chain.backward_pass")
 def _(kernel, samples):
@@ -987,31 +994,6 @@ def _(kernel, samples):
         assert rel(mass, m) < 1e-12
         assert rel(upper, np.linalg.cholesky(m).T) < 1e-12
         assert rel(q_ddot, expected) < 1e-10
-
-
-@case("esp.gravity_at")
-def _(kernel, samples):
-    params, dof, gravity = samples.packed
-    for q, _, _ in samples.states():
-        R = numpy_rotations(params, dof, q)
-        expected = gravity_numpy(params, dof, gravity, q)
-        assert rel(kernel.compiled(params, dof, gravity, R), expected) < 1e-12
-
-
-@case("esp.coriolis_product")
-def _(kernel, samples):
-    params, dof, gravity = samples.packed
-    rng = np.random.default_rng(10)
-    for q, v, _ in samples.states():
-        w, w_dot = rng.normal(size=7), rng.normal(size=7)
-        R = numpy_rotations(params, dof, q)
-
-        def c(x, q=q):
-            return bias_term_numpy(params, dof, q, x)
-
-        # C(q, v) w is the symmetric bilinear form whose quadratic form is C(q, v) v.
-        expected = mass_matrix_numpy(params, dof, q) @ w_dot + 0.5 * (c(v + w) - c(v) - c(w))
-        assert rel(kernel.compiled(params, dof, gravity, R, v, w, w_dot), expected) < 1e-10
 
 
 @case("esp.stencil_state")

@@ -93,28 +93,13 @@ def damp(modal, matrix, diagonal, x, out):
 
 
 @jit
-def gravity_at(params, dof, gravity, R):
-    """g(q) at the q of the joint rotations R, shape (n,)."""
-    return gravity_forces(params, dof, gravity, R)
-
-
-@jit
-def coriolis_product(params, dof, gravity, R, v, w, w_dot):
-    """M(q) w' + C(q, v) w at the q of R, shape (n,): C(q, v) w the symmetric bilinear form.
-
-    See :mod:`seds_drake.esp`; one pass of :func:`~seds_drake.kernels.chain.rnea_bilinear`.
-    """
-    return rnea_bilinear(params, dof, R, v, w, w_dot)
-
-
-@jit
 def center(params, dof, gravity, R, v, psi, upper, q_ddot):
     """q'' = M^-1 (psi - C q' - g) at the q of R into ``q_ddot``, U into ``upper``.
 
     Returns (False if M is not positive definite, g, M).
     """
     n = v.shape[0]
-    g = gravity_at(params, dof, gravity, R)
+    g = gravity_forces(params, dof, gravity, R)
     m = crba(params, dof, R, n)
     c = rnea(params, dof, gravity, R, v, np.zeros(n), False)
     if not cholesky(m, upper):
@@ -179,7 +164,7 @@ def link_model(
         q_side, v_side = stencil_state(q, v, q_ddot, s * h, h)
         v_s[side] = v_side
         rotations_s[side] = joint_rotations(params, dof, q_side)
-        g_s[side] = gravity_at(params, dof, gravity, rotations_s[side])
+        g_s[side] = gravity_forces(params, dof, gravity, rotations_s[side])
         tau = rnea(params, dof, gravity, rotations_s[side], v_side, q_ddot, False)
         for i in range(n):
             dyn[side, i] = tau[i] + g_s[side, i]
@@ -260,7 +245,7 @@ def reference_terms(
     for i in range(n):
         error[i] = v[i] - qd1[i]
     damp(modal, d_center, damping, error, damped)
-    coriolis = coriolis_product(params, dof, gravity, rotations, v, qd1, qd2)
+    coriolis = rnea_bilinear(params, dof, rotations, v, qd1, qd2)
     n0 = out[N]
     for i in range(n):
         n0[i] = g[i] - damped[i] + coriolis[i]
@@ -277,15 +262,14 @@ def reference_terms(
             qd2_s[i] = (qd2[i] + c2 * qd4[i]) + s * (h * qd3[i])
             error[i] = v_s[side, i] - qd1_s[i]
         damp(modal, d_side[side], damping, error, damped)
-        coriolis = coriolis_product(
-            params, dof, gravity, rotations_s[side], v_s[side], qd1_s, qd2_s
-        )
+        # M(q) w' + C(q, v) w, C(q, v) w the symmetric bilinear form (seds_drake.esp)
+        coriolis = rnea_bilinear(params, dof, rotations_s[side], v_s[side], qd1_s, qd2_s)
         for i in range(n):
             n_s[side, i] = g_s[side, i] - damped[i] + coriolis[i]
     q_dddot = out[Q_DDDOT]
     # The stencil's q'(+-h) omits h^2/2 q'''; add its exact effect dn/dq' q'''.
     damp(modal, d_center, damping, q_dddot, damped)
-    coriolis = coriolis_product(params, dof, gravity, rotations, q_dddot, qd1, np.zeros(n))
+    coriolis = rnea_bilinear(params, dof, rotations, q_dddot, qd1, np.zeros(n))
     for i in range(n):
         out[N_DOT, i] = (n_s[0, i] - n_s[1, i]) / (2.0 * h)
         correction = -damped[i] + coriolis[i]
@@ -491,7 +475,6 @@ def gather_references(x, m, q_d, r1, r2, r3, r4, references):
 
 
 # The cache of these kernels holds the machine code of the kernels they call in other files.
-cache_keyed_on((gravity_at, coriolis_product), chain)
 cache_keyed_on((center,), chain, linalg)
 cache_keyed_on((link_model, acceleration_and_jerk, terms, law), chain, linalg, springs)
 cache_keyed_on((reference_terms,), chain)
