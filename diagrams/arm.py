@@ -191,7 +191,7 @@ def joint_velocity_limits(arm: ArmPlant) -> np.ndarray:
     They bound the link speeds and, the motors sitting behind the springs on
     the same joint axes, the motor speeds (the speeds a real arm's safety
     monitor checks); the simulation does not enforce them, the run metrics
-    report them (:func:`seds_drake.reaching_metrics.limit_metrics`).
+    report them (:func:`seds_drake.studies.reaching_metrics.limit_metrics`).
 
     Returns
     -------

@@ -71,11 +71,11 @@ from seds_drake.systems.reaching_controller_system import AddReachingController
 from seds_drake.systems.seds_system import AddSedsSystem
 from seds_drake.systems.tcp_pose import AddTcpPose
 
-from seds_drake import constants
-from seds_drake.esp import ModalDamping
-from seds_drake.speed_limit import check_max_speed
-from seds_drake.springs import JointSprings, default_joint_springs
-from seds_drake.validation import as_positive, as_vector, require_stable_model
+from seds_drake.core import constants
+from seds_drake.control.esp import ModalDamping
+from seds_drake.ds.speed_limit import check_max_speed
+from seds_drake.arm.springs import JointSprings, default_joint_springs
+from seds_drake.core.validation import as_positive, as_vector, require_stable_model
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 
@@ -94,7 +94,7 @@ CONTROLLERS = ("fast", "modular")
 #: "python": ElasticJoints, JointStops and LinkFriction (the reference).
 DRIVES = ("symbolic", "python")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
-#: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.esp.ModalDamping); "diagonal": the
+#: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.control.esp.ModalDamping); "diagonal": the
 #: thesis's constant diagonal D (constants.ESP_LINK_DAMPING_NMS_PER_RAD).
 LINK_DAMPINGS = ("modal", "diagonal")
 
@@ -155,7 +155,7 @@ class ReachingConfig:
         Also track orientation with a QuatDS (7-DoF arm, pose task).
     link_friction : float
         Unmodelled joint friction on the links, as a multiple of the per-joint
-        defaults in :mod:`seds_drake.constants` (viscous and Coulomb); 0 = off.
+        defaults in :mod:`seds_drake.core.constants` (viscous and Coulomb); 0 = off.
     joint_stops : bool
         Model the mechanical stops at the URDF joint limits
         (:mod:`seds_drake.systems.joint_stops`); the continuous plant does not
@@ -174,7 +174,7 @@ class ReachingConfig:
         different control period, set it too if the step should follow.
     controller : {"fast", "modular"}
         "fast": the control chain as one ReachingControllerSystem (one
-        compiled call per tick, :mod:`seds_drake.reaching_controller`);
+        compiled call per tick, :mod:`seds_drake.control.reaching_controller`);
         "modular": one LeafSystem per module (TcpPose, SedsSystem, RampUpScaler,
         NullSpacePD, LinkDerivativeEstimator, JacobianReferenceMapper,
         EspController).  Both compute the same torques.
@@ -190,12 +190,12 @@ class ReachingConfig:
     max_speed : float or None
         Speed limit of the motion generator, m/s: the flow is time-scaled so that
         the reference speed stays below it, with exact derivatives
-        (:mod:`seds_drake.speed_limit`); None: off.
+        (:mod:`seds_drake.ds.speed_limit`); None: off.
     joint_speed_fraction : float or None
         Speed limit of the joint references as a fraction (> 0) of the URDF's
         joint velocity limits: the joint reference curve is time-scaled so that
         ``sum_i (q'_i / (fraction v_i))^2`` stays below 1, with exact derivatives
-        (:func:`seds_drake.speed_limit.joint_speed_limited_references`), which
+        (:func:`seds_drake.ds.speed_limit.joint_speed_limited_references`), which
         slows the motion where the arm nears a singular posture; None: off.
     link_damping : {"modal", "diagonal"}
         The link damping D the ESP controller injects (2.10a): "modal" (default),
@@ -506,7 +506,7 @@ def _add_drive(builder, arm, config, springs, limits, systems):
 
 
 def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant | None = None):
-    """The :class:`~seds_drake.reaching_controller.ReachingController` a config describes.
+    """The :class:`~seds_drake.control.reaching_controller.ReachingController` a config describes.
 
     The same control chain as the modular diagram, as one object with a
     ``step(t, q, v, theta, theta_dot, target[, target_orientation]) -> u``
@@ -514,7 +514,7 @@ def reaching_controller(config: ReachingConfig, seds, quatds=None, arm: ArmPlant
     """
     from seds_drake.systems.null_space_pd import default_null_space_gains
 
-    from seds_drake.reaching_controller import ControllerSettings, ReachingController
+    from seds_drake.control.reaching_controller import ControllerSettings, ReachingController
 
     config.validate()
     if config.esp_mode != "velocity":
@@ -917,7 +917,7 @@ def simulate_reaching(
 def _tick_signals(reaching: ReachingDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The fast controller's logged signal rows, split by name, at the ticks that computed them.
 
-    Besides the rows of its :class:`~seds_drake.reaching_controller.SignalLayout`,
+    Besides the rows of its :class:`~seds_drake.control.reaching_controller.SignalLayout`,
     ``saturated_ticks`` (n per sample) counts for each motor the ticks up to that
     sample (the last sample: up to the run's last tick) whose command was clipped
     to the torque limit.

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from seds_drake.diagrams.scenarios import ScenarioResult
 
-from seds_drake.plotting import save_figure
+from seds_drake.reporting.plotting import save_figure
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float]):

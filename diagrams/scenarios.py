@@ -44,7 +44,7 @@ from seds_drake.diagrams.workspace import (
     tcp_orientation,
 )
 
-from seds_drake import reaching_metrics as rm
+from seds_drake.studies import reaching_metrics as rm
 from seds_drake.data.synthetic import GRASP_QUATERNION, TARGET
 
 #: Where the comparison runs start, relative to the target (robot frame, m):
@@ -323,7 +323,7 @@ def summarize(
     :data:`CONVERGENCE_TOLERANCE_M` of the target.
 
     With ``velocity_limits`` (n, rad/s) it adds the run's
-    :func:`~seds_drake.reaching_metrics.limit_metrics`: saturated ticks (total and
+    :func:`~seds_drake.studies.reaching_metrics.limit_metrics`: saturated ticks (total and
     per joint), peak link and motor speeds against the limits and whether any
     was exceeded.  The fast controller logs its saturated ticks exactly
     (``saturated_ticks``); for the modular one they are estimated from the
@@ -374,7 +374,7 @@ def summarize(
         out[f"event{k}_{event.kind}_peak_error_m"] = float(err.max())
         out[f"event{k}_{event.kind}_recovery_time_s"] = float(back - event.time)
     if target_orientation is not None and "tcp_orientation" in run.signals:
-        from seds_drake import quaternion as quat
+        from seds_drake.ds import quaternion as quat
 
         angle = np.rad2deg(quat.geodesic_distance(run["tcp_orientation"], target_orientation))
         out["orientation_start_error_deg"] = float(angle[0])
@@ -413,7 +413,7 @@ def run_scenario(
     start = target + np.asarray(scenario.start_offset, dtype=float)
     start_orientation = target_orientation = None
     if scenario.config.orientation:
-        from seds_drake import quaternion as quat
+        from seds_drake.ds import quaternion as quat
 
         if scenario.target_orientation is None:
             # Both ends in the nominal-nearest posture: start and grasp the arm can reach.

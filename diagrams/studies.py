@@ -1,11 +1,11 @@
 """Studies over many closed-loop runs: reaching from random starts, steady-state error vs scale,
 and any list of scenarios.
 
-Each run of a study is an independent task of :func:`seds_drake.parallel.run_tasks`,
+Each run of a study is an independent task of :func:`seds_drake.studies.parallel.run_tasks`,
 so a study runs in this process, on ``n_jobs`` joblib workers or on a Dask
 cluster (``scheduler``), shows a progress bar over its runs (``progress``)
 and, with ``out``, appends every finished run to a JSON-lines results file
-that a rerun resumes from (:mod:`seds_drake.run_log`).  A run's key holds
+that a rerun resumes from (:mod:`seds_drake.studies.run_log`).  A run's key holds
 everything its result depends on: a digest of the model(s), the whole
 :class:`~seds_drake.diagrams.reaching.ReachingConfig` or
 :class:`~seds_drake.diagrams.scenarios.Scenario`, the duration and, for a
@@ -43,10 +43,10 @@ from seds_drake.diagrams.scenarios import (
 )
 from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
 
-from seds_drake import reaching_metrics as rm
+from seds_drake.studies import reaching_metrics as rm
 from seds_drake.data.synthetic import TARGET
-from seds_drake.parallel import Progress, Task, run_tasks
-from seds_drake.run_log import array_digest, plain
+from seds_drake.studies.parallel import Progress, Task, run_tasks
+from seds_drake.studies.run_log import array_digest, plain
 
 # ------------------------------------------------------------------ models as plain data
 
@@ -59,7 +59,7 @@ class ModelFile:
     ----------
     kind : {"SEDS", "QuatDS"}
     data : bytes
-        The ``.npz`` model file (:mod:`seds_drake.model_io`).
+        The ``.npz`` model file (:mod:`seds_drake.core.model_io`).
     digest : str
         SHA-256 of the model's arrays, for run keys.
     """
@@ -88,9 +88,9 @@ def _load(model: ModelFile | None):
     if model is None:
         return None
     if model.kind == "SEDS":
-        from seds_drake.seds import SEDS as cls
+        from seds_drake.ds.seds import SEDS as cls
     elif model.kind == "QuatDS":
-        from seds_drake.quatds import QuatDS as cls
+        from seds_drake.ds.quatds import QuatDS as cls
     else:
         raise ValueError(f"cannot run a {model.kind} model")
     with tempfile.TemporaryDirectory() as folder:
@@ -193,7 +193,7 @@ AT_LIMIT_RAD = 0.05
 
 
 def _run_limits(reaching, run: ReachingRun) -> dict:
-    """The limit metrics (:func:`seds_drake.reaching_metrics.limit_metrics`) of a run."""
+    """The limit metrics (:func:`seds_drake.studies.reaching_metrics.limit_metrics`) of a run."""
     from seds_drake.diagrams.arm import joint_velocity_limits
 
     n = reaching.arm.n_dof
@@ -257,7 +257,7 @@ def random_start_run(
     ``draws``, ``final_error_m`` and ``convergence_time_s`` (within
     :data:`RANDOM_START_TOLERANCE_M`; infinite unless the run finished),
     ``peak_tcp_speed_m_s`` and ``limits`` (the run's
-    :func:`~seds_drake.reaching_metrics.limit_metrics`; None unless it finished).
+    :func:`~seds_drake.studies.reaching_metrics.limit_metrics`; None unless it finished).
     """
     reaching = build_reaching_diagram(config, _load(model))
     target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
@@ -343,7 +343,7 @@ def random_start_study(
     progress : bool or callable(done, total)
         True: a progress bar over the runs; a callable is called after each.
     n_jobs, scheduler
-        Where the runs go (see :func:`seds_drake.parallel.execute`).
+        Where the runs go (see :func:`seds_drake.studies.parallel.execute`).
     out : path, optional
         Results file (JSON lines), one record per run, resumed.
     max_draws : int
@@ -580,7 +580,7 @@ def run_scenarios(
     seds, quatds : SEDS, QuatDS
         The motion generators (QuatDS only for scenarios that track orientation).
     n_jobs, scheduler
-        Where the runs go (see :func:`seds_drake.parallel.execute`).
+        Where the runs go (see :func:`seds_drake.studies.parallel.execute`).
     out : path, optional
         Results file (JSON lines): one record per scenario with its
         measures and the path of its signals file; resumed.
@@ -623,7 +623,7 @@ def run_scenarios(
 # ------------------------------------------------------------------ steady state
 
 #: Unmodelled link friction of the steady-state study, as a multiple of the
-#: per-joint defaults in :mod:`seds_drake.constants` (off everywhere else).
+#: per-joint defaults in :mod:`seds_drake.core.constants` (off everywhere else).
 STEADY_STATE_FRICTION = 1.0
 
 
@@ -644,7 +644,7 @@ def steady_state_study(
     """Final distance to the target against the scale factor (thesis Table 5.1).
 
     With unmodelled joint friction (``friction`` times the per-joint viscous
-    and Coulomb defaults of :mod:`seds_drake.constants`) the velocity-level
+    and Coulomb defaults of :mod:`seds_drake.core.constants`) the velocity-level
     references stop pulling once ``scale * f(xi)`` is too small to overcome
     it, so the remaining error should shrink roughly like 1/scale (5.3.7).
     Set ``friction=0`` to see the frictionless case.

@@ -15,7 +15,7 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
-from seds_drake.constants import NULL_SPACE_NOMINAL_5DOF_RAD, NULL_SPACE_NOMINAL_7DOF_RAD
+from seds_drake.core.constants import NULL_SPACE_NOMINAL_5DOF_RAD, NULL_SPACE_NOMINAL_7DOF_RAD
 from seds_drake.data.synthetic import SHOULDER
 
 
@@ -87,7 +87,7 @@ def solve_configuration(
     prog = ik.get_mutable_prog()
     prog.AddQuadraticErrorCost(np.eye(len(q_pref)), q_pref, q)
     if orientation is not None:
-        from seds_drake.quaternion import to_rotation_matrix
+        from seds_drake.ds.quaternion import to_rotation_matrix
 
         R = RotationMatrix(to_rotation_matrix(np.asarray(orientation, dtype=float)))
         ik.AddOrientationCost(plant.world_frame(), R, arm.tcp_frame, RotationMatrix(), 100.0)

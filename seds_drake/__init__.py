@@ -13,8 +13,8 @@ import importlib
 __version__ = "0.1.0"
 
 _LAZY = {
-    "SEDS": "seds_drake.seds",
-    "QuatDS": "seds_drake.quatds",
+    "SEDS": "seds_drake.ds.seds",
+    "QuatDS": "seds_drake.ds.quatds",
     "Demonstration": "seds_drake.data",
     "Dataset": "seds_drake.data",
 }

@@ -6,7 +6,7 @@ and provides ``register(subparsers)`` (adds its parser and sets
 
 Every command finds its own command line in ``args.argv`` (the arguments
 after ``seds-drake``), which the JSON results store as their provenance
-(:func:`seds_drake.provenance.provenance`).
+(:func:`seds_drake.core.provenance.provenance`).
 
 A command that fails on bad input (``ValueError``) or on a file it cannot
 read or write (``OSError``: missing model, unwritable ``--out``, a results

@@ -8,7 +8,7 @@
                           │              ├──► applied_motor_torque  (n, N m, after the limits)
                           └──────────────┘
 
-The model is :class:`seds_drake.elastic_drive.DriveModel` (its docstring has
+The model is :class:`seds_drake.arm.elastic_drive.DriveModel` (its docstring has
 the formulas): ``link_torque = psi(theta - q) + tau_stop + tau_friction`` goes
 into the plant's actuation input; the continuous state is the motors'
 ``[theta; theta']``.  Every part is a C++ system, so the integrator calls no
@@ -50,10 +50,10 @@ from pydrake.systems.primitives import (
     SymbolicVectorSystem,
 )
 
-from seds_drake import constants
-from seds_drake.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
-from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
-from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.core import constants
+from seds_drake.arm.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
+from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
 
 __all__ = ["AddElasticDrive", "ElasticDrive", "ElasticDriveParts", "default_drive_model"]
 
@@ -239,7 +239,7 @@ def default_drive_model(
     link_friction: float = 0.0,
     torque_limits: ArrayLike | None = None,
 ) -> DriveModel:
-    """The drive of ``arm_plant`` (an ``ArmPlant``) with :mod:`seds_drake.constants` defaults.
+    """The drive of ``arm_plant`` (an ``ArmPlant``) with :mod:`seds_drake.core.constants` defaults.
 
     ``joint_stops`` puts stops at the plant's joint limits; ``link_friction``
     is a multiple of the per-joint link friction defaults (0: none).

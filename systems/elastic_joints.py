@@ -43,13 +43,13 @@ from pydrake.systems.framework import (
     LeafSystem,
 )
 
-from seds_drake import constants
-from seds_drake.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.core import constants
+from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import springs as _kernels
 from seds_drake.kernels.linalg import all_finite
-from seds_drake.springs import JointSprings, MotorFriction, default_joint_springs
-from seds_drake.validation import as_per_joint
+from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.core.validation import as_per_joint
 
 # None selects the numpy formulas (the fallback without numba; tests select it too).
 _spring_torque_kernel = _kernels.joint_spring_torques if COMPILED else None
@@ -226,7 +226,7 @@ def AddElasticJoints(  # noqa: N802
 
     Connects the plant's state output -> ``link_state`` and ``spring_torque``
     -> the plant's actuation input.  Springs and B default to
-    :mod:`seds_drake.constants` (progressive springs) for the arm's n_dof.
+    :mod:`seds_drake.core.constants` (progressive springs) for the arm's n_dof.
     """
     n = arm_plant.n_dof
     springs = default_joint_springs(n) if springs is None else springs

@@ -26,7 +26,7 @@ Ports (n joints, SI units):
 
 Modes: ``"velocity"`` (thesis 5.2: q_d := q, so q~ = 0, q~' = q' - q_d',
 q~'' = q'' - q_d''; no proportional position error) and ``"tracking"``
-(q~ = q - q_d with the position reference).  See :mod:`seds_drake.esp`.
+(q~ = q - q_d with the position reference).  See :mod:`seds_drake.control.esp`.
 
 With ``control_period = None`` the torque is a direct function of the inputs
 (continuous control); with a period T > 0 it is computed at t = 0, T, 2T, ...
@@ -34,7 +34,7 @@ and held (zero-order hold, like a real-time controller).
 
 Cost: the inputs are gathered and checked in one compiled call
 (:func:`seds_drake.kernels.esp.gather_references`), and the torque comes
-from :meth:`EspLaw.torque <seds_drake.esp.EspLaw.torque>` (no EspTerms
+from :meth:`EspLaw.torque <seds_drake.control.esp.EspLaw.torque>` (no EspTerms
 record), one kernel call on the compiled backend (``backend``, the default
 for the arm); the sources connected to the reference ports add what they
 take to compute their outputs (``seds-drake bench esp`` measures it).
@@ -49,8 +49,8 @@ from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 
-from seds_drake import constants
-from seds_drake.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
+from seds_drake.core import constants
+from seds_drake.control.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
 from seds_drake.kernels.esp import (
     BAD_LINK,
     BAD_MOTOR,
@@ -58,8 +58,8 @@ from seds_drake.kernels.esp import (
     BAD_REFERENCES,
     gather_references,
 )
-from seds_drake.springs import JointSprings
-from seds_drake.validation import as_per_joint
+from seds_drake.arm.springs import JointSprings
+from seds_drake.core.validation import as_per_joint
 
 #: Names of the reference input ports, by derivative order 0..4.
 REFERENCE_PORTS = (
@@ -85,7 +85,7 @@ class EspController(LeafSystem):
         B, kg m^2 (> 0).
     damping : float, array of shape (n,) or ModalDamping
         Link-side damping D to inject: a constant diagonal, Nm s/rad (>= 0),
-        or the configuration-dependent :class:`~seds_drake.esp.ModalDamping`.
+        or the configuration-dependent :class:`~seds_drake.control.esp.ModalDamping`.
     K_P, K_D : float or array of shape (n,)
         Motor-side PD gains on eta, Nm/rad and Nm s/rad (>= 0).
     mode : {"velocity", "tracking"}
@@ -98,7 +98,7 @@ class EspController(LeafSystem):
         The motors' torque limits, Nm (> 0): the command is clipped to them,
         as the controller of a real arm is told its motors' limits.
     backend : {"auto", "compiled", "plant"}
-        How the ESP terms are computed (:class:`~seds_drake.esp.ElasticArmModel`):
+        How the ESP terms are computed (:class:`~seds_drake.control.esp.ElasticArmModel`):
         by default one compiled kernel per evaluation where the plant is a
         serial chain of revolute joints, else pydrake calls on the plant.
     """
@@ -254,7 +254,7 @@ def AddEspController(  # noqa: N802
     zero).  Springs and B are the ElasticJoints' own (the controller's model
     is exact); D defaults to the modal damping with the damping ratio
     ``constants.ESP_LINK_DAMPING_RATIO`` against the springs' stiffness at
-    zero deflection, K_P and K_D to :mod:`seds_drake.constants`.
+    zero deflection, K_P and K_D to :mod:`seds_drake.core.constants`.
     """
     n = arm_plant.n_dof
     if damping is None:

@@ -20,7 +20,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlan
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from seds_drake.validation import require_finite
+from seds_drake.core.validation import require_finite
 
 
 class HandWrench(LeafSystem):

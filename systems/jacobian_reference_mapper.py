@@ -38,12 +38,12 @@ is an error.
 Which signals enter J', J'', J''': the *measured* link velocity,
 acceleration and jerk, i.e. the time derivatives of ``J(q(t))`` along the
 arm's actual motion (the thesis's ``J'(q, q')``, ``J''(q, q', q'')``); see
-:mod:`seds_drake.kinematics`.  All outputs come from one computation cached
+:mod:`seds_drake.arm.kinematics`.  All outputs come from one computation cached
 per context.
 
 Cost: with numba installed the Jacobian derivatives and the mapping run as
-compiled kernels (:mod:`seds_drake.kinematics`,
-:mod:`seds_drake.reference_mapping`), there is one Drake call per
+compiled kernels (:mod:`seds_drake.arm.kinematics`,
+:mod:`seds_drake.control.reference_mapping`), there is one Drake call per
 evaluation, and the inputs are read once into one buffer with a single
 finiteness check (``seds-drake bench mapping`` measures it).
 """
@@ -66,9 +66,9 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from seds_drake.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
-from seds_drake.kinematics import METHODS, TcpKinematics
-from seds_drake.reference_mapping import (
+from seds_drake.core.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
+from seds_drake.arm.kinematics import METHODS, TcpKinematics
+from seds_drake.control.reference_mapping import (
     COMPILED,
     FORMS,
     joint_limit_weights,
@@ -94,12 +94,12 @@ class JacobianReferenceMapper(LeafSystem):
         epsilon: DLS damping (> 0) of ``J# = J^T (J J^T + eps I)^-1``.
         max_order: highest order mapped, 1 (velocity) to 4 (snap).
         form: "thesis" for (5.1) or "derivative" for the exact time
-            derivatives of (5.1a); see :mod:`seds_drake.reference_mapping`.
+            derivatives of (5.1a); see :mod:`seds_drake.control.reference_mapping`.
         method: "serial" (exact) or "autodiff" Jacobian derivatives.
         joint_limits: optional ``(lower, upper)`` arrays (n,), rad: the null-space
             projector then uses the weighted inverse of
-            :func:`~seds_drake.reference_mapping.weighted_dls_inverse` with
-            :func:`~seds_drake.reference_mapping.joint_limit_weights` at the
+            :func:`~seds_drake.control.reference_mapping.weighted_dls_inverse` with
+            :func:`~seds_drake.control.reference_mapping.joint_limit_weights` at the
             measured q: a joint near a limit keeps its own null-space motion
             (the null-space PD pulls it away from the limit) instead of
             receiving the other joints' null motion mixed in.

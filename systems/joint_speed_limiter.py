@@ -12,7 +12,7 @@
 Every port has n elements (rad/s, rad/s^2, ...); only the first ``n_orders``
 are declared.  The input orders are q', .., q^(k) of a joint reference curve
 (the mapper's outputs); the outputs are the same curve slowed by the time
-scaling of :func:`seds_drake.speed_limit.joint_speed_limited_references`, so
+scaling of :func:`seds_drake.ds.speed_limit.joint_speed_limited_references`, so
 that ``sum_i (q'_i / limit_i)^2 < 1``, and each output order is the exact time
 derivative of the one below.  Output k depends on inputs 1..k only.
 """
@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
-from seds_drake.speed_limit import check_joint_speed_limits, joint_speed_limited_references
-from seds_drake.validation import as_int, require_finite
+from seds_drake.ds.speed_limit import check_joint_speed_limits, joint_speed_limited_references
+from seds_drake.core.validation import as_int, require_finite
 
 __all__ = ["AddJointSpeedLimiter", "JointSpeedLimiter"]
 

@@ -11,7 +11,7 @@ Ports (n joints): ``link_state`` (2n: q rad, q' rad/s), ``motor_state`` (2n:
 theta rad, theta' rad/s); ``link_acceleration`` (n, rad/s^2) =
 M^-1 (psi(theta - q) - C q' - g) and ``link_jerk`` (n, rad/s^3), its time
 derivative, both from the model with tau_ext = 0 (the same functions the
-EspController uses, :class:`seds_drake.esp.ElasticArmModel`).
+EspController uses, :class:`seds_drake.control.esp.ElasticArmModel`).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from seds_drake.esp import DEFAULT_STEP_S, ElasticArmModel
-from seds_drake.springs import JointSprings
+from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel
+from seds_drake.arm.springs import JointSprings
 
 
 class LinkDerivativeEstimator(LeafSystem):
@@ -37,7 +37,7 @@ class LinkDerivativeEstimator(LeafSystem):
     step : float
         Finite-difference step along the motion for q''', seconds.
     backend : {"auto", "compiled", "plant"}
-        How q'' and q''' are computed (:class:`~seds_drake.esp.ElasticArmModel`):
+        How q'' and q''' are computed (:class:`~seds_drake.control.esp.ElasticArmModel`):
         by default one compiled kernel per evaluation where the plant is a
         serial chain of revolute joints, else pydrake calls on the plant.
     """

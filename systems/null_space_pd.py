@@ -19,7 +19,7 @@
   highest order for a term the weak damping D makes small.
 
 The gains default to the thesis's (5.7)-(5.9) for the 5-DoF arm and to their
-7-DoF generalisation (``seds_drake.constants``); the outputs feed the
+7-DoF generalisation (``seds_drake.core.constants``); the outputs feed the
 ``null_*`` inputs of :class:`JacobianReferenceMapper`.
 """
 
@@ -35,8 +35,8 @@ from pydrake.systems.framework import (
     System,
 )
 
-from seds_drake import constants
-from seds_drake.validation import as_int, as_per_joint, as_vector, require_finite
+from seds_drake.core import constants
+from seds_drake.core.validation import as_int, as_per_joint, as_vector, require_finite
 
 __all__ = ["NullSpacePD", "AddNullSpacePD", "default_null_space_gains"]
 
@@ -71,7 +71,7 @@ class NullSpacePD(LeafSystem):
         damping: diagonal of D_null, dimensionless, >= 0 (shape (n,), or one value).
         q_nominal: resting configuration, rad (shape (n,)).
         n_dof: number of joints when all three are left None: 5 or 7 take
-            the defaults of ``seds_drake.constants``; a missing one of the
+            the defaults of ``seds_drake.core.constants``; a missing one of the
             three is also taken from there (by n).
 
     Ports: see the module docstring.

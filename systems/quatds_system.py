@@ -20,7 +20,7 @@ in the **world** frame by default (``omega_W = R_WB(q) omega_B``, what
 ``MultibodyPlant`` spatial velocities use) or in the TCP **body** frame with
 ``frame="body"`` (Algorithm 1 as written).  The target may change at run
 time: the model is evaluated relative to it without retraining (see
-:mod:`seds_drake.quatds`).  If ``target_orientation`` is left unconnected the
+:mod:`seds_drake.ds.quatds`).  If ``target_orientation`` is left unconnected the
 model's learned ``attractor_`` is the goal.  The output is direct
 feedthrough of both inputs and has no state.
 """
@@ -37,8 +37,8 @@ from pydrake.systems.framework import (
     OutputPort,
 )
 
-from seds_drake.quatds import QuatDS
-from seds_drake.validation import (
+from seds_drake.ds.quatds import QuatDS
+from seds_drake.core.validation import (
     UNIT_QUATERNION_TOLERANCE,
     as_choice,
     as_unit_quaternions,
@@ -67,7 +67,7 @@ class QuatDsSystem(LeafSystem):
     """Angular-velocity reference of a learned QuatDS, as a Drake system.
 
     Args:
-        model: a fitted (or loaded) :class:`~seds_drake.quatds.QuatDS` that
+        model: a fitted (or loaded) :class:`~seds_drake.ds.quatds.QuatDS` that
             passes its stability check.
         frame: ``"world"`` (default) or ``"body"``: the frame of the output.
 

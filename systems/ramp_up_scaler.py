@@ -13,7 +13,7 @@ Every port has ``size`` elements (any units; the scaler is unit-free).  Output
 of order k is ``psi_k(t) * input_k`` with ``psi_k(t) = min(1, rho_k (t -
 start_time))`` (5.10), and 0 before ``start_time``.  The thesis's rates are
 rho = 6, 20, 50 1/s for velocity, acceleration, jerk; snap uses
-``seds_drake.constants.RAMP_UP_RATES[3]``.  Only the first ``n_orders`` ports
+``seds_drake.core.constants.RAMP_UP_RATES[3]``.  Only the first ``n_orders`` ports
 are declared.
 
 The motion generator is purely state dependent, so at t = 0 it would demand
@@ -35,8 +35,8 @@ from pydrake.systems.framework import (
     OutputPort,
 )
 
-from seds_drake.constants import RAMP_UP_RATES
-from seds_drake.validation import as_array, as_int, as_number, as_per_joint, require_finite
+from seds_drake.core.constants import RAMP_UP_RATES
+from seds_drake.core.validation import as_array, as_int, as_number, as_per_joint, require_finite
 
 __all__ = ["RampUpScaler", "AddRampUpScaler", "ramp_up_factor"]
 

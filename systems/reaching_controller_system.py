@@ -13,11 +13,11 @@
   ``[theta; theta']``; ``target_position`` (3, world, m);
   ``target_orientation`` (4, w x y z, world; declared for the pose task).
 - ``motor_torque``: the ESP+ torque of
-  :class:`seds_drake.reaching_controller.ReachingController`, computed once
+  :class:`seds_drake.control.reaching_controller.ReachingController`, computed once
   per ``control_period`` by a periodic discrete update (and at
   initialization) and held in between, as a real-time controller does.
 - ``signals``: the row of everything the tick computed
-  (:class:`~seds_drake.reaching_controller.SignalLayout`, the torque first:
+  (:class:`~seds_drake.control.reaching_controller.SignalLayout`, the torque first:
   TCP pose and velocity, q'', q''', Cartesian and joint references,
   saturation flags, the link and motor state it saw).
 
@@ -27,7 +27,7 @@ costs one Python call, one port evaluation and one compiled kernel, which
 writes straight into the discrete state, and evaluating the outputs (the
 drive at every integrator stage, a logger) calls no Python at all.  The tick
 also guards the run: a link speed above the controller's ``max_joint_speed``
-raises :class:`~seds_drake.reaching_controller.LinkSpeedExceeded`, which
+raises :class:`~seds_drake.control.reaching_controller.LinkSpeedExceeded`, which
 stops the simulation.
 
 :func:`AddReachingController` adds the three systems to the caller's builder
@@ -44,7 +44,7 @@ import numpy as np
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
-from seds_drake.reaching_controller import ReachingController
+from seds_drake.control.reaching_controller import ReachingController
 
 __all__ = [
     "AddReachingController",

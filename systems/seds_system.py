@@ -19,7 +19,7 @@ the outputs up to ``max_order`` are declared.  All outputs come from one
 its stability check (:meth:`SEDS.require_stable`).
 
 With ``max_speed`` set, the outputs are those of the speed-limited flow
-``sigma(xi) s f(xi)`` of :mod:`seds_drake.speed_limit` instead: the speed
+``sigma(xi) s f(xi)`` of :mod:`seds_drake.ds.speed_limit` instead: the speed
 stays below ``max_speed`` and the higher outputs are its exact time
 derivatives.
 """
@@ -40,9 +40,9 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from seds_drake.seds import SEDS
-from seds_drake.speed_limit import check_max_speed, speed_limited_derivatives
-from seds_drake.validation import as_int, as_scale, require_stable_model
+from seds_drake.ds.seds import SEDS
+from seds_drake.ds.speed_limit import check_max_speed, speed_limited_derivatives
+from seds_drake.core.validation import as_int, as_scale, require_stable_model
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 
@@ -59,7 +59,7 @@ class SedsSystem(LeafSystem):
             parameter "scale" of each context (see :meth:`set_scale`).
         max_order: highest derivative output, 1 (velocity only) to 4 (snap).
         max_speed: bound on the speed of the velocity output (m/s, > 0) by
-            the time scaling of :mod:`seds_drake.speed_limit`; None (default)
+            the time scaling of :mod:`seds_drake.ds.speed_limit`; None (default)
             for the unlimited flow.
 
     Ports: inputs ``position`` and ``target_position`` (d each); outputs

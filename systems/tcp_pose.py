@@ -10,7 +10,7 @@
 
 For a serial chain of revolute joints ending at the frame the pose and the
 Jacobian come from one compiled call on the chain's parameters
-(:func:`seds_drake.kinematics.compiled_pose_arguments`), the same kernel as
+(:func:`seds_drake.arm.kinematics.compiled_pose_arguments`), the same kernel as
 the reference mapper's and the fast controller's; otherwise from Drake.
 """
 
@@ -23,8 +23,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, ValueProducer
 
-from seds_drake.kinematics import TcpKinematics
-from seds_drake.validation import require_finite
+from seds_drake.arm.kinematics import TcpKinematics
+from seds_drake.core.validation import require_finite
 
 
 class TcpPose(LeafSystem):

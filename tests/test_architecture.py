@@ -54,7 +54,7 @@ def _violations(owner_filter, forbidden: tuple[str, ...]) -> list[str]:
 
 
 def test_the_modules_are_found():
-    assert "seds_drake.seds" in MODULES
+    assert "seds_drake.ds.seds" in MODULES
     assert "seds_drake.systems.esp_controller" in MODULES
     assert "seds_drake.diagrams.reaching" in MODULES
 

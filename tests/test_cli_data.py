@@ -73,7 +73,7 @@ def test_demo_command(tmp_path, capsys):
     assert metrics["summary"]["training"]["stability_margin"] < 0
     replay = (out / "replay_fast_all.html").read_text()
     assert "<html" in replay.lower() and len(replay) > 10_000
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     assert SEDS.load(out / "seds_model.npz").stability_margin() < 0
     assert "fast_all" in text and "peak speed" in text
@@ -91,7 +91,7 @@ def test_plotting_views_and_errors():
     import numpy as np
 
     from seds_drake.data import Demonstration
-    from seds_drake.plotting import plot_demonstrations
+    from seds_drake.reporting.plotting import plot_demonstrations
 
     t = np.linspace(0, 1, 20)
     x = np.column_stack([t, t**2, -t])

@@ -18,7 +18,7 @@ def model_file(tmp_path_factory):
 
 
 def test_train_writes_a_stable_model(model_file, capsys):
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     assert SEDS.load(model_file).stability_margin() < 0
 

@@ -14,7 +14,7 @@ from seds_drake.cli import main
 
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory):
-    from seds_drake.seds import random_stable_seds
+    from seds_drake.ds.seds import random_stable_seds
 
     path = tmp_path_factory.mktemp("model") / "seds.npz"
     return random_stable_seds(3, 3, np.random.default_rng(0)).save(path)
@@ -107,7 +107,7 @@ def test_train_refuses_a_model_file_name_before_training(tmp_path, monkeypatch, 
 
 def test_a_late_write_error_keeps_the_model_and_says_where(blocked, monkeypatch, capsys):
     from seds_drake.commands import _io
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     monkeypatch.setattr(_io, "check_writable", lambda *a, **k: None)  # the error comes late
     argv = ["train", "-K", "2", "--max-iterations", "20", "--quiet"]
@@ -144,7 +144,7 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
     monkeypatch.setattr(studies, "scenario_run", lambda *a: pytest.fail("run again"))
     assert main(args) == 0
     # The same results, read back; only the provenance (command line, date) is the new run's.
-    from seds_drake.provenance import PROVENANCE_KEYS
+    from seds_drake.core.provenance import PROVENANCE_KEYS
 
     second = json.loads(out.read_text())
     assert {k: v for k, v in second.items() if k not in PROVENANCE_KEYS} == {
@@ -155,7 +155,7 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
 
 
 def test_a_results_file_in_use_is_one_line(model_file, tmp_path, capsys):
-    from seds_drake.run_log import RunLog
+    from seds_drake.studies.run_log import RunLog
 
     runs = tmp_path / "r.jsonl"
     with RunLog(runs):

@@ -17,8 +17,8 @@ from pydrake.multibody.tree import (
 )
 from seds_drake.diagrams.arm import make_arm_plant
 
-from seds_drake import dynamics
-from seds_drake.dynamics import PARAM_COLUMNS, ChainDynamics
+from seds_drake.arm import dynamics
+from seds_drake.arm.dynamics import PARAM_COLUMNS, ChainDynamics
 
 RTOL = 1e-10
 STATES = 25

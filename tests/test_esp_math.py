@@ -1,4 +1,4 @@
-"""ESP math (seds_drake.esp) against independent computations.
+"""ESP math (seds_drake.control.esp) against independent computations.
 
 - q'' against the plant's own forward dynamics with the spring torque applied;
 - q''' and n'' against central differences along the state's time derivative
@@ -21,9 +21,9 @@ import scipy.linalg
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from seds_drake.diagrams.arm import make_arm_plant
 
-from seds_drake import constants
-from seds_drake.esp import ElasticArmModel, EspLaw, ModalDamping, equilibrium_motor_position
-from seds_drake.springs import LinearSpring, default_joint_springs
+from seds_drake.core import constants
+from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping, equilibrium_motor_position
+from seds_drake.arm.springs import LinearSpring, default_joint_springs
 
 N = 7
 

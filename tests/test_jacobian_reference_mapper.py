@@ -16,7 +16,7 @@ from seds_drake.systems.jacobian_reference_mapper import (
 from seds_drake.systems.null_space_pd import AddNullSpacePD, NullSpacePD
 from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
 
-from seds_drake.kinematics import TcpKinematics
+from seds_drake.arm.kinematics import TcpKinematics
 
 ORDERS = ("velocity", "acceleration", "jerk", "snap")
 
@@ -277,7 +277,7 @@ def rank_deficient_task(arm, task):
 
 
 def test_joint_limit_weighting_matches_the_weighted_mapping(arm):
-    from seds_drake.reference_mapping import joint_limit_weights, map_cartesian_references
+    from seds_drake.control.reference_mapping import joint_limit_weights, map_cartesian_references
 
     plant, n = arm.plant, arm.n_dof
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from seds_drake import jerk_study as J
-from seds_drake.seds import SEDS, random_stable_seds
-from seds_drake.speed_limit import speed_limited_derivatives
+from seds_drake.studies import jerk_study as J
+from seds_drake.ds.seds import SEDS, random_stable_seds
+from seds_drake.ds.speed_limit import speed_limited_derivatives
 
 
 def test_cube_grid_fills_the_cube():
@@ -76,7 +76,7 @@ def test_slice_and_png(tmp_path):
 
 def _demos(model, n=4, seed=3):
     """Short rollouts of the model's own flow, as stand-ins for demonstrations."""
-    from seds_drake.rollout import rollout
+    from seds_drake.ds.rollout import rollout
 
     d = model.n_features_in_
     x0 = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, d))

@@ -8,7 +8,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from seds_drake.systems.joint_speed_limiter import AddJointSpeedLimiter, JointSpeedLimiter
 
-from seds_drake.speed_limit import joint_speed_limited_references, time_scaled_derivatives
+from seds_drake.ds.speed_limit import joint_speed_limited_references, time_scaled_derivatives
 
 NAMES = ("velocity", "acceleration", "jerk", "snap")
 LIMITS = np.array([4.0, 4.0, 4.0, 4.0, 5.0])

@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.systems.joint_stops import AddJointStops, JointStops, default_joint_stops
 
-from seds_drake import constants
+from seds_drake.core import constants
 
 
 def test_torque_closed_form():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from seds_drake.data import Dataset
-from seds_drake.metrics import (
+from seds_drake.studies.metrics import (
     cosine_direction_error,
     direction_error,
     dtw,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seds_drake.model_io import load_model, require_array, save_model
+from seds_drake.core.model_io import load_model, require_array, save_model
 
 
 def test_round_trip_exact(tmp_path):

@@ -11,8 +11,8 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake.parallel import Task, execute, run_tasks
-from seds_drake.run_log import (
+from seds_drake.studies.parallel import Task, execute, run_tasks
+from seds_drake.studies.run_log import (
     RunLog,
     RunLogLocked,
     RunLogWarning,
@@ -111,7 +111,7 @@ def test_plain_turns_configs_into_json():
 
 _HOLD = """
 import sys
-from seds_drake.run_log import RunLog
+from seds_drake.studies.run_log import RunLog
 with RunLog(sys.argv[1]):
     print("locked", flush=True)
     sys.stdin.read()
@@ -134,7 +134,7 @@ def test_a_second_process_on_the_same_file_fails_fast(tmp_path):
 
 
 def test_a_failed_append_goes_to_a_fallback_file(tmp_path, monkeypatch):
-    from seds_drake import run_log
+    from seds_drake.studies import run_log
 
     out = tmp_path / "runs.jsonl"
 

@@ -7,9 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import multivariate_normal
 
-from seds_drake import quaternion as Q
+from seds_drake.ds import quaternion as Q
 from seds_drake.data import Demonstration
-from seds_drake.quatds import QuatDS
+from seds_drake.ds.quatds import QuatDS
 
 LAMBDA = 1.0  # decay rate of the synthetic system, 1/s
 DT = 0.01
@@ -142,7 +142,7 @@ def test_save_load_round_trip(decay_model, tmp_path):
 
 
 def test_load_rejects_unstable_or_foreign_files(decay_model, tmp_path):
-    from seds_drake.model_io import save_model
+    from seds_drake.core.model_io import save_model
 
     _, _, model = decay_model
     base = {
@@ -183,7 +183,7 @@ def test_require_stable_names_the_component(decay_model, tmp_path):
 
 
 def _model_file(model, path, meta):
-    from seds_drake.model_io import save_model
+    from seds_drake.core.model_io import save_model
 
     arrays = {
         "attractor": model.attractor_,
@@ -228,7 +228,7 @@ def test_load_checks_metadata_and_hyperparameters(decay_model, tmp_path):
         with pytest.raises(ValueError, match=rf"bad\.npz: metadata is invalid: {message}"):
             QuatDS.load(bad)
     # complex arrays are rejected, not cast
-    from seds_drake.model_io import save_model
+    from seds_drake.core.model_io import save_model
 
     arrays = {"attractor": model.attractor_ + 0j, "priors": model.priors_, "means": model.means_,
               "covariances": model.covariances_, "A": model.A_, "dt": np.array(model.dt_)}
@@ -360,7 +360,7 @@ def test_quaternion_plot_draws_every_pair(decay_model, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from seds_drake.quat_plots import plot_quaternion_reproduction
+    from seds_drake.reporting.quat_plots import plot_quaternion_reproduction
 
     _, _, model = decay_model
     demos = model.trajectories_[:2]

@@ -9,8 +9,8 @@ from pydrake.systems.primitives import ConstantVectorSource
 from scipy.spatial.transform import Rotation
 from seds_drake.systems.quatds_system import AddQuatDsSystem, QuatDsSystem
 
-from seds_drake import quaternion as Q
-from seds_drake.quatds import QuatDS
+from seds_drake.ds import quaternion as Q
+from seds_drake.ds.quatds import QuatDS
 
 
 @pytest.fixture(scope="module")

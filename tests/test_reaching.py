@@ -22,7 +22,7 @@ from seds_drake.diagrams.scenarios import (
 
 from seds_drake.data import preprocess, synthetic_reaching
 from seds_drake.data.synthetic import TARGET
-from seds_drake.seds import SEDS
+from seds_drake.ds.seds import SEDS
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +94,7 @@ def test_steady_state_error_shrinks_with_scale_under_friction(seds_model):
 
 
 def test_pose_reaching_on_the_7dof_arm_with_quatds(seds_model):
-    from seds_drake.quatds import QuatDS
+    from seds_drake.ds.quatds import QuatDS
 
     quat_model = QuatDS(n_components=3).fit(synthetic_reaching())
     result = run_scenario("pose_7dof", seds_model, quat_model)
@@ -118,7 +118,7 @@ def test_divergence_guard_stops_a_runaway_run(seds_model):
 @pytest.fixture(scope="module")
 def demo_model():
     """The demo's model: K = 10 with the default eigenvalue bounds."""
-    from seds_drake import constants
+    from seds_drake.core import constants
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -28,11 +28,11 @@ from seds_drake.systems.elastic_joints import ElasticJoints
 from seds_drake.systems.joint_stops import default_joint_stops
 from seds_drake.systems.link_friction import LinkFriction
 
-from seds_drake import constants
+from seds_drake.core import constants
 from seds_drake.data import preprocess, synthetic_reaching
-from seds_drake.quatds import QuatDS
-from seds_drake.seds import SEDS
-from seds_drake.springs import default_motor_friction
+from seds_drake.ds.quatds import QuatDS
+from seds_drake.ds.seds import SEDS
+from seds_drake.arm.springs import default_motor_friction
 
 CONTROL_PERIOD = 1e-3
 
@@ -380,7 +380,7 @@ def test_fidelity_options_give_the_same_torques_in_both_controllers(seds_model, 
 def test_diagonal_damping_is_the_constant_and_softer_springs_reach_both_models(seds_model):
     from seds_drake.diagrams.reaching import build_reaching_diagram
 
-    from seds_drake.esp import ModalDamping
+    from seds_drake.control.esp import ModalDamping
 
     diagonal = reaching_controller(ReachingConfig(link_damping="diagonal"), seds_model)
     np.testing.assert_array_equal(

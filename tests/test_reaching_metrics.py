@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seds_drake import reaching_metrics as rm
+from seds_drake.studies import reaching_metrics as rm
 
 
 def test_axis_overshoot_damped_oscillator_closed_form():

@@ -7,9 +7,9 @@ from math import comb
 import numpy as np
 import pytest
 
-from seds_drake import reference_mapping as rm
+from seds_drake.control import reference_mapping as rm
 from seds_drake.kernels import KERNELS
-from seds_drake.reference_mapping import (
+from seds_drake.control.reference_mapping import (
     dls_pseudo_inverse,
     dls_pseudo_inverse_derivatives,
     map_cartesian_references,

@@ -11,7 +11,7 @@ from seds_drake.diagrams.replay import REFERENCE_PATH, TARGET_PATH, TCP_PATH, re
 from seds_drake.diagrams.scenarios import get_scenario, run_scenario
 
 from seds_drake.data import preprocess, synthetic_reaching
-from seds_drake.seds import SEDS
+from seds_drake.ds.seds import SEDS
 
 
 @pytest.fixture(scope="module")

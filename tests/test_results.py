@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from seds_drake import provenance as P
-from seds_drake import result_renderers as RR
-from seds_drake import result_tables as T
-from seds_drake import results as R
+from seds_drake.core import provenance as P
+from seds_drake.reporting import result_renderers as RR
+from seds_drake.reporting import result_tables as T
+from seds_drake.reporting import results as R
 from seds_drake.cli import main
 
 MACHINE = {"cpu_count": 2, "platform": "Linux-test-x86_64", "python": "3.11.7"}
@@ -362,7 +362,7 @@ def _sweep_record(k, alpha, mse, **extra):
 
 
 def test_sweep_table_is_the_layout_of_format_table(tmp_path):
-    from seds_drake.sweep import format_table
+    from seds_drake.studies.sweep import format_table
 
     made = _made("seds-drake sweep --restarts 1 --out s.jsonl")
     records = [_sweep_record(k, a, m, **made) for k, a, m in
@@ -543,7 +543,7 @@ def test_results_command_exit_codes(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def produced(tmp_path_factory):
     """A results folder written by quick runs of every command that writes a JSON result."""
-    from seds_drake.seds import random_stable_seds
+    from seds_drake.ds.seds import random_stable_seds
 
     work = tmp_path_factory.mktemp("produced")
     folder = work / "results"

@@ -11,8 +11,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy.linalg import expm  # noqa: E402
 
-from seds_drake.rollout import plot_streamlines, rollout  # noqa: E402
-from seds_drake.seds import SEDS, random_stable_seds  # noqa: E402
+from seds_drake.ds.rollout import plot_streamlines, rollout  # noqa: E402
+from seds_drake.ds.seds import SEDS, random_stable_seds  # noqa: E402
 
 
 def _starts(model: SEDS, n: int, seed: int) -> np.ndarray:

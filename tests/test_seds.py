@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from seds_drake.model_io import load_model, save_model
-from seds_drake.rollout import rollout
-from seds_drake.seds import SEDS, random_stable_seds
+from seds_drake.core.model_io import load_model, save_model
+from seds_drake.ds.rollout import rollout
+from seds_drake.ds.seds import SEDS, random_stable_seds
 
 SIZES = [(K, d) for d in (2, 3) for K in (1, 2, 5, 15, 35)]
 

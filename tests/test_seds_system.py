@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator
 from seds_drake.systems.seds_system import AddSedsSystem, SedsSystem
 
-from seds_drake.seds import random_stable_seds
+from seds_drake.ds.seds import random_stable_seds
 
 NAMES = ("velocity", "acceleration", "jerk", "snap")
 
@@ -110,7 +110,7 @@ def test_construction_validation_and_nan_input():
         SedsSystem(model, scale=np.nan)
     with pytest.raises(ValueError, match="SEDS model"):
         SedsSystem(object())
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     with pytest.raises(ValueError, match="SEDS model"):
         SedsSystem(SEDS())
@@ -134,7 +134,7 @@ def test_zero_or_negative_scale_is_rejected(bad):
 
 
 def test_unstable_model_is_rejected():
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     model = _model()
     cov = model.covariances_.copy()
@@ -166,7 +166,7 @@ def test_closed_loop_reaches_target_in_diagram():
     integrator.set_integral_value(integrator.GetMyMutableContextFromRoot(context), start)
     simulator.get_mutable_integrator().set_target_accuracy(1e-8)
     simulator.AdvanceTo(1.0)
-    from seds_drake.rollout import rollout
+    from seds_drake.ds.rollout import rollout
 
     ref = rollout(
         model, start - target + model.attractor_, dt=1e-3, n_steps=1000, method="rk4", scale=1.5

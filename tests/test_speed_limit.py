@@ -9,9 +9,9 @@ import pytest
 from seds_drake.systems.seds_system import AddSedsSystem, SedsSystem
 
 from seds_drake.kernels import COMPILED
-from seds_drake.rollout import rollout
-from seds_drake.seds import random_stable_seds
-from seds_drake.speed_limit import (
+from seds_drake.ds.rollout import rollout
+from seds_drake.ds.seds import random_stable_seds
+from seds_drake.ds.speed_limit import (
     SHARPNESS,
     SpeedLimitedSEDS,
     check_max_speed,
@@ -338,7 +338,7 @@ def _joint_curve(tau):
 def test_joint_limited_references_are_the_derivatives_of_the_slowed_curve():
     from scipy.integrate import solve_ivp
 
-    from seds_drake.speed_limit import joint_speed_limited_references
+    from seds_drake.ds.speed_limit import joint_speed_limited_references
 
     limits = np.array([4.0, 4.0, 4.0, 4.0, 5.0])
 
@@ -373,7 +373,7 @@ def test_joint_limited_references_are_the_derivatives_of_the_slowed_curve():
 
 
 def test_joint_speed_limits_are_validated():
-    from seds_drake.speed_limit import check_joint_speed_limits, joint_speed_limited_references
+    from seds_drake.ds.speed_limit import check_joint_speed_limits, joint_speed_limited_references
 
     np.testing.assert_array_equal(check_joint_speed_limits(3.0, 4), np.full(4, 3.0))
     for bad in ([1.0, 0.0, 2.0], [1.0, np.nan, 2.0], [1.0, -1.0, 2.0], [1.0, 2.0]):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seds_drake.springs import (
+from seds_drake.arm.springs import (
     JointSprings,
     LinearSpring,
     MotorFriction,

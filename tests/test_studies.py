@@ -13,7 +13,7 @@ from seds_drake.diagrams.reaching import ReachingConfig, ReachingDiverged
 from seds_drake.diagrams.scenarios import Scenario
 
 from seds_drake.data import preprocess, synthetic_reaching
-from seds_drake.seds import SEDS
+from seds_drake.ds.seds import SEDS
 
 SHORT = 0.3  # simulated seconds: enough to exercise a run, not to converge
 

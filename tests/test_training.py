@@ -7,9 +7,9 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake.gmm import GaussianMixtureParams, fit_initial_gmm
-from seds_drake.rollout import rollout
-from seds_drake.seds import SEDS, random_stable_seds
+from seds_drake.ds.gmm import GaussianMixtureParams, fit_initial_gmm
+from seds_drake.ds.rollout import rollout
+from seds_drake.ds.seds import SEDS, random_stable_seds
 from seds_drake.training import fit as fit_module
 from seds_drake.training import solve as solve_module
 from seds_drake.training.bounds import (
@@ -227,7 +227,7 @@ def test_eigenvalue_bounds_value_object():
         EigenvalueBounds.coerce(1.0)
     with pytest.raises(ValueError, match="alpha < beta"):
         EigenvalueBounds(0.1, 1e-3)
-    from seds_drake import constants
+    from seds_drake.core import constants
 
     assert constants.EIGENVALUE_UPPER_M2 == EigenvalueBounds.from_alpha(
         constants.EIGENVALUE_LOWER_M2).beta

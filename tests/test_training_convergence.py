@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake.seds import SEDS
+from seds_drake.ds.seds import SEDS
 from seds_drake.training import EigenvalueBounds
 
 THESIS_BOUNDS = EigenvalueBounds.from_alpha(1e-3).as_tuple()

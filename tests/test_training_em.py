@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from seds_drake.rollout import rollout
-from seds_drake.seds import random_stable_seds
+from seds_drake.ds.rollout import rollout
+from seds_drake.ds.seds import random_stable_seds
 from seds_drake.training import em, regression
 from seds_drake.training.bounds import EigenvalueBounds, program_violation
 from seds_drake.training.initialisation import feasible_start

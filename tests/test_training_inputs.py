@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake.seds import SEDS
+from seds_drake.ds.seds import SEDS
 from seds_drake.training import fit as fit_module
 from seds_drake.training import fit_seds
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seds_drake import validation as V
+from seds_drake.core import validation as V
 
 
 def test_as_array_shape_finite_and_real():

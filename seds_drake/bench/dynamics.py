@@ -3,12 +3,12 @@
 Times, in microseconds per call on the arm at random states (median of
 ``--repeats`` blocks of ``--calls`` calls each), for each quantity:
 
-- ``in njit``: the compiled kernel of :mod:`seds_drake.dynamics` called
+- ``in njit``: the compiled kernel of :mod:`seds_drake.arm.dynamics` called
   from a compiled loop over the states (what other compiled code pays;
   :mod:`seds_drake.kernels.chain_timing`);
 - ``kernel``: the same kernel called from Python with the packed
   parameters (numba's argument unboxing and result boxing included);
-- ``method``: the public :class:`~seds_drake.dynamics.ChainDynamics` method
+- ``method``: the public :class:`~seds_drake.arm.dynamics.ChainDynamics` method
   (input validation + the kernel);
 - ``numpy``: the method on the numpy reference (the fallback without numba);
 - ``pydrake``: the pydrake call it replaces, including writing the state
@@ -74,7 +74,7 @@ def _time_loop(loop, args, calls: int, repeats: int) -> float:
 def _arm_times(n: int, calls: int, repeats: int, loops) -> dict[str, dict[str, float]]:
     from pydrake.multibody.tree import MultibodyForces
 
-    from seds_drake import dynamics as dyn
+    from seds_drake.arm import dynamics as dyn
     from seds_drake.diagrams.arm import make_arm_plant
 
     arm, context = make_arm_plant(n)
@@ -157,7 +157,7 @@ def _arm_times(n: int, calls: int, repeats: int, loops) -> dict[str, dict[str, f
 
 
 def run(args: argparse.Namespace) -> dict:
-    from seds_drake import dynamics as dyn
+    from seds_drake.arm import dynamics as dyn
 
     if args.calls < 1 or args.repeats < 1:
         raise ValueError("--calls and --repeats must be >= 1")

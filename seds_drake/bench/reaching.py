@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _model(path: Path | None):
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
 
     if path is not None:
         return SEDS.load(path)
@@ -65,7 +65,7 @@ def _model(path: Path | None):
 
 def _quatds():
     from seds_drake.data import synthetic_reaching
-    from seds_drake.quatds import QuatDS
+    from seds_drake.ds.quatds import QuatDS
 
     return QuatDS(n_components=3).fit(synthetic_reaching())
 

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from seds_drake.seds import random_stable_seds
+from seds_drake.ds.seds import random_stable_seds
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> dict:
     import numpy as np
 
     from seds_drake.data import load_training_data
-    from seds_drake.seds import SEDS
+    from seds_drake.ds.seds import SEDS
     from seds_drake.training import fit_seds
 
     limits = dict(args.iterations)

@@ -129,7 +129,7 @@ class Outputs:
             return fallback
 
     def figure(self, fig, path: str | os.PathLike, **kwargs: Any) -> Path:
-        """Save a Matplotlib figure as PNG (:func:`seds_drake.plotting.save_figure`)."""
-        from seds_drake.plotting import save_figure
+        """Save a Matplotlib figure as PNG (:func:`seds_drake.reporting.plotting.save_figure`)."""
+        from seds_drake.reporting.plotting import save_figure
 
         return self.save(path, lambda p: save_figure(fig, p, **kwargs))

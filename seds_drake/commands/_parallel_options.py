@@ -1,4 +1,4 @@
-"""The options of the commands whose runs go through :mod:`seds_drake.parallel`."""
+"""The options of the commands whose runs go through :mod:`seds_drake.studies.parallel`."""
 
 from __future__ import annotations
 

@@ -26,7 +26,7 @@ def _run(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
     from seds_drake.commands._io import Outputs, check_writable
-    from seds_drake.provenance import provenance
+    from seds_drake.core.provenance import provenance
 
     check_writable(args.json)
 

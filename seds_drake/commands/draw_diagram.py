@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from seds_drake.diagrams.reaching import ReachingConfig, build_reaching_diagram
-    from seds_drake.seds import random_stable_seds
+    from seds_drake.ds.seds import random_stable_seds
 
     config = ReachingConfig(n_dof=args.n_dof, orientation=args.orientation)
     # The wiring does not depend on the model's numbers: any stable 3-D model will do.
@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     quatds = None
     if args.orientation:
         from seds_drake.data import synthetic_reaching
-        from seds_drake.quatds import QuatDS
+        from seds_drake.ds.quatds import QuatDS
 
         quatds = QuatDS(n_components=2).fit(synthetic_reaching()[:4])
     reaching = build_reaching_diagram(config, seds, quatds, log=False)

@@ -29,9 +29,9 @@ def _run(args: argparse.Namespace) -> int:
 
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
-    from seds_drake.jerk_study import plot_jerk_slices, spike_ratios
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
+    from seds_drake.studies.jerk_study import plot_jerk_slices, spike_ratios
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
     from seds_drake.training import EigenvalueBounds, fit_seds
 
     check_writable(args.png, args.json)

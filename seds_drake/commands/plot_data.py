@@ -32,7 +32,7 @@ def write_synthetic_plots(out: Path, seed: int = 0, outputs: Outputs | None = No
     import warnings
 
     from seds_drake.data import DroppedSamplesWarning, preprocess, synthetic_reaching
-    from seds_drake.plotting import plot_demonstrations
+    from seds_drake.reporting.plotting import plot_demonstrations
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DroppedSamplesWarning)  # trimming is expected here
@@ -52,7 +52,7 @@ def write_lasa_plot(
 ) -> Path:
     """The raw demonstrations of one LASA shape (mm); returns the written path."""
     from seds_drake.data import load_lasa
-    from seds_drake.plotting import plot_demonstrations
+    from seds_drake.reporting.plotting import plot_demonstrations
 
     demos = load_lasa(shape, data_dir=data_dir)
     fig, _ = plot_demonstrations(demos, unit="mm", title=f"LASA {shape} (7 demonstrations, mm)")

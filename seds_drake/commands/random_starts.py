@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
 
     if args.n < 1:
         raise ValueError(f"-n must be >= 1, got {args.n}")

@@ -2,7 +2,7 @@
 
 Reads every ``*.json`` and ``*.jsonl`` file in ``--dir`` (default
 ``docs/results``) and writes one markdown page (default ``docs/results.md``)
-with :func:`seds_drake.results.build_page`.  A file that cannot be read is
+with :func:`seds_drake.reporting.results.build_page`.  A file that cannot be read is
 left out with a warning naming it, and the command then ends with status 1
 (the page is written, but incomplete); a missing folder or an unwritable
 page ends with status 2.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from seds_drake.results import DEFAULT_DIR, DEFAULT_PAGE
+    from seds_drake.reporting.results import DEFAULT_DIR, DEFAULT_PAGE
 
     parser = sub.add_parser(
         "results",
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from seds_drake.commands._io import Outputs, check_writable
-    from seds_drake.results import ResultsWarning, build_page
+    from seds_drake.reporting.results import ResultsWarning, build_page
 
     check_writable(args.out)
     if not args.dir.is_dir():

@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
 
     scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]
     runs = Path(args.runs) if args.runs else args.out / "runs.jsonl"
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     model = SEDS.load(args.model)
     quatds = None
     if any(s.config.orientation for s in scenarios):
-        from seds_drake.quatds import QuatDS
+        from seds_drake.ds.quatds import QuatDS
 
         if args.quatds is not None:
             quatds = QuatDS.load(args.quatds)

@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="unmodelled link friction as a multiple of the per-joint defaults "
-        "(seds_drake.constants LINK_*_FRICTION; 0 = off; default: the study's "
+        "(seds_drake.core.constants LINK_*_FRICTION; 0 = off; default: the study's "
         "STEADY_STATE_FRICTION)",
     )
     parser.add_argument("--duration", type=float, default=6.0)
@@ -45,8 +45,8 @@ def run(args: argparse.Namespace) -> int:
         format_steady_state,
         steady_state_study,
     )
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
     if runs.resolve() == args.out.resolve():

@@ -4,8 +4,8 @@ Topics:
 
 - ``jerk-map``: |v|, |a|, |j| of the scaled DS over the plane of the
   demonstrations' starts, the jerk split into its weight-transition and
-  frozen-weight parts (:mod:`seds_drake.jerk_study`), and the same maps with
-  the speed limit of :mod:`seds_drake.speed_limit`; writes two PNGs and a JSON.
+  frozen-weight parts (:mod:`seds_drake.studies.jerk_study`), and the same maps with
+  the speed limit of :mod:`seds_drake.ds.speed_limit`; writes two PNGs and a JSON.
 - ``overshoot``: the overshoot and peak speed of the scale-5 runs with the
   velocity reference only and with all references, under each effect the
   simulated arm may lack (torque saturation, the constant diagonal link
@@ -78,12 +78,12 @@ def _max_speed(text: str, top_speed: float, scale: float) -> float | None:
 def _jerk_map(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from seds_drake import jerk_study as J
+    from seds_drake.studies import jerk_study as J
     from seds_drake.data import load_training_data
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
-    from seds_drake.speed_limit import speed_limited_derivatives
-    from seds_drake.validation import as_scale
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
+    from seds_drake.ds.speed_limit import speed_limited_derivatives
+    from seds_drake.core.validation import as_scale
 
     scale = as_scale(args.scale, "--scale")
     model = SEDS.load(args.model)
@@ -172,8 +172,8 @@ def _overshoot(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import format_overshoot, overshoot_study
-    from seds_drake.provenance import provenance
-    from seds_drake.seds import SEDS
+    from seds_drake.core.provenance import provenance
+    from seds_drake.ds.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out / "overshoot.jsonl"
     check_writable(args.out, folder=True)

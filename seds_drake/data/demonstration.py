@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seds_drake.validation import as_samples, as_times, as_unit_quaternions
+from seds_drake.core.validation import as_samples, as_times, as_unit_quaternions
 
 MIN_SAMPLES = 5
 """A demonstration needs at least this many samples to be differentiated and smoothed."""

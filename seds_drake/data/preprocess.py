@@ -46,7 +46,7 @@ from seds_drake.data.demonstration import (
     Demonstration,
     as_demonstrations,
 )
-from seds_drake.validation import as_int, as_number, as_positive, as_samples, as_times
+from seds_drake.core.validation import as_int, as_number, as_positive, as_samples, as_times
 
 _UNIT_PER_METRE = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
 

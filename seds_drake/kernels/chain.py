@@ -1,6 +1,6 @@
 """Rigid-body dynamics of a serial chain of revolute joints: compiled loops and numpy references.
 
-The kernels of :mod:`seds_drake.dynamics` (:class:`~seds_drake.dynamics.ChainDynamics`
+The kernels of :mod:`seds_drake.arm.dynamics` (:class:`~seds_drake.arm.dynamics.ChainDynamics`
 packs a plant's parameters for them), all in generalized forces, N m:
 
 - ``inverse_dynamics(params, dof, gravity, q, v, vdot, with_gravity)``:

@@ -1,8 +1,8 @@
 """The ESP terms and law (2.3)-(2.9) as compiled loops over the chain, spring and linalg kernels.
 
-The ``"compiled"`` backend of :class:`seds_drake.esp.ElasticArmModel` and
-:class:`seds_drake.esp.EspLaw`: the same formulas as the ``"plant"`` backend
-(:mod:`seds_drake.esp`, whose docstring derives them) with the operations in
+The ``"compiled"`` backend of :class:`seds_drake.control.esp.ElasticArmModel` and
+:class:`seds_drake.control.esp.EspLaw`: the same formulas as the ``"plant"`` backend
+(:mod:`seds_drake.control.esp`, whose docstring derives them) with the operations in
 the same order, so that the two agree to round-off, on the rigid-body
 kernels of :mod:`seds_drake.kernels.chain` for a serial chain of revolute
 joints.  The plant backend is their reference.
@@ -18,7 +18,7 @@ joints.  The plant backend is their reference.
 
 The kernels write their results into the rows of one output block of shape
 (ROWS, n), FIELDS in their order (the fields of
-:class:`seds_drake.esp.EspTerms`) followed by kappa(theta - q) and
+:class:`seds_drake.control.esp.EspTerms`) followed by kappa(theta - q) and
 kappa'(theta - q), and return a status code (OK, or which mass matrix was
 not positive definite).
 """
@@ -262,7 +262,7 @@ def reference_terms(
             qd2_s[i] = (qd2[i] + c2 * qd4[i]) + s * (h * qd3[i])
             error[i] = v_s[side, i] - qd1_s[i]
         damp(modal, d_side[side], damping, error, damped)
-        # M(q) w' + C(q, v) w, C(q, v) w the symmetric bilinear form (seds_drake.esp)
+        # M(q) w' + C(q, v) w, C(q, v) w the symmetric bilinear form (seds_drake.control.esp)
         coriolis = rnea_bilinear(params, dof, rotations_s[side], v_s[side], qd1_s, qd2_s)
         for i in range(n):
             n_s[side, i] = g_s[side, i] - damped[i] + coriolis[i]

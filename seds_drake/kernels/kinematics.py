@@ -7,7 +7,7 @@ quantities as Drake's ``CalcPoseInWorld`` and ``CalcJacobianSpatialVelocity``
 matrix as Drake's ``RotationMatrix.ToQuaternion`` (w >= 0).
 
 :func:`serial_derivatives` is the recursion of ``method="serial"`` of
-:class:`seds_drake.kinematics.TcpKinematics` (whose module docstring derives
+:class:`seds_drake.arm.kinematics.TcpKinematics` (whose module docstring derives
 it): the joint axes and points on them propagated as truncated Taylor
 series, from the Jacobian alone.  Its reference is
 ``TcpKinematics._serial_numpy``, the same recursion in numpy.

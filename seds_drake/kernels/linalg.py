@@ -1,7 +1,7 @@
 """Small dense linear algebra as compiled loops: Cholesky, triangular solves, Jacobi eigen, modal D.
 
 The ESP kernels (:mod:`seds_drake.kernels.esp`) factor the mass matrix and
-build the modal link damping D = 2 zeta (M # K) (:class:`seds_drake.esp.ModalDamping`)
+build the modal link damping D = 2 zeta (M # K) (:class:`seds_drake.control.esp.ModalDamping`)
 several times per evaluation, on n x n matrices with n = 5..7, where a LAPACK
 call from compiled code is not available and numpy's would cost more than
 the arithmetic.  So the Cholesky factor, the triangular solves and the
@@ -11,7 +11,7 @@ D needs) to high relative accuracy, and converges in two or three sweeps
 when started from the eigenvectors of a nearby matrix.
 
 References: :func:`numpy.linalg.cholesky`, :func:`numpy.linalg.solve`,
-:func:`numpy.linalg.eigh` and :meth:`seds_drake.esp.ModalDamping.matrix`.
+:func:`numpy.linalg.eigh` and :meth:`seds_drake.control.esp.ModalDamping.matrix`.
 """
 
 from __future__ import annotations

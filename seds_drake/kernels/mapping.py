@@ -1,6 +1,6 @@
 """The DLS inverse derivatives and the Cartesian-to-joint mapping as compiled loops (5.1)-(5.5).
 
-The math of :mod:`seds_drake.reference_mapping` (whose module docstring
+The math of :mod:`seds_drake.control.reference_mapping` (whose module docstring
 derives it) on (3..6, 5..7) matrices: ``Z = J J^T + eps I`` is factored once
 by Cholesky and ``W = Z^-1`` formed from the factor; every order reuses W.
 The kernels read the task rows ``r0 .. r0 + m`` of a stack of Jacobian
@@ -113,7 +113,7 @@ def map_references(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
     task's, ``x`` (order, m) the Cartesian references, ``null`` (order, n)
     the null-space ones (used if ``has_null``); with ``weighted`` the
     null-space projector is built from the weighted inverse,
-    ``W = diag(weights)`` held constant (:func:`seds_drake.reference_mapping.weighted_dls_inverse`).
+    ``W = diag(weights)`` held constant (:func:`seds_drake.control.reference_mapping.weighted_dls_inverse`).
     """
     order, m = x.shape
     n = J.shape[2]

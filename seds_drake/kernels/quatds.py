@@ -3,7 +3,7 @@
 For one quaternion, numpy's per-call overhead (some 40 calls) is most of
 the cost of Algorithm 1.  :func:`angular_velocity_point` is the arithmetic
 of ``QuatDS._omega_body_model`` (the batched numpy path, its reference) for
-one point, on the arrays of a fitted :class:`seds_drake.quatds.QuatDS`.
+one point, on the arrays of a fitted :class:`seds_drake.ds.quatds.QuatDS`.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def angular_velocity_toward(
     """Algorithm 1 at ``q`` (4,) toward ``target`` (4,) (the attractor without ``use_target``).
 
     Both are normalised here; the model is evaluated at ``att o target* o q``
-    (:mod:`seds_drake.quatds`, "Arbitrary goals") by :func:`angular_velocity_point`.
+    (:mod:`seds_drake.ds.quatds`, "Arbitrary goals") by :func:`angular_velocity_point`.
     """
     norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     qq = np.empty(4)

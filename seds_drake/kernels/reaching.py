@@ -25,7 +25,7 @@ torque is the modular chain's to round-off:
    torque limits.
 
 Everything it computes on the way is written to one ``signals`` row (the
-layout is :class:`seds_drake.reaching_controller.SignalLayout`), so a run
+layout is :class:`seds_drake.control.reaching_controller.SignalLayout`), so a run
 can log it without recomputing.  ``tests/test_kernels.py`` compares each
 kernel here with the numpy code of the system it replaces, and
 ``tests/test_reaching_controller.py`` the whole tick with the modular diagram.
@@ -89,14 +89,14 @@ def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, or
 
 @jit
 def joint_limit_weights(q, lower, upper, buffer, floor, out):
-    """``seds_drake.reference_mapping.joint_limit_weights`` into ``out`` (n,)."""
+    """``seds_drake.control.reference_mapping.joint_limit_weights`` into ``out`` (n,)."""
     for i in range(q.shape[0]):
         dist = min(q[i] - lower[i], upper[i] - q[i])
         t = min(max(dist / buffer, 0.0), 1.0)
         out[i] = floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
 
 
-# Rows of the per-joint table of controller_step (JointTable in seds_drake.reaching_controller).
+# Rows of the per-joint table of controller_step (JointTable in seds_drake.control.reaching_controller).
 K0, SPRING_A, DAMPING, MOTOR_INERTIA, KP, KD, TORQUE_LIMIT = 0, 1, 2, 3, 4, 5, 6
 NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER, JOINT_SPEED = 7, 8, 9, 10, 11, 12
 JOINT_ROWS = 13

@@ -1,7 +1,7 @@
 """SEDS velocity and its time derivatives along the flow at one point, as compiled loops.
 
 One point at a time, numpy's per-call overhead would dominate the
-(v, a, j, s) recursion of :mod:`seds_drake.seds` ((4.21)-(4.27), (4.32)),
+(v, a, j, s) recursion of :mod:`seds_drake.ds.seds` ((4.21)-(4.27), (4.32)),
 which needs some 40 numpy calls.  :func:`point_derivatives` is the same
 recursion as ``SEDS._derivs_batch`` (its reference) written as loops, on
 the arrays that ``SEDS._kernel_args`` prepares: the Gaussians' means
@@ -22,7 +22,7 @@ __all__ = ["point_derivatives", "point_derivatives_with_buffers"]
 def point_derivatives_with_buffers(
     x, order, s, mu, prec, A, b, log_norm, binom, out, pe, y, l, hs, us, dl, pd, ad
 ):
-    """Derivatives of one point into ``out`` (order, d); see :mod:`seds_drake.seds`.
+    """Derivatives of one point into ``out`` (order, d); see :mod:`seds_drake.ds.seds`.
 
     ``pe, y`` (K, d), ``l`` (K,), ``hs, us, dl`` (order, K), ``pd, ad``
     (order, K, d) are work buffers: P_k (xi - mu_k), A_k xi + b_k, l_k,

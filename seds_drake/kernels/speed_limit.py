@@ -3,7 +3,7 @@
 :func:`time_scaling` maps the derivatives ``y', .., y^(order)`` of the scaled
 SEDS flow ``y' = F(y)`` at one point to those of the limited flow
 ``xi' = sigma F``, ``sigma = (1 + (|F|^2 / v_max^2)^p)^(-1/(2p))``, by the
-Faa di Bruno composition that :mod:`seds_drake.speed_limit` derives (whose
+Faa di Bruno composition that :mod:`seds_drake.ds.speed_limit` derives (whose
 ``time_scaled_derivatives`` is its reference).  :func:`point_derivatives`
 evaluates the SEDS point kernel first, so that compiled callers get the
 limited derivatives from the model's arrays (``SEDS._kernel_args``) in one
@@ -23,7 +23,7 @@ from seds_drake.kernels.seds import point_derivatives as seds_point_derivatives
 
 __all__ = ["SHARPNESS", "joint_time_scaling", "point_derivatives", "time_scaling"]
 
-#: The exponent p of the saturation (see :data:`seds_drake.speed_limit.SHARPNESS`).
+#: The exponent p of the saturation (see :data:`seds_drake.ds.speed_limit.SHARPNESS`).
 SHARPNESS = 2
 
 

@@ -1,15 +1,15 @@
 """Joint springs and motors as compiled loops: psi, kappa, kappa', psi^-1 and the motor ODE.
 
 The scalar kernels take one joint's ``(k0, a, linear, x)``
-(:meth:`seds_drake.springs.JointSprings.packed`) and have the formulas of
-:meth:`~seds_drake.springs.JointSprings.torque`,
-:meth:`~seds_drake.springs.JointSprings.evaluate` and
-:meth:`~seds_drake.springs.JointSprings.deflection` (they agree to
+(:meth:`seds_drake.arm.springs.JointSprings.packed`) and have the formulas of
+:meth:`~seds_drake.arm.springs.JointSprings.torque`,
+:meth:`~seds_drake.arm.springs.JointSprings.evaluate` and
+:meth:`~seds_drake.arm.springs.JointSprings.deflection` (they agree to
 round-off: numpy's and the C library's sinh may differ in the last bit).
 :func:`joint_spring_torques` and :func:`motor_derivatives` are the two
 calls of :class:`~seds_drake.systems.elastic_joints.ElasticJoints` (2.1b),
 with the formulas of ``JointSprings.torque`` and
-:meth:`~seds_drake.springs.MotorFriction.torque`.
+:meth:`~seds_drake.arm.springs.MotorFriction.torque`.
 """
 
 from __future__ import annotations

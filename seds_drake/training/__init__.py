@@ -19,7 +19,7 @@ Modules, bottom up:
 * :mod:`~seds_drake.training.fit` — :class:`FitSettings`, the restarts and
   :func:`fit_seds`;
 * :mod:`~seds_drake.training.quatds` — ``fit_quatds``, the fit of
-  :class:`~seds_drake.quatds.QuatDS` (imported from there, not here, as it
+  :class:`~seds_drake.ds.quatds.QuatDS` (imported from there, not here, as it
   needs the QuatDS model module).
 """
 

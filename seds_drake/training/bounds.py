@@ -5,7 +5,7 @@
 tightened for the solver, clipped into for the feasible start and the
 repair of an infeasible solver result, measured as a violation, and checked
 on the model that leaves training.  The thesis's upper bound is
-``beta = BETA_OVER_ALPHA * alpha`` (the ratio is in :mod:`seds_drake.constants`).
+``beta = BETA_OVER_ALPHA * alpha`` (the ratio is in :mod:`seds_drake.core.constants`).
 
 The constraint itself acts on one Gaussian's Cholesky factor B (the
 ``vech(B_k)`` part of the decision vector, diagonal stored as logarithms):
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seds_drake.constants import BETA_OVER_ALPHA  # noqa: F401  (re-exported)
+from seds_drake.core.constants import BETA_OVER_ALPHA  # noqa: F401  (re-exported)
 from seds_drake.training.parameters import (
     _chol_from_vech,
     _chol_vech,

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from seds_drake.gmm import fit_initial_gmm
+from seds_drake.ds.gmm import fit_initial_gmm
 from seds_drake.training.bounds import EigenvalueBounds
 from seds_drake.training.em import Mixture, solve_em, start_from_gmm
 from seds_drake.training.initialisation import feasible_start
@@ -32,7 +32,7 @@ from seds_drake.training.solve import (
     default_solver,
     solve_program,
 )
-from seds_drake.validation import as_int, as_positive, as_samples, as_vector
+from seds_drake.core.validation import as_int, as_positive, as_samples, as_vector
 
 # A restart warns when its training velocity MSE exceeds this factor times the
 # feasible start's.  The start's A_k are least-squares fits, so a likelihood

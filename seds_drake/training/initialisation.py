@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from seds_drake.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
+from seds_drake.ds.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
 from seds_drake.training.bounds import EigenvalueBounds
 from seds_drake.training.objectives import (
     _LOG_2PI,

@@ -1,8 +1,8 @@
 """Fitting QuatDS (thesis 4.5): from orientation demonstrations to the arrays of the model.
 
-:func:`fit_quatds` does what :meth:`seds_drake.quatds.QuatDS.fit` promises:
+:func:`fit_quatds` does what :meth:`seds_drake.ds.quatds.QuatDS.fit` promises:
 
-1. Remove sign flips in every trajectory (:func:`~seds_drake.quaternion.make_continuous`);
+1. Remove sign flips in every trajectory (:func:`~seds_drake.ds.quaternion.make_continuous`);
    reject jumps of more than ``max_step_deg`` between samples.
 2. Attractor = Frechet mean of the final orientations; each trajectory is
    shifted by the world-frame rotation ``q_att o q_end*`` (left
@@ -20,7 +20,7 @@
 The stability constraint as an LMI
 ----------------------------------
 With the Lyapunov matrix of (4.43) fixed to ``P = I`` (why, see
-:mod:`seds_drake.quatds`), (4.43) is imposed on the one-step transition
+:mod:`seds_drake.ds.quatds`), (4.43) is imposed on the one-step transition
 matrices ``M_k = I + dt A_k`` with a margin::
 
     M_k M_k^T  <=  rho^2 I,   rho = 1 - min_rate * dt  < 1       for every k.
@@ -40,13 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seds_drake import quaternion as Q
-from seds_drake.quatds import contraction, mixture_posteriors
+from seds_drake.ds import quaternion as Q
+from seds_drake.ds.quatds import contraction, mixture_posteriors
 
 
 @dataclass(frozen=True)
 class QuatDSFit:
-    """The arrays of a fitted QuatDS (the ``_`` attributes of :class:`~seds_drake.quatds.QuatDS`).
+    """The arrays of a fitted QuatDS (the ``_`` attributes of :class:`~seds_drake.ds.quatds.QuatDS`).
 
     Attributes
     ----------
@@ -223,7 +223,7 @@ def fit_contracting_matrices(
     min_rate : float
         Contraction rate; ``rho = 1 - min_rate * dt``.
     ridge : float
-        Relative weight of ``||A_k||_F^2`` (see :class:`~seds_drake.quatds.QuatDS`).
+        Relative weight of ``||A_k||_F^2`` (see :class:`~seds_drake.ds.quatds.QuatDS`).
 
     Returns
     -------
@@ -303,7 +303,7 @@ def fit_quatds(
         ``(t, q)`` pairs with ``t`` of shape (T,) and ``q`` of shape (T, 4)
         (unit quaternions, scalar first).
     n_components, random_state, dt, min_rate, reg_covar, max_step_deg, ridge
-        The hyperparameters of :class:`~seds_drake.quatds.QuatDS`, same meaning.
+        The hyperparameters of :class:`~seds_drake.ds.quatds.QuatDS`, same meaning.
 
     Returns
     -------

@@ -1,0 +1,1 @@
+"""The elastic-joint arm's model: chain dynamics and kinematics read from a MultibodyPlant, springs, the elastic drive."""

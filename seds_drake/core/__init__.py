@@ -1,0 +1,1 @@
+"""Foundations shared by every layer: input validation, constants, model files, provenance, JSON output."""

@@ -1,0 +1,1 @@
+"""What people read: the results page, its renderers and tables, and the plots."""

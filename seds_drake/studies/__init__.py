@@ -1,0 +1,1 @@
+"""Studies over models: reproduction metrics, closed-loop metrics, rollouts' evaluation, sweeps, the jerk study, the resumable parallel runner."""
