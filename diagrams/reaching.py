@@ -71,11 +71,11 @@ from seds_drake.systems.reaching_controller_system import AddReachingController
 from seds_drake.systems.seds_system import AddSedsSystem
 from seds_drake.systems.tcp_pose import AddTcpPose
 
-from seds_drake.core import constants
-from seds_drake.control.esp import ModalDamping
-from seds_drake.ds.speed_limit import check_max_speed
 from seds_drake.arm.springs import JointSprings, default_joint_springs
+from seds_drake.control.esp import ModalDamping
+from seds_drake.core import constants
 from seds_drake.core.validation import as_positive, as_vector, require_stable_model
+from seds_drake.ds.speed_limit import check_max_speed
 
 ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 

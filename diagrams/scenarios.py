@@ -44,8 +44,8 @@ from seds_drake.diagrams.workspace import (
     tcp_orientation,
 )
 
-from seds_drake.studies import reaching_metrics as rm
 from seds_drake.data.synthetic import GRASP_QUATERNION, TARGET
+from seds_drake.studies import reaching_metrics as rm
 
 #: Where the comparison runs start, relative to the target (robot frame, m):
 #: right of, in front of and slightly above the target, like a hand coming
@@ -374,7 +374,7 @@ def summarize(
         out[f"event{k}_{event.kind}_peak_error_m"] = float(err.max())
         out[f"event{k}_{event.kind}_recovery_time_s"] = float(back - event.time)
     if target_orientation is not None and "tcp_orientation" in run.signals:
-        from seds_drake.ds import quaternion as quat
+        from seds_drake.core import quaternion as quat
 
         angle = np.rad2deg(quat.geodesic_distance(run["tcp_orientation"], target_orientation))
         out["orientation_start_error_deg"] = float(angle[0])
@@ -413,7 +413,7 @@ def run_scenario(
     start = target + np.asarray(scenario.start_offset, dtype=float)
     start_orientation = target_orientation = None
     if scenario.config.orientation:
-        from seds_drake.ds import quaternion as quat
+        from seds_drake.core import quaternion as quat
 
         if scenario.target_orientation is None:
             # Both ends in the nominal-nearest posture: start and grasp the arm can reach.

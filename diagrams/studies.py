@@ -43,8 +43,8 @@ from seds_drake.diagrams.scenarios import (
 )
 from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
 
-from seds_drake.studies import reaching_metrics as rm
 from seds_drake.data.synthetic import TARGET
+from seds_drake.studies import reaching_metrics as rm
 from seds_drake.studies.parallel import Progress, Task, run_tasks
 from seds_drake.studies.run_log import array_digest, plain
 

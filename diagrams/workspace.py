@@ -87,7 +87,7 @@ def solve_configuration(
     prog = ik.get_mutable_prog()
     prog.AddQuadraticErrorCost(np.eye(len(q_pref)), q_pref, q)
     if orientation is not None:
-        from seds_drake.ds.quaternion import to_rotation_matrix
+        from seds_drake.core.quaternion import to_rotation_matrix
 
         R = RotationMatrix(to_rotation_matrix(np.asarray(orientation, dtype=float)))
         ik.AddOrientationCost(plant.world_frame(), R, arm.tcp_frame, RotationMatrix(), 100.0)

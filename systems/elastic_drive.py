@@ -50,10 +50,10 @@ from pydrake.systems.primitives import (
     SymbolicVectorSystem,
 )
 
-from seds_drake.core import constants
 from seds_drake.arm.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
-from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.core import constants
 
 __all__ = ["AddElasticDrive", "ElasticDrive", "ElasticDriveParts", "default_drive_model"]
 

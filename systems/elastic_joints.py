@@ -43,13 +43,13 @@ from pydrake.systems.framework import (
     LeafSystem,
 )
 
-from seds_drake.core import constants
+from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
 from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
+from seds_drake.core import constants
+from seds_drake.core.validation import as_per_joint
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import springs as _kernels
 from seds_drake.kernels.linalg import all_finite
-from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
-from seds_drake.core.validation import as_per_joint
 
 # None selects the numpy formulas (the fallback without numba; tests select it too).
 _spring_torque_kernel = _kernels.joint_spring_torques if COMPILED else None

@@ -49,8 +49,17 @@ from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 
+from seds_drake.arm.springs import JointSprings
+from seds_drake.control.esp import (
+    DEFAULT_STEP_S,
+    MODES,
+    ElasticArmModel,
+    EspLaw,
+    EspTerms,
+    ModalDamping,
+)
 from seds_drake.core import constants
-from seds_drake.control.esp import DEFAULT_STEP_S, MODES, ElasticArmModel, EspLaw, EspTerms, ModalDamping
+from seds_drake.core.validation import as_per_joint
 from seds_drake.kernels.esp import (
     BAD_LINK,
     BAD_MOTOR,
@@ -58,8 +67,6 @@ from seds_drake.kernels.esp import (
     BAD_REFERENCES,
     gather_references,
 )
-from seds_drake.arm.springs import JointSprings
-from seds_drake.core.validation import as_per_joint
 
 #: Names of the reference input ports, by derivative order 0..4.
 REFERENCE_PORTS = (

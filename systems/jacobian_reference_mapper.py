@@ -66,7 +66,6 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from seds_drake.core.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
 from seds_drake.arm.kinematics import METHODS, TcpKinematics
 from seds_drake.control.reference_mapping import (
     COMPILED,
@@ -74,6 +73,7 @@ from seds_drake.control.reference_mapping import (
     joint_limit_weights,
     map_task_references,
 )
+from seds_drake.core.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
 
 __all__ = ["JacobianReferenceMapper", "AddJacobianReferenceMapper", "TASKS"]
 

@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
-from seds_drake.ds.speed_limit import check_joint_speed_limits, joint_speed_limited_references
 from seds_drake.core.validation import as_int, require_finite
+from seds_drake.ds.speed_limit import check_joint_speed_limits, joint_speed_limited_references
 
 __all__ = ["AddJointSpeedLimiter", "JointSpeedLimiter"]
 

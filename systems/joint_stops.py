@@ -28,8 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from seds_drake.core import constants
 from seds_drake.arm.elastic_drive import stop_torque
+from seds_drake.core import constants
 from seds_drake.core.validation import as_array, as_per_joint
 
 
@@ -89,7 +89,7 @@ class JointStops(LeafSystem):
 
 
 def default_joint_stops(arm_plant) -> JointStops:
-    """Stops at the URDF limits of ``arm_plant``'s joints with :mod:`seds_drake.core.constants` gains."""
+    """Stops at the URDF limits of ``arm_plant``'s joints, gains from :mod:`~seds_drake.core`."""
     plant = arm_plant.plant
     n = arm_plant.n_dof
     return JointStops(

@@ -20,8 +20,8 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel
 from seds_drake.arm.springs import JointSprings
+from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel
 
 
 class LinkDerivativeEstimator(LeafSystem):

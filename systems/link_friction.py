@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from seds_drake.core.constants import LINK_COULOMB_SMOOTHING_RAD_PER_S
 from seds_drake.arm.elastic_drive import link_friction_torque
+from seds_drake.core.constants import LINK_COULOMB_SMOOTHING_RAD_PER_S
 from seds_drake.core.validation import as_int, as_per_joint, as_positive
 
 

@@ -37,13 +37,13 @@ from pydrake.systems.framework import (
     OutputPort,
 )
 
-from seds_drake.ds.quatds import QuatDS
 from seds_drake.core.validation import (
     UNIT_QUATERNION_TOLERANCE,
     as_choice,
     as_unit_quaternions,
     require_stable_model,
 )
+from seds_drake.ds.quatds import QuatDS
 
 __all__ = ["QuatDsSystem", "AddQuatDsSystem"]
 

@@ -40,9 +40,9 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from seds_drake.core.validation import as_int, as_scale, require_stable_model
 from seds_drake.ds.seds import SEDS
 from seds_drake.ds.speed_limit import check_max_speed, speed_limited_derivatives
-from seds_drake.core.validation import as_int, as_scale, require_stable_model
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 

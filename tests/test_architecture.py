@@ -53,10 +53,106 @@ def _violations(owner_filter, forbidden: tuple[str, ...]) -> list[str]:
     return found
 
 
+# The layers of docs/architecture.md, bottom up.  A module may import modules of its own layer
+# and of the layers below it, never of a layer above.
+LAYERS = (
+    ("seds_drake.kernels",),
+    ("seds_drake.core",),
+    ("seds_drake.data",),
+    ("seds_drake.training",),
+    ("seds_drake.ds",),
+    ("seds_drake.arm",),
+    ("seds_drake.control",),
+    ("seds_drake.studies",),
+    ("seds_drake.reporting",),
+    ("seds_drake.systems",),
+    ("seds_drake.diagrams",),
+    ("seds_drake.commands", "seds_drake.bench", "seds_drake.cli"),
+)
+
+
+def _layer(name: str) -> int | None:
+    for rank, packages in enumerate(LAYERS):
+        if any(_under(name, p) for p in packages):
+            return rank
+    return None
+
+
+def _project_imports(path: Path) -> set[str]:
+    """The project modules that ``path`` imports (``from a import b`` counts as ``a.b`` if a module)."""
+    found = set()
+    for imported in _imports(path):
+        if imported in MODULES:
+            found.add(imported)
+    return found
+
+
 def test_the_modules_are_found():
     assert "seds_drake.ds.seds" in MODULES
     assert "seds_drake.systems.esp_controller" in MODULES
     assert "seds_drake.diagrams.reaching" in MODULES
+
+
+def test_every_module_has_a_layer():
+    roots = {"seds_drake"}
+    assert [n for n in MODULES if n not in roots and _layer(n) is None] == []
+
+
+def test_the_root_holds_at_most_eight_modules():
+    root = [p.name for p in (ROOT / "seds_drake").glob("*.py")]
+    assert len(root) <= 8, root
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    found = []
+    for name, path in MODULES.items():
+        rank = _layer(name)
+        if rank is None:
+            continue
+        for imported in sorted(_project_imports(path)):
+            other = _layer(imported)
+            if other is not None and other > rank:
+                found.append(f"{name} (layer {rank}) imports {imported} (layer {other})")
+    assert found == []
+
+
+def test_no_import_circle_between_modules():
+    graph = {name: _project_imports(path) - {name} for name, path in MODULES.items()}
+    # A package's __init__ re-exports its modules: an edge from a module to its own
+    # package's __init__ is what Python resolves first, so count it only across packages.
+    for name, targets in graph.items():
+        graph[name] = {t for t in targets if not (name.startswith(t + ".") and t != "seds_drake")}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    assert circles == []
 
 
 def test_numba_only_in_the_kernel_layer():

@@ -11,8 +11,8 @@ from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.systems import elastic_joints
 from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
 
-from seds_drake.core import constants
 from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.core import constants
 
 
 def build(n_dof=7, motor_torque=None, linear=False, friction=None):

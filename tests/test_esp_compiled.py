@@ -28,9 +28,9 @@ from seds_drake.diagrams.arm import make_arm_plant
 from seds_drake.systems.esp_controller import REFERENCE_PORTS, EspController
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 
-from seds_drake.control import esp
-from seds_drake.core import constants
 from seds_drake.arm.dynamics import ChainDynamics
+from seds_drake.arm.springs import JointSprings, default_joint_springs
+from seds_drake.control import esp
 from seds_drake.control.esp import (
     ElasticArmModel,
     EspLaw,
@@ -38,9 +38,9 @@ from seds_drake.control.esp import (
     ModalDamping,
     equilibrium_motor_position,
 )
+from seds_drake.core import constants
 from seds_drake.kernels import KERNELS, linalg
 from seds_drake.kernels import esp as esp_kernels
-from seds_drake.arm.springs import JointSprings, default_joint_springs
 
 pytestmark = pytest.mark.skipif(not esp.COMPILED, reason="numba is not installed")
 

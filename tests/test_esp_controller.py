@@ -16,9 +16,9 @@ from seds_drake.systems.elastic_joints import AddElasticJoints
 from seds_drake.systems.esp_controller import REFERENCE_PORTS, AddEspController, EspController
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 
-from seds_drake.core import constants
-from seds_drake.control.esp import ElasticArmModel, EspLaw
 from seds_drake.arm.springs import default_joint_springs
+from seds_drake.control.esp import ElasticArmModel, EspLaw
+from seds_drake.core import constants
 
 Q_NOMINAL = np.deg2rad([10.0, 30.0, -10.0, 60.0, 10.0, 10.0, -5.0])
 

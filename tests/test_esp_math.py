@@ -21,9 +21,9 @@ import scipy.linalg
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from seds_drake.diagrams.arm import make_arm_plant
 
-from seds_drake.core import constants
-from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping, equilibrium_motor_position
 from seds_drake.arm.springs import LinearSpring, default_joint_springs
+from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping, equilibrium_motor_position
+from seds_drake.core import constants
 
 N = 7
 

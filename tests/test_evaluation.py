@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from seds_drake.data import Dataset
-from seds_drake.studies.evaluation import demo_starts, evaluate_model, rollouts_like_demos
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import random_stable_seds
+from seds_drake.studies.evaluation import demo_starts, evaluate_model, rollouts_like_demos
 
 DT = 0.05
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seds_drake.ds.gmm import fit_initial_gmm, validate_xy
+from seds_drake.training.gmm import fit_initial_gmm, validate_xy
 
 
 def _two_clusters(n=200, seed=0):

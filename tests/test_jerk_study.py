@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from seds_drake.studies import jerk_study as J
 from seds_drake.ds.seds import SEDS, random_stable_seds
 from seds_drake.ds.speed_limit import speed_limited_derivatives
+from seds_drake.studies import jerk_study as J
 
 
 def test_cube_grid_fills_the_cube():

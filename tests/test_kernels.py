@@ -32,13 +32,18 @@ from seds_drake.diagrams.arm import make_arm_plant
 
 from seds_drake import kernels
 from seds_drake.arm import kinematics
-from seds_drake.core import constants
-from seds_drake.ds import quaternion as Q
-from seds_drake.control import reference_mapping as rm
 from seds_drake.arm.dynamics import ChainDynamics
+from seds_drake.arm.kinematics import TcpKinematics
+from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
+from seds_drake.control import reference_mapping as rm
 from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.control.esp.damping import damping_arguments
 from seds_drake.control.esp.plant_backend import PlantBackend
+from seds_drake.core import constants
+from seds_drake.core import quaternion as Q
+from seds_drake.ds.quatds import QuatDS
+from seds_drake.ds.seds import random_stable_seds
+from seds_drake.ds.speed_limit import joint_speed_limited_references, time_scaled_derivatives
 from seds_drake.kernels import Kernel
 from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels.chain import (
@@ -48,11 +53,6 @@ from seds_drake.kernels.chain import (
     inverse_dynamics_numpy,
     mass_matrix_numpy,
 )
-from seds_drake.arm.kinematics import TcpKinematics
-from seds_drake.ds.quatds import QuatDS
-from seds_drake.ds.seds import random_stable_seds
-from seds_drake.ds.speed_limit import joint_speed_limited_references, time_scaled_derivatives
-from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
 
 KERNELS = kernels.all_kernels()
 

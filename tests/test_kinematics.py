@@ -9,8 +9,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from seds_drake.diagrams.arm import make_arm_plant
 
 from seds_drake.arm import kinematics
-from seds_drake.kernels import KERNELS
 from seds_drake.arm.kinematics import TcpKinematics
+from seds_drake.kernels import KERNELS
 
 LENGTHS = np.array([0.3, 0.25, 0.1])
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import multivariate_normal
 
-from seds_drake.ds import quaternion as Q
+from seds_drake.core import quaternion as Q
 from seds_drake.data import Demonstration
 from seds_drake.ds.quatds import QuatDS
 

@@ -9,7 +9,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from scipy.spatial.transform import Rotation
 from seds_drake.systems.quatds_system import AddQuatDsSystem, QuatDsSystem
 
-from seds_drake.ds import quaternion as Q
+from seds_drake.core import quaternion as Q
 from seds_drake.ds.quatds import QuatDS
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from seds_drake.ds import quaternion as Q
+from seds_drake.core import quaternion as Q
 
 RNG = np.random.default_rng(7)
 

@@ -28,11 +28,11 @@ from seds_drake.systems.elastic_joints import ElasticJoints
 from seds_drake.systems.joint_stops import default_joint_stops
 from seds_drake.systems.link_friction import LinkFriction
 
+from seds_drake.arm.springs import default_motor_friction
 from seds_drake.core import constants
 from seds_drake.data import preprocess, synthetic_reaching
 from seds_drake.ds.quatds import QuatDS
 from seds_drake.ds.seds import SEDS
-from seds_drake.arm.springs import default_motor_friction
 
 CONTROL_PERIOD = 1e-3
 

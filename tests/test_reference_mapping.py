@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from seds_drake.control import reference_mapping as rm
-from seds_drake.kernels import KERNELS
 from seds_drake.control.reference_mapping import (
     dls_pseudo_inverse,
     dls_pseudo_inverse_derivatives,
@@ -16,6 +15,7 @@ from seds_drake.control.reference_mapping import (
     null_space_pd,
     null_space_projector_derivatives,
 )
+from seds_drake.kernels import KERNELS
 
 
 class TrigMatrix:

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from seds_drake.cli import main
 from seds_drake.core import provenance as P
 from seds_drake.reporting import result_renderers as RR
 from seds_drake.reporting import result_tables as T
 from seds_drake.reporting import results as R
-from seds_drake.cli import main
 
 MACHINE = {"cpu_count": 2, "platform": "Linux-test-x86_64", "python": "3.11.7"}
 

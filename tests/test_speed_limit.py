@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from seds_drake.systems.seds_system import AddSedsSystem, SedsSystem
 
-from seds_drake.kernels import COMPILED
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import random_stable_seds
 from seds_drake.ds.speed_limit import (
@@ -19,6 +18,7 @@ from seds_drake.ds.speed_limit import (
     speed_limited_derivatives,
     time_scaled_derivatives,
 )
+from seds_drake.kernels import COMPILED
 
 
 def _model(K: int, d: int, seed: int = 0, attractor=None):

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from seds_drake.studies import sweep as S
 from seds_drake.data import Dataset
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import random_stable_seds
+from seds_drake.studies import sweep as S
 
 KW = {"solver": "nlopt", "max_iterations": 40}
 

@@ -7,7 +7,6 @@ import warnings
 import numpy as np
 import pytest
 
-from seds_drake.ds.gmm import GaussianMixtureParams, fit_initial_gmm
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import SEDS, random_stable_seds
 from seds_drake.training import fit as fit_module
@@ -19,6 +18,7 @@ from seds_drake.training.bounds import (
     eigenvalue_bound_constraint,
 )
 from seds_drake.training.fit import FitSettings, fit_seds
+from seds_drake.training.gmm import GaussianMixtureParams, fit_initial_gmm
 from seds_drake.training.initialisation import (
     feasible_start,
     fit_stable_regressions,

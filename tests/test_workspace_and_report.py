@@ -55,7 +55,7 @@ def test_write_metrics_round_trip_with_infinities(tmp_path):
 def test_tcp_orientation_rotates_the_hand_axes_like_the_tcp_frame(arm):
     from seds_drake.diagrams.workspace import tcp_orientation, tcp_position
 
-    from seds_drake.ds.quaternion import to_rotation_matrix
+    from seds_drake.core.quaternion import to_rotation_matrix
 
     arm_plant, _ = arm
     q = np.array([0.2, 0.6, -0.3, 1.2, 0.4])

@@ -83,6 +83,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, Joint
 from pydrake.systems.framework import Context
 
+from seds_drake.core.validation import as_vector, require_finite
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import chain as _chain_kernels
 from seds_drake.kernels.chain import (
@@ -93,7 +94,6 @@ from seds_drake.kernels.chain import (
     inverse_dynamics_numpy,
     mass_matrix_numpy,
 )
-from seds_drake.core.validation import as_vector, require_finite
 
 _F64 = np.dtype(np.float64)
 

@@ -52,9 +52,9 @@ from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 
+from seds_drake.core.validation import as_choice, as_vector
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
-from seds_drake.core.validation import as_choice, as_vector
 
 __all__ = ["METHODS", "COMPILED", "TcpKinematics", "compiled_pose_arguments"]
 

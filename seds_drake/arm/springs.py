@@ -31,11 +31,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from seds_drake.core.validation import as_array, as_int, as_per_joint, as_positive
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.springs import spring_deflection as spring_deflection_kernel
 from seds_drake.kernels.springs import spring_terms as spring_terms_kernel
 from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
-from seds_drake.core.validation import as_array, as_int, as_per_joint, as_positive
 
 _F64 = np.dtype(np.float64)
 
@@ -255,7 +255,7 @@ class MotorFriction:
 
 
 def default_motor_friction(n_dof: int = 7) -> MotorFriction:
-    """Motor friction defaults from :mod:`seds_drake.core.constants` for the first ``n_dof`` joints."""
+    """Motor friction defaults from :mod:`~seds_drake.core.constants` for ``n_dof`` joints."""
     from seds_drake.core import constants
 
     return MotorFriction(

@@ -126,10 +126,10 @@ def _time_parts(n_dof: int, calls: int = 100):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
+    from seds_drake.arm.springs import default_joint_springs
+    from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping
     from seds_drake.core import constants
     from seds_drake.diagrams.arm import add_arm_plant, make_arm_plant
-    from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping
-    from seds_drake.arm.springs import default_joint_springs
     from seds_drake.systems.elastic_joints import ElasticJoints
 
     arm, _ = make_arm_plant(n_dof)

@@ -82,12 +82,12 @@ def _mapper_in_diagram(n: int, K: int, task: str, compiled: bool, rng: np.random
 
 
 def run(args: argparse.Namespace) -> dict:
-    from seds_drake.diagrams.arm import make_arm_plant
-    from seds_drake.kernels.kinematics import serial_derivatives as _serial_kernel
-    from seds_drake.kernels.mapping import map_references as _map_kernel
     from seds_drake.arm.kinematics import _BINOM as KIN_BINOM
     from seds_drake.arm.kinematics import COMPILED, TcpKinematics
     from seds_drake.control.reference_mapping import _BINOM, _map_numpy
+    from seds_drake.diagrams.arm import make_arm_plant
+    from seds_drake.kernels.kinematics import serial_derivatives as _serial_kernel
+    from seds_drake.kernels.mapping import map_references as _map_kernel
     from seds_drake.systems.jacobian_reference_mapper import JacobianReferenceMapper
 
     if args.calls < 1 or args.repeats < 1:

@@ -55,7 +55,7 @@ def _median_call(fn, items, calls: int, repeats: int) -> float:
 
 
 def run(args: argparse.Namespace) -> dict:
-    from seds_drake.ds import quaternion as Q
+    from seds_drake.core import quaternion as Q
     from seds_drake.data import load_pos_ori
     from seds_drake.ds.quatds import QuatDS
     from seds_drake.systems.quatds_system import QuatDsSystem

@@ -76,8 +76,8 @@ def stage_train(ctx: DemoContext) -> None:
     import time
 
     from seds_drake.core import constants
-    from seds_drake.studies.metrics import direction_error, mse
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.metrics import direction_error, mse
 
     start = time.perf_counter()
     with warnings.catch_warnings():
@@ -112,8 +112,8 @@ def stage_train(ctx: DemoContext) -> None:
 def stage_rollouts(ctx: DemoContext) -> None:
     import numpy as np
 
-    from seds_drake.reporting.plotting import plot_demonstrations
     from seds_drake.ds.rollout import rollout
+    from seds_drake.reporting.plotting import plot_demonstrations
 
     starts = np.array([x[0] for x, _ in ctx.dataset.demos()])
     roll = rollout(ctx.model, starts, dt=1e-3, t_max=10.0, record_every=10)
@@ -164,13 +164,13 @@ def stage_simulate(ctx: DemoContext) -> None:
 
 
 def stage_report(ctx: DemoContext) -> None:
+    from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import (
         comparison_table,
         plot_joint_errors,
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.core.provenance import provenance
 
     res = ctx.results
     title = "Scale 5: velocity reference only vs all references (thesis Fig. 5.6 / 5.8)"

@@ -28,10 +28,10 @@ def _run(args: argparse.Namespace) -> int:
     import warnings
 
     from seds_drake.commands._io import Outputs, check_writable
-    from seds_drake.data import load_training_data
-    from seds_drake.studies.jerk_study import plot_jerk_slices, spike_ratios
     from seds_drake.core.provenance import provenance
+    from seds_drake.data import load_training_data
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.jerk_study import plot_jerk_slices, spike_ratios
     from seds_drake.training import EigenvalueBounds, fit_seds
 
     check_writable(args.png, args.json)

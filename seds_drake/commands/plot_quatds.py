@@ -69,8 +69,8 @@ def write_quatds_plot(
     import matplotlib.pyplot as plt
 
     from seds_drake.data import load_pos_ori
-    from seds_drake.reporting.quat_plots import plot_quaternion_reproduction
     from seds_drake.ds.quatds import QuatDS
+    from seds_drake.reporting.quat_plots import plot_quaternion_reproduction
 
     trajectories = load_pos_ori(Path(data_dir) / "pos_ori" / f"{task}.npy")
     bad = [i for i in demos if not -len(trajectories) <= i < len(trajectories)]

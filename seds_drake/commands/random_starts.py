@@ -82,10 +82,10 @@ def joint_speed_of(text: str) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
-    from seds_drake.core.provenance import provenance
     from seds_drake.ds.seds import SEDS
 
     if args.n < 1:

@@ -49,13 +49,13 @@ def run(args: argparse.Namespace) -> int:
     if args.replay and (args.n_jobs != 1 or args.scheduler is not None):
         raise ValueError("--replay runs the scenarios in this process; drop --n-jobs/--scheduler")
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import (
         comparison_table,
         plot_joint_errors,
         plot_tcp_comparison,
         write_metrics,
     )
-    from seds_drake.core.provenance import provenance
     from seds_drake.ds.seds import SEDS
 
     scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]

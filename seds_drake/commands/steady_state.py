@@ -39,13 +39,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import (
         STEADY_STATE_FRICTION,
         format_steady_state,
         steady_state_study,
     )
-    from seds_drake.core.provenance import provenance
     from seds_drake.ds.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")

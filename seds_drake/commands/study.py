@@ -78,12 +78,12 @@ def _max_speed(text: str, top_speed: float, scale: float) -> float | None:
 def _jerk_map(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from seds_drake.studies import jerk_study as J
-    from seds_drake.data import load_training_data
     from seds_drake.core.provenance import provenance
+    from seds_drake.core.validation import as_scale
+    from seds_drake.data import load_training_data
     from seds_drake.ds.seds import SEDS
     from seds_drake.ds.speed_limit import speed_limited_derivatives
-    from seds_drake.core.validation import as_scale
+    from seds_drake.studies import jerk_study as J
 
     scale = as_scale(args.scale, "--scale")
     model = SEDS.load(args.model)
@@ -170,9 +170,9 @@ def _print_summary(results: dict, max_speed: float | None) -> None:
 
 def _overshoot(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import format_overshoot, overshoot_study
-    from seds_drake.core.provenance import provenance
     from seds_drake.ds.seds import SEDS
 
     runs = Path(args.runs) if args.runs else args.out / "overshoot.jsonl"

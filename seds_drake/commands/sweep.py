@@ -38,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import check_writable
-    from seds_drake.data import load_training_data
     from seds_drake.core.provenance import provenance
+    from seds_drake.data import load_training_data
     from seds_drake.studies.sweep import format_table, run_sweep
 
     check_writable(args.out)

@@ -34,8 +34,8 @@ def run(args: argparse.Namespace) -> int:
 
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.data import load_training_data
-    from seds_drake.studies.metrics import direction_error, mse
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.metrics import direction_error, mse
     from seds_drake.training import EigenvalueBounds
 
     if args.alpha is not None and not args.alpha > 0:

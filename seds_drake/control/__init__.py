@@ -1,1 +1,4 @@
-"""The control chain: ESP, Jacobian reference mapping with derivatives, and the whole reaching controller as one tick."""
+"""The control chain: ESP, Jacobian reference mapping with derivatives, and the whole reaching
+
+controller as one tick.
+"""

@@ -32,16 +32,12 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 
-from seds_drake.core.constants import DLS_EPSILON, RAMP_UP_RATES
 from seds_drake.arm.dynamics import ChainDynamics
+from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.control.esp.damping import damping_arguments
-from seds_drake.kernels import esp as esp_kernels
-from seds_drake.kernels import reaching as step_kernels
-from seds_drake.kernels.reaching import packed_step
 from seds_drake.control.reference_mapping import FORMS
-from seds_drake.ds.speed_limit import check_joint_speed_limits, check_max_speed
-from seds_drake.arm.springs import JointSprings
+from seds_drake.core.constants import DLS_EPSILON, RAMP_UP_RATES
 from seds_drake.core.validation import (
     as_choice,
     as_int,
@@ -54,6 +50,10 @@ from seds_drake.core.validation import (
     require_fitted,
     require_stable_model,
 )
+from seds_drake.ds.speed_limit import check_joint_speed_limits, check_max_speed
+from seds_drake.kernels import esp as esp_kernels
+from seds_drake.kernels import reaching as step_kernels
+from seds_drake.kernels.reaching import packed_step
 
 __all__ = ["ControllerSettings", "LinkSpeedExceeded", "ReachingController", "SignalLayout"]
 

@@ -49,9 +49,9 @@ from math import comb
 import numpy as np
 
 from seds_drake.core.constants import DLS_EPSILON
+from seds_drake.core.validation import as_array, as_choice, as_number, as_positive, as_vector
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels.mapping import dls_inverse_derivatives, map_references
-from seds_drake.core.validation import as_array, as_choice, as_number, as_positive, as_vector
 
 __all__ = [
     "FORMS",

@@ -1,1 +1,4 @@
-"""Foundations shared by every layer: input validation, constants, model files, provenance, JSON output."""
+"""Foundations shared by every layer: input validation, constants, model files, provenance, JSON
+
+output.
+"""

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from seds_drake.ds import quaternion as Q
-from seds_drake.data.demonstration import MIN_SAMPLES, Demonstration
+from seds_drake.core import quaternion as Q
 from seds_drake.core.validation import as_array, as_positive, as_unit_quaternions, require_finite
+from seds_drake.data.demonstration import MIN_SAMPLES, Demonstration
 
 LASA_SHAPES: tuple[str, ...] = (
     "Angle", "BendedLine", "CShape", "DoubleBendedLine", "GShape", "JShape", "JShape_2",
@@ -203,7 +203,7 @@ def make_sign_continuous(q: np.ndarray) -> np.ndarray:
     -------
     array of shape (T, 4) with ``q[i] . q[i+1] >= 0`` for all i.
 
-    This is :func:`seds_drake.ds.quaternion.make_continuous`.
+    This is :func:`seds_drake.core.quaternion.make_continuous`.
     """
     return Q.make_continuous(q)
 

@@ -40,13 +40,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from seds_drake.core.validation import as_int, as_number, as_positive, as_samples, as_times
 from seds_drake.data.demonstration import (
     MIN_SAMPLES,
     Dataset,
     Demonstration,
     as_demonstrations,
 )
-from seds_drake.core.validation import as_int, as_number, as_positive, as_samples, as_times
 
 _UNIT_PER_METRE = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
 

@@ -41,8 +41,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from seds_drake.data.demonstration import Demonstration
 from seds_drake.core.validation import as_int
+from seds_drake.data.demonstration import Demonstration
 
 SAMPLE_RATE_HZ = 1000.0
 """Sampling rate of the synthetic recordings (thesis robot: 1 kHz)."""

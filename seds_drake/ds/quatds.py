@@ -63,8 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seds_drake.ds import quaternion as Q
-from seds_drake.kernels.quatds import angular_velocity_toward
+from seds_drake.core import quaternion as Q
 from seds_drake.core.model_io import load_model, require_array, save_model
 from seds_drake.core.validation import (
     as_choice,
@@ -76,102 +75,23 @@ from seds_drake.core.validation import (
     as_unit_quaternions,
     require_fitted,
 )
+from seds_drake.kernels.quatds import angular_velocity_toward
+from seds_drake.training.mixture import (
+    contraction,
+    exp_identity,
+    left_matrix,
+    log_identity,
+    multiply,
+    posterior_factors,
+    posteriors,
+    step_norms,
+)
 
 _FORMAT_VERSION = 1
 _KIND = "QuatDS"
 _FRAMES = ("body", "world")
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 _HOW_TO_FIT = "fit or load"
-
-
-def _left_matrix(p: np.ndarray) -> np.ndarray:
-    """(4, 4) matrix L with ``L q = p o q`` (2.20)."""
-    w, x, y, z = p
-    return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
-
-
-def _product_tensor() -> np.ndarray:
-    """S with ``(a o b)_i = sum_jk S_ijk a_j b_k``, from (2.20) applied to basis quaternions."""
-    eye = np.eye(4)
-    return np.stack([Q.multiply(eye[j], eye) for j in range(4)], axis=1).transpose(2, 1, 0)
-
-
-_S = _product_tensor()
-
-
-def _mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Unchecked Hamilton product (2.20) for the inner loops; inputs already validated."""
-    return np.einsum("ijk,...j,...k->...i", _S, a, b)
-
-
-def _log_identity(e: np.ndarray) -> np.ndarray:
-    """Body-basis ``log_1(e)`` (half rotation vector, (..., 3)) of unit quaternions, ``w >= 0``."""
-    v = e[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    half = np.arctan2(s, e[..., :1])
-    return v * np.where(s > 1e-12, half / np.maximum(s, 1e-300), 1.0)
-
-
-def _exp_identity(u: np.ndarray) -> np.ndarray:
-    """``exp_1((0, u))`` for body-basis 3-vectors ``u`` (n, 3) -> (n, 4)."""
-    n = np.linalg.norm(u, axis=-1, keepdims=True)
-    sinc = np.where(n > 1e-8, np.sin(n) / np.maximum(n, 1e-300), 1.0 - n * n / 6.0)
-    return np.concatenate([np.cos(n), sinc * u], axis=-1)
-
-
-def contraction(mats: np.ndarray, dt: float) -> float:
-    """``max_k ||I + dt A_k||_2``: below 1 the certificate of the module documentation holds."""
-    return float(_step_norms(mats, dt).max())
-
-
-def _step_norms(mats: np.ndarray, dt: float) -> np.ndarray:
-    """``||I + dt A_k||_2`` of every component, shape (K,)."""
-    return np.linalg.norm(np.eye(3) + dt * np.asarray(mats, dtype=float), 2, axis=(1, 2))
-
-
-def _posterior_factors(priors, means, covariances):
-    """What the posteriors (4.42) reuse: inverse Cholesky factors, log normalisers, L(mu_k*)."""
-    chol = np.linalg.cholesky(covariances)
-    chol_inv = np.linalg.inv(chol)
-    log_norm = (
-        np.log(priors)
-        - np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
-        - 1.5 * np.log(2.0 * np.pi)
-    )
-    conj_means_left = np.array([_left_matrix(Q.conjugate(m)) for m in means])
-    return chol_inv, log_norm, conj_means_left
-
-
-def _posteriors(qm: np.ndarray, chol_inv, log_norm, conj_means_left) -> np.ndarray:
-    """gamma_k (4.42) of hemisphere-aligned orientations (n, 4) from :func:`_posterior_factors`."""
-    rel = np.einsum("kij,nj->nki", conj_means_left, qm)  # mu_k* o q, (n, K, 4)
-    u = _log_identity(
-        rel * np.where(rel[..., :1] < 0.0, -1.0, 1.0)
-    )  # log_{mu_k}(q), body basis
-    z = np.einsum("kij,nkj->nki", chol_inv, u)
-    log_p = log_norm[None] - 0.5 * np.sum(z * z, axis=2)
-    log_p -= log_p.max(axis=1, keepdims=True)
-    p = np.exp(log_p)
-    return p / p.sum(axis=1, keepdims=True)
-
-
-def mixture_posteriors(q: np.ndarray, priors, means, covariances) -> np.ndarray:
-    """Mixing weights gamma_k (4.42) of a tangent-space GMM on S^3.
-
-    Parameters
-    ----------
-    q : array of shape (n, 4)
-        Unit quaternions in the hemisphere of the model's attractor.
-    priors : array of shape (K,)
-    means : array of shape (K, 4)
-    covariances : array of shape (K, 3, 3)
-        Covariances of ``log_{means_k}`` in the body basis at each mean.
-
-    Returns
-    -------
-    array of shape (n, K)
-    """
-    return _posteriors(q, *_posterior_factors(priors, means, covariances))
 
 
 class QuatDS:
@@ -324,11 +244,11 @@ class QuatDS:
         """Cache what every evaluation needs (Cholesky factors of the covariances)."""
         for name in ("attractor_", "means_", "A_"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
-        self._chol_inv, self._log_norm, self._conj_means_left = _posterior_factors(
+        self._chol_inv, self._log_norm, self._conj_means_left = posterior_factors(
             self.priors_, self.means_, self.covariances_
         )
         self._identity = np.array([1.0, 0.0, 0.0, 0.0])
-        self._conj_att_left = _left_matrix(Q.conjugate(self.attractor_))
+        self._conj_att_left = left_matrix(Q.conjugate(self.attractor_))
         self.contraction_ = contraction(self.A_, self.dt_)
 
     # ------------------------------------------------------------------ evaluation
@@ -341,7 +261,7 @@ class QuatDS:
         :func:`seds_drake.core.validation.require_stable_model`.
         """
         require_fitted(self, "A_", _HOW_TO_FIT)
-        norms = _step_norms(self.A_, self.dt_)
+        norms = step_norms(self.A_, self.dt_)
         bad = np.flatnonzero(~(norms < 1.0))
         if bad.size:
             k = int(bad[np.argmax(np.where(np.isnan(norms[bad]), np.inf, norms[bad]))])
@@ -363,17 +283,17 @@ class QuatDS:
             g = as_unit_quaternions(target, "target")
             if g.shape != (4,) and g.shape != qq.shape:
                 raise ValueError(f"target must have shape (4,) or {qq.shape}, got {g.shape}")
-            qm = _mul(_mul(self.attractor_, g * _CONJ), qq)
+            qm = multiply(multiply(self.attractor_, g * _CONJ), qq)
         return qq, qm * np.where(qm @ self.attractor_ < 0.0, -1.0, 1.0)[:, None], single
 
     def _posteriors_model(self, qm: np.ndarray) -> np.ndarray:
         """gamma_k (4.42) of hemisphere-aligned model-frame orientations (n, 4); shape (n, K)."""
-        return _posteriors(qm, self._chol_inv, self._log_norm, self._conj_means_left)
+        return posteriors(qm, self._chol_inv, self._log_norm, self._conj_means_left)
 
     def _velocity_model(self, qm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``e = att* o qm`` (n, 4) and f (4.38) in the body basis at the attractor (n, 3)."""
         e = qm @ self._conj_att_left.T
-        x = _log_identity(e)
+        x = log_identity(e)
         gamma = self._posteriors_model(qm)
         return e, np.einsum("nk,kij,nj->ni", gamma, self.A_, x)
 
@@ -391,7 +311,7 @@ class QuatDS:
         w[:, 1:] = self.dt_ * f
         coef = np.sum(e[:, 1:] * w[:, 1:], axis=1, keepdims=True) / (1.0 + e[:, :1])
         v = w - coef * (e + np.array([1.0, 0.0, 0.0, 0.0]))
-        b = _mul(e * _CONJ, v)[:, 1:]
+        b = multiply(e * _CONJ, v)[:, 1:]
         nb = np.linalg.norm(b, axis=1, keepdims=True)
         # exact quat2rotvec of exp_1(b) for any |b| (the short way round)
         scale = np.where(nb > np.pi / 2, (nb - np.pi) / np.maximum(nb, 1e-300), 1.0)
@@ -453,7 +373,7 @@ class QuatDS:
         omega = self._omega_body_model(qm)
         if frame == "world":
             pure = np.concatenate([np.zeros((len(omega), 1)), omega], axis=1)
-            omega = _mul(_mul(qq, pure), qq * _CONJ)[:, 1:]
+            omega = multiply(multiply(qq, pure), qq * _CONJ)[:, 1:]
         return omega[0] if single else omega
 
     def _angular_velocity_point(self, q, target, world: bool) -> np.ndarray:
@@ -514,9 +434,9 @@ class QuatDS:
         out[0] = qq
         q = qq
         for i in range(int(steps)):
-            qm = q if target is None else _mul(shift, q)
+            qm = q if target is None else multiply(shift, q)
             qm = qm * np.where(qm @ self.attractor_ < 0.0, -1.0, 1.0)[:, None]
-            q = _mul(q, _exp_identity(0.5 * dt * self._omega_body_model(qm)))
+            q = multiply(q, exp_identity(0.5 * dt * self._omega_body_model(qm)))
             q /= np.linalg.norm(q, axis=1, keepdims=True)
             out[i + 1] = q
         out = np.swapaxes(out, 0, 1)

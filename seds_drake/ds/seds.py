@@ -51,8 +51,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from seds_drake.kernels import COMPILED
-from seds_drake.kernels.seds import point_derivatives
 from seds_drake.core.model_io import load_model, require_array, save_model
 from seds_drake.core.validation import (
     as_array,
@@ -66,6 +64,8 @@ from seds_drake.core.validation import (
     require_finite,
     require_fitted,
 )
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels.seds import point_derivatives
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
 

@@ -52,10 +52,10 @@ import math
 
 import numpy as np
 
+from seds_drake.core.validation import as_array, as_positive
+from seds_drake.ds.seds import SEDS
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import speed_limit as _kernel
-from seds_drake.ds.seds import SEDS
-from seds_drake.core.validation import as_array, as_positive
 
 __all__ = [
     "SHARPNESS",

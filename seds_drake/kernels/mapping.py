@@ -113,7 +113,8 @@ def map_references(J, r0, x, null, has_null, epsilon, derivative_form, binom, we
     task's, ``x`` (order, m) the Cartesian references, ``null`` (order, n)
     the null-space ones (used if ``has_null``); with ``weighted`` the
     null-space projector is built from the weighted inverse,
-    ``W = diag(weights)`` held constant (:func:`seds_drake.control.reference_mapping.weighted_dls_inverse`).
+    ``W = diag(weights)`` held constant
+    (:func:`seds_drake.control.reference_mapping.weighted_dls_inverse`).
     """
     order, m = x.shape
     n = J.shape[2]

@@ -96,7 +96,8 @@ def joint_limit_weights(q, lower, upper, buffer, floor, out):
         out[i] = floor + (1.0 - floor) * t * t * (3.0 - 2.0 * t)
 
 
-# Rows of the per-joint table of controller_step (JointTable in seds_drake.control.reaching_controller).
+# Rows of the per-joint table of controller_step
+# (JointTable in seds_drake.control.reaching_controller).
 K0, SPRING_A, DAMPING, MOTOR_INERTIA, KP, KD, TORQUE_LIMIT = 0, 1, 2, 3, 4, 5, 6
 NS_STIFFNESS, NS_DAMPING, NS_NOMINAL, LOWER, UPPER, JOINT_SPEED = 7, 8, 9, 10, 11, 12
 JOINT_ROWS = 13

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from seds_drake.ds import quaternion as Q
+from seds_drake.core import quaternion as Q
 
 _COMPONENTS = ("w", "x", "y", "z")
 

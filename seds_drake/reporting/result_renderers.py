@@ -35,7 +35,7 @@ from seds_drake.reporting.result_tables import (
 
 
 def is_sweep_cell(record: dict) -> bool:
-    """Whether a JSON-lines record is a finished cell of :func:`seds_drake.studies.sweep.run_sweep`."""
+    """Whether a record is a finished cell of :func:`~seds_drake.studies.sweep.run_sweep`."""
     return all(k in record for k in ("n_components", "alpha", "mse", "dtw", "direction_error"))
 
 
@@ -542,7 +542,7 @@ def _pictures(command, scale) -> list[str]:
 
 
 def sweep_rows(records: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
-    """Head and rows of the thesis's Table 4.1 layout, as :func:`seds_drake.studies.sweep.format_table`.
+    """Head and rows of the thesis's Table 4.1, as :func:`~seds_drake.studies.sweep.format_table`.
 
     Columns: MSE, DTW, Direction Error, Number of Gaussians, No Const., one
     indicator column per lower bound alpha, and training time (sum over

@@ -35,8 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from seds_drake.ds.speed_limit import speed_limited_derivatives
 from seds_drake.core.validation import as_array, as_int, as_positive, as_samples, as_scale
+from seds_drake.ds.speed_limit import speed_limited_derivatives
 
 
 def cube_grid(center, edge: float, n_per_axis: int = 5) -> np.ndarray:

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from seds_drake.ds.gmm import fit_initial_gmm
+from seds_drake.core.validation import as_int, as_positive, as_samples, as_vector
 from seds_drake.training.bounds import EigenvalueBounds
 from seds_drake.training.em import Mixture, solve_em, start_from_gmm
+from seds_drake.training.gmm import fit_initial_gmm
 from seds_drake.training.initialisation import feasible_start
 from seds_drake.training.objectives import OBJECTIVES, mse_objective
 from seds_drake.training.optimality import kkt_error
@@ -32,7 +33,6 @@ from seds_drake.training.solve import (
     default_solver,
     solve_program,
 )
-from seds_drake.core.validation import as_int, as_positive, as_samples, as_vector
 
 # A restart warns when its training velocity MSE exceeds this factor times the
 # feasible start's.  The start's A_k are least-squares fits, so a likelihood

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from seds_drake.ds.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
 from seds_drake.training.bounds import EigenvalueBounds
+from seds_drake.training.gmm import GaussianMixtureParams, fit_initial_gmm, validate_xy
 from seds_drake.training.objectives import (
     _LOG_2PI,
     _check_data,

@@ -2,7 +2,7 @@
 
 :func:`fit_quatds` does what :meth:`seds_drake.ds.quatds.QuatDS.fit` promises:
 
-1. Remove sign flips in every trajectory (:func:`~seds_drake.ds.quaternion.make_continuous`);
+1. Remove sign flips in every trajectory (:func:`~seds_drake.core.quaternion.make_continuous`);
    reject jumps of more than ``max_step_deg`` between samples.
 2. Attractor = Frechet mean of the final orientations; each trajectory is
    shifted by the world-frame rotation ``q_att o q_end*`` (left
@@ -40,13 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seds_drake.ds import quaternion as Q
-from seds_drake.ds.quatds import contraction, mixture_posteriors
+from seds_drake.core import quaternion as Q
+from seds_drake.training.mixture import contraction, mixture_posteriors
 
 
 @dataclass(frozen=True)
 class QuatDSFit:
-    """The arrays of a fitted QuatDS (the ``_`` attributes of :class:`~seds_drake.ds.quatds.QuatDS`).
+    """The arrays of a fitted QuatDS (the ``_`` attributes of :class:`~seds_drake.ds.QuatDS`).
 
     Attributes
     ----------

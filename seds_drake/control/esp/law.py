@@ -7,8 +7,8 @@ from numpy.typing import ArrayLike
 
 from seds_drake.control.esp.damping import ModalDamping, as_damping, damping_arguments
 from seds_drake.control.esp.model import ElasticArmModel, EspTerms
-from seds_drake.kernels import esp as _kernels
 from seds_drake.core.validation import as_array, as_per_joint, as_vector
+from seds_drake.kernels import esp as _kernels
 
 __all__ = ["MODES", "EspLaw", "equilibrium_motor_position"]
 

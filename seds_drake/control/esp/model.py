@@ -16,12 +16,12 @@ from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 
 from seds_drake.arm.dynamics import ChainDynamics, gravity_kernel
+from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp.damping import ModalDamping, as_damping, damping_arguments
 from seds_drake.control.esp.plant_backend import PlantBackend
+from seds_drake.core.validation import as_array, as_vector
 from seds_drake.kernels import COMPILED
 from seds_drake.kernels import esp as _kernels
-from seds_drake.arm.springs import JointSprings
-from seds_drake.core.validation import as_array, as_vector
 
 __all__ = ["BACKENDS", "DEFAULT_STEP_S", "ElasticArmModel", "EspTerms"]
 

@@ -14,8 +14,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 from scipy.linalg import lapack
 
-from seds_drake.control.esp.damping import ModalDamping
 from seds_drake.arm.springs import JointSprings
+from seds_drake.control.esp.damping import ModalDamping
 
 __all__ = ["PlantBackend"]
 
@@ -60,7 +60,7 @@ class PlantBackend:
         return self.plant.CalcInverseDynamics(self._context, vdot, self._no_forces)
 
     def _coriolis_product(self, v: np.ndarray, w: np.ndarray, w_dot: np.ndarray) -> np.ndarray:
-        """M(q) w_dot + C(q, v) w at the q set last, by polarization (:mod:`seds_drake.control.esp`)."""
+        """M(q) w_dot + C(q, v) w at the q set last, by polarization."""
         plus = self._inverse_dynamics(v + w, 2.0 * w_dot)
         minus = self._inverse_dynamics(v - w, -2.0 * w_dot)
         return 0.25 * (plus - minus)
