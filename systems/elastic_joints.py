@@ -20,8 +20,7 @@ Ports (n joints, SI units):
 Continuous state: theta, theta' with B theta'' = u - psi(theta - q) - tau_f(theta')
 (tau_f: optional motor friction).  Rotor inertia stays out of the plant.
 
-Both run at every integrator stage.  With numba installed
-(:data:`seds_drake.kernels.COMPILED`), the spring torque (with the
+Both run at every integrator stage.  The spring torque (with the
 finiteness check of ``link_state``) and the motor accelerations are one
 compiled call each (:mod:`seds_drake.kernels.springs`), on the same
 formulas as :meth:`JointSprings.torque` and :meth:`MotorFriction.torque`;
@@ -47,13 +46,8 @@ from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_sp
 from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.core import constants
 from seds_drake.core.validation import as_per_joint
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels import springs as _kernels
 from seds_drake.kernels.linalg import all_finite
-
-# None selects the numpy formulas (the fallback without numba; tests select it too).
-_spring_torque_kernel = _kernels.joint_spring_torques if COMPILED else None
-_motor_derivatives_kernel = _kernels.motor_derivatives if COMPILED else None
 
 
 def _finite(value: np.ndarray, name: str) -> np.ndarray:
@@ -161,18 +155,11 @@ class ElasticJoints(LeafSystem):
 
     # -- calcs ------------------------------------------------------------------------------
 
-    def _link(self, context: Context) -> np.ndarray:
-        return _finite(self._x_port.Eval(context), "link_state")
-
     def _calc_spring_torque(self, context: Context, output: BasicVector):
         state = context.get_continuous_state_vector().value()  # theta, theta' (a view)
-        if _spring_torque_kernel is None:  # the numpy fallback, without numba
-            q = self._link(context)[: self.n]
-            output.SetFromVector(self.springs.torque(state[: self.n] - q))
-            return
         link = self._x_port.Eval(context)
         k0, a, linear = self.springs.packed()
-        if not _spring_torque_kernel(k0, a, linear, state, link, self._psi):
+        if not _kernels.joint_spring_torques(k0, a, linear, state, link, self._psi):
             raise ValueError(f"ElasticJoints: input link_state is not finite: {link}")
         output.SetFromVector(self._psi)
 
@@ -187,20 +174,13 @@ class ElasticJoints(LeafSystem):
         # The spring torque is cached (the plant has usually evaluated it already).
         psi = self._psi_port.Eval(context)
         friction = self.motor_friction
-        if _motor_derivatives_kernel is None:  # the numpy fallback, without numba
-            torque = u - psi
-            theta_dot = state[self.n :]
-            if friction is not None:
-                torque = torque - friction.torque(theta_dot)
-            out[: self.n] = theta_dot
-            out[self.n :] = torque / self.motor_inertia
-        elif friction is None:
+        if friction is None:
             zeros = self._no_friction
-            _motor_derivatives_kernel(
+            _kernels.motor_derivatives(
                 state, u, psi, self.motor_inertia, False, zeros, zeros, 1.0, out
             )
         else:
-            _motor_derivatives_kernel(
+            _kernels.motor_derivatives(
                 state,
                 u,
                 psi,

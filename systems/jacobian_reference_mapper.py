@@ -41,11 +41,10 @@ arm's actual motion (the thesis's ``J'(q, q')``, ``J''(q, q', q'')``); see
 :mod:`seds_drake.arm.kinematics`.  All outputs come from one computation cached
 per context.
 
-Cost: with numba installed the Jacobian derivatives and the mapping run as
-compiled kernels (:mod:`seds_drake.arm.kinematics`,
-:mod:`seds_drake.control.reference_mapping`), there is one Drake call per
-evaluation, and the inputs are read once into one buffer with a single
-finiteness check (``seds-drake bench mapping`` measures it).
+Cost: the Jacobian derivatives and the mapping run as compiled kernels
+(:mod:`seds_drake.arm.kinematics`, :mod:`seds_drake.control.reference_mapping`),
+there is one Drake call per evaluation, and the inputs are read once into one
+buffer with a single finiteness check (``seds-drake bench mapping`` measures it).
 """
 
 from __future__ import annotations
@@ -68,7 +67,6 @@ from pydrake.systems.framework import (
 
 from seds_drake.arm.kinematics import METHODS, TcpKinematics
 from seds_drake.control.reference_mapping import (
-    COMPILED,
     FORMS,
     joint_limit_weights,
     map_task_references,
@@ -137,7 +135,7 @@ class JacobianReferenceMapper(LeafSystem):
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; expected one of {METHODS}")
         self._kin = TcpKinematics(plant, frame, method)
-        self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
+        self._compiled = True  # False selects the numpy reference (benchmarks, tests)
         n = self._kin.n
         self._limits = None
         if joint_limits is not None:

@@ -79,7 +79,7 @@ def _layer(name: str) -> int | None:
 
 
 def _project_imports(path: Path) -> set[str]:
-    """The project modules that ``path`` imports (``from a import b`` counts as ``a.b`` if a module)."""
+    """The project modules that ``path`` imports (``from a import b`` counts as ``a.b``)."""
     found = set()
     for imported in _imports(path):
         if imported in MODULES:

@@ -135,8 +135,6 @@ def _ours(dyn: ChainDynamics, q, v, vdot):
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("name", ["arm5", "arm7", "general"])
 def test_matches_the_plant(name, compiled):
-    if compiled and not dynamics.COMPILED:
-        pytest.skip("numba is not installed")
     plant, context, low, high = _plant(name)
     dyn = ChainDynamics(plant)
     dyn._compiled = compiled
@@ -237,7 +235,6 @@ def test_parameters_come_from_the_given_context():
 # ------------------------------------------------------------ compiled vs numpy
 
 
-@pytest.mark.skipif(not dynamics.COMPILED, reason="numba is not installed")
 @pytest.mark.parametrize("name", ["arm5", "arm7", "general"])
 def test_compiled_kernels_match_the_numpy_reference(name):
     plant, _, low, high = _plant(name)
@@ -270,7 +267,6 @@ def test_compiled_kernels_match_the_numpy_reference(name):
     assert worst <= 1e-12
 
 
-@pytest.mark.skipif(not dynamics.COMPILED, reason="numba is not installed")
 def test_kernels_are_callable_from_compiled_code():
     import numba
 
@@ -378,7 +374,7 @@ def test_unfinalized_and_non_float_plants_are_rejected():
 def test_bad_inputs_name_the_argument(compiled):
     arm, _ = make_arm_plant(5)
     dyn = ChainDynamics(arm.plant)
-    dyn._compiled = compiled and dynamics.COMPILED
+    dyn._compiled = compiled
     good = np.zeros(5)
     calls = [
         ("q", lambda x: dyn.gravity(x)),

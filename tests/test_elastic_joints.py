@@ -8,7 +8,6 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from seds_drake.diagrams.arm import add_arm_plant
-from seds_drake.systems import elastic_joints
 from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
 
 from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
@@ -165,15 +164,10 @@ def test_bad_input():
         joints.get_motor_torque_input_port().FixValue(context, np.zeros(6))
 
 
-@pytest.mark.parametrize("fallback", [False, True], ids=["compiled", "numpy"])
 @pytest.mark.parametrize("kind", ["progressive", "linear", "mixed"])
-def test_derivatives_and_spring_torque_match_the_numpy_formulas(kind, fallback, monkeypatch):
-    """Spring torque and motor accelerations (compiled where numba is installed, and the
-    numpy fallback) against JointSprings.torque and MotorFriction.torque, with viscous and
-    Coulomb friction."""
-    if fallback:
-        monkeypatch.setattr(elastic_joints, "_spring_torque_kernel", None)
-        monkeypatch.setattr(elastic_joints, "_motor_derivatives_kernel", None)
+def test_derivatives_and_spring_torque_match_the_numpy_formulas(kind):
+    """Spring torque and motor accelerations (compiled kernels) against JointSprings.torque
+    and MotorFriction.torque, with viscous and Coulomb friction."""
     springs = default_joint_springs(7, linear=kind == "linear")
     if kind == "mixed":
         springs = JointSprings(springs.stiffness, np.where(np.arange(7) < 4, 0.0, 6.0))

@@ -42,8 +42,6 @@ from seds_drake.core import constants
 from seds_drake.kernels import KERNELS, linalg
 from seds_drake.kernels import esp as esp_kernels
 
-pytestmark = pytest.mark.skipif(not esp.COMPILED, reason="numba is not installed")
-
 #: Largest |compiled - plant| / max|plant| allowed per EspTerms field.
 TOLERANCES = {
     "q_ddot": 1e-12,

@@ -56,8 +56,6 @@ from seds_drake.kernels.chain import (
 
 KERNELS = kernels.all_kernels()
 
-compiled_only = pytest.mark.skipif(not kernels.COMPILED, reason="numba is not installed")
-
 #: Largest |compiled - plant backend| / max|plant backend| per ESP quantity (test_esp_compiled).
 ESP_TOLERANCES = {
     "q_ddot": 1e-12,
@@ -1288,7 +1286,15 @@ def test_every_kernel_has_a_case():
     assert not unknown, f"cases of kernels that are not registered: {unknown}"
 
 
-@compiled_only
+def test_every_kernel_is_compiled():
+    # numba is required: no kernel may silently run as plain Python.
+    from numba.core.registry import CPUDispatcher
+
+    plain = sorted(k.name for k in KERNELS.values() if not isinstance(k.compiled, CPUDispatcher))
+    assert plain == []
+    assert all(k.compiled is not k.python for k in KERNELS.values())
+
+
 @pytest.mark.parametrize("name", sorted(KERNELS))
 def test_compiled_kernel_matches_its_reference(name, samples):
     if name not in CASES:
@@ -1315,7 +1321,6 @@ def _called_kernels(kernel: Kernel, by_object: dict[int, Kernel]) -> set[str]:
     return seen
 
 
-@compiled_only
 def test_cache_of_kernels_that_inline_other_files_is_keyed_on_them():
     by_object = {id(k.compiled): k for k in KERNELS.values()}
     checked = 0

@@ -181,7 +181,6 @@ def test_non_revolute_chain_needs_autodiff():
     np.testing.assert_allclose(J[1] @ v, kin.bias_acceleration(q, v), atol=1e-13)
 
 
-@pytest.mark.skipif(not kinematics.COMPILED, reason="numba is not installed")
 def test_compiled_serial_kernel_matches_numpy_reference(arm):
     kin = TcpKinematics(arm.plant, arm.tcp_frame)
     rng = np.random.default_rng(4)

@@ -233,7 +233,6 @@ def test_bad_input_is_rejected():
         null_space_pd(z, z, z, z, np.ones(5), np.ones(5), np.zeros(7))
 
 
-@pytest.mark.skipif(not rm.COMPILED, reason="numba is not installed")
 @pytest.mark.parametrize("form", ["thesis", "derivative"])
 def test_compiled_kernels_match_numpy_reference(signals, form):
     J, x, null = signals
@@ -328,11 +327,10 @@ def test_weighted_null_space_projection(signals, form):
     t = 0.4
     Jd, xd, nd = J.derivatives(t, 4), x.derivatives(t, 4), null.derivatives(t, 4)
     ref = rm._map_numpy(Jd, xd, nd, 1e-4, form, weights)
-    if rm.COMPILED:
-        out = rm._map(Jd, xd, nd, 1e-4, form, weights)
-        scale = max(1.0, max(np.abs(r).max() for r in ref))
-        for a, b in zip(out, ref, strict=True):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * scale)
+    out = rm._map(Jd, xd, nd, 1e-4, form, weights)
+    scale = max(1.0, max(np.abs(r).max() for r in ref))
+    for a, b in zip(out, ref, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * scale)
     # Task part unchanged; null part d^k/dt^k (N_W q'_null) with N_W = I - S (J S)# J,
     # S = W^1/2 held constant, built here from the public DLS derivatives of J S.
     task = map_cartesian_references(Jd, xd, None, 1e-4, form)

@@ -18,7 +18,6 @@ from seds_drake.ds.speed_limit import (
     speed_limited_derivatives,
     time_scaled_derivatives,
 )
-from seds_drake.kernels import COMPILED
 
 
 def _model(K: int, d: int, seed: int = 0, attractor=None):
@@ -307,7 +306,6 @@ def test_add_seds_system_passes_the_limit():
     assert system.get_name() == "seds"
 
 
-@pytest.mark.skipif(not COMPILED, reason="numba is not installed")
 def test_compiled_fused_kernel_matches_the_batched_path():
     from seds_drake.kernels import speed_limit as kernel
 

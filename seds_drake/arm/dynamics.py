@@ -15,11 +15,11 @@ module-level kernels compute
   cases of the RNEA,
 
 all in generalized forces, N m for revolute joints.  The kernels live in
-:mod:`seds_drake.kernels.chain`; with numba installed they are compiled
-(``COMPILED``) and can be called from other compiled code.  The numpy
-implementations (6x6 spatial algebra, Featherstone's textbook form) are
-their reference and the fallback, and the two agree to ~1e-14; the numpy
-path is there for checking, not for a control loop.
+:mod:`seds_drake.kernels.chain`, compiled with numba, and can be called
+from other compiled code.  The numpy implementations (6x6 spatial algebra,
+Featherstone's textbook form) are their independent reference, and the two
+agree to ~1e-14; the numpy path is there for checking, not for a control
+loop.
 
 What is and is not included
 ---------------------------
@@ -71,9 +71,7 @@ compiled kernels ``inverse_dynamics_kernel``, ``mass_matrix_kernel``,
 them as their first arguments.  Several evaluations at one ``q`` can share
 the joint rotations: ``rotations_kernel(params, dof, q)`` gives them, and
 ``rotated_inverse_dynamics_kernel`` and ``rotated_mass_matrix_kernel`` take
-them in place of ``q`` (the same results, bit for bit).  Without numba
-these names are the same functions uncompiled (correct but slow);
-:class:`ChainDynamics` then uses the numpy implementations.
+them in place of ``q`` (the same results, bit for bit).
 """
 
 from __future__ import annotations
@@ -84,7 +82,6 @@ from pydrake.multibody.tree import BodyIndex, Joint
 from pydrake.systems.framework import Context
 
 from seds_drake.core.validation import as_vector, require_finite
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels import chain as _chain_kernels
 from seds_drake.kernels.chain import (
     N_PARAMS,
@@ -98,7 +95,6 @@ from seds_drake.kernels.chain import (
 _F64 = np.dtype(np.float64)
 
 __all__ = [
-    "COMPILED",
     "N_PARAMS",
     "PARAM_COLUMNS",
     "ChainDynamics",
@@ -204,8 +200,8 @@ class ChainDynamics:
     """Rigid-body dynamics of a plant that is a serial chain of revolute joints.
 
     The parameters are read once, at construction; the methods then call
-    the compiled kernels (or, without numba, their numpy references) and do
-    not touch the plant.  See the module docstring for the terms included.
+    the compiled kernels and do not touch the plant.  See the module
+    docstring for the terms included.
 
     Parameters
     ----------
@@ -306,7 +302,7 @@ class ChainDynamics:
         self.params = params
         for array in (self.dof, self.params, self.gravity_vector):
             array.flags.writeable = False
-        self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
+        self._compiled = True  # False selects the numpy reference (benchmarks, tests)
 
     def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The kernels' first arguments ``(params, dof, gravity)`` (read-only arrays).

@@ -29,10 +29,9 @@ from ``J_ang,i = a_i``, ``J_trans,i = a_i x (p_E - o_i)``.  It needs one
 ``CalcJacobianSpatialVelocity`` per call and nothing else: the recursion
 only involves differences of points, so it runs in a frame with its origin
 at the TCP (``p_E = 0``), and the axis points are recovered from ``J``
-itself (``o_i - p_E = a_i x J_trans,i`` is on the axis).  With numba
-installed the recursion runs as a compiled kernel
-(:mod:`seds_drake.kernels.kinematics`, ``COMPILED``); the numpy version is
-its reference and the fallback, and the two agree to ~1e-14.
+itself (``o_i - p_E = a_i x J_trans,i`` is on the axis).  The recursion
+runs as a compiled kernel (:mod:`seds_drake.kernels.kinematics`); the numpy
+version is its independent reference, and the two agree to ~1e-14.
 ``method="autodiff"`` works for any plant: ``J'`` exact from a
 ``MultibodyPlant<AutoDiffXd>`` seeded with ``q'``, ``J''`` by a central
 difference of ``J'`` along the Taylor-propagated state and ``J'''`` by a
@@ -53,10 +52,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 
 from seds_drake.core.validation import as_choice, as_vector
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels.kinematics import rotation_to_quaternion, serial_derivatives, tcp_kinematics
 
-__all__ = ["METHODS", "COMPILED", "TcpKinematics", "compiled_pose_arguments"]
+__all__ = ["METHODS", "TcpKinematics", "compiled_pose_arguments"]
 
 #: The two implementations of the Jacobian derivatives.
 METHODS = ("serial", "autodiff")
@@ -118,10 +116,8 @@ def compiled_pose_arguments(plant: MultibodyPlant, frame: Frame):
     For a plant that is one serial chain of revolute joints
     (:class:`~seds_drake.arm.dynamics.ChainDynamics`) with ``frame`` beyond its
     last joint (``R_LT``, ``p_LT``: the frame in the last joint's child
-    frame); None where that does not hold or numba is not installed.
+    frame); None where that does not hold.
     """
-    if not COMPILED:
-        return None
     from seds_drake.arm.dynamics import ChainDynamics
 
     try:
@@ -171,7 +167,7 @@ class TcpKinematics:
         # The compiled pose and Jacobian where the plant is a revolute chain ending at the frame.
         self._pose_args = compiled_pose_arguments(plant, frame) if method == "serial" else None
         self._q_set: bytes | None = None  # the positions last written into the context
-        self._compiled = COMPILED  # False selects the numpy reference (benchmarks, tests)
+        self._compiled = True  # False selects the numpy reference (benchmarks, tests)
         self._ad_plant = None
         if method == "autodiff":
             self._ad_plant = plant.ToAutoDiffXd()

@@ -4,7 +4,7 @@ The spring between motor angle theta and link angle q is decoupled per joint
 (thesis (2.1): psi(theta - q) acts element-wise).  Two models:
 
 - linear: psi(phi) = k phi;
-- progressive (FSJ-like, stiffness rising with deflection, ESP.md):
+- progressive (FSJ-like, stiffness rising with deflection; docs/design/esp.md):
   psi(phi) = (k0 / a) sinh(a phi), kappa(phi) = k0 cosh(a phi),
   kappa'(phi) = k0 a sinh(a phi), psi^-1(tau) = asinh(a tau / k0) / a.
 
@@ -17,8 +17,8 @@ Compiled code
 -------------
 The controller and the motor model evaluate the springs inside compiled
 loops: ``spring_torque_kernel``, ``spring_terms_kernel`` and
-``spring_deflection_kernel`` (from :mod:`seds_drake.kernels.springs`,
-compiled where numba is installed, ``COMPILED``) are scalar functions of
+``spring_deflection_kernel`` (compiled, from :mod:`seds_drake.kernels.springs`)
+are scalar functions of
 one joint's ``(k0, a, linear, x)`` with the same formulas as
 :meth:`JointSprings.torque`, :meth:`JointSprings.evaluate` and
 :meth:`JointSprings.deflection` (they agree to round-off: numpy's and the C
@@ -32,7 +32,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from seds_drake.core.validation import as_array, as_int, as_per_joint, as_positive
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels.springs import spring_deflection as spring_deflection_kernel
 from seds_drake.kernels.springs import spring_terms as spring_terms_kernel
 from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
@@ -40,7 +39,6 @@ from seds_drake.kernels.springs import spring_torque as spring_torque_kernel
 _F64 = np.dtype(np.float64)
 
 __all__ = [
-    "COMPILED",
     "JointSprings",
     "LinearSpring",
     "MotorFriction",

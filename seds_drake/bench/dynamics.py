@@ -161,8 +161,6 @@ def run(args: argparse.Namespace) -> dict:
 
     if args.calls < 1 or args.repeats < 1:
         raise ValueError("--calls and --repeats must be >= 1")
-    if not dyn.COMPILED:
-        raise ValueError("numba is not installed: only the numpy path exists")
     # The first compiled evaluation in this process: numba's cache load (or the compilation).
     from seds_drake.diagrams.arm import make_arm_plant
 

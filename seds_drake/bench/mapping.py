@@ -83,7 +83,7 @@ def _mapper_in_diagram(n: int, K: int, task: str, compiled: bool, rng: np.random
 
 def run(args: argparse.Namespace) -> dict:
     from seds_drake.arm.kinematics import _BINOM as KIN_BINOM
-    from seds_drake.arm.kinematics import COMPILED, TcpKinematics
+    from seds_drake.arm.kinematics import TcpKinematics
     from seds_drake.control.reference_mapping import _BINOM, _map_numpy
     from seds_drake.diagrams.arm import make_arm_plant
     from seds_drake.kernels.kinematics import serial_derivatives as _serial_kernel
@@ -92,8 +92,6 @@ def run(args: argparse.Namespace) -> dict:
 
     if args.calls < 1 or args.repeats < 1:
         raise ValueError("--calls and --repeats must be >= 1")
-    if not COMPILED:
-        raise ValueError("numba is not installed: only the numpy path exists")
     n, K, task = args.n_dof, args.max_order, args.task
     calls, repeats = args.calls, args.repeats
     r0, m = (3, 3) if task == "position" else (0, 6)

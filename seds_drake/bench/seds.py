@@ -99,11 +99,8 @@ def _diagram_costs(model, points: np.ndarray, calls: int, repeats: int) -> dict[
 
 
 def run(args: argparse.Namespace) -> dict:
-    from seds_drake.kernels import COMPILED
-
     rng = np.random.default_rng(args.seed)
     d = args.dim
-    compiled = COMPILED
     points = rng.uniform(-1.0, 1.0, size=(1000, d))
     X = rng.uniform(-1.0, 1.0, size=(args.batch_size, d))
     rows = []
@@ -132,7 +129,7 @@ def run(args: argparse.Namespace) -> dict:
         )
         rows.append(row)
 
-    print(f"SEDS evaluation, d = {d}, BLAS 1 thread, compiled single-point kernel: {compiled}")
+    print(f"SEDS evaluation, d = {d}, BLAS 1 thread, compiled single-point kernel")
     print("single point (us per call, median of repeats):")
     print(f"{'K':>4} {'v':>8} {'v,a,j':>8} {'v,a,j,s':>8} {'v,a,j numpy path':>17}")
     for r in rows:
@@ -151,4 +148,4 @@ def run(args: argparse.Namespace) -> dict:
             f"{r['K']:>4} {r['diagram_set_input_us']:>10.1f} {r['diagram_jerk_us']:>8.1f} "
             f"{r['diagram_all_four_us']:>8.1f}"
         )
-    return {"dim": d, "compiled_kernel": compiled, "batch_size": args.batch_size, "rows": rows}
+    return {"dim": d, "batch_size": args.batch_size, "rows": rows}

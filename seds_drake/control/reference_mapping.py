@@ -11,10 +11,9 @@ the ESP controller wants joint references.  This module holds the math of
 - the null-space terms (5.3), extended to snap;
 - the null-space PD (5.6).
 
-With numba installed the inverse derivatives and the mapping run as compiled
-kernels (:mod:`seds_drake.kernels.mapping`, ``COMPILED``; one Cholesky
-factor of ``Z`` for all orders); the numpy functions are their reference and
-the fallback.
+The inverse derivatives and the mapping run as compiled kernels
+(:mod:`seds_drake.kernels.mapping`; one Cholesky factor of ``Z`` for all
+orders); the numpy functions are their independent reference.
 
 Time derivatives of J enter as a sequence ``[J, J', J'', J''']``; they are
 derivatives along the *measured* link motion (see
@@ -50,12 +49,10 @@ import numpy as np
 
 from seds_drake.core.constants import DLS_EPSILON
 from seds_drake.core.validation import as_array, as_choice, as_number, as_positive, as_vector
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels.mapping import dls_inverse_derivatives, map_references
 
 __all__ = [
     "FORMS",
-    "COMPILED",
     "dls_pseudo_inverse",
     "dls_pseudo_inverse_derivatives",
     "null_space_projector_derivatives",
@@ -184,15 +181,13 @@ def joint_limit_weights(
 
 
 def _pinv_derivatives(J: list[np.ndarray], epsilon: float) -> list[np.ndarray]:
-    """Unchecked core of :func:`dls_pseudo_inverse_derivatives` (compiled when available)."""
-    if COMPILED:
-        m = J[0].shape[0]
-        return list(dls_inverse_derivatives(np.array(J), 0, m, len(J), epsilon, _BINOM))
-    return _pinv_derivatives_numpy(J, epsilon)
+    """Unchecked core of :func:`dls_pseudo_inverse_derivatives` (the compiled kernel)."""
+    m = J[0].shape[0]
+    return list(dls_inverse_derivatives(np.array(J), 0, m, len(J), epsilon, _BINOM))
 
 
 def _pinv_derivatives_numpy(J: list[np.ndarray], epsilon: float) -> list[np.ndarray]:
-    """The numpy reference of the DLS inverse derivatives (and the fallback)."""
+    """The numpy reference of the DLS inverse derivatives (the kernel's test reference)."""
     order = len(J)
     m = J[0].shape[0]
     # Z^(k) = sum_l C(k, l) J^(l) J^(k-l)^T; Z^(0) carries the damping.
@@ -278,20 +273,18 @@ def _map(
     form: str,
     weights: np.ndarray | None = None,
 ) -> list[np.ndarray]:
-    """Unchecked core of :func:`map_cartesian_references` (compiled when available)."""
-    if COMPILED:
-        order = len(x)
-        out = map_task_references(
-            np.array(J[:order]),
-            slice(0, J[0].shape[0]),
-            np.array(x),
-            np.array(null) if null is not None else None,
-            epsilon,
-            form,
-            weights,
-        )
-        return list(out)
-    return _map_numpy(J, x, null, epsilon, form, weights)
+    """Unchecked core of :func:`map_cartesian_references` (the compiled kernel)."""
+    order = len(x)
+    out = map_task_references(
+        np.array(J[:order]),
+        slice(0, J[0].shape[0]),
+        np.array(x),
+        np.array(null) if null is not None else None,
+        epsilon,
+        form,
+        weights,
+    )
+    return list(out)
 
 
 def map_task_references(
@@ -302,7 +295,7 @@ def map_task_references(
     epsilon: float,
     form: str,
     weights: np.ndarray | None = None,
-    compiled: bool = COMPILED,
+    compiled: bool = True,
 ) -> np.ndarray:
     """:func:`map_cartesian_references` on the task rows of a stack of J^(k), without checks.
 
@@ -327,8 +320,8 @@ def map_task_references(
     weights : array of shape (n,), optional
         Joint weights of the null-space projector.
     compiled : bool
-        Use the compiled kernel (default: where numba is installed), else
-        the numpy reference.
+        Use the compiled kernel (the default), else the numpy reference
+        (for benchmarks and tests).
 
     Returns
     -------
@@ -370,7 +363,7 @@ def _map_numpy(
     form: str,
     weights: np.ndarray | None = None,
 ) -> list[np.ndarray]:
-    """The numpy reference of the mapping (and the fallback)."""
+    """The numpy reference of the mapping (the kernel's test reference)."""
     order = len(x)
     J = J[:order]
     P = _pinv_derivatives_numpy(J, epsilon)

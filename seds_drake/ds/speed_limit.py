@@ -54,7 +54,6 @@ import numpy as np
 
 from seds_drake.core.validation import as_array, as_positive
 from seds_drake.ds.seds import SEDS
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels import speed_limit as _kernel
 
 __all__ = [
@@ -187,7 +186,7 @@ def joint_speed_limited_references(references, limits) -> np.ndarray:
     limit, and the slowed orders are the exact time derivatives of the slowed
     curve: ``q(t) = r(tau(t))`` with ``tau' = sigma``.  The batched path is the
     reference of :func:`seds_drake.kernels.speed_limit.joint_time_scaling`, which
-    a single curve point (order, n) runs on when the kernels are compiled.
+    a single curve point (order, n) runs on.
     """
     refs = as_array(references, "references")
     if refs.ndim not in (2, 3) or not 1 <= refs.shape[0] <= 4:
@@ -196,7 +195,7 @@ def joint_speed_limited_references(references, limits) -> np.ndarray:
             f"got {refs.shape}"
         )
     limits = check_joint_speed_limits(limits, refs.shape[-1])
-    if refs.ndim == 2 and COMPILED:
+    if refs.ndim == 2:
         out = np.empty_like(refs)
         _kernel.joint_time_scaling(np.ascontiguousarray(refs), refs.shape[0], limits, out)
         return out
@@ -293,7 +292,7 @@ def speed_limited_derivatives(
     flow = model.derivatives(x, order, scale)
     if math.isinf(v_max):
         return flow
-    if flow.ndim == 2 and COMPILED:
+    if flow.ndim == 2:
         # one point: numpy's per-call overhead would dominate the composition
         out = np.empty_like(flow)
         _kernel.time_scaling(flow, order, v_max, out)

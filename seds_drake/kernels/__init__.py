@@ -8,14 +8,14 @@ domain: :mod:`~seds_drake.kernels.linalg`, :mod:`~seds_drake.kernels.chain`,
 :mod:`~seds_drake.kernels.mapping`, :mod:`~seds_drake.kernels.seds`,
 :mod:`~seds_drake.kernels.quatds`, :mod:`~seds_drake.kernels.esp` (and
 :mod:`~seds_drake.kernels.chain_timing`, compiled loops for the dynamics
-benchmark).  The math modules call them and keep their numpy
-implementations, which are the kernels' references and the fallback
-without numba.
+benchmark).  numba is a required dependency: the compiled kernels are the
+production path.  The math modules call them and keep their numpy
+implementations as the kernels' independent references, which
+``tests/test_kernels.py`` compares every kernel against.
 
 :func:`jit` compiles a function with ``numba.njit(cache=True, nogil=True)``
-when numba is installed (:data:`COMPILED`) and returns it unchanged
-otherwise; either way it records the compiled object and the pure-Python
-function in :data:`KERNELS`, so that a test can enumerate every kernel
+and records the compiled dispatcher and the pure-Python function in
+:data:`KERNELS`, so that a test can enumerate every kernel
 (:func:`all_kernels`).  A compiled kernel looks up the kernels it calls
 when it is compiled (at its first call), by their module-level names.
 
@@ -33,15 +33,12 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import ModuleType
 
-try:  # pragma: no cover - exercised whenever numba is installed
-    import numba as _numba
-except ImportError:  # pragma: no cover
-    _numba = None
+import numba as _numba
 
 __all__ = ["COMPILED", "KERNELS", "Kernel", "all_kernels", "cache_keyed_on", "jit"]
 
-#: True when numba is installed and the kernels are compiled, False for plain Python.
-COMPILED: bool = _numba is not None
+#: Always True (numba is required); kept for callers that still read it.
+COMPILED: bool = True
 
 
 @dataclass(frozen=True)
@@ -53,7 +50,7 @@ class Kernel:
     name : str
         ``"<module>.<function>"``, e.g. ``"linalg.cholesky"``.
     compiled : callable
-        The numba dispatcher (the function itself without numba).
+        The numba dispatcher.
     python : callable
         The pure-Python function it compiles (its reference where no
         independent implementation exists).
@@ -71,11 +68,9 @@ KERNELS: dict[str, Kernel] = {}
 def jit(function: Callable) -> Callable:
     """Compile ``function`` with ``njit(cache=True, nogil=True)`` and register it in KERNELS.
 
-    Returns the compiled dispatcher, or ``function`` itself without numba.
+    Returns the compiled dispatcher.
     """
-    compiled = (
-        _numba.njit(cache=True, nogil=True, error_model="numpy")(function) if COMPILED else function
-    )
+    compiled = _numba.njit(cache=True, nogil=True, error_model="numpy")(function)
     name = f"{function.__module__.rpartition('.')[2]}.{function.__name__}"
     KERNELS[name] = Kernel(name, compiled, function)
     return compiled
@@ -102,8 +97,7 @@ def cache_keyed_on(kernels: Iterable[Callable], *modules: ModuleType) -> None:
 
     This adds the modules' :func:`source_digest` to the source stamp numba
     compares, so that an edit there recompiles these kernels as well.  It
-    uses numba's cache internals; where they differ (or without numba), it
-    does nothing.
+    uses numba's cache internals; where they differ, it does nothing.
 
     Parameters
     ----------

@@ -12,7 +12,7 @@ Model (2.1), decoupled springs psi (see :mod:`seds_drake.arm.springs`):
     M(q) q'' + C(q,q') q' + g(q) = psi(theta - q) + tau_ext
     B theta'' + psi(theta - q)   = u
 
-ESP (Keppler et al. 2018, restated in design/ESP.md) introduces
+ESP (Keppler et al. 2018; docs/design/esp.md restates it) introduces
 q~ = q - q_d and eta by psi(theta - q) = psi(eta - q~) + n (2.3) with
 
     n = g(q) - D q~' + M(q) q_d'' + C(q,q') q_d'                              (2.4)
@@ -57,7 +57,7 @@ exact because the Christoffel-consistent C(q,v) w is symmetric in v and w.
 
 Link damping D
 --------------
-D is either a constant diagonal (ESP.md) or configuration dependent,
+D is either a constant diagonal (docs/design/esp.md) or configuration dependent,
 :class:`ModalDamping`: D(q) = 2 zeta (M(q) # K), the matrix geometric mean of
 the link inertia and the spring stiffness K (at zero deflection), the matrix
 analogue of 2 zeta sqrt(m k).  It gives every link mode of the spring-mass
@@ -103,9 +103,8 @@ Backends
   compiled once per machine into numba's on-disk cache (keyed also on the
   kernel modules whose compiled code they hold) and loaded from it by the
   first call in a process.
-- ``"auto"`` (the default): ``"compiled"`` where it applies (numba
-  installed and the plant a serial chain of revolute joints), else
-  ``"plant"``.
+- ``"auto"`` (the default): ``"compiled"`` where it applies (the plant a
+  serial chain of revolute joints), else ``"plant"``.
 
 Reference modes
 ---------------
@@ -120,11 +119,9 @@ n, n', n''; they differ only in eta = q~ + psi^-1(psi(theta - q) - n).
 from seds_drake.control.esp.damping import ModalDamping
 from seds_drake.control.esp.law import MODES, EspLaw, equilibrium_motor_position
 from seds_drake.control.esp.model import BACKENDS, DEFAULT_STEP_S, ElasticArmModel, EspTerms
-from seds_drake.kernels import COMPILED
 
 __all__ = [
     "BACKENDS",
-    "COMPILED",
     "DEFAULT_STEP_S",
     "MODES",
     "ElasticArmModel",

@@ -20,7 +20,6 @@ from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp.damping import ModalDamping, as_damping, damping_arguments
 from seds_drake.control.esp.plant_backend import PlantBackend
 from seds_drake.core.validation import as_array, as_vector
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels import esp as _kernels
 
 __all__ = ["BACKENDS", "DEFAULT_STEP_S", "ElasticArmModel", "EspTerms"]
@@ -80,8 +79,8 @@ class ElasticArmModel:
         Finite-difference step along the motion, seconds (> 0).
     backend : {"auto", "compiled", "plant"}
         ``"compiled"``: one compiled kernel per evaluation on the plant's
-        :class:`~seds_drake.arm.dynamics.ChainDynamics` (numba installed and the
-        plant a serial chain of revolute joints, else ValueError);
+        :class:`~seds_drake.arm.dynamics.ChainDynamics` (the plant a serial
+        chain of revolute joints, else ValueError);
         ``"plant"``: pydrake calls on the plant; ``"auto"`` (default): the
         compiled backend where it applies, else the plant's
         (:mod:`seds_drake.control.esp`, "Backends").
@@ -121,16 +120,13 @@ class ElasticArmModel:
         self._zeros = np.zeros(n)
         chain = None
         if backend != "plant":
-            reason = None
-            if not COMPILED:  # pragma: no cover - numba is a dependency
-                reason = "numba is not installed"
-            else:
-                try:
-                    chain = ChainDynamics(plant)
-                except ValueError as error:
-                    reason = str(error)
-            if reason is not None and backend == "compiled":
-                raise ValueError(f"the compiled backend does not apply to this plant: {reason}")
+            try:
+                chain = ChainDynamics(plant)
+            except ValueError as error:
+                if backend == "compiled":
+                    raise ValueError(
+                        f"the compiled backend does not apply to this plant: {error}"
+                    ) from None
         self.backend = "plant" if chain is None else "compiled"
         # The compiled backend's first kernel arguments, or the plant backend (one is None).
         self._packed = None if chain is None else chain.packed()
