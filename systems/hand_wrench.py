@@ -26,9 +26,12 @@ from seds_drake.core.validation import require_finite
 class HandWrench(LeafSystem):
     """Apply a world-frame wrench at a frame's origin.
 
-    Args:
-        plant: the finalized plant the force acts on.
-        frame: frame whose origin is the point of application (the TCP).
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        The finalized plant the force acts on.
+    frame : Frame
+        Frame whose origin is the point of application (the TCP).
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame):

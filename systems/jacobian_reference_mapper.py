@@ -71,38 +71,51 @@ from seds_drake.control.reference_mapping import (
     joint_limit_weights,
     map_task_references,
 )
-from seds_drake.core.constants import DLS_EPSILON, JOINT_LIMIT_BUFFER_RAD, JOINT_LIMIT_WEIGHT_FLOOR
+from seds_drake.core.constants import (
+    DLS_EPSILON,
+    JOINT_LIMIT_BUFFER_RAD,
+    JOINT_LIMIT_WEIGHT_FLOOR,
+    ORDER_NAMES,
+)
 
 __all__ = ["JacobianReferenceMapper", "AddJacobianReferenceMapper", "TASKS"]
 
 #: Task kinds and their Jacobian rows (Drake spatial order [angular; translational]).
 TASKS = {"position": slice(3, 6), "pose": slice(0, 6)}
 
-_ORDERS = ("velocity", "acceleration", "jerk", "snap")
-
 
 class JacobianReferenceMapper(LeafSystem):
     """Cartesian velocity...snap references to joint references with a DLS Jacobian inverse.
 
-    Args:
-        plant: a finalized float MultibodyPlant of the arm (the mapper keeps
-            its own context of it).
-        frame: the task frame (TCP) of ``plant``.
-        task: "position" (3 x n Jacobian) or "pose" (6 x n).
-        epsilon: DLS damping (> 0) of ``J# = J^T (J J^T + eps I)^-1``.
-        max_order: highest order mapped, 1 (velocity) to 4 (snap).
-        form: "thesis" for (5.1) or "derivative" for the exact time
-            derivatives of (5.1a); see :mod:`seds_drake.control.reference_mapping`.
-        method: "serial" (exact) or "autodiff" Jacobian derivatives.
-        joint_limits: optional ``(lower, upper)`` arrays (n,), rad: the null-space
-            projector then uses the weighted inverse of
-            :func:`~seds_drake.control.reference_mapping.weighted_dls_inverse` with
-            :func:`~seds_drake.control.reference_mapping.joint_limit_weights` at the
-            measured q: a joint near a limit keeps its own null-space motion
-            (the null-space PD pulls it away from the limit) instead of
-            receiving the other joints' null motion mixed in.
-        limit_buffer, limit_floor: the weights' zone width (rad) and value
-            at the limit.
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        A finalized float MultibodyPlant of the arm (the mapper keeps
+        its own context of it).
+    frame : Frame
+        The task frame (TCP) of ``plant``.
+    task : str
+        "position" (3 x n Jacobian) or "pose" (6 x n).
+    epsilon : float
+        DLS damping (> 0) of ``J# = J^T (J J^T + eps I)^-1``.
+    max_order : int
+        Highest order mapped, 1 (velocity) to 4 (snap).
+    form : str
+        "thesis" for (5.1) or "derivative" for the exact time
+        derivatives of (5.1a); see :mod:`seds_drake.control.reference_mapping`.
+    method : str
+        "serial" (exact) or "autodiff" Jacobian derivatives.
+    joint_limits : tuple[ndarray, ndarray], optional
+        ``(lower, upper)`` arrays (n,), rad: the null-space
+        projector then uses the weighted inverse of
+        :func:`~seds_drake.control.reference_mapping.weighted_dls_inverse` with
+        :func:`~seds_drake.control.reference_mapping.joint_limit_weights` at the
+        measured q: a joint near a limit keeps its own null-space motion
+        (the null-space PD pulls it away from the limit) instead of
+        receiving the other joints' null motion mixed in.
+    limit_buffer, limit_floor
+        The weights' zone width (rad) and value
+        at the limit.
 
     Ports: see the module docstring.
     """
@@ -174,7 +187,7 @@ class JacobianReferenceMapper(LeafSystem):
             self._link.append(self.DeclareVectorInputPort("link_acceleration", n))
         if max_order >= 4:
             self._link.append(self.DeclareVectorInputPort("link_jerk", n))
-        names = _ORDERS[:max_order]
+        names = ORDER_NAMES[:max_order]
         self._cart = [self.DeclareVectorInputPort(f"cartesian_{o}", m) for o in names]
         self._null = [self.DeclareVectorInputPort(f"null_{o}", n) for o in names]
         self._link_pairs = list(zip(self._link_bufs, self._link, strict=True))
@@ -328,25 +341,37 @@ def AddJacobianReferenceMapper(
 ) -> JacobianReferenceMapper:
     """Add a :class:`JacobianReferenceMapper` for an arm and connect what is given.
 
-    Args:
-        builder: the diagram builder holding ``arm_plant.plant``.
-        arm_plant: an ``ArmPlant`` (``diagrams.arm``): its ``plant`` and
-            ``tcp_frame`` are used; the plant's state output is connected to
-            ``link_state``.
-        task, epsilon, max_order, form: as in :class:`JacobianReferenceMapper`.
-        references: optional system with outputs ``velocity``,
-            ``acceleration``, ``jerk``, ``snap`` (SedsSystem, RampUpScaler),
-            connected to ``cartesian_*``.
-        null_space: optional system with outputs ``null_*`` (NullSpacePD).
-        link_derivatives: optional system with outputs ``link_acceleration``
-            and ``link_jerk``.
-        controller: optional system with inputs ``joint_*_reference``
-            (EspController), fed from the mapper's outputs.
-        name: the system's name in the diagram.
-        avoid_joint_limits: weight the joints by their distance to the
-            plant's position limits (``joint_limits`` of the mapper).
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The diagram builder holding ``arm_plant.plant``.
+    arm_plant
+        An ``ArmPlant`` (``diagrams.arm``): its ``plant`` and
+        ``tcp_frame`` are used; the plant's state output is connected to
+        ``link_state``.
+    task, epsilon, max_order, form
+        As in :class:`JacobianReferenceMapper`.
+    references : System, optional
+        System with outputs ``velocity``,
+        ``acceleration``, ``jerk``, ``snap`` (SedsSystem, RampUpScaler),
+        connected to ``cartesian_*``.
+    null_space : System, optional
+        System with outputs ``null_*`` (NullSpacePD).
+    link_derivatives : System, optional
+        System with outputs ``link_acceleration``
+        and ``link_jerk``.
+    controller : System, optional
+        System with inputs ``joint_*_reference``
+        (EspController), fed from the mapper's outputs.
+    name : str
+        The system's name in the diagram.
+    avoid_joint_limits : bool
+        Weight the joints by their distance to the
+        plant's position limits (``joint_limits`` of the mapper).
 
-    Returns:
+    Returns
+    -------
+    JacobianReferenceMapper
         The added mapper.
     """
     plant = arm_plant.plant
@@ -360,7 +385,7 @@ def AddJacobianReferenceMapper(
     )
     mapper.set_name(name)
     builder.Connect(plant.get_state_output_port(), mapper.get_link_state_input_port())
-    orders = _ORDERS[:max_order]
+    orders = ORDER_NAMES[:max_order]
     if references is not None:
         _connect_by_name(builder, references, mapper, [(o, f"cartesian_{o}") for o in orders])
     if null_space is not None:

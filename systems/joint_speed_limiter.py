@@ -23,20 +23,22 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
 
+from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, require_finite
 from seds_drake.ds.speed_limit import check_joint_speed_limits, joint_speed_limited_references
 
 __all__ = ["AddJointSpeedLimiter", "JointSpeedLimiter"]
 
-_NAMES = ("velocity", "acceleration", "jerk", "snap")
-
 
 class JointSpeedLimiter(LeafSystem):
     """Time-scale joint references to per-joint speed limits (module docstring).
 
-    Args:
-        limits: per-joint speed limits, rad/s (n,), each > 0 and finite.
-        n_orders: number of reference orders, 1 (velocity) to 4 (snap).
+    Parameters
+    ----------
+    limits : array_like
+        Per-joint speed limits, rad/s (n,), each > 0 and finite.
+    n_orders : int
+        Number of reference orders, 1 (velocity) to 4 (snap).
     """
 
     def __init__(self, limits: ArrayLike, n_orders: int = 3) -> None:
@@ -46,9 +48,10 @@ class JointSpeedLimiter(LeafSystem):
         self.n = n = self._limits.size
         n_orders = as_int(n_orders, "n_orders", minimum=1, maximum=4)
         self._inputs = [
-            self.DeclareVectorInputPort(f"joint_{name}_reference", n) for name in _NAMES[:n_orders]
+            self.DeclareVectorInputPort(f"joint_{name}_reference", n)
+            for name in ORDER_NAMES[:n_orders]
         ]
-        for k, name in enumerate(_NAMES[:n_orders]):
+        for k, name in enumerate(ORDER_NAMES[:n_orders]):
             self.DeclareVectorOutputPort(
                 f"joint_{name}_reference",
                 n,
@@ -84,6 +87,6 @@ def AddJointSpeedLimiter(  # noqa: N802
     if sources is not None:
         if len(sources) > n_orders:
             raise ValueError(f"{len(sources)} source ports for {n_orders} orders")
-        for port, order in zip(sources, _NAMES, strict=False):
+        for port, order in zip(sources, ORDER_NAMES, strict=False):
             builder.Connect(port, limiter.GetInputPort(f"joint_{order}_reference"))
     return limiter

@@ -25,11 +25,16 @@ from seds_drake.core.validation import as_int, as_per_joint, as_positive
 class LinkFriction(LeafSystem):
     """Viscous plus smoothed Coulomb friction on n joints.
 
-    Args:
-        viscous: c, N m s/rad, scalar or (n,), >= 0.
-        coulomb: f, N m, scalar or (n,), >= 0.
-        n: number of joints.
-        smoothing: v_s, rad/s, > 0.
+    Parameters
+    ----------
+    viscous : array_like
+        c, N m s/rad, scalar or (n,), >= 0.
+    coulomb : array_like
+        f, N m, scalar or (n,), >= 0.
+    n : int
+        Number of joints.
+    smoothing : float
+        v_s, rad/s, > 0.
     """
 
     def __init__(

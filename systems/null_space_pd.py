@@ -36,6 +36,7 @@ from pydrake.systems.framework import (
 )
 
 from seds_drake.core import constants
+from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, as_per_joint, as_vector, require_finite
 
 __all__ = ["NullSpacePD", "AddNullSpacePD", "default_null_space_gains"]
@@ -66,13 +67,18 @@ def default_null_space_gains(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 class NullSpacePD(LeafSystem):
     """PD pull towards ``q_nominal`` for the null space of the task, (5.6).
 
-    Args:
-        stiffness: diagonal of K_null, 1/s, > 0 (shape (n,), or one value for all).
-        damping: diagonal of D_null, dimensionless, >= 0 (shape (n,), or one value).
-        q_nominal: resting configuration, rad (shape (n,)).
-        n_dof: number of joints when all three are left None: 5 or 7 take
-            the defaults of ``seds_drake.core.constants``; a missing one of the
-            three is also taken from there (by n).
+    Parameters
+    ----------
+    stiffness : ndarray, optional
+        Diagonal of K_null, 1/s, > 0 (shape (n,), or one value for all).
+    damping : ndarray, optional
+        Diagonal of D_null, dimensionless, >= 0 (shape (n,), or one value).
+    q_nominal : ndarray, optional
+        Resting configuration, rad (shape (n,)).
+    n_dof : int, optional
+        Number of joints when all three are left None: 5 or 7 take
+        the defaults of ``seds_drake.core.constants``; a missing one of the
+        three is also taken from there (by n).
 
     Ports: see the module docstring.
     """
@@ -193,18 +199,27 @@ def AddNullSpacePD(
 ) -> NullSpacePD:
     """Add a :class:`NullSpacePD` for an arm and connect what is given.
 
-    Args:
-        builder: the diagram builder holding ``arm_plant.plant``.
-        arm_plant: an ``ArmPlant``; its plant's state output feeds ``link_state``
-            and its number of velocities sets n (and the default gains).
-        stiffness, damping, q_nominal: as in :class:`NullSpacePD`.
-        link_derivatives: optional system with outputs ``link_acceleration``
-            and ``link_jerk``.
-        mapper: optional system with inputs ``null_*``
-            (JacobianReferenceMapper), fed from the outputs.
-        name: the system's name in the diagram.
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The diagram builder holding ``arm_plant.plant``.
+    arm_plant
+        An ``ArmPlant``; its plant's state output feeds ``link_state``
+        and its number of velocities sets n (and the default gains).
+    stiffness, damping, q_nominal
+        As in :class:`NullSpacePD`.
+    link_derivatives : System, optional
+        System with outputs ``link_acceleration``
+        and ``link_jerk``.
+    mapper : System, optional
+        System with inputs ``null_*``
+        (JacobianReferenceMapper), fed from the outputs.
+    name : str
+        The system's name in the diagram.
 
-    Returns:
+    Returns
+    -------
+    NullSpacePD
         The added system.
     """
     plant = arm_plant.plant
@@ -216,7 +231,7 @@ def AddNullSpacePD(
             if link_derivatives.HasOutputPort(port):
                 builder.Connect(link_derivatives.GetOutputPort(port), pd.GetInputPort(port))
     if mapper is not None:
-        for order in ("velocity", "acceleration", "jerk", "snap"):
+        for order in ORDER_NAMES:
             port = f"null_{order}"
             if mapper.HasInputPort(port):
                 builder.Connect(pd.GetOutputPort(port), mapper.GetInputPort(port))

@@ -35,12 +35,10 @@ from pydrake.systems.framework import (
     OutputPort,
 )
 
-from seds_drake.core.constants import RAMP_UP_RATES
+from seds_drake.core.constants import ORDER_NAMES, RAMP_UP_RATES
 from seds_drake.core.validation import as_array, as_int, as_number, as_per_joint, require_finite
 
 __all__ = ["RampUpScaler", "AddRampUpScaler", "ramp_up_factor"]
-
-_NAMES = ("velocity", "acceleration", "jerk", "snap")
 
 
 def ramp_up_factor(t: float, rate: float, start_time: float = 0.0) -> float:
@@ -65,11 +63,16 @@ def ramp_up_factor(t: float, rate: float, start_time: float = 0.0) -> float:
 class RampUpScaler(LeafSystem):
     """Scale velocity...snap references by psi_k(t) = min(1, rho_k (t - start_time)), (5.10).
 
-    Args:
-        size: number of elements of each signal (>= 1).
-        rates: rho per order, 1/s, each > 0 and finite; at least ``n_orders``.
-        start_time: time at which the ramp starts, s (finite).
-        n_orders: number of orders passed through, 1 (velocity) to 4 (snap).
+    Parameters
+    ----------
+    size : int
+        Number of elements of each signal (>= 1).
+    rates : Sequence[float]
+        rho per order, 1/s, each > 0 and finite; at least ``n_orders``.
+    start_time : float
+        Time at which the ramp starts, s (finite).
+    n_orders : int
+        Number of orders passed through, 1 (velocity) to 4 (snap).
 
     Ports: see the module docstring.
     """
@@ -90,7 +93,9 @@ class RampUpScaler(LeafSystem):
         self._rates = as_per_joint(rates[:n_orders], n_orders, "rates", positive=True)
         self._start = as_number(start_time, "start_time")
         self._size = size
-        self._inputs = [self.DeclareVectorInputPort(name, self._size) for name in _NAMES[:n_orders]]
+        self._inputs = [
+            self.DeclareVectorInputPort(name, self._size) for name in ORDER_NAMES[:n_orders]
+        ]
         self._outputs = [
             self.DeclareVectorOutputPort(
                 name,
@@ -98,11 +103,13 @@ class RampUpScaler(LeafSystem):
                 lambda context, output, k=k: output.SetFromVector(self._scaled(context, k)),
                 {self.time_ticket(), self._inputs[k].ticket()},
             )
-            for k, name in enumerate(_NAMES[:n_orders])
+            for k, name in enumerate(ORDER_NAMES[:n_orders])
         ]
 
     def _scaled(self, context: Context, k: int) -> np.ndarray:
-        value = require_finite(self._inputs[k].Eval(context), f"RampUpScaler: input {_NAMES[k]!r}")
+        value = require_finite(
+            self._inputs[k].Eval(context), f"RampUpScaler: input {ORDER_NAMES[k]!r}"
+        )
         return ramp_up_factor(context.get_time(), self._rates[k], self._start) * value
 
     @property
@@ -150,14 +157,21 @@ def AddRampUpScaler(
 ) -> RampUpScaler:
     """Add a :class:`RampUpScaler` and connect the given source ports to its inputs in order.
 
-    Args:
-        builder: the diagram builder.
-        size, rates, start_time, n_orders: as in :class:`RampUpScaler`.
-        sources: optional output ports (velocity, acceleration, ...; at most
-            ``n_orders``), e.g. a SedsSystem's, connected to the inputs.
-        name: the system's name in the diagram.
+    Parameters
+    ----------
+    builder : DiagramBuilder
+        The diagram builder.
+    size, rates, start_time, n_orders
+        As in :class:`RampUpScaler`.
+    sources : Sequence[OutputPort], optional
+        Output ports (velocity, acceleration, ...; at most
+        ``n_orders``), e.g. a SedsSystem's, connected to the inputs.
+    name : str
+        The system's name in the diagram.
 
-    Returns:
+    Returns
+    -------
+    RampUpScaler
         The added scaler.
     """
     scaler = builder.AddSystem(RampUpScaler(size, rates, start_time, n_orders))
@@ -165,6 +179,6 @@ def AddRampUpScaler(
     if sources is not None:
         if len(sources) > n_orders:
             raise ValueError(f"{len(sources)} source ports for {n_orders} orders")
-        for port, name_k in zip(sources, _NAMES, strict=False):
+        for port, name_k in zip(sources, ORDER_NAMES, strict=False):
             builder.Connect(port, scaler.GetInputPort(name_k))
     return scaler

@@ -30,10 +30,13 @@ from seds_drake.core.validation import require_finite
 class TcpPose(LeafSystem):
     """Pose and translational velocity of a frame of ``plant`` from its state.
 
-    Args:
-        plant: a finalized MultibodyPlant (its own context is used internally,
-            so the plant in a diagram is not evaluated).
-        frame: the tool-centre-point frame.
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        A finalized MultibodyPlant (its own context is used internally,
+        so the plant in a diagram is not evaluated).
+    frame : Frame
+        The tool-centre-point frame.
     """
 
     def __init__(self, plant: MultibodyPlant, frame: Frame):

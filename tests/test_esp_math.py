@@ -10,7 +10,7 @@
   its time derivative from the Sylvester equation of D M^-1 D = 4 zeta^2 K
   with the exact M' from AutoDiff;
 - eta', A', a' against central differences of eta, A, a along the motion;
-- the linear-spring closed forms of ESP.md.
+- the linear-spring closed forms of docs/design/esp.md.
 """
 
 from __future__ import annotations
@@ -217,7 +217,7 @@ def test_eta_A_a_derivatives_against_finite_differences(arm, springs, mode, line
     np.testing.assert_allclose(terms.A * terms.eta_dot + terms.a, theta_dot, atol=1e-9)
     if linear:
         k = springs.stiffness
-        # ESP.md: A = I, a = q_d' + K^-1 n', a' = q_d'' + K^-1 n'',
+        # docs/design/esp.md: A = I, a = q_d' + K^-1 n', a' = q_d'' + K^-1 n'',
         # u = B a' + n - K_D eta' - K_P eta.
         np.testing.assert_allclose(terms.A, 1.0)
         np.testing.assert_allclose(terms.a, refs[0] + terms.n_dot / k, atol=1e-9)

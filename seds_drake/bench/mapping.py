@@ -37,8 +37,7 @@ import time
 import numpy as np
 
 from seds_drake.bench.timing import median_call_us
-
-_ORDERS = ("velocity", "acceleration", "jerk", "snap")
+from seds_drake.core.constants import ORDER_NAMES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -173,8 +172,8 @@ def run(args: argparse.Namespace) -> dict:
         mapper._compiled = mapper._kin._compiled = compiled
         context = mapper.CreateDefaultContext()
         for k in range(K):
-            mapper.GetInputPort(f"cartesian_{_ORDERS[k]}").FixValue(context, x[0][k])
-            mapper.GetInputPort(f"null_{_ORDERS[k]}").FixValue(context, null[0][k])
+            mapper.GetInputPort(f"cartesian_{ORDER_NAMES[k]}").FixValue(context, x[0][k])
+            mapper.GetInputPort(f"null_{ORDER_NAMES[k]}").FixValue(context, null[0][k])
         links = [
             mapper.GetInputPort(p) for p in ("link_acceleration", "link_jerk")[: max(0, K - 2)]
         ]

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.ds.seds import random_stable_seds
 
 
@@ -68,7 +69,7 @@ def _diagram_costs(model, points: np.ndarray, calls: int, repeats: int) -> dict[
     builder.ExportInput(seds.get_target_position_input_port(), "target_position")
     outputs = [
         builder.ExportOutput(getattr(seds, f"get_{name}_output_port")(), name)
-        for name in ("velocity", "acceleration", "jerk", "snap")
+        for name in ORDER_NAMES
     ]
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()

@@ -37,7 +37,7 @@ from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.control.esp.damping import damping_arguments
 from seds_drake.control.reference_mapping import FORMS
-from seds_drake.core.constants import DLS_EPSILON, RAMP_UP_RATES
+from seds_drake.core.constants import DLS_EPSILON, ORDER_NAMES, RAMP_UP_RATES
 from seds_drake.core.validation import (
     as_choice,
     as_int,
@@ -57,7 +57,6 @@ from seds_drake.kernels.reaching import packed_step
 
 __all__ = ["ControllerSettings", "LinkSpeedExceeded", "ReachingController", "SignalLayout"]
 
-ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
 _BINOM = np.array([[float(math.comb(k, m)) for m in range(5)] for k in range(5)])
 
 

@@ -12,6 +12,9 @@ import numpy as np
 
 # --- Motion generation -------------------------------------------------------
 
+#: The names of the time-derivative orders 1 to 4 of a reference, as ports and fields use them.
+ORDER_NAMES = ("velocity", "acceleration", "jerk", "snap")
+
 #: Euler step of the thesis's rollouts, seconds (thesis 4.6).
 ROLLOUT_DT = 1e-3
 
@@ -61,7 +64,7 @@ MOTOR_INERTIA_KGM2 = np.array([0.10, 0.10, 0.06, 0.06, 0.01, 0.01, 0.01])
 SPRING_STIFFNESS_NM_PER_RAD = np.array([200.0, 200.0, 200.0, 200.0, 40.0, 40.0, 40.0])
 
 #: Progression a of psi = (k0/a) sinh(a phi), 1/rad: kappa = k0 cosh(a phi)
-#: rises 200 -> ~800 Nm/rad over +-0.25 rad for a = 8 (ESP.md).
+#: rises 200 -> ~800 Nm/rad over +-0.25 rad for a = 8 (docs/design/esp.md).
 SPRING_PROGRESSION_PER_RAD = np.array([8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0])
 
 #: Damping ratio zeta of every link mode on its springs (2.10a): the ESP
