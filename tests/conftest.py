@@ -1,8 +1,9 @@
-"""Shared fixtures: where the public demonstration sets are, and skipping when they are absent."""
+"""Shared fixtures: the public demonstration sets (skipping when absent) and a trained model."""
 
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import pytest
@@ -42,3 +43,22 @@ def lpvds_dir() -> Path:
 @pytest.fixture(scope="session")
 def pos_ori_dir() -> Path:
     return _require("pos_ori")
+
+
+@pytest.fixture(scope="session")
+def seds_model():
+    """A stable SEDS of the built-in reaching set (K = 6, eigenvalue bounds), trained once.
+
+    Shared by the closed-loop tests; treat it as read-only.
+    """
+    from seds_drake.data import preprocess, synthetic_reaching
+    from seds_drake.ds.seds import SEDS
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+        model = SEDS(n_components=6, max_iterations=300, eigenvalue_bounds=(1e-3, 1e-1)).fit(
+            ds.x, ds.x_dot
+        )
+    assert model.stability_margin() < 0
+    return model

@@ -26,18 +26,6 @@ from seds_drake.ds.seds import SEDS
 
 
 @pytest.fixture(scope="module")
-def seds_model():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ds = preprocess(synthetic_reaching())
-        model = SEDS(n_components=6, max_iterations=300, eigenvalue_bounds=(1e-3, 1e-1)).fit(
-            ds.x, ds.x_dot
-        )
-    assert model.stability_margin() < 0
-    return model
-
-
-@pytest.fixture(scope="module")
 def fast_runs(seds_model):
     return {name: run_scenario(name, seds_model) for name in ("fast_velocity_only", "fast_all")}
 

@@ -10,8 +10,6 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
@@ -30,21 +28,10 @@ from seds_drake.systems.link_friction import LinkFriction
 
 from seds_drake.arm.springs import default_motor_friction
 from seds_drake.core import constants
-from seds_drake.data import preprocess, synthetic_reaching
+from seds_drake.data import synthetic_reaching
 from seds_drake.ds.quatds import QuatDS
-from seds_drake.ds.seds import SEDS
 
 CONTROL_PERIOD = 1e-3
-
-
-@pytest.fixture(scope="module")
-def seds_model():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ds = preprocess(synthetic_reaching())
-        return SEDS(n_components=6, max_iterations=300, eigenvalue_bounds=(1e-3, 1e-1)).fit(
-            ds.x, ds.x_dot
-        )
 
 
 @pytest.fixture(scope="module")

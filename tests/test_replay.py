@@ -2,26 +2,10 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-import pytest
 from pydrake.geometry import StartMeshcat
 from seds_drake.diagrams.replay import REFERENCE_PATH, TARGET_PATH, TCP_PATH, reference_path
 from seds_drake.diagrams.scenarios import get_scenario, run_scenario
-
-from seds_drake.data import preprocess, synthetic_reaching
-from seds_drake.ds.seds import SEDS
-
-
-@pytest.fixture(scope="module")
-def seds_model():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ds = preprocess(synthetic_reaching())
-        return SEDS(n_components=4, max_iterations=200, eigenvalue_bounds=(1e-3, 1e-1)).fit(
-            ds.x, ds.x_dot
-        )
 
 
 def test_reference_path_follows_the_flow_to_the_target(seds_model):

@@ -1,4 +1,4 @@
-"""The scenario table read from scenarios.yaml: same scenarios as before, clear errors."""
+"""The scenario table read from scenarios.yaml: the thesis's experiments, clear errors."""
 
 import textwrap
 
@@ -12,9 +12,10 @@ from seds_drake.diagrams.scenarios import (
     load_scenarios,
 )
 
-#: Every ReachingConfig field as the scenarios had it when they were Python code,
-#: apart from what each scenario sets (written out, not taken from the defaults).
-OLD_CONFIG = {
+#: The set-up every experiment of thesis 5.3 shares, written out (not read from the defaults):
+#: the 5-DoF arm at a 1 kHz control period, velocity-mode ESP, the thesis's mapping form,
+#: progressive springs, ramp-up and null-space control on.
+SHARED_CONFIG = {
     "n_dof": 5,
     "scale": 1.0,
     "reference_orders": 3,
@@ -30,8 +31,8 @@ OLD_CONFIG = {
     "avoid_joint_limits": True,
     "log_period": 2e-3,
 }
-#: integrator="runge_kutta3", fixed steps of the control period (accuracy unused).
-OLD_SIMULATOR = {
+#: Runge-Kutta 3 in fixed steps of the control period (no error control).
+SHARED_SIMULATOR = {
     "integration_scheme": "runge_kutta3",
     "max_step_size": 1e-3,
     "accuracy": 1e-4,
@@ -40,68 +41,59 @@ OLD_SIMULATOR = {
     "target_realtime_rate": 0.0,
     "publish_every_time_step": False,
 }
-OLD_START_OFFSET = [-0.20, -0.30, 0.05]
-OLD_TARGET = [0.4, -0.3, 0.1]
-OLD_GRASP = [0.5, 0.5, 0.5, 0.5]
+SHARED_START_OFFSET = [-0.20, -0.30, 0.05]
+SHARED_TARGET = [0.4, -0.3, 0.1]
+SHARED_GRASP = [0.5, 0.5, 0.5, 0.5]
 
-_MOVE = "Target moved 10 cm along {} during the motion, scale 2 (5.3.5)"
+FAST, MODERATE = 5.0, 2.0
+_AXES = {"x": [0.1, 0.0, 0.0], "y": [0.0, 0.1, 0.0], "z": [0.0, 0.0, 0.1]}
 
-#: name: (description, config changes, duration, events as (time, kind, value), thesis)
-OLD_TABLE = {
+#: name: (thesis section cited in the description, what the experiment changes from the shared
+#: set-up, duration s, events as (time s, kind, value), the thesis's numbers for reports)
+EXPERIMENTS = {
     "unscaled": (
-        "Unscaled motion generator with all references (5.3.1)",
+        "(5.3.1)",
         {"scale": 1.0, "reference_orders": 3},
         6.0,
         [],
         {"peak_tcp_speed_m_s": 0.25, "acc_and_jerk_refs": "below 1"},
     ),
     "fast_velocity_only": (
-        "Scale 5, velocity reference only (5.3.2)",
-        {"scale": 5.0, "reference_orders": 1},
+        "(5.3.2)",
+        {"scale": FAST, "reference_orders": 1},
         2.5,
         [],
         {"overshoot_x_y_m": 0.10, "peak_tcp_speed_m_s": 1.43},
     ),
     "fast_all": (
-        "Scale 5, velocity, acceleration and jerk references (5.3.3)",
-        {"scale": 5.0, "reference_orders": 3},
+        "(5.3.3)",
+        {"scale": FAST, "reference_orders": 3},
         2.5,
         [],
         {"overshoot_x_y_m": 0.0, "peak_tcp_speed_m_s": 1.63},
     ),
-    "fast_snap": (
-        "Scale 5, references up to snap (our extension)",
-        {"scale": 5.0, "reference_orders": 4},
-        2.5,
-        [],
-        {},
-    ),
-    "perturb_x": (
-        _MOVE.format("x"), {"scale": 2.0}, 4.0, [(0.3, "target", [0.1, 0.0, 0.0])], {}
-    ),
-    "perturb_y": (
-        _MOVE.format("y"), {"scale": 2.0}, 4.0, [(0.3, "target", [0.0, 0.1, 0.0])], {}
-    ),
-    "perturb_z": (
-        _MOVE.format("z"), {"scale": 2.0}, 4.0, [(0.3, "target", [0.0, 0.0, 0.1])], {}
-    ),
+    "fast_snap": ("(our extension)", {"scale": FAST, "reference_orders": 4}, 2.5, [], {}),
+    **{
+        f"perturb_{axis}": ("(5.3.5)", {"scale": MODERATE}, 4.0, [(0.3, "target", offset)], {})
+        for axis, offset in _AXES.items()
+    },
     "push": (
-        "A 20 N, 0.1 s push on the hand along x after reaching, scale 2 (5.3.5)",
-        {"scale": 2.0},
+        "(5.3.5)",
+        {"scale": MODERATE},
         4.0,
         [(1.5, "wrench", [0.0, 0.0, 0.0, 20.0, 0.0, 0.0]), (1.5 + 0.1, "wrench", [0.0] * 6)],
         {},
     ),
     "pose_7dof": (
-        "7-DoF arm reaching position and grasp orientation (SEDS + QuatDS), scale 2",
-        {"n_dof": 7, "scale": 2.0, "orientation": True},
+        "SEDS + QuatDS",
+        {"n_dof": 7, "scale": MODERATE, "orientation": True},
         4.0,
         [],
         {},
     ),
     "reach_and_grasp": (
-        "Fast reach with a distance-dependent finger-closure signal, scale 5 (5.3.6)",
-        {"scale": 5.0, "reference_orders": 3},
+        "(5.3.6)",
+        {"scale": FAST, "reference_orders": 3},
         2.5,
         [],
         {"reach_and_grasp_time_s": 1.16},
@@ -109,27 +101,36 @@ OLD_TABLE = {
 }
 
 
-def test_yaml_holds_the_scenarios_that_were_python_code():
-    assert list(SCENARIOS) == list(OLD_TABLE)
-    for name, (description, changes, duration, events, thesis) in OLD_TABLE.items():
+def test_the_yaml_holds_the_experiments_of_the_thesis():
+    assert list(SCENARIOS) == list(EXPERIMENTS)
+    for name, (section, changes, duration, events, thesis) in EXPERIMENTS.items():
         s = SCENARIOS[name]
         assert isinstance(s, Scenario) and s.name == name
-        assert s.description == description, name
+        assert section in s.description, name
         assert s.duration == duration, name
-        config = {key: getattr(s.config, key) for key in OLD_CONFIG}
-        assert config == {**OLD_CONFIG, **changes}, name
-        simulator = {key: getattr(s.config.simulator, key) for key in OLD_SIMULATOR}
-        assert simulator == OLD_SIMULATOR, name
+        config = {key: getattr(s.config, key) for key in SHARED_CONFIG}
+        assert config == {**SHARED_CONFIG, **changes}, name
+        simulator = {key: getattr(s.config.simulator, key) for key in SHARED_SIMULATOR}
+        assert simulator == SHARED_SIMULATOR, name
         assert [(e.time, e.kind, e.value) for e in s.events] == events, name
         assert s.thesis == thesis, name
-        assert s.start_offset == OLD_START_OFFSET, name
-        assert s.target == OLD_TARGET, name
-        assert s.target_orientation == (None if name == "pose_7dof" else OLD_GRASP), name
+        assert s.start_offset == SHARED_START_OFFSET, name
+        assert s.target == SHARED_TARGET, name
+        assert s.target_orientation == (None if name == "pose_7dof" else SHARED_GRASP), name
         assert s.start_tilt_deg == 30.0, name
         # and the same object as one built in Python
-        assert s == Scenario(name, description, ReachingConfig(**changes), duration,
+        assert s == Scenario(name, s.description, ReachingConfig(**changes), duration,
                              events=s.events, thesis=thesis,
                              target_orientation=s.target_orientation), name
+
+
+def test_the_perturbations_move_the_target_10_cm_during_the_motion():
+    for axis, offset in _AXES.items():
+        s = SCENARIOS[f"perturb_{axis}"]
+        assert f"10 cm along {axis}" in s.description
+        (event,) = s.events
+        assert event.kind == "target" and event.value == offset
+        assert 0.0 < event.time < s.duration / 2
 
 
 def test_get_scenario_hands_out_copies():
