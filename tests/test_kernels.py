@@ -6,7 +6,8 @@ compares it with an implementation that does not share its code: the
 chain's numpy references (6x6 spatial algebra), numpy and LAPACK for the
 small linear algebra, the JointSprings / MotorFriction numpy formulas,
 ``TcpKinematics._serial_numpy``, ``reference_mapping._map_numpy``,
-``SEDS._derivs_batch`` (and the speed limit's numpy composition on it),
+the batched numpy SEDS recursion of ``tests/seds_reference.py`` (and the
+speed limit's numpy composition on it),
 QuatDS's batched numpy path, and the ESP plant
 backend (pydrake calls).  The tolerances are round-off levels (the ESP
 ones are those of test_esp_compiled.py), which a wrong formula, index or
@@ -29,6 +30,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 from scipy.linalg import expm
 from seds_drake.diagrams.arm import make_arm_plant
+from seds_reference import seds_derivatives
 
 from seds_drake import kernels
 from seds_drake.arm import kinematics
@@ -672,15 +674,19 @@ def _(kernel, samples):
 # -------------------------------------------------------------------------------------- seds
 
 
-@case("seds.point_derivatives", "seds.point_derivatives_with_buffers")
+@case("seds.point_derivatives", "seds.point_derivatives_with_buffers", "seds.batch_derivatives")
 def _(kernel, samples):
     for K, d in ((1, 2), (5, 3), (15, 3)):
         model = random_stable_seds(K, d, rng=K)
         X = np.random.default_rng(5).uniform(-2.0, 2.0, size=(12, d))
         for order in range(1, 5):
-            expected = model._derivs_batch(X, order, 0.8)
+            expected = seds_derivatives(model, X, order, 0.8)
             got = np.empty_like(expected)
-            for i, x in enumerate(X):
+            if kernel.name == "seds.batch_derivatives":
+                rows = np.empty((len(X), order, d))
+                kernel.compiled(X, order, 0.8, *model._kernel_args, rows)
+                got[:] = rows.transpose(1, 0, 2)
+            for i, x in enumerate(X if kernel.name != "seds.batch_derivatives" else ()):
                 out = np.empty((order, d))
                 if kernel.name == "seds.point_derivatives":
                     kernel.compiled(x, order, 0.8, *model._kernel_args, out)
@@ -696,14 +702,14 @@ def _(kernel, samples):
 
 @case("speed_limit.point_derivatives", "speed_limit.time_scaling")
 def _(kernel, samples):
-    # the reference: speed_limit.time_scaled_derivatives on SEDS._derivs_batch
+    # the reference: speed_limit.time_scaled_derivatives on the numpy SEDS recursion
     for K, d in ((1, 2), (5, 3), (15, 3)):
         model = random_stable_seds(K, d, rng=K)
         X = np.random.default_rng(6).uniform(-2.0, 2.0, size=(12, d))
-        v_max = 0.5 * np.median(np.linalg.norm(model._derivs_batch(X, 1, 0.8)[0], axis=1))
+        v_max = 0.5 * np.median(np.linalg.norm(seds_derivatives(model, X, 1, 0.8)[0], axis=1))
         for limit in (v_max, np.inf):
             for order in range(1, 5):
-                flow = model._derivs_batch(X, order, 0.8)
+                flow = seds_derivatives(model, X, order, 0.8)
                 expected = time_scaled_derivatives(flow, limit)
                 got = np.empty_like(expected)
                 for i, x in enumerate(X):
@@ -717,7 +723,7 @@ def _(kernel, samples):
                 error = np.abs(got - expected).max(axis=(1, 2))
                 assert np.all(error <= 1e-12 * scale), (K, d, limit, order)
         # in place: out may be the flow's array itself
-        flow = model._derivs_batch(X[:1], 4, 0.8)[:, 0].copy()
+        flow = seds_derivatives(model, X[:1], 4, 0.8)[:, 0].copy()
         expected = time_scaled_derivatives(flow, v_max)
         if kernel.name == "speed_limit.time_scaling":
             kernel.compiled(flow, 4, v_max, flow)
@@ -744,6 +750,100 @@ def _(kernel, samples):
         y = refs[:, 0].copy()
         kernel.compiled(y, 4, limits, y)
         np.testing.assert_allclose(y, expected[:, 0], rtol=1e-13, atol=0)
+
+
+# -------------------------------------------------------------------------------- modulation
+
+_MODULATION_KERNELS = (
+    "smul", "sdiv", "spow", "sexp", "sipow", "seds_flow", "speed_limit", "norm_terms",
+    "modulate", "point_derivatives",
+)  # fmt: skip
+
+
+@case(*(f"modulation.{name}" for name in _MODULATION_KERNELS))
+def _(kernel, samples):
+    # the reference: the numpy Taylor arithmetic and flows of seds_drake.ds.modulation
+    from seds_drake.ds import modulation as mod
+    from seds_drake.ds.obstacles import ObstacleField
+    from seds_drake.ds.speed_limit import SpeedLimitedSEDS
+
+    rng = np.random.default_rng(11)
+    name = kernel.name.partition(".")[2]
+    n = 4
+    a, b = rng.normal(size=n), rng.normal(size=n)
+    b[0] = 1.3
+    if name in ("smul", "sdiv", "spow", "sexp", "sipow"):
+        out = np.empty(n)
+        if name == "smul":
+            kernel.compiled(a, b, out, n)
+            expected = mod.series_mul(a, b)
+        elif name == "sdiv":
+            kernel.compiled(a, b, out, n)
+            expected = mod.series_div(a, b)
+        elif name == "spow":
+            kernel.compiled(b, -0.3, out, n)
+            expected = mod.series_pow(b, -0.3)
+        elif name == "sexp":
+            kernel.compiled(a, out, n)
+            expected = mod.series_exp(a)
+        else:
+            kernel.compiled(a, 5, out, n)
+            expected = mod.series_mul(mod.series_mul(a, a), mod.series_mul(a, a))
+            expected = mod.series_mul(expected, a)
+        np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-15)
+        return
+    model = random_stable_seds(4, 3, rng=0, extent=0.3)
+    field = ObstacleField(
+        [
+            {"name": "s", "shape": "sphere", "center": [0.25, 0.1, 0.0], "radius": 0.05},
+            {"name": "b", "shape": "box", "center": [-0.15, 0.25, 0.1],
+             "size": [0.2, 0.1, 0.04], "rpy_deg": [10, 20, 30]},
+            {"name": "c", "shape": "cylinder", "center": [0.0, -0.25, 0.1], "radius": 0.04,
+             "length": 0.2, "rpy_deg": [30, 0, 10]},
+        ],
+        margin_m=0.03,
+    )  # fmt: skip
+    flow = mod.ModulatedSEDS(SpeedLimitedSEDS(model, 0.3), field, target=np.zeros(3))
+    mu, prec, A, bb, log_norm, _ = model._kernel_args
+    packed = flow.packed
+    for x in (np.array([0.15, 0.15, 0.05]), np.array([0.0, -0.12, 0.05])):
+        X = np.vstack([x, rng.normal(0.0, 0.3, (n - 1, 3))])
+        F = rng.normal(0.0, 0.3, (n, 3))
+        if name == "seds_flow":
+            kernel.compiled(X, n, 2.0, mu, prec, A, bb, log_norm, F)
+            expected = mod.seds_series(model, X[:, None], 2.0)[:, 0]
+        elif name == "speed_limit":
+            expected = mod.speed_limit_series(F[:, None], 0.3)[:, 0]
+            kernel.compiled(F, n, 0.3)
+        elif name == "modulate":
+            expected = mod.modulate(X[:, None], F[:, None], packed, model.attractor_, 1.0, 3.0)
+            expected = expected[:, 0]
+            kernel.compiled(X, F, n, *packed, model.attractor_, 1.0, 3.0)
+        elif name == "norm_terms":
+            # S = Gamma^(2p) at the point; num = (1/2p) dS/dU . V by central differences
+            for o in range(len(packed[0])):
+                kind, centre, rot, axes, power = (p[o] for p in packed[:5])
+                U = (X - np.vstack([centre, np.zeros((n - 1, 3))])) @ rot / axes
+                S, num = np.empty(n), np.empty(n)
+                kernel.compiled(U, F, kind, power, S, num, n)
+                assert S[0] == pytest.approx(field.gamma(x)[o] ** (2 * power), rel=1e-12)
+                h = 1e-6
+                Sp, Sm, dummy = np.empty(n), np.empty(n), np.empty(n)
+                kernel.compiled(U + h * F * (np.arange(n) == 0)[:, None], F, kind, power, Sp,
+                                dummy, n)  # fmt: skip
+                kernel.compiled(U - h * F * (np.arange(n) == 0)[:, None], F, kind, power, Sm,
+                                dummy, n)  # fmt: skip
+                fd = (Sp[0] - Sm[0]) / (2 * h) / (2 * power)
+                assert num[0] == pytest.approx(fd, rel=1e-7), (o, num[0], fd)
+            return
+        else:
+            out = np.empty((4, 3))
+            kernel.compiled(x, 4, 2.0, 0.3, mu, prec, A, bb, log_norm, *packed,
+                            model.attractor_, 1.0, 3.0, out)  # fmt: skip
+            F = out
+            expected = flow.reference_derivatives(x[None], 4, 2.0)[:, 0]
+        scale = np.abs(expected).max(axis=1)
+        assert np.all(np.abs(F - expected).max(axis=1) <= 1e-10 * scale), (name, F, expected)
 
 
 # ------------------------------------------------------------------------------------ quatds
@@ -1157,7 +1257,7 @@ def _reference_tick(controller, arm, seds, quatds, t, q, v, theta, theta_dot, ta
     plant.SetPositions(context, q)
     X = frame.CalcPoseInWorld(context)
     xi = X.translation() - target + seds.attractor_
-    cart = seds._derivs_batch(xi[None], K, settings.scale)[:, 0]
+    cart = seds_derivatives(seds, xi[None], K, settings.scale)[:, 0]
     if pose:
         orientation = X.rotation().ToQuaternion().wxyz()
         omega = quatds.angular_velocity(orientation, target=goal, frame="world")

@@ -1,0 +1,381 @@
+"""Obstacle modulation of a learned flow, with its exact time derivatives up to snap.
+
+The flow ``F(xi)`` (a SEDS ``s f(xi)``, or its speed-limited form ``sigma s f``
+of :mod:`seds_drake.ds.speed_limit`) is modulated around the grown convex
+obstacles of an :class:`~seds_drake.ds.obstacles.ObstacleField`
+(Khansari-Zadeh and Billard 2012; Huber, Billard and Slotine 2019):
+
+    xi_dot = M(xi) F(xi),      M = M_1 M_2 ... M_N,
+    M_i = E_i D_i E_i^-1 = lambda_e I + (lambda_n - lambda_e) r_i n_i^T / (n_i^T r_i),
+
+with ``r_i = xi - c_i`` the reference direction (from the obstacle's centre),
+``n_i = grad Gamma_i`` its normal, the tangent plane ``n_i^perp`` as the other
+columns of ``E_i`` (the closed form needs no tangent basis) and the
+eigenvalues ``lambda_n = 1 - mu_i``, ``lambda_e = 1 + mu_i``,
+
+    mu_i = w_i * a_i * psi(Gamma_i) / Gamma_i^rho,
+
+- ``w_i = prod_{j != i} (Gamma_j - 1) / ((Gamma_i - 1) + (Gamma_j - 1))``, the
+  weights of several obstacles (1 for one obstacle; 1 on i's boundary, where
+  every other w_j is 0);
+- ``a_i = d^2 / (d^2 + ((Gamma_i - 1) L_i)^2)``, ``d = |xi - xi*|`` and ``L_i``
+  the obstacle's largest semi-axis: the attractor factor.  It is 0 at the
+  attractor, so ``M = I + O(d^2)`` there (the attractor and the linearisation
+  about it are kept, even next to an obstacle), and 1 on every boundary point
+  but the attractor;
+- ``psi`` is 1 at Gamma = 1 and falls to 0 at ``Gamma = gamma_cutoff`` by a
+  degree-9 smooth step (C^4), beyond which the modulation vanishes exactly:
+  far from every obstacle the flow is F itself.
+
+Because every obstacle's Gamma is homogeneous of degree 1 about its centre,
+``n_i^T r_i = Gamma_i`` and ``M_i v = (1 + mu_i) v - 2 mu_i r_i (n_i . v) / Gamma_i``.
+docs/design/obstacles.md gives what is guaranteed and why.
+
+Derivatives.  ``xi^(n+1) = d^n/dt^n [M F](xi(t))`` needs the time derivatives
+of M and F along the *modulated* path, which is not F's own path, so F's
+derivatives along its own flow do not suffice: F is evaluated on a curve.
+Here every quantity is a truncated Taylor series in t (normalised
+coefficients ``c_k = x^(k) / k!``) and the ODE's series is built one
+coefficient at a time (``xi_{k+1} = (M F)_k / (k + 1)``), the classical
+Taylor-series method, with series products, quotients, real powers and
+exponentials (:func:`series_mul`, :func:`series_div`, :func:`series_pow`,
+:func:`series_exp`).  It is exact (no truncation error in the derivatives
+it returns).  The batched numpy path here is the reference of the compiled
+kernel :func:`seds_drake.kernels.modulation.point_derivatives`, which a
+single point runs on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from seds_drake.core.validation import as_int, as_number, as_points, as_scale, as_vector
+from seds_drake.ds.obstacles import ObstacleField
+from seds_drake.ds.seds import SEDS
+from seds_drake.ds.speed_limit import SHARPNESS, SpeedLimitedSEDS, check_max_speed
+from seds_drake.kernels import COMPILED
+from seds_drake.kernels import modulation as _kernel
+
+__all__ = [
+    "DEFAULT_GAMMA_CUTOFF",
+    "ModulatedSEDS",
+    "modulated_derivatives",
+    "modulate",
+    "series_div",
+    "series_exp",
+    "series_mul",
+    "series_pow",
+]
+
+#: Gamma beyond which an obstacle no longer modulates the flow.
+DEFAULT_GAMMA_CUTOFF = _kernel.DEFAULT_GAMMA_CUTOFF
+_FACT = np.array([math.factorial(n) for n in range(6)], dtype=float)
+
+
+# --------------------------------------------------------------------- Taylor arithmetic
+# Series are arrays with the coefficient axis first: a[k] = (d^k a / dt^k) / k!.
+
+
+def series_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cauchy product ``(ab)_k = sum_j a_j b_{k-j}`` (broadcasting the trailing axes)."""
+    n = min(len(a), len(b))
+    out = np.zeros(np.broadcast_shapes(a.shape[1:], b.shape[1:]))[None].repeat(n, 0)
+    for k in range(n):
+        for j in range(k + 1):
+            out[k] = out[k] + a[j] * b[k - j]
+    return out
+
+
+def series_div(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``q = a / b``: ``q_k = (a_k - sum_{j=1..k} b_j q_{k-j}) / b_0``."""
+    n = min(len(a), len(b))
+    out = np.zeros(np.broadcast_shapes(a.shape[1:], b.shape[1:]))[None].repeat(n, 0)
+    for k in range(n):
+        acc = a[k] + 0.0
+        for j in range(1, k + 1):
+            acc = acc - b[j] * out[k - j]
+        out[k] = acc / b[0]
+    return out
+
+
+def series_pow(a: np.ndarray, alpha: float) -> np.ndarray:
+    """``a^alpha`` for ``a_0 > 0``.
+
+    ``p_k = sum_{j=1..k} ((alpha + 1) j - k) a_j p_{k-j} / (k a_0)``.
+    """
+    out = np.zeros_like(a)
+    out[0] = a[0] ** alpha
+    for k in range(1, len(a)):
+        acc = np.zeros_like(a[0])
+        for j in range(1, k + 1):
+            acc = acc + ((alpha + 1.0) * j - k) * a[j] * out[k - j]
+        out[k] = acc / (k * a[0])
+    return out
+
+
+def series_exp(a: np.ndarray) -> np.ndarray:
+    """``exp(a)``: ``e_k = sum_{j=1..k} j a_j e_{k-j} / k``."""
+    out = np.zeros_like(a)
+    out[0] = np.exp(a[0])
+    for k in range(1, len(a)):
+        acc = np.zeros_like(a[0])
+        for j in range(1, k + 1):
+            acc = acc + j * a[j] * out[k - j]
+        out[k] = acc / k
+    return out
+
+
+def _ipow(a: np.ndarray, n: int) -> np.ndarray:
+    """``a^n`` for an integer n >= 1, by products (a_0 may be 0)."""
+    out = a
+    for _ in range(n - 1):
+        out = series_mul(out, a)
+    return out
+
+
+def _const(value, like: np.ndarray) -> np.ndarray:
+    """The constant series ``value`` shaped like the series ``like``."""
+    out = np.zeros_like(like)
+    out[0] = value
+    return out
+
+
+def _shifted(X: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The series ``X - c`` for a constant c (broadcast against X's trailing axes)."""
+    out = np.broadcast_to(X, (len(X),) + np.broadcast_shapes(X.shape[1:], np.shape(c))).copy()
+    out[0] -= c
+    return out
+
+
+# ------------------------------------------------------------------------ flows on series
+
+
+def seds_series(model: SEDS, X: np.ndarray, s: float) -> np.ndarray:
+    """``s f(xi(t))`` as a series for a series ``X`` (n, N, d) of model coordinates."""
+    mu, prec, A, b, log_norm, _ = model._kernel_args
+    E = _shifted(X[:, :, None, :], mu)  # (n, N, K, d)
+    PE = np.einsum("kij,mnkj->mnki", prec, E)
+    l = -0.5 * series_mul(E, PE).sum(axis=-1)
+    l[0] += log_norm
+    ref = l[0].argmax(axis=1)
+    rows = np.arange(l.shape[1])
+    u = l - l[:, rows, ref][:, :, None]
+    w = series_exp(u)
+    h = series_div(w, w.sum(axis=-1)[..., None])  # (n, N, K)
+    Y = np.einsum("kij,mnj->mnki", A, X)
+    Y[0] += b
+    return s * series_mul(h[..., None], Y).sum(axis=2)
+
+
+def speed_limit_series(F: np.ndarray, v_max: float) -> np.ndarray:
+    """``sigma F`` with ``sigma = (1 + (|F|^2 / v_max^2)^p)^(-1/(2p))`` on a series F."""
+    if math.isinf(v_max):
+        return F
+    z = series_mul(F, F).sum(axis=-1) / (v_max * v_max)
+    w = _ipow(z, SHARPNESS)
+    w[0] += 1.0
+    sigma = series_pow(w, -0.5 / SHARPNESS)
+    return series_mul(sigma[..., None], F)
+
+
+def _smooth_step(t: np.ndarray) -> np.ndarray:
+    """``S(t) = t^5 (126 - 420 t + 540 t^2 - 315 t^3 + 70 t^4)`` on a series (C^4 at 0 and 1)."""
+    t2 = series_mul(t, t)
+    t4 = series_mul(t2, t2)
+    t5 = series_mul(t4, t)
+    poly = _const(126.0, t) - 420.0 * t + 540.0 * t2 - 315.0 * series_mul(t2, t) + 70.0 * t4
+    return series_mul(t5, poly)
+
+
+def modulate(
+    X: np.ndarray,
+    V: np.ndarray,
+    packed: tuple[np.ndarray, ...],
+    attractor: np.ndarray,
+    rho: float = 1.0,
+    gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
+) -> np.ndarray:
+    """``M(xi(t)) V(t)`` on series X, V (n, N, 3) for the obstacles ``packed``.
+
+    ``packed`` is :meth:`ObstacleField.packed` (in the coordinates of X).
+    """
+    kind, centre, rot, axes, power, size = packed
+    n_obs = len(kind)
+    if n_obs == 0:
+        return V
+    R = []  # r_i series
+    S = []
+    gam = []
+    for i in range(n_obs):
+        r = _shifted(X, centre[i])
+        u = (r @ rot[i]) / axes[i]
+        p = int(power[i])
+        if kind[i] == 2:
+            q = series_mul(u[..., 0], u[..., 0]) + series_mul(u[..., 1], u[..., 1])
+            s = _ipow(q, p) + _ipow(u[..., 2], 2 * p)
+        else:
+            s = sum(_ipow(u[..., k], 2 * p) for k in range(3))
+        R.append(r)
+        S.append(s)
+        gam.append(series_pow(s, 0.5 / p))
+    dx = _shifted(X, attractor)
+    d2 = series_mul(dx, dx).sum(axis=-1)
+    mus = []
+    for i in range(n_obs):
+        g1 = gam[i] - _const(1.0, gam[i])
+        w = _const(1.0, g1)
+        for j in range(n_obs):
+            if j != i:
+                gj = gam[j] - _const(1.0, gam[j])
+                w = series_mul(w, series_div(gj, g1 + gj))
+        gl = g1 * size[i]
+        a = series_div(d2, d2 + series_mul(gl, gl))
+        t = g1 / (gamma_cutoff - 1.0)
+        psi = _const(1.0, t) - _smooth_step(t)
+        psi = np.where(t[0] < 1.0, psi, 0.0)
+        mu = series_mul(series_mul(w, a), series_mul(psi, series_pow(S[i], -rho * 0.5 / power[i])))
+        mus.append(mu)
+    for i in reversed(range(n_obs)):
+        p = int(power[i])
+        u = (R[i] @ rot[i]) / axes[i]
+        vt = (V @ rot[i]) / axes[i]
+        if kind[i] == 2:
+            q = series_mul(u[..., 0], u[..., 0]) + series_mul(u[..., 1], u[..., 1])
+            num = series_mul(u[..., 0], vt[..., 0]) + series_mul(u[..., 1], vt[..., 1])
+            if p > 1:
+                num = series_mul(_ipow(q, p - 1), num)
+            num = num + series_mul(_ipow(u[..., 2], 2 * p - 1), vt[..., 2])
+        else:
+            num = sum(series_mul(_ipow(u[..., k], 2 * p - 1), vt[..., k]) for k in range(3))
+        ndot = series_div(num, S[i])  # (n_i . v) / Gamma_i
+        mu = mus[i][..., None]
+        V = V + series_mul(mu, V) - 2.0 * series_mul(series_mul(mu, ndot[..., None]), R[i])
+    return V
+
+
+# ------------------------------------------------------------------------------ the model
+
+
+class ModulatedSEDS:
+    """A SEDS flow (optionally speed-limited) modulated around obstacles.
+
+    Like :class:`~seds_drake.ds.speed_limit.SpeedLimitedSEDS` it has ``predict``,
+    ``derivatives`` and ``attractor_``, so it stands in for a SEDS model in
+    :func:`seds_drake.ds.rollout.rollout`.  It works in the model's
+    coordinates ``xi = p - target + attractor``; the obstacles are given in the
+    robot frame and shifted accordingly.
+
+    Parameters
+    ----------
+    model : SEDS or SpeedLimitedSEDS
+        The flow to modulate (its ``max_speed`` is applied before the modulation).
+    field : ObstacleField
+        The grown obstacles, robot frame.
+    target : array (3,)
+        The robot-frame target position the flow converges to.
+    rho : float
+        Decay exponent of the eigenvalues in Gamma (> 0; 1 by default).
+    gamma_cutoff : float
+        Gamma (> 1) at which an obstacle's modulation reaches exactly 0.
+    """
+
+    def __init__(
+        self,
+        model,
+        field: ObstacleField,
+        target,
+        rho: float = 1.0,
+        gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
+    ) -> None:
+        max_speed = math.inf
+        if isinstance(model, SpeedLimitedSEDS):
+            model, max_speed = model.model, model.max_speed
+        if not isinstance(model, SEDS) or not hasattr(model, "A_"):
+            raise ValueError("ModulatedSEDS needs a SEDS model with parameters")
+        if model.n_features_in_ != 3:
+            raise ValueError(f"obstacle modulation needs a 3-D model, got d={model.n_features_in_}")
+        if not isinstance(field, ObstacleField):
+            raise ValueError("field must be an ObstacleField")
+        self.model = model
+        self.max_speed = check_max_speed(max_speed)
+        self.field = field
+        self.target = as_vector(target, 3, "target")
+        self.rho = as_number(rho, "rho", minimum=0.0, strict_minimum=True)
+        self.gamma_cutoff = as_number(
+            gamma_cutoff, "gamma_cutoff", minimum=1.0, strict_minimum=True
+        )
+        self.offset = model.attractor_ - self.target
+        self.packed = field.packed(self.offset)
+        reason = field.inside(self.target, "target")
+        if reason is not None:
+            raise ValueError(reason)
+
+    @property
+    def attractor_(self) -> np.ndarray:
+        return self.model.attractor_
+
+    @property
+    def n_features_in_(self) -> int:
+        return 3
+
+    def to_model(self, position) -> np.ndarray:
+        """Robot-frame positions to model coordinates."""
+        return np.asarray(position, dtype=float) + self.offset
+
+    def gamma(self, x) -> np.ndarray:
+        """Gamma of every obstacle at model-coordinate points ``x`` (..., 3)."""
+        return self.field.gamma(np.asarray(x, dtype=float) - self.offset)
+
+    def flow_series(self, X: np.ndarray, scale: float) -> np.ndarray:
+        """``M F`` on a series X (n, N, 3)."""
+        F = speed_limit_series(seds_series(self.model, X, scale), self.max_speed)
+        return modulate(X, F, self.packed, self.model.attractor_, self.rho, self.gamma_cutoff)
+
+    def predict(self, x, scale: float = 1.0) -> np.ndarray:
+        """Velocity of the modulated flow at ``x`` (N, 3) or (3,)."""
+        return self.derivatives(x, 1, scale)[0]
+
+    def derivatives(self, x, order: int = 3, scale: float = 1.0) -> np.ndarray:
+        """Velocity .. snap of the modulated flow along its own paths.
+
+        Returns an array (order, N, 3), or (order, 3) for one point; see
+        :func:`modulated_derivatives`.
+        """
+        x, single = as_points(x, "x", 3)
+        order = as_int(order, "order", minimum=1, maximum=4)
+        s = as_scale(scale)
+        if single and COMPILED:
+            out = np.empty((order, 3))
+            mu, prec, A, b, log_norm, _ = self.model._kernel_args
+            kind, centre, rot, axes, power, size = self.packed
+            _kernel.point_derivatives(
+                x, order, s, self.max_speed, mu, prec, A, b, log_norm,
+                kind, centre, rot, axes, power, size, self.model.attractor_,
+                self.rho, self.gamma_cutoff, out,
+            )  # fmt: skip
+            return out
+        out = self.reference_derivatives(x[None] if single else x, order, s)
+        return out[:, 0] if single else out
+
+    def reference_derivatives(self, x: np.ndarray, order: int, scale: float) -> np.ndarray:
+        """The numpy Taylor-series path for rows ``x`` (N, 3): (order, N, 3)."""
+        X = np.zeros((order + 1,) + x.shape)
+        X[0] = x
+        for k in range(order):
+            F = self.flow_series(X[: k + 1], scale)
+            X[k + 1] = F[k] / (k + 1)
+        return X[1:] * _FACT[1 : order + 1, None, None]
+
+
+def modulated_derivatives(
+    model, field: ObstacleField, target, position, order: int = 4, scale: float = 1.0, **kw
+) -> np.ndarray:
+    """Derivatives (order, 3) of the modulated flow at a robot-frame ``position`` (3,).
+
+    A convenience for one call: builds :class:`ModulatedSEDS` (``kw``: rho,
+    gamma_cutoff) and evaluates it at ``position - target + attractor``.
+    """
+    flow = ModulatedSEDS(model, field, target, **kw)
+    return flow.derivatives(flow.to_model(position), order, scale)
