@@ -2,23 +2,17 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
 from seds_drake.diagrams.scenarios import ScenarioResult
 
-from seds_drake.reporting.plotting import save_figure
+from seds_drake.core.jsonio import write_json
+from seds_drake.reporting.plotting import new_figure, save_figure
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float]):
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(rows, cols, figsize=size, squeeze=False)
+    return new_figure(rows, cols, figsize=size)
 
 
 def plot_tcp_comparison(results: dict[str, ScenarioResult], path: Path, title: str = "") -> Path:
@@ -82,26 +76,10 @@ def plot_joint_errors(results: dict[str, ScenarioResult], path: Path) -> Path:
     return save_figure(fig, path, dpi=110)
 
 
-def _clean(value):
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else str(v)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    return value
-
-
 def write_metrics(path: Path, metrics: dict) -> Path:
-    """Write ``metrics`` as JSON (infinities as strings, arrays as lists)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_clean(metrics), indent=2, sort_keys=True))
-    return path
+    """Write ``metrics`` as JSON, keys sorted (:func:`seds_drake.core.jsonio.write_json`:
+    valid JSON with non-finite floats as strings, arrays as lists, written atomically)."""
+    return write_json(path, metrics, sort_keys=True)
 
 
 def comparison_table(results: dict[str, ScenarioResult]) -> str:

@@ -139,9 +139,9 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
     runs = tmp_path / "ss.jsonl"
     assert len(runs.read_text().splitlines()) == 1
     first = json.loads(out.read_text())
-    import seds_drake.diagrams.studies as studies
+    import seds_drake.diagrams.studies.steady_state as steady_state
 
-    monkeypatch.setattr(studies, "scenario_run", lambda *a: pytest.fail("run again"))
+    monkeypatch.setattr(steady_state, "scenario_run", lambda *a: pytest.fail("run again"))
     assert main(args) == 0
     # The same results, read back; only the provenance (command line, date) is the new run's.
     from seds_drake.core.provenance import PROVENANCE_KEYS

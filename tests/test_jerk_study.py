@@ -9,6 +9,7 @@ import pytest
 
 from seds_drake.ds.seds import SEDS, random_stable_seds
 from seds_drake.ds.speed_limit import speed_limited_derivatives
+from seds_drake.reporting import jerk_plots
 from seds_drake.studies import jerk_study as J
 
 
@@ -67,7 +68,7 @@ def test_slice_and_png(tmp_path):
     assert j.shape == (11, 11) and np.all(j >= 0)
     direct = np.linalg.norm(model.derivatives(np.array([u[3], v[7]]), order=3)[2])
     np.testing.assert_allclose(j[7, 3], direct, rtol=1e-10)
-    J.plot_jerk_slices({"a": model, "b": model}, tmp_path / "j.png", 0.2, n=11)
+    jerk_plots.plot_jerk_slices({"a": model, "b": model}, tmp_path / "j.png", 0.2, n=11)
     assert (tmp_path / "j.png").stat().st_size > 1000
 
 
@@ -192,12 +193,12 @@ def test_jerk_map_summary_and_pictures(tmp_path):
     split = J.jerk_split(model, np.vstack(demos), 5.0)
     worst = J.split_summary(split)
     assert worst["max"]["jerk"] == pytest.approx(np.linalg.norm(split.jerk, axis=1).max())
-    J.plot_jerk_map(jmap, tmp_path / "map.png")
-    J.plot_jerk_map(jmap, tmp_path / "limited.png", limited=True)
+    jerk_plots.plot_jerk_map(jmap, tmp_path / "map.png")
+    jerk_plots.plot_jerk_map(jmap, tmp_path / "limited.png", limited=True)
     assert (tmp_path / "map.png").stat().st_size > 1000
     assert (tmp_path / "limited.png").stat().st_size > 1000
     with pytest.raises(ValueError, match="speed-limited"):
-        J.plot_jerk_map(J.jerk_map(model, demos, n=5), tmp_path / "x.png", limited=True)
+        jerk_plots.plot_jerk_map(J.jerk_map(model, demos, n=5), tmp_path / "x.png", limited=True)
 
 
 def test_study_jerk_map_command(tmp_path, capsys):

@@ -11,6 +11,9 @@ import pytest
 from seds_drake.diagrams import studies as St
 from seds_drake.diagrams.reaching import ReachingConfig, ReachingDiverged
 from seds_drake.diagrams.scenarios import Scenario
+from seds_drake.diagrams.studies import random_starts as RS
+from seds_drake.diagrams.studies import scenario_batch as SB
+from seds_drake.diagrams.studies import steady_state as SS
 
 from seds_drake.data import preprocess, synthetic_reaching
 from seds_drake.ds.seds import SEDS
@@ -40,7 +43,7 @@ def _fail(*_args, **_kwargs):
 
 def test_each_start_comes_from_its_own_stream(serial):
     _, result = serial
-    demo = St._demo_start_offsets()
+    demo = RS._demo_start_offsets()
     assert result["n_runs"] == 3 == len(result["runs"]) == len(result["final_errors_m"])
     for run in result["runs"]:
         rng = St.random_start_rng(0, run["index"])
@@ -53,7 +56,7 @@ def test_each_start_comes_from_its_own_stream(serial):
 
 def test_a_rerun_reads_the_runs_back(serial, model, monkeypatch):
     out, first = serial
-    monkeypatch.setattr(St, "random_start_run", _fail)
+    monkeypatch.setattr(RS, "random_start_run", _fail)
     again = St.random_start_study(model, n=3, seed=0, duration=SHORT, out=out)
     assert again == first
     assert [json.loads(s)["key"]["index"] for s in out.read_text().splitlines()] == [0, 1, 2]
@@ -68,7 +71,7 @@ def test_a_longer_study_reuses_the_first_runs(serial, model, monkeypatch):
         calls.append(index)
         return real(model_file, config, seed, index, *rest)
 
-    monkeypatch.setattr(St, "random_start_run", counting)
+    monkeypatch.setattr(RS, "random_start_run", counting)
     more = St.random_start_study(model, n=4, seed=0, duration=SHORT, out=out.with_name("b.jsonl"))
     assert calls == [0, 1, 2, 3]
     calls.clear()
@@ -101,7 +104,7 @@ def test_unreachable_and_diverged_runs_are_recorded_with_their_reason(model, mon
     def runaway(*_args, **_kwargs):
         raise ReachingDiverged("run stopped at t = 0.1 s: a link speed exceeded 20 rad/s")
 
-    monkeypatch.setattr(St, "simulate_reaching", runaway)
+    monkeypatch.setattr(RS, "simulate_reaching", runaway)
     result = St.random_start_study(model, n=2, seed=3, duration=SHORT)
     assert result["converged"] == 0
     assert [d["index"] for d in result["diverged"]] == [0, 1]
@@ -116,7 +119,7 @@ def test_steady_state_study_resumes(model, tmp_path, monkeypatch):
                                  out=out)
     assert [(r["scale"], r["reference"]) for r in rows] == [(2.0, "vel"), (2.0, "vel, acc, jerk")]
     assert all(r["finite"] for r in rows)
-    monkeypatch.setattr(St, "scenario_run", _fail)
+    monkeypatch.setattr(SS, "scenario_run", _fail)
     again = St.steady_state_study(model, scales=(2.0,), reference_orders=(1, 3),
                                   duration=SHORT, out=out)
     assert again == rows
@@ -130,7 +133,7 @@ def test_scenario_runs_keep_their_signals_for_a_resume(model, tmp_path, monkeypa
     files = list((tmp_path / "runs_signals").glob("short-*.npz"))
     assert len(files) == 1
     memory = St.run_scenarios([short], model)  # no file: signals kept in memory
-    monkeypatch.setattr(St, "scenario_run", _fail)
+    monkeypatch.setattr(SB, "scenario_run", _fail)
     again = St.run_scenarios([short], model, out=out)
     for res in (again["short"], memory["short"]):
         np.testing.assert_array_equal(res.run.t, first["short"].run.t)
@@ -166,7 +169,7 @@ def test_a_run_faster_than_a_velocity_limit_is_stopped_by_a_limit(model, monkeyp
 
     monkeypatch.setattr(arm, "joint_velocity_limits", lambda a: np.full(a.n_dof, 1e-3))
     run = St.random_start_run(St.ModelFile.of(model), ReachingConfig(scale=2.0), 0, 0, SHORT,
-                              St._demo_start_offsets())
+                              RS._demo_start_offsets())
     assert run["status"] == "velocity limit" and run["stopped_by_limit"]
     assert "link speed" in run["reason"] and "> 0.001 rad/s" in run["reason"]
     assert run["limits"]["velocity_limit_exceeded"]
@@ -180,9 +183,9 @@ def test_joints_at_their_limits_are_named():
     Reaching = SimpleNamespace(arm=make_arm_plant(5)[0])  # the part of a ReachingDiagram read
 
     q = np.array([-0.97, 0.5, 0.0, 2.49, 0.0])
-    text = St._joints_at_limits(Reaching, q)
+    text = RS._joints_at_limits(Reaching, q)
     assert "joint1 at its lower limit" in text and "joint4 at its upper limit" in text
-    assert St._joints_at_limits(Reaching, np.zeros(5) + 0.3) == ""
+    assert RS._joints_at_limits(Reaching, np.zeros(5) + 0.3) == ""
 
 
 def test_overshoot_study_on_tiny_settings(model, tmp_path):

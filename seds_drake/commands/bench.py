@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 from pathlib import Path
 
 
@@ -37,12 +36,8 @@ def _run(args: argparse.Namespace) -> int:
     made["machine"]["blas_threads"] = 1
     results = {"topic": args.topic, **made, **results}
     if args.json is not None:
-        text = json.dumps(results, indent=2)
-
-        def write(path: Path) -> None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
+        from seds_drake.core.jsonio import write_json
 
         with Outputs() as outputs:
-            print(f"wrote {outputs.save(args.json, write)}")
+            print(f"wrote {outputs.save(args.json, lambda p: write_json(p, results))}")
     return 0

@@ -132,6 +132,7 @@ def stage_rollouts(ctx: DemoContext) -> None:
 def stage_simulate(ctx: DemoContext) -> None:
     from tqdm import tqdm
 
+    from seds_drake.core.files import write_text
     from seds_drake.diagrams.scenarios import get_scenario, run_scenario
 
     meshcat = None
@@ -159,7 +160,7 @@ def stage_simulate(ctx: DemoContext) -> None:
             html = meshcat.StaticHtml()
             ctx.files.append(
                 ctx.outputs.save(ctx.out / "replay_fast_all.html",
-                                 lambda p, html=html: p.write_text(html))
+                                 lambda p, html=html: write_text(p, html))
             )
 
 

@@ -26,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from seds_drake.core.files import write_bytes, write_text
     from seds_drake.diagrams.reaching import ReachingConfig, build_reaching_diagram
     from seds_drake.ds.seds import random_stable_seds
 
@@ -40,17 +41,16 @@ def run(args: argparse.Namespace) -> int:
         quatds = QuatDS(n_components=2).fit(synthetic_reaching()[:4])
     reaching = build_reaching_diagram(config, seds, quatds, log=False)
     dot_source = reaching.diagram.GetGraphvizString(max_depth=1)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     dot = shutil.which("dot")
     if dot is None:
-        path = args.out.with_suffix(".dot")
-        path.write_text(dot_source)
+        path = write_text(args.out.with_suffix(".dot"), dot_source)
         print(
             f"Graphviz 'dot' not found; wrote the source to {path} "
             "(install graphviz, e.g. 'apt-get install graphviz', to render it)"
         )
         return 0
     fmt = args.out.suffix.lstrip(".") or "svg"
-    subprocess.run([dot, f"-T{fmt}", "-o", str(args.out)], input=dot_source, text=True, check=True)
-    print(f"wrote {args.out}")
+    drawn = subprocess.run([dot, f"-T{fmt}"], input=dot_source.encode(), capture_output=True,
+                           check=True)
+    print(f"wrote {write_bytes(args.out, drawn.stdout)}")
     return 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 
@@ -28,10 +27,12 @@ def _run(args: argparse.Namespace) -> int:
     import warnings
 
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.jsonio import write_json
     from seds_drake.core.provenance import provenance
     from seds_drake.data import load_training_data
     from seds_drake.ds.seds import SEDS
-    from seds_drake.studies.jerk_study import plot_jerk_slices, spike_ratios
+    from seds_drake.reporting.jerk_plots import plot_jerk_slices
+    from seds_drake.studies.jerk_study import spike_ratios
     from seds_drake.training import EigenvalueBounds, fit_seds
 
     check_writable(args.png, args.json)
@@ -61,6 +62,6 @@ def _run(args: argparse.Namespace) -> int:
         png = outputs.save(args.png, lambda p: plot_jerk_slices(models, p, half_width))
         print(f"wrote {png}")
         if args.json:
-            text = json.dumps({**provenance(args.argv), **out}, indent=2)
-            print(f"wrote {outputs.save(args.json, lambda p: p.write_text(text))}")
+            result = {**provenance(args.argv), **out}
+            print(f"wrote {outputs.save(args.json, lambda p: write_json(p, result))}")
     return 0

@@ -63,13 +63,9 @@ def write_quatds_plot(
         When ``out`` cannot be written; the picture is then in a folder of
         the temporary directory that the message names.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from seds_drake.data import load_pos_ori
     from seds_drake.ds.quatds import QuatDS
+    from seds_drake.reporting.plotting import blank_figure, save_figure
     from seds_drake.reporting.quat_plots import plot_quaternion_reproduction
 
     trajectories = load_pos_ori(Path(data_dir) / "pos_ori" / f"{task}.npy")
@@ -84,18 +80,12 @@ def write_quatds_plot(
         reps,
         model.dt_,
         title=f"QuatDS (K={len(model.priors_)}) on {task}: reproductions vs demonstrations",
+        fig=blank_figure((8, 7)),
     )
     from seds_drake.commands._io import Outputs
 
-    def save(path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
-
-    try:
-        with Outputs() as outputs:
-            return outputs.save(out, save)
-    finally:
-        plt.close(fig)
+    with Outputs() as outputs:
+        return outputs.save(out, lambda p: save_figure(fig, p, dpi=110, bbox_inches=None))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -119,10 +119,8 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         out=runs,
     )
-    result["max_speed_m_s"] = max_speed
-    result["joint_speed_fraction"] = joint_speed
-    result["scale"] = args.scale
-    result["duration_s"] = duration
+    result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
+                        scale=args.scale, duration_s=duration)
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
@@ -143,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
         for r in result[status]:
             print(f"run {r['index']} {status.replace('_', ' ')}: {r['reason']}")
     print(f"runs in {runs}")
-    summary = {**provenance(args.argv), **result}
+    summary = {**provenance(args.argv), **result.to_dict()}
     with Outputs() as outputs:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
         for path, plot in zip(pictures, (_plot_final_errors, _plot_convergence_times,

@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.core.files import write_text
     from seds_drake.reporting.results import ResultsWarning, build_page
 
     check_writable(args.out)
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         if issubclass(w.category, ResultsWarning):
             print(f"seds-drake results: warning: {w.message}", file=sys.stderr)
     with Outputs() as outputs:
-        path = outputs.save(args.out, lambda p: p.write_text(page.text))
+        path = outputs.save(args.out, lambda p: write_text(p, page.text))
     count = len(page.results)
     print(f"wrote {path} ({count} result file{'s' if count != 1 else ''} from {args.dir})")
     return 1 if page.skipped else 0

@@ -101,6 +101,7 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
     from pydrake.geometry import StartMeshcat
     from tqdm import tqdm
 
+    from seds_drake.core.files import write_text
     from seds_drake.diagrams.scenarios import run_scenario
 
     meshcat = StartMeshcat()
@@ -115,7 +116,7 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
                 progress=lambda t, _d, bar=bar: bar.update(t - bar.n),
             )
         html = meshcat.StaticHtml()
-        path = outputs.save(out / f"replay_{s.name}.html", lambda p, html=html: p.write_text(html))
+        path = outputs.save(out / f"replay_{s.name}.html", lambda p, html=html: write_text(p, html))
         print(f"wrote {path}")
         meshcat.Delete()
     return results

@@ -17,7 +17,6 @@ Topics:
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 
@@ -78,11 +77,13 @@ def _max_speed(text: str, top_speed: float, scale: float) -> float | None:
 def _jerk_map(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from seds_drake.core.jsonio import write_json
     from seds_drake.core.provenance import provenance
     from seds_drake.core.validation import as_scale
     from seds_drake.data import load_training_data
     from seds_drake.ds.seds import SEDS
     from seds_drake.ds.speed_limit import speed_limited_derivatives
+    from seds_drake.reporting.jerk_plots import plot_jerk_map
     from seds_drake.studies import jerk_study as J
 
     scale = as_scale(args.scale, "--scale")
@@ -112,14 +113,10 @@ def _jerk_map(args: argparse.Namespace) -> int:
         **summary,
         "on_demonstrations": on_data,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    J.plot_jerk_map(jmap, args.out / "jerk_map.png")
-    written = [args.out / "jerk_map.png"]
+    written = [plot_jerk_map(jmap, args.out / "jerk_map.png")]
     if max_speed is not None:
-        J.plot_jerk_map(jmap, args.out / "jerk_map_limited.png", limited=True)
-        written.append(args.out / "jerk_map_limited.png")
-    (args.out / "jerk_map.json").write_text(json.dumps(results, indent=2))
-    written.append(args.out / "jerk_map.json")
+        written.append(plot_jerk_map(jmap, args.out / "jerk_map_limited.png", limited=True))
+    written.append(write_json(args.out / "jerk_map.json", results))
     _print_summary(results, max_speed)
     for path in written:
         print(f"wrote {path}")

@@ -12,9 +12,11 @@ key                content
 anything else      a float or int array of the model (documented by the kind)
 =================  ==========================================================
 
-Files are read with ``allow_pickle=False`` and written atomically (to a
-temporary file next to the target, then renamed), so an interrupted save
-never leaves a half-written model in place of a good one.  Each model class
+Files are read with ``allow_pickle=False`` and written atomically
+(:func:`seds_drake.core.files.atomic_output`: a temporary file next to the
+target, fsync-ed, then renamed, with the umask's mode; a symbolic link is
+written through), so an interrupted save or a full disk never leaves a
+half-written model in place of a good one.  Each model class
 validates the arrays it gets back (shapes, symmetry, definiteness, finiteness,
 stability); :func:`require_array` applies :mod:`seds_drake.core.validation`'s array
 rule (real, finite, of a shape) to each.
@@ -24,13 +26,14 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from seds_drake.core.files import atomic_output
+from seds_drake.core.jsonio import dumps, restore_nonfinite
 from seds_drake.core.validation import as_array, as_int
 
 FORMAT_TAG = "seds-drake-model"
@@ -59,16 +62,9 @@ def save_model(
     payload["__format__"] = np.array(FORMAT_TAG)
     payload["__kind__"] = np.array(kind)
     payload["__version__"] = np.array(int(version))
-    payload["__meta__"] = np.array(json.dumps(meta or {}, sort_keys=True))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **payload)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    payload["__meta__"] = np.array(dumps(meta or {}, sort_keys=True))
+    with atomic_output(path) as fh:
+        np.savez(fh, **payload)
     return path
 
 
@@ -85,6 +81,13 @@ def load_model(
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no model file at {path}")
+    with open(path, "rb") as fh:
+        magic = fh.read(4)
+    if magic.startswith(b"\x93NUM"):
+        raise ValueError(f"{path} is a single .npy array, not a model file (an .npz archive)")
+    if magic != b"PK\x03\x04":  # an .npz is a zip archive; anything else is not a model
+        raise ValueError(f"{path} is not a readable model file: not an .npz archive (a model "
+                         "file is what 'seds-drake train' or a model's save() writes)")
     try:
         loaded = np.load(path, allow_pickle=False)
     except (zipfile.BadZipFile, OSError, EOFError, ValueError, KeyError) as err:
@@ -126,7 +129,9 @@ def load_model(
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: metadata must be a JSON object, got {json.dumps(meta)}")
     arrays = {k: v for k, v in data.items() if not k.startswith("__")}
-    return version, arrays, meta
+    # Non-finite floats are stored as "inf"/"-inf"/"nan" (seds_drake.core.jsonio); older
+    # files may hold the tokens Infinity/NaN, which json.loads reads as floats too.
+    return version, arrays, restore_nonfinite(meta)
 
 
 def require_array(

@@ -17,9 +17,11 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from seds_drake.core.files import write_with
 from seds_drake.data.demonstration import Dataset, Demonstration
 
 VIEWS = ("3d", "top", "side")
@@ -134,12 +136,43 @@ def plot_demonstrations(
     return fig, ax
 
 
-def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Save a figure as PNG (creating folders), close it, and return the path."""
-    import matplotlib.pyplot as plt
+def blank_figure(figsize: tuple[float, float] = (6.4, 4.8)):
+    """An empty figure with its own Agg canvas, outside pyplot's state (see :func:`new_figure`)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def new_figure(rows: int = 1, cols: int = 1, figsize: tuple[float, float] = (6.4, 4.8),
+               **subplots: Any):
+    """A figure for a file, outside pyplot's state: ``(figure, axes array (rows, cols))``.
+
+    The figure has its own Agg canvas, so drawing it neither needs nor changes
+    Matplotlib's global backend (no ``matplotlib.use``), and it is not kept
+    in pyplot's list of open figures.
+    """
+    fig = blank_figure(figsize)
+    subplots.setdefault("squeeze", False)
+    return fig, fig.subplots(rows, cols, **subplots)
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 120, **savefig: Any) -> Path:
+    """Save a figure atomically (creating folders), close it, and return the path.
+
+    The format follows the suffix (``.png``, ``.svg``, ...; PNG without one).
+    The picture is written to a temporary file and renamed
+    (:func:`seds_drake.core.files.atomic_output`), so a failed write leaves
+    the old file whole.  A pyplot figure is closed afterwards.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+    fmt = path.suffix[1:].lower() or "png"
+    savefig.setdefault("bbox_inches", "tight")
+    write_with(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi, **savefig))
+    if getattr(fig.canvas, "manager", None) is not None:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
     return path

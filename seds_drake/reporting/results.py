@@ -24,6 +24,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from seds_drake.core.jsonio import restore_nonfinite
 from seds_drake.core.provenance import PROVENANCE_KEYS
 from seds_drake.reporting.result_renderers import RENDERERS, generic_section, is_sweep_cell
 
@@ -117,6 +118,9 @@ def read_result(path: str | os.PathLike) -> Result:
     stray line) are left out with a :class:`ResultsWarning` naming the file
     and line.
 
+    Non-finite numbers, written as the strings ``"inf"``, ``"-inf"`` and
+    ``"nan"`` (:mod:`seds_drake.core.jsonio`), are read back as floats.
+
     Raises
     ------
     ResultsFileError
@@ -141,7 +145,7 @@ def read_result(path: str | os.PathLike) -> Result:
                 warnings.warn(f"{path}: line {number_} is not a JSON object; left out",
                               ResultsWarning, stacklevel=2)
                 continue
-            records.append(record)
+            records.append(restore_nonfinite(record))
         if not records:
             raise ResultsFileError(f"{path}: no JSON records (one object per line)")
         return Result(path, records)
@@ -153,7 +157,7 @@ def read_result(path: str | os.PathLike) -> Result:
         raise ResultsFileError(
             f"{path}: a result is a JSON object, this file holds a {type(data).__name__}"
         )
-    return Result(path, data)
+    return Result(path, restore_nonfinite(data))
 
 
 def read_folder(folder: str | os.PathLike) -> tuple[list[Result], list[str]]:

@@ -26,7 +26,6 @@ the run), the record goes to a fallback file in the temporary folder, a
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -37,6 +36,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from seds_drake.core.jsonio import dumps, restore_nonfinite, to_jsonable
 
 try:  # POSIX only; elsewhere the file is used without a lock.
     import fcntl
@@ -56,31 +57,14 @@ class RunLogLocked(OSError):
 
 
 def plain(value: Any) -> Any:
-    """``value`` as JSON types: NumPy values, tuples, paths, dataclasses and Drake config structs.
+    """``value`` as JSON types (:func:`seds_drake.core.jsonio.to_jsonable`).
 
-    Dataclasses and Drake's config structs (which list their ``__fields__``)
-    become dicts of their fields, so a configuration can be part of a key.
+    NumPy values, tuples, paths, dataclasses and Drake's config structs
+    (which list their ``__fields__``) become JSON types, so a configuration
+    can be part of a key; a non-finite float becomes ``"inf"``, ``"-inf"`` or
+    ``"nan"``, which :func:`read_records` turns back into a float.
     """
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    fields = getattr(type(value), "__fields__", None)
-    if isinstance(fields, tuple) and all(hasattr(f, "name") for f in fields):
-        return {f.name: plain(getattr(value, f.name)) for f in fields}
-    if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    return value
+    return to_jsonable(value)
 
 
 def key_text(key: Any) -> str:
@@ -103,8 +87,8 @@ def _has_key(record: dict) -> bool:
 
 
 def _encode(record: dict) -> bytes:
-    # NaN and infinities are kept (Python's JSON reads them back), as the sweep always did.
-    return (json.dumps(plain(record)) + "\n").encode()
+    # Valid JSON: non-finite floats are written as strings and read back as floats.
+    return (dumps(record) + "\n").encode()
 
 
 def _warn(message: str) -> None:
@@ -144,7 +128,7 @@ def _record(line: str) -> dict | None:
         value = json.loads(line)
     except json.JSONDecodeError:
         return None
-    return value if isinstance(value, dict) and value else None
+    return restore_nonfinite(value) if isinstance(value, dict) and value else None
 
 
 def read_records(
@@ -272,7 +256,7 @@ class RunLog:
         data = _encode(record)
         if self.path is not None:
             self._write(data)
-        kept = json.loads(data)
+        kept = restore_nonfinite(json.loads(data))
         self._remember(kept)
         return kept
 

@@ -1,0 +1,375 @@
+"""Reaching from random starts: draw start positions in the demonstrations' box, reach, classify.
+
+Each start is one task of :func:`seds_drake.studies.parallel.run_tasks`; its
+record is a :class:`~seds_drake.studies.random_start_records.RandomStartRun`
+and the study's result a
+:class:`~seds_drake.studies.random_start_records.RandomStartSummary`.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+
+import numpy as np
+from seds_drake.diagrams.reaching import (
+    ReachingConfig,
+    ReachingDiverged,
+    ReachingRun,
+    build_reaching_diagram,
+    simulate_reaching,
+)
+from seds_drake.diagrams.studies.model_file import ModelFile, load_model, model_digest
+from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+
+from seds_drake.data.synthetic import TARGET
+from seds_drake.studies import reaching_metrics as rm
+from seds_drake.studies.parallel import Progress, Task, run_tasks
+from seds_drake.studies.random_start_records import (
+    RANDOM_START_STATUSES,
+    STOPPED_BY_LIMIT,
+    RandomStartRun,
+    RandomStartSummary,
+)
+from seds_drake.studies.run_log import array_digest, plain
+
+__all__ = [
+    "AT_LIMIT_RAD",
+    "MAX_START_DRAWS",
+    "RANDOM_START_JOINT_SPEED_FRACTION",
+    "RANDOM_START_MAX_SPEED_M_S",
+    "RANDOM_START_STATUSES",
+    "RANDOM_START_TOLERANCE_M",
+    "STOPPED_BY_LIMIT",
+    "demonstrations_top_speed",
+    "random_start_offsets",
+    "random_start_rng",
+    "random_start_run",
+    "random_start_study",
+    "summarize_random_starts",
+]
+
+#: How often a random start is drawn again when its position is out of the arm's reach.
+MAX_START_DRAWS = 100
+
+
+def random_start_offsets(
+    n: int, rng: np.random.Generator, demos_x0: np.ndarray, margin: float = 0.05
+) -> np.ndarray:
+    """``n`` start offsets (n, 3) drawn uniformly in the box spanned by the demonstrations'
+    start offsets ``demos_x0`` (robot frame, relative to the target), grown by ``margin`` m."""
+    lo = demos_x0.min(axis=0) - margin
+    hi = demos_x0.max(axis=0) + margin
+    return rng.uniform(lo, hi, size=(n, 3))
+
+
+def random_start_rng(seed: int, index: int) -> np.random.Generator:
+    """The random stream of start ``index`` of a study seeded ``seed``.
+
+    Each start has its own stream, so start i is the same whether it runs
+    alone, resumed or in parallel with others.
+    """
+    return np.random.default_rng([int(seed), int(index)])
+
+
+@functools.lru_cache(maxsize=1)
+def demonstrations_top_speed() -> float:
+    """The synthetic demonstrations' top speed after preprocessing (5.1.3), m/s."""
+    import warnings
+
+    from seds_drake.data import preprocess, synthetic_reaching
+
+    with warnings.catch_warnings():
+        # The speed thresholds' cut is the preprocessing's, as in training.
+        warnings.simplefilter("ignore")
+        data = preprocess(synthetic_reaching())
+    return float(np.linalg.norm(data.x_dot, axis=1).max())
+
+
+def _demo_start_offsets() -> np.ndarray:
+    from seds_drake.data import synthetic_reaching
+
+    return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
+
+
+
+#: A random start counts as converged when its run ends this close to the target, m.
+RANDOM_START_TOLERANCE_M = 0.005
+
+#: The random starts' speed limit of the motion generator, m/s, at every scale: an
+#: absolute TCP speed.  Fast scales otherwise drive the arm past its URDF velocity
+#: limits; the choice and its trade-off are in docs/design/fast-reaching.md.
+RANDOM_START_MAX_SPEED_M_S = 0.35
+
+#: The random starts' speed limit of the joint references, as a fraction of the URDF's
+#: joint velocity limits (ReachingConfig.joint_speed_fraction).  The TCP limit alone
+#: leaves the runs that pass near the shoulder singularity, where a slow TCP needs fast
+#: joints, above a velocity limit (docs/design/fast-reaching.md).
+RANDOM_START_JOINT_SPEED_FRACTION = 0.8
+
+#: A joint closer than this to a limit at the end of a run is "at the limit", rad: the
+#: joint stops are compliant, so a joint pushed into one rests a little beyond it.
+AT_LIMIT_RAD = 0.05
+
+
+def _run_limits(reaching, run: ReachingRun) -> dict:
+    """The limit metrics (:func:`seds_drake.studies.reaching_metrics.limit_metrics`) of a run."""
+    from seds_drake.diagrams.arm import joint_velocity_limits
+
+    n = reaching.arm.n_dof
+    ticks = run.signals.get("saturated_ticks")
+    return rm.limit_metrics(
+        run["link_state"][:, n:],
+        run["motor_state"][:, n:],
+        joint_velocity_limits(reaching.arm),
+        None if ticks is None else ticks[-1],
+    )
+
+
+def _speed_breaches(reaching, run: ReachingRun, limits: dict) -> str:
+    """Which joints went faster than their velocity limit, how fast and when first."""
+    n = reaching.arm.n_dof
+    names = reaching.arm.joint_names
+    parts = []
+    for kind, rows in (("link", run["link_state"][:, n:]), ("motor", run["motor_state"][:, n:])):
+        for i in np.flatnonzero(limits[f"{kind}_speed_exceeded"]):
+            first = run.t[np.argmax(np.abs(rows[:, i]) > limits["velocity_limits_rad_s"][i])]
+            parts.append(
+                f"{names[i]} {kind} speed {limits[f'peak_{kind}_speed_rad_s'][i]:.2f} rad/s > "
+                f"{limits['velocity_limits_rad_s'][i]:g} rad/s (first at t = {first:.3f} s)"
+            )
+    return "; ".join(parts)
+
+
+def _joints_at_limits(reaching, q) -> str:
+    """The joints of ``q`` within :data:`AT_LIMIT_RAD` of a limit, as text ("" if none)."""
+    plant = reaching.arm.plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    names = reaching.arm.joint_names
+    parts = []
+    for i, qi in enumerate(q):
+        for side, limit in (("lower", lower[i]), ("upper", upper[i])):
+            if abs(qi - limit) < AT_LIMIT_RAD:
+                parts.append(f"{names[i]} at its {side} limit ({qi:.3f} rad, limit {limit:g})")
+    return ", ".join(parts)
+
+
+
+
+def random_start_run(
+    model: ModelFile,
+    config: ReachingConfig,
+    seed: int,
+    index: int,
+    duration: float,
+    demo_starts: np.ndarray,
+    max_draws: int = MAX_START_DRAWS,
+) -> dict:
+    """One task of :func:`random_start_study`: draw start ``index``, solve its IK, reach.
+
+    The start offset is drawn from :func:`random_start_rng` ``(seed, index)``;
+    a draw out of reach is replaced by the next draw of the same stream, up
+    to ``max_draws`` draws.
+
+    Returns
+    -------
+    dict
+        The :meth:`~seds_drake.studies.random_start_records.RandomStartRun.to_dict`
+        of the run: ``index``, ``status`` (one of :data:`RANDOM_START_STATUSES`),
+        ``reason`` (None when converged), ``stopped_by_limit`` (status in
+        :data:`STOPPED_BY_LIMIT`), ``start_offset_m`` (3,), ``q0`` (n,) or None,
+        ``draws``, ``final_error_m`` and ``convergence_time_s`` (within
+        :data:`RANDOM_START_TOLERANCE_M`; infinite unless the run finished),
+        ``peak_tcp_speed_m_s`` and ``limits`` (the run's
+        :func:`~seds_drake.studies.reaching_metrics.limit_metrics`; None unless it
+        finished).
+    """
+    return _random_start(model, config, seed, index, duration, demo_starts,
+                         max_draws).to_dict()
+
+
+def _random_start(model, config, seed, index, duration, demo_starts, max_draws):
+    reaching = build_reaching_diagram(config, load_model(model))
+    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    rng = random_start_rng(seed, index)
+    for draws in range(1, max_draws + 1):
+        offset = random_start_offsets(1, rng, demo_starts)[0]
+        try:
+            q0 = solve_configuration(reaching.arm, target + offset)
+        except ValueError as err:
+            reason = str(err)
+            continue
+        used = draws
+        break
+    else:
+        return RandomStartRun(
+            index=int(index), status="unreachable", stopped_by_limit=False,
+            start_offset_m=offset, q0=None, draws=max_draws,
+            reason=f"{max_draws} draws out of reach, the last: {reason}")
+
+    def record(status: str, reason: str | None, **measures) -> RandomStartRun:
+        return RandomStartRun(
+            index=int(index), status=status, reason=reason,
+            stopped_by_limit=status in STOPPED_BY_LIMIT, start_offset_m=offset, q0=q0,
+            draws=used, **measures)
+
+    try:
+        run = simulate_reaching(reaching, q0, target, duration)
+    except ReachingDiverged as err:
+        return record("diverged", str(err))
+    final = rm.final_error(run["tcp_position"], target)
+    limits = _run_limits(reaching, run)
+    measures = {
+        "final_error_m": final,
+        "convergence_time_s": rm.convergence_time(
+            run.t, run["tcp_position"], target, RANDOM_START_TOLERANCE_M),
+        "peak_tcp_speed_m_s": rm.peak_speed(run.t, run["tcp_velocity"])[0],
+        "limits": limits,
+    }
+    if limits["velocity_limit_exceeded"]:
+        return record("velocity limit", _speed_breaches(reaching, run, limits), **measures)
+    if final < RANDOM_START_TOLERANCE_M:
+        return record("converged", None, **measures)
+    short = (f"final error {1000 * final:.2f} mm >= {1000 * RANDOM_START_TOLERANCE_M:g} mm "
+             f"after {duration:g} s")
+    at_limits = _joints_at_limits(reaching, run["link_state"][-1, : reaching.arm.n_dof])
+    if at_limits:
+        return record("joint limit", f"{short}, {at_limits}", **measures)
+    return record("not converged", short, **measures)
+
+
+def random_start_study(
+    seds,
+    n: int = 200,
+    seed: int = 0,
+    config: ReachingConfig | None = None,
+    duration: float = 4.0,
+    progress: Progress = None,
+    *,
+    n_jobs: int = 1,
+    scheduler=None,
+    out: str | os.PathLike | None = None,
+    max_draws: int = MAX_START_DRAWS,
+) -> RandomStartSummary:
+    """Reach from ``n`` random arm configurations in the workspace; every run must converge.
+
+    Start TCP positions are drawn in the box of the synthetic demonstrations'
+    starts (grown by 5 cm), start i from its own stream
+    :func:`random_start_rng` ``(seed, i)`` (draws out of reach are replaced
+    within that stream); the arm configuration for each is the
+    inverse-kinematics solution nearest the nominal posture.  A run converges
+    when it ends within :data:`RANDOM_START_TOLERANCE_M` of the target with
+    no link or motor faster than its URDF velocity limit; the others are
+    listed with their start and the reason (:data:`RANDOM_START_STATUSES`).
+
+    Parameters
+    ----------
+    seds : SEDS
+        The position motion generator (3-D).
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the study.
+    config : ReachingConfig, optional
+        Passed to every run as given (default: scale 2, references up to jerk,
+        speed limit :data:`RANDOM_START_MAX_SPEED_M_S`).
+    duration : float
+        Simulated seconds per run.
+    progress : bool or callable(done, total)
+        True: a progress bar over the runs; a callable is called after each.
+    n_jobs, scheduler
+        Where the runs go (see :func:`seds_drake.studies.parallel.execute`).
+    out : path, optional
+        Results file (JSON lines), one record per run, resumed.
+    max_draws : int
+        Draws per start before it is recorded as unreachable.
+
+    Returns
+    -------
+    RandomStartSummary
+        (:func:`summarize_random_starts`); it also reads like the dict of its
+        JSON keys.
+    """
+    if int(n) < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    if int(max_draws) < 1:
+        raise ValueError(f"max_draws must be >= 1, got {max_draws}")
+    config = config or ReachingConfig(
+        scale=2.0,
+        reference_orders=3,
+        max_speed=RANDOM_START_MAX_SPEED_M_S,
+        joint_speed_fraction=RANDOM_START_JOINT_SPEED_FRACTION,
+    )
+    model = ModelFile.of(seds)
+    demo_starts = _demo_start_offsets()
+    base = plain({
+        "study": "random-starts",
+        "model": model_digest(model),
+        "config": config,
+        "seed": int(seed),
+        "duration_s": float(duration),
+        "max_draws": int(max_draws),
+        "start_box": array_digest(demo_starts),
+        "target": list(TARGET),
+        "tolerance_m": RANDOM_START_TOLERANCE_M,
+    })
+    tasks = [
+        Task({**base, "index": i}, (config, int(seed), i, float(duration), demo_starts,
+                                    int(max_draws)))
+        for i in range(int(n))
+    ]
+    records = run_tasks(random_start_run, tasks, shared=(model,), out=out, n_jobs=n_jobs,
+                        scheduler=scheduler, progress=progress, desc="random starts")
+    return summarize_random_starts(records)
+
+
+def _starts_on_a_joint_limit(runs: Sequence[RandomStartRun]) -> list[int]:
+    """Indices of the runs whose start configuration has a joint on a limit.
+
+    There the configuration nearest the nominal posture lies beyond the limit and
+    the inverse kinematics within the limits pins the joint on it, so the
+    null-space PD is not at rest at the start.
+    """
+    from seds_drake.diagrams.arm import make_arm_plant
+
+    starts = [r for r in runs if r.q0 is not None]
+    if not starts:
+        return []
+    plant = make_arm_plant(len(starts[0].q0))[0].plant
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return [
+        r.index
+        for r in starts
+        if np.any(np.minimum(np.asarray(r.q0) - lower, upper - np.asarray(r.q0)) < 1e-6)
+    ]
+
+
+def summarize_random_starts(records: Sequence[dict | RandomStartRun]) -> RandomStartSummary:
+    """The summary of :func:`random_start_study` from its run records (any order).
+
+    ``records`` are run records as dicts (from the run log; a ``key`` field is
+    ignored) or :class:`~seds_drake.studies.random_start_records.RandomStartRun`.
+
+    Returns
+    -------
+    RandomStartSummary
+        ``n_runs``, ``converged`` (count), ``statuses`` (count per status of
+        :data:`RANDOM_START_STATUSES`), ``stopped_by_limit`` (count),
+        ``unreachable_fraction``, ``starts_on_a_joint_limit`` (indices of the
+        runs whose start configuration has a joint on a limit) and
+        ``starts_on_a_joint_limit_converged`` (how many of them converged);
+        for each other status a list of dicts with ``index``,
+        ``start_offset_m``, ``q0`` and ``reason`` under its name
+        (``not_converged``, ``joint_limit``, ``diverged``, ``velocity_limit``,
+        ``unreachable``); ``worst_final_error_m``, ``median_final_error_m``,
+        ``worst_convergence_time_s``, ``median_convergence_time_s`` (over every
+        run: infinite for runs that did not finish), ``saturated_runs`` (runs
+        with a saturated tick), ``peak_link_speed_rad_s`` and
+        ``peak_motor_speed_rad_s`` (per joint, over the runs that finished),
+        ``final_errors_m``, ``convergence_times_s``, ``start_offsets_m`` (per
+        run, in index order) and ``runs`` (the records).
+    """
+    runs = [r if isinstance(r, RandomStartRun) else RandomStartRun.from_dict(r)
+            for r in records]
+    return RandomStartSummary.of(runs, _starts_on_a_joint_limit(runs))

@@ -1,0 +1,137 @@
+"""Pictures of the jerk studies (:mod:`seds_drake.studies.jerk_study`): |jerk| over slices
+through the Gaussians, and the jerk maps with the jerk split by its cause.
+
+The figures are drawn outside pyplot's state (:func:`~seds_drake.reporting.plotting.new_figure`)
+and written atomically (:func:`~seds_drake.reporting.plotting.save_figure`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from seds_drake.reporting.plotting import new_figure, save_figure
+from seds_drake.studies.jerk_study import JerkMap, jerk_slice, spike_ratios
+
+
+def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Path:
+    """PNG of log10 |jerk| over a slice through each model's worst Gaussian mean.
+
+    Parameters
+    ----------
+    models : dict label -> fitted SEDS
+    path : output file
+    half_width : float
+        Half side of each slice (data units).
+
+    Returns
+    -------
+    Path
+        ``path``, written atomically.
+    """
+    fig, axs = new_figure(1, len(models), figsize=(5 * len(models), 4.2))
+    for ax, (label, model) in zip(axs[0], models.items(), strict=True):
+        worst = spike_ratios(model)["worst_gaussian"]
+        center = model.means_[worst, : model.n_features_in_]
+        u, v, j = jerk_slice(model, center, half_width, n)
+        im = ax.pcolormesh(u, v, np.log10(np.maximum(j, 1e-300)), shading="auto")
+        ax.plot(center[0], center[1], "w+", ms=10)
+        ax.set_title(f"{label}: log10 |jerk| near Gaussian {worst}")
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=110, bbox_inches=None)
+
+
+def plot_jerk_map(jmap: JerkMap, path, limited: bool = False) -> Path:
+    """PNG of a :class:`JerkMap` with the demonstrations and the Gaussians' means drawn on it.
+
+    ``limited=False``: |v|, |a|, |j| of the DS above; below the jerk's two
+    parts |j_A| (weights frozen) and |j_h| (transitions), and |j| of the
+    speed-limited DS when the map has one.  ``limited=True``: |v|, |a|, |j|
+    above and those of the speed-limited DS below.  Colours are log10 and
+    shared by the maps of one quantity.
+
+    Parameters
+    ----------
+    jmap : JerkMap
+    path : output file
+    limited : bool
+
+    Returns
+    -------
+    Path
+        ``path``, written atomically.
+    """
+    if limited and jmap.max_speed is None:
+        raise ValueError("this JerkMap has no speed-limited maps (max_speed was None)")
+    top = [("|v| [m/s]", jmap.speed, "v"), ("|a| [m/s^2]", jmap.acceleration, "a")]
+    top.append(("|j| [m/s^3]", jmap.jerk, "j"))
+    if limited:
+        lim = f"limited to {jmap.max_speed:.3g} m/s"
+        bottom = [
+            (f"|v|, {lim}", jmap.limited_speed, "v"),
+            (f"|a|, {lim}", jmap.limited_acceleration, "a"),
+            (f"|j|, {lim}", jmap.limited_jerk, "j"),
+        ]
+    else:
+        bottom = [
+            ("|j_A|: weights frozen", jmap.mixture, "j"),
+            ("|j_h|: weight transitions", jmap.transitions, "j"),
+        ]
+        if jmap.max_speed is not None:
+            title = f"|j|, speed limited to {jmap.max_speed:.3g} m/s"
+            bottom.append((title, jmap.limited_jerk, "j"))
+    panels = [top, bottom]
+    limits = {}
+    for row in panels:
+        for _, value, key in row:
+            positive = value[value > 0]
+            if positive.size:
+                # the flow vanishes at the attractor: start the colours at 1e-4 of the top
+                high = float(positive.max())
+                low = max(float(np.percentile(positive, 1.0)), 1e-4 * high)
+            else:
+                low, high = 1.0, 10.0
+            old = limits.get(key, (np.inf, -np.inf))
+            limits[key] = (min(old[0], low), max(old[1], high))
+    ncols = max(len(row) for row in panels)
+    fig, axs = new_figure(2, ncols, figsize=(4.2 * ncols, 6.8))
+    for r, row in enumerate(panels):
+        for c in range(ncols):
+            ax = axs[r, c]
+            if c >= len(row):
+                ax.axis("off")
+                continue
+            title, value, key = row[c]
+            low, high = limits[key]
+            image = ax.pcolormesh(
+                jmap.u,
+                jmap.v,
+                np.log10(np.maximum(value, low)),
+                shading="auto",
+                vmin=np.log10(low),
+                vmax=np.log10(high),
+                cmap="magma",
+            )
+            for demo in jmap.demos:
+                ax.plot(demo[:, 0], demo[:, 1], color="white", lw=0.6, alpha=0.8)
+            ax.plot(jmap.means[:, 0], jmap.means[:, 1], "c+", ms=7)
+            ax.plot(*jmap.attractor, "w*", ms=8)
+            ax.set_title(title, fontsize=9)
+            ax.set_aspect("equal")
+            ax.set_xlabel(f"e0 = {np.round(jmap.basis[0], 2).tolist()} [m]", fontsize=8)
+            ax.set_ylabel(f"e1 = {np.round(jmap.basis[1], 2).tolist()} [m]", fontsize=8)
+            ax.tick_params(labelsize=7)
+            bar = fig.colorbar(image, ax=ax, shrink=0.8)
+            bar.set_label("log10", fontsize=7)
+            bar.ax.tick_params(labelsize=7)
+    fig.suptitle(
+        f"scale {jmap.scale:g}: plane of the demonstrations' starts "
+        "(white: demonstrations projected, +: Gaussian means, *: attractor)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=90, bbox_inches=None)
