@@ -15,10 +15,11 @@ parameter of :func:`preprocess` with the thesis's default:
 6. :func:`truncate_radius` - optionally drop the part of chosen demos from
    where they first enter a 10 cm ball around the attractor.
 
-**Thresholds are in data units.** The defaults (0.1, 0.01, 0.10) are the
-thesis's values for data in metres. LASA is in millimetres: convert with
-:func:`thresholds_for_units` (``preprocess(demos, **thresholds_for_units("mm"))``)
-or pass your own. LASA is already smoothed and trimmed, and its peak speeds
+**Thresholds are in data units.** The defaults (``"thesis"``) are the
+thesis's values, 0.1 m/s, 0.01 m/s and 0.10 m, expressed in the data's
+``units`` (:func:`thresholds_for_units`): ``preprocess(demos, units="mm")``
+cuts at 100 mm/s, 10 mm/s and 100 mm.  A number is taken as it is, in data
+units. LASA is already smoothed and trimmed, and its peak speeds
 (20-65 mm/s) never reach the thesis's 100 mm/s, so for LASA pass
 ``start_speed=None, end_speed=None`` to skip trimming.
 
@@ -40,6 +41,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from seds_drake.core.units import LENGTH_UNITS, as_units
 from seds_drake.core.validation import as_int, as_number, as_positive, as_samples, as_times
 from seds_drake.data.demonstration import (
     MIN_SAMPLES,
@@ -48,7 +50,10 @@ from seds_drake.data.demonstration import (
     as_demonstrations,
 )
 
-_UNIT_PER_METRE = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
+_UNIT_PER_METRE = LENGTH_UNITS
+
+THESIS = "thesis"
+"""Threshold value of :func:`preprocess` meaning "the thesis's value in the data's units"."""
 
 
 class DroppedSamplesWarning(UserWarning):
@@ -289,12 +294,13 @@ _rows_outside_radius = truncate_radius
 def preprocess(
     demos: Sequence[Demonstration] | Demonstration,
     *,
+    units: str = "m",
     shift_to_origin: bool = True,
     smoothing_window: float | None = 0.150,
-    start_speed: float | None = 0.1,
-    end_speed: float | None = 0.01,
+    start_speed: float | str | None = THESIS,
+    end_speed: float | str | None = THESIS,
     n_points: int | None = 300,
-    truncate_radius: float | None = 0.10,
+    truncate_radius: float | str | None = THESIS,
     truncate_demos: Sequence[int] | None = None,
 ) -> Dataset:
     """Turn demonstrations into stacked training tuples, exactly as thesis 5.1.3.
@@ -302,20 +308,24 @@ def preprocess(
     Parameters
     ----------
     demos : sequence of Demonstration (or one), all of the same dimension d.
+    units : {"m", "cm", "mm"}
+        Length unit of the demonstrations' positions; stored in the Dataset and
+        the unit of the ``"thesis"`` thresholds.
     shift_to_origin : bool
         Shift each demo to end at the origin (the attractor xi* = 0).
     smoothing_window : float or None
         Centred moving-average window in seconds (thesis 0.150), >= 0; None or 0
         skips.
-    start_speed, end_speed : float or None
-        Speed thresholds in **data units per second** (thesis 0.1 and 0.01 m/s;
-        LASA needs mm/s, see :func:`thresholds_for_units`). None skips a cut.
+    start_speed, end_speed : float, "thesis" or None
+        Speed thresholds in **data units per second**; "thesis" (the default)
+        is 0.1 and 0.01 m/s in ``units`` (:func:`thresholds_for_units`). None
+        skips a cut.
     n_points : int or None
         Roughly how many points each demo keeps (thesis ~300, at least 5); None
         keeps all.
-    truncate_radius : float or None
-        Radius > 0 in **data units** (thesis 0.10 m) of the ball around the attractor
-        that the demos listed in ``truncate_demos`` stop before entering; None
+    truncate_radius : float, "thesis" or None
+        Radius > 0 in **data units** ("thesis": 0.10 m in ``units``) of the ball
+        around the attractor that the demos listed in ``truncate_demos`` stop before entering; None
         disables the truncation (then ``truncate_demos`` must be None too).
     truncate_demos : sequence of int or None
         Indices (into ``demos``) of the demos to truncate; None truncates none.
@@ -326,7 +336,9 @@ def preprocess(
         ``x`` (N, d) positions relative to each demo's end point, ``x_dot`` (N, d)
         velocities of the smoothed positions, ``demo_index`` (N,), ``t`` (N,)
         seconds since the first kept sample of each demo, and ``q`` (N, 4) when
-        every demo has orientations (taken at the same samples, not smoothed).
+        every demo has orientations (taken at the same samples, not smoothed);
+        ``units`` as given and ``attractor`` the mean of the demos' last raw
+        samples in their own frame (zeros when ``shift_to_origin`` is False).
 
     Warns
     -----
@@ -346,6 +358,13 @@ def preprocess(
         leave too few samples of.
     """
     demos = as_demonstrations(demos)
+    thesis = thresholds_for_units(as_units(units, "units"))
+    if isinstance(start_speed, str) and start_speed == THESIS:
+        start_speed = thesis["start_speed"]
+    if isinstance(end_speed, str) and end_speed == THESIS:
+        end_speed = thesis["end_speed"]
+    if isinstance(truncate_radius, str) and truncate_radius == THESIS:
+        truncate_radius = thesis["truncate_radius"]
     window = (
         0.0
         if smoothing_window is None
@@ -428,4 +447,8 @@ def preprocess(
         demo_index=np.concatenate(idx),
         t=np.concatenate(ts),
         q=np.vstack(qs) if keep_q else None,
+        units=units,
+        # Model coordinates are data coordinates minus this point (zero without the shift).
+        attractor=(np.mean([d.x[-1] for d in demos], axis=0) if shift_to_origin
+                   else np.zeros(demos[0].dim)),
     )
