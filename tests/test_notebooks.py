@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -29,4 +28,14 @@ def test_notebook_executes(path, monkeypatch, tmp_path):
         if out.get("output_type") == "error"
     ]
     assert not errors, errors
-    assert os.environ["SEDS_DRAKE_NOTEBOOK_QUICK"] == "1"
+    printed = "".join(
+        out.get("text", "")
+        for cell in nb.cells
+        if cell.cell_type == "code"
+        for out in cell.get("outputs", [])
+        if out.get("output_type") == "stream"
+    )
+    # The notebook read the suite's setting (else it ran the full study), and it says which
+    # solver trained its models.
+    assert "quick mode: True" in printed, printed[:500]
+    assert "trained by " in printed, printed[:500]
