@@ -2,7 +2,7 @@
 
 The links are a continuous ``MultibodyPlant`` (time_step = 0) with zero rotor
 inertia and one actuator per free joint; the motors and springs are not in the
-plant but in :class:`seds_drake.systems.elastic_joints.ElasticJoints`, whose
+plant but in :class:`seds_drake.systems.elastic_joints.PythonElasticDrive`, whose
 spring-torque output drives the plant's actuation input.  Gravity is on
 (Drake's default, -9.81 m/s^2 along world z).
 

@@ -431,7 +431,7 @@ def run_scenario(
         Event(e.time, e.kind, tuple(target + np.asarray(e.value))) if e.kind == "target" else e
         for e in scenario.events
     )
-    visualizer = reaching.systems.get("visualizer")
+    visualizer = reaching.visualizer
     if visualizer is not None:
         visualizer.StartRecording()
     run = simulate_reaching(

@@ -1,10 +1,16 @@
-"""ElasticDrive: motors, springs, stops, friction and torque limits evaluated in Drake's C++.
+"""SymbolicElasticDrive: the elastic drive (motors, springs, stops, friction, limits) in C++.
+
+One of the drive's two implementations (``ReachingConfig.drive``): this one,
+``"symbolic"``, the default, and the Python reference ``"python"``
+(:class:`~seds_drake.systems.elastic_joints.PythonElasticDrive` with
+:class:`~seds_drake.systems.joint_stops.JointStops` and
+:class:`~seds_drake.systems.link_friction.LinkFriction`).
 
 ::
 
                           ┌──────────────┐
         motor_torque ────►│              ├──► link_torque           (n, N m)
-          link_state ────►│ ElasticDrive ├──► motor_state           (2n, [theta; theta'])
+          link_state ────►│ SymbolicElasticDrive ├──► motor_state           (2n, [theta; theta'])
                           │              ├──► applied_motor_torque  (n, N m, after the limits)
                           └──────────────┘
 
@@ -19,12 +25,12 @@ the symbolic part small and evaluated once per integrator stage, which is what
 makes it cheap.  It gives the link torque and the stops' and friction's part,
 so that a progressive spring's ``sinh`` is evaluated once (the motors' load is
 their difference).
-:func:`AddElasticDrive` adds these systems to the caller's builder itself
-(:class:`ElasticDriveParts`, with the same ports): a diagram level less for
+:func:`AddSymbolicElasticDrive` adds these systems to the caller's builder itself
+(:class:`SymbolicElasticDriveParts`, with the same ports): a diagram level less for
 each of the plant's reads of the link torque and the drive's reads of the
-plant's state, three times per millisecond.  :class:`ElasticDrive` is the
+plant's state, three times per millisecond.  :class:`SymbolicElasticDrive` is the
 same systems as one Diagram, for use on its own.
-It is a drop-in for :class:`~seds_drake.systems.elastic_joints.ElasticJoints`
+It is a drop-in for :class:`~seds_drake.systems.elastic_joints.PythonElasticDrive`
 (plus :class:`~seds_drake.systems.joint_stops.JointStops` and
 :class:`~seds_drake.systems.link_friction.LinkFriction`), which stay as the
 Python reference; tests compare the two.
@@ -55,14 +61,19 @@ from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_sp
 from seds_drake.control.esp import ElasticArmModel, equilibrium_motor_position
 from seds_drake.core import constants
 
-__all__ = ["AddElasticDrive", "ElasticDrive", "ElasticDriveParts", "default_drive_model"]
+__all__ = [
+    "AddSymbolicElasticDrive",
+    "SymbolicElasticDrive",
+    "SymbolicElasticDriveParts",
+    "default_drive_model",
+]
 
 
-class ElasticDriveParts:
+class SymbolicElasticDriveParts:
     """The drive's C++ systems added to a builder, with the drive's ports and state.
 
-    :class:`ElasticDrive` is these systems in a Diagram of their own;
-    :func:`AddElasticDrive` adds them to the caller's builder directly, which
+    :class:`SymbolicElasticDrive` is these systems in a Diagram of their own;
+    :func:`AddSymbolicElasticDrive` adds them to the caller's builder directly, which
     spares every port evaluation at every integrator stage a level of
     diagram.  The port getters and :meth:`set_motor_state` are the same for
     both; the motor state lives in the context of :attr:`motors`, which
@@ -165,11 +176,11 @@ def _motor_state(theta, theta_dot, n: int) -> np.ndarray:
     if theta.shape != (n,) or theta_dot.shape != (n,):
         raise ValueError(f"motor state must be two arrays of shape ({n},)")
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(theta_dot))):
-        raise ValueError("ElasticDrive: motor state is not finite")
+        raise ValueError("SymbolicElasticDrive: motor state is not finite")
     return np.r_[theta, theta_dot]
 
 
-class ElasticDrive(Diagram):
+class SymbolicElasticDrive(Diagram):
     """The drive side of an elastic-joint arm as one Diagram of C++ systems (module docstring).
 
     Parameters
@@ -180,7 +191,7 @@ class ElasticDrive(Diagram):
     def __init__(self, model: DriveModel) -> None:
         super().__init__()
         builder = DiagramBuilder()
-        parts = ElasticDriveParts(builder, model)
+        parts = SymbolicElasticDriveParts(builder, model)
         self._parts = parts
         self.model = model
         self.n = parts.n
@@ -267,13 +278,13 @@ def default_drive_model(
     return DriveModel(springs, inertia, motor_friction, stops, friction, torque_limits)
 
 
-def AddElasticDrive(  # noqa: N802
+def AddSymbolicElasticDrive(  # noqa: N802
     builder: DiagramBuilder, arm_plant, model: DriveModel | None = None, name: str = "elastic_drive"
-) -> ElasticDriveParts:
+) -> SymbolicElasticDriveParts:
     """Add the drive's systems (default model: :func:`default_drive_model`) wired to ``arm_plant``.
 
     They go into ``builder`` itself, named ``f"{name}_motors"`` and so on
-    (:class:`ElasticDriveParts`; :class:`ElasticDrive` is the same as one
+    (:class:`SymbolicElasticDriveParts`; :class:`SymbolicElasticDrive` is the same as one
     System).  Connects the plant's state output -> ``link_state`` and
     ``link_torque`` -> the plant's actuation input.
     """
@@ -282,7 +293,7 @@ def AddElasticDrive(  # noqa: N802
         raise ValueError(f"model must be a DriveModel, got {type(model).__name__}")
     if model.n != arm_plant.n_dof:  # checked before any system is added
         raise ValueError(f"the drive has {model.n} joints, the arm {arm_plant.n_dof}")
-    drive = ElasticDriveParts(builder, model, prefix=f"{name}_")
+    drive = SymbolicElasticDriveParts(builder, model, prefix=f"{name}_")
     plant = arm_plant.plant
     builder.Connect(plant.get_state_output_port(), drive.get_link_state_input_port())
     builder.Connect(drive.get_link_torque_output_port(), plant.get_actuation_input_port())

@@ -1,10 +1,18 @@
-"""ElasticJoints: motor states, motor inertia and joint springs between motors and links, (2.1b).
+"""PythonElasticDrive: the elastic drive's motors and joint springs as a Python LeafSystem, (2.1b).
+
+The Python reference implementation of the drive (``ReachingConfig.drive =
+"python"``): the motor states, motor inertia and joint springs between motors
+and links; the stops and link friction are the separate
+:class:`~seds_drake.systems.joint_stops.JointStops` and
+:class:`~seds_drake.systems.link_friction.LinkFriction`.  The default
+implementation is :class:`~seds_drake.systems.elastic_drive.SymbolicElasticDrive`,
+all of it in C++.
 
 ::
 
                       +----------------+
     motor_torque ---->|                |----> spring_torque
-    link_state ------>| ElasticJoints  |----> motor_state
+    link_state ------>| PythonElasticDrive  |----> motor_state
                       +----------------+
 
 Ports (n joints, SI units):
@@ -53,11 +61,11 @@ from seds_drake.kernels.linalg import all_finite
 def _finite(value: np.ndarray, name: str) -> np.ndarray:
     # A sum is non-finite iff an entry is (or the values are absurdly large): cheap.
     if not math.isfinite(value.sum()):
-        raise ValueError(f"ElasticJoints: input {name} is not finite: {value}")
+        raise ValueError(f"PythonElasticDrive: input {name} is not finite: {value}")
     return value
 
 
-class ElasticJoints(LeafSystem):
+class PythonElasticDrive(LeafSystem):
     """Motors behind joint springs, one per joint (thesis (2.1b)).
 
     Parameters
@@ -160,7 +168,7 @@ class ElasticJoints(LeafSystem):
         link = self._x_port.Eval(context)
         k0, a, linear = self.springs.packed()
         if not _kernels.joint_spring_torques(k0, a, linear, state, link, self._psi):
-            raise ValueError(f"ElasticJoints: input link_state is not finite: {link}")
+            raise ValueError(f"PythonElasticDrive: input link_state is not finite: {link}")
         output.SetFromVector(self._psi)
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives):  # noqa: N802
@@ -168,7 +176,7 @@ class ElasticJoints(LeafSystem):
         out = self._derivative
         u = self._u_port.Eval(context)
         if not all_finite(u):
-            raise ValueError(f"ElasticJoints: input motor_torque is not finite: {u}")
+            raise ValueError(f"PythonElasticDrive: input motor_torque is not finite: {u}")
         if self.torque_limits is not None:
             u = np.clip(u, -self.torque_limits, self.torque_limits)
         # The spring torque is cached (the plant has usually evaluated it already).
@@ -194,15 +202,15 @@ class ElasticJoints(LeafSystem):
         derivatives.SetFromVector(out)
 
 
-def AddElasticJoints(  # noqa: N802
+def AddPythonElasticDrive(  # noqa: N802
     builder: DiagramBuilder,
     arm_plant,
     springs: JointSprings | None = None,
     motor_inertia: ArrayLike | None = None,
     motor_friction: MotorFriction | None = None,
     torque_limits: ArrayLike | None = None,
-) -> ElasticJoints:
-    """Add ElasticJoints for ``arm_plant`` (a :class:`seds_drake.diagrams.arm.ArmPlant`), wired.
+) -> PythonElasticDrive:
+    """Add a PythonElasticDrive for ``arm_plant`` (a ``seds_drake.diagrams.arm.ArmPlant``), wired.
 
     Connects the plant's state output -> ``link_state`` and ``spring_torque``
     -> the plant's actuation input.  Springs and B default to
@@ -213,7 +221,7 @@ def AddElasticJoints(  # noqa: N802
     if motor_inertia is None:
         motor_inertia = constants.MOTOR_INERTIA_KGM2[:n]
     joints = builder.AddSystem(
-        ElasticJoints(springs, motor_inertia, motor_friction, torque_limits)
+        PythonElasticDrive(springs, motor_inertia, motor_friction, torque_limits)
     )
     joints.set_name("elastic_joints")
     plant = arm_plant.plant

@@ -15,14 +15,14 @@
 Ports (n joints, SI units):
 
 - ``link_state`` (2n): q (rad), q' (rad/s) -- the plant's state.
-- ``motor_state`` (2n): theta (rad), theta' (rad/s) -- ElasticJoints' motor state.
+- ``motor_state`` (2n): theta (rad), theta' (rad/s) -- PythonElasticDrive's motor state.
 - ``joint_position_reference`` (n): q_d, rad; used in tracking mode only
   (required there), ignored in velocity mode.
 - ``joint_velocity_reference``, ``joint_acceleration_reference``,
   ``joint_jerk_reference``, ``joint_snap_reference`` (n each): q_d', q_d'',
   q_d''', q_d''''.  An unconnected reference port counts as zero (the
   thesis's setting for the snap).
-- ``motor_torque`` (n): u, Nm, into ElasticJoints' ``motor_torque``.
+- ``motor_torque`` (n): u, Nm, into PythonElasticDrive's ``motor_torque``.
 
 Modes: ``"velocity"`` (thesis 5.2: q_d := q, so q~ = 0, q~' = q' - q_d',
 q~'' = q'' - q_d''; no proportional position error) and ``"tracking"``
@@ -258,7 +258,7 @@ def AddEspController(  # noqa: N802
     Connects plant state -> ``link_state``, ``elastic_joints.motor_state`` ->
     ``motor_state`` and ``motor_torque`` -> ``elastic_joints.motor_torque``.
     The reference ports are left to the caller (unconnected ones count as
-    zero).  Springs and B are the ElasticJoints' own (the controller's model
+    zero).  Springs and B are the PythonElasticDrive's own (the controller's model
     is exact); D defaults to the modal damping with the damping ratio
     ``constants.ESP_LINK_DAMPING_RATIO`` against the springs' stiffness at
     zero deflection, K_P and K_D to :mod:`seds_drake.core.constants`.

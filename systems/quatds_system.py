@@ -1,10 +1,10 @@
-"""QuatDsSystem: desired angular velocity of a QuatDS orientation motion generator.
+"""QuatDSSystem: desired angular velocity of a QuatDS orientation motion generator.
 
 ::
 
                              ┌──────────────┐
               orientation ──►│              │
-                             │ QuatDsSystem ├──► angular_velocity  (3, rad/s)
+                             │ QuatDSSystem ├──► angular_velocity  (3, rad/s)
        target_orientation ──►│              │
                              └──────────────┘
 
@@ -45,7 +45,7 @@ from seds_drake.core.validation import (
 )
 from seds_drake.ds.quatds import QuatDS
 
-__all__ = ["QuatDsSystem", "AddQuatDsSystem"]
+__all__ = ["QuatDSSystem", "AddQuatDSSystem"]
 
 _FRAMES = ("world", "body")
 
@@ -63,7 +63,7 @@ def _quaternion(value: np.ndarray, name: str) -> np.ndarray:
     return q if abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE else q / norm
 
 
-class QuatDsSystem(LeafSystem):
+class QuatDSSystem(LeafSystem):
     """Angular-velocity reference of a learned QuatDS, as a Drake system.
 
     Args:
@@ -79,7 +79,7 @@ class QuatDsSystem(LeafSystem):
         super().__init__()
         if not isinstance(model, QuatDS):
             raise ValueError(
-                f"QuatDsSystem needs a fitted or loaded QuatDS model, got {type(model).__name__}"
+                f"QuatDSSystem needs a fitted or loaded QuatDS model, got {type(model).__name__}"
             )
         require_stable_model(model)
         as_choice(frame, _FRAMES, "frame")
@@ -119,20 +119,20 @@ class QuatDsSystem(LeafSystem):
         output.SetFromVector(self._model.angular_velocity(q, target=target, frame=self._frame))
 
 
-def AddQuatDsSystem(
+def AddQuatDSSystem(
     builder: DiagramBuilder,
     model: QuatDS,
     frame: str = "world",
     name: str = "quatds",
     orientation_source: OutputPort | None = None,
     target_source: OutputPort | None = None,
-) -> QuatDsSystem:
-    """Add a :class:`QuatDsSystem` named ``name`` to ``builder``; connect the given sources.
+) -> QuatDSSystem:
+    """Add a :class:`QuatDSSystem` named ``name`` to ``builder``; connect the given sources.
 
     ``orientation_source`` / ``target_source`` are output ports of size 4
     (wxyz) already in ``builder``; either may be None and wired later.
     """
-    system = builder.AddSystem(QuatDsSystem(model, frame=frame))
+    system = builder.AddSystem(QuatDSSystem(model, frame=frame))
     system.set_name(name)
     if orientation_source is not None:
         builder.Connect(orientation_source, system.get_orientation_input_port())

@@ -26,9 +26,15 @@ and a demultiplexer takes the torque out of its state, both in C++.  So a tick
 costs one Python call, one port evaluation and one compiled kernel, which
 writes straight into the discrete state, and evaluating the outputs (the
 drive at every integrator stage, a logger) calls no Python at all.  The tick
-also guards the run: a link speed above the controller's ``max_joint_speed``
-raises :class:`~seds_drake.control.reaching_controller.LinkSpeedExceeded`, which
-stops the simulation.
+also guards the run: a link speed above ``max_joint_speed``, a numeric
+Parameter of the tick (default: the controller's), raises
+:class:`~seds_drake.control.reaching_controller.LinkSpeedExceeded`, which stops
+the simulation.
+
+Everything a run changes lives in the Context: the held torque and signal row
+(discrete state), the speed guard (a Parameter) and, with ``record``, the
+tick's :class:`TickRecord` (an abstract state).  So two simulators of one
+diagram, or a cloned context, keep their own.
 
 :func:`AddReachingController` adds the three systems to the caller's builder
 itself (:class:`ReachingControllerParts`, the same ports), which spares the
@@ -41,10 +47,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
 from seds_drake.control.reaching_controller import ReachingController
+from seds_drake.core.validation import as_positive
 
 __all__ = [
     "AddReachingController",
@@ -57,11 +65,13 @@ __all__ = [
 class TickRecord:
     """The signal rows a tick computed and their times, kept by the tick as it computes them.
 
-    The record belongs to the system, not to a context: it holds what the tick
-    computed since the last :meth:`clear` (``simulate_reaching`` clears it
-    before each run).  To log the ``signals`` port of several contexts at
-    once, use a logger instead.  Recording a row costs a copy in the tick; a
-    logger at the control period costs an event per tick.
+    With ``record`` the tick holds one in an abstract state of its Context (a
+    preallocated buffer that grows by doubling): each context, a clone (Drake
+    deep-copies the value) or a simulator's, has its own, starting empty.  The
+    periodic update appends to the context's record in place, which costs a
+    row copy and no event; nothing reads the record during a run, so no
+    cached value depends on it.  A logger at the control period would cost an
+    event per tick.
     """
 
     def __init__(self, size: int, capacity: int = 4096) -> None:
@@ -94,7 +104,11 @@ class TickRecord:
 
 
 class _ControllerTick(LeafSystem):
-    """The periodic tick: packed inputs in, the signal row (torque first) as discrete state."""
+    """The periodic tick: packed inputs in, the signal row (torque first) as discrete state.
+
+    Numeric parameter 0 is ``max_joint_speed`` (rad/s); abstract state 0, with
+    ``record``, the context's :class:`TickRecord`.
+    """
 
     def __init__(
         self, controller: ReachingController, control_period: float, record: bool = False
@@ -102,10 +116,13 @@ class _ControllerTick(LeafSystem):
         super().__init__()
         self.controller = controller
         self._tick = controller.tick
-        self.record = TickRecord(controller.layout.size) if record else None
+        self.records = bool(record)
         size = sum(size for _, size in controller.input_names())
         self._inputs = self.DeclareVectorInputPort("inputs", size)
         state = self.DeclareDiscreteState(controller.layout.size)
+        self.DeclareNumericParameter(BasicVector([controller.max_joint_speed]))
+        if self.records:
+            self.DeclareAbstractState(AbstractValue.Make(TickRecord(controller.layout.size)))
         self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("signals", state)
@@ -116,9 +133,19 @@ class _ControllerTick(LeafSystem):
         # (a failed EventStatus from a Python update crashes pydrake 1.51).
         t = context.get_time()
         row = discrete_state.get_mutable_value(0)
-        self._tick(t, self._inputs.Eval(context), row)
-        if self.record is not None:
-            self.record.append(t, row)
+        limit = context.get_numeric_parameter(0).GetAtIndex(0)
+        self._tick(t, self._inputs.Eval(context), row, limit)
+        if self.records:
+            context.get_abstract_state(0).get_value().append(t, row)
+
+    def set_max_joint_speed(self, context: Context, value: float) -> None:
+        """Set the speed guard (rad/s, > 0, inf: off) in this system's ``context``."""
+        value = as_positive(value, "max_joint_speed", allow_inf=True)
+        context.get_mutable_numeric_parameter(0).SetAtIndex(0, value)
+
+    def get_record(self, context: Context) -> TickRecord | None:
+        """The :class:`TickRecord` of this system's ``context`` (None without ``record``)."""
+        return context.get_abstract_state(0).get_value() if self.records else None
 
 
 def _check(controller, control_period: float) -> float:
@@ -145,7 +172,8 @@ class ReachingControllerParts:
         Sampling period, s (> 0).
     prefix : str
     record : bool
-        Keep every tick's signal row in :attr:`record` (a :class:`TickRecord`).
+        Keep every tick's signal row in the context (a :class:`TickRecord`,
+        :meth:`get_record`).
     """
 
     def __init__(
@@ -163,7 +191,6 @@ class ReachingControllerParts:
         self.tick = builder.AddNamedSystem(
             f"{prefix}tick", _ControllerTick(controller, self.control_period, record)
         )
-        self.record = self.tick.record
         self._mux = builder.AddNamedSystem(
             f"{prefix}inputs", Multiplexer([2 * n, 2 * n, *[s for _, s in names[4:]]])
         )
@@ -196,6 +223,16 @@ class ReachingControllerParts:
 
     def get_signals_output_port(self):
         return self.tick.get_output_port()
+
+    # -- the context's --------------------------------------------------------------------------
+
+    def set_max_joint_speed(self, root_context: Context, value: float) -> None:
+        """Set the tick's speed guard (rad/s) in the diagram's ``root_context``."""
+        self.tick.set_max_joint_speed(self.tick.GetMyMutableContextFromRoot(root_context), value)
+
+    def get_record(self, root_context: Context) -> TickRecord | None:
+        """The tick's :class:`TickRecord` in the diagram's ``root_context`` (None: not recorded)."""
+        return self.tick.get_record(self.tick.GetMyContextFromRoot(root_context))
 
 
 class ReachingControllerSystem(Diagram):
@@ -259,10 +296,10 @@ def AddReachingController(  # noqa: N802
     """Add the controller's systems (:class:`ReachingControllerParts`) wired to the arm and drive.
 
     They go into ``builder`` itself, named ``f"{name}_tick"`` and so on.
-    ``drive`` is the motor side (ElasticDrive or ElasticJoints): its
+    ``drive`` is the motor side (SymbolicElasticDrive or PythonElasticDrive): its
     ``motor_state`` feeds the controller and the controller's
     ``motor_torque`` feeds it.  The target inputs are left to the caller.  With
-    ``record`` the tick keeps its signal rows (:class:`TickRecord`).
+    ``record`` the tick keeps its signal rows in the context (:class:`TickRecord`).
     """
     parts = ReachingControllerParts(
         builder, controller, control_period, prefix=f"{name}_", record=record

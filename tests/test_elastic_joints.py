@@ -1,4 +1,4 @@
-"""ElasticJoints with the arm plant: energy, static deflection, ports, formulas, bad input."""
+"""PythonElasticDrive with the arm plant: energy, static deflection, ports, formulas, bad input."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from seds_drake.diagrams.arm import add_arm_plant
-from seds_drake.systems.elastic_joints import AddElasticJoints, ElasticJoints
+from seds_drake.systems.elastic_joints import AddPythonElasticDrive, PythonElasticDrive
 
 from seds_drake.arm.springs import JointSprings, MotorFriction, default_joint_springs
 from seds_drake.core import constants
@@ -18,7 +18,7 @@ def build(n_dof=7, motor_torque=None, linear=False, friction=None):
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=n_dof)
     springs = default_joint_springs(n_dof, linear=linear)
-    joints = AddElasticJoints(builder, arm, springs=springs, motor_friction=friction)
+    joints = AddPythonElasticDrive(builder, arm, springs=springs, motor_friction=friction)
     torque = np.zeros(n_dof) if motor_torque is None else motor_torque
     source = builder.AddSystem(ConstantVectorSource(torque))
     builder.Connect(source.get_output_port(), joints.get_motor_torque_input_port())
@@ -115,7 +115,7 @@ def test_static_deflection_under_gravity_is_inverse_spring_of_gravity(n_dof):
 
 
 def test_ports_and_no_direct_feedthrough():
-    joints = ElasticJoints(default_joint_springs(7), constants.MOTOR_INERTIA_KGM2)
+    joints = PythonElasticDrive(default_joint_springs(7), constants.MOTOR_INERTIA_KGM2)
     u = joints.get_motor_torque_input_port().get_index()
     x = joints.get_link_state_input_port().get_index()
     psi = joints.get_spring_torque_output_port().get_index()
@@ -144,16 +144,16 @@ def test_ports_and_no_direct_feedthrough():
 def test_bad_input():
     springs = default_joint_springs(7)
     with pytest.raises(ValueError, match="motor inertia"):
-        ElasticJoints(springs, np.r_[constants.MOTOR_INERTIA_KGM2[:6], 0.0])
+        PythonElasticDrive(springs, np.r_[constants.MOTOR_INERTIA_KGM2[:6], 0.0])
     with pytest.raises(ValueError, match="motor inertia"):
-        ElasticJoints(springs, -0.1)
+        PythonElasticDrive(springs, -0.1)
     with pytest.raises(ValueError, match="shape"):
-        ElasticJoints(springs, np.ones(5))
+        PythonElasticDrive(springs, np.ones(5))
     with pytest.raises(ValueError, match="springs"):
-        ElasticJoints("springs", 0.1)
+        PythonElasticDrive("springs", 0.1)
     with pytest.raises(ValueError, match="joints"):
-        ElasticJoints(springs, 0.1, MotorFriction(np.ones(5)))
-    joints = ElasticJoints(springs, 0.1)
+        PythonElasticDrive(springs, 0.1, MotorFriction(np.ones(5)))
+    joints = PythonElasticDrive(springs, 0.1)
     context = joints.CreateDefaultContext()
     joints.get_link_state_input_port().FixValue(context, np.full(14, np.nan))
     with pytest.raises(ValueError, match="link_state"):
@@ -176,7 +176,7 @@ def test_derivatives_and_spring_torque_match_the_numpy_formulas(kind):
     )
     rng = np.random.default_rng(2)
     for motor_friction in (None, friction):
-        joints = ElasticJoints(springs, constants.MOTOR_INERTIA_KGM2, motor_friction)
+        joints = PythonElasticDrive(springs, constants.MOTOR_INERTIA_KGM2, motor_friction)
         context = joints.CreateDefaultContext()
         for _ in range(3):
             theta, theta_dot = rng.uniform(-0.5, 0.5, 7), rng.uniform(-0.2, 0.2, 7)

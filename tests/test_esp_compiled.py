@@ -9,7 +9,7 @@ field is compared relative to its own scale, with tolerances >= 10x above
 the largest difference seen on these states; the part of u without B a'
 (which carries n' only) at the level of n'.  Negative controls check
 that the comparison catches a change of the damping ratio by 1e-8 and a
-doubled step.  In closed loop (plant + ElasticJoints + sampled controller)
+doubled step.  In closed loop (plant + PythonElasticDrive + sampled controller)
 both backends give the same link motion to ~1e-11 rad.  Also: the kernels'
 small linear algebra, the backend selection and fallback, the error for a
 mass matrix that is not positive definite, and the keying of numba's cache.
@@ -299,9 +299,9 @@ def test_not_positive_definite_error_names_the_state():
     model = ElasticArmModel(make_arm_plant(5)[0].plant, default_joint_springs(5))
     q, v, q_ddot = np.zeros(5), np.ones(5), np.full(5, 2.0)
     h = model.step
-    error = model._not_positive_definite(esp_kernels.NOT_PD_CENTER, q, v, q_ddot)
+    error = model.not_positive_definite_error(esp_kernels.NOT_PD_CENTER, q, v, q_ddot)
     assert str(error) == f"mass matrix is not positive definite at q = {q}"
-    error = model._not_positive_definite(esp_kernels.NOT_PD_MINUS, q, v, q_ddot)
+    error = model.not_positive_definite_error(esp_kernels.NOT_PD_MINUS, q, v, q_ddot)
     assert str(error).endswith(f"{q - h * v + 0.5 * h * h * q_ddot}")
 
 
@@ -366,11 +366,11 @@ def test_kernel_cache_is_keyed_on_the_modules_it_calls():
 
 
 def test_closed_loop_trajectories_agree():
-    """Plant + ElasticJoints + sampled EspController (modal D): both backends, same motion."""
+    """Plant + PythonElasticDrive + sampled EspController (modal D): both backends, same motion."""
     from pydrake.systems.analysis import ResetIntegratorFromFlags
     from pydrake.systems.framework import DiagramBuilder
     from seds_drake.diagrams.arm import SinusoidJointReference, add_arm_plant
-    from seds_drake.systems.elastic_joints import AddElasticJoints
+    from seds_drake.systems.elastic_joints import AddPythonElasticDrive
     from seds_drake.systems.esp_controller import AddEspController
 
     q0 = np.deg2rad([10.0, 30.0, -10.0, 60.0, 10.0])
@@ -378,7 +378,7 @@ def test_closed_loop_trajectories_agree():
     for backend in ("plant", "compiled"):
         builder = DiagramBuilder()
         arm = add_arm_plant(builder, n_dof=5)
-        joints = AddElasticJoints(builder, arm)
+        joints = AddPythonElasticDrive(builder, arm)
         controller = AddEspController(
             builder, arm, joints, mode="tracking", control_period=1e-3, backend=backend
         )

@@ -1,4 +1,4 @@
-"""EspController closed loop on the arm plant + ElasticJoints: hold, push, tracking, bad input.
+"""EspController closed loop on the arm plant + PythonElasticDrive: hold, push, tracking, bad input.
 
 The simulations use the thesis-like 1 kHz sampled controller and fixed-step
 RK3 at 1 ms, and are kept short (<= 1.5 s simulated).
@@ -12,7 +12,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from seds_drake.diagrams.arm import SinusoidJointReference, add_arm_plant, make_arm_plant
-from seds_drake.systems.elastic_joints import AddElasticJoints
+from seds_drake.systems.elastic_joints import AddPythonElasticDrive
 from seds_drake.systems.esp_controller import REFERENCE_PORTS, AddEspController, EspController
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 
@@ -39,7 +39,7 @@ class TorquePulse(LeafSystem):
 def build(mode, n_dof=7, reference=None, orders=(0, 1, 2, 3, 4), pulse=None, damping=None):
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=n_dof)
-    joints = AddElasticJoints(builder, arm)
+    joints = AddPythonElasticDrive(builder, arm)
     controller = AddEspController(
         builder, arm, joints, mode=mode, damping=damping, control_period=1e-3
     )
@@ -274,7 +274,7 @@ def test_bad_input():
     # A reference source of the wrong size cannot be connected.
     builder = DiagramBuilder()
     plant_arm = add_arm_plant(builder, 7)
-    joints = AddElasticJoints(builder, plant_arm)
+    joints = AddPythonElasticDrive(builder, plant_arm)
     esp = AddEspController(builder, plant_arm, joints)
     source = builder.AddSystem(ConstantVectorSource(np.zeros(5)))
     with pytest.raises(Exception):  # noqa: B017

@@ -1,4 +1,4 @@
-"""QuatDsSystem: ports, frames, normalisation and errors, against the model it wraps."""
+"""QuatDSSystem: ports, frames, normalisation and errors, against the model it wraps."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from scipy.spatial.transform import Rotation
-from seds_drake.systems.quatds_system import AddQuatDsSystem, QuatDsSystem
+from seds_drake.systems.quatds_system import AddQuatDSSystem, QuatDSSystem
 
 from seds_drake.core import quaternion as Q
 from seds_drake.ds.quatds import QuatDS
@@ -34,7 +34,7 @@ def _eval(system, q, target=None):
 
 
 def test_ports_are_named_and_sized(model):
-    system = QuatDsSystem(model)
+    system = QuatDSSystem(model)
     assert system.get_orientation_input_port().get_name() == "orientation"
     assert system.get_orientation_input_port().size() == 4
     assert system.get_target_orientation_input_port().get_name() == "target_orientation"
@@ -46,8 +46,8 @@ def test_ports_are_named_and_sized(model):
 def test_world_and_body_frames(model):
     q = Q.random_unit_quaternions(1, 2)[0]
     goal = Q.random_unit_quaternions(1, 3)[0]
-    body = _eval(QuatDsSystem(model, frame="body"), q, goal)
-    world = _eval(QuatDsSystem(model), q, goal)
+    body = _eval(QuatDSSystem(model, frame="body"), q, goal)
+    world = _eval(QuatDSSystem(model), q, goal)
     np.testing.assert_allclose(body, model.angular_velocity(q, target=goal, frame="body"))
     # world = R_WB(q) body, with scipy (scalar last) as the independent rotation
     np.testing.assert_allclose(world, Rotation.from_quat(q[[1, 2, 3, 0]]).apply(body), atol=1e-12)
@@ -55,7 +55,7 @@ def test_world_and_body_frames(model):
 
 def test_unconnected_target_means_attractor_and_inputs_are_normalised(model):
     q = Q.random_unit_quaternions(1, 4)[0]
-    system = QuatDsSystem(model)
+    system = QuatDSSystem(model)
     expected = model.angular_velocity(q, frame="world")
     np.testing.assert_allclose(_eval(system, q), expected)
     np.testing.assert_allclose(_eval(system, 3.0 * q, model.attractor_ * 0.5), expected, atol=1e-12)
@@ -63,7 +63,7 @@ def test_unconnected_target_means_attractor_and_inputs_are_normalised(model):
 
 
 def test_zero_quaternion_and_bad_construction_raise(model):
-    system = QuatDsSystem(model)
+    system = QuatDSSystem(model)
     with pytest.raises(ValueError, match="zero"):
         _eval(system, np.zeros(4))
     with pytest.raises(ValueError, match="zero"):
@@ -71,9 +71,9 @@ def test_zero_quaternion_and_bad_construction_raise(model):
     with pytest.raises(ValueError, match="NaN"):
         _eval(system, np.array([np.nan, 0, 0, 1.0]))
     with pytest.raises(ValueError, match="frame"):
-        QuatDsSystem(model, frame="tool")
+        QuatDSSystem(model, frame="tool")
     with pytest.raises(ValueError, match="fitted"):
-        QuatDsSystem(QuatDS())
+        QuatDSSystem(QuatDS())
 
 
 def test_unstable_model_is_rejected(model, tmp_path):
@@ -81,7 +81,7 @@ def test_unstable_model_is_rejected(model, tmp_path):
     bad.A_ = -bad.A_
     bad._prepare()
     with pytest.raises(ValueError, match=r"model is not usable: QuatDS model is not stable"):
-        QuatDsSystem(bad)
+        QuatDSSystem(bad)
 
 
 def test_add_helper_wires_sources_in_a_diagram(model):
@@ -90,7 +90,7 @@ def test_add_helper_wires_sources_in_a_diagram(model):
     goal = Q.random_unit_quaternions(1, 6)[0]
     src_q = builder.AddSystem(ConstantVectorSource(q))
     src_g = builder.AddSystem(ConstantVectorSource(goal))
-    system = AddQuatDsSystem(
+    system = AddQuatDSSystem(
         builder,
         model,
         frame="body",
@@ -135,7 +135,7 @@ def test_closed_loop_simulation_matches_rollout(model):
     builder = DiagramBuilder()
     integrator = builder.AddSystem(_orientation_integrator(dt))
     src_g = builder.AddSystem(ConstantVectorSource(goal))
-    system = AddQuatDsSystem(
+    system = AddQuatDSSystem(
         builder,
         model,
         frame="body",

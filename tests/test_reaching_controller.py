@@ -2,8 +2,8 @@
 
 - ReachingController (one compiled call per tick) and the modular diagram
   (one LeafSystem per module) give the same motor torques on full scenarios;
-- ElasticDrive (symbolic, evaluated in C++) gives the spring torques, stop
-  and friction torques and motor accelerations of ElasticJoints + JointStops
+- SymbolicElasticDrive (symbolic, evaluated in C++) gives the spring torques, stop
+  and friction torques and motor accelerations of PythonElasticDrive + JointStops
   + LinkFriction, and the same trajectories;
 - the controller as a plain object: input checks, torque limits, saturation.
 """
@@ -21,8 +21,12 @@ from seds_drake.diagrams.arm import (
 )
 from seds_drake.diagrams.reaching import ReachingConfig, reaching_controller
 from seds_drake.diagrams.scenarios import CONVERGENCE_TOLERANCE_M, get_scenario, run_scenario
-from seds_drake.systems.elastic_drive import AddElasticDrive, ElasticDrive, default_drive_model
-from seds_drake.systems.elastic_joints import ElasticJoints
+from seds_drake.systems.elastic_drive import (
+    AddSymbolicElasticDrive,
+    SymbolicElasticDrive,
+    default_drive_model,
+)
+from seds_drake.systems.elastic_joints import PythonElasticDrive
 from seds_drake.systems.joint_stops import default_joint_stops
 from seds_drake.systems.link_friction import LinkFriction
 
@@ -128,13 +132,14 @@ def test_fixed_1ms_steps_are_accurate(seds_model):
 
 
 def _drive_diagram(model, form):
-    """The 5-DoF plant with the drive's systems added flat (AddElasticDrive) or as ElasticDrive."""
+    """The 5-DoF plant with the drive's systems added flat (AddSymbolicElasticDrive) or nested
+    (SymbolicElasticDrive)."""
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, 5)
     if form == "flat":
-        drive = AddElasticDrive(builder, arm, model)
+        drive = AddSymbolicElasticDrive(builder, arm, model)
     else:
-        drive = builder.AddSystem(ElasticDrive(model))
+        drive = builder.AddSystem(SymbolicElasticDrive(model))
         plant = arm.plant
         builder.Connect(plant.get_state_output_port(), drive.get_link_state_input_port())
         builder.Connect(drive.get_link_torque_output_port(), plant.get_actuation_input_port())
@@ -157,7 +162,7 @@ def test_symbolic_drive_matches_the_python_systems(form):
     )
     diagram, arm, drive = _drive_diagram(model, form)
     context = diagram.CreateDefaultContext()
-    joints = ElasticJoints(model.springs, model.motor_inertia, model.motor_friction, limits)
+    joints = PythonElasticDrive(model.springs, model.motor_inertia, model.motor_friction, limits)
     joints_context = joints.CreateDefaultContext()
     stops = default_joint_stops(arm)
     friction = LinkFriction(
@@ -183,7 +188,7 @@ def test_symbolic_drive_matches_the_python_systems(form):
         np.testing.assert_allclose(link_torque, expected, rtol=1e-12, atol=1e-12)
         applied = _evaluate(drive.get_applied_motor_torque_output_port(), context)
         np.testing.assert_array_equal(applied, np.clip(u, -limits, limits))
-        # Motor accelerations: the drive's derivatives against ElasticJoints'.
+        # Motor accelerations: the drive's derivatives against PythonElasticDrive'.
         motors_context = drive.motors.GetMyContextFromRoot(context)
         derivatives = drive.motors.AllocateTimeDerivatives()
         drive.motors.CalcTimeDerivatives(motors_context, derivatives)
@@ -307,19 +312,19 @@ def _ticks_through_the_delay(seds_model, controller: str, ticks: int):
     context = simulator.get_mutable_context()
     plant = reaching.arm.plant
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
-    drive = reaching.systems["elastic_joints"]
+    drive = reaching.drive
     theta0 = drive.equilibrium_motor_position(plant, q0)
     drive.set_motor_state(drive.GetMyMutableContextFromRoot(context), theta0)
     hold = drive.springs.torque(theta0 - q0)
     if ticks:
-        delay = reaching.systems["actuation_delay"]
+        delay = reaching.actuation_delay
         buffer = delay.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
         buffer.SetFromVector(np.tile(hold, buffer.size() // 5))
     reaching.input_port("target_position").FixValue(context, target)
     reaching.input_port("external_wrench").FixValue(context, np.zeros(6))
     simulator.Initialize()
-    name = "reaching_controller" if controller == "fast" else "esp_controller"
-    source = reaching.systems[name]
+    source = reaching.controller if controller == "fast" else reaching.esp_controller
+    assert source is reaching.torque_source
     computed, applied = [], []
     for k in range(12):
         simulator.AdvanceTo((k + 0.5) * CONTROL_PERIOD)
@@ -385,7 +390,7 @@ def test_diagonal_damping_is_the_constant_and_softer_springs_reach_both_models(s
     np.testing.assert_allclose(model.settings.damping,
                                0.5 * constants.ESP_LINK_DAMPING_NMS_PER_RAD[:5])
     reaching = build_reaching_diagram(soft, seds_model, log=False)
-    np.testing.assert_allclose(reaching.systems["elastic_joints"].springs.stiffness, k0)
+    np.testing.assert_allclose(reaching.drive.springs.stiffness, k0)
 
 
 def test_run_metrics_count_saturated_ticks_and_flag_speeds_above_the_limits(seds_model):
@@ -468,8 +473,8 @@ def test_add_elastic_drive_names_a_bad_model_before_adding_anything():
     arm = add_arm_plant(builder, 5)
     before = len(builder.GetSystems())
     with pytest.raises(ValueError, match="model must be a DriveModel"):
-        AddElasticDrive(builder, arm, model="springs")
+        AddSymbolicElasticDrive(builder, arm, model="springs")
     other, _ = make_arm_plant(7)
     with pytest.raises(ValueError, match="the drive has 7 joints, the arm 5"):
-        AddElasticDrive(builder, arm, default_drive_model(other))
+        AddSymbolicElasticDrive(builder, arm, default_drive_model(other))
     assert len(builder.GetSystems()) == before

@@ -103,7 +103,7 @@ class JointSprings:
 
     def _joints(self, phi: ArrayLike, name: str) -> np.ndarray:
         """``phi`` as a float array of shape (..., n) (NaN passes through, as in numpy)."""
-        # Called in every Calc of ElasticJoints and the ESP law: a float64 array of the
+        # Called in every Calc of PythonElasticDrive and the ESP law: a float64 array of the
         # right shape is returned as is; anything else goes through the full rule.
         if type(phi) is np.ndarray and phi.dtype is _F64 and phi.shape[-1:] == self._shape:
             return phi

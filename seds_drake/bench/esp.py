@@ -1,4 +1,4 @@
-"""Real-time factor of plant + ElasticJoints + EspController, and where the time goes.
+"""Real-time factor of plant + PythonElasticDrive + EspController, and where the time goes.
 
 Scenarios, each ``--duration`` seconds simulated (default 2 s), the
 controller sampled at ``--control-period`` (default 1 ms, zero-order hold)
@@ -27,7 +27,7 @@ microseconds per call (best of five blocks, at random states):
   input checks and the law (the reference source's outputs cached);
 - the sinusoid joint reference source's five outputs at a new time (the
   controller evaluates them once per period);
-- one ElasticJoints spring torque + time derivatives after a new motor
+- one PythonElasticDrive spring torque + time derivatives after a new motor
   state (what every integrator stage costs it; the state write is listed
   apart);
 - one plant time-derivative evaluation, and a plant-only simulation with
@@ -62,12 +62,12 @@ def _build(scenario: str, n_dof: int, control_period: float):
     from pydrake.systems.framework import DiagramBuilder
 
     from seds_drake.diagrams.arm import SinusoidJointReference, add_arm_plant
-    from seds_drake.systems.elastic_joints import AddElasticJoints
+    from seds_drake.systems.elastic_joints import AddPythonElasticDrive
     from seds_drake.systems.esp_controller import REFERENCE_PORTS, AddEspController
 
     builder = DiagramBuilder()
     arm = add_arm_plant(builder, n_dof=n_dof)
-    joints = AddElasticJoints(builder, arm)
+    joints = AddPythonElasticDrive(builder, arm)
     mode = "velocity" if scenario == "velocity" else "tracking"
     controller = AddEspController(builder, arm, joints, mode=mode, control_period=control_period)
     q0 = NULL_SPACE_NOMINAL_7DOF_RAD[:n_dof] + np.deg2rad([0, 0, 0, 30, 0, 0, 0])[:n_dof]
@@ -130,7 +130,7 @@ def _time_parts(n_dof: int, calls: int = 100):
     from seds_drake.control.esp import ElasticArmModel, EspLaw, ModalDamping
     from seds_drake.core import constants
     from seds_drake.diagrams.arm import add_arm_plant, make_arm_plant
-    from seds_drake.systems.elastic_joints import ElasticJoints
+    from seds_drake.systems.elastic_joints import PythonElasticDrive
 
     arm, _ = make_arm_plant(n_dof)
     springs = default_joint_springs(n_dof)
@@ -202,7 +202,7 @@ def _time_parts(n_dof: int, calls: int = 100):
             port.Eval(reference_context)
 
     out["joint reference source, 5 ports (us)"] = per_call(reference_call)
-    joints = ElasticJoints(springs, constants.MOTOR_INERTIA_KGM2[:n_dof])
+    joints = PythonElasticDrive(springs, constants.MOTOR_INERTIA_KGM2[:n_dof])
     jc = joints.CreateDefaultContext()
     joints.get_motor_torque_input_port().FixValue(jc, np.zeros(n_dof))
     joints.get_link_state_input_port().FixValue(jc, states[0, :2].ravel())

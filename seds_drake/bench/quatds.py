@@ -10,7 +10,7 @@ every 4th sample) between reproductions and the demonstrations shifted to the
 attractor, and the same in the thesis's form (4.46), ``sqrt(min sum angle^2)``
 in degrees, averaged over demonstrations.  Latency: the median time of one ``angular_velocity(q,
 target=g, frame="world")`` call for a (4,) quaternion, and of one evaluation
-of the ``QuatDsSystem`` output port in a context whose input was just
+of the ``QuatDSSystem`` output port in a context whose input was just
 changed (cache invalidated); the cost of changing the input alone is given too.
 """
 
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> dict:
     from seds_drake.core import quaternion as Q
     from seds_drake.data import load_pos_ori
     from seds_drake.ds.quatds import QuatDS
-    from seds_drake.systems.quatds_system import QuatDsSystem
+    from seds_drake.systems.quatds_system import QuatDSSystem
 
     rows = []
     for task in args.tasks:
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> dict:
                 args.calls,
                 args.repeats,
             )
-            system = QuatDsSystem(model)
+            system = QuatDSSystem(model)
             context = system.CreateDefaultContext()
             port_q = system.get_orientation_input_port()
             system.get_target_orientation_input_port().FixValue(context, goal)

@@ -170,7 +170,7 @@ def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, q
     from seds_drake.diagrams.arm import make_arm_plant
     from seds_drake.diagrams.reaching import reaching_controller
     from seds_drake.diagrams.workspace import nominal_configuration
-    from seds_drake.systems.elastic_drive import ElasticDrive, default_drive_model
+    from seds_drake.systems.elastic_drive import SymbolicElasticDrive, default_drive_model
 
     rng = np.random.default_rng(0)
     config = _config(n_dof, orders, orientation, "fast")
@@ -206,7 +206,7 @@ def _latency_row(name: str, n_dof: int, orders: int, orientation: bool, model, q
     )
     bare = max(median_call_us(plant_derivatives, 500, 5) - set_only, 0.0)
     arm, _ = make_arm_plant(n_dof)
-    drive = ElasticDrive(default_drive_model(arm))
+    drive = SymbolicElasticDrive(default_drive_model(arm))
     drive_context = drive.CreateDefaultContext()
     drive.get_motor_torque_input_port().FixValue(drive_context, np.zeros(n_dof))
     drive.get_link_state_input_port().FixValue(drive_context, np.r_[q, v])

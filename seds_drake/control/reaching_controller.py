@@ -2,7 +2,7 @@
 
 The modular reaching diagram (``seds_drake.diagrams.reaching``) evaluates
 the control chain as nine LeafSystems per tick: TcpPose, SedsSystem
-(+ QuatDsSystem), RampUpScaler, NullSpacePD, LinkDerivativeEstimator,
+(+ QuatDSSystem), RampUpScaler, NullSpacePD, LinkDerivativeEstimator,
 JacobianReferenceMapper and EspController.  :class:`ReachingController`
 computes the same torque from the same measurements with one call of
 :func:`seds_drake.kernels.reaching.controller_step`, which composes the same
@@ -270,8 +270,7 @@ class ReachingController:
             )
             flags[k.LIMITED] = 1
         # SEDS
-        mu, prec, A, b, log_norm, binom = seds._kernel_args
-        self._seds = (np.asarray(seds.attractor_, dtype=float), mu, prec, A, b, log_norm, binom)
+        self._seds = (np.asarray(seds.attractor_, dtype=float), *seds.kernel_arrays())
         scalars[k.SCALE] = self.scale
         scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
         if settings.joint_speed_limits is not None:
@@ -280,14 +279,11 @@ class ReachingController:
         # QuatDS
         if self.pose:
             require_fitted(quatds, "A_", "fit or load the QuatDS model first")
+            arrays = quatds.kernel_arrays()
             self._quatds = (
-                quatds.attractor_,
-                quatds.means_,
-                quatds._chol_inv,
-                quatds._log_norm,
-                quatds.A_,
+                arrays.attractor, arrays.means, arrays.chol_inv, arrays.log_norm, arrays.A
             )
-            scalars[k.QUATDS_DT] = float(quatds.dt_)
+            scalars[k.QUATDS_DT] = arrays.dt
             flags[k.POSE] = 1
         else:
             z4 = np.array([1.0, 0.0, 0.0, 0.0])
@@ -367,6 +363,11 @@ class ReachingController:
         self.max_joint_speed = as_positive(
             settings.max_joint_speed, "max_joint_speed", allow_inf=True
         )
+        # A tick with its own speed guard (a System's Parameter) runs on a copy of the packed
+        # floats whose guard entry it overwrites, so the controller's own setting stays as is.
+        at = step_kernels.FLOAT_ARGUMENTS.index("scalars")
+        self._guard_at = int(self._ints[4 + at]) + step_kernels.MAX_SPEED
+        self._guarded = self._floats.copy()
 
     @property
     def max_joint_speed(self) -> float:
@@ -421,20 +422,34 @@ class ReachingController:
         names = [("q", n), ("v", n), ("theta", n), ("theta_dot", n), ("target", 3)]
         return names + ([("target_orientation", 4)] if self.pose else [])
 
-    def tick(self, t: float, inputs: np.ndarray, signals: np.ndarray) -> np.ndarray:
+    def tick(
+        self,
+        t: float,
+        inputs: np.ndarray,
+        signals: np.ndarray,
+        max_joint_speed: float | None = None,
+    ) -> np.ndarray:
         """One tick on packed inputs, the hot path; returns the torque (a view of ``signals``).
 
         ``inputs`` = [q; q'; theta; theta'; target (3); target orientation (4,
         pose task)] (float64, :meth:`input_names`); ``signals`` (``layout.size``,
         float64) receives the torque and every signal of :class:`SignalLayout`
         (:attr:`signals` or, in ReachingControllerSystem, its discrete state).
+        ``max_joint_speed`` (rad/s, not checked: the caller's) guards this tick
+        only; None: :attr:`max_joint_speed`.  Nothing but ``signals`` keeps a
+        value from one tick to the next.
         """
-        status = packed_step(t, inputs, self._floats, self._ints, signals, self._terms)
+        if max_joint_speed is None:
+            floats = self._floats
+        else:
+            floats = self._guarded
+            floats[self._guard_at] = max_joint_speed
+        status = packed_step(t, inputs, floats, self._ints, signals, self._terms)
         if status != esp_kernels.OK:
-            self._raise(status, t, inputs)
+            self._raise(status, t, inputs, floats[self._guard_at])
         return signals[self._u_slice]
 
-    def _raise(self, status: int, t: float, inputs: np.ndarray) -> None:
+    def _raise(self, status: int, t: float, inputs: np.ndarray, max_joint_speed: float) -> None:
         n = self.n
         q, v = inputs[:n], inputs[n : 2 * n]
         if status == step_kernels.NOT_FINITE_INPUT:
@@ -444,7 +459,7 @@ class ReachingController:
                 start += size
         if status == step_kernels.SPEED_EXCEEDED:
             raise LinkSpeedExceeded(
-                f"a link speed exceeded {self.max_joint_speed} rad/s: {np.round(v, 2)}"
+                f"a link speed exceeded {max_joint_speed} rad/s: {np.round(v, 2)}"
             )
         if status == step_kernels.NOT_FINITE_TORQUE:
             raise RuntimeError(
@@ -452,7 +467,7 @@ class ReachingController:
                 f"({self._terms[esp_kernels.U]}) at t = {t} s, q = {q}, v = {v}, "
                 f"theta = {inputs[2 * n : 3 * n]}, theta_dot = {inputs[3 * n : 4 * n]}"
             )
-        raise self._model._not_positive_definite(status, q, v, self._terms[esp_kernels.Q_DDOT])
+        raise self._model.not_positive_definite_error(status, q, v, self._terms[esp_kernels.Q_DDOT])
 
     def signal(self, name: str) -> np.ndarray:
         """A copy of one signal of the last :meth:`step` (see :class:`SignalLayout`)."""

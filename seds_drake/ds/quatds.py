@@ -60,6 +60,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -92,6 +93,33 @@ _KIND = "QuatDS"
 _FRAMES = ("body", "world")
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 _HOW_TO_FIT = "fit or load"
+
+
+class QuatDSKernelArrays(NamedTuple):
+    """What the compiled QuatDS kernel (:mod:`seds_drake.kernels.quatds`) takes.
+
+    Attributes
+    ----------
+    attractor : array of shape (4,)
+        The attractor orientation (w, x, y, z).
+    means : array of shape (K, 4)
+        The Gaussians' mean orientations.
+    chol_inv : array of shape (K, 3, 3)
+        Inverse Cholesky factors of their tangent-space covariances.
+    log_norm : array of shape (K,)
+        Their log normalisers, with the priors.
+    A : array of shape (K, 3, 3)
+        The local linear systems.
+    dt : float
+        The sampling step the model was fitted at, s.
+    """
+
+    attractor: np.ndarray
+    means: np.ndarray
+    chol_inv: np.ndarray
+    log_norm: np.ndarray
+    A: np.ndarray
+    dt: float
 
 
 class QuatDS:
@@ -250,6 +278,13 @@ class QuatDS:
         self._identity = np.array([1.0, 0.0, 0.0, 0.0])
         self._conj_att_left = left_matrix(Q.conjugate(self.attractor_))
         self.contraction_ = contraction(self.A_, self.dt_)
+
+    def kernel_arrays(self) -> QuatDSKernelArrays:
+        """The fitted model's arrays as the compiled kernel takes them (a QuatDSKernelArrays)."""
+        require_fitted(self, "A_", _HOW_TO_FIT)
+        return QuatDSKernelArrays(
+            self.attractor_, self.means_, self._chol_inv, self._log_norm, self.A_, float(self.dt_)
+        )
 
     # ------------------------------------------------------------------ evaluation
 

@@ -90,6 +90,32 @@ class StabilityReport(NamedTuple):
     attractor_residual: float
 
 
+class SedsKernelArrays(NamedTuple):
+    """What the compiled SEDS kernels (:mod:`seds_drake.kernels.seds`) take, contiguous float64.
+
+    Attributes
+    ----------
+    means : array of shape (K, d)
+        The Gaussians' position means mu_k.
+    precisions : array of shape (K, d, d)
+        Their position precisions Sigma_k^-1.
+    A : array of shape (K, d, d)
+    b : array of shape (K, d)
+        The local linear systems.
+    log_norm : array of shape (K,)
+        ``log pi_k - (d log(2 pi) + log det Sigma_k) / 2``.
+    binom : array of shape (5, 5)
+        Binomial coefficients C(k, m) of the derivative recursion.
+    """
+
+    means: np.ndarray
+    precisions: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    log_norm: np.ndarray
+    binom: np.ndarray
+
+
 class SEDS:
     """Stable Estimator of Dynamical Systems, scikit-learn style.
 
@@ -348,6 +374,11 @@ class SEDS:
             np.ascontiguousarray(self._log_norm),
             _BINOM,
         )
+
+    def kernel_arrays(self) -> SedsKernelArrays:
+        """The fitted model's arrays as the compiled kernels take them (a SedsKernelArrays)."""
+        require_fitted(self, "A_", _HOW_TO_FIT)
+        return SedsKernelArrays(*self._kernel_args)
 
     # ------------------------------------------------------------- evaluation
 

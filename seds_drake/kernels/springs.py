@@ -7,7 +7,7 @@ The scalar kernels take one joint's ``(k0, a, linear, x)``
 :meth:`~seds_drake.arm.springs.JointSprings.deflection` (they agree to
 round-off: numpy's and the C library's sinh may differ in the last bit).
 :func:`joint_spring_torques` and :func:`motor_derivatives` are the two
-calls of :class:`~seds_drake.systems.elastic_joints.ElasticJoints` (2.1b),
+calls of :class:`~seds_drake.systems.elastic_joints.PythonElasticDrive` (2.1b),
 with the formulas of ``JointSprings.torque`` and
 :meth:`~seds_drake.arm.springs.MotorFriction.torque`.
 """

@@ -180,7 +180,7 @@ def _bench_quatds(data: dict) -> Section:
         "QuatDS",
         "QuatDS (4.38)-(4.43) fitted on the position+orientation tasks: fit time, end "
         "errors of rollouts from the demonstrations' and from random starts, DTW, and the "
-        "cost of one angular-velocity call and of one QuatDsSystem Eval.",
+        "cost of one angular-velocity call and of one QuatDSSystem Eval.",
         _blocks(_settings(data), records_table(data.get("rows", []), labels=labels)),
     )
 

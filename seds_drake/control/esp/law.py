@@ -91,7 +91,7 @@ class EspLaw:
             out,
         )
         if status != _kernels.OK:
-            raise model._not_positive_definite(status, q, v, out[_kernels.Q_DDOT])
+            raise model.not_positive_definite_error(status, q, v, out[_kernels.Q_DDOT])
         return out
 
     def evaluate(

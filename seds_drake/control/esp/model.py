@@ -132,7 +132,7 @@ class ElasticArmModel:
         self._packed = None if chain is None else chain.packed()
         self._plant_backend = PlantBackend(plant, springs, self.step) if chain is None else None
 
-    def _not_positive_definite(self, status: int, q, v, q_ddot) -> ValueError:
+    def not_positive_definite_error(self, status: int, q, v, q_ddot) -> ValueError:
         """The plant backend's error for a kernel status (the state where M was not SPD)."""
         at = q
         if status != _kernels.NOT_PD_CENTER:
@@ -175,7 +175,7 @@ class ElasticArmModel:
             *self._packed, *self.springs.packed(), self.step, q, v, theta, theta_dot, out
         )
         if status != _kernels.OK:
-            raise self._not_positive_definite(status, q, v, out[0])
+            raise self.not_positive_definite_error(status, q, v, out[0])
         return out[0], out[1]
 
     def terms(self, q, v, theta, theta_dot, references, damping):
@@ -213,7 +213,7 @@ class ElasticArmModel:
             out,
         )
         if status != _kernels.OK:
-            raise self._not_positive_definite(status, q, v, out[_kernels.Q_DDOT])
+            raise self.not_positive_definite_error(status, q, v, out[_kernels.Q_DDOT])
         k = _kernels
         return tuple(out[[k.Q_DDOT, k.Q_DDDOT, k.N, k.N_DOT, k.N_DDOT, k.PSI]])
 

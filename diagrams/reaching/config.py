@@ -1,0 +1,433 @@
+"""A reaching run's configuration (:class:`ReachingConfig`, :class:`Event`) and what it comes to.
+
+:class:`ReachingConfig` names a run's choices as plain values and a Drake
+``SimulatorConfig`` (YAML-loadable, ``diagrams/scenarios.yaml``).
+:func:`reaching_parameters` derives, once per diagram, what they come to for
+one arm: :class:`~seds_drake.control.reaching_parameters.ReachingParameters`,
+the typed object the controller, the drive and the modular systems read.
+:func:`joint_springs`, :func:`link_damping`, :func:`torque_limits` and
+:func:`joint_speed_limits` are its parts.
+
+A new setting is a field of :class:`ReachingConfig` (with its default and a
+check in :meth:`ReachingConfig.validate`) and, when it is derived for the arm,
+a field of ``ReachingParameters`` set in :func:`reaching_parameters`.
+"""
+
+# No ``from __future__ import annotations`` here: pydrake's yaml_load_typed
+# reads the field types of ReachingConfig and Event, which must be real types.
+import copy
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
+from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
+from seds_drake.systems.null_space_pd import default_null_space_gains
+
+from seds_drake.arm.elastic_drive import JointStopModel, LinkFrictionModel
+from seds_drake.arm.springs import JointSprings, default_joint_springs
+from seds_drake.control.esp import ModalDamping
+from seds_drake.control.reaching_parameters import ReachingParameters
+from seds_drake.core import constants
+from seds_drake.ds.speed_limit import check_max_speed
+
+ORDER_NAMES = constants.ORDER_NAMES
+
+#: Link speed that stops a run as diverged, rad/s (a human-size arm moves at a few rad/s).
+MAX_JOINT_SPEED_RAD_S = 20.0
+
+SPRINGS = ("progressive", "linear")
+#: "fast": one ReachingControllerSystem; "modular": one LeafSystem per module.
+CONTROLLERS = ("fast", "modular")
+#: "symbolic": the drive side in C++ (SymbolicElasticDrive);
+#: "python": PythonElasticDrive, JointStops and LinkFriction (the reference).
+DRIVES = ("symbolic", "python")
+INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
+#: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.control.esp.ModalDamping); "diagonal": the
+#: thesis's constant diagonal D (constants.ESP_LINK_DAMPING_NMS_PER_RAD).
+LINK_DAMPINGS = ("modal", "diagonal")
+
+
+def default_simulator_config() -> SimulatorConfig:
+    """The reaching runs' integration: RK3 with fixed 1 ms steps (the control period).
+
+    A 1 ms RK3 step is well inside its stability limit for the arm's springs,
+    stops and motors, and tests compare it with a quarter of the step and with
+    error control.  Error control gains nothing with a 1 kHz controller (it
+    never shrinks a step here) and costs a quarter more steps after the first
+    second: the periodic event times and the integrator's accumulated time then
+    differ in the last bit, and each such tick adds a tiny step.
+    """
+    return SimulatorConfig(
+        integration_scheme="runge_kutta3",
+        max_step_size=1e-3,
+        accuracy=1e-4,
+        use_error_control=False,
+        target_realtime_rate=0.0,
+        publish_every_time_step=False,
+    )
+
+
+def _simulator_fields(config: SimulatorConfig) -> dict[str, Any]:
+    return {f.name: getattr(config, f.name) for f in SimulatorConfig.__fields__}
+
+
+@dataclass(eq=False)
+class ReachingConfig:
+    """What a reaching run is made of: plain values and a Drake SimulatorConfig (YAML-loadable).
+
+    Construction, :meth:`replace` and :meth:`validate` check the values;
+    :func:`build_reaching_diagram` validates again, so a field changed in
+    place is checked before it is used.
+
+    Attributes
+    ----------
+    n_dof : {5, 7}
+        5: the thesis's arm with joints 6-7 locked, position task; 7: full arm.
+    scale : float
+        Constant multiplying the motion generator (thesis 5.3.2 uses 5).
+    reference_orders : {1, 2, 3, 4}
+        Highest reference order given to the controller (1 velocity only ... 4 snap).
+    spring : {"progressive", "linear"}
+        Joint spring model (both the arm's and the controller's).
+    ramp_up : bool
+        Scale references by psi(t) = min(1, rho t) at start (5.10).
+    null_space : bool
+        Add the null-space PD (5.6).
+    control_period : float
+        Sampling period of the controller chain, s.
+    esp_mode : {"velocity", "tracking"}
+        "velocity" is the thesis's q_d = q (no position error).
+    mapper_form : {"thesis", "derivative"}
+        The mapping (5.1) as printed, or exact time derivatives of (5.1a).
+    orientation : bool
+        Also track orientation with a QuatDS (7-DoF arm, pose task).
+    link_friction : float
+        Unmodelled joint friction on the links, as a multiple of the per-joint
+        defaults in :mod:`seds_drake.core.constants` (viscous and Coulomb); 0 = off.
+    joint_stops : bool
+        Model the mechanical stops at the URDF joint limits
+        (:mod:`seds_drake.systems.joint_stops`); the continuous plant does not
+        enforce limits by itself.
+    avoid_joint_limits : bool
+        The mapper projects the null-space motion with joint weights that fall
+        near a limit, so a joint at its stop is not pushed further into it.
+    log_period : float
+        Logging period, s.
+    simulator : pydrake.systems.analysis.SimulatorConfig
+        How the continuous plant and motors are integrated, applied with
+        ``ApplySimulatorConfig`` (default :func:`default_simulator_config`).
+        ``integration_scheme`` is one of :data:`INTEGRATORS`; ``start_time``
+        stays 0 because event times and durations count from the start.
+        ``max_step_size`` is independent of ``control_period``: with a
+        different control period, set it too if the step should follow.
+    controller : {"fast", "modular"}
+        "fast": the control chain as one ReachingControllerSystem (one
+        compiled call per tick, :mod:`seds_drake.control.reaching_controller`);
+        "modular": one LeafSystem per module (TcpPose, SedsSystem, RampUpScaler,
+        NullSpacePD, LinkDerivativeEstimator, JacobianReferenceMapper,
+        EspController).  Both compute the same torques.
+    drive : {"symbolic", "python"}
+        The motors, springs, stops and friction as C++ symbolic systems
+        (SymbolicElasticDrive) or as the Python reference systems (PythonElasticDrive,
+        JointStops, LinkFriction).
+    actuator_limits : bool
+        The motors saturate at their torque limits (the URDF's effort values
+        times ``torque_limit_scale``), and the controller is told them.
+    torque_limit_scale : float
+        Multiple of the URDF's effort limits (> 0).
+    max_speed : float or None
+        Speed limit of the motion generator, m/s: the flow is time-scaled so that
+        the reference speed stays below it, with exact derivatives
+        (:mod:`seds_drake.ds.speed_limit`); None: off.
+    joint_speed_fraction : float or None
+        Speed limit of the joint references as a fraction (> 0) of the URDF's
+        joint velocity limits: the joint reference curve is time-scaled so that
+        ``sum_i (q'_i / (fraction v_i))^2`` stays below 1, with exact derivatives
+        (:func:`seds_drake.ds.speed_limit.joint_speed_limited_references`), which
+        slows the motion where the arm nears a singular posture; None: off.
+    link_damping : {"modal", "diagonal"}
+        The link damping D the ESP controller injects (2.10a): "modal" (default),
+        every link mode damped with ``constants.ESP_LINK_DAMPING_RATIO`` in every
+        configuration; "diagonal", the thesis's constant diagonal
+        ``constants.ESP_LINK_DAMPING_NMS_PER_RAD`` (times the square root of
+        ``spring_stiffness_scale``, which keeps its damping ratios).
+    actuation_delay_ticks : int
+        Control ticks (>= 0) between the controller computing a torque and the
+        motors receiving it, as a real arm's bus adds; 0: the torque acts from
+        the tick that computed it.  The controller being a function of the
+        measured state (and of time only through the ramp-up), one tick of
+        actuation delay is one tick of sensing delay.
+    spring_stiffness_scale : float
+        Multiple (> 0) of the springs' stiffness k0 (the progression is kept),
+        for the arm's springs and the controller's model of them alike.
+    """
+
+    n_dof: int = 5
+    scale: float = 1.0
+    reference_orders: int = 3
+    spring: str = "progressive"
+    ramp_up: bool = True
+    null_space: bool = True
+    control_period: float = 1e-3
+    esp_mode: str = "velocity"
+    mapper_form: str = "thesis"
+    orientation: bool = False
+    link_friction: float = 0.0
+    joint_stops: bool = True
+    avoid_joint_limits: bool = True
+    log_period: float = 2e-3
+    simulator: SimulatorConfig = field(default_factory=default_simulator_config)
+    controller: str = "fast"
+    drive: str = "symbolic"
+    actuator_limits: bool = True
+    torque_limit_scale: float = 1.0
+    max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
+    joint_speed_fraction: typing.Optional[float] = None  # noqa: UP045
+    link_damping: str = "modal"
+    actuation_delay_ticks: int = 0
+    spring_stiffness_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field whose value is out of range."""
+        if self.n_dof not in (5, 7):
+            raise ValueError(f"n_dof must be 5 or 7, got {self.n_dof!r}")
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"scale must be a positive number, got {self.scale!r}")
+        if self.reference_orders not in (1, 2, 3, 4):
+            raise ValueError(
+                f"reference_orders must be 1, 2, 3 or 4, got {self.reference_orders!r}"
+            )
+        if self.spring not in SPRINGS:
+            raise ValueError(f"spring must be one of {SPRINGS}, got {self.spring!r}")
+        if not self.control_period > 0:
+            raise ValueError(f"control_period must be > 0 s, got {self.control_period!r}")
+        if not self.log_period > 0:
+            raise ValueError(f"log_period must be > 0 s, got {self.log_period!r}")
+        if self.orientation and self.n_dof != 7:
+            raise ValueError("orientation tracking needs the 7-DoF arm (n_dof=7)")
+        if not (np.isfinite(self.link_friction) and self.link_friction >= 0):
+            raise ValueError(f"link_friction must be >= 0, got {self.link_friction!r}")
+        if not (np.isfinite(self.torque_limit_scale) and self.torque_limit_scale > 0):
+            raise ValueError(
+                f"torque_limit_scale must be a number > 0, got {self.torque_limit_scale!r}"
+            )
+        if self.max_speed is not None:
+            check_max_speed(self.max_speed)
+        if self.joint_speed_fraction is not None and not (
+            np.isfinite(self.joint_speed_fraction) and self.joint_speed_fraction > 0
+        ):
+            raise ValueError(
+                f"joint_speed_fraction must be a number > 0, got {self.joint_speed_fraction!r}"
+            )
+        if self.link_damping not in LINK_DAMPINGS:
+            raise ValueError(
+                f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"
+            )
+        if not (
+            isinstance(self.actuation_delay_ticks, int | np.integer)
+            and not isinstance(self.actuation_delay_ticks, bool)
+            and self.actuation_delay_ticks >= 0
+        ):
+            raise ValueError(
+                f"actuation_delay_ticks must be an integer >= 0, got {self.actuation_delay_ticks!r}"
+            )
+        if not (np.isfinite(self.spring_stiffness_scale) and self.spring_stiffness_scale > 0):
+            raise ValueError(
+                f"spring_stiffness_scale must be a number > 0, got {self.spring_stiffness_scale!r}"
+            )
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.drive not in DRIVES:
+            raise ValueError(f"drive must be one of {DRIVES}, got {self.drive!r}")
+        if self.controller == "fast" and self.esp_mode != "velocity":
+            raise ValueError("the fast controller runs velocity mode; use controller='modular'")
+        self._validate_simulator()
+
+    def _validate_simulator(self) -> None:
+        sim = self.simulator
+        if not isinstance(sim, SimulatorConfig):
+            raise ValueError(f"simulator must be a SimulatorConfig, got {sim!r}")
+        if sim.integration_scheme not in INTEGRATORS:
+            raise ValueError(
+                f"simulator.integration_scheme must be one of {INTEGRATORS}, "
+                f"got {sim.integration_scheme!r}"
+            )
+        if not (np.isfinite(sim.max_step_size) and sim.max_step_size > 0):
+            raise ValueError(f"simulator.max_step_size must be > 0 s, got {sim.max_step_size!r}")
+        if not (np.isfinite(sim.accuracy) and sim.accuracy > 0):
+            raise ValueError(f"simulator.accuracy must be > 0, got {sim.accuracy!r}")
+        if not sim.target_realtime_rate >= 0:
+            raise ValueError(
+                f"simulator.target_realtime_rate must be >= 0, got {sim.target_realtime_rate!r}"
+            )
+        if sim.start_time != 0:
+            raise ValueError(
+                f"simulator.start_time must be 0 (event times count from the start of a run), "
+                f"got {sim.start_time!r}"
+            )
+
+    def replace(self, **changes: Any) -> "ReachingConfig":
+        """A copy with some fields changed (validated again)."""
+        changes.setdefault("simulator", copy.deepcopy(self.simulator))
+        return dataclasses.replace(self, **changes)
+
+    def _key(self) -> tuple:
+        return tuple(
+            tuple(_simulator_fields(self.simulator).items())
+            if f.name == "simulator"
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        )
+
+    def __eq__(self, other: object) -> bool:
+        # SimulatorConfig compares by identity; compare its fields instead.
+        if not isinstance(other, ReachingConfig):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # SimulatorConfig cannot be pickled; its fields can.
+        return {**self.__dict__, "simulator": _simulator_fields(self.simulator)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update({**state, "simulator": SimulatorConfig(**state["simulator"])})
+
+
+
+@dataclass
+class Event:
+    """Something that happens during a run, at ``time`` s.
+
+    kind "target": ``value`` is the new target position (3,) in world, m.
+    kind "wrench": ``value`` is the wrench (6,) applied from ``time`` on
+    (set it back to zeros with another event to end a push).
+    ``value`` is kept as a list of floats, whatever sequence is given.
+    """
+
+    time: float = 0.0
+    kind: str = "target"
+    value: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def __post_init__(self) -> None:
+        try:
+            self.value = [float(v) for v in self.value]
+        except TypeError:
+            raise ValueError(
+                f"event value must be a sequence of numbers, got {self.value!r}"
+            ) from None
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the field that is out of range."""
+        if self.kind not in ("target", "wrench"):
+            raise ValueError(f"event kind must be 'target' or 'wrench', got {self.kind!r}")
+        size = 3 if self.kind == "target" else 6
+        if len(self.value) != size:
+            raise ValueError(f"a {self.kind} event needs {size} numbers, got {len(self.value)}")
+        if not all(math.isfinite(v) for v in self.value):
+            raise ValueError(f"a {self.kind} event's value must be finite, got {self.value!r}")
+        if not (math.isfinite(self.time) and self.time >= 0):
+            raise ValueError(f"event time must be a finite number >= 0 s, got {self.time!r}")
+
+
+
+def joint_springs(config: ReachingConfig, n: int) -> JointSprings:
+    """The springs of a run (the arm's and the controller's model): ``config.spring``'s
+    default springs with their stiffness k0 times ``config.spring_stiffness_scale``."""
+    springs = default_joint_springs(n, linear=config.spring == "linear")
+    if config.spring_stiffness_scale == 1.0:
+        return springs
+    return JointSprings(config.spring_stiffness_scale * springs.stiffness, springs.progression)
+
+
+def link_damping(config: ReachingConfig, springs: JointSprings) -> np.ndarray | ModalDamping:
+    """The link damping D the ESP controller injects in a run (``config.link_damping``)."""
+    if config.link_damping == "diagonal":
+        n = springs.n
+        return math.sqrt(config.spring_stiffness_scale) * constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n]
+    return ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO)
+
+
+def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
+    """The motors' torque limits of a run, N m: the URDF's effort limits times
+    ``config.torque_limit_scale``, or None with ``actuator_limits`` off."""
+    if not config.actuator_limits:
+        return None
+    return config.torque_limit_scale * motor_effort_limits(arm)
+
+
+def joint_speed_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
+    """The joint references' speed limits of a run, rad/s: the URDF's joint velocity
+    limits times ``config.joint_speed_fraction``, or None with it off."""
+    if config.joint_speed_fraction is None:
+        return None
+    return config.joint_speed_fraction * joint_velocity_limits(arm)
+
+
+
+def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParameters:
+    """What ``config`` comes to for ``arm``, derived once (:class:`ReachingParameters`).
+
+    The springs, motor inertia, gains and damping of the ESP law, the torque
+    and speed limits, the null-space gains, the joint-limit weights of the
+    projector, the stops and the link friction, from
+    :mod:`seds_drake.core.constants` and the arm's URDF limits.
+    """
+    config.validate()
+    plant = arm.plant
+    n = arm.n_dof
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    springs = joint_springs(config, n)
+    weights = None
+    if config.avoid_joint_limits:
+        weights = (
+            lower,
+            upper,
+            constants.JOINT_LIMIT_BUFFER_RAD,
+            constants.JOINT_LIMIT_WEIGHT_FLOOR,
+        )
+    stops = None
+    if config.joint_stops:
+        stops = JointStopModel.create(
+            lower,
+            upper,
+            constants.JOINT_STOP_STIFFNESS_NM_PER_RAD[:n],
+            constants.JOINT_STOP_DAMPING_NMS_PER_RAD2[:n],
+        )
+    friction = None
+    if config.link_friction:
+        friction = LinkFrictionModel.create(
+            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
+            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
+            constants.LINK_COULOMB_SMOOTHING_RAD_PER_S,
+            n,
+        )
+    return ReachingParameters(
+        n=n,
+        scale=config.scale,
+        reference_orders=config.reference_orders,
+        task="pose" if config.orientation else "position",
+        mapper_form=config.mapper_form,
+        control_period=config.control_period,
+        springs=springs,
+        motor_inertia=constants.MOTOR_INERTIA_KGM2[:n],
+        K_P=constants.ESP_KP_NM_PER_RAD[:n],
+        K_D=constants.ESP_KD_NMS_PER_RAD[:n],
+        damping=link_damping(config, springs),
+        torque_limits=torque_limits(config, arm),
+        joint_speed_limits=joint_speed_limits(config, arm),
+        max_speed=config.max_speed,
+        max_joint_speed=MAX_JOINT_SPEED_RAD_S,
+        ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
+        null_space=default_null_space_gains(n) if config.null_space else None,
+        joint_limits=weights,
+        joint_stops=stops,
+        link_friction=friction,
+    )
