@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
-import sys
+import dataclasses
 import types
 import zipfile
 
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
+from seds_reference import seds_derivatives
+from sklearn.base import clone
 
 from seds_drake.core.model_io import load_model, save_model
+from seds_drake.ds import seds as seds_module
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import SEDS, random_stable_seds
+from seds_drake.training import FitSettings, RestartInfo, TrainingInfo
 
 SIZES = [(K, d) for d in (2, 3) for K in (1, 2, 5, 15, 35)]
 
@@ -125,10 +129,10 @@ def test_single_point_paths_match_batch(K, d):
     for order in (1, 2, 3, 4):
         batch = model.derivatives(x, order=order, scale=0.8)
         single = np.stack([model.derivatives(xn, order=order, scale=0.8) for xn in x], axis=1)
-        numpy_single = np.stack([model._derivs_single(xn, order, 0.8) for xn in x], axis=1)
+        numpy_batch = seds_derivatives(model, x, order, 0.8)  # the independent numpy recursion
         ref = np.abs(batch).max(axis=(1, 2), keepdims=True)
         assert np.abs(single - batch).max(axis=(1, 2)).max() <= 1e-12 * ref.max()
-        np.testing.assert_allclose(numpy_single / ref, batch / ref, atol=1e-12)
+        np.testing.assert_allclose(numpy_batch / ref, batch / ref, atol=1e-12)
 
 
 def test_derivatives_far_from_all_gaussians():
@@ -302,7 +306,13 @@ def test_get_params_and_fit_delegates_to_training(monkeypatch):
     est = SEDS(7, objective="mse", eigenvalue_bounds=(1e-4, 1.0), n_restarts=2)
     params = est.get_params()
     assert params["n_components"] == 7 and params["eigenvalue_bounds"] == (1e-4, 1.0)
+    assert set(params) == {f.name for f in dataclasses.fields(FitSettings)}
     assert SEDS(**params).get_params() == params
+    assert clone(est).get_params() == params
+    with pytest.raises(TypeError, match="unknown SEDS hyperparameter"):
+        SEDS(n_component=3)
+    with pytest.raises(ValueError):
+        est.set_params(n_component=3)
     template = _model(7, 2)
     seen = {}
 
@@ -315,17 +325,39 @@ def test_get_params_and_fit_delegates_to_training(monkeypatch):
             info={"iterations": 3},
         )
 
-    monkeypatch.setitem(
-        sys.modules, "seds_drake.training", types.SimpleNamespace(fit_seds=fake_fit_seds)
-    )
+    monkeypatch.setattr(seds_module, "fit_seds", fake_fit_seds)
     x = np.zeros((11, 2))
     assert est.fit(x, x) is est
-    assert seen == {**params, "n": 11}
+    assert seen == {"settings": FitSettings(**params), "n": 11}
     np.testing.assert_array_equal(est.A_, template.A_)
     assert est.fit_info_ == {"iterations": 3}
 
 
+def test_the_fitted_count_does_not_overwrite_the_hyperparameter():
+    template = _model(4, 2)
+    model = SEDS.from_gmm(template.priors_, template.means_, template.covariances_,
+                          n_components=9)
+    assert model.n_components == 9 and model.n_components_ == 4
+    assert SEDS.from_gmm(template.priors_, template.means_, template.covariances_).n_components == 4
+
+
 # ------------------------------------------------------------- model files
+
+
+def _training_info() -> TrainingInfo:
+    """A TrainingInfo with numpy scalars and arrays and an infinite entry, as a fit may leave."""
+    restart = RestartInfo(
+        seed=0, solver="em", objective=1.5, initial_objective=2.0, mse=0.1, initial_mse=0.2,
+        status="solved", solver_status="em converged", success=True, iterations=3,
+        evaluations=5, kkt_error=1e-3, time_s=0.1, time_solve_s=0.05, constraint_violation=0.0,
+        stability_margin=-1e-3, fallback=None, details={"history": np.arange(3)},
+    )
+    return TrainingInfo(
+        restarts=[restart], best_restart=0, solver="em", objective_kind="likelihood",
+        objective=np.float64(1.5), status="solved", converged=True, kkt_error=1e-3,
+        iterations=3, mse=0.1, initial_mse=0.2, stability_margin=-np.inf, time_s=0.2,
+        eigenvalue_bounds=(1e-3, 2.0), n_points=10, scales=(1.0, 2.0),
+    )
 
 
 def _saved(tmp_path, model=None):
@@ -343,14 +375,17 @@ def test_save_load_round_trip_exact(tmp_path):
         objective="mse",
         eigenvalue_bounds=(1e-3, 2.0),
     )
-    model.fit_info_ = {"cost": np.float64(1.5), "history": np.arange(3), "ok": True}
+    model.fit_info_ = _training_info()
     path = tmp_path / "sub" / "model.npz"
     model.save(path)
     back = SEDS.load(path)
     for name in ("priors_", "means_", "covariances_", "attractor_", "A_", "b_"):
         np.testing.assert_array_equal(getattr(back, name), getattr(model, name))
     assert back.get_params() == model.get_params()
-    assert back.fit_info_ == {"cost": 1.5, "history": [0, 1, 2], "ok": True}
+    expected = _training_info()
+    expected.objective, expected.restarts[0].details["history"] = 1.5, [0, 1, 2]
+    expected.stability_margin = -np.inf
+    assert isinstance(back.fit_info_.objective, float) and back.fit_info_ == expected
     x = np.random.default_rng(9).uniform(-1, 1, size=(10, 3))
     np.testing.assert_array_equal(back.derivatives(x, 4), model.derivatives(x, 4))
     back.save(tmp_path / "again.npz")
@@ -360,7 +395,7 @@ def test_save_load_round_trip_exact(tmp_path):
 
 def _rewrite(path, **changes):
     """Rewrite a model file with some arrays changed (None deletes)."""
-    _, arrays, meta = load_model(path, "SEDS", {1})
+    _, arrays, meta = load_model(path, "SEDS", {1, 2})
     kind = changes.pop("__kind__", "SEDS")
     meta = changes.pop("__meta__", meta)
     for key, value in changes.items():
@@ -518,7 +553,7 @@ def test_huge_inputs_raise_instead_of_returning_nan():
 def test_model_file_hyperparameters_are_validated(tmp_path):
     _, path = _saved(tmp_path)
     good = path.read_bytes()
-    _, _, meta = load_model(path, "SEDS", {1})
+    _, _, meta = load_model(path, "SEDS", {1, 2})
     for key, value, message in (
         ("n_components", "five", "n_components must be an integer"),
         ("objective", "fastest", "objective"),

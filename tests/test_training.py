@@ -253,7 +253,7 @@ def test_fit_seds_takes_bounds_as_a_pair_or_an_object():
         pair = fit_seds(x, v, eigenvalue_bounds=(0.02, 2.0), **kw)
         obj = fit_seds(x, v, eigenvalue_bounds=EigenvalueBounds(0.02, 2.0), **kw)
     np.testing.assert_array_equal(obj.covariances, pair.covariances)
-    assert obj.info["eigenvalue_bounds"] == pair.info["eigenvalue_bounds"] == (0.02, 2.0)
+    assert obj.info.eigenvalue_bounds == pair.info.eigenvalue_bounds == (0.02, 2.0)
 
 
 # ---------------------------------------------------------------- feasible start
@@ -396,14 +396,14 @@ def test_trained_model_is_stable_bounded_and_rollouts_converge(solver):
             x, v, n_components=3, eigenvalue_bounds=bounds, solver=solver, max_iterations=150,
             attractor=x_star,
         )
-    info = res.info["restarts"][0]
-    assert info["objective"] <= info["initial_objective"] + 1e-12
+    info = res.info.restarts[0]
+    assert info.objective <= info.initial_objective + 1e-12
     lam = np.linalg.eigvalsh(res.covariances[:, :2, :2])
     assert lam.min() >= bounds[0] * (1 - 1e-9) and lam.max() <= bounds[1] * (1 + 1e-9)
     model = SEDS.from_gmm(res.priors, res.means, res.covariances, attractor=x_star)
     assert model.stability_margin() < 0
     assert model.attractor_residual() < 1e-9
-    np.testing.assert_allclose(res.info["stability_margin"], model.stability_margin(), rtol=1e-9)
+    np.testing.assert_allclose(res.info.stability_margin, model.stability_margin(), rtol=1e-9)
     ro = rollout(model, starts, dt=0.01, t_max=60.0, tol=1e-3)
     assert np.all(ro.converged)
     # the fit is useful: every solver reaches 4.5e-4 of predicting zero velocity
@@ -417,8 +417,8 @@ def test_mse_objective_training_is_stable():
         res = fit_seds(x, v, n_components=2, objective="mse", solver="nlopt", max_iterations=200)
     model = SEDS.from_gmm(res.priors, res.means, res.covariances)
     assert model.stability_margin() < 0
-    info = res.info["restarts"][0]
-    assert info["objective"] < info["initial_objective"]
+    info = res.info.restarts[0]
+    assert info.objective < info.initial_objective
     # the MSE fit reaches 2.3e-4 of predicting zero velocity (the start: 0.037)
     assert np.mean(np.sum((model.predict(x) - v) ** 2, axis=1)) < 5e-4 * np.mean(np.sum(v**2, 1))
 
@@ -430,9 +430,9 @@ def test_restarts_keep_the_best_and_parallel_matches_serial():
         warnings.simplefilter("ignore", RuntimeWarning)
         serial = fit_seds(x, v, **kw)
         par = fit_seds(x, v, n_jobs=2, **kw)
-    objs = [r["objective"] for r in serial.info["restarts"]]
-    assert serial.info["best_restart"] == int(np.argmin(objs))
-    assert [r["seed"] for r in serial.info["restarts"]] == [3, 4]
+    objs = [r.objective for r in serial.info.restarts]
+    assert serial.info.best_restart == int(np.argmin(objs))
+    assert [r.seed for r in serial.info.restarts] == [3, 4]
     np.testing.assert_allclose(par.covariances, serial.covariances, rtol=1e-8, atol=1e-12)
 
 
@@ -440,7 +440,7 @@ def test_seds_fit_uses_fit_seds():
     x, v, _, _ = _demo_data(dim=2, seed=6)
     model = SEDS(2, solver="nlopt", max_iterations=100).fit(x, v)
     assert model.stability_margin() < 0
-    assert "restarts" in model.fit_info_
+    assert model.fit_info_ is not None and len(model.fit_info_.restarts) == 1
 
 
 # ---------------------------------------------------------------- fallback
@@ -452,7 +452,7 @@ def test_early_stop_warns_and_returns_a_feasible_model():
         res = fit_seds(
             x, v, n_components=3, solver="nlopt", max_iterations=1, eigenvalue_bounds=(0.02, 2.0)
         )
-    assert res.info["restarts"][0]["fallback"]
+    assert res.info.restarts[0].fallback
     model = SEDS.from_gmm(res.priors, res.means, res.covariances)
     assert model.stability_margin() < 0
 
@@ -485,10 +485,10 @@ def test_failed_solver_returning_garbage_falls_back_to_best_feasible(monkeypatch
     x, v, _, _ = _demo_data(dim=2, seed=8)
     with pytest.warns(RuntimeWarning, match="infeasible"):
         res = fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=(0.02, 2.0))
-    info = res.info["restarts"][0]
-    assert info["success"] is False
+    info = res.info.restarts[0]
+    assert info.success is False
     # nothing better than the start was seen: the feasible initial point comes back
-    np.testing.assert_allclose(info["objective"], info["initial_objective"])
+    np.testing.assert_allclose(info.objective, info.initial_objective)
     model = SEDS.from_gmm(res.priors, res.means, res.covariances)
     assert model.stability_margin() < 0
     lam = np.linalg.eigvalsh(res.covariances[:, :2, :2])
@@ -510,16 +510,16 @@ def test_restarts_report_velocity_mse_and_warn_when_much_worse_than_the_start(mo
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # the honest run must not warn
         good = fit_seds(x, v, **{**kw, "max_iterations": 300})
-    r = good.info["restarts"][0]
+    r = good.info.restarts[0]
     model = SEDS.from_gmm(good.priors, good.means, good.covariances)
     # the reported MSE is the training-data velocity MSE (4.44) in data units
-    np.testing.assert_allclose(r["mse"], np.mean(np.sum((model.predict(x) - v) ** 2, 1)),
+    np.testing.assert_allclose(r.mse, np.mean(np.sum((model.predict(x) - v) ** 2, 1)),
                                rtol=1e-8)
-    assert r["mse"] <= 1.25 * r["initial_mse"] and good.info["mse"] == r["mse"]
+    assert r.mse <= 1.25 * r.initial_mse and good.info.mse == r.mse
     monkeypatch.setattr(fit_module, "solve_program", worse_solve)
     with pytest.warns(RuntimeWarning, match="times the feasible start"):
         bad = fit_seds(x, v, **kw)
-    assert bad.info["mse"] > bad.info["initial_mse"]
+    assert bad.info.mse > bad.info.initial_mse
 
 
 # ---------------------------------------------------------------- bad input
@@ -587,11 +587,11 @@ def test_infeasible_result_just_outside_the_bounds_is_clipped_into_them(monkeypa
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         res = fit_seds(x, v, n_components=2, solver="nlopt", eigenvalue_bounds=bounds)
-    info = res.info["restarts"][0]
+    info = res.info.restarts[0]
     lam = np.linalg.eigvalsh(res.covariances[:, :2, :2])
     assert lam.min() >= bounds[0] and lam.max() <= bounds[1]
     assert SEDS.from_gmm(res.priors, res.means, res.covariances).stability_margin() < 0
-    assert "infeasible" in info["fallback"]
+    assert "infeasible" in info.fallback
     # the clipped point: every Sigma_xx eigenvalue in the bounds, eigenvectors and
     # all other parameters unchanged
     theta = _Result(initial_theta(make_feasible(fit_initial_gmm(x, v, 2), np.zeros(2),
@@ -662,7 +662,7 @@ def test_k10_default_training_on_a_synthetic_subsample_predicts_well():
     assert model.stability_margin() < 0
     mse_all, q90_all = _velocity_errors(model, ds.x, ds.x_dot)
     assert mse_all < 0.005 and q90_all < 0.13
-    np.testing.assert_allclose(model.fit_info_["mse"], _velocity_errors(model, x, v)[0],
+    np.testing.assert_allclose(model.fit_info_.mse, _velocity_errors(model, x, v)[0],
                                rtol=1e-8)
 
 

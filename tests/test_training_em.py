@@ -152,11 +152,7 @@ def test_kkt_error_counts_the_bound_multipliers():
     assert with_bounds < 1e-3 * without
 
 
-def test_numpy_regressions_match_the_compiled_ones(monkeypatch):
-    from seds_drake import kernels
-
-    if not kernels.COMPILED:
-        pytest.skip("numba is not installed")
+def test_numpy_regressions_match_the_compiled_ones():
     rng = np.random.default_rng(8)
     k, d = 5, 3
     m = rng.normal(size=(k, d, d))
@@ -168,9 +164,7 @@ def test_numpy_regressions_match_the_compiled_ones(monkeypatch):
     mult_c = np.zeros((k, d, d))
     compiled = regression.stable_regressions(a0, lam_inv, gxx, gvx, -0.2, mult_c, n_iter=40,
                                              tol=0.0)
-    monkeypatch.setattr(kernels, "COMPILED", False)
     mult_n = np.zeros((k, d, d))
-    numpy = regression.stable_regressions(a0, lam_inv, gxx, gvx, -0.2, mult_n, n_iter=40,
-                                          tol=0.0)
+    numpy = regression._stable_regressions_numpy(a0, lam_inv, gxx, gvx, -0.2, 40, 0.0, mult_n)
     np.testing.assert_allclose(numpy, compiled, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(mult_n, mult_c, rtol=1e-8, atol=1e-10)

@@ -60,7 +60,7 @@ def test_degenerate_data_train_without_crashing(data, solver, bounds):
     # data, 2e-4 with the noise)
     relative = np.mean((model.predict(x) - v) ** 2) / np.mean(v**2)
     assert relative < (1e-5 if data is _noise_free else 1e-3)
-    assert res.info["status"] in ("solved", "iteration limit", "failed")
+    assert res.info.status in ("solved", "iteration limit", "failed")
 
 
 @pytest.mark.parametrize(
@@ -102,7 +102,7 @@ def test_the_margin_limit_is_the_data_rate():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = fit_seds(x, v, n_components=2, margin=0.9 * rate)
-    assert res.info["stability_margin"] <= -0.9 * rate
+    assert res.info.stability_margin <= -0.9 * rate
     with pytest.raises(ValueError, match="above what the data allow"):
         fit_seds(x, v, n_components=2, margin=1.1 * rate)
 
@@ -129,7 +129,7 @@ def test_good_solver_options_are_used():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = fit_seds(x, v, n_components=2, solver="ipopt", max_iterations=5,
                        solver_options={"limited_memory_max_history": 5})
-    assert res.info["restarts"][0]["status"] == "iteration limit"
+    assert res.info.restarts[0].status == "iteration limit"
 
 
 @pytest.mark.parametrize(

@@ -21,6 +21,7 @@ import numpy as np
 
 from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.ds.seds import random_stable_seds
+from seds_drake.kernels.seds import derivatives_numpy
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> dict:
                 lambda x, o=order, m=model: m.derivatives(x, o), points, args.calls, args.repeats
             )
         row["vaj_numpy_us"] = 1e6 * _latency(
-            lambda x, m=model: m._derivs_single(x, 3, 1.0),
+            lambda x, m=model: derivatives_numpy(x[None], 3, 1.0, *m.kernel_arrays()[:5]),
             points,
             max(1, args.calls // 5),
             args.repeats,

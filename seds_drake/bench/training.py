@@ -43,7 +43,7 @@ def _iterations(text: str) -> tuple[str, int]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--components", type=int, nargs="+", default=[5, 10, 35])
     parser.add_argument("--solvers", nargs="+", default=["em"],
-                        help="em (default), ipopt, snopt, nlopt")
+                        help="em (default), em+snopt, ipopt, snopt, nlopt")
     parser.add_argument("--alpha", type=float, default=1e-3, help="lower bound, m^2 (0: none)")
     parser.add_argument("--max-iterations", type=int, default=1000)
     parser.add_argument("--iterations", type=_iterations, nargs="*", default=[],
@@ -79,20 +79,23 @@ def _em_reference_s(x, x_dot, k: int, seed: int, repeat: int) -> float:
     return best
 
 
-def _breakdown_ms(r: dict, solver: str) -> dict:
-    """Milliseconds per iteration of each part of the solve."""
-    if solver == "em":  # per M-step, over both starts' runs
-        n = max(r["m_steps"], 1)
-        return {"e_step_ms": 1e3 * r["time_objective_s"] / max(r["evaluations"], 1),
-                "m_step_ms": 1e3 * r["time_m_step_s"] / n,
-                "total_ms": 1e3 * r["time_s_solve"] / n, "per": "EM iteration"}
-    n = max(r["evaluations"], 1)  # Drake does not report IPOPT's iteration count
-    glue = r["time_cost_callback_s"] - r["time_objective_s"]
-    rest = r["time_s_solve"] - r["time_cost_callback_s"] - r["time_constraints_s"]
-    return {"objective_ms": 1e3 * r["time_objective_s"] / n, "cost_glue_ms": 1e3 * glue / n,
-            "constraints_ms": 1e3 * r["time_constraints_s"] / n,
-            "solver_and_drake_ms": 1e3 * rest / n, "total_ms": 1e3 * r["time_s_solve"] / n,
-            "per": "evaluation"}
+def _breakdown_ms(r, solver: str) -> dict:
+    """Milliseconds per iteration of each part of the solve (r: a RestartInfo)."""
+    d = r.details
+    if "m_steps" in d:  # EM alone, per M-step over both starts' runs
+        n = max(d["m_steps"], 1)
+        return {"e_step_ms": 1e3 * d["time_objective_s"] / max(r.evaluations, 1),
+                "m_step_ms": 1e3 * d["time_m_step_s"] / n,
+                "total_ms": 1e3 * r.time_solve_s / n, "per": "EM iteration"}
+    # the Drake program (for em+snopt, its finish); Drake does not report IPOPT's iterations
+    n = max(r.evaluations, 1)
+    solve_s = d["finish_time_s"] if "finish_time_s" in d else r.time_solve_s
+    glue = d["time_cost_callback_s"] - d["time_objective_s"]
+    rest = solve_s - d["time_cost_callback_s"] - d["time_constraints_s"]
+    return {"objective_ms": 1e3 * d["time_objective_s"] / n, "cost_glue_ms": 1e3 * glue / n,
+            "constraints_ms": 1e3 * d["time_constraints_s"] / n,
+            "solver_and_drake_ms": 1e3 * rest / n, "total_ms": 1e3 * solve_s / n,
+            "per": "evaluation of the program"}
 
 
 def _rows_of(args) -> list[tuple[str, int, tuple[float, float] | None]]:
@@ -117,7 +120,7 @@ def run(args: argparse.Namespace) -> dict:
     print("BLAS pinned to 1 thread; times are the best of "
           f"{args.repeat} runs; EM = scikit-learn GaussianMixture(K) on the same data; "
           f"{args.objective} objective, seed {args.seed}")
-    head = (f"{'data':>10} {'K':>3} {'solver':>6} {'EM [s]':>7} {'fit [s]':>7} {'ratio':>6} "
+    head = (f"{'data':>10} {'K':>3} {'solver':>8} {'EM [s]':>7} {'fit [s]':>7} {'ratio':>6} "
             f"{'status':>15} {'iters':>5} {'KKT err':>8} {'objective':>10} {'v-MSE':>9} "
             f"{'(start)':>9} {'max':>6}")
     print(head)
@@ -149,27 +152,36 @@ def run(args: argparse.Namespace) -> dict:
                         best, res = elapsed, fitted
                     if elapsed > _ONCE_S:
                         break
-            r = dict(res.info["restarts"][0])
+            r = res.info.restarts[0]
             model = SEDS.from_gmm(res.priors, res.means, res.covariances, attractor=res.attractor)
             max_err = float(np.linalg.norm(model.predict(ds.x) - ds.x_dot, axis=1).max())
             row = {
                 "data": spec, "n_components": k, "solver": solver, "bounds": bounds,
                 "n_points": int(ds.x.shape[0]), "max_iterations": n_it,
                 "em_reference_s": em_s, "time_s": best, "ratio": best / em_s,
-                "status": r["status"], "solver_status": r["solver_status"],
-                "iterations": r["iterations"], "evaluations": r["evaluations"],
-                "kkt_error": r["kkt_error"], "objective": r["objective"],
-                "initial_objective": r["initial_objective"],
-                "velocity_mse": r["mse"], "initial_velocity_mse": r["initial_mse"],
-                "max_velocity_error": max_err, "stability_margin": res.info["stability_margin"],
-                "fallback": r["fallback"],
+                "trained_by": res.info.solver,
+                "status": r.status, "solver_status": r.solver_status,
+                "iterations": r.iterations, "evaluations": r.evaluations,
+                "kkt_error": r.kkt_error, "objective": r.objective,
+                "initial_objective": r.initial_objective,
+                "velocity_mse": r.mse, "initial_velocity_mse": r.initial_mse,
+                "max_velocity_error": max_err, "stability_margin": res.info.stability_margin,
+                "fallback": r.fallback,
             }
-            iters = "-" if r["iterations"] is None else str(r["iterations"])
-            print(f"{spec:>10} {k:>3} {solver:>6} {em_s:>7.3f} {best:>7.3f} {best / em_s:>6.2f} "
-                  f"{r['status']:>15} {iters:>5} {r['kkt_error']:>8.2g} {r['objective']:>10.5f} "
-                  f"{r['mse']:>9.4g} {r['initial_mse']:>9.4g} {max_err:>6.3f}", flush=True)
+            if "em" in r.details:  # EM's own result before the finish
+                row["em_objective"] = r.details["em"]["objective"]
+                row["em_kkt_error"] = r.details["em"]["kkt_error"]
+                row["em_time_s"] = r.details["em"]["time_s"]
+                row["finish_time_s"] = r.details["finish_time_s"]
+            iters = "-" if r.iterations is None else str(r.iterations)
+            print(f"{spec:>10} {k:>3} {solver:>8} {em_s:>7.3f} {best:>7.3f} {best / em_s:>6.2f} "
+                  f"{r.status:>15} {iters:>5} {r.kkt_error:>8.2g} {r.objective:>10.5f} "
+                  f"{r.mse:>9.4g} {r.initial_mse:>9.4g} {max_err:>6.3f}", flush=True)
+            if "em" in r.details:
+                print(f"      EM alone: objective {row['em_objective']:.6f}, KKT error "
+                      f"{row['em_kkt_error']:.2g}, {row['em_time_s']:.3f} s; the finish "
+                      f"{row['finish_time_s']:.3f} s")
             if args.breakdown:
-                r["time_s_solve"] = r["time_solve_s"]
                 row["breakdown"] = _breakdown_ms(r, solver)
                 print("      per " + row["breakdown"].pop("per", "iteration") + ": " + ", ".join(
                     f"{name[:-3]} {value:.2f} ms" for name, value in row["breakdown"].items()))

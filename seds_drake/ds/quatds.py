@@ -70,7 +70,6 @@ from seds_drake.core.validation import (
     as_choice,
     as_covariances,
     as_int,
-    as_number,
     as_positive,
     as_priors,
     as_unit_quaternions,
@@ -87,6 +86,7 @@ from seds_drake.training.mixture import (
     posteriors,
     step_norms,
 )
+from seds_drake.training.quatds import HYPERPARAMETERS, fit_quatds, validate_hyperparameters
 
 _FORMAT_VERSION = 1
 _KIND = "QuatDS"
@@ -189,40 +189,15 @@ class QuatDS:
         self.max_step_deg = max_step_deg
         self.ridge = ridge
 
-    _PARAM_NAMES = (
-        "n_components",
-        "random_state",
-        "dt",
-        "min_rate",
-        "reg_covar",
-        "max_step_deg",
-        "ridge",
-    )
+    _PARAM_NAMES = tuple(HYPERPARAMETERS)
 
     @classmethod
     def validated_params(cls, **params) -> dict:
-        """The hyperparameters given (names as in ``__init__``), checked and converted.
+        """The hyperparameters given, checked and converted (``ValueError`` naming a bad one).
 
-        ``n_components`` and ``random_state`` are integers (>= 1 for the
-        first), ``dt`` None or > 0, ``min_rate`` > 0, ``reg_covar`` and
-        ``ridge`` >= 0, ``max_step_deg`` in (0, 180].  Raises ``ValueError``
-        naming the first invalid one (or an unknown name).
+        The one check of them, :func:`seds_drake.training.quatds.validate_hyperparameters`.
         """
-        unknown = set(params) - set(cls._PARAM_NAMES)
-        if unknown:
-            raise ValueError(f"unknown QuatDS hyperparameters {sorted(unknown)}")
-        rules = {
-            "n_components": lambda v: as_int(v, "n_components", minimum=1),
-            "random_state": lambda v: as_int(v, "random_state"),
-            "dt": lambda v: None if v is None else as_positive(v, "dt"),
-            "min_rate": lambda v: as_positive(v, "min_rate"),
-            "reg_covar": lambda v: as_number(v, "reg_covar", minimum=0.0),
-            "max_step_deg": lambda v: as_number(
-                v, "max_step_deg", minimum=0.0, strict_minimum=True, maximum=180.0
-            ),
-            "ridge": lambda v: as_number(v, "ridge", minimum=0.0),
-        }
-        return {name: rules[name](value) for name, value in params.items()}
+        return validate_hyperparameters(**params)
 
     # ------------------------------------------------------------------ fitting
 
@@ -246,8 +221,6 @@ class QuatDS:
         -------
         self
         """
-        from seds_drake.training.quatds import fit_quatds
-
         fitted = fit_quatds(
             demonstrations,
             n_components=self.n_components,

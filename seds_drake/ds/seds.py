@@ -34,23 +34,27 @@ point far from every Gaussian gets finite, correct outputs instead of 0/0;
 the time derivatives of the log-weights are shifted by those of the dominant
 Gaussian before centring, which removes the cancellation that would
 otherwise grow with the distance.  Only where float64 itself overflows (the
-log-weights of a point some 1e154 away, or derivative terms at a huge scale)
-is a result not finite; then a ``ValueError`` names the point instead of
-returning NaN.  All per-component work is a matrix
-product against matrices precomputed once per model (inverses, Cholesky
-log-determinants, stacked ``A_k``/``b_k``), so there is no Python loop over
-samples or components.
+log-weights of a point far beyond the data, or derivative terms at a huge
+scale) is a result not finite; then a ``ValueError`` names the point instead
+of returning NaN.  The derivatives run in the compiled kernels of
+:mod:`seds_drake.kernels.seds` (one point, or the rows of an array); the
+weights, log-density and velocity of many points are matrix products
+against matrices precomputed once per model.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
+from dataclasses import MISSING, fields
 from math import comb
 from typing import Any, NamedTuple
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
+from seds_drake.core.jsonio import to_jsonable
 from seds_drake.core.model_io import load_model, require_array, save_model
 from seds_drake.core.validation import (
     as_array,
@@ -61,18 +65,26 @@ from seds_drake.core.validation import (
     as_priors,
     as_scale,
     as_vector,
+    require_bounded_flow,
     require_finite,
     require_fitted,
 )
-from seds_drake.kernels import COMPILED
-from seds_drake.kernels.seds import point_derivatives
+from seds_drake.kernels.seds import batch_derivatives, point_derivatives
+from seds_drake.training.bounds import EigenvalueBounds
+from seds_drake.training.fit import FitSettings, fit_seds
+from seds_drake.training.info import TrainingInfo
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
 
 _KIND = "SEDS"
-_VERSION = 1
+_VERSION = 2  # 2: optional units (meta), start_region and data_attractor (arrays)
+_READABLE_VERSIONS = frozenset({1, 2})
 _MAX_ORDER = 4
 _HOW_TO_FIT = "fit, from_gmm or load"
+#: The hyperparameters of SEDS and their defaults: the fields of FitSettings.
+_HYPERPARAMETERS = {
+    f.name: (None if f.default is MISSING else f.default) for f in fields(FitSettings)
+}
 
 
 class StabilityReport(NamedTuple):
@@ -116,8 +128,8 @@ class SedsKernelArrays(NamedTuple):
     binom: np.ndarray
 
 
-class SEDS:
-    """Stable Estimator of Dynamical Systems, scikit-learn style.
+class SEDS(BaseEstimator):
+    """Stable Estimator of Dynamical Systems, a scikit-learn estimator.
 
     ``__init__`` stores the training hyperparameters only; a model is set by
     :meth:`fit` (constrained training, :mod:`seds_drake.training`), by
@@ -126,39 +138,17 @@ class SEDS:
     Parameters
     ----------
     n_components : int
-        Number of Gaussians K.
-    objective : {"likelihood", "mse"}
-        Training cost (4.17a) (default) or the mean square velocity error.
-        From the re-fitted feasible start the likelihood gives usable models
-        at every K measured (synthetic set, K = 5..35: training velocity
-        MSE 0.0013-0.006 m^2/s^2, largest error 0.27 m/s; README Training);
-        "mse" fits the velocities about 3 times closer at K = 10.
-    eigenvalue_bounds : (float, float) or None
-        ``(alpha, beta)``, finite with 0 < alpha < beta: bounds on the
-        eigenvalues of each position covariance (4.33)-(4.37), in data units
-        squared; None for no bounds.  The thesis's pair, beta = 100 alpha, is
-        ``EigenvalueBounds.from_alpha(alpha).as_tuple()``
-        (:mod:`seds_drake.training.bounds`).  :meth:`fit` also accepts an
-        ``EigenvalueBounds``, but only a pair is stored by :meth:`save`.
-    solver : str or None
-        Training solver: "em" (the constrained EM of
-        :mod:`seds_drake.training.em`), "ipopt", "snopt" or "nlopt" (the
-        program as a Drake MathematicalProgram); None for the default of
-        the objective (:func:`seds_drake.training.fit_seds`: "em" for the
-        likelihood, "ipopt" for "mse").
-    n_restarts : int
-        Number of training runs from different initial GMMs.
-    max_iterations : int
-        Iteration limit of the solver.
-    tol : float or None
-        Convergence tolerance of the solver; None for its default
-        (:func:`seds_drake.training.fit_seds`).
-    random_state : int
-        Seed of the initialisation.
-    n_jobs : int
-        Parallel training runs.
-    verbose : bool
-        Print solver progress.
+        Number of Gaussians K (the one positional hyperparameter).
+    **hyperparameters
+        The other fields of :class:`~seds_drake.training.fit.FitSettings`
+        by name, with its defaults: ``objective``, ``eigenvalue_bounds``
+        (``(alpha, beta)`` in data units squared, or None), ``solver``,
+        ``n_restarts``, ``max_iterations``, ``tol``, ``random_state``,
+        ``n_jobs``, ``verbose``, ``margin`` and ``solver_options``.
+        FitSettings documents and validates each; here they are stored as
+        given (scikit-learn's rule), and :attr:`fit_settings` validates
+        them.  ``get_params``, ``set_params`` and ``sklearn.base.clone``
+        work as for any scikit-learn estimator.
 
     Attributes
     ----------
@@ -175,67 +165,38 @@ class SEDS:
         The attractor ``xi*`` in model coordinates (usually zeros).
     n_features_in_ : int
         The dimension d.
-    fit_info_ : dict
-        Training information (only after :meth:`fit`, or loaded from a
-        file): :attr:`seds_drake.training.TrainingResult.info`, among it how
-        the training ended (``status``: "solved" when the solver's
-        convergence test was met, else "iteration limit" or "failed";
-        ``converged``), the ``kkt_error`` reached, ``iterations`` and the
-        per-restart details (``restarts``).
+    n_components_ : int
+        The number of Gaussians of the model (the hyperparameter
+        ``n_components`` stays as it was given).
+    fit_info_ : TrainingInfo
+        How the training went (only after :meth:`fit`, or loaded from a
+        file): :class:`~seds_drake.training.info.TrainingInfo`, among it the
+        ``solver`` that trained the model, how it ended (``status``,
+        ``converged``), the ``kkt_error`` reached, ``iterations`` and every
+        restart (``restarts``).
     """
 
-    def __init__(
-        self,
-        n_components: int = 5,
-        *,
-        objective: str = "likelihood",
-        eigenvalue_bounds: tuple[float, float] | None = None,
-        solver: str | None = None,
-        n_restarts: int = 1,
-        max_iterations: int = 1000,
-        tol: float | None = None,
-        random_state: int = 0,
-        n_jobs: int = 1,
-        verbose: bool = False,
-    ) -> None:
+    def __init__(self, n_components: int = 5, **hyperparameters: Any) -> None:
+        # The signature scikit-learn reads is built from FitSettings below.
+        unknown = sorted(set(hyperparameters) - set(_HYPERPARAMETERS))
+        if unknown:
+            raise TypeError(f"unknown SEDS hyperparameter(s) {unknown}; the hyperparameters "
+                            "are the fields of FitSettings")
         self.n_components = n_components
-        self.objective = objective
-        self.eigenvalue_bounds = eigenvalue_bounds
-        self.solver = solver
-        self.n_restarts = n_restarts
-        self.max_iterations = max_iterations
-        self.tol = tol
-        self.random_state = random_state
-        self.n_jobs = n_jobs
-        self.verbose = verbose
+        for name, default in _HYPERPARAMETERS.items():
+            if name != "n_components":
+                setattr(self, name, hyperparameters.get(name, default))
 
-    _PARAM_NAMES = (
-        "n_components",
-        "objective",
-        "eigenvalue_bounds",
-        "solver",
-        "n_restarts",
-        "max_iterations",
-        "tol",
-        "random_state",
-        "n_jobs",
-        "verbose",
-    )
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """The hyperparameters given to ``__init__``, as a dict."""
-        return {name: getattr(self, name) for name in self._PARAM_NAMES}
-
-    def set_params(self, **params: Any) -> SEDS:
-        """Set hyperparameters by name; returns self."""
-        for name, value in params.items():
-            if name not in self._PARAM_NAMES:
-                raise ValueError(f"unknown SEDS hyperparameter {name!r}")
-            setattr(self, name, value)
-        return self
+    @property
+    def fit_settings(self) -> FitSettings:
+        """The hyperparameters as one validated :class:`FitSettings` (``ValueError`` if invalid)."""
+        return FitSettings(**self.get_params())
 
     def __repr__(self) -> str:
-        fitted = f", fitted d={self.n_features_in_}" if self._is_set() else ""
+        fitted = (f", fitted K={self.n_components_}, d={self.n_features_in_}"
+                  if self._is_set() else "")
+        units = getattr(self, "units_", None)
+        fitted += f", units={units}" if units is not None else ""
         return f"SEDS(n_components={self.n_components}{fitted})"
 
     # ------------------------------------------------------------------ set-up
@@ -243,8 +204,8 @@ class SEDS:
     def fit(self, x, x_dot) -> SEDS:
         """Train the model on demonstrations (4.17) and return self.
 
-        The hyperparameters go unchanged to
-        :func:`seds_drake.training.fit_seds`, which validates them.
+        The hyperparameters go to :func:`seds_drake.training.fit_seds` as
+        one :class:`FitSettings` (:attr:`fit_settings`), which validates them.
 
         Parameters
         ----------
@@ -257,16 +218,9 @@ class SEDS:
         -------
         self
         """
-        try:
-            from seds_drake.training import fit_seds
-        except ImportError as err:
-            raise ImportError(
-                "SEDS.fit needs seds_drake.training.fit_seds, which is not available "
-                f"in this installation ({err})"
-            ) from err
-        result = fit_seds(x, x_dot, **self.get_params())
+        result = fit_seds(x, x_dot, settings=self.fit_settings)
         self._set_gmm(result.priors, result.means, result.covariances, None)
-        self.fit_info_ = dict(result.info)
+        self.fit_info_ = result.info
         return self
 
     @classmethod
@@ -284,7 +238,8 @@ class SEDS:
         attractor : array of shape (d,), optional
             The attractor ``xi*`` in these coordinates (default zeros).
         **params
-            Hyperparameters stored on the model (see :class:`SEDS`).
+            Hyperparameters stored on the model (see :class:`SEDS`);
+            ``n_components`` defaults to the number of Gaussians given.
 
         Raises
         ------
@@ -293,9 +248,7 @@ class SEDS:
             distribution or covariances that are not symmetric positive
             definite.
         """
-        model = cls(**params) if params else cls(n_components=int(np.shape(priors)[0]))
-        if params:
-            model.n_components = int(np.shape(priors)[0])
+        model = cls(**{"n_components": int(np.shape(priors)[0]), **params})
         model._set_gmm(priors, means, covariances, attractor)
         return model
 
@@ -334,7 +287,7 @@ class SEDS:
         self.A_ = A
         self.b_ = b
         self.n_features_in_ = d
-        self.n_components = K
+        self.n_components_ = K
         self._precompute(mu_x, chol, prec)
 
     def _precompute(self, mu_x: np.ndarray, chol: np.ndarray, prec: np.ndarray) -> None:
@@ -356,16 +309,9 @@ class SEDS:
                 -0.5 * (prec[:, self._tri[0], self._tri[1]] * tri_weight).T,
             ]
         )
-        # time derivatives of l_k: (vec(F), w) @ W_d = -vec(F) . vec(P_k) + w . P_k mu_k.
-        self._w_dlog = np.vstack([-prec.reshape(K, d * d).T, p_mu.T])
-        # mixtures sum_k c_k (A_k, b_k) for any weights c: c @ W_ab.
-        self._w_ab = np.hstack([self.A_.reshape(K, d * d), self.b_])
-        # with a column of ones the same product also gives the normaliser sum_k w_k.
-        self._w_ab1 = np.hstack([self._w_ab, np.ones((K, 1))])
-        # the single-point path works on the same matrices, transposed contiguous.
-        self._w_log_t = np.ascontiguousarray(self._w_log.T)
-        self._w_dlog_t = np.ascontiguousarray(self._w_dlog.T)
-        self._w_ab_t = np.ascontiguousarray(self._w_ab.T)
+        # mixtures sum_k w_k (A_k, b_k) for any weights w, and with a column of
+        # ones the normaliser sum_k w_k: w @ W_ab1.
+        self._w_ab1 = np.hstack([self.A_.reshape(K, d * d), self.b_, np.ones((K, 1))])
         self._kernel_args = (
             np.ascontiguousarray(mu_x),
             np.ascontiguousarray(prec),
@@ -532,108 +478,14 @@ class SEDS:
             if math.isfinite(sum(out[-1].tolist())):
                 return out
         else:
-            out = self._derivs_batch(x, order, scale)
+            rows = np.empty((x.shape[0], order, x.shape[1]))
+            batch_derivatives(np.ascontiguousarray(x), order, scale, *self._kernel_args, rows)
+            out = np.ascontiguousarray(rows.transpose(1, 0, 2))
         return self._finite_result(out, x, single, "derivatives")
 
     def _single(self, x: np.ndarray, order: int, s: float) -> np.ndarray:
-        if not COMPILED:
-            return self._derivs_single(x, order, s)
         out = np.empty((order, x.shape[0]))
         point_derivatives(x, order, s, *self._kernel_args, out)
-        return out
-
-    def _derivs_batch(self, X: np.ndarray, order: int, s: float) -> np.ndarray:
-        N, d = X.shape
-        dd = d * d
-        out = np.empty((order, N, d))
-        l = self._log_weights(X)
-        ref = l.argmax(axis=1)
-        rows = np.arange(N)
-        w = np.exp(l - l[rows, ref][:, None])
-        h = w / w.sum(axis=1, keepdims=True)
-        hs = [h]  # h^(j), j = 0..n
-        abar = []  # (Abar_j, bbar_j)
-        dl = [None]  # l^(j) shifted by the dominant Gaussian's, j >= 1
-        us = [None]  # u^(j) = (log h)^(j), j >= 1
-        m = h @ self._w_ab
-        abar.append((m[:, :dd].reshape(N, d, d), m[:, dd:]))
-        out[0] = np.einsum("nij,nj->ni", abar[0][0], X) + abar[0][1]
-        out[0] *= s
-        for n in range(1, order):
-            # l^(n) along the flow: bilinear forms in (xi - mu_k, xi^(n)) and (xi^(j), xi^(n-j)).
-            Dn = out[n - 1]
-            F = X[:, :, None] * Dn[:, None, :]
-            for j in range(1, n):
-                F = F + (0.5 * comb(n, j)) * (out[j - 1][:, :, None] * out[n - j - 1][:, None, :])
-            feat = np.concatenate([F.reshape(N, dd), Dn], axis=1)
-            ln = feat @ self._w_dlog
-            ln -= ln[rows, ref][:, None]
-            dl.append(ln)
-            Ln = np.zeros(N)
-            for j in range(n):
-                Ln += comb(n - 1, j) * np.einsum("nk,nk->n", hs[j], dl[n - j])
-            us.append(ln - Ln[:, None])
-            hn = np.zeros_like(h)
-            for j in range(n):
-                hn += comb(n - 1, j) * hs[j] * us[n - j]
-            hs.append(hn)
-            m = hn @ self._w_ab
-            abar.append((m[:, :dd].reshape(N, d, d), m[:, dd:]))
-            acc = np.einsum("nij,nj->ni", abar[n][0], X) + abar[n][1]
-            for j in range(n):
-                acc += comb(n, j) * np.einsum("nij,nj->ni", abar[j][0], out[n - j - 1])
-            out[n] = s * acc
-        return out
-
-    def _derivs_single(self, x: np.ndarray, order: int, s: float) -> np.ndarray:
-        # Same recursion as _derivs_batch for one point, with 1-D arrays: numpy's
-        # per-call overhead dominates here, so it uses as few calls as possible.
-        d = x.shape[0]
-        dd = d * d
-        out = np.empty((order, d))
-        phi = np.empty(1 + d + len(self._tri[0]))
-        phi[0] = 1.0
-        phi[1 : 1 + d] = x
-        phi[1 + d :] = x[self._tri[0]] * x[self._tri[1]]
-        l = self._w_log_t @ phi
-        ref = l.argmax()
-        w = np.exp(l - l[ref])
-        h = w / w.sum()
-        m = self._w_ab_t @ h
-        abar = [m[:dd].reshape(d, d)]
-        bbar = [m[dd:]]
-        out[0] = s * (abar[0] @ x + bbar[0])
-        if order == 1:
-            return out
-        hs = [h]
-        dl = [None]
-        us = [None]
-        feat = np.empty(dd + d)
-        for n in range(1, order):
-            Dn = out[n - 1]
-            F = np.outer(x, Dn)
-            for j in range(1, n):
-                F += (0.5 * comb(n, j)) * np.outer(out[j - 1], out[n - j - 1])
-            feat[:dd] = F.ravel()
-            feat[dd:] = Dn
-            ln = self._w_dlog_t @ feat
-            ln -= ln[ref]
-            dl.append(ln)
-            Ln = hs[0] @ ln
-            for j in range(1, n):
-                Ln += comb(n - 1, j) * (hs[j] @ dl[n - j])
-            un = ln - Ln
-            us.append(un)
-            hn = h * un
-            for j in range(1, n):
-                hn += comb(n - 1, j) * hs[j] * us[n - j]
-            hs.append(hn)
-            m = self._w_ab_t @ hn
-            abar.append(m[:dd].reshape(d, d))
-            acc = abar[n] @ x + m[dd:]
-            for j in range(n):
-                acc += comb(n, j) * (abar[j] @ out[n - j - 1])
-            out[n] = s * acc
         return out
 
     # -------------------------------------------------------------- stability
@@ -695,7 +547,7 @@ class SEDS:
     # --------------------------------------------------------------- file I/O
 
     def save(self, path: str | os.PathLike) -> os.PathLike:
-        """Write the model to an ``.npz`` model file (kind "SEDS", version 1).
+        """Write the model to an ``.npz`` model file (kind "SEDS", version 2).
 
         File format (see :mod:`seds_drake.core.model_io` for the container):
 
@@ -708,17 +560,31 @@ class SEDS:
         ``attractor``    (d,)                xi* in model coordinates
         ===============  ==================  ===================================
 
-        ``meta`` (JSON) holds ``params`` (the hyperparameters) and
-        ``fit_info`` (training information, JSON-converted).  ``A_`` and
+        Optional arrays (version 2): ``start_region`` (2, d), the box of the
+        demonstrations' start points in model coordinates (row 0 the lower,
+        row 1 the upper corner), and ``data_attractor`` (d,), the attractor in
+        the data's own frame.
+
+        ``meta`` (JSON) holds ``params`` (the hyperparameters),
+        ``fit_info`` (:meth:`TrainingInfo.to_dict`) and ``units``
+        (the data's length unit, "m", "cm" or "mm"; null when unknown).  The
+        optional entries come from ``units_``, ``start_region_`` and
+        ``data_attractor_`` (:func:`seds_drake.data.record_task`); version 1
+        files lack them and load with None.  ``A_`` and
         ``b_`` are derived on load, so a file cannot hold an inconsistent
         pair.  Returns the path written.
         """
         require_fitted(self, "A_", _HOW_TO_FIT)
+        params = self.get_params()
+        if isinstance(params["eigenvalue_bounds"], EigenvalueBounds):
+            params["eigenvalue_bounds"] = params["eigenvalue_bounds"].as_tuple()
+        info = getattr(self, "fit_info_", None)
         meta = {
-            "params": _jsonable(self.get_params()),
-            "fit_info": _jsonable(getattr(self, "fit_info_", None)),
+            "params": to_jsonable(params, fallback=str),
+            "fit_info": None if info is None else info.to_dict(),
             "dim": int(self.n_features_in_),
             "n_components": int(self.priors_.shape[0]),
+            "units": getattr(self, "units_", None),
         }
         arrays = {
             "priors": self.priors_,
@@ -726,6 +592,9 @@ class SEDS:
             "covariances": self.covariances_,
             "attractor": self.attractor_,
         }
+        for key in ("start_region", "data_attractor"):
+            if getattr(self, key + "_", None) is not None:
+                arrays[key] = getattr(self, key + "_")
         return save_model(path, _KIND, _VERSION, arrays, meta)
 
     @classmethod
@@ -740,10 +609,12 @@ class SEDS:
             Naming the file and the problem: not a model file, another kind
             or version, corrupted or pickled content, wrong shapes, NaN or
             complex entries, priors that are not a distribution, covariances
-            that are not SPD, invalid hyperparameters, or a model that fails
-            its stability conditions (4.6) (:meth:`require_stable`).
+            that are not SPD, invalid hyperparameters, a model that fails
+            its stability conditions (4.6) (:meth:`require_stable`), or one
+            whose parameters or flow over its data region are not finite and
+            bounded (:func:`~seds_drake.core.validation.require_bounded_flow`).
         """
-        _, arrays, meta = load_model(path, _KIND, frozenset({_VERSION}))
+        _, arrays, meta = load_model(path, _KIND, _READABLE_VERSIONS)
         priors = require_array(arrays, "priors", (None,), path)
         K = priors.shape[0]
         means = require_array(arrays, "means", (K, None), path)
@@ -752,23 +623,35 @@ class SEDS:
             raise ValueError(f"{path}: means have {D} columns; expected an even number 2d > 0")
         covariances = require_array(arrays, "covariances", (K, D, D), path)
         attractor = require_array(arrays, "attractor", (D // 2,), path)
+        region = (require_array(arrays, "start_region", (2, D // 2), path)
+                  if "start_region" in arrays else None)
+        data_attractor = (require_array(arrays, "data_attractor", (D // 2,), path)
+                          if "data_attractor" in arrays else None)
+        units = meta.get("units")
+        if units is not None and units not in ("m", "cm", "mm"):
+            raise ValueError(f"{path}: metadata 'units' must be m, cm or mm, got {units!r}")
         params = meta.get("params", {})
-        if not isinstance(params, dict) or set(params) - set(cls._PARAM_NAMES):
+        if not isinstance(params, dict) or set(params) - set(_HYPERPARAMETERS):
             raise ValueError(f"{path}: metadata 'params' is malformed")
         if isinstance(params.get("eigenvalue_bounds"), list):
             params["eigenvalue_bounds"] = tuple(params["eigenvalue_bounds"])
         try:
-            _hyperparameters(params)
+            FitSettings(**params)
         except ValueError as err:
             raise ValueError(f"{path}: metadata 'params' is invalid: {err}") from None
         model = cls(**params)
         try:
             model._set_gmm(priors, means, covariances, attractor)
             model.require_stable()
+            require_bounded_flow(model)  # finite and bounded over its data region
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from None
         if meta.get("fit_info") is not None:
-            model.fit_info_ = meta["fit_info"]
+            try:
+                model.fit_info_ = TrainingInfo.from_dict(meta["fit_info"])
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"{path}: metadata 'fit_info' is malformed: {err}") from None
+        model.units_, model.start_region_, model.data_attractor_ = units, region, data_attractor
         return model
 
 
@@ -778,46 +661,17 @@ _BINOM = np.array(
 )
 
 
-def _hyperparameters(params: dict[str, Any]) -> None:
-    """Check hyperparameters read from a file by :func:`seds_drake.training.fit_seds`'s rules.
-
-    ``FitSettings`` holds those rules; the integer, tolerance and flag fields
-    are checked here first because ``FitSettings`` converts rather than rejects
-    them (``int(2.5)``).
-    """
-    from seds_drake.training.fit import FitSettings
-
-    for name in ("n_components", "n_restarts", "max_iterations", "n_jobs"):
-        if name in params:
-            as_int(params[name], name)
-    if params.get("random_state") is not None:
-        as_int(params["random_state"], "random_state")
-    if params.get("tol") is not None:  # None: the solver's default
-        as_positive(params["tol"], "tol")
-    if not isinstance(params.get("verbose", False), bool):
-        raise ValueError(f"verbose must be true or false, got {params['verbose']!r}")
-    FitSettings(**params)
+SEDS.__init__.__signature__ = inspect.Signature([
+    inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+    inspect.Parameter("n_components", inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                      default=_HYPERPARAMETERS["n_components"]),
+    *(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default)
+      for name, default in _HYPERPARAMETERS.items() if name != "n_components"),
+])
 
 
 def _text(x: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.3g}" for v in x.tolist()) + "]"
-
-
-def _jsonable(value: Any) -> Any:
-    """Convert numpy scalars/arrays (and tuples) inside ``value`` to JSON types."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return str(value)
 
 
 def random_stable_seds(

@@ -2,20 +2,30 @@
 
 One point at a time, numpy's per-call overhead would dominate the
 (v, a, j, s) recursion of :mod:`seds_drake.ds.seds` ((4.21)-(4.27), (4.32)),
-which needs some 40 numpy calls.  :func:`point_derivatives` is the same
-recursion as ``SEDS._derivs_batch`` (its reference) written as loops, on
-the arrays that ``SEDS._kernel_args`` prepares: the Gaussians' means
+which needs some 40 numpy calls.  :func:`point_derivatives` is that
+recursion written as loops, and :func:`batch_derivatives` runs it over the
+rows of an array: the one production path of ``SEDS.derivatives``.  Their
+independent reference is :func:`derivatives_numpy`, the recursion batched
+with numpy (``tests/test_kernels.py`` compares them).  They take the arrays of
+``SEDS.kernel_arrays()``: the Gaussians' means
 ``mu`` (K, d), precisions ``prec`` (K, d, d), ``A`` (K, d, d), ``b``
 (K, d), log normalisers ``log_norm`` (K,) and the binomial table ``binom``.
 """
 
 from __future__ import annotations
 
+from math import comb
+
 import numpy as np
 
 from seds_drake.kernels import jit
 
-__all__ = ["point_derivatives", "point_derivatives_with_buffers"]
+__all__ = [
+    "batch_derivatives",
+    "derivatives_numpy",
+    "point_derivatives",
+    "point_derivatives_with_buffers",
+]
 
 
 @jit
@@ -125,3 +135,75 @@ def point_derivatives(x, order, s, mu, prec, A, b, log_norm, binom, out):
         np.empty((order, K, d)),
         np.empty((order, K, d)),
     )
+
+
+@jit
+def batch_derivatives(X, order, s, mu, prec, A, b, log_norm, binom, out):
+    """Derivatives of every row of X (N, d) into out (N, order, d), one point at a time."""
+    N, d = X.shape
+    K = mu.shape[0]
+    pe = np.empty((K, d))
+    y = np.empty((K, d))
+    l = np.empty(K)
+    hs = np.empty((order, K))
+    us = np.empty((order, K))
+    dl = np.empty((order, K))
+    pd = np.empty((order, K, d))
+    ad = np.empty((order, K, d))
+    for n in range(N):
+        point_derivatives_with_buffers(
+            X[n], order, s, mu, prec, A, b, log_norm, binom, out[n], pe, y, l, hs, us, dl, pd, ad
+        )
+
+
+def derivatives_numpy(X, order: int, s: float, mu, prec, A, b, log_norm) -> np.ndarray:
+    """The reference of :func:`batch_derivatives`: the same recursion, batched with numpy.
+
+    Written independently of the loops above (einsum over points and
+    Gaussians, the log-weights from ``mu`` and ``prec`` directly), for the
+    tests that compare the two and the benchmark of the numpy path.
+
+    Parameters
+    ----------
+    X : array of shape (N, d), model coordinates
+    order : int, 1..4
+    s : float, the speed factor
+    mu, prec, A, b, log_norm : the first five of ``SEDS.kernel_arrays()``
+
+    Returns
+    -------
+    array of shape (order, N, d): velocity and the next ``order - 1`` time derivatives
+    """
+    X = np.asarray(X, dtype=float)
+    N, d = X.shape
+    out = np.empty((order, N, d))
+    e = X[:, None, :] - mu[None, :, :]  # (N, K, d): xi - mu_k
+    pe = np.einsum("kij,nkj->nki", prec, e)  # P_k (xi - mu_k)
+    l = log_norm[None, :] - 0.5 * np.einsum("nki,nki->nk", e, pe)
+    ref = l.argmax(axis=1)
+    rows = np.arange(N)
+    w = np.exp(l - l[rows, ref][:, None])
+    h = w / w.sum(axis=1, keepdims=True)
+    y = np.einsum("kij,nj->nki", A, X) + b[None]  # A_k xi + b_k
+    hs = [h]  # h^(j)
+    dls = [None]  # l^(j), shifted by the dominant Gaussian's
+    us = [None]  # (log h)^(j)
+    out[0] = s * np.einsum("nk,nki->ni", h, y)
+    for n in range(1, order):
+        # l_k^(n) = -(xi - mu_k)^T P_k xi^(n) - 1/2 sum_{j=1}^{n-1} C(n, j) xi^(j)^T P_k xi^(n-j)
+        dl = -np.einsum("nki,ni->nk", pe, out[n - 1])
+        for j in range(1, n):
+            dl -= 0.5 * comb(n, j) * np.einsum(
+                "ni,kij,nj->nk", out[j - 1], prec, out[n - j - 1])
+        dl -= dl[rows, ref][:, None]
+        dls.append(dl)
+        big_l = sum(comb(n - 1, j) * np.einsum("nk,nk->n", hs[j], dls[n - j]) for j in range(n))
+        us.append(dl - big_l[:, None])
+        hs.append(sum(comb(n - 1, j) * hs[j] * us[n - j] for j in range(n)))
+        # xi^(n+1) = s [sum_k h_k^(n) (A_k xi + b_k) + sum_{j<n} C(n, j) Abar_j xi^(n-j)]
+        acc = np.einsum("nk,nki->ni", hs[n], y)
+        for j in range(n):
+            abar = np.einsum("nk,kij->nij", hs[j], A)
+            acc += comb(n, j) * np.einsum("nij,nj->ni", abar, out[n - j - 1])
+        out[n] = s * acc
+    return out

@@ -73,18 +73,18 @@ def train_restart(x, x_dot, cell: Cell, restart: int, seed: int, train_kwargs: d
             n_jobs=1,
             **train_kwargs,
         )
-    info = res.info["restarts"][0]
+    info = res.info.restarts[0]
     return {
         "cell": (cell.n_components, cell.alpha),
         "restart": restart,
         "priors": res.priors,
         "means": res.means,
         "covariances": res.covariances,
-        "objective": info["objective"],
-        "velocity_mse": info.get("mse"),
-        "time_s": info["time_s"],
-        "status": info["status"],
-        "fallback": info["fallback"],
+        "objective": info.objective,
+        "velocity_mse": info.mse,
+        "time_s": info.time_s,
+        "status": info.status,
+        "fallback": info.fallback,
         "warnings": [str(w.message) for w in caught],
     }
 

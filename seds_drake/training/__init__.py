@@ -16,6 +16,8 @@ Modules, bottom up:
 * :mod:`~seds_drake.training.solve` — the MathematicalProgram, the NLP
   solvers and their options;
 * :mod:`~seds_drake.training.optimality` — the KKT error of a result;
+* :mod:`~seds_drake.training.info` — :class:`TrainingInfo` and
+  :class:`RestartInfo`, what a fit reports;
 * :mod:`~seds_drake.training.fit` — :class:`FitSettings`, the restarts and
   :func:`fit_seds`;
 * :mod:`~seds_drake.training.quatds` — ``fit_quatds``, the fit of
@@ -32,6 +34,7 @@ from seds_drake.training.bounds import (
 )
 from seds_drake.training.em import Mixture, solve_em
 from seds_drake.training.fit import FitSettings, TrainingResult, data_scales, fit_seds
+from seds_drake.training.info import RestartInfo, TrainingInfo
 from seds_drake.training.initialisation import feasible_start, initial_theta, make_feasible
 from seds_drake.training.objectives import OBJECTIVES, likelihood_objective, mse_objective
 from seds_drake.training.optimality import kkt_error
@@ -56,6 +59,8 @@ __all__ = [
     "EigenvalueBounds",
     "FitSettings",
     "Mixture",
+    "RestartInfo",
+    "TrainingInfo",
     "TrainingResult",
     "Unpacked",
     "block_size",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from seds_drake.core.validation import as_int, as_positive, as_samples, as_vecto
 from seds_drake.training.bounds import EigenvalueBounds
 from seds_drake.training.em import Mixture, solve_em, start_from_gmm
 from seds_drake.training.gmm import fit_initial_gmm
+from seds_drake.training.info import RestartInfo, TrainingInfo
 from seds_drake.training.initialisation import feasible_start
 from seds_drake.training.objectives import OBJECTIVES, mse_objective
 from seds_drake.training.optimality import kkt_error
@@ -26,8 +27,13 @@ from seds_drake.training.parameters import (
     model_stability_margin,
     unpack_parameters,
 )
+from seds_drake.training.sanity import (
+    warn_if_bounds_exceed_data,
+    warn_if_flow_misses_demonstrations,
+)
 from seds_drake.training.solve import (
     DEFAULT_TOLERANCES,
+    NLP_SOLVERS,
     SOLVERS,
     check_solver_options,
     default_solver,
@@ -35,9 +41,9 @@ from seds_drake.training.solve import (
 )
 
 # A restart warns when its training velocity MSE exceeds this factor times the
-# feasible start's.  The start's A_k are least-squares fits, so a likelihood
-# solve routinely ends a few per cent above it (K = 10 on a tenth of the
-# synthetic set: 0.00387 -> 0.00398 m^2/s^2); a blow-up is a factor of 100.
+# feasible start's.  The start's A_k are least-squares fits of the velocities,
+# so a likelihood solve, which does not minimise that error, may end somewhat
+# above it; a blow-up is orders of magnitude.
 _MSE_GUARD = 1.25
 
 
@@ -49,14 +55,65 @@ def _choice(value, choices: tuple[str, ...], what: str) -> str:
 
 @dataclass(frozen=True)
 class FitSettings:
-    """The hyperparameters of :func:`fit_seds`, validated and normalised at construction.
+    """The hyperparameters of a SEDS fit, the one list of them, validated at construction.
 
-    The fields are :func:`fit_seds`'s keyword arguments of the same names
-    (without the data and the attractor); ``eigenvalue_bounds`` is stored
-    as an :class:`~seds_drake.training.bounds.EigenvalueBounds` or None,
-    ``solver`` and ``tol`` as the values they resolve to (see
-    :func:`fit_seds`, which also has the solver try ``solver_options``
-    before any work, :func:`~seds_drake.training.solve.check_solver_options`).
+    :func:`fit_seds` takes these fields as keyword arguments and
+    :class:`~seds_drake.ds.seds.SEDS` as its hyperparameters (its
+    ``__init__`` signature is built from them).  Construction validates
+    every field and rejects what is not valid (an integer field given 2.5, a
+    flag given 1, an unknown solver) rather than converting it; it
+    normalises only representations: ``eigenvalue_bounds`` is stored as an
+    :class:`~seds_drake.training.bounds.EigenvalueBounds` (from a pair) or
+    None, ``solver`` and ``tol`` as the values they resolve to, and
+    ``solver_options`` None as ``{}``.
+
+    Attributes
+    ----------
+    n_components : int
+        K >= 1.
+    objective : {"likelihood", "mse"}
+        Negative log-likelihood (4.17a) or mean squared velocity error.
+    eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
+        Bounds on the eigenvalues of every Sigma_xx, data units squared;
+        0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha
+        (``EigenvalueBounds.from_alpha(1e-3)``).
+    solver : {"em", "em+snopt", "ipopt", "snopt", "nlopt"} or None
+        ``"em"``, the constrained EM of :mod:`seds_drake.training.em`, is
+        the default for the likelihood; ``"em+snopt"`` finishes EM's result
+        with SNOPT on the Drake program; the others solve the program as a
+        Drake MathematicalProgram from the feasible start
+        (:mod:`seds_drake.training.solve`), and ``"ipopt"`` is the default
+        for the MSE objective, which EM does not optimise.
+    n_restarts : int
+        Number of initialisations; the best is kept (the thesis used 4).
+    max_iterations : int
+        Iteration limit (EM iterations, IPOPT iterations, SNOPT major
+        iterations, NLopt evaluations; for ``"em+snopt"`` each stage's).
+    tol : float or None
+        Convergence tolerance, the solver's default when None: for ``"em"``
+        (and the EM stage of ``"em+snopt"``, whose SNOPT finish uses SNOPT's
+        default) the largest relative decrease of the objective in the last
+        iteration (:data:`seds_drake.training.em.DEFAULT_TOL`); for the
+        others the solver's optimality tolerance
+        (:data:`seds_drake.training.solve.DEFAULT_TOLERANCES`).
+    random_state : int or None
+        Seed of the first restart; restart r uses ``random_state + r``.
+    n_jobs : int
+        Restarts run in parallel with joblib when != 1 (-1: every core).
+    verbose : bool
+        Print restarts and a periodic log of objective, constraint violation
+        and elapsed time.
+    margin : float
+        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], finite, > 0 and
+        at most the data's RMS speed over RMS distance to the attractor
+        (above, every model would outrun the demonstrations); built into
+        the parameterisation.
+    solver_options : dict or None
+        Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
+        for IPOPT), overriding :mod:`seds_drake.training.solve`'s defaults;
+        checked by the solver before any work
+        (:func:`~seds_drake.training.solve.check_solver_options`).  ``"em"``
+        takes none.
 
     Raises
     ------
@@ -66,7 +123,7 @@ class FitSettings:
 
     n_components: int = 5
     objective: str = "likelihood"
-    eigenvalue_bounds: EigenvalueBounds | None = None
+    eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None
     solver: str | None = None
     n_restarts: int = 1
     max_iterations: int = 1000
@@ -75,24 +132,24 @@ class FitSettings:
     n_jobs: int = 1
     verbose: bool = False
     margin: float = DEFAULT_MARGIN
-    solver_options: dict = field(default_factory=dict)
+    solver_options: dict | None = None
 
     def __post_init__(self) -> None:
         objective = _choice(self.objective, OBJECTIVES, "objective")
         solver = default_solver(objective) if self.solver is None else self.solver
         solver = _choice(solver, SOLVERS, "solver")
-        if solver == "em" and objective != "likelihood":
-            raise ValueError("the em solver maximises the likelihood; for objective="
-                             f"{objective!r} choose one of {SOLVERS[1:]}")
+        if solver.startswith("em") and objective != "likelihood":
+            raise ValueError(f"the {solver} solver maximises the likelihood; for objective="
+                             f"{objective!r} choose one of {NLP_SOLVERS}")
         tol = DEFAULT_TOLERANCES[solver] if self.tol is None else as_positive(self.tol, "tol")
         if self.random_state is not None:
             as_int(self.random_state, "random_state")
+        if not isinstance(self.verbose, (bool, np.bool_)):
+            raise ValueError(f"verbose must be true or false, got {self.verbose!r}")
         n_jobs = as_int(self.n_jobs, "n_jobs")
         if n_jobs == 0:
             raise ValueError("n_jobs must not be 0 (1: serial, -1: every core)")
-        options = self.solver_options
-        if options is None:
-            options = {}
+        options = {} if self.solver_options is None else self.solver_options
         if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
             raise ValueError("solver_options must be a dict of option names to values")
         for name, value in (
@@ -140,31 +197,15 @@ class TrainingResult:
     means : (K, 2d) joint means; velocity means equal A_k (mu_x^k - x*)
     covariances : (K, 2d, 2d)
     attractor : (d,)
-    info : dict
-        ``restarts`` (list of per-restart dicts: seed, objective,
-        initial_objective, mse and initial_mse (training-data velocity MSE
-        (4.44) of the result and of the feasible start, data units),
-        status ("solved": the solver's convergence test was met;
-        "iteration limit"; "failed"), solver_status (the solver's own
-        words), success, iterations, evaluations, kkt_error (the largest
-        entry of the gradient of the Lagrangian at the result, in the
-        program's units, :func:`~seds_drake.training.optimality.kkt_error`),
-        time_s (the restart), time_solve_s (its solver), constraint_violation,
-        stability_margin, fallback (why the
-        result is not the solver's converged point, or None), and for EM
-        relative_change and tol, for the NLP solvers
-        violation_before_repair), ``best_restart``, ``objective``,
-        ``status``, ``converged``, ``kkt_error``, ``iterations``, ``mse``,
-        ``initial_mse`` (of the best restart), ``stability_margin``,
-        ``time_s``, ``solver``, ``objective_kind``, ``eigenvalue_bounds``
-        (``(alpha, beta)`` or None), ``n_points``, ``scales`` (sx, sv).
+    info : TrainingInfo
+        How the fit went (:class:`~seds_drake.training.info.TrainingInfo`).
     """
 
     priors: np.ndarray
     means: np.ndarray
     covariances: np.ndarray
     attractor: np.ndarray
-    info: dict = field(default_factory=dict)
+    info: TrainingInfo
 
 
 def data_scales(xi, xi_dot) -> tuple[float, float]:
@@ -187,7 +228,7 @@ def data_scales(xi, xi_dot) -> tuple[float, float]:
 
 
 def _one_restart(xi, xi_dot, seed: int, index: int, settings: FitSettings,
-                 velocity_scale: float) -> tuple[np.ndarray, dict]:
+                 velocity_scale: float) -> tuple[np.ndarray, RestartInfo]:
     """One initialisation + solve on scaled data (attractor at the origin), BLAS on one thread.
 
     The objective's matrix products are small ((N, D^2) x (D^2, K)); with
@@ -208,11 +249,11 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
     if s.verbose:
         print(f"restart {index + 1}/{s.n_restarts} (seed {seed})", flush=True)
     label = f"[restart {index + 1}]"
-    if s.solver == "em":
+    if s.solver.startswith("em"):
         # Two starts race (solve_em): the local re-fit of feasible_start (the
         # NLP solvers' start) and one constrained M-step from EM's own
         # responsibilities.  EM re-fits every A_k in its first M-step, so the
-        # cheaper local re-fit alone is built (it starts the likelihood lower).
+        # cheaper local re-fit alone is built.
         local = feasible_start(
             xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,
             eigenvalue_bounds=s.eigenvalue_bounds, regressions=("local",), gmm=gmm,
@@ -228,6 +269,8 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
             label=label,
         )
         theta0 = local if info["start"] == 0 else starts[1].to_theta(s.margin)
+        if s.solver == "em+snopt":
+            theta, info = _finish(theta, info, xi, xi_dot, s, label)
     else:
         theta0 = feasible_start(
             xi, xi_dot, k, seed, objective=s.objective, margin=s.margin,
@@ -238,22 +281,65 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
             solver=s.solver, max_iterations=s.max_iterations, tol=s.tol, margin=s.margin,
             solver_options=s.solver_options, verbose=s.verbose, label=label,
         )
-    info["kkt_error"] = kkt_error(theta, xi, xi_dot, k, s.margin, s.eigenvalue_bounds,
-                                  s.objective)
+    kkt = kkt_error(theta, xi, xi_dot, k, s.margin, s.eigenvalue_bounds, s.objective)
     # Quality guard: the likelihood (4.17a) does not measure the GMR velocity
     # error directly, so every restart is also scored by the training-data
     # velocity MSE (4.44), in data units (the program's velocities are / sv).
     to_data = velocity_scale**2
-    info["mse"] = mse_objective(theta, xi, xi_dot, k, s.margin)[0] * to_data
-    info["initial_mse"] = mse_objective(theta0, xi, xi_dot, k, s.margin)[0] * to_data
-    info["seed"] = int(seed)
-    info["time_solve_s"] = info["time_s"]
-    info["time_s"] = time.perf_counter() - t0
-    return theta, info
+    common = {name: info.pop(name) for name in (
+        "objective", "initial_objective", "status", "solver_status", "success", "iterations",
+        "evaluations", "constraint_violation", "stability_margin", "fallback")}
+    record = RestartInfo(
+        seed=int(seed), solver=s.solver, **common,
+        mse=mse_objective(theta, xi, xi_dot, k, s.margin)[0] * to_data,
+        initial_mse=mse_objective(theta0, xi, xi_dot, k, s.margin)[0] * to_data,
+        kkt_error=kkt, time_solve_s=info.pop("time_s"), time_s=time.perf_counter() - t0,
+        details=info,
+    )
+    return theta, record
+
+
+def _finish(theta_em, em_info: dict, xi, xi_dot, s: FitSettings, label: str):
+    """EM's result finished by SNOPT on the Drake program, warm-started there.
+
+    The program's eigenvalue limits lie a little inside the bounds that EM
+    clips to (:meth:`EigenvalueBounds.program_limits`), so SNOPT first
+    moves EM's point inside them.  :func:`solve_program` returns the best
+    feasible point it evaluated, and EM's result is kept unless the finish
+    lowered the objective, so the finish never makes the fit worse; the
+    stability of every A_k holds by construction of the decision vector.
+    """
+    k = s.n_components
+    em_summary = {
+        "objective": em_info["objective"], "iterations": em_info["iterations"],
+        "time_s": em_info["time_s"], "solver_status": em_info["solver_status"],
+        "kkt_error": kkt_error(theta_em, xi, xi_dot, k, s.margin, s.eigenvalue_bounds),
+    }
+    try:
+        theta, info = solve_program(
+            theta_em, xi, xi_dot, k, objective=s.objective,
+            eigenvalue_bounds=s.eigenvalue_bounds, solver="snopt",
+            max_iterations=s.max_iterations, tol=DEFAULT_TOLERANCES["snopt"], margin=s.margin,
+            solver_options=s.solver_options, verbose=s.verbose, label=label,
+        )
+    except ValueError:  # EM's point outside what the program's check accepts
+        theta, info = theta_em, None
+    if info is not None and info["objective"] < em_info["objective"]:
+        out = dict(info)
+        out["initial_objective"] = em_info["initial_objective"]
+        out["iterations"] = em_info["iterations"]  # Drake does not report SNOPT's
+        out["time_s"] = em_info["time_s"] + info["time_s"]
+    else:
+        theta = theta_em
+        out = dict(em_info)
+        out["solver_status"] += "; the snopt finish did not lower the objective"
+    out["em"] = em_summary
+    out["finish_time_s"] = None if info is None else info["time_s"]
+    return theta, out
 
 
 def run_restarts(xi, xi_dot, settings: FitSettings, seeds: list[int],
-                 velocity_scale: float = 1.0) -> list[tuple[np.ndarray, dict]]:
+                 velocity_scale: float = 1.0) -> list[tuple[np.ndarray, RestartInfo]]:
     """Every restart's ``(theta, info)`` on scaled data, in parallel with joblib when n_jobs != 1.
 
     Parameters
@@ -277,21 +363,22 @@ def run_restarts(xi, xi_dot, settings: FitSettings, seeds: list[int],
     return [_one_restart(xi, xi_dot, s, r, settings, velocity_scale) for r, s in runs]
 
 
-def _warn_about_restarts(infos: list[dict], settings: FitSettings, stacklevel: int) -> None:
+def _warn_about_restarts(infos: list[RestartInfo], settings: FitSettings,
+                         stacklevel: int) -> None:
     """A RuntimeWarning per restart that fell back or whose velocity MSE blew up."""
     for r, info in enumerate(infos):
-        if info["fallback"]:
+        if info.fallback:
             warnings.warn(
-                f"SEDS training restart {r + 1} (seed {info['seed']}, {settings.solver}): "
-                f"{info['status']}; {info['fallback']}",
+                f"SEDS training restart {r + 1} (seed {info.seed}, {settings.solver}): "
+                f"{info.status}; {info.fallback}",
                 RuntimeWarning,
                 stacklevel=stacklevel + 1,
             )
-        if info["mse"] > _MSE_GUARD * info["initial_mse"]:
+        if info.mse > _MSE_GUARD * info.initial_mse:
             warnings.warn(
-                f"SEDS training restart {r + 1} (seed {info['seed']}, {settings.solver}, "
-                f"{settings.objective}): training velocity MSE {info['mse']:.4g} is more than "
-                f"{_MSE_GUARD:g} times the feasible start's {info['initial_mse']:.4g}; the "
+                f"SEDS training restart {r + 1} (seed {info.seed}, {settings.solver}, "
+                f"{settings.objective}): training velocity MSE {info.mse:.4g} is more than "
+                f"{_MSE_GUARD:g} times the feasible start's {info.initial_mse:.4g}; the "
                 "model may predict badly between Gaussians",
                 RuntimeWarning,
                 stacklevel=stacklevel + 1,
@@ -365,48 +452,24 @@ def _check_trained(A, covariances, bounds: EigenvalueBounds | None) -> float:
     return margin_now
 
 
-def _summary(infos: list[dict], best: int, margin_now: float, settings: FitSettings,
-             n_points: int, scales: tuple[float, float], t0: float) -> dict:
+def _summary(infos: list[RestartInfo], best: int, margin_now: float, settings: FitSettings,
+             n_points: int, scales: tuple[float, float], t0: float) -> TrainingInfo:
     """The ``info`` of a :class:`TrainingResult`: every restart and the best one's scores."""
     bounds = settings.eigenvalue_bounds
-    return {
-        "restarts": infos,
-        "best_restart": best,
-        "objective": infos[best]["objective"],
-        "status": infos[best]["status"],
-        "converged": infos[best]["status"] == "solved",
-        "kkt_error": infos[best]["kkt_error"],
-        "iterations": infos[best]["iterations"],
-        "mse": infos[best]["mse"],
-        "initial_mse": infos[best]["initial_mse"],
-        "stability_margin": margin_now,
-        "time_s": time.perf_counter() - t0,
-        "solver": settings.solver,
-        "objective_kind": settings.objective,
-        "eigenvalue_bounds": None if bounds is None else bounds.as_tuple(),
-        "n_points": int(n_points),
-        "scales": scales,
-    }
+    kept = infos[best]
+    return TrainingInfo(
+        restarts=infos, best_restart=best, solver=settings.solver,
+        objective_kind=settings.objective, objective=kept.objective, status=kept.status,
+        converged=kept.status == "solved", kkt_error=kept.kkt_error,
+        iterations=kept.iterations, mse=kept.mse, initial_mse=kept.initial_mse,
+        stability_margin=margin_now, time_s=time.perf_counter() - t0,
+        eigenvalue_bounds=None if bounds is None else bounds.as_tuple(),
+        n_points=int(n_points), scales=scales,
+    )
 
 
-def fit_seds(
-    x,
-    x_dot,
-    *,
-    n_components: int = 5,
-    objective: str = "likelihood",
-    eigenvalue_bounds: EigenvalueBounds | tuple[float, float] | None = None,
-    solver: str | None = None,
-    n_restarts: int = 1,
-    max_iterations: int = 1000,
-    tol: float | None = None,
-    random_state: int | None = 0,
-    n_jobs: int = 1,
-    verbose: bool = False,
-    attractor=None,
-    margin: float = DEFAULT_MARGIN,
-    solver_options: dict | None = None,
-) -> TrainingResult:
+def fit_seds(x, x_dot, *, attractor=None, settings: FitSettings | None = None,
+             **hyperparameters) -> TrainingResult:
     """Fit a globally stable SEDS to demonstrations, (4.17) with optional (4.33)-(4.34).
 
     Each restart starts from k-means -> EM (seeded ``random_state + r``) made
@@ -419,64 +482,25 @@ def fit_seds(
     its first-order optimality error (``kkt_error``,
     :func:`~seds_drake.training.optimality.kkt_error`).  Every restart is
     also scored by its training-data velocity MSE, and one that ends with
-    an MSE more than 1.25 times its feasible start's warns.  A restart that
-    stops at its iteration limit or whose solver fails warns too and
-    returns its best feasible iterate (an NLP result outside the bounds is
-    repaired by clipping, and ``violation_before_repair`` says by how
-    much); the returned mixture always has ``max_k max eig(A_k + A_k^T) <=
-    -margin < 0`` and, with bounds, every eigenvalue of Sigma_xx^k in
-    [alpha, beta].
+    an MSE more than ``_MSE_GUARD`` times its feasible start's warns.  A
+    restart that stops at its iteration limit or whose solver fails warns
+    too and returns its best feasible iterate (an NLP result outside the
+    bounds is repaired by clipping, and ``violation_before_repair`` says by
+    how much); the returned mixture always has ``max_k max eig(A_k +
+    A_k^T) <= -margin < 0`` and, with bounds, every eigenvalue of
+    Sigma_xx^k in [alpha, beta].
 
     Parameters
     ----------
     x, x_dot : arrays of shape (N, d)
         Positions and velocities of the demonstrations; the positions need
         at least max(K, 2) distinct rows.
-    n_components : int
-        K >= 1.
-    objective : {"likelihood", "mse"}
-        Negative log-likelihood (4.17a) or mean squared velocity error.
-    eigenvalue_bounds : EigenvalueBounds, (alpha, beta) or None
-        Bounds on the eigenvalues of every Sigma_xx, data units squared;
-        0 < alpha < beta.  The thesis uses alpha = 1e-3 m^2, beta = 100 alpha
-        (``EigenvalueBounds.from_alpha(1e-3)``).
-    solver : {"em", "ipopt", "snopt", "nlopt"} or None
-        ``"em"``, the constrained EM of :mod:`seds_drake.training.em`, is
-        the default for the likelihood; the others solve the program as a
-        Drake MathematicalProgram (:mod:`seds_drake.training.solve`), and
-        ``"ipopt"`` is the default for the MSE objective, which EM does not
-        optimise.  ``seds-drake bench training`` compares them.
-    n_restarts : int
-        Number of initialisations; the best is kept (the thesis used 4).
-    max_iterations : int
-        Iteration limit (EM iterations, IPOPT iterations, SNOPT major
-        iterations, NLopt evaluations).
-    tol : float or None
-        Convergence tolerance, the solver's default when None: for ``"em"``
-        the largest relative decrease of the objective in the last
-        iteration, ``1e-5`` (:data:`seds_drake.training.em.DEFAULT_TOL`);
-        for the others the solver's optimality tolerance, ``1e-8``, which
-        IPOPT and SNOPT rarely meet before the iteration limit on these
-        programs.
-    random_state : int or None
-        Seed of the first restart; restart r uses ``random_state + r``.
-    n_jobs : int
-        Restarts run in parallel with joblib when != 1.
-    verbose : bool
-        Print restarts and a periodic log of objective, constraint violation
-        and elapsed time.
     attractor : array of shape (d,) or None
         x*; the origin when None.
-    margin : float
-        Stability margin: eig(A_k + A_k^T) <= -margin [1/s], finite, > 0 and
-        at most the data's RMS speed over RMS distance to the attractor
-        (above, every model would outrun the demonstrations); built into
-        the parameterisation (on the scaled data it is margin * sx / sv,
-        the same condition in data units).
-    solver_options : dict or None
-        Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
-        for IPOPT), overriding :mod:`seds_drake.training.solve`'s defaults;
-        checked by the solver before any work.  ``"em"`` takes none.
+    settings : FitSettings or None
+        The hyperparameters; or give them by name instead.
+    **hyperparameters
+        The fields of :class:`FitSettings` (the one description of each).
 
     Returns
     -------
@@ -491,14 +515,16 @@ def fit_seds(
     x, x_dot = as_samples(x, "x"), as_samples(x_dot, "x_dot")
     if x.shape != x_dot.shape:
         raise ValueError(f"x {x.shape} and x_dot {x_dot.shape} must have the same shape")
-    settings = FitSettings(
-        n_components=n_components, objective=objective, eigenvalue_bounds=eigenvalue_bounds,
-        solver=solver, n_restarts=n_restarts, max_iterations=max_iterations, tol=tol,
-        random_state=random_state, n_jobs=n_jobs, verbose=verbose, margin=margin,
-        solver_options=solver_options,
-    )
+    if settings is None:
+        settings = FitSettings(**hyperparameters)
+    elif hyperparameters:
+        raise ValueError("give the hyperparameters either as settings or by name, not both")
+    elif not isinstance(settings, FitSettings):
+        raise ValueError(f"settings must be a FitSettings, got {type(settings).__name__}")
     check_solver_options(settings.solver, settings.solver_options)
     attractor = _check_problem(x, settings, attractor)
+    bounds = settings.eigenvalue_bounds
+    warn_if_bounds_exceed_data(x, None if bounds is None else bounds.alpha)
     seeds = settings.seeds()
     t0 = time.perf_counter()
     # The program is solved on data scaled to unit RMS (better conditioned).
@@ -509,12 +535,13 @@ def fit_seds(
     outs = run_restarts(xi / sx, x_dot / sv, scaled, seeds, velocity_scale=sv)
     infos = [info for _, info in outs]
     _warn_about_restarts(infos, settings, stacklevel=2)
-    best = int(np.argmin([info["objective"] for info in infos]))
+    best = int(np.argmin([info.objective for info in infos]))
     priors, means, covariances, A = _unscale(
         outs[best][0], settings.n_components, scaled.margin, sx, sv, attractor)
     margin_now = _check_trained(A, covariances, settings.eigenvalue_bounds)
-    if verbose:
-        print(f"best restart {best + 1}/{len(seeds)}: objective {infos[best]['objective']:.6e}, "
+    warn_if_flow_misses_demonstrations(x, x_dot, priors, means, covariances, A, attractor)
+    if settings.verbose:
+        print(f"best restart {best + 1}/{len(seeds)}: objective {infos[best].objective:.6e}, "
               f"stability margin {margin_now:.3e}, total {time.perf_counter() - t0:.1f} s",
               flush=True)
     info = _summary(infos, best, margin_now, settings, len(x), (sx, sv), t0)

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from seds_drake.core import quaternion as Q
+from seds_drake.core.validation import as_int, as_number, as_positive
 from seds_drake.training.mixture import contraction, mixture_posteriors
 
 
@@ -72,19 +73,44 @@ class QuatDSFit:
     trajectories: list
 
 
-def _check_hyperparameters(n_components, dt, min_rate, reg_covar, ridge, max_step_deg) -> None:
-    if int(n_components) != n_components or n_components < 1:
-        raise ValueError(f"n_components must be a positive integer, got {n_components!r}")
-    if dt is not None and not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive, got {dt!r}")
-    if not (np.isfinite(min_rate) and min_rate > 0):
-        raise ValueError(f"min_rate must be positive, got {min_rate!r}")
-    if not (np.isfinite(reg_covar) and reg_covar >= 0):
-        raise ValueError(f"reg_covar must be non-negative, got {reg_covar!r}")
-    if not (np.isfinite(ridge) and ridge >= 0):
-        raise ValueError(f"ridge must be non-negative, got {ridge!r}")
-    if not (0 < max_step_deg <= 180):
-        raise ValueError(f"max_step_deg must be in (0, 180], got {max_step_deg!r}")
+#: The hyperparameters of QuatDS (and of :func:`fit_quatds`) and their defaults.
+HYPERPARAMETERS = {
+    "n_components": 4,
+    "random_state": 0,
+    "dt": None,
+    "min_rate": 0.5,
+    "reg_covar": 1e-6,
+    "max_step_deg": 30.0,
+    "ridge": 1e-6,
+}
+
+_RULES = {
+    "n_components": lambda v: as_int(v, "n_components", minimum=1),
+    "random_state": lambda v: as_int(v, "random_state"),
+    "dt": lambda v: None if v is None else as_positive(v, "dt"),
+    "min_rate": lambda v: as_positive(v, "min_rate"),
+    "reg_covar": lambda v: as_number(v, "reg_covar", minimum=0.0),
+    "max_step_deg": lambda v: as_number(
+        v, "max_step_deg", minimum=0.0, strict_minimum=True, maximum=180.0
+    ),
+    "ridge": lambda v: as_number(v, "ridge", minimum=0.0),
+}
+
+
+def validate_hyperparameters(**params) -> dict:
+    """The QuatDS hyperparameters given (names of :data:`HYPERPARAMETERS`), checked and converted.
+
+    The one check of them, used by :func:`fit_quatds` and by
+    :meth:`~seds_drake.ds.quatds.QuatDS.load`: ``n_components`` and
+    ``random_state`` are integers (>= 1 for the first), ``dt`` None or > 0,
+    ``min_rate`` > 0, ``reg_covar`` and ``ridge`` >= 0, ``max_step_deg`` in
+    (0, 180].  Raises ``ValueError`` naming the first invalid one (or an
+    unknown name).
+    """
+    unknown = set(params) - set(HYPERPARAMETERS)
+    if unknown:
+        raise ValueError(f"unknown QuatDS hyperparameters {sorted(unknown)}")
+    return {name: _RULES[name](value) for name, value in params.items()}
 
 
 def _as_trajectory(item, index: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -318,7 +344,10 @@ def fit_quatds(
     RuntimeError
         If the stability-constrained fit fails.
     """
-    _check_hyperparameters(n_components, dt, min_rate, reg_covar, ridge, max_step_deg)
+    validate_hyperparameters(
+        n_components=n_components, random_state=random_state, dt=dt, min_rate=min_rate,
+        reg_covar=reg_covar, max_step_deg=max_step_deg, ridge=ridge,
+    )
     k = int(n_components)
     demos = _trajectories(demonstrations, k)
     trajs, periods = _continuous(demos, max_step_deg)

@@ -10,7 +10,7 @@ Every A_k of the program satisfies ``eig((A_k + A_k^T)/2) <= sym_max`` with
   (:mod:`seds_drake.training.em`): each Gaussian's regression in the metric
   of its velocity-noise precision, by ADMM
   (:mod:`seds_drake.kernels.regression`; :func:`_stable_regressions_numpy`
-  without numba).
+  is its independent numpy reference, compared with it in ``tests/test_kernels.py``).
 """
 
 from __future__ import annotations
@@ -103,8 +103,7 @@ def stable_regressions(a0, lam_inv, gxx, gvx, sym_max: float, multipliers: np.nd
     The least-squares matrix ``G_vx G_xx^-1`` when it is stable, else ADMM
     from ``a0``, ending at the best point of the segment from ``a0`` (when
     stable) to ADMM's last iterate: the cost never rises above ``a0``'s.
-    Compiled (:func:`seds_drake.kernels.regression.stable_regressions`), or
-    numpy without numba.
+    Compiled (:func:`seds_drake.kernels.regression.stable_regressions`).
 
     Parameters
     ----------
@@ -128,11 +127,6 @@ def stable_regressions(a0, lam_inv, gxx, gvx, sym_max: float, multipliers: np.nd
     -------
     A : array of shape (K, d, d), every (A + A^T)/2 <= sym_max.
     """
-    from seds_drake.kernels import COMPILED
-
-    if not COMPILED:
-        return _stable_regressions_numpy(a0, lam_inv, gxx, gvx, sym_max, n_iter, tol,
-                                         multipliers)
     from seds_drake.kernels.regression import stable_regressions as kernel
 
     out = np.empty_like(a0)

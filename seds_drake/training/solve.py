@@ -32,14 +32,18 @@ from seds_drake.training.parameters import (
     unpack_parameters,
 )
 
+#: The NLP solvers of the Drake program below.
+NLP_SOLVERS = ("ipopt", "snopt", "nlopt")
 #: The solvers of :func:`seds_drake.training.fit_seds`: the constrained EM of
-#: :mod:`seds_drake.training.em`, then the NLP solvers of the Drake program below.
-SOLVERS = ("em", "ipopt", "snopt", "nlopt")
+#: :mod:`seds_drake.training.em`, EM finished by SNOPT on the program, and the
+#: NLP solvers from the feasible start.
+SOLVERS = ("em", "em+snopt", *NLP_SOLVERS)
 #: Solver of the likelihood when none is named (``seds-drake bench training``).
 DEFAULT_SOLVER = "em"
 #: Default tolerance per solver: EM's relative objective decrease, the NLP
 #: solvers' optimality tolerance.
-DEFAULT_TOLERANCES = {"em": _EM_TOL, "ipopt": 1e-8, "snopt": 1e-8, "nlopt": 1e-8}
+DEFAULT_TOLERANCES = {"em": _EM_TOL, "em+snopt": _EM_TOL, "ipopt": 1e-8, "snopt": 1e-8,
+                      "nlopt": 1e-8}
 
 
 def default_solver(objective: str) -> str:
@@ -58,6 +62,7 @@ def check_solver_options(solver: str, options: dict) -> None:
         return
     if solver == "em":
         raise ValueError(f"the em solver takes no solver_options, got {sorted(options)}")
+    solver = "snopt" if solver == "em+snopt" else solver
     from pydrake.solvers import MathematicalProgram
 
     prog = MathematicalProgram()
