@@ -279,6 +279,10 @@ class ModulatedSEDS:
         Decay exponent of the eigenvalues in Gamma (> 0; 1 by default).
     gamma_cutoff : float
         Gamma (> 1) at which an obstacle's modulation reaches exactly 0.
+    allow_overlap : bool
+        The guarantees need disjoint grown obstacles, so overlapping ones are
+        an error unless this is True (then the flow may cross the grown
+        boundary near where two boundaries meet: docs/design/obstacles.md).
     """
 
     def __init__(
@@ -288,6 +292,7 @@ class ModulatedSEDS:
         target,
         rho: float = 1.0,
         gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
+        allow_overlap: bool = False,
     ) -> None:
         max_speed = math.inf
         if isinstance(model, SpeedLimitedSEDS):
@@ -311,6 +316,15 @@ class ModulatedSEDS:
         reason = field.inside(self.target, "target")
         if reason is not None:
             raise ValueError(reason)
+        if not allow_overlap:
+            pairs = field.overlapping_pairs()
+            if pairs:
+                a, b = pairs[0]
+                raise ValueError(
+                    f"grown obstacles {a!r} and {b!r} overlap (grown by {field.grow_m:g} m): the "
+                    "modulation keeps its guarantee only for disjoint ones; merge them into one "
+                    "convex obstacle, move them apart or reduce obstacle_margin_m"
+                )
 
     @property
     def attractor_(self) -> np.ndarray:

@@ -351,17 +351,33 @@ class ObstacleField:
             f"{self.grow_m:g} m)"
         )
 
-    def overlapping_pairs(self, samples: int = 4000, seed: int = 0) -> list[tuple[str, str]]:
-        """Pairs of grown obstacles whose regions Gamma < 1 intersect (found by sampling)."""
-        rng = np.random.default_rng(seed)
+    def overlapping_pairs(self) -> list[tuple[str, str]]:
+        """Pairs of grown obstacles whose regions Gamma < 1 intersect.
+
+        For each pair, ``min Gamma_i(x)`` subject to ``Gamma_j(x) <= 1`` (a
+        convex program, solved by SLSQP from j's centre) is below 1 exactly
+        when they overlap; touching counts as overlapping.
+        """
+        from scipy.optimize import minimize
+
         pairs = []
-        for i, gi in enumerate(self.grown):
-            # uniform samples in the box around grown obstacle i, kept if inside it
-            local = rng.uniform(-1.0, 1.0, (samples, 3)) * gi.semi_axes
-            pts = local @ gi.obstacle.rotation.T + gi.obstacle.center
-            gam = self.gamma(pts)
-            mine = gam[:, i] < 1.0
+        for i in range(len(self.grown)):
             for j in range(i + 1, len(self.grown)):
-                if np.any(mine & (gam[:, j] < 1.0)):
-                    pairs.append((gi.obstacle.name, self.grown[j].obstacle.name))
+
+                def gi(x, i=i):
+                    return float(self.gamma(x)[i])
+
+                def constraint(x, j=j):
+                    return 1.0 - float(self.gamma(x)[j])
+
+                start = self.grown[j].obstacle.center
+                if gi(start) <= 1.0 or constraint(self.grown[i].obstacle.center) >= 0.0:
+                    pairs.append((self.obstacles[i].name, self.obstacles[j].name))
+                    continue
+                res = minimize(
+                    gi, start, method="SLSQP", constraints=[{"type": "ineq", "fun": constraint}],
+                    options={"ftol": 1e-12, "maxiter": 200},
+                )  # fmt: skip
+                if constraint(res.x) >= -1e-9 and res.fun <= 1.0 + 1e-9:
+                    pairs.append((self.obstacles[i].name, self.obstacles[j].name))
         return pairs
