@@ -1,4 +1,4 @@
-"""``seds-drake plot-data``: write the demonstration pictures the README shows."""
+"""``seds-drake plot-data``: write the demonstration pictures docs/guide.md shows."""
 
 from __future__ import annotations
 

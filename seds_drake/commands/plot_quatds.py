@@ -1,7 +1,7 @@
 """``seds-drake plot-quatds``: QuatDS reproductions of one pos_ori task against its demonstrations.
 
 Writes the thesis's Fig. 4.8-style picture (quaternion components over time)
-that the README shows.
+that docs/guide.md shows.
 """
 
 from __future__ import annotations

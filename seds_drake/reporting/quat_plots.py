@@ -4,7 +4,7 @@ Like the thesis's Fig. 4.8: one panel per component ``w, x, y, z`` over
 time, the model's reproductions as coloured solid lines and the
 demonstrations as black dashed lines.
 
-The README figure is written by ``seds-drake plot-quatds``
+The user guide's figure (docs/guide.md, QuatDS) is written by ``seds-drake plot-quatds``
 (:mod:`seds_drake.commands.plot_quatds`).
 """
 

@@ -151,7 +151,8 @@ def _autodiff_wrap(fun_vg, scalar: bool, assume_seed: bool = False):
 
     Drake calls it with AutoDiffXd arrays when it needs gradients; the value
     and Jacobian are computed in numpy and chained with the incoming
-    gradient (the fast pattern in ARCHITECTURE.md).  With ``assume_seed``
+    gradient, which is much cheaper than evaluating them on AutoDiffXd
+    scalars.  With ``assume_seed``
     the chain is skipped when the incoming gradient is the unit seed
     (checked by :func:`_is_identity_seed`), which is what the solvers pass.
     """
