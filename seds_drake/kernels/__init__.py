@@ -1,17 +1,20 @@
 """Compiled kernels: the project's only numba user, each kernel beside its reference.
 
-The hot paths of the math (the chain dynamics, the ESP law, the SEDS and
-QuatDS single-point evaluation, the Jacobian derivatives and the reference
-mapping) are written here as plain loops over float arrays, one module per
-domain: :mod:`~seds_drake.kernels.linalg`, :mod:`~seds_drake.kernels.chain`,
-:mod:`~seds_drake.kernels.springs`, :mod:`~seds_drake.kernels.kinematics`,
-:mod:`~seds_drake.kernels.mapping`, :mod:`~seds_drake.kernels.seds`,
-:mod:`~seds_drake.kernels.quatds`, :mod:`~seds_drake.kernels.esp` (and
-:mod:`~seds_drake.kernels.chain_timing`, compiled loops for the dynamics
-benchmark).  numba is a required dependency: the compiled kernels are the
-production path.  The math modules call them and keep their numpy
-implementations as the kernels' independent references, which
-``tests/test_kernels.py`` compares every kernel against.
+The hot paths of the math are written here as plain loops over float
+arrays, one module per domain: :mod:`~seds_drake.kernels.linalg` (small
+dense linear algebra), :mod:`~seds_drake.kernels.chain` (the chain
+dynamics), :mod:`~seds_drake.kernels.springs`,
+:mod:`~seds_drake.kernels.kinematics` (TCP pose, Jacobian and its
+derivatives), :mod:`~seds_drake.kernels.mapping` (the reference mapping),
+:mod:`~seds_drake.kernels.seds`, :mod:`~seds_drake.kernels.speed_limit`,
+:mod:`~seds_drake.kernels.modulation`, :mod:`~seds_drake.kernels.quatds`,
+:mod:`~seds_drake.kernels.esp`, :mod:`~seds_drake.kernels.reaching` (one
+control tick), :mod:`~seds_drake.kernels.regression` (a step of SEDS
+training's EM) and :mod:`~seds_drake.kernels.chain_timing` (compiled loops
+for the dynamics benchmark).  numba is a required dependency: the
+compiled kernels are the production path.  The math modules call them and
+keep their numpy implementations as the kernels' independent references,
+which ``tests/test_kernels.py`` compares every kernel against.
 
 :func:`jit` compiles a function with ``numba.njit(cache=True, nogil=True)``
 and records the compiled dispatcher and the pure-Python function in
