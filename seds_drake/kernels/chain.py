@@ -18,8 +18,7 @@ packs a plant's parameters for them), all in generalized forces, N m:
 
 ``inverse_dynamics_numpy``, ``mass_matrix_numpy``, ``bias_term_numpy`` and
 ``gravity_numpy`` are the same algorithms in 6x6 spatial algebra
-(Featherstone's textbook form): the kernels' reference and the fallback
-without numba.
+(Featherstone's textbook form): the kernels' independent reference.
 
 The kernels' inputs
 -------------------
@@ -593,8 +592,7 @@ cache_keyed_on(
 # ---------------------------------------------------------- numpy reference
 #
 # The same algorithms in 6x6 spatial algebra (Featherstone, "Rigid Body
-# Dynamics Algorithms", ch. 5-6): the reference for the kernels and the
-# fallback without numba.
+# Dynamics Algorithms", ch. 5-6): the kernels' independent reference.
 
 
 def _skew(x: np.ndarray) -> np.ndarray:
