@@ -280,3 +280,41 @@ def test_train_alpha_and_no_bounds_contradict(tmp_path, capsys):
 def test_a_bare_file_name_is_answered_with_the_spec_to_use(capsys, tmp_path):
     assert main(["train", "--data", "demo0.csv", "--out", str(tmp_path / "m.npz")]) == 2
     assert "csv:demo0.csv" in capsys.readouterr().err
+
+
+def test_the_reaching_diagram_refuses_a_model_in_millimetres(arrays):
+    from seds_drake.diagrams.reaching import ReachingConfig, build_reaching_diagram
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = preprocess([Demonstration(t=t, x=1000 * x) for t, x, _ in arrays], units="mm")
+    model = record_task(_fit(data), data)
+    with pytest.raises(ValueError, match="the model is in mm but the arm is in metres"):
+        build_reaching_diagram(ReachingConfig(), model)
+
+
+def test_sweep_takes_a_csv_folder(arrays, tmp_path, capsys):
+    import json
+
+    folder = write_csv_folder(tmp_path / "demos", arrays)
+    out = tmp_path / "s.jsonl"
+    assert main(["sweep", "--data", f"csv:{folder}", "--components", "2", "--bounds", "1e-3",
+                 "--restarts", "1", "--out", str(out), "--quiet"]) == 0
+    records = [json.loads(line) for line in out.read_text().splitlines()]
+    cells = [r for r in records if r.get("data") == f"csv:{folder}" and "n_components" in r]
+    assert cells and cells[0]["n_components"] == 2, records
+
+
+def test_the_guides_python_example_runs(arrays, tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    section = guide[guide.index("## Your own demonstrations"):]
+    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
+    monkeypatch.chdir(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        exec(compile(code, "guide.md", "exec"), {"my_recordings": [(t, x) for t, x, _ in arrays]})
+    back = SEDS.load(tmp_path / "m.npz")
+    assert back.units_ == "m" and back.start_region_.shape == (2, 3)

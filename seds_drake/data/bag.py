@@ -132,8 +132,8 @@ def load_bag(path: str | os.PathLike, topic: str, urdf: str | os.PathLike | None
         bad = np.flatnonzero(~(np.diff(t) > 0.0))
         if len(bad):
             j = int(bad[0]) + 1
-            raise ValueError(f"{bag}: topic {topic}, message {j}: time {t[j]:.17g} s does not "
-                             f"follow {t[j - 1]:.17g} s (stamps must increase)")
+            raise ValueError(f"{bag}: topic {topic}, message {j}: time {float(t[j])!r} s does not "
+                             f"follow {float(t[j - 1])!r} s (stamps must increase)")
         if msgtype == POSE_TYPE:
             arr = np.array(rows, dtype=float)
             norm = np.linalg.norm(arr[:, 3:], axis=1)

@@ -107,8 +107,8 @@ def load_npz(path: str | os.PathLike) -> list[Demonstration]:
         bad = np.flatnonzero(~(np.diff(t) > 0.0))
         if len(bad):
             j = int(bad[0]) + 1
-            raise ValueError(f"{path}: array t{suffix}, row {j}: {t[j]:.17g} s does not follow "
-                             f"{t[j - 1]:.17g} s (time stamps must increase)")
+            raise ValueError(f"{path}: array t{suffix}, row {j}: {float(t[j])!r} s does not follow "
+                             f"{float(t[j - 1])!r} s (time stamps must increase)")
         q = None
         if "q" in parts:
             q = _numbers(path, f"q{suffix}", parts["q"], 2)

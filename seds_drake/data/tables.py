@@ -165,8 +165,8 @@ def split_demos(table: Table) -> list[tuple[str, np.ndarray]]:
         if len(bad):
             i, j = idx[bad[0]], idx[bad[0] + 1]
             raise ValueError(
-                f"{table.where(table.rows[j], 't')}: {t[j]:.17g} s does not follow "
-                f"{t[i]:.17g} s of row {table.rows[i]} (time stamps must increase within "
+                f"{table.where(table.rows[j], 't')}: {float(t[j])!r} s does not follow "
+                f"{float(t[i])!r} s of row {table.rows[i]} (time stamps must increase within "
                 f"a demonstration; {label})"
             )
         if len(idx) < MIN_SAMPLES:
