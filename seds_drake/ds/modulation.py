@@ -283,6 +283,9 @@ class ModulatedSEDS:
         The guarantees need disjoint grown obstacles, so overlapping ones are
         an error unless this is True (then the flow may cross the grown
         boundary near where two boundaries meet: docs/design/obstacles.md).
+    check_target : bool
+        Refuse a ``target`` inside a grown obstacle (default); False for a
+        nominal target that callers replace (:meth:`shifted`) and check themselves.
     """
 
     def __init__(
@@ -293,6 +296,7 @@ class ModulatedSEDS:
         rho: float = 1.0,
         gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
         allow_overlap: bool = False,
+        check_target: bool = True,
     ) -> None:
         max_speed = math.inf
         if isinstance(model, SpeedLimitedSEDS):
@@ -313,7 +317,7 @@ class ModulatedSEDS:
         )
         self.offset = model.attractor_ - self.target
         self.packed = field.packed(self.offset)
-        reason = field.inside(self.target, "target")
+        reason = field.inside(self.target, "target") if check_target else None
         if reason is not None:
             raise ValueError(reason)
         if not allow_overlap:
@@ -342,10 +346,11 @@ class ModulatedSEDS:
         """Gamma of every obstacle at model-coordinate points ``x`` (..., 3)."""
         return self.field.gamma(np.asarray(x, dtype=float) - self.offset)
 
-    def flow_series(self, X: np.ndarray, scale: float) -> np.ndarray:
-        """``M F`` on a series X (n, N, 3)."""
+    def flow_series(self, X: np.ndarray, scale: float, packed=None) -> np.ndarray:
+        """``M F`` on a series X (n, N, 3) (``packed``: :attr:`packed` by default)."""
+        packed = self.packed if packed is None else packed
         F = speed_limit_series(seds_series(self.model, X, scale), self.max_speed)
-        return modulate(X, F, self.packed, self.model.attractor_, self.rho, self.gamma_cutoff)
+        return modulate(X, F, packed, self.model.attractor_, self.rho, self.gamma_cutoff)
 
     def predict(self, x, scale: float = 1.0) -> np.ndarray:
         """Velocity of the modulated flow at ``x`` (N, 3) or (3,)."""
@@ -361,24 +366,41 @@ class ModulatedSEDS:
         order = as_int(order, "order", minimum=1, maximum=4)
         s = as_scale(scale)
         if single and COMPILED:
-            out = np.empty((order, 3))
-            mu, prec, A, b, log_norm, _ = self.model._kernel_args
-            kind, centre, rot, axes, power, size = self.packed
-            _kernel.point_derivatives(
-                x, order, s, self.max_speed, mu, prec, A, b, log_norm,
-                kind, centre, rot, axes, power, size, self.model.attractor_,
-                self.rho, self.gamma_cutoff, out,
-            )  # fmt: skip
-            return out
+            return self.point_derivatives(x, self.packed, order, s)
         out = self.reference_derivatives(x[None] if single else x, order, s)
         return out[:, 0] if single else out
 
-    def reference_derivatives(self, x: np.ndarray, order: int, scale: float) -> np.ndarray:
+    def shifted(self, target) -> tuple[np.ndarray, ...]:
+        """The packed obstacles in the model coordinates of another ``target`` (3,)."""
+        kind, centre, rot, axes, power, size = self.packed
+        shift = np.asarray(target, dtype=float) - self.target
+        return kind, centre - shift, rot, axes, power, size
+
+    def point_derivatives(self, x: np.ndarray, packed, order: int, scale: float) -> np.ndarray:
+        """Derivatives (order, 3) at one model point ``x`` for ``packed`` obstacles, unchecked.
+
+        The compiled kernel when numba is installed, else the numpy path; ``packed``
+        is :attr:`packed` or :meth:`shifted` (for a target other than the one given).
+        """
+        if not COMPILED:
+            return self.reference_derivatives(x[None], order, scale, packed)[:, 0]
+        out = np.empty((order, 3))
+        mu, prec, A, b, log_norm, _ = self.model._kernel_args
+        _kernel.point_derivatives(
+            np.ascontiguousarray(x, dtype=float), order, scale, self.max_speed,
+            mu, prec, A, b, log_norm, *packed, self.model.attractor_,
+            self.rho, self.gamma_cutoff, out,
+        )  # fmt: skip
+        return out
+
+    def reference_derivatives(
+        self, x: np.ndarray, order: int, scale: float, packed=None
+    ) -> np.ndarray:
         """The numpy Taylor-series path for rows ``x`` (N, 3): (order, N, 3)."""
         X = np.zeros((order + 1,) + x.shape)
         X[0] = x
         for k in range(order):
-            F = self.flow_series(X[: k + 1], scale)
+            F = self.flow_series(X[: k + 1], scale, packed)
             X[k + 1] = F[k] / (k + 1)
         return X[1:] * _FACT[1 : order + 1, None, None]
 
