@@ -252,6 +252,7 @@ class ReachingControllerSystem(Diagram):
         self.n = controller.n
         builder = DiagramBuilder()
         parts = ReachingControllerParts(builder, controller, self.control_period)
+        self._parts = parts
         builder.ExportInput(parts.get_link_state_input_port(), "link_state")
         builder.ExportInput(parts.get_motor_state_input_port(), "motor_state")
         builder.ExportInput(parts.get_target_position_input_port(), "target_position")
@@ -282,6 +283,10 @@ class ReachingControllerSystem(Diagram):
 
     def get_signals_output_port(self):
         return self.GetOutputPort("signals")
+
+    def set_max_joint_speed(self, context: Context, value: float) -> None:
+        """Set the tick's speed guard (rad/s) in ``context`` (this Diagram's or a root's)."""
+        self._parts.set_max_joint_speed(context, value)
 
 
 def AddReachingController(  # noqa: N802

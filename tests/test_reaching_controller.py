@@ -466,6 +466,17 @@ def test_the_controller_as_one_system_gives_the_plain_step(controller):
     np.testing.assert_array_equal(signals, controller.signals)
     with pytest.raises(ValueError, match="no target_orientation"):
         system.get_target_orientation_input_port()
+    # The speed guard is a Parameter of each context; the controller's own setting is kept.
+    tight = context.Clone()
+    guard = controller.max_joint_speed
+    system.set_max_joint_speed(tight, 0.5 * np.abs(v).max())
+    from seds_drake.control.reaching_controller import LinkSpeedExceeded
+
+    with pytest.raises(LinkSpeedExceeded, match="link speed exceeded"):
+        system.ExecuteInitializationEvents(tight)
+    assert controller.max_joint_speed == guard == 20.0
+    system.ExecuteInitializationEvents(context)
+    np.testing.assert_array_equal(system.get_motor_torque_output_port().Eval(context), u)
 
 
 def test_add_elastic_drive_names_a_bad_model_before_adding_anything():

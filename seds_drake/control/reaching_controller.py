@@ -253,109 +253,21 @@ class ReachingController:
         joints = np.zeros((k.JOINT_ROWS, n))
         scalars = np.zeros(k.SCALARS)
         flags = np.zeros(k.FLAGS, dtype=np.int64)
-        # springs and ESP
-        k0, a, linear = settings.springs.packed()
-        modal, damping, twice_ratio = damping_arguments(self.law.damping)
-        joints[k.K0], joints[k.SPRING_A], joints[k.DAMPING] = k0, a, damping
-        joints[k.MOTOR_INERTIA], joints[k.KP], joints[k.KD] = (
-            self.law.motor_inertia,
-            self.law.kp,
-            self.law.kd,
-        )
-        scalars[k.H], scalars[k.TWICE_RATIO] = self._model.step, twice_ratio
-        flags[k.MODAL] = modal
-        if settings.torque_limits is not None:
-            joints[k.TORQUE_LIMIT] = as_per_joint(
-                settings.torque_limits, n, "torque limits", positive=True
-            )
-            flags[k.LIMITED] = 1
-        # SEDS
-        self._seds = (np.asarray(seds.attractor_, dtype=float), *seds.kernel_arrays())
-        scalars[k.SCALE] = self.scale
-        scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
-        if settings.joint_speed_limits is not None:
-            joints[k.JOINT_SPEED] = check_joint_speed_limits(settings.joint_speed_limits, n)
-            flags[k.JOINT_LIMITED] = 1
-        # QuatDS
-        if self.pose:
-            require_fitted(quatds, "A_", "fit or load the QuatDS model first")
-            arrays = quatds.kernel_arrays()
-            self._quatds = (
-                arrays.attractor, arrays.means, arrays.chol_inv, arrays.log_norm, arrays.A
-            )
-            scalars[k.QUATDS_DT] = arrays.dt
-            flags[k.POSE] = 1
-        else:
-            z4 = np.array([1.0, 0.0, 0.0, 0.0])
-            self._quatds = (
-                z4,
-                z4[None, :].copy(),
-                np.eye(3)[None],
-                np.zeros(1),
-                np.zeros((1, 3, 3)),
-            )
-            scalars[k.QUATDS_DT] = 1.0
-        # ramp-up, null space, joint limits, mapping
-        rates = np.ones(4)
-        if settings.ramp_rates is not None:
-            rates = np.asarray(settings.ramp_rates, dtype=float)
-            if rates.shape != (4,) or not np.all(np.isfinite(rates)) or np.any(rates <= 0):
-                raise ValueError(f"ramp_rates must be 4 numbers > 0, got {settings.ramp_rates!r}")
-            flags[k.RAMP] = 1
-        self._rates = rates
-        scalars[k.RAMP_START] = as_number(settings.ramp_start_time, "ramp_start_time")
-        if settings.null_space is not None:
-            stiffness, damping_ns, nominal = settings.null_space
-            joints[k.NS_STIFFNESS] = as_per_joint(
-                stiffness, n, "null-space stiffness", nonnegative=True
-            )
-            joints[k.NS_DAMPING] = as_per_joint(
-                damping_ns, n, "null-space damping", nonnegative=True
-            )
-            joints[k.NS_NOMINAL] = as_vector(nominal, n, "null-space nominal posture")
-            flags[k.NULL_SPACE] = 1
-        joints[k.UPPER] = 1.0
-        scalars[k.LIMIT_BUFFER] = scalars[k.LIMIT_FLOOR] = 1.0
-        if settings.joint_limits is not None:
-            lower, upper, buffer, floor = settings.joint_limits
-            lower = as_vector(lower, n, "lower joint limits", finite=False)
-            upper = as_vector(upper, n, "upper joint limits", finite=False)
-            if not np.all(lower < upper):
-                raise ValueError("joint limits need lower < upper")
-            joints[k.LOWER], joints[k.UPPER] = lower, upper
-            scalars[k.LIMIT_BUFFER] = as_positive(buffer, "limit buffer")
-            scalars[k.LIMIT_FLOOR] = as_number(
-                floor, "limit floor", minimum=0.0, strict_minimum=True, maximum=1.0
-            )
-            flags[k.WEIGHTED] = 1
-        scalars[k.EPSILON] = as_positive(settings.epsilon, "epsilon")
-        flags[k.DERIVATIVE_FORM] = settings.mapper_form == "derivative"
-        flags[k.COMPUTED_ORDERS] = self.computed_orders
-        flags[k.REFERENCE_ORDERS] = self.reference_orders
-        self._linear = linear
-        self._joints = joints
-        self._scalars = scalars
-        self._flags = flags
-        self._binom = _BINOM[:4, :4].copy()
+        blocks = (joints, scalars, flags)
         arguments = dict(
             zip(
-                ("params", "dof", "gravity", "R_LT", "p_LT", "linear", "joints", "scalars"),
-                (*self._chain, *self._tcp, linear, joints, scalars),
+                ("params", "dof", "gravity", "R_LT", "p_LT"),
+                (*self._chain, *self._tcp),
                 strict=True,
             )
         )
-        arguments.update(flags=flags, binom=self._binom, rates=self._rates, offsets=self._offsets)
+        arguments.update(_esp_arguments(settings, self.law, self._model.step, *blocks))
+        arguments.update(_seds_arguments(seds, settings, self.scale, *blocks))
+        arguments.update(_quatds_arguments(quatds if self.pose else None, *blocks))
         arguments.update(
-            zip(("attractor", "mu", "prec", "A", "b", "log_norm"), self._seds[:6], strict=True)
+            _mapping_arguments(settings, self.computed_orders, self.reference_orders, *blocks)
         )
-        arguments["binom_seds"] = self._seds[6]
-        arguments.update(
-            zip(
-                ("q_att", "q_means", "q_chol_inv", "q_log_norm", "q_mats"),
-                self._quatds,
-                strict=True,
-            )
-        )
+        arguments.update(joints=joints, scalars=scalars, flags=flags, offsets=self._offsets)
         # One float and one int vector for the tick's compiled call; the settings below
         # are views into them, so that a change (max_joint_speed) reaches the kernel.
         self._floats, self._ints, views = step_kernels.pack_step_arguments(arguments)
@@ -401,6 +313,13 @@ class ReachingController:
         Raises ValueError naming the input when one is not finite,
         :class:`LinkSpeedExceeded` when a link is faster than
         ``max_joint_speed``, and RuntimeError when the torque is not finite.
+
+        The target is not judged here (a tick has no time for it): a finite
+        target out of the arm's reach gives the torque towards it, so the arm
+        stretches out, its motors saturate at their limits and the hand never
+        arrives; a non-finite one raises the ValueError above.  Run
+        :func:`seds_drake.control.targets.check_target` on each target before
+        the loop starts; it refuses both, naming the target and the reach.
         """
         n = self.n
         parts = [
@@ -472,3 +391,104 @@ class ReachingController:
     def signal(self, name: str) -> np.ndarray:
         """A copy of one signal of the last :meth:`step` (see :class:`SignalLayout`)."""
         return self.signals[self.layout.slices[name]].copy()
+
+
+# -- the kernel's arguments, block by block (each writes its rows, scalars and flags) ----------
+
+
+def _esp_arguments(settings, law, step, joints, scalars, flags) -> dict:
+    """The springs, the ESP law's gains and damping, the torque limits."""
+    k = step_kernels
+    n = joints.shape[1]
+    k0, a, linear = settings.springs.packed()
+    modal, damping, twice_ratio = damping_arguments(law.damping)
+    joints[k.K0], joints[k.SPRING_A], joints[k.DAMPING] = k0, a, damping
+    joints[k.MOTOR_INERTIA], joints[k.KP], joints[k.KD] = law.motor_inertia, law.kp, law.kd
+    scalars[k.H], scalars[k.TWICE_RATIO] = step, twice_ratio
+    flags[k.MODAL] = modal
+    if settings.torque_limits is not None:
+        joints[k.TORQUE_LIMIT] = as_per_joint(
+            settings.torque_limits, n, "torque limits", positive=True
+        )
+        flags[k.LIMITED] = 1
+    return {"linear": linear}
+
+
+def _seds_arguments(seds, settings, scale, joints, scalars, flags) -> dict:
+    """The position generator's arrays, its scale and the speed limits."""
+    k = step_kernels
+    arrays = seds.kernel_arrays()
+    scalars[k.SCALE] = scale
+    scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
+    if settings.joint_speed_limits is not None:
+        limits = settings.joint_speed_limits
+        joints[k.JOINT_SPEED] = check_joint_speed_limits(limits, joints.shape[1])
+        flags[k.JOINT_LIMITED] = 1
+    return {
+        "attractor": np.asarray(seds.attractor_, dtype=float),
+        "mu": arrays.means,
+        "prec": arrays.precisions,
+        "A": arrays.A,
+        "b": arrays.b,
+        "log_norm": arrays.log_norm,
+        "binom_seds": arrays.binom,
+    }
+
+
+def _quatds_arguments(quatds, joints, scalars, flags) -> dict:
+    """The orientation generator's arrays (pose task), or placeholders the kernel skips."""
+    k = step_kernels
+    if quatds is not None:
+        require_fitted(quatds, "A_", "fit or load the QuatDS model first")
+        arrays = quatds.kernel_arrays()
+        scalars[k.QUATDS_DT] = arrays.dt
+        flags[k.POSE] = 1
+        parts = (arrays.attractor, arrays.means, arrays.chol_inv, arrays.log_norm, arrays.A)
+    else:
+        z4 = np.array([1.0, 0.0, 0.0, 0.0])
+        scalars[k.QUATDS_DT] = 1.0
+        parts = (z4, z4[None, :].copy(), np.eye(3)[None], np.zeros(1), np.zeros((1, 3, 3)))
+    names = ("q_att", "q_means", "q_chol_inv", "q_log_norm", "q_mats")
+    return dict(zip(names, parts, strict=True))
+
+
+def _mapping_arguments(
+    settings, computed_orders, reference_orders, joints, scalars, flags
+) -> dict:
+    """The ramp-up, the null-space PD, the joint-limit weights and the mapping's form."""
+    k = step_kernels
+    n = joints.shape[1]
+    rates = np.ones(4)
+    if settings.ramp_rates is not None:
+        rates = np.asarray(settings.ramp_rates, dtype=float)
+        if rates.shape != (4,) or not np.all(np.isfinite(rates)) or np.any(rates <= 0):
+            raise ValueError(f"ramp_rates must be 4 numbers > 0, got {settings.ramp_rates!r}")
+        flags[k.RAMP] = 1
+    scalars[k.RAMP_START] = as_number(settings.ramp_start_time, "ramp_start_time")
+    if settings.null_space is not None:
+        stiffness, damping_ns, nominal = settings.null_space
+        joints[k.NS_STIFFNESS] = as_per_joint(
+            stiffness, n, "null-space stiffness", nonnegative=True
+        )
+        joints[k.NS_DAMPING] = as_per_joint(damping_ns, n, "null-space damping", nonnegative=True)
+        joints[k.NS_NOMINAL] = as_vector(nominal, n, "null-space nominal posture")
+        flags[k.NULL_SPACE] = 1
+    joints[k.UPPER] = 1.0
+    scalars[k.LIMIT_BUFFER] = scalars[k.LIMIT_FLOOR] = 1.0
+    if settings.joint_limits is not None:
+        lower, upper, buffer, floor = settings.joint_limits
+        lower = as_vector(lower, n, "lower joint limits", finite=False)
+        upper = as_vector(upper, n, "upper joint limits", finite=False)
+        if not np.all(lower < upper):
+            raise ValueError("joint limits need lower < upper")
+        joints[k.LOWER], joints[k.UPPER] = lower, upper
+        scalars[k.LIMIT_BUFFER] = as_positive(buffer, "limit buffer")
+        scalars[k.LIMIT_FLOOR] = as_number(
+            floor, "limit floor", minimum=0.0, strict_minimum=True, maximum=1.0
+        )
+        flags[k.WEIGHTED] = 1
+    scalars[k.EPSILON] = as_positive(settings.epsilon, "epsilon")
+    flags[k.DERIVATIVE_FORM] = settings.mapper_form == "derivative"
+    flags[k.COMPUTED_ORDERS] = computed_orders
+    flags[k.REFERENCE_ORDERS] = reference_orders
+    return {"rates": rates, "binom": _BINOM[:4, :4].copy()}
