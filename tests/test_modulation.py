@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pytest
 
-from seds_drake import kernels
 from seds_drake.ds import modulation as mod
 from seds_drake.ds.modulation import ModulatedSEDS
 from seds_drake.ds.obstacles import ObstacleField
@@ -125,7 +124,6 @@ def test_derivatives_along_exact_rollouts(name):
     assert np.abs(fd - v).max() <= 1e-8 * np.abs(v).max()
 
 
-@pytest.mark.skipif(not kernels.COMPILED, reason="numba is not installed")
 @pytest.mark.parametrize("name", ["seds", "limited"])
 def test_kernel_matches_numpy_reference(name):
     flow = flows()[name]

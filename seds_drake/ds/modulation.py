@@ -55,7 +55,6 @@ from seds_drake.core.validation import as_int, as_number, as_points, as_scale, a
 from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.ds.seds import SEDS
 from seds_drake.ds.speed_limit import SHARPNESS, SpeedLimitedSEDS, check_max_speed
-from seds_drake.kernels import COMPILED
 from seds_drake.kernels import modulation as _kernel
 
 __all__ = [
@@ -365,7 +364,7 @@ class ModulatedSEDS:
         x, single = as_points(x, "x", 3)
         order = as_int(order, "order", minimum=1, maximum=4)
         s = as_scale(scale)
-        if single and COMPILED:
+        if single:
             return self.point_derivatives(x, self.packed, order, s)
         out = self.reference_derivatives(x[None] if single else x, order, s)
         return out[:, 0] if single else out
@@ -379,11 +378,10 @@ class ModulatedSEDS:
     def point_derivatives(self, x: np.ndarray, packed, order: int, scale: float) -> np.ndarray:
         """Derivatives (order, 3) at one model point ``x`` for ``packed`` obstacles, unchecked.
 
-        The compiled kernel when numba is installed, else the numpy path; ``packed``
-        is :attr:`packed` or :meth:`shifted` (for a target other than the one given).
+        The compiled kernel (:meth:`reference_derivatives` is its numpy
+        reference); ``packed`` is :attr:`packed` or :meth:`shifted` (for a target
+        other than the one given).
         """
-        if not COMPILED:
-            return self.reference_derivatives(x[None], order, scale, packed)[:, 0]
         out = np.empty((order, 3))
         mu, prec, A, b, log_norm, _ = self.model._kernel_args
         _kernel.point_derivatives(

@@ -38,10 +38,7 @@ from types import ModuleType
 
 import numba as _numba
 
-__all__ = ["COMPILED", "KERNELS", "Kernel", "all_kernels", "cache_keyed_on", "jit"]
-
-#: Always True (numba is required); kept for callers that still read it.
-COMPILED: bool = True
+__all__ = ["KERNELS", "Kernel", "all_kernels", "cache_keyed_on", "jit"]
 
 
 @dataclass(frozen=True)
