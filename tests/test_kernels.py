@@ -754,96 +754,67 @@ def _(kernel, samples):
 
 # -------------------------------------------------------------------------------- modulation
 
-_MODULATION_KERNELS = (
-    "smul", "sdiv", "spow", "sexp", "sipow", "seds_flow", "speed_limit", "norm_terms",
-    "modulate", "point_derivatives",
-)  # fmt: skip
 
-
-@case(*(f"modulation.{name}" for name in _MODULATION_KERNELS))
+@case("modulation.cmul", "modulation.cdiv", "modulation.cpow", "modulation.cexp")
 def _(kernel, samples):
-    # the reference: the numpy Taylor arithmetic and flows of seds_drake.ds.modulation
+    # the reference: the whole-series numpy Taylor arithmetic of seds_drake.ds.modulation
     from seds_drake.ds import modulation as mod
+
+    rng = np.random.default_rng(11)
+    n = 6
+    a, b = rng.normal(size=n), rng.normal(size=n)
+    b[0] = 1.3
+    name = kernel.name.partition(".")[2]
+    out = np.zeros(n)
+    for k in range(n):
+        if name == "cmul":
+            out[k] = kernel.compiled(a, b, k)
+        elif name == "cdiv":
+            out[k] = kernel.compiled(a, b, out, k)
+        elif name == "cpow":
+            out[k] = kernel.compiled(b, -0.3, out, k)
+        else:
+            out[k] = kernel.compiled(a, out, k)
+    expected = {
+        "cmul": lambda: mod.series_mul(a, b),
+        "cdiv": lambda: mod.series_div(a, b),
+        "cpow": lambda: mod.series_pow(b, -0.3),
+        "cexp": lambda: mod.series_exp(a),
+    }[name]()
+    np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-15)
+
+
+@case("modulation.point_derivatives")
+def _(kernel, samples):
+    # the reference: ModulatedSEDS.reference_derivatives, which re-evaluates the whole flow on
+    # the truncated series at each order (the kernel computes one coefficient at a time)
+    from seds_drake.ds.modulation import ModulatedSEDS
     from seds_drake.ds.obstacles import ObstacleField
     from seds_drake.ds.speed_limit import SpeedLimitedSEDS
 
-    rng = np.random.default_rng(11)
-    name = kernel.name.partition(".")[2]
-    n = 4
-    a, b = rng.normal(size=n), rng.normal(size=n)
-    b[0] = 1.3
-    if name in ("smul", "sdiv", "spow", "sexp", "sipow"):
-        out = np.empty(n)
-        if name == "smul":
-            kernel.compiled(a, b, out, n)
-            expected = mod.series_mul(a, b)
-        elif name == "sdiv":
-            kernel.compiled(a, b, out, n)
-            expected = mod.series_div(a, b)
-        elif name == "spow":
-            kernel.compiled(b, -0.3, out, n)
-            expected = mod.series_pow(b, -0.3)
-        elif name == "sexp":
-            kernel.compiled(a, out, n)
-            expected = mod.series_exp(a)
-        else:
-            kernel.compiled(a, 5, out, n)
-            expected = mod.series_mul(mod.series_mul(a, a), mod.series_mul(a, a))
-            expected = mod.series_mul(expected, a)
-        np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-15)
-        return
+    obstacles = [
+        {"name": "s", "shape": "sphere", "center": [0.25, 0.1, 0.0], "radius": 0.05},
+        {"name": "b", "shape": "box", "center": [-0.15, 0.25, 0.1], "size": [0.2, 0.1, 0.04],
+         "rpy_deg": [10, 20, 30]},
+        {"name": "c", "shape": "cylinder", "center": [0.0, -0.25, 0.1], "radius": 0.04,
+         "length": 0.2, "rpy_deg": [30, 0, 10]},
+    ]  # fmt: skip
     model = random_stable_seds(4, 3, rng=0, extent=0.3)
-    field = ObstacleField(
-        [
-            {"name": "s", "shape": "sphere", "center": [0.25, 0.1, 0.0], "radius": 0.05},
-            {"name": "b", "shape": "box", "center": [-0.15, 0.25, 0.1],
-             "size": [0.2, 0.1, 0.04], "rpy_deg": [10, 20, 30]},
-            {"name": "c", "shape": "cylinder", "center": [0.0, -0.25, 0.1], "radius": 0.04,
-             "length": 0.2, "rpy_deg": [30, 0, 10]},
-        ],
-        margin_m=0.03,
-    )  # fmt: skip
-    flow = mod.ModulatedSEDS(SpeedLimitedSEDS(model, 0.3), field, target=np.zeros(3))
-    mu, prec, A, bb, log_norm, _ = model._kernel_args
-    packed = flow.packed
-    for x in (np.array([0.15, 0.15, 0.05]), np.array([0.0, -0.12, 0.05])):
-        X = np.vstack([x, rng.normal(0.0, 0.3, (n - 1, 3))])
-        F = rng.normal(0.0, 0.3, (n, 3))
-        if name == "seds_flow":
-            kernel.compiled(X, n, 2.0, mu, prec, A, bb, log_norm, F)
-            expected = mod.seds_series(model, X[:, None], 2.0)[:, 0]
-        elif name == "speed_limit":
-            expected = mod.speed_limit_series(F[:, None], 0.3)[:, 0]
-            kernel.compiled(F, n, 0.3)
-        elif name == "modulate":
-            expected = mod.modulate(X[:, None], F[:, None], packed, model.attractor_, 1.0, 3.0)
-            expected = expected[:, 0]
-            kernel.compiled(X, F, n, *packed, model.attractor_, 1.0, 3.0)
-        elif name == "norm_terms":
-            # S = Gamma^(2p) at the point; num = (1/2p) dS/dU . V by central differences
-            for o in range(len(packed[0])):
-                kind, centre, rot, axes, power = (p[o] for p in packed[:5])
-                U = (X - np.vstack([centre, np.zeros((n - 1, 3))])) @ rot / axes
-                S, num = np.empty(n), np.empty(n)
-                kernel.compiled(U, F, kind, power, S, num, n)
-                assert S[0] == pytest.approx(field.gamma(x)[o] ** (2 * power), rel=1e-12)
-                h = 1e-6
-                Sp, Sm, dummy = np.empty(n), np.empty(n), np.empty(n)
-                kernel.compiled(U + h * F * (np.arange(n) == 0)[:, None], F, kind, power, Sp,
-                                dummy, n)  # fmt: skip
-                kernel.compiled(U - h * F * (np.arange(n) == 0)[:, None], F, kind, power, Sm,
-                                dummy, n)  # fmt: skip
-                fd = (Sp[0] - Sm[0]) / (2 * h) / (2 * power)
-                assert num[0] == pytest.approx(fd, rel=1e-7), (o, num[0], fd)
-            return
-        else:
-            out = np.empty((4, 3))
-            kernel.compiled(x, 4, 2.0, 0.3, mu, prec, A, bb, log_norm, *packed,
-                            model.attractor_, 1.0, 3.0, out)  # fmt: skip
-            F = out
-            expected = flow.reference_derivatives(x[None], 4, 2.0)[:, 0]
-        scale = np.abs(expected).max(axis=1)
-        assert np.all(np.abs(F - expected).max(axis=1) <= 1e-10 * scale), (name, F, expected)
+    field = ObstacleField(obstacles, margin_m=0.03)
+    mu, prec, A, b, log_norm, _ = model._kernel_args
+    points = (np.array([0.15, 0.15, 0.05]), np.array([0.0, -0.12, 0.05]), np.array([2.0, 1, 1]))
+    for limit in (0.3, np.inf):
+        for subset in (field, ObstacleField([]), ObstacleField(obstacles[1:], margin_m=0.03)):
+            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), subset, target=np.zeros(3))
+            for x in points:
+                for order in range(1, 5):
+                    out = np.empty((order, 3))
+                    kernel.compiled(x, order, 2.0, limit, mu, prec, A, b, log_norm, *flow.packed,
+                                    model.attractor_, 1.0, 3.0, out)  # fmt: skip
+                    expected = flow.reference_derivatives(x[None], order, 2.0)[:, 0]
+                    scale = np.abs(expected).max(axis=1)
+                    error = np.abs(out - expected).max(axis=1)
+                    assert np.all(error <= 1e-10 * scale), (limit, order, x, out, expected)
 
 
 # ------------------------------------------------------------------------------------ quatds
