@@ -78,6 +78,12 @@ def test_the_demo_column_splits_and_names_demonstrations(tmp_path):
         load_csv(_csv(tmp_path / "d.csv", bad))
 
 
+def test_a_binary_file_is_not_a_csv(tmp_path):
+    (tmp_path / "b.csv").write_bytes(b"\xff\xfe\x00t,x\x00\x81")
+    with pytest.raises(ValueError, match="b.csv is not a readable CSV text file"):
+        load_csv(tmp_path / "b.csv")
+
+
 def test_missing_paths_and_empty_folders(tmp_path):
     with pytest.raises(FileNotFoundError, match="not found"):
         load_csv(tmp_path / "none.csv")

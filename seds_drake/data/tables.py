@@ -82,8 +82,11 @@ def read_table(path: str | os.PathLike, allowed) -> Table:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"demonstration file not found: {path}")
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        lines = list(csv.reader(fh))
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            lines = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise ValueError(f"{path} is not a readable CSV text file ({err})") from None
     header = None
     values: list[list[float]] = []
     rows: list[int] = []
