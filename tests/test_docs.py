@@ -104,3 +104,14 @@ def test_the_docs_name_modules_and_files_that_exist(path):
     local = [link for link in links if "://" not in link]
     assert [link for link in local if not (path.parent / link).exists()] == []
 
+
+
+def test_the_code_points_to_docs_that_exist():
+    sources = [p for folder in ("seds_drake", "systems", "diagrams", "tests")
+               for p in sorted((ROOT / folder).rglob("*.py"))]
+    dangling = []
+    for path in sources:
+        for doc in set(re.findall(r"\bdocs/[\w/.-]+\.md\b", path.read_text())):
+            if not (ROOT / doc).is_file():
+                dangling.append(f"{path.relative_to(ROOT)}: {doc}")
+    assert dangling == []
