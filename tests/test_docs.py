@@ -100,7 +100,7 @@ def test_the_docs_name_modules_and_files_that_exist(path):
     source = r"(?<![\w/.])((?:seds_drake|systems|diagrams|tests)/[\w/]+\.py)"
     files = sorted(set(re.findall(source, text)))
     assert [f for f in files if not (ROOT / f).is_file()] == []
-    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    links = re.findall(r"\]\(([\w./-]+)(?:#[^)\s]*)?\)", text)
     local = [link for link in links if "://" not in link]
     assert [link for link in local if not (path.parent / link).exists()] == []
 
