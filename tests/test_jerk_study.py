@@ -223,4 +223,8 @@ def test_study_jerk_map_command(tmp_path, capsys):
     assert main([*args, "--max-speed", "0.8", "--out", str(out)]) == 0
     assert json.loads((out / "jerk_map.json").read_text())["max_speed"] == 0.8
     assert main([*args, "--max-speed", "fast", "--out", str(out)]) == 2
-    assert main([*args[:-4], "--scale", "-1", "--out", str(out)]) == 2
+    try:  # refused by the option's parser (exit status 2) or by the command (returns 2)
+        code = main([*args[:-4], "--scale", "-1", "--out", str(out)])
+    except SystemExit as err:
+        code = err.code
+    assert code == 2

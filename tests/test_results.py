@@ -593,6 +593,7 @@ def test_every_command_stores_its_provenance(produced):
         path = folder / name
         if path.suffix == ".jsonl":
             records = [json.loads(line) for line in path.read_text().splitlines()]
+            records = [r for r in records if "format" not in r]  # the run log's header
         else:
             records = [json.loads(path.read_text())]
         for record in records:

@@ -1,7 +1,7 @@
 """Markdown tables of JSON values: column heads from key names, numbers to 4 significant digits.
 
 The formatting shared by the renderers of the results page
-(:mod:`seds_drake.reporting.result_renderers`): :func:`cell` formats one value,
+(:mod:`seds_drake.reporting.renderers`): :func:`cell` formats one value,
 :func:`table` and :func:`records_table` make markdown tables, and
 :func:`generic_blocks` shows any JSON object as a key/value table plus one
 table per list of rows.

@@ -2,7 +2,7 @@
 
 :func:`build_page` reads every ``*.json`` and ``*.jsonl`` file of a folder
 (default ``docs/results/``), picks a renderer per kind of result (a bench's
-topic or the command's name, :mod:`seds_drake.reporting.result_renderers`) and makes
+topic or the command's name, :mod:`seds_drake.reporting.renderers`) and makes
 one page with a section per file.  Each section ends in the command, date and
 machine that made it (:mod:`seds_drake.core.provenance`), so that no number on
 the page is typed by hand and none is shown without its machine.
@@ -26,7 +26,7 @@ from typing import Any
 
 from seds_drake.core.jsonio import restore_nonfinite
 from seds_drake.core.provenance import PROVENANCE_KEYS
-from seds_drake.reporting.result_renderers import RENDERERS, generic_section, is_sweep_cell
+from seds_drake.reporting.renderers import RENDERERS, generic_section, is_sweep_cell
 
 #: The folder the page is built from, and the page, relative to the project root.
 DEFAULT_DIR = Path("docs/results")
@@ -111,12 +111,18 @@ def _json_error(path: Path, err: json.JSONDecodeError, line: int | None = None) 
     return f"{path}: not valid JSON ({err.msg} at {where})"
 
 
+def _is_run_log_header(record: dict) -> bool:
+    """Whether ``record`` is the first line of a run log, which marks the file and holds no
+    result (:data:`seds_drake.studies.run_log.HEADER`)."""
+    return set(record) == {"format", "version"} and record["format"] == "seds-drake-run-log"
+
+
 def read_result(path: str | os.PathLike) -> Result:
     """Read one ``.json`` result (an object) or ``.jsonl`` file (one object per line).
 
     Lines of a JSON-lines file that are not objects (a write cut short, a
     stray line) are left out with a :class:`ResultsWarning` naming the file
-    and line.
+    and line; a run log's header line is skipped.
 
     Non-finite numbers, written as the strings ``"inf"``, ``"-inf"`` and
     ``"nan"`` (:mod:`seds_drake.core.jsonio`), are read back as floats.
@@ -144,6 +150,8 @@ def read_result(path: str | os.PathLike) -> Result:
             if not isinstance(record, dict):
                 warnings.warn(f"{path}: line {number_} is not a JSON object; left out",
                               ResultsWarning, stacklevel=2)
+                continue
+            if _is_run_log_header(record):
                 continue
             records.append(restore_nonfinite(record))
         if not records:

@@ -1,0 +1,111 @@
+"""Renderer of the random-start study's summary (``seds-drake random-starts``), over the
+fields of :class:`~seds_drake.studies.random_start_records.RandomStartSummary`."""
+
+from __future__ import annotations
+
+import math
+import shlex
+from pathlib import PurePosixPath
+
+from seds_drake.reporting.renderers.base import Section, and_list, in_order, non_empty
+from seds_drake.reporting.result_tables import cell, is_number, quantile, table
+from seds_drake.studies.random_start_records import (
+    RANDOM_START_STATUSES,
+    STOPPED_BY_LIMIT,
+    status_key,
+)
+
+#: The outcomes whose runs older summaries list (with their reasons), in the page's order.
+_LISTED_ORDER = ("diverged", "unreachable", "joint limit", "velocity limit", "not converged")
+
+
+def render_random_starts(data: dict) -> Section:
+    """The outcomes, the spread of final errors and convergence times, and every failed run."""
+    n = data.get("n_runs")
+    # The runs' records (RandomStartRun.to_dict); older or partial files may lack fields.
+    runs = data.get("runs")
+    if not (isinstance(runs, list) and runs and all(isinstance(r, dict) for r in runs)):
+        runs = None
+    if runs is not None:
+        statuses = [r.get("status") for r in runs]
+        order = in_order(dict.fromkeys(statuses), RANDOM_START_STATUSES[:2])
+        counts = {s: statuses.count(s) for s in order}
+    else:
+        counts = {"converged": data.get("converged")}
+        for status in ("diverged", "unreachable"):
+            if isinstance(data.get(status), list):
+                counts[status] = len(data[status])
+    for status in ("converged", *STOPPED_BY_LIMIT, "unreachable"):
+        counts.setdefault(status, 0)  # the outcomes the study's bar names, shown even when 0
+    blocks = [table(["runs", *counts], [[n, *counts.values()]])]
+    quant = []
+    for key, name, factor in (("final_errors_m", "final error [cm]", 1e2),
+                              ("convergence_times_s", "convergence time [s]", 1.0)):
+        values = [v * factor for v in data.get(key, []) if is_number(v) and math.isfinite(v)]
+        if values:
+            quant.append([name, len(values), quantile(values, 0.5), quantile(values, 0.9),
+                          max(values)])
+    if quant:
+        blocks.append(table(["", "finite runs", "median", "90 %", "worst"], quant))
+    # The reasons: in each run's record, or in the lists per outcome (older files).
+    listed = {}
+    for key in (status_key(s) for s in _LISTED_ORDER):
+        for r in data.get(key) or []:
+            if isinstance(r, dict):
+                listed[r.get("index")] = (key.replace("_", " "), r.get("reason"))
+    if runs is not None:
+        failed = [[r.get("index"), r.get("status"),
+                   r.get("reason") or listed.get(r.get("index"), (None, None))[1]]
+                  for r in runs if r.get("status") != "converged"]
+    else:
+        failed = [[index, status, reason] for index, (status, reason) in listed.items()]
+    if failed:
+        blocks.append(table(["run", "status", "reason"], failed))
+    blocks += _pictures(data.get("command"), data.get("scale"))
+    scale = data.get("scale")
+    speed = data.get("max_speed_m_s")
+    duration = data.get("duration_s")
+    setting = []
+    if is_number(speed):
+        setting.append(f"the TCP speed limited to {cell(speed)} m/s")
+    joint_speed = data.get("joint_speed_fraction")
+    if is_number(joint_speed):
+        setting.append(f"the joint speeds to {cell(joint_speed)} of their limits")
+    if is_number(duration):
+        setting.append(f"{cell(duration)} s simulated per run")
+    return Section(
+        "Reaching from random starts" + (f" at scale {cell(scale)}" if is_number(scale) else ""),
+        "Closed-loop reaches from random start positions in the box of the demonstrations' "
+        "starts (the arm's configuration by inverse kinematics), with all references"
+        + (", " + and_list(setting) if setting else "")
+        + ". A run converges when it ends within the convergence tolerance of the target; "
+        "every other run is listed with its reason.",
+        non_empty(*blocks),
+    )
+
+
+def _pictures(command, scale) -> list[str]:
+    """Links to the pictures ``random-starts`` wrote (``--images``, else beside ``--out``),
+    relative to ``docs/``, where the page is written."""
+    if not isinstance(command, str):
+        return []
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return []
+
+    def option(name):
+        i = words.index(name) if name in words else -1
+        return PurePosixPath(words[i + 1]) if 0 <= i < len(words) - 1 else None
+
+    out = option("--out")
+    if out is None:
+        return []
+    folder = option("--images") or out.parent
+    if folder.parts[:1] == ("docs",):
+        folder = PurePosixPath(*folder.parts[1:])
+    label = f"scale {scale:g}" if is_number(scale) else out.stem
+    names = (("starts", "start positions by outcome"), ("final_error", "final errors"),
+             ("convergence_time", "convergence times"))
+    return [" ".join(f"![{label}: {what}]({folder / f'{out.stem}_{name}.png'})"
+                     for name, what in names)]
