@@ -195,3 +195,16 @@ def test_input_validation():
         ModulatedSEDS(m, field(), target=[0, 0, 0], rho=float("nan"))
     with pytest.raises(ValueError, match="order"):
         flows()["seds"].derivatives(np.ones(3), 5)
+
+
+def test_taylor_derivatives_of_any_series_flow():
+    """x' = B x has x^(n) = B^n x; a nonlinear x' = x^2 (1-D) has x^(n) = n! x^(n+1)."""
+    B = np.array([[-1.0, 2.0, 0.0], [-2.0, -1.0, 0.5], [0.0, 0.3, -0.4]])
+    x = np.array([[0.3, -0.2, 0.5], [1.0, 0.0, -1.0]])
+    got = mod.taylor_derivatives(lambda X: X @ B.T, x, 4)
+    for n in range(4):
+        np.testing.assert_allclose(got[n], x @ np.linalg.matrix_power(B, n + 1).T, rtol=1e-14)
+    y = np.array([[0.7]])
+    got = mod.taylor_derivatives(lambda X: mod.series_mul(X, X), y, 4)
+    expected = [math.factorial(n) * 0.7 ** (n + 1) for n in range(1, 5)]
+    np.testing.assert_allclose(got[:, 0, 0], expected, rtol=1e-14)

@@ -66,6 +66,7 @@ __all__ = [
     "series_exp",
     "series_mul",
     "series_pow",
+    "taylor_derivatives",
 ]
 
 #: Gamma beyond which an obstacle no longer modulates the flow.
@@ -395,12 +396,34 @@ class ModulatedSEDS:
         self, x: np.ndarray, order: int, scale: float, packed=None
     ) -> np.ndarray:
         """The numpy Taylor-series path for rows ``x`` (N, 3): (order, N, 3)."""
-        X = np.zeros((order + 1,) + x.shape)
-        X[0] = x
-        for k in range(order):
-            F = self.flow_series(X[: k + 1], scale, packed)
-            X[k + 1] = F[k] / (k + 1)
-        return X[1:] * _FACT[1 : order + 1, None, None]
+        return taylor_derivatives(lambda X: self.flow_series(X, scale, packed), x, order)
+
+
+def taylor_derivatives(flow_series, x: np.ndarray, order: int) -> np.ndarray:
+    """Time derivatives 1..order of the flow ``x' = g(x)`` along its own paths, exactly.
+
+    Parameters
+    ----------
+    flow_series : callable
+        ``g`` on a Taylor series: given the series ``X`` (n, N, d) of a curve
+        (normalised coefficients), the series (n, N, d) of ``g(X(t))`` (its
+        coefficient k may depend only on X's coefficients <= k, as every
+        composition of the ``series_*`` operations does).  E.g.
+        ``lambda X: modulate(X, my_flow(X), field.packed(), attractor)`` for
+        any flow ``my_flow`` written with them.
+    x : array (N, d)
+    order : int
+
+    Returns
+    -------
+    array (order, N, d)
+        ``x', x'', ..`` at ``x`` (the Taylor-series method: ``X_{k+1} = g(X)_k / (k + 1)``).
+    """
+    X = np.zeros((order + 1,) + x.shape)
+    X[0] = x
+    for k in range(order):
+        X[k + 1] = flow_series(X[: k + 1])[k] / (k + 1)
+    return X[1:] * _FACT[1 : order + 1, None, None]
 
 
 def modulated_derivatives(
