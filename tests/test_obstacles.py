@@ -232,3 +232,18 @@ def test_overlapping_obstacles_are_refused_and_why():
     r, gamma_min = run(flow, close_starts(flow, 100, seed=0), t_max=10.0)
     assert (gamma_min < 1.0).any()
     assert math.isfinite(gamma_min.min())
+
+
+def test_field_from_scenario():
+    from seds_drake.ds.obstacles import field_from_scenario
+
+    f = field_from_scenario({"obstacles": OBSTACLES, "obstacle_margin_m": 0.02, "scale": 5}, 0.01)
+    assert [o.name for o in f.obstacles] == ["ball", "board", "post"]
+    assert f.grow_m == pytest.approx(0.03)
+    assert len(field_from_scenario({})) == 0
+    with pytest.raises(ValueError, match="obstacle_margin_m must be a number"):
+        field_from_scenario({"obstacle_margin_m": "5 cm"})
+    with pytest.raises(ValueError, match="obstacle_margin_m must be a finite number >= 0"):
+        field_from_scenario({"obstacle_margin_m": float("nan")})
+    with pytest.raises(ValueError, match=r"obstacle 'x' .*unknown key 'centre'"):
+        field_from_scenario({"obstacles": [{"name": "x", "shape": "sphere", "centre": [0, 0, 0]}]})

@@ -52,6 +52,7 @@ __all__ = [
     "SUPERELLIPSOID_POWER",
     "Obstacle",
     "ObstacleField",
+    "field_from_scenario",
     "parse_obstacles",
     "rotation_from_rpy_deg",
 ]
@@ -381,3 +382,19 @@ class ObstacleField:
                 if constraint(res.x) >= -1e-9 and res.fun <= 1.0 + 1e-9:
                     pairs.append((self.obstacles[i].name, self.obstacles[j].name))
         return pairs
+
+
+def field_from_scenario(scenario: Mapping, tcp_radius_m: float = 0.0) -> ObstacleField:
+    """The :class:`ObstacleField` of a scenario mapping's ``obstacles`` and ``obstacle_margin_m``.
+
+    Both keys are optional (no obstacles; margin 0).  Other keys are ignored
+    (they belong to the scenario).  Errors are one line naming the field.
+    """
+    if not isinstance(scenario, Mapping):
+        raise ValueError(f"a scenario must be a mapping, got {type(scenario).__name__}")
+    margin = scenario.get("obstacle_margin_m", 0.0)
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)):
+        raise ValueError(f"obstacle_margin_m must be a number >= 0 (m), got {margin!r}")
+    return ObstacleField(
+        parse_obstacles(scenario.get("obstacles")), margin_m=margin, tcp_radius_m=tcp_radius_m
+    )
