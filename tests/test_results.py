@@ -586,6 +586,25 @@ def produced(tmp_path_factory):
     return folder, argvs
 
 
+def test_every_json_a_command_writes_parses_strictly(produced):
+    """No NaN or Infinity tokens (invalid JSON) in any file of any command, run logs included."""
+    folder, _ = produced
+
+    def refuse(name):
+        raise AssertionError(f"invalid JSON constant {name}")
+
+    files = [p for p in folder.parent.rglob("*") if p.suffix in (".json", ".jsonl")]
+    assert len(files) >= 12
+    for path in files:
+        lines = path.read_text().splitlines() if path.suffix == ".jsonl" else [path.read_text()]
+        for line in lines:
+            json.loads(line, parse_constant=refuse)
+    for model in folder.parent.rglob("*.npz"):
+        with np.load(model, allow_pickle=False) as npz:
+            if "__meta__" in npz.files:
+                json.loads(str(npz["__meta__"]), parse_constant=refuse)
+
+
 def test_every_command_stores_its_provenance(produced):
     folder, argvs = produced
     start = datetime.now(timezone.utc) - timedelta(hours=1)
