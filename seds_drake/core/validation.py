@@ -413,3 +413,83 @@ def require_stable_model(model: Any, name: str = "model") -> Any:
     except ValueError as err:
         raise ValueError(f"{name} is not usable: {err}") from None
     return model
+
+
+#: Largest magnitude accepted in a learned model's parameters (means, covariances' square
+#: roots, A_k, b_k) and in its velocities over its data region, in data units and seconds.
+#: 1e12 m is 7000 times the Earth-Sun distance; a model beyond it is corrupted or in other
+#: units, and its flow overflows the controller (a torque that is not finite).
+MAX_MODEL_MAGNITUDE = 1e12
+
+#: How far from each Gaussian's mean, in standard deviations, the flow is checked.
+_REGION_SIGMAS = 2.0
+
+
+def _largest(value: np.ndarray) -> float:
+    return float(np.max(np.abs(value))) if value.size else 0.0
+
+
+def require_bounded_flow(model: Any, max_order: int = 4) -> Any:
+    """``model`` if its parameters and its flow over its data region are finite and bounded.
+
+    A model can pass every structural check (shapes, SPD covariances,
+    stability) and still be unusable: ``means * 1e200`` is stable, yet its
+    velocities overflow the controller.  This checks, against
+    :data:`MAX_MODEL_MAGNITUDE`, the entries of the means, the square roots
+    of the covariances' entries and the derived ``A_k`` and ``b_k``; then it
+    evaluates the flow and its time derivatives up to ``max_order`` at each
+    Gaussian's mean and at 2 standard deviations along each of its principal
+    axes (the data region) and requires them finite and the velocities bounded.
+
+    Parameters
+    ----------
+    model : SEDS-like
+        Has ``means_`` (K, 2d), ``covariances_`` (K, 2d, 2d), ``A_``,
+        ``b_``, ``attractor_`` and ``derivatives(x, order)``.
+    max_order : int
+        Highest derivative checked (4: snap, the highest a controller uses).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter or the derivative and its magnitude.
+    """
+    limit = MAX_MODEL_MAGNITUDE
+    means = np.asarray(model.means_, dtype=float)
+    covariances = np.asarray(model.covariances_, dtype=float)
+    d = means.shape[1] // 2
+    checked = (
+        ("means", _largest(means)),
+        ("covariances (square root)", math.sqrt(_largest(covariances))),
+        ("A_k", _largest(np.asarray(model.A_, dtype=float))),
+        ("b_k", _largest(np.asarray(model.b_, dtype=float))),
+    )
+    for name, size in checked:
+        if not size <= limit:
+            raise ValueError(
+                f"the model's {name} have an entry of magnitude {size:.3g}, beyond {limit:g} (data "
+                "units and seconds): the model is corrupted or not in the arm's units, and its "
+                "flow would overflow"
+            )
+    mu = means[:, :d]
+    values, vectors = np.linalg.eigh(covariances[:, :d, :d])
+    steps = _REGION_SIGMAS * vectors * np.sqrt(np.maximum(values, 0.0))[:, None, :]  # columns
+    points = np.concatenate([
+        mu, np.asarray(model.attractor_, dtype=float)[None, :],
+        (mu[:, None, :] + steps.transpose(0, 2, 1)).reshape(-1, d),
+        (mu[:, None, :] - steps.transpose(0, 2, 1)).reshape(-1, d),
+    ])
+    names = ("velocity", "acceleration", "jerk", "snap")
+    try:
+        flow = np.asarray(model.derivatives(points, order=max_order), dtype=float)
+    except ValueError:
+        flow = np.full((max_order, 1, d), np.inf)
+    for n in range(max_order):
+        if not np.all(np.isfinite(flow[n])):
+            raise ValueError(f"the model's flow's {names[n] if n < 4 else f'derivative {n + 1}'} is not "
+                             "finite over its data region (means +- 2 sigma)")
+    speed = float(np.linalg.norm(flow[0], axis=-1).max())
+    if not speed <= limit:
+        raise ValueError(f"the model's velocity reaches {speed:.3g} over its data region (means +- 2 "
+                         f"sigma), beyond {limit:g} (data units per second)")
+    return model
