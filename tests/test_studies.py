@@ -43,7 +43,7 @@ def _fail(*_args, **_kwargs):
 
 def test_each_start_comes_from_its_own_stream(serial):
     _, result = serial
-    demo = RS._demo_start_offsets()
+    demo = St.demonstration_start_offsets()
     assert result["n_runs"] == 3 == len(result["runs"]) == len(result["final_errors_m"])
     for run in result["runs"]:
         rng = St.random_start_rng(0, run["index"])
@@ -169,7 +169,7 @@ def test_a_run_faster_than_a_velocity_limit_is_stopped_by_a_limit(model, monkeyp
 
     monkeypatch.setattr(arm, "joint_velocity_limits", lambda a: np.full(a.n_dof, 1e-3))
     run = St.random_start_run(St.ModelFile.of(model), ReachingConfig(scale=2.0), 0, 0, SHORT,
-                              RS._demo_start_offsets())
+                              St.demonstration_start_offsets())
     assert run["status"] == "velocity limit" and run["stopped_by_limit"]
     assert "link speed" in run["reason"] and "> 0.001 rad/s" in run["reason"]
     assert run["limits"]["velocity_limit_exceeded"]

@@ -42,6 +42,7 @@ __all__ = [
     "RANDOM_START_STATUSES",
     "RANDOM_START_TOLERANCE_M",
     "STOPPED_BY_LIMIT",
+    "demonstration_start_offsets",
     "demonstrations_top_speed",
     "random_start_offsets",
     "random_start_rng",
@@ -87,11 +88,12 @@ def demonstrations_top_speed() -> float:
     return float(np.linalg.norm(data.x_dot, axis=1).max())
 
 
-def _demo_start_offsets() -> np.ndarray:
+def demonstration_start_offsets() -> np.ndarray:
+    """The synthetic demonstrations' start offsets from their ends (n_demos, 3), robot frame, m:
+    the box :func:`random_start_offsets` draws in."""
     from seds_drake.data import synthetic_reaching
 
     return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
-
 
 
 #: A random start counts as converged when its run ends this close to the target, m.
@@ -302,7 +304,7 @@ def random_start_study(
         joint_speed_fraction=RANDOM_START_JOINT_SPEED_FRACTION,
     )
     model = ModelFile.of(seds)
-    demo_starts = _demo_start_offsets()
+    demo_starts = demonstration_start_offsets()
     base = plain({
         "study": "random-starts",
         "model": model_digest(model),
