@@ -2,9 +2,10 @@
 
 Every command that writes a JSON result (``bench``, ``demo``, ``scenario``,
 ``steady-state``, ``random-starts``, ``sweep``, ``jerk-spikes``, ``study
-jerk-map``) adds :func:`provenance` to it, so that the results page
+jerk-map``, ``study overshoot``) adds :func:`provenance` to it, so that the results page
 (:mod:`seds_drake.reporting.results`) can say for every table which command made it,
-when, and on what machine.
+when, and on what machine.  The results are written by
+:func:`seds_drake.core.jsonio.write_json` (valid JSON, atomically).
 """
 
 from __future__ import annotations
