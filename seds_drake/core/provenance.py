@@ -4,8 +4,9 @@ Every command that writes a JSON result (``bench``, ``demo``, ``scenario``,
 ``steady-state``, ``random-starts``, ``sweep``, ``jerk-spikes``, ``study
 jerk-map``, ``study overshoot``) adds :func:`provenance` to it, so that the results page
 (:mod:`seds_drake.reporting.results`) can say for every table which command made it,
-when, and on what machine.  The results are written by
-:func:`seds_drake.core.jsonio.write_json` (valid JSON, atomically).
+when, and on what machine.  A JSON result is written by
+:func:`seds_drake.core.jsonio.write_json` (valid JSON, atomically); a run log
+(``sweep``'s results) is appended record by record with the same converter.
 """
 
 from __future__ import annotations
