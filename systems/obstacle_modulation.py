@@ -13,8 +13,10 @@ A drop-in for :class:`~seds_drake.systems.seds_system.SedsSystem` with the same
 ports and the same ``scale`` parameter: the outputs are the exact time
 derivatives of the modulated flow ``M(xi) F(xi)`` of
 :mod:`seds_drake.ds.modulation` along its own paths, ``F`` being the scaled
-SEDS flow (or its speed-limited form with ``max_speed``).  The obstacles are
-in the same (robot = world) frame as the positions; the model is evaluated at
+SEDS flow; with ``max_speed`` the modulated flow is slowed by the speed limit's
+time scaling, ``sigma(|M F|) M F``, which keeps its paths and its speed below
+``max_speed``.  The obstacles are in the same (robot = world) frame as the
+positions; the model is evaluated at
 ``xi = position - target_position + model.attractor_`` and the obstacles are
 shifted alike, so a moved target keeps the obstacles where they are.
 
@@ -63,10 +65,9 @@ class ObstacleModulationSystem(LeafSystem):
             the TCP radius plus the margin), robot frame.
         scale: default speed factor s (finite, > 0), the numeric parameter "scale".
         max_order: highest derivative output, 1 (velocity) to 4 (snap).
-        max_speed: bound on the unmodulated speed (m/s) by the time scaling of
-            :mod:`seds_drake.ds.speed_limit`, applied before the modulation; None
-            for none.  The modulation multiplies speeds by at most
-            ``1 + mu`` <= 2 along the tangent (docs/design/obstacles.md).
+        max_speed: bound on the speed (m/s) of the modulated flow, by the time
+            scaling of :mod:`seds_drake.ds.speed_limit` applied after the
+            modulation; None for none.
         rho, gamma_cutoff, allow_overlap: as for
             :class:`~seds_drake.ds.modulation.ModulatedSEDS`.
         target: a target position checked at construction (not inside a grown

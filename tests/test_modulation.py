@@ -208,3 +208,17 @@ def test_taylor_derivatives_of_any_series_flow():
     got = mod.taylor_derivatives(lambda X: mod.series_mul(X, X), y, 4)
     expected = [math.factorial(n) * 0.7 ** (n + 1) for n in range(1, 5)]
     np.testing.assert_allclose(got[:, 0, 0], expected, rtol=1e-14)
+
+
+def test_speed_limit_holds_near_obstacles_and_keeps_the_paths():
+    """sigma(|M F|) M F: below v_max everywhere, parallel to M F (same paths)."""
+    m = model()
+    f = field()
+    limited = ModulatedSEDS(SpeedLimitedSEDS(m, 0.3), f, target=[0.0, 0.0, 0.0])
+    free = ModulatedSEDS(m, f, target=[0.0, 0.0, 0.0])
+    x = near_points(limited, 40, seed=5)
+    v, u = limited.predict(x, 4.0), free.predict(x, 4.0)
+    assert np.linalg.norm(v, axis=1).max() < 0.3
+    assert np.linalg.norm(u, axis=1).max() > 0.3  # the limit is active
+    cos = np.einsum("ni,ni->n", v, u) / np.linalg.norm(v, axis=1) / np.linalg.norm(u, axis=1)
+    np.testing.assert_allclose(cos, 1.0, atol=1e-12)

@@ -1,7 +1,6 @@
 """Obstacle modulation of a learned flow, with its exact time derivatives up to snap.
 
-The flow ``F(xi)`` (a SEDS ``s f(xi)``, or its speed-limited form ``sigma s f``
-of :mod:`seds_drake.ds.speed_limit`) is modulated around the grown convex
+The flow ``F(xi)``, a SEDS ``s f(xi)``, is modulated around the grown convex
 obstacles of an :class:`~seds_drake.ds.obstacles.ObstacleField`
 (Khansari-Zadeh and Billard 2012; Huber, Billard and Slotine 2019):
 
@@ -26,6 +25,14 @@ eigenvalues ``lambda_n = 1 - mu_i``, ``lambda_e = 1 + mu_i``,
 - ``psi`` is 1 at Gamma = 1 and falls to 0 at ``Gamma = gamma_cutoff`` by a
   degree-9 smooth step (C^4), beyond which the modulation vanishes exactly:
   far from every obstacle the flow is F itself.
+
+With a speed limit (a :class:`~seds_drake.ds.speed_limit.SpeedLimitedSEDS`), its time
+scaling of :mod:`seds_drake.ds.speed_limit` is applied to the modulated flow:
+``xi_dot = sigma(|M F|) M F``.  A positive scalar factor changes the pace, not
+the paths, so ``M (sigma(|F|) F)`` and ``sigma(|M F|) M F`` move along the same
+paths (those of ``M F``, with every guarantee), but only the latter keeps the
+speed below ``v_max`` near obstacles, where M can nearly double it.  Far from
+every obstacle both are SpeedLimitedSEDS's flow.
 
 Because every obstacle's Gamma is homogeneous of degree 1 about its centre,
 ``n_i^T r_i = Gamma_i`` and ``M_i v = (1 + mu_i) v - 2 mu_i r_i (n_i . v) / Gamma_i``.
@@ -270,7 +277,8 @@ class ModulatedSEDS:
     Parameters
     ----------
     model : SEDS or SpeedLimitedSEDS
-        The flow to modulate (its ``max_speed`` is applied before the modulation).
+        The flow to modulate; a SpeedLimitedSEDS's ``max_speed`` bounds the
+        modulated flow's speed (the time scaling applied after the modulation).
     field : ObstacleField
         The grown obstacles, robot frame.
     target : array (3,)
@@ -349,8 +357,9 @@ class ModulatedSEDS:
     def flow_series(self, X: np.ndarray, scale: float, packed=None) -> np.ndarray:
         """``M F`` on a series X (n, N, 3) (``packed``: :attr:`packed` by default)."""
         packed = self.packed if packed is None else packed
-        F = speed_limit_series(seds_series(self.model, X, scale), self.max_speed)
-        return modulate(X, F, packed, self.model.attractor_, self.rho, self.gamma_cutoff)
+        F = seds_series(self.model, X, scale)
+        V = modulate(X, F, packed, self.model.attractor_, self.rho, self.gamma_cutoff)
+        return speed_limit_series(V, self.max_speed)
 
     def predict(self, x, scale: float = 1.0) -> np.ndarray:
         """Velocity of the modulated flow at ``x`` (N, 3) or (3,)."""

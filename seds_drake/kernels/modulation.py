@@ -2,10 +2,10 @@
 
 :func:`point_derivatives` evaluates the Taylor series of the modulated flow of
 :mod:`seds_drake.ds.modulation` for one point in model coordinates: the SEDS
-flow ``s f`` on a series (the model's arrays ``SEDS._kernel_args``), the speed
-limit's time scaling ``sigma F`` (``v_max`` = inf for none) and the modulation
-``M_1 ... M_N`` of the obstacles packed by ``ObstacleField.packed`` (kind,
-centre, R, semi-axes, p, size).
+flow ``F = s f`` on a series (the model's arrays ``SEDS._kernel_args``), the
+modulation ``M_1 ... M_N`` of the obstacles packed by ``ObstacleField.packed``
+(kind, centre, R, semi-axes, p, size), and the speed limit's time scaling of
+the modulated flow, ``sigma(|M F|) M F`` (``v_max`` = inf for none).
 
 Unlike its reference (``ModulatedSEDS.reference_derivatives``, which
 re-evaluates the whole flow on the series truncated at each order), the
@@ -96,6 +96,7 @@ def point_derivatives(
     z = np.empty((SHARPNESS + 1, n))  # z^1 .. z^p
     wsl = np.empty(n)
     sig = np.empty(n)
+    G = np.empty((d, n))
     r = np.empty((N, 3, n))
     U = np.empty((N, 3, P + 1, n))  # U^1 .. U^(2p) per body axis
     q = np.empty((N, P + 1, n))  # (U_1^2 + U_2^2)^m, cylinders
@@ -162,21 +163,8 @@ def point_derivatives(
                 Y[g, i, k] = acc
             for i in range(d):
                 F[i, k] += s * cmul(h[g], Y[g, i], k)
-        # ------------------------------------------------------ speed limit
-        if inv_v2 == 0.0:
-            for i in range(d):
-                V[N, i, k] = F[i, k]
-        else:
-            acc = 0.0
-            for i in range(d):
-                acc += cmul(F[i], F[i], k)
-            z[1, k] = acc * inv_v2
-            for m in range(2, SHARPNESS + 1):
-                z[m, k] = cmul(z[m - 1], z[1], k)
-            wsl[k] = z[SHARPNESS, k] + (1.0 if k == 0 else 0.0)
-            sig[k] = cpow(wsl, -0.5 / SHARPNESS, sig, k)
-            for i in range(d):
-                V[N, i, k] = cmul(sig, F[i], k)
+        for i in range(d):
+            V[N, i, k] = F[i, k]
         # ------------------------------------------------- obstacles' Gamma
         for o in range(N):
             p = power[o]
@@ -264,8 +252,23 @@ def point_derivatives(
             for i in range(3):
                 scaled = cmul(mus[o], V[o + 1, i], k)
                 V[o, i, k] = V[o + 1, i, k] + scaled - 2.0 * cmul(c[o], r[o, i], k)
+        # ------------------------- speed limit: a time scaling of the modulated flow
+        if inv_v2 == 0.0:
+            for i in range(d):
+                G[i, k] = V[0, i, k]
+        else:
+            acc = 0.0
+            for i in range(d):
+                acc += cmul(V[0, i], V[0, i], k)
+            z[1, k] = acc * inv_v2
+            for m in range(2, SHARPNESS + 1):
+                z[m, k] = cmul(z[m - 1], z[1], k)
+            wsl[k] = z[SHARPNESS, k] + (1.0 if k == 0 else 0.0)
+            sig[k] = cpow(wsl, -0.5 / SHARPNESS, sig, k)
+            for i in range(d):
+                G[i, k] = cmul(sig, V[0, i], k)
         for i in range(d):
-            X[i, k + 1] = V[0, i, k] / (k + 1)
+            X[i, k + 1] = G[i, k] / (k + 1)
     fact = 1.0
     for k in range(order):
         fact *= k + 1
