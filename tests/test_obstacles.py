@@ -247,3 +247,27 @@ def test_field_from_scenario():
         field_from_scenario({"obstacle_margin_m": float("nan")})
     with pytest.raises(ValueError, match=r"obstacle 'x' .*unknown key 'centre'"):
         field_from_scenario({"obstacles": [{"name": "x", "shape": "sphere", "centre": [0, 0, 0]}]})
+
+
+def test_trained_model_around_a_sphere_on_the_demonstrated_path(seds_model):
+    """The built-in set's SEDS at scale 5 and 1.32 m/s: a sphere halfway along the farthest
+    demonstration blocks every unmodulated path from starts around that demonstration's start;
+    the modulated ones pass it and converge."""
+    from seds_drake.data import preprocess, synthetic_reaching
+    from seds_drake.ds.speed_limit import SpeedLimitedSEDS
+
+    data = preprocess(synthetic_reaching())
+    index = np.asarray(data.demo_index)
+    firsts = np.array([data.x[index == i][0] for i in np.unique(index)])
+    far = firsts[np.argmax(np.linalg.norm(firsts, axis=1))]
+    ball = {"name": "ball", "shape": "sphere", "center": (0.5 * far).tolist(), "radius": 0.05}
+    field = ObstacleField([ball], margin_m=0.02, tcp_radius_m=0.045)
+    base = SpeedLimitedSEDS(seds_model, 1.32)
+    flow = ModulatedSEDS(base, field, target=np.zeros(3))
+    rng = np.random.default_rng(0)
+    starts = far + rng.normal(0.0, 0.03, (60, 3))
+    plain = rollout(base, starts, dt=0.002, t_max=10.0, method="rk4", scale=5.0, tol=5e-3)
+    assert (field.gamma(plain.x).min(axis=(-2, -1)) < 1.0).mean() > 0.9
+    r = rollout(flow, starts, dt=0.002, t_max=10.0, method="rk4", scale=5.0, tol=5e-3)
+    assert flow.gamma(r.x).min() > 1.0
+    assert r.converged.all()
