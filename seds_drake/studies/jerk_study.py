@@ -25,6 +25,9 @@ with ``Abar_n = sum_k h_k^(n) A_k`` and ``bbar_n = sum_k h_k^(n) b_k``.  As
 ``sum_k h_k^(n) = 0``, ``Abar_n xi + bbar_n = sum_k h_k^(n) (f_k - f)``: the
 transitions matter where the weights change fast between Gaussians whose
 linear systems ``f_k = A_k xi + b_k`` disagree.
+
+This module computes; :mod:`seds_drake.reporting.jerk_plots` draws the slices
+and the maps.
 """
 
 from __future__ import annotations
