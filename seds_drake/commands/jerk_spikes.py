@@ -7,9 +7,10 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands.train import add_data_options
+
     p = sub.add_parser("jerk-spikes", help="jerk/acceleration spike ratios near Gaussians (4.4)")
-    p.add_argument("--data", default="synthetic", help="synthetic | lasa:NAME | lpvds:PATH")
-    p.add_argument("--data-dir", default=None)
+    add_data_options(p)
     p.add_argument("--components", type=int, default=15)
     p.add_argument("--alpha", type=float, default=1e-3, help="lower bound (data units^2)")
     p.add_argument("--edge", type=float, default=1e-3,
@@ -27,16 +28,16 @@ def _run(args: argparse.Namespace) -> int:
     import warnings
 
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.commands.train import load_data
     from seds_drake.core.jsonio import write_json
     from seds_drake.core.provenance import provenance
-    from seds_drake.data import load_training_data
     from seds_drake.ds.seds import SEDS
     from seds_drake.reporting.jerk_plots import plot_jerk_slices
     from seds_drake.studies.jerk_study import spike_ratios
     from seds_drake.training import EigenvalueBounds, fit_seds
 
     check_writable(args.png, args.json)
-    ds = load_training_data(args.data, args.data_dir)
+    ds = load_data(args)
     kw = {"max_iterations": args.max_iterations}
     if args.solver:
         kw["solver"] = args.solver

@@ -16,11 +16,10 @@ def _alpha(text: str) -> float | None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     from seds_drake.commands._parallel_options import add_parallel_options
+    from seds_drake.commands.train import add_data_options
 
     p = sub.add_parser("sweep", help="train SEDS over a (K, eigenvalue bound) grid (Table 4.1)")
-    p.add_argument("--data", default="synthetic",
-                   help="synthetic | lasa:NAME | lpvds:PATH (default synthetic)")
-    p.add_argument("--data-dir", default=None, help="folder of the LASA .mat files")
+    add_data_options(p)
     p.add_argument("--components", type=int, nargs="+", default=[5, 10, 15, 25, 35, 45])
     p.add_argument("--bounds", type=_alpha, nargs="+", default=[None, 1e-3, 1e-2],
                    help="lower eigenvalue bounds alpha (data units^2) or 'none'; beta = 100 alpha")
@@ -38,12 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import check_writable
+    from seds_drake.commands.train import load_data
     from seds_drake.core.provenance import provenance
-    from seds_drake.data import load_training_data
     from seds_drake.studies.sweep import format_table, run_sweep
 
     check_writable(args.out)
-    dataset = load_training_data(args.data, args.data_dir)
+    dataset = load_data(args)
     kwargs = {"objective": args.objective, "max_iterations": args.max_iterations}
     if args.solver:
         kwargs["solver"] = args.solver
