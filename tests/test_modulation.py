@@ -222,3 +222,32 @@ def test_speed_limit_holds_near_obstacles_and_keeps_the_paths():
     assert np.linalg.norm(u, axis=1).max() > 0.3  # the limit is active
     cos = np.einsum("ni,ni->n", v, u) / np.linalg.norm(v, axis=1) / np.linalg.norm(u, axis=1)
     np.testing.assert_allclose(cos, 1.0, atol=1e-12)
+
+
+def test_inside_a_grown_margin_the_flow_pushes_out_and_stays_smooth():
+    """A tracked TCP may dip into the margin: there lambda_n < 0, no NaN, C^4 across Gamma = 1."""
+    m = model()
+    f = ObstacleField(OBSTACLES, margin_m=0.02, tcp_radius_m=0.01)
+    flow = ModulatedSEDS(m, f, target=[0.0, 0.0, 0.0])
+    c = np.array(OBSTACLES[0]["center"])
+    a = f.grown[0].semi_axes[0]
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        e = rng.normal(size=3)
+        e /= np.linalg.norm(e)
+        x = c + 0.93 * a * e  # inside the margin (the real sphere ends at 0.05 / 0.08 = 0.625)
+        F = m.predict(x)
+        v = flow.predict(x)
+        D = flow.derivatives(x, 4, 1.0)
+        assert np.isfinite(D).all()
+        if F @ e < 0.0:  # heading into the obstacle: turned outward
+            assert v @ e > 0.0
+        ref = flow.reference_derivatives(x[None], 4, 1.0)[:, 0]
+        assert np.abs(D - ref).max() <= 1e-10 * np.abs(ref).max()
+        # continuity of every order across the grown surface
+        Dp = flow.derivatives(c + (1 + 1e-7) * a * e, 4, 1.0)
+        Dm = flow.derivatives(c + (1 - 1e-7) * a * e, 4, 1.0)
+        assert np.abs(Dp - Dm).max() <= 1e-4 * np.abs(Dp).max()
+    # inside one margin next to another obstacle: the squared weights stay in [0, 1]
+    y = flow.packed[1][0] + 0.97 * f.grown[0].semi_axes * np.array([0.0, -1.0, 0.0])
+    assert np.isfinite(flow.derivatives(y, 4, 1.0)).all()

@@ -9,6 +9,7 @@ where the unmodulated flow would enter them.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -256,7 +257,9 @@ def test_trained_model_around_a_sphere_on_the_demonstrated_path(seds_model):
     from seds_drake.data import preprocess, synthetic_reaching
     from seds_drake.ds.speed_limit import SpeedLimitedSEDS
 
-    data = preprocess(synthetic_reaching())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the speed thresholds' dropped-samples note
+        data = preprocess(synthetic_reaching())
     index = np.asarray(data.demo_index)
     firsts = np.array([data.x[index == i][0] for i in np.unique(index)])
     far = firsts[np.argmax(np.linalg.norm(firsts, axis=1))]

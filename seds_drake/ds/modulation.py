@@ -14,17 +14,21 @@ eigenvalues ``lambda_n = 1 - mu_i``, ``lambda_e = 1 + mu_i``,
 
     mu_i = w_i * a_i * psi(Gamma_i) / Gamma_i^rho,
 
-- ``w_i = prod_{j != i} (Gamma_j - 1) / ((Gamma_i - 1) + (Gamma_j - 1))``, the
-  weights of several obstacles (1 for one obstacle; 1 on i's boundary, where
-  every other w_j is 0);
+- ``w_i = prod_{j != i} (Gamma_j - 1)^2 / ((Gamma_i - 1)^2 + (Gamma_j - 1)^2)``,
+  the weights of several obstacles (Khansari-Zadeh and Billard's, squared: 1
+  for one obstacle; 1 on i's boundary, where every other w_j is 0; in [0, 1]
+  and defined inside a grown margin too);
 - ``a_i = d^2 / (d^2 + ((Gamma_i - 1) L_i)^2)``, ``d = |xi - xi*|`` and ``L_i``
   the obstacle's largest semi-axis: the attractor factor.  It is 0 at the
   attractor, so ``M = I + O(d^2)`` there (the attractor and the linearisation
   about it are kept, even next to an obstacle), and 1 on every boundary point
   but the attractor;
-- ``psi`` is 1 at Gamma = 1 and falls to 0 at ``Gamma = gamma_cutoff`` by a
-  degree-9 smooth step (C^4), beyond which the modulation vanishes exactly:
-  far from every obstacle the flow is F itself.
+- ``psi`` is 1 at Gamma <= 1 and falls to 0 at ``Gamma = gamma_cutoff`` by a
+  degree-9 smooth step (C^4 at both ends), beyond which the modulation
+  vanishes exactly: far from every obstacle the flow is F itself.
+
+Inside a grown surface (a tracked TCP in its margin) ``mu_i > 1`` as
+``Gamma_i^-rho > 1``: ``lambda_n < 0`` turns an inward normal velocity outward.
 
 With a speed limit (a :class:`~seds_drake.ds.speed_limit.SpeedLimitedSEDS`), its time
 scaling of :mod:`seds_drake.ds.speed_limit` is applied to the modulated flow:
@@ -232,16 +236,19 @@ def modulate(
     mus = []
     for i in range(n_obs):
         g1 = gam[i] - _const(1.0, gam[i])
+        g1sq = series_mul(g1, g1)
         w = _const(1.0, g1)
         for j in range(n_obs):
             if j != i:
                 gj = gam[j] - _const(1.0, gam[j])
-                w = series_mul(w, series_div(gj, g1 + gj))
+                gjsq = series_mul(gj, gj)
+                w = series_mul(w, series_div(gjsq, g1sq + gjsq))
         gl = g1 * size[i]
         a = series_div(d2, d2 + series_mul(gl, gl))
         t = g1 / (gamma_cutoff - 1.0)
         psi = _const(1.0, t) - _smooth_step(t)
-        psi = np.where(t[0] < 1.0, psi, 0.0)
+        psi = np.where(t[0] < 1.0, psi, 0.0)  # beyond the cutoff
+        psi = np.where(t[0] > 0.0, psi, _const(1.0, t))  # inside the grown surface
         mu = series_mul(series_mul(w, a), series_mul(psi, series_pow(S[i], -rho * 0.5 / power[i])))
         mus.append(mu)
     for i in reversed(range(n_obs)):

@@ -104,6 +104,7 @@ def point_derivatives(
     gam = np.empty((N, n))
     srho = np.empty((N, n))
     g1 = np.empty((N, n))
+    g1sq = np.empty((N, n))
     ratio = np.empty((N, N, n))
     den = np.empty((N, N, n))
     wchain = np.empty((N, N + 1, n))
@@ -187,6 +188,7 @@ def point_derivatives(
             gam[o, k] = cpow(S[o], 0.5 / p, gam[o], k)
             srho[o, k] = cpow(S[o], -rho * 0.5 / p, srho[o], k)
             g1[o, k] = gam[o, k] - (1.0 if k == 0 else 0.0)
+            g1sq[o, k] = cmul(g1[o], g1[o], k)
         acc = 0.0
         for a in range(k + 1):
             for i in range(3):
@@ -206,8 +208,8 @@ def point_derivatives(
             for j in range(N):
                 if j == o:
                     continue
-                den[o, j, k] = g1[o, k] + g1[j, k]
-                ratio[o, j, k] = cdiv(g1[j], den[o, j], ratio[o, j], k)
+                den[o, j, k] = g1sq[o, k] + g1sq[j, k]
+                ratio[o, j, k] = cdiv(g1sq[j], den[o, j], ratio[o, j], k)
                 wchain[o, m_at + 1, k] = cmul(wchain[o, m_at], ratio[o, j], k)
                 m_at += 1
             gl2[o, k] = size[o] * size[o] * cmul(g1[o], g1[o], k)
@@ -223,7 +225,10 @@ def point_derivatives(
                 - 315.0 * t[o, 3, k]
                 + 70.0 * t[o, 4, k]
             )
-            psi[o, k] = (1.0 if k == 0 else 0.0) - cmul(t[o, 5], poly[o], k)
+            if t[o, 1, 0] > 0.0:
+                psi[o, k] = (1.0 if k == 0 else 0.0) - cmul(t[o, 5], poly[o], k)
+            else:  # inside the grown surface
+                psi[o, k] = 1.0 if k == 0 else 0.0
             wa[o, k] = cmul(wchain[o, m_at], att[o], k)
             wap[o, k] = cmul(wa[o], psi[o], k)
             mus[o, k] = cmul(wap[o], srho[o], k)
