@@ -730,6 +730,55 @@ def _(kernel, samples):
             np.testing.assert_allclose(flow, expected, rtol=1e-13, atol=0)
 
 
+@case("speed_limit.bounded_point_derivatives", "speed_limit.bounded_time_scaling")
+def _(kernel, samples):
+    # the reference: speed_limit.bounded_time_scaled_derivatives on the numpy SEDS recursion
+    from seds_drake.ds.speed_limit import bounded_time_scaled_derivatives
+
+    for K, d in ((1, 2), (5, 3), (15, 3)):
+        model = random_stable_seds(K, d, rng=K)
+        X = np.random.default_rng(6).uniform(-2.0, 2.0, size=(12, d))
+        flow6 = seds_derivatives(model, X, 6, 0.8)
+        med = np.median(np.linalg.norm(flow6, axis=2), axis=1)
+        for bounds in (
+            (0.5 * med[0], 0.5 * med[1], 0.5 * med[2]),
+            (np.inf, 0.3 * med[1], np.inf),
+            (0.5 * med[0], np.inf, 0.3 * med[2]),
+            (0.5 * med[0], np.inf, np.inf),
+        ):
+            m_extra = 2 if np.isfinite(bounds[2]) else 1 if np.isfinite(bounds[1]) else 0
+            for order in range(1, 5):
+                flow = flow6[: order + m_extra]
+                expected = bounded_time_scaled_derivatives(flow, order, *bounds)
+                got = np.empty_like(expected)
+                for i, x in enumerate(X):
+                    out = np.empty((order, d))
+                    if kernel.name == "speed_limit.bounded_point_derivatives":
+                        kernel.compiled(x, order, 0.8, *bounds, *model.kernel_arrays(), out)
+                    else:
+                        kernel.compiled(flow[:, i].copy(), order, *bounds, out)
+                    got[:, i] = out
+                scale = np.abs(expected).max(axis=(1, 2))
+                error = np.abs(got - expected).max(axis=(1, 2))
+                assert np.all(error <= 1e-12 * scale), (K, d, bounds, order)
+
+
+@case("speed_limit._series_power")
+def _(kernel, samples):
+    # the reference: the binomial series (1 + t)^alpha = sum_k C(alpha, k) t^k, and for
+    # f = c (1 + r t)^beta the series of f^alpha = c^alpha (1 + r t)^(alpha beta)
+    from scipy.special import binom
+
+    for alpha in (-0.25, 2.0 / 3.0, 1.5):
+        for c, r, beta in ((1.0, 1.0, 1.0), (2.5, -0.7, 0.5), (0.3, 3.0, 2.0)):
+            k = np.arange(4)
+            f = c * binom(beta, k) * r**k
+            u = np.zeros(4)
+            kernel.compiled(f, alpha, 3, u)
+            expected = c**alpha * binom(alpha * beta, k) * r**k
+            np.testing.assert_allclose(u, expected, rtol=1e-13, atol=1e-15)
+
+
 @case("speed_limit.joint_time_scaling")
 def _(kernel, samples):
     # the reference: speed_limit.joint_speed_limited_references (numpy, batched)
