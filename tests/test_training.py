@@ -443,6 +443,29 @@ def test_seds_fit_uses_fit_seds():
     assert model.fit_info_ is not None and len(model.fit_info_.restarts) == 1
 
 
+def test_the_snopt_finish_never_loses_to_em_and_keeps_the_certificate():
+    # em+snopt: EM, then SNOPT on the Drake program warm-started at EM's result.
+    # Its reference is EM's own result from the same start (same seed).
+    x, v, _, _ = _demo_data(dim=2, seed=6)
+    bounds = (0.02, 2.0)
+    kw = dict(n_components=2, eigenvalue_bounds=bounds, max_iterations=60)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        em = fit_seds(x, v, solver="em", **kw)
+        finished = fit_seds(x, v, solver="em+snopt", **kw)
+    r = finished.info.restarts[0]
+    assert finished.info.solver == r.solver == "em+snopt" and em.info.solver == "em"
+    np.testing.assert_allclose(r.details["em"]["objective"], em.info.objective, rtol=1e-12)
+    assert finished.info.objective <= em.info.objective
+    assert r.details["em"]["kkt_error"] == pytest.approx(em.info.kkt_error, rel=1e-9)
+    model = SEDS.from_gmm(finished.priors, finished.means, finished.covariances)
+    assert model.is_stable()
+    lam = np.linalg.eigvalsh(finished.covariances[:, :2, :2])
+    assert lam.min() >= bounds[0] * (1 - 1e-9) and lam.max() <= bounds[1] * (1 + 1e-9)
+    with pytest.raises(ValueError, match="em\\+snopt solver maximises the likelihood"):
+        FitSettings(solver="em+snopt", objective="mse")
+
+
 # ---------------------------------------------------------------- fallback
 
 

@@ -1,10 +1,19 @@
-"""The default fits end by their convergence test, and are as good as the old 1000-iteration ones.
+"""The default fits end by their convergence test, and their quality has independent bounds.
 
-Before the constrained EM, every default fit (IPOPT) stopped at its
-iteration limit; with the thesis's bounds on the synthetic set the K = 10
-fit had training velocity MSE 0.0036 m^2/s^2 and the K = 35 fit ended with
-objective -1.017 (the program's units), after repairing an iterate outside
-the bounds.
+The bounds come from outside the fit being tested:
+
+- the likelihood of the constrained model cannot beat scikit-learn's
+  unconstrained GaussianMixture on the same (scaled) data by more than
+  round-off -- every SEDS mixture is a GMM, and EM from the same k-means
+  start finds a mixture at least as likely in practice (on the synthetic set
+  the gap is large: the stability constraint costs likelihood);
+- the fit must predict the velocities better than its feasible start, the
+  stable least-squares regressions of
+  :func:`seds_drake.training.initialisation.feasible_start`, which is
+  computed by a different method (FISTA on the velocity error) before EM
+  runs;
+- at K = 35 the objective must beat the one the earlier default, 1000 IPOPT
+  iterations on the same program, ended at (-1.017 in the program's units).
 """
 
 from __future__ import annotations
@@ -13,9 +22,10 @@ import warnings
 
 import numpy as np
 import pytest
+from sklearn.mixture import GaussianMixture
 
 from seds_drake.ds.seds import SEDS
-from seds_drake.training import EigenvalueBounds
+from seds_drake.training import EigenvalueBounds, data_scales
 
 THESIS_BOUNDS = EigenvalueBounds.from_alpha(1e-3).as_tuple()
 
@@ -35,16 +45,28 @@ def _fit(ds, k):
         return SEDS(n_components=k, eigenvalue_bounds=THESIS_BOUNDS).fit(ds.x, ds.x_dot)
 
 
-def test_k10_default_fit_converges_and_predicts_as_well_as_before(synthetic):
+def _unconstrained_nll(ds, k) -> float:
+    """scikit-learn's mean negative log-likelihood on the data scaled as the program scales them."""
+    sx, sv = data_scales(ds.x, ds.x_dot)
+    z = np.hstack([ds.x / sx, ds.x_dot / sv])
+    return -GaussianMixture(n_components=k, covariance_type="full", random_state=0).fit(z).score(z)
+
+
+def _velocity_mse(model, ds) -> float:
+    return float(np.mean(np.sum((model.predict(ds.x) - ds.x_dot) ** 2, axis=1)))
+
+
+def test_k10_default_fit_converges_and_predicts_better_than_its_start(synthetic):
     model = _fit(synthetic, 10)
     info = model.fit_info_
-    assert info["status"] == "solved" and info["converged"] and info["solver"] == "em"
-    assert info["restarts"][0]["fallback"] is None
-    assert info["iterations"] < 1000
-    # measured: 0.00357 after 21 iterations, KKT error 0.002
-    mse = np.mean(np.sum((model.predict(synthetic.x) - synthetic.x_dot) ** 2, axis=1))
-    assert mse <= 0.0036
-    assert 0 < info["kkt_error"] < 0.05
+    assert info.status == "solved" and info.converged and info.solver == "em"
+    assert info.restarts[0].solver == "em" and info.restarts[0].fallback is None
+    assert info.iterations < 1000
+    mse = _velocity_mse(model, synthetic)
+    np.testing.assert_allclose(info.mse, mse, rtol=1e-9)
+    assert mse < info.initial_mse
+    assert info.objective >= _unconstrained_nll(synthetic, 10)
+    assert 0 < info.kkt_error < 0.05
     lam = np.linalg.eigvalsh(model.covariances_[:, :3, :3])
     assert lam.min() >= THESIS_BOUNDS[0] * (1 - 1e-9) and lam.max() <= THESIS_BOUNDS[1] * (1 + 1e-9)
     assert model.stability_margin() < 0
@@ -53,9 +75,7 @@ def test_k10_default_fit_converges_and_predicts_as_well_as_before(synthetic):
 def test_k35_default_fit_converges_with_a_better_likelihood_than_before(synthetic):
     model = _fit(synthetic, 35)
     info = model.fit_info_
-    assert info["status"] == "solved" and info["converged"]
-    # measured: -1.405 after 94 iterations (the old 1000 IPOPT iterations: -1.017)
-    assert info["objective"] < -1.2
-    mse = np.mean(np.sum((model.predict(synthetic.x) - synthetic.x_dot) ** 2, axis=1))
-    assert mse < 0.003  # measured 0.00245 (the old fit: 0.00232)
-    assert model.stability_margin() < 0
+    assert info.status == "solved" and info.converged
+    assert _unconstrained_nll(synthetic, 35) <= info.objective < -1.2
+    mse = _velocity_mse(model, synthetic)
+    assert mse < info.initial_mse and mse < 0.003

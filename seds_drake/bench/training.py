@@ -179,8 +179,9 @@ def run(args: argparse.Namespace) -> dict:
                   f"{r.mse:>9.4g} {r.initial_mse:>9.4g} {max_err:>6.3f}", flush=True)
             if "em" in r.details:
                 print(f"      EM alone: objective {row['em_objective']:.6f}, KKT error "
-                      f"{row['em_kkt_error']:.2g}, {row['em_time_s']:.3f} s; the finish "
-                      f"{row['finish_time_s']:.3f} s")
+                      f"{row['em_kkt_error']:.2g}, {row['em_time_s']:.3f} s; after the finish "
+                      f"({row['finish_time_s']:.3f} s): objective {r.objective:.6f}, KKT error "
+                      f"{r.kkt_error:.2g}")
             if args.breakdown:
                 row["breakdown"] = _breakdown_ms(r, solver)
                 print("      per " + row["breakdown"].pop("per", "iteration") + ": " + ", ".join(

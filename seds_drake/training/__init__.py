@@ -1,4 +1,4 @@
-"""Training: the SEDS program (4.17) solved with Drake's MathematicalProgram, and QuatDS's fit.
+"""Training: the SEDS program (4.17), by constrained EM or a MathematicalProgram; QuatDS's fit.
 
 Modules, bottom up:
 

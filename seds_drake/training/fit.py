@@ -302,12 +302,12 @@ def _one_restart_unlimited(xi, xi_dot, seed, index, settings, velocity_scale):
 def _finish(theta_em, em_info: dict, xi, xi_dot, s: FitSettings, label: str):
     """EM's result finished by SNOPT on the Drake program, warm-started there.
 
-    The program's eigenvalue limits lie a little inside the bounds that EM
-    clips to (:meth:`EigenvalueBounds.program_limits`), so SNOPT first
-    moves EM's point inside them.  :func:`solve_program` returns the best
-    feasible point it evaluated, and EM's result is kept unless the finish
-    lowered the objective, so the finish never makes the fit worse; the
-    stability of every A_k holds by construction of the decision vector.
+    :func:`solve_program` returns the best feasible point it evaluated, and
+    EM's result is kept unless the finish lowered the objective, so the
+    finish never makes the fit worse; the stability of every A_k holds by
+    construction of the decision vector.  SNOPT runs to ``max_iterations``
+    major iterations at its default optimality tolerance.  Returns the
+    restart's ``(theta, info)``, with EM's own numbers in ``info["em"]``.
     """
     k = s.n_components
     em_summary = {

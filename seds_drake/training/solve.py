@@ -194,10 +194,10 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
             "print_level": 0,
             "mu_strategy": "adaptive",
             "limited_memory_max_history": 20,
-            # Scaling the L-BFGS start by s^T y / s^T s (instead of the default
-            # s^T y / y^T y) took the line search from ~7 trial points per
-            # iteration to ~1 and the K = 35 objective from 2.9 to 1.0 in
-            # the same 1500 iterations (seds-drake bench training).
+            # Scale the L-BFGS start by s^T y / s^T s instead of the default
+            # s^T y / y^T y: on this program the default's first steps are far
+            # too long and the line search spends several trial points on each
+            # (compare with seds-drake bench training --solvers ipopt).
             "limited_memory_initialization": "scalar2",
         }
     elif solver == "snopt":
@@ -207,7 +207,8 @@ def _solver_and_options(solver: str, max_iterations: int, tol: float, n_vars: in
             "Iterations limit": int(max(10000, 50 * max_iterations)),
             "Major optimality tolerance": float(max(tol, 1e-12)),
             "Major feasibility tolerance": 1e-9,
-            # The default limits (500) stall problems with ~1000 free variables.
+            # SNOPT's default limits (500) are below the number of free variables
+            # of the larger programs (K = 35 in 3-D has 875).
             "Superbasics limit": int(n_vars + 1),
             "Reduced Hessian dimension": int(min(n_vars + 1, 200)),
             "Hessian updates": 20,
@@ -315,7 +316,15 @@ def _eigenvalue_bounds_evaluator(k: int, d: int):
     t = d * (d + 1) // 2
 
     def values_and_jacobian(vb):
-        lam, jac = _eig_bound_values_batch(vb.reshape(k, t), d)  # (K, d), (K, d, t)
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                lam, jac = _eig_bound_values_batch(vb.reshape(k, t), d)  # (K, d), (K, d, t)
+        except np.linalg.LinAlgError:
+            lam = None
+        if lam is None or not (np.all(np.isfinite(lam)) and np.all(np.isfinite(jac))):
+            # A trial point where B B^T overflows (the cost is +inf there too):
+            # outside the upper bound, so the solvers cut their step back.
+            return np.full(k * d, np.inf), np.zeros((k * d, k * t))
         full = np.zeros((k * d, k * t))
         for i in range(k):
             full[i * d:(i + 1) * d, i * t:(i + 1) * t] = jac[i]
@@ -428,10 +437,17 @@ def solve_program(
     prog.SetInitialGuess(z, theta_start)
     s, opts = _solver_and_options(solver, max_iterations, tol, k * p, solver_options)
     t0 = time.perf_counter()
-    result = s.Solve(prog, theta_start, opts)
+    try:
+        result = s.Solve(prog, theta_start, opts)
+    except RuntimeError as err:  # an evaluation the solver could not recover from
+        result, crash = None, str(err).strip().splitlines()[0] if str(err).strip() else "error"
     elapsed = time.perf_counter() - t0
-    status, detail = _status(solver, result)
-    theta = np.asarray(result.GetSolution(z), dtype=float)
+    if result is None:
+        status, detail = "failed", f"{solver} stopped by an error: {crash}"
+        theta = np.full(k * p, np.nan)
+    else:
+        status, detail = _status(solver, result)
+        theta = np.asarray(result.GetSolution(z), dtype=float)
     ok = status == "solved"
     value, viol = np.inf, np.inf
     if np.all(np.isfinite(theta)):
