@@ -195,6 +195,8 @@ def test_input_validation():
         ModulatedSEDS(m, field(), target=[0, 0, 0], rho=float("nan"))
     with pytest.raises(ValueError, match="order"):
         flows()["seds"].derivatives(np.ones(3), 5)
+    with pytest.raises(ValueError, match="max_jerk bound would not hold"):
+        ModulatedSEDS(SpeedLimitedSEDS(m, 0.3, max_jerk=50.0), field(), target=[0, 0, 0])
 
 
 def test_taylor_derivatives_of_any_series_flow():

@@ -315,6 +315,12 @@ class ModulatedSEDS:
     ) -> None:
         max_speed = math.inf
         if isinstance(model, SpeedLimitedSEDS):
+            for name in ("max_acceleration", "max_jerk"):
+                if math.isfinite(getattr(model, name, math.inf)):
+                    raise ValueError(
+                        f"ModulatedSEDS applies a SpeedLimitedSEDS's max_speed only; its {name} "
+                        "bound would not hold for the modulated flow: pass a speed limit alone"
+                    )
             model, max_speed = model.model, model.max_speed
         if not isinstance(model, SEDS) or not hasattr(model, "A_"):
             raise ValueError("ModulatedSEDS needs a SEDS model with parameters")
