@@ -44,6 +44,7 @@ from seds_drake.diagrams.workspace import (
     tcp_orientation,
 )
 
+from seds_drake.control.targets import check_target
 from seds_drake.data.synthetic import GRASP_QUATERNION, TARGET
 from seds_drake.studies import reaching_metrics as rm
 
@@ -65,6 +66,15 @@ SCENARIOS_FILE = Path(__file__).with_name("scenarios.yaml")
 
 #: Fields every entry of a scenario file must give (the others have defaults).
 REQUIRED_FIELDS = ("description", "config", "duration")
+
+
+def minimum_duration(config: ReachingConfig) -> float:
+    """The shortest run ``config`` can measure, s: two of its log (or control) periods.
+
+    A run's measures need at least two logged samples; an event needs two
+    after it (so it must come at least this long before the end).
+    """
+    return 2.0 * max(float(config.log_period), float(config.control_period))
 
 
 def _float_list(values, name: str) -> list[float]:
@@ -147,6 +157,12 @@ class Scenario:
             raise ValueError(f"config: {err}") from None
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration must be > 0 s, got {self.duration!r}")
+        shortest = minimum_duration(self.config)
+        if self.duration < shortest:
+            raise ValueError(
+                f"duration {self.duration:g} s is shorter than two log periods of the config "
+                f"({shortest:g} s): the run would log fewer than 2 samples"
+            )
         _check_vector(self.start_offset, "start_offset", 3)
         _check_vector(self.target, "target", 3)
         if self.target_orientation is not None:
@@ -162,6 +178,13 @@ class Scenario:
                 event.validate()
             except ValueError as err:
                 raise ValueError(f"events[{k}]: {err}") from None
+            if not event.time <= self.duration - shortest:
+                raise ValueError(
+                    f"events[{k}]: time {event.time:g} s is "
+                    f"{'after' if event.time > self.duration else 'too close to'} the end of "
+                    f"the run (duration {self.duration:g} s; an event needs {shortest:g} s "
+                    "after it to be measured)"
+                )
 
 
 #: What pydrake's loader raises for data that does not fit the schema: RuntimeError
@@ -411,6 +434,11 @@ def run_scenario(
     origin = robot_frame_origin(reaching.arm)
     target = np.asarray(scenario.target, dtype=float) + origin
     start = target + np.asarray(scenario.start_offset, dtype=float)
+    check_target(reaching.arm, target, name=f"scenario {scenario.name!r}: target")
+    for k, e in enumerate(scenario.events):
+        if e.kind == "target":
+            check_target(reaching.arm, target + np.asarray(e.value),
+                         name=f"scenario {scenario.name!r}: events[{k}] target")
     start_orientation = target_orientation = None
     if scenario.config.orientation:
         from seds_drake.core import quaternion as quat

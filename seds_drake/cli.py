@@ -11,6 +11,11 @@ after ``seds-drake``), which the JSON results store as their provenance
 A command that fails on bad input (``ValueError``) or on a file it cannot
 read or write (``OSError``: missing model, unwritable ``--out``, a results
 file in use by another run) prints one line and exits with status 2.
+Ctrl-C (``KeyboardInterrupt``) prints one line, e.g. "interrupted; 6 of 40
+runs kept in FILE" for a study, and exits with status 130 (128 + SIGINT, as
+a shell reports it); no output file is left half written.  Every command
+goes through :func:`main`, so none prints a traceback for these.  Warnings
+print as one line each, ``seds-drake COMMAND: warning: WHAT``.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 COMMANDS: tuple[str, ...] = (
     "bench",
@@ -58,17 +64,37 @@ def _message(err: Exception) -> str:
     return "; ".join(line for line in text.splitlines() if line.strip())
 
 
+#: The exit status after Ctrl-C: 128 + SIGINT, as a shell gives for a process it interrupted.
+INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; bad input and unwritable or missing files end with one line, status 2."""
-    parser = build_parser()
+    """Run one command; bad input and unwritable or missing files end with one line, status 2.
+
+    Ctrl-C ends with one line ("interrupted", or what the study kept) and status 130.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    args.argv = argv
+    command = "seds-drake"
+
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        print(f"{command}: warning: {_message(message)}", file=sys.stderr)
+
+    shown = warnings.showwarning
+    warnings.showwarning = show_warning
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        args.argv = argv
+        command = f"seds-drake {args.command}"
         return int(args.func(args) or 0)
     except (ValueError, OSError) as err:
-        print(f"seds-drake {args.command}: error: {_message(err)}", file=sys.stderr)
+        print(f"{command}: error: {_message(err)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:
+        print(f"{command}: {_message(err) or 'interrupted'}", file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":  # pragma: no cover

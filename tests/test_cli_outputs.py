@@ -137,7 +137,7 @@ def test_steady_state_runs_resume_and_take_the_parallel_options(model_file, tmp_
             "--duration", "0.2", "--out", str(out)]
     assert main([*args, "--n-jobs", "1"]) == 0
     runs = tmp_path / "ss.jsonl"
-    assert len(runs.read_text().splitlines()) == 1
+    assert len(runs.read_text().splitlines()) == 2  # the run-log header and one run
     first = json.loads(out.read_text())
     import seds_drake.diagrams.studies.steady_state as steady_state
 

@@ -13,6 +13,8 @@ import pytest
 
 from seds_drake.studies.parallel import Task, execute, run_tasks
 from seds_drake.studies.run_log import (
+    HEADER,
+    NotARunLog,
     RunLog,
     RunLogLocked,
     RunLogWarning,
@@ -33,7 +35,13 @@ def _tasks(n: int) -> list[Task]:
 
 
 def _lines(path) -> list[dict]:
-    return [json.loads(s) for s in path.read_text().splitlines()]
+    """The records of a run log: its lines after the header."""
+    lines = [json.loads(s) for s in path.read_text().splitlines()]
+    assert lines[0] == HEADER
+    return lines[1:]
+
+
+_HEADER_TEXT = json.dumps(HEADER) + "\n"
 
 
 def test_records_are_written_as_they_finish_and_a_rerun_runs_nothing(tmp_path):
@@ -58,9 +66,9 @@ def test_a_torn_last_line_is_cut_off_and_never_glued_to_the_next_record(tmp_path
     run_tasks(square, _tasks(2), shared=(0.0,), out=out)
     with open(out, "a") as fh:
         fh.write('{"key": {"i": 2}, "val')
-    with pytest.warns(RunLogWarning, match="line 3"):
+    with pytest.warns(RunLogWarning, match="line 4"):  # the header, two records, the torn one
         assert len(read_records(out)) == 2  # reading alone ignores it
-    with pytest.warns(RunLogWarning, match="line 3 was cut"):
+    with pytest.warns(RunLogWarning, match="line 4 was cut"):
         recs = run_tasks(square, _tasks(3), shared=(0.0,), out=out)
     assert [r["value"] for r in recs] == [0.0, 1.0, 4.0]
     assert [r["key"]["i"] for r in _lines(out)] == [0, 1, 2]
@@ -68,7 +76,7 @@ def test_a_torn_last_line_is_cut_off_and_never_glued_to_the_next_record(tmp_path
 
 def test_a_whole_last_record_without_newline_is_kept(tmp_path):
     out = tmp_path / "runs.jsonl"
-    out.write_text('{"key": {"i": 0}, "value": 7.0}')
+    out.write_text(_HEADER_TEXT + '{"key": {"i": 0}, "value": 7.0}')
     recs = run_tasks(square, _tasks(2), shared=(0.0,), out=out)
     assert [r["value"] for r in recs] == [7.0, 1.0]
     assert len(_lines(out)) == 2
@@ -77,12 +85,12 @@ def test_a_whole_last_record_without_newline_is_kept(tmp_path):
 def test_lines_that_are_not_records_are_skipped_with_their_line_number(tmp_path):
     out = tmp_path / "runs.jsonl"
     good = json.dumps({"key": {"i": 1}, "value": 3.0})
-    out.write_text(f"{{}}\n\n[1]\nnot json\n{good}\n{{\"key\": 5}}\n")
+    out.write_text(f"{_HEADER_TEXT}{{}}\n\n[1]\nnot json\n{good}\n{{\"key\": 5}}\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         recs = run_tasks(square, _tasks(2), shared=(0.0,), out=out)
     messages = [str(w.message) for w in caught if w.category is RunLogWarning]
-    for number in (1, 3, 4, 6):
+    for number in (2, 4, 5, 7):
         assert any(f"line {number} " in m for m in messages), messages
     assert len(messages) == 4
     assert [r["value"] for r in recs] == [0.0, 3.0]  # run 1 was read back, run 0 computed
@@ -126,7 +134,7 @@ def test_a_second_process_on_the_same_file_fails_fast(tmp_path):
         assert holder.stdout.readline().strip() == "locked"
         with pytest.raises(RunLogLocked, match="in use by another run"):
             run_tasks(square, _tasks(2), shared=(0.0,), out=out)
-        assert out.read_text() == ""
+        assert out.read_text() == _HEADER_TEXT
     finally:
         holder.communicate("")
     assert holder.returncode == 0
@@ -147,7 +155,7 @@ def test_a_failed_append_goes_to_a_fallback_file(tmp_path, monkeypatch):
             log.append({"key": {"i": 0}, "value": 1.0})
         log.append({"key": {"i": 1}, "value": 2.0})
         fallback = log.fallback
-    assert out.read_text() == ""
+    assert out.read_text() == _HEADER_TEXT
     assert [r["value"] for r in read_records(fallback)] == [1.0, 2.0]
     fallback.unlink()
 
@@ -166,3 +174,49 @@ def test_execute_yields_every_index_once():
     got = dict(execute(square, [(i,) for i in range(5)], shared=(1.0,), n_jobs=2))
     assert sorted(got) == list(range(5))
     assert got[3]["value"] == 10.0
+
+
+def test_a_new_run_log_starts_with_its_header_and_an_old_one_is_read_as_it_is(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    run_tasks(square, _tasks(1), shared=(0.0,), out=out)
+    assert out.read_text().startswith(_HEADER_TEXT)
+    # A log of an earlier version: no header, every line a record; read and appended to as is.
+    legacy = tmp_path / "legacy.jsonl"
+    legacy.write_text(json.dumps({"key": {"i": 0}, "value": 7.0}) + "\n")
+    recs = run_tasks(square, _tasks(2), shared=(0.0,), out=legacy)
+    assert [r["value"] for r in recs] == [7.0, 1.0]
+    assert [json.loads(s)["value"] for s in legacy.read_text().splitlines()] == [7.0, 1.0]
+    newer = tmp_path / "newer.jsonl"
+    newer.write_text(json.dumps({**HEADER, "version": 99}) + "\n")
+    with pytest.raises(NotARunLog, match="version 99"):
+        run_tasks(square, _tasks(1), shared=(0.0,), out=newer)
+
+
+@pytest.mark.parametrize("text", [
+    "notes about the run\nthe last line without a newline",
+    "a,b\n1,2",
+    '{"key": {"i": 0}, "value": 1.0}\nnot a record\n',
+    "{}\n",
+    "\n\n",
+])
+def test_a_file_that_is_not_a_run_log_is_refused_and_left_as_it_was(tmp_path, text):
+    out = tmp_path / "notes.txt"
+    out.write_text(text)
+    with pytest.raises(NotARunLog, match="is not a run log"):
+        run_tasks(square, _tasks(1), shared=(0.0,), out=out)
+    with pytest.raises(NotARunLog, match="is not a run log"):
+        read_records(out)
+    assert out.read_text() == text
+
+
+def test_devices_fifos_and_folders_are_refused_before_they_are_read(tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for path, kind in (("/dev/full", "character device"), ("/dev/zero", "character device"),
+                       (fifo, "FIFO"), (tmp_path, "folder")):
+        with pytest.raises(NotARunLog, match=kind):
+            run_tasks(square, _tasks(1), shared=(0.0,), out=path)
+        with pytest.raises(NotARunLog, match=kind):
+            read_records(path)

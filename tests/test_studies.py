@@ -59,7 +59,9 @@ def test_a_rerun_reads_the_runs_back(serial, model, monkeypatch):
     monkeypatch.setattr(RS, "random_start_run", _fail)
     again = St.random_start_study(model, n=3, seed=0, duration=SHORT, out=out)
     assert again == first
-    assert [json.loads(s)["key"]["index"] for s in out.read_text().splitlines()] == [0, 1, 2]
+    lines = out.read_text().splitlines()
+    assert json.loads(lines[0])["format"] == "seds-drake-run-log"
+    assert [json.loads(s)["key"]["index"] for s in lines[1:]] == [0, 1, 2]
 
 
 def test_a_longer_study_reuses_the_first_runs(serial, model, monkeypatch):
@@ -147,7 +149,8 @@ def test_steady_state_keeps_the_given_configuration_apart_from_scale_and_orders(
     out = tmp_path / "ss.jsonl"
     St.steady_state_study(model, scales=(3.0,), reference_orders=(2,), duration=0.2, out=out,
                           config=ReachingConfig(null_space=False, scale=1.0), friction=0.5)
-    (line,) = out.read_text().splitlines()
+    header, line = out.read_text().splitlines()
+    assert json.loads(header)["format"] == "seds-drake-run-log"
     config = json.loads(line)["key"]["scenario"]["config"]
     assert config["null_space"] is False
     assert (config["scale"], config["reference_orders"], config["link_friction"]) == (3.0, 2, 0.5)

@@ -15,6 +15,13 @@ from seds_drake.studies import sweep as S
 KW = {"solver": "nlopt", "max_iterations": 40}
 
 
+def _records(out) -> list[str]:
+    """The lines of a run log after its header line."""
+    header, *lines = out.read_text().splitlines()
+    assert json.loads(header)["format"] == "seds-drake-run-log"
+    return lines
+
+
 @pytest.fixture(scope="module")
 def dataset() -> Dataset:
     model = random_stable_seds(2, 2, rng=1)
@@ -31,7 +38,7 @@ def test_tiny_grid_writes_one_line_per_cell_and_resume_skips(dataset, tmp_path, 
     recs = S.run_sweep(dataset, components=[1, 2], alphas=[None, 0.05], n_restarts=2, out=out,
                        spec="tiny", train_kwargs=KW)
     assert len(recs) == 4
-    lines = [json.loads(s) for s in out.read_text().splitlines()]
+    lines = [json.loads(s) for s in _records(out)]
     assert len(lines) == 4
     for r in lines:
         assert r["stability_margin"] < 0
@@ -87,7 +94,7 @@ def test_a_different_iteration_limit_is_not_resumed(dataset, tmp_path, monkeypat
     S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
                 train_kwargs={**KW, "max_iterations": 20})
     assert calls == [20]
-    assert len(out.read_text().splitlines()) == 2
+    assert len(_records(out)) == 2
 
 def test_joblib_parallel_matches_serial(dataset, tmp_path):
     a = S.run_sweep(dataset, components=[2], alphas=[None], n_restarts=2, out=tmp_path / "a",
@@ -136,7 +143,7 @@ def test_a_torn_last_line_does_not_swallow_the_next_record(dataset, tmp_path, mo
                 train_kwargs=KW)
     with open(out, "a") as fh:
         fh.write('{"data": "tiny", "n_comp')  # a line cut by an interrupted write
-    with pytest.warns(UserWarning, match="line 2"):
+    with pytest.warns(UserWarning, match="line 3"):  # after the header and the first cell
         S.run_sweep(dataset, components=[1, 2], alphas=[None], n_restarts=1, out=out,
                     spec="tiny", train_kwargs=KW)
     calls = []
@@ -145,13 +152,13 @@ def test_a_torn_last_line_does_not_swallow_the_next_record(dataset, tmp_path, mo
                         spec="tiny", train_kwargs=KW)
     assert calls == []  # the second cell's record was kept, so it is not trained again
     assert [r["n_components"] for r in again] == [1, 2]
-    assert [json.loads(s)["n_components"] for s in out.read_text().splitlines()] == [1, 2]
+    assert [json.loads(s)["n_components"] for s in _records(out)] == [1, 2]
 
 
 def test_a_json_line_that_is_not_a_record_is_skipped_with_a_warning(dataset, tmp_path):
     out = tmp_path / "s.jsonl"
-    out.write_text("{}\n[1, 2]\n")
-    with pytest.warns(UserWarning, match="line 1"):
+    out.write_text('{"format": "seds-drake-run-log", "version": 1}\n{}\n[1, 2]\n')
+    with pytest.warns(UserWarning, match="line 2"):
         recs = S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out,
                            spec="tiny", train_kwargs=KW)
     assert [r["n_components"] for r in recs] == [1]
@@ -172,7 +179,7 @@ def test_seed_and_data_folder_are_part_of_the_resume_key(dataset, tmp_path, monk
     S.run_sweep(dataset, components=[1], alphas=[None], n_restarts=1, out=out, spec="tiny",
                 train_kwargs=KW, random_state=0, data_dir=tmp_path / "a")
     assert len(calls) == 2  # the first run's cell is still found
-    assert len(out.read_text().splitlines()) == 3
+    assert len(_records(out)) == 3
 
 
 def test_a_second_sweep_on_a_file_in_use_fails_fast_and_writes_nothing(dataset, tmp_path):

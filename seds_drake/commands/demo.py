@@ -95,12 +95,13 @@ def stage_train(ctx: DemoContext) -> None:
     pred = ctx.model.predict(ds.x)
     ctx.summary["model"] = (
         f"SEDS K={ctx.components} ({ctx.objective} objective, "
-        f"{ctx.model.fit_info_.get('solver', ctx.solver)}), eigenvalue bounds "
+        f"trained by {ctx.model.fit_info_.solver}), eigenvalue bounds "
         f"[{constants.EIGENVALUE_LOWER_M2:g}, {constants.EIGENVALUE_UPPER_M2:g}] m^2, "
         f"trained in {elapsed:.1f} s, stability margin {ctx.model.stability_margin():.2e}"
     )
     ctx.summary["training"] = {
         "components": ctx.components,
+        "solver": ctx.model.fit_info_.solver,
         "time_s": elapsed,
         "stability_margin": ctx.model.stability_margin(),
         "velocity_mse_m2_s2": float(mse(ds.x_dot, pred)),
@@ -202,6 +203,8 @@ STAGES: list[tuple[str, Callable[[DemoContext], None]]] = [
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
+
     parser = sub.add_parser("demo", help="run the main job on the built-in synthetic data")
     parser.add_argument(
         "--out",
@@ -209,7 +212,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=Path("report"),
         help="folder for the report files (default: report)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic set")
+    parser.add_argument("--seed", type=_types.seed, default=0, help="seed of the synthetic set")
     parser.add_argument(
         "--components",
         type=int,
@@ -244,6 +247,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _check_scenarios(names) -> None:
+    """Refuse an unknown ``--scenarios`` name before any stage runs."""
+    from seds_drake.diagrams.scenarios import get_scenario
+
+    for name in names:
+        try:
+            get_scenario(name)
+        except ValueError as err:
+            raise ValueError(f"--scenarios: {err}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -258,6 +272,7 @@ def run(args: argparse.Namespace) -> int:
         scenarios=tuple(args.scenarios),
         argv=args.argv,
     )
+    _check_scenarios(ctx.scenarios)
     check_writable(ctx.out, folder=True)
     with ctx.outputs:
         with tqdm(STAGES, desc="seds-drake demo", unit="stage") as bar:

@@ -7,20 +7,21 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands.train import add_data_options
 
     p = sub.add_parser("jerk-spikes", help="jerk/acceleration spike ratios near Gaussians (4.4)")
     add_data_options(p)
     p.add_argument("--components", type=int, default=15)
-    p.add_argument("--alpha", type=float, default=1e-3, help="lower bound (data units^2)")
-    p.add_argument("--edge", type=float, default=1e-3,
+    p.add_argument("--alpha", type=_types.positive, default=1e-3, help="lower bound (data units^2)")
+    p.add_argument("--edge", type=_types.positive, default=1e-3,
                    help="cube edge (data units; 1 mm = 1e-3 m)")
     p.add_argument("--solver", default=None)
     p.add_argument("--max-iterations", type=int, default=500)
     p.add_argument("--png", type=Path, default=Path("jerk_spikes.png"))
     p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--half-width", type=float, default=None,
-                   help="half side of the plotted slice (default 20 cube edges)")
+    p.add_argument("--half-width", type=_types.positive, default=None,
+                   help="half side of the plotted slice, > 0 (default 20 cube edges)")
     p.set_defaults(func=_run)
 
 
@@ -53,12 +54,12 @@ def _run(args: argparse.Namespace) -> int:
         models[label] = model
         out[label] = spike_ratios(model, edge=args.edge)
         # The ratios mean little for a model that does not fit the data.
-        out[label]["train_velocity_mse"] = float(res.info["mse"])
+        out[label]["train_velocity_mse"] = float(res.info.mse)
         print(f"{label:>14}: max|acc|/min|acc| {out[label]['acc_ratio']:.4g}   "
               f"max|jerk|/min|jerk| {out[label]['jerk_ratio']:.4g}   "
               f"(largest of {args.components} cubes of edge {args.edge:g}; "
-              f"training velocity MSE {res.info['mse']:.4g})")
-    half_width = args.half_width or 20 * args.edge
+              f"training velocity MSE {res.info.mse:.4g})")
+    half_width = 20 * args.edge if args.half_width is None else args.half_width
     with Outputs() as outputs:
         png = outputs.save(args.png, lambda p: plot_jerk_slices(models, p, half_width))
         print(f"wrote {png}")

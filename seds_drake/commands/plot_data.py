@@ -9,13 +9,15 @@ from seds_drake.commands._io import Outputs, check_writable
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
+
     parser = sub.add_parser(
         "plot-data",
         help="plot the synthetic demonstrations (top and side view) and one LASA shape",
     )
     parser.add_argument("--out", type=Path, default=Path("docs/images"),
                         help="folder for the PNG files (default: docs/images)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic set")
+    parser.add_argument("--seed", type=_types.seed, default=0, help="seed of the synthetic set")
     parser.add_argument("--lasa-shape", default="Angle",
                         help="LASA shape to plot (skipped with a message when the data is absent)")
     parser.add_argument("--lasa-dir", type=Path, default=None,

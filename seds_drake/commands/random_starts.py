@@ -10,8 +10,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+#: The longest default --duration (at --scale below 20 / this); a longer run needs --duration.
+MAX_DEFAULT_DURATION_S = 600.0
+
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
 
     parser = sub.add_parser(
@@ -19,11 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
     parser.add_argument("-n", type=int, default=200, help="number of runs (default 200)")
-    parser.add_argument("--scale", type=float, default=2.0, help="motion-generator scale")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--scale", type=_types.positive, default=2.0,
+                        help="motion-generator scale, > 0")
+    parser.add_argument("--duration", type=_types.positive, default=None,
                         help="simulated seconds per run (default: max(6, 20 / scale), the time "
-                        "the slowest starts need)")
-    parser.add_argument("--seed", type=int, default=0)
+                        f"the slowest starts need, at most {MAX_DEFAULT_DURATION_S:g} s)")
+    parser.add_argument("--seed", type=_types.seed, default=0)
     parser.add_argument(
         "--max-speed",
         default="arm",
@@ -53,8 +58,24 @@ def default_duration(scale: float) -> float:
 
     With both speed limits the slowest starts (where the model's flow is slow)
     take up to about 4.5 s at scale 5, 8 s at scale 2 and 15 s at scale 1.
+
+    Raises
+    ------
+    ValueError
+        Naming ``--duration`` when that is longer than
+        :data:`MAX_DEFAULT_DURATION_S` (a tiny scale), or ``--scale`` when
+        ``scale`` is not a finite number > 0.
     """
-    return max(6.0, 20.0 / scale)
+    from seds_drake.core.validation import as_scale
+
+    duration = max(6.0, 20.0 / as_scale(scale, "--scale"))
+    if not duration <= MAX_DEFAULT_DURATION_S:
+        raise ValueError(
+            f"at --scale {scale:g} the default duration max(6, 20 / scale) is {duration:.3g} s "
+            f"per run, beyond the {MAX_DEFAULT_DURATION_S:g} s a default may be; give "
+            "--duration (simulated seconds per run) if you mean it"
+        )
+    return duration
 
 
 def max_speed_of(text: str, scale: float) -> float | None:
@@ -82,17 +103,20 @@ def joint_speed_of(text: str) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.commands._types import check_duration
     from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.run_log import check_run_log
 
     if args.n < 1:
         raise ValueError(f"-n must be >= 1, got {args.n}")
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
     if runs.resolve() == args.out.resolve():
         raise ValueError(f"--runs and --out must be different files, both are {runs}")
+    check_run_log(runs, "--runs")
     images = args.images if args.images is not None else args.out.parent
     stem = args.out.stem
     pictures = [images / f"{stem}_{name}.png" for name in ("final_error", "convergence_time",
@@ -108,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         max_speed=max_speed,
         joint_speed_fraction=joint_speed,
     )
+    check_duration(duration, config)
     result = random_start_study(
         model,
         n=args.n,

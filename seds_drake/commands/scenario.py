@@ -57,9 +57,11 @@ def run(args: argparse.Namespace) -> int:
         write_metrics,
     )
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.run_log import check_run_log
 
     scenarios = [get_scenario(name) for name in dict.fromkeys(args.names)]
     runs = Path(args.runs) if args.runs else args.out / "runs.jsonl"
+    check_run_log(None if args.replay else runs, "--runs")
     check_writable(args.out, folder=True)
     check_writable(None if args.replay else runs)
     model = SEDS.load(args.model)

@@ -7,13 +7,14 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
 
     parser = sub.add_parser(
         "steady-state", help="steady-state error vs motion-generator scale (Table 5.1)"
     )
     parser.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
-    parser.add_argument("--scales", type=float, nargs="+", default=[1, 2, 3, 4, 5])
+    parser.add_argument("--scales", type=_types.positive, nargs="+", default=[1, 2, 3, 4, 5])
     parser.add_argument(
         "--orders",
         type=int,
@@ -29,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(seds_drake.core.constants LINK_*_FRICTION; 0 = off; default: the study's "
         "STEADY_STATE_FRICTION)",
     )
-    parser.add_argument("--duration", type=float, default=6.0)
+    parser.add_argument("--duration", type=_types.positive, default=6.0)
     parser.add_argument("--out", type=Path, default=Path("report/steady_state.json"),
                         help="table rows (JSON; default report/steady_state.json)")
     add_runs_option(parser, "--out with the suffix .jsonl")
@@ -39,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.commands._types import check_duration
     from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import (
@@ -47,10 +49,13 @@ def run(args: argparse.Namespace) -> int:
         steady_state_study,
     )
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.run_log import check_run_log
 
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
     if runs.resolve() == args.out.resolve():
         raise ValueError(f"--runs and --out must be different files, both are {runs}")
+    check_run_log(runs, "--runs")
+    check_duration(args.duration)
     check_writable(args.out, runs)
     # Resolved here, not in register(), so building the parser imports no Drake.
     friction = STEADY_STATE_FRICTION if args.friction is None else args.friction

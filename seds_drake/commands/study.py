@@ -21,6 +21,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
 
     parser = sub.add_parser("study", help="measure a trained model (see 'study -h' for topics)")
@@ -31,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="|v|, |a|, |j| over the demonstrations' plane and what makes the jerk large",
     )
     jerk.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
-    jerk.add_argument("--scale", type=float, default=5.0, help="speed factor s (thesis: 5)")
+    jerk.add_argument("--scale", type=_types.positive, default=5.0,
+                      help="speed factor s (thesis: 5)")
     jerk.add_argument(
         "--data",
         default="synthetic",
@@ -58,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     shoot.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
     shoot.add_argument("--cases", nargs="+", default=None,
                        help="cases to run (default: all; names as printed)")
-    shoot.add_argument("--duration", type=float, default=None,
+    shoot.add_argument("--duration", type=_types.positive, default=None,
                        help="simulated seconds per run (default: the scenarios' 2.5 s)")
     shoot.add_argument("--out", type=Path, default=Path("report/overshoot"), help="output folder")
     add_runs_option(shoot, "OUT/overshoot.jsonl")
@@ -167,12 +169,16 @@ def _print_summary(results: dict, max_speed: float | None) -> None:
 
 def _overshoot(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
+    from seds_drake.commands._types import check_duration
     from seds_drake.core.provenance import provenance
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import format_overshoot, overshoot_study
     from seds_drake.ds.seds import SEDS
+    from seds_drake.studies.run_log import check_run_log
 
     runs = Path(args.runs) if args.runs else args.out / "overshoot.jsonl"
+    check_run_log(runs, "--runs")
+    check_duration(args.duration)
     check_writable(args.out, folder=True)
     check_writable(runs)
     model = SEDS.load(args.model)

@@ -15,6 +15,7 @@ def _alpha(text: str) -> float | None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options
     from seds_drake.commands.train import add_data_options
 
@@ -30,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--solver", default=None, help="ipopt | snopt | nlopt (default: fit_seds's)")
     p.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"])
     p.add_argument("--max-iterations", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_types.seed, default=0)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_run)
 
@@ -39,8 +40,10 @@ def _run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import check_writable
     from seds_drake.commands.train import load_data
     from seds_drake.core.provenance import provenance
+    from seds_drake.studies.run_log import check_run_log
     from seds_drake.studies.sweep import format_table, run_sweep
 
+    check_run_log(args.out, "--out")
     check_writable(args.out)
     dataset = load_data(args)
     kwargs = {"objective": args.objective, "max_iterations": args.max_iterations}

@@ -19,11 +19,22 @@ Tasks travel to worker processes by pickling, and Drake objects do not
 pickle: a task carries plain data (arrays, numbers, configuration
 dataclasses, model file bytes) and the function builds its Drake objects in
 the worker.
+
+Ctrl-C stops a study cleanly: :func:`run_tasks` raises :class:`Interrupted`
+("interrupted; 6 of 40 runs kept in FILE"), whose records are all whole in
+the results file, so a rerun goes on from there.  joblib workers ignore
+Ctrl-C (their parent stops them) and end with their parent: on Linux the
+kernel kills a worker whose parent died (``PR_SET_PDEATHSIG``), elsewhere a
+watchdog thread in the worker sees its parent gone within half a second.
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import sys
+import threading
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -52,13 +63,68 @@ class Task:
     args: tuple = ()
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_tasks`; the message says how many runs were kept, and where."""
+
+
+#: joblib's warning when its generator is closed early (the runs it cancels or drops).
+_CANCELLED = r".*(tasks which were still being processed|tasks have been successfully executed)"
+
+#: The parent process this worker process ends with (set by the first task it runs).
+_WATCHED_PARENT: int | None = None
+
+
+def _end_with_parent(parent: int) -> None:
+    """In a worker process of ``parent``: ignore Ctrl-C and end when ``parent`` ends.
+
+    Does nothing in ``parent`` itself or in a process that ``parent`` did not
+    start (a Dask worker, say).
+    """
+    global _WATCHED_PARENT
+    if _WATCHED_PARENT == parent or os.getpid() == parent or os.getppid() != parent:
+        return
+    _WATCHED_PARENT = parent
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    if sys.platform.startswith("linux") and _kill_me_with_parent():
+        if os.getppid() != parent:  # the parent died before the request took effect
+            os._exit(1)
+        return
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="seds-drake-parent-watch").start()
+
+
+def _kill_me_with_parent() -> bool:
+    """Ask Linux to SIGKILL this process when its parent ends (prctl PR_SET_PDEATHSIG)."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        return libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int, period: float = 0.5) -> None:
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(period)
+    os._exit(1)
+
+
 def _check_n_jobs(n_jobs: int) -> int:
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
         raise ValueError(f"n_jobs must be a non-zero integer (-1: all cores), got {n_jobs!r}")
     return n_jobs
 
 
-def _indexed(fn: Callable, index: int, shared: tuple, args: tuple) -> tuple[int, Any]:
+def _indexed(
+    fn: Callable, index: int, shared: tuple, args: tuple, parent: int | None = None
+) -> tuple[int, Any]:
+    if parent is not None:
+        _end_with_parent(parent)
     return index, fn(*shared, *args)
 
 
@@ -96,9 +162,18 @@ def execute(
         from joblib import Parallel, delayed
 
         parallel = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
-        yield from parallel(
-            delayed(_indexed)(fn, i, shared, args) for i, args in enumerate(tasks)
+        parent = os.getpid()
+        results = parallel(
+            delayed(_indexed)(fn, i, shared, args, parent) for i, args in enumerate(tasks)
         )
+        try:
+            for result in results:
+                yield result
+        finally:
+            # Stopped early (Ctrl-C, an error): joblib cancels the rest and warns that it did.
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=_CANCELLED, category=UserWarning)
+                results.close()
 
 
 def _execute_dask(fn, tasks, shared, scheduler) -> Iterator[tuple[int, Any]]:
@@ -165,6 +240,9 @@ def run_tasks(
     ------
     ValueError
         For two tasks with the same key, or a bad ``n_jobs``.
+    Interrupted
+        On Ctrl-C, saying how many of the runs ``out`` keeps (those finished
+        before it, read back or new); the workers are stopped.
     ~seds_drake.studies.run_log.RunLogLocked
         When another process is writing to ``out``.
     """
@@ -175,11 +253,10 @@ def run_tasks(
     with RunLog(out) as log:
         todo = [i for i, t in enumerate(tasks) if not log.has(t.key)]
         report = _Progress(progress, len(tasks), len(tasks) - len(todo), desc)
+        runs = execute(fn, [tasks[i].args for i in todo], shared=shared, n_jobs=n_jobs,
+                       scheduler=scheduler)
         try:
-            for j, result in execute(
-                fn, [tasks[i].args for i in todo], shared=shared, n_jobs=n_jobs,
-                scheduler=scheduler,
-            ):
+            for j, result in runs:
                 if store is not None:
                     result = store(result)
                 if KEY_FIELD in result:
@@ -188,7 +265,12 @@ def run_tasks(
                 if on_record is not None:
                     on_record(record)
                 report()
+        except KeyboardInterrupt:
+            kept = sum(log.has(t.key) for t in tasks)
+            where = f"kept in {out}" if out is not None else "done (kept in memory only)"
+            raise Interrupted(f"interrupted; {kept} of {len(tasks)} runs {where}") from None
         finally:
+            runs.close()  # stops the workers now, not when the generator is collected
             report.close()
         return [log.get(t.key) for t in tasks]
 

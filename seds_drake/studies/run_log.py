@@ -1,6 +1,8 @@
 """A results file of independent runs: one JSON record per line, resumable, locked while written.
 
-Each line of the file is one finished run, a JSON object whose ``"key"``
+The first line of the file is its header, :data:`HEADER`
+(``{"format": "seds-drake-run-log", "version": 1}``), which marks it as a
+run log.  Each further line is one finished run, a JSON object whose ``"key"``
 field says which run it is (everything that changes its result).  A study
 that is stopped and started again reads the file back and skips the keys it
 finds.  The file is read robustly:
@@ -19,6 +21,15 @@ writing duplicate records.  Every record is written with one ``write``
 call, then flushed to disk (``fsync``), so a crash loses at most the run
 that was being written.
 
+Only a new path (or an empty file) or a run log is opened, and the check
+comes before anything is read: a device (``/dev/full``, a terminal), a FIFO,
+a folder, or a regular file that is not a run log (notes, a CSV) is refused
+with :class:`NotARunLog`, and the file is left as it was.  A file without
+the header whose every line is a run record (with a torn last line at most)
+is a run log of an earlier version: it is read and appended to as it is.
+:func:`check_run_log` runs the same check, for a command to call before any
+work.
+
 If appending fails later (disk full, file removed or made read-only during
 the run), the record goes to a fallback file in the temporary folder, a
 :class:`RunLogWarning` names it, and so do all further records of that log.
@@ -29,6 +40,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -47,6 +59,14 @@ except ImportError:  # pragma: no cover
 #: The field of every record that identifies its run.
 KEY_FIELD = "key"
 
+#: The ``"format"`` and the ``"version"`` of :data:`HEADER`, the first line of a run log.
+FORMAT, VERSION = "seds-drake-run-log", 1
+HEADER = {"format": FORMAT, "version": VERSION}
+_HEADER_LINE = (json.dumps(HEADER) + "\n").encode()
+
+#: How much of a file is read to find its first line.
+_FIRST_LINE_BYTES = 1 << 16
+
 
 class RunLogWarning(UserWarning):
     """A results file had a line that is not a record, or a record had to go elsewhere."""
@@ -54,6 +74,10 @@ class RunLogWarning(UserWarning):
 
 class RunLogLocked(OSError):
     """Another process is writing to the results file."""
+
+
+class NotARunLog(ValueError):
+    """A results path is not a new file or a run log; nothing of it was read or changed."""
 
 
 def plain(value: Any) -> Any:
@@ -96,16 +120,17 @@ def _warn(message: str) -> None:
 
 
 def _parse(
-    text: str, path: Path, is_record: Callable[[dict], bool]
+    text: str, path: Path, is_record: Callable[[dict], bool], first: int = 1
 ) -> tuple[list[dict], int | None]:
     """Records of ``text`` and the number of its last line if that line is torn.
 
     A torn line has no newline and is not a record: a write that was cut off.
+    ``first`` is the file's number of the first line of ``text``.
     """
     lines = text.split("\n")
     tail = lines.pop()  # "" when the text ends with a newline
     records = []
-    for number, line in enumerate(lines, start=1):
+    for number, line in enumerate(lines, start=first):
         if not line.strip():
             continue
         record = _record(line)
@@ -119,8 +144,106 @@ def _parse(
         if record is not None and is_record(record):
             records.append(record)
         else:
-            torn = len(lines) + 1
+            torn = len(lines) + first
     return records, torn
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _refuse(path: Path, why: str) -> NotARunLog:
+    return NotARunLog(f"{path} is not a run log ({why}); give a new file or a run log "
+                      "written by seds-drake")
+
+
+def _check_kind(path: Path, mode: int) -> None:
+    if not stat.S_ISREG(mode):
+        raise _refuse(path, f"it is {_kind(mode)}")
+
+
+def _header(line: bytes, path: Path) -> bool:
+    """Whether ``line`` is a run-log header; NotARunLog for one of a later version."""
+    try:
+        value = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False
+    if not (isinstance(value, dict) and value.get("format") == FORMAT):
+        return False
+    version = value.get("version")
+    if not (isinstance(version, int) and 1 <= version <= VERSION):
+        raise NotARunLog(f"{path} is a run log of version {version!r}; this seds-drake reads "
+                         f"version {VERSION}: use a newer seds-drake or a new file")
+    return True
+
+
+def _split(data: bytes, path: Path) -> tuple[bool, int]:
+    """Whether ``data`` has the header, and the byte offset of its first record line.
+
+    Raises NotARunLog when ``data`` is neither empty, nor a run log, nor an
+    earlier version's log (every line a run record, a torn last line at most).
+    """
+    end = data.find(b"\n")
+    first = data if end < 0 else data[:end]
+    if _header(first, path):
+        return True, len(data) if end < 0 else end + 1
+    if not data:
+        return False, 0
+    lines = data.split(b"\n")
+    tail = lines.pop()
+    for number, line in enumerate(lines, start=1):
+        if line.strip() and _record_or_none(line) is None:
+            raise _refuse(path, f"no run-log header, and line {number} is not a run record")
+    if not any(line.strip() for line in lines) and _record_or_none(tail) is None:
+        raise _refuse(path, "no run-log header, and no run record")
+    if tail.strip() and _record_or_none(tail) is None and not tail.lstrip().startswith(b"{"):
+        raise _refuse(path, f"no run-log header, and line {len(lines) + 1} is not a run record")
+    return False, 0
+
+
+def _record_or_none(line: bytes) -> dict | None:
+    try:
+        record = _record(line.decode())
+    except UnicodeDecodeError:
+        return None
+    return record if record is not None and _has_key(record) else None
+
+
+def check_run_log(path: str | os.PathLike | None, option: str | None = None) -> None:
+    """Refuse a results path that is not a new file or a run log, before any work.
+
+    Parameters
+    ----------
+    path : path or None
+        The results file; None and a missing path pass.
+    option : str, optional
+        The option that gave the path (e.g. ``"--runs"``), named in the error.
+
+    Raises
+    ------
+    NotARunLog
+        For a folder, a device, a FIFO or a socket (not opened), and for a
+        regular file whose lines are not run records.
+    """
+    if path is None:
+        return
+    path = Path(path)
+    try:
+        try:
+            _check_kind(path, os.stat(path).st_mode)
+        except (FileNotFoundError, NotADirectoryError):
+            return  # a new file (whether it can be made is the output checks' business)
+        with open(path, "rb") as fh:
+            if fh.read(1):
+                fh.seek(0)
+                _split(fh.read(), path)
+    except NotARunLog as err:
+        raise NotARunLog(f"{option} {err}" if option else str(err)) from None
 
 
 def _record(line: str) -> dict | None:
@@ -148,9 +271,14 @@ def read_records(
         object); other lines are skipped with a :class:`RunLogWarning`.
     """
     path = Path(path)
-    if not path.exists():
+    try:
+        _check_kind(path, os.stat(path).st_mode)
+    except FileNotFoundError:
         return []
-    records, torn = _parse(path.read_text(), path, is_record)
+    data = path.read_bytes()
+    _, start = _split(data, path)
+    first = data[:start].count(b"\n") + 1
+    records, torn = _parse(data[start:].decode(errors="replace"), path, is_record, first)
     if torn is not None:
         _warn(f"{path}: line {torn} was cut by an interrupted write; ignored")
     return records
@@ -183,6 +311,9 @@ class RunLog:
     ------
     RunLogLocked
         On opening, when another process holds the file.
+    NotARunLog
+        On opening, when the path is not a new file or a run log (see the
+        module's notes); the file is not changed.
     OSError
         On opening, when the file cannot be created or written.
     """
@@ -206,8 +337,14 @@ class RunLog:
         if self.path is None:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o644)
+        try:  # refuse a device or a FIFO before opening it (which can block or have effects)
+            _check_kind(self.path, os.stat(self.path).st_mode)
+        except FileNotFoundError:
+            pass
+        flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | os.O_NONBLOCK | os.O_CLOEXEC
+        fd = os.open(self.path, flags, 0o644)
         try:
+            _check_kind(self.path, os.fstat(fd).st_mode)  # the same file as the one checked
             if fcntl is not None:
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -217,8 +354,15 @@ class RunLog:
                         "write to another file"
                     ) from None
             data = _read_all(fd)
-            records, torn = _parse(data.decode(errors="replace"), self.path, _has_key)
-            if torn is not None:
+            headed, start = _split(data, self.path)
+            first = data[:start].count(b"\n") + 1
+            records, torn = _parse(data[start:].decode(errors="replace"), self.path, _has_key,
+                                   first)
+            if not data:
+                _write_all(fd, _HEADER_LINE)
+            elif headed and start == len(data) and not data.endswith(b"\n"):
+                _write_all(fd, b"\n")  # the header without its newline
+            elif torn is not None:
                 os.ftruncate(fd, data.rfind(b"\n") + 1)
                 _warn(f"{self.path}: line {torn} was cut by an interrupted write; removed "
                       "(its run is done again)")
@@ -299,5 +443,6 @@ def _write_all(fd: int, data: bytes) -> None:
 
 def _fallback_path(path: Path) -> Path:
     fd, name = tempfile.mkstemp(prefix=f"{path.stem}-", suffix=path.suffix or ".jsonl")
-    os.close(fd)
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(_HEADER_LINE)
     return Path(name)
