@@ -129,6 +129,7 @@ def test_random_starts_scale_is_checked_when_the_options_are_parsed(scale, model
 
 def test_a_tiny_scale_needs_an_explicit_duration(model_file, tmp_path, monkeypatch, capsys):
     import seds_drake.diagrams.studies as studies
+
     from seds_drake.commands.random_starts import MAX_DEFAULT_DURATION_S, default_duration
 
     _no_work(monkeypatch, (studies, "random_start_study"))
@@ -447,10 +448,11 @@ def test_a_negative_seed_names_seed(command, model_file, capsys):
 
 # ------------------------------------------------------------ 11. targets out of reach
 def test_check_target_refuses_targets_out_of_reach_and_non_finite_ones():
-    from seds_drake.control.targets import check_target, reach_sphere
-    from seds_drake.data.synthetic import TARGET
     from seds_drake.diagrams.arm import make_arm_plant
     from seds_drake.diagrams.workspace import robot_frame_origin, tcp_position
+
+    from seds_drake.control.targets import check_target, reach_sphere
+    from seds_drake.data.synthetic import TARGET
 
     arm, _ = make_arm_plant(7)
     centre, radius = reach_sphere(arm)
@@ -475,6 +477,7 @@ def test_a_scenario_with_an_unreachable_target_fails_before_the_simulation(model
                                                                            monkeypatch):
     import seds_drake.diagrams.scenarios as S
     from seds_drake.diagrams.reaching import ReachingConfig
+
     from seds_drake.ds.seds import SEDS
 
     _no_work(monkeypatch, (S, "simulate_reaching"))
