@@ -488,3 +488,26 @@ def test_a_scenario_with_an_unreachable_target_fails_before_the_simulation(model
                        events=[S.Event(0.5, "target", (0.0, 5.0, 0.0))])
     with pytest.raises(ValueError, match=r"events\[0\] target .* beyond its reach"):
         S.run_scenario(moved, SEDS.load(model_file))
+
+
+def _worker_state() -> tuple[int, bool, int]:
+    """In a worker: its pid, whether it ignores Ctrl-C, and its parent-death signal."""
+    import ctypes
+
+    got = ctypes.c_int(0)
+    ctypes.CDLL(None).prctl(2, ctypes.byref(got), 0, 0, 0)  # PR_GET_PDEATHSIG
+    return os.getpid(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN, got.value
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux's")
+def test_joblib_workers_ignore_ctrl_c_and_are_killed_with_their_parent():
+    from joblib import Parallel, delayed
+
+    from seds_drake.core.processes import in_worker_of
+
+    states = Parallel(n_jobs=2)(delayed(in_worker_of)(os.getpid(), _worker_state)
+                                for _ in range(4))
+    assert all(pid != os.getpid() for pid, _, _ in states)
+    assert all(ignored and death == signal.SIGKILL for _, ignored, death in states)
+    assert in_worker_of(os.getpid(), _worker_state)[1:] == (
+        signal.getsignal(signal.SIGINT) is signal.SIG_IGN, 0)  # the parent itself is untouched

@@ -23,22 +23,21 @@ the worker.
 Ctrl-C stops a study cleanly: :func:`run_tasks` raises :class:`Interrupted`
 ("interrupted; 6 of 40 runs kept in FILE"), whose records are all whole in
 the results file, so a rerun goes on from there.  joblib workers ignore
-Ctrl-C (their parent stops them) and end with their parent: on Linux the
-kernel kills a worker whose parent died (``PR_SET_PDEATHSIG``), elsewhere a
-watchdog thread in the worker sees its parent gone within half a second.
+Ctrl-C (their parent stops them) and end with their parent
+(:mod:`seds_drake.core.processes`): on Linux the kernel kills a worker whose
+parent died (``PR_SET_PDEATHSIG``), elsewhere a watchdog thread in the
+worker sees its parent gone within half a second.
 """
 
 from __future__ import annotations
 
 import os
-import signal
-import sys
-import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from seds_drake.core.processes import end_with_parent
 from seds_drake.studies.run_log import KEY_FIELD, RunLog, key_text
 
 #: What ``progress`` may be: off, a tqdm bar over the runs, or a callback ``(done, total)``.
@@ -70,49 +69,6 @@ class Interrupted(KeyboardInterrupt):
 #: joblib's warning when its generator is closed early (the runs it cancels or drops).
 _CANCELLED = r".*(tasks which were still being processed|tasks have been successfully executed)"
 
-#: The parent process this worker process ends with (set by the first task it runs).
-_WATCHED_PARENT: int | None = None
-
-
-def _end_with_parent(parent: int) -> None:
-    """In a worker process of ``parent``: ignore Ctrl-C and end when ``parent`` ends.
-
-    Does nothing in ``parent`` itself or in a process that ``parent`` did not
-    start (a Dask worker, say).
-    """
-    global _WATCHED_PARENT
-    if _WATCHED_PARENT == parent or os.getpid() == parent or os.getppid() != parent:
-        return
-    _WATCHED_PARENT = parent
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    if sys.platform.startswith("linux") and _kill_me_with_parent():
-        if os.getppid() != parent:  # the parent died before the request took effect
-            os._exit(1)
-        return
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
-                     name="seds-drake-parent-watch").start()
-
-
-def _kill_me_with_parent() -> bool:
-    """Ask Linux to SIGKILL this process when its parent ends (prctl PR_SET_PDEATHSIG)."""
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        pr_set_pdeathsig = 1
-        return libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def _watch_parent(parent: int, period: float = 0.5) -> None:
-    import time
-
-    while os.getppid() == parent:
-        time.sleep(period)
-    os._exit(1)
-
 
 def _check_n_jobs(n_jobs: int) -> int:
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
@@ -124,7 +80,7 @@ def _indexed(
     fn: Callable, index: int, shared: tuple, args: tuple, parent: int | None = None
 ) -> tuple[int, Any]:
     if parent is not None:
-        _end_with_parent(parent)
+        end_with_parent(parent)
     return index, fn(*shared, *args)
 
 

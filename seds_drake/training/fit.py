@@ -355,10 +355,16 @@ def run_restarts(xi, xi_dot, settings: FitSettings, seeds: list[int],
     """
     runs = list(enumerate(seeds))
     if settings.n_jobs != 1 and len(seeds) > 1:
+        import os
+
         from joblib import Parallel, delayed
 
+        from seds_drake.core.processes import in_worker_of
+
+        parent = os.getpid()  # the workers end with this process (and ignore Ctrl-C)
         return Parallel(n_jobs=settings.n_jobs)(
-            delayed(_one_restart)(xi, xi_dot, s, r, settings, velocity_scale) for r, s in runs
+            delayed(in_worker_of)(parent, _one_restart, xi, xi_dot, s, r, settings,
+                                  velocity_scale) for r, s in runs
         )
     return [_one_restart(xi, xi_dot, s, r, settings, velocity_scale) for r, s in runs]
 
