@@ -67,20 +67,48 @@ def _message(err: Exception) -> str:
 #: The exit status after Ctrl-C: 128 + SIGINT, as a shell gives for a process it interrupted.
 INTERRUPTED = 130
 
+#: Signals that stop a command the way Ctrl-C does (one line, exit status 128 + the signal).
+STOP_SIGNALS = ("SIGTERM", "SIGHUP")
+
+
+def _stop_on_signals(received: list[int]) -> dict:
+    """Make SIGTERM and SIGHUP raise KeyboardInterrupt in the main thread; the old handlers."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum, _frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    old = {}
+    for name in STOP_SIGNALS:
+        number = getattr(signal, name, None)
+        if number is not None:
+            old[number] = signal.signal(number, stop)
+    return old
+
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; bad input and unwritable or missing files end with one line, status 2.
 
-    Ctrl-C ends with one line ("interrupted", or what the study kept) and status 130.
+    Ctrl-C ends with one line ("interrupted", or what the study kept) and status 130;
+    SIGTERM and SIGHUP the same way, with status 128 + the signal's number (143, 129).
     """
+    import signal
+
     argv = list(sys.argv[1:] if argv is None else argv)
     command = "seds-drake"
+    received: list[int] = []
 
     def show_warning(message, category, filename, lineno, file=None, line=None):
         print(f"{command}: warning: {_message(message)}", file=sys.stderr)
 
     shown = warnings.showwarning
     warnings.showwarning = show_warning
+    handlers = _stop_on_signals(received)
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -91,10 +119,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{command}: error: {_message(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:
-        print(f"{command}: {_message(err) or 'interrupted'}", file=sys.stderr)
-        return INTERRUPTED
+        text = _message(err) or "interrupted"
+        if received:
+            text += f" ({signal.Signals(received[0]).name})"
+            return_code = 128 + received[0]
+        else:
+            return_code = INTERRUPTED
+        print(f"{command}: {text}", file=sys.stderr)
+        return return_code
     finally:
         warnings.showwarning = shown
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -197,17 +197,22 @@ def _wait_for_records(proc, runs: Path, n: int, timeout: float = 240.0) -> None:
     pytest.fail(f"no {n} runs in {timeout} s")
 
 
-def test_ctrl_c_during_parallel_random_starts_is_one_line_and_exit_130(model_file, tmp_path):
+@pytest.mark.parametrize("how", ["Ctrl-C", "SIGTERM"])
+def test_ctrl_c_during_parallel_random_starts_is_one_line_and_exit_130(how, model_file, tmp_path):
     proc, out, runs = _start_random_starts(model_file, tmp_path)
     _wait_for_records(proc, runs, 2)
     workers = _children(proc.pid)
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole process group
+    if how == "Ctrl-C":
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole process group
+    else:
+        os.kill(proc.pid, signal.SIGTERM)  # kill PID: the command alone
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr[-3000:]
+    assert proc.returncode == (130 if how == "Ctrl-C" else 128 + signal.SIGTERM), stderr[-3000:]
     lines = stderr.strip().splitlines()
     assert len(lines) == 1, stderr[-3000:]
     assert lines[0].startswith("seds-drake random-starts: interrupted; ")
     assert f"of 40 runs kept in {runs}" in lines[0]
+    assert lines[0].endswith(f"{runs}" if how == "Ctrl-C" else f"{runs} (SIGTERM)")
     kept = int(lines[0].split("interrupted; ")[1].split()[0])
     records = [json.loads(s) for s in runs.read_text().splitlines()]  # every line whole
     assert records[0]["format"] == "seds-drake-run-log" and len(records) - 1 == kept
@@ -433,6 +438,13 @@ def test_a_duration_too_short_to_measure_names_duration(argv, model_file, tmp_pa
     out = ["--out", str(tmp_path / ("o" if argv[0] == "study" else "o.json"))]
     assert main([*argv, "--model", str(model_file), "--duration", "0.0005", *out]) == 2
     _one_error(capsys, "--duration 0.0005 s is shorter than")
+
+
+def test_n_jobs_zero_is_refused_when_parsed(model_file, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["random-starts", "--model", str(model_file), "--n-jobs", "0"])
+    assert stop.value.code == 2
+    assert "argument --n-jobs: must be a non-zero integer" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", ["train", "sweep", "demo", "random-starts"])

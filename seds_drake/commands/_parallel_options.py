@@ -7,7 +7,9 @@ import argparse
 
 def add_parallel_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--n-jobs`` and ``--scheduler``, as ``seds-drake sweep`` has them."""
-    parser.add_argument("--n-jobs", type=int, default=1,
+    from seds_drake.commands._types import n_jobs
+
+    parser.add_argument("--n-jobs", type=n_jobs, default=1,
                         help="joblib worker processes without --scheduler (-1: all cores; "
                         "default 1: this process)")
     parser.add_argument("--scheduler", default=None,

@@ -56,3 +56,14 @@ def check_duration(duration: float | None, config=None, option: str = "--duratio
             f"{option} {duration:g} s is shorter than the shortest run that can be measured "
             f"({shortest:g} s, two log periods: a run needs 2 logged samples)"
         )
+
+
+def n_jobs(text: str) -> int:
+    """A joblib worker count: a non-zero integer (-1: every core)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value == 0:
+        raise argparse.ArgumentTypeError("must be a non-zero integer (-1: every core), got 0")
+    return value
