@@ -474,6 +474,7 @@ def test_check_target_refuses_targets_out_of_reach_and_non_finite_ones():
     reached = [np.linalg.norm(tcp_position(arm, rng.uniform(-np.pi, np.pi, 7)) - centre)
                for _ in range(500)]
     assert max(reached) <= radius and max(reached) > 0.95 * radius
+    assert radius == pytest.approx(0.7)  # the reach docs/guide.md quotes
     target = np.asarray(TARGET) + robot_frame_origin(arm)
     np.testing.assert_array_equal(check_target(arm, target), target)
     with pytest.raises(ValueError, match=r"is 30 m from the arm's first joint.*beyond its reach"):
