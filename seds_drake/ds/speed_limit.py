@@ -352,13 +352,13 @@ class SpeedLimitedSEDS:
         return text + ")"
 
     def predict(self, x, scale: float = 1.0) -> np.ndarray:
-        """Velocity ``sigma s f(xi)`` of the limited flow, shape of ``x``."""
-        if self._bounded:
-            return self.derivatives(x, 1, scale)[0]
-        if math.isinf(self.max_speed):
+        """Velocity ``sigma s f(xi)`` of the limited flow, shape of ``x``.
+
+        The first order of :meth:`derivatives` (the same numbers to the last bit).
+        """
+        if math.isinf(self.max_speed) and not self._bounded:
             return self.model.predict(x, scale)
-        v = self.model.predict(x, scale)
-        return v * speed_factor(np.linalg.norm(v, axis=-1), self.max_speed)[..., None]
+        return self.derivatives(x, 1, scale)[0]
 
     def derivatives(self, x, order: int = 3, scale: float = 1.0) -> np.ndarray:
         """See :func:`speed_limited_derivatives` and :func:`bounded_derivatives`."""
