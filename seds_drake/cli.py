@@ -48,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learn stable reaching motions from demonstrations and drive an "
         "elastic-joint arm with them in Drake.",
     )
+    from seds_drake import __version__
+
+    parser.add_argument("--version", action="version", version=f"seds-drake {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMANDS:
@@ -103,11 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     command = "seds-drake"
     received: list[int] = []
 
-    def show_warning(message, category, filename, lineno, file=None, line=None):
-        print(f"{command}: warning: {_message(message)}", file=sys.stderr)
+    def format_warning(message, category, filename, lineno, line=None):
+        return f"{command}: warning: {_message(message)}\n"
 
-    shown = warnings.showwarning
-    warnings.showwarning = show_warning
+    # The format, not the display: a caller that records warnings (pytest) still gets them.
+    shown = warnings.formatwarning
+    warnings.formatwarning = format_warning
     handlers = _stop_on_signals(received)
     try:
         parser = build_parser()
@@ -128,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{command}: {text}", file=sys.stderr)
         return return_code
     finally:
-        warnings.showwarning = shown
+        warnings.formatwarning = shown
         for number, handler in handlers.items():
             signal.signal(number, handler)
 

@@ -361,15 +361,16 @@ def test_the_checked_flow_is_the_models_flow(model_file):
         model.predict(x), rtol=1e-9, atol=1e-12)
 
 
-def test_train_prints_a_training_warning_as_one_line(tmp_path, capsys):
+def test_train_prints_a_training_warning_as_one_line(tmp_path):
     out = tmp_path / "m.npz"
-    assert main(["train", "-K", "2", "--alpha", "10", "--max-iterations", "20", "--quiet",
-                 "--out", str(out)]) == 0
-    err = capsys.readouterr().err.strip().splitlines()
-    warned = [line for line in err if "warning:" in line]
-    assert any(line.startswith("seds-drake train: warning: the lower eigenvalue bound alpha = 10")
-               for line in warned), err
-    assert not any("Traceback" in line or "warnings.warn" in line for line in err)
+    done = subprocess.run([*SEDS_DRAKE, "train", "-K", "2", "--alpha", "10", "--max-iterations",
+                           "20", "--quiet", "--out", str(out)], capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    err = done.stderr.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("seds-drake train: warning: the lower eigenvalue bound alpha = 10 ")
+    assert "largest position variance" in err[0]
 
 
 # ------------------------------------------------------------ 8. jerk-spikes --half-width
