@@ -243,6 +243,14 @@ def test_fit_settings_validate_once_and_scale():
     assert scaled.n_components == 3 and scaled.solver_options == {}
     with pytest.raises(ValueError, match="unknown solver"):
         FitSettings(solver="fmincon")
+    # it rejects rather than converts (its docstring's promise)
+    for field, value, message in (("n_components", 2.5, "n_components must be an integer"),
+                                  ("max_iterations", "10", "max_iterations must be an integer"),
+                                  ("verbose", 1, "verbose must be true or false"),
+                                  ("tol", -1.0, "tol"), ("solver_options", [], "solver_options")):
+        with pytest.raises(ValueError, match=message):
+            FitSettings(**{field: value})
+    assert FitSettings(solver_options=None).solver_options == {}
 
 
 def test_fit_seds_takes_bounds_as_a_pair_or_an_object():
