@@ -165,7 +165,7 @@ def _shifted(X: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def seds_series(model: SEDS, X: np.ndarray, s: float) -> np.ndarray:
     """``s f(xi(t))`` as a series for a series ``X`` (n, N, d) of model coordinates."""
-    mu, prec, A, b, log_norm, _ = model._kernel_args
+    mu, prec, A, b, log_norm, _ = model.kernel_arrays()
     E = _shifted(X[:, :, None, :], mu)  # (n, N, K, d)
     PE = np.einsum("kij,mnkj->mnki", prec, E)
     l = -0.5 * series_mul(E, PE).sum(axis=-1)
@@ -406,7 +406,7 @@ class ModulatedSEDS:
         other than the one given).
         """
         out = np.empty((order, 3))
-        mu, prec, A, b, log_norm, _ = self.model._kernel_args
+        mu, prec, A, b, log_norm, _ = self.model.kernel_arrays()
         _kernel.point_derivatives(
             np.ascontiguousarray(x, dtype=float), order, scale, self.max_speed,
             mu, prec, A, b, log_norm, *packed, self.model.attractor_,
