@@ -208,7 +208,10 @@ def test_ctrl_c_during_parallel_random_starts_is_one_line_and_exit_130(how, mode
         os.kill(proc.pid, signal.SIGTERM)  # kill PID: the command alone
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == (130 if how == "Ctrl-C" else 128 + signal.SIGTERM), stderr[-3000:]
-    lines = stderr.strip().splitlines()
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr[-3000:]
+    # The study's own warnings (of the model, say) aside, the interruption is one line.
+    lines = [line for line in stderr.strip().splitlines()
+             if not line.startswith("seds-drake random-starts: warning: ")]
     assert len(lines) == 1, stderr[-3000:]
     assert lines[0].startswith("seds-drake random-starts: interrupted; ")
     assert f"of 40 runs kept in {runs}" in lines[0]
