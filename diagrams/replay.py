@@ -10,7 +10,9 @@ meshcat=...)``), :func:`decorate_replay` adds to the same Meshcat scene:
   generator's own flow integrated from the start to each target (orange), so
   the replay shows how closely the elastic arm followed the learned motion.
 
-``meshcat.StaticHtml()`` then writes all of it into the self-contained page.
+``meshcat.StaticHtml()`` then writes all of it into the self-contained page;
+:func:`replay_html` returns that page with a legend (:data:`LEGEND`) laid over
+the scene's top left corner, naming each colour.
 """
 
 from __future__ import annotations
@@ -19,11 +21,26 @@ import numpy as np
 from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 
-__all__ = ["decorate_replay", "reference_path"]
+__all__ = ["LEGEND", "decorate_replay", "legend_html", "reference_path", "replay_html"]
 
 TARGET_PATH = "/reaching/target"
 TCP_PATH = "/reaching/tcp_path"
 REFERENCE_PATH = "/reaching/reference_path"
+
+#: The colours :func:`decorate_replay` draws with (r, g, b, alpha in [0, 1]).
+TCP_COLOUR = (0.1, 0.35, 0.9, 1.0)
+REFERENCE_COLOUR = (0.95, 0.55, 0.1, 1.0)
+TARGET_COLOUR = (0.1, 0.8, 0.2, 0.8)
+
+#: What the replay shows, one entry per colour: (colour, what it is).
+LEGEND = (
+    (TCP_COLOUR, "TCP path the elastic arm took"),
+    (REFERENCE_COLOUR, "reference path: the learned flow from the start (and from where the "
+                       "hand was when the target moved) to the target"),
+    (TARGET_COLOUR, "target (moves where the scenario moves it)"),
+)
+
+_LEGEND_ID = "seds-drake-replay-legend"
 
 
 def reference_path(
@@ -81,12 +98,12 @@ def decorate_replay(
         The arm's shoulder (world, m): the camera frames it with the motion.
     """
     x = run["tcp_position"]
-    meshcat.SetLine(TCP_PATH, np.ascontiguousarray(x.T), 3.0, Rgba(0.1, 0.35, 0.9, 1.0))
+    meshcat.SetLine(TCP_PATH, np.ascontiguousarray(x.T), 3.0, Rgba(*TCP_COLOUR))
     for k, piece in enumerate(_segments(run, seds, scale)):
         meshcat.SetLine(
-            f"{REFERENCE_PATH}/{k}", np.asfortranarray(piece), 2.0, Rgba(0.95, 0.55, 0.1, 1.0)
+            f"{REFERENCE_PATH}/{k}", np.asfortranarray(piece), 2.0, Rgba(*REFERENCE_COLOUR)
         )
-    meshcat.SetObject(TARGET_PATH, Sphere(0.015), Rgba(0.1, 0.8, 0.2, 0.8))
+    meshcat.SetObject(TARGET_PATH, Sphere(0.015), Rgba(*TARGET_COLOUR))
     history = run.target_history
     meshcat.SetTransform(TARGET_PATH, RigidTransform(np.asarray(history[0][1], dtype=float)))
     if visualizer is not None and len(history) > 1:
@@ -104,3 +121,63 @@ def decorate_replay(
     meshcat.SetCameraPose(camera, centre)
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)
+
+
+def _css_colour(rgba) -> str:
+    r, g, b, a = rgba
+    return f"rgba({round(255 * r)}, {round(255 * g)}, {round(255 * b)}, {a:g})"
+
+
+def legend_html(title: str = "Reaching replay") -> str:
+    """An HTML block naming each colour of the replay (:data:`LEGEND`), fixed at the top left.
+
+    Parameters
+    ----------
+    title : str
+        The legend's heading (escaped), e.g. the scenario's name.
+
+    Returns
+    -------
+    str
+        A ``<div>`` with inline style, independent of Meshcat's own page.
+    """
+    import html
+
+    rows = "".join(
+        f'<div style="margin:2px 0"><span style="display:inline-block;width:22px;height:4px;'
+        f'vertical-align:middle;margin-right:6px;background:{_css_colour(colour)}"></span>'
+        f"{html.escape(text)}</div>"
+        for colour, text in LEGEND
+    )
+    return (
+        f'<div id="{_LEGEND_ID}" style="position:fixed;top:10px;left:10px;z-index:1000;'
+        "max-width:340px;padding:8px 10px;background:rgba(255,255,255,0.88);"
+        "border:1px solid #999;border-radius:4px;font:12px/1.35 sans-serif;color:#222;"
+        'pointer-events:none">'
+        f"<b>{html.escape(title)}</b>{rows}"
+        '<div style="margin-top:4px;color:#555">play the recording from the '
+        "Animation panel on the right</div></div>"
+    )
+
+
+def replay_html(meshcat: Meshcat, title: str = "Reaching replay") -> str:
+    """``meshcat.StaticHtml()`` with :func:`legend_html` laid over the scene.
+
+    Parameters
+    ----------
+    meshcat : Meshcat
+        The scene after :func:`decorate_replay` (and the recording).
+    title : str
+        The legend's heading.
+
+    Returns
+    -------
+    str
+        The self-contained page.
+    """
+    page = meshcat.StaticHtml()
+    legend = legend_html(title)
+    at = page.rfind("</body>")
+    if at < 0:
+        return page + legend
+    return page[:at] + legend + page[at:]

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import StartMeshcat
-from seds_drake.diagrams.replay import REFERENCE_PATH, TARGET_PATH, TCP_PATH, reference_path
+from seds_drake.diagrams.replay import (
+    LEGEND,
+    REFERENCE_PATH,
+    TARGET_PATH,
+    TCP_PATH,
+    reference_path,
+    replay_html,
+)
 from seds_drake.diagrams.scenarios import get_scenario, run_scenario
 
 
@@ -28,5 +35,10 @@ def test_replay_shows_target_moves_and_paths(seds_model):
         for path in (TARGET_PATH, TCP_PATH, f"{REFERENCE_PATH}/0", f"{REFERENCE_PATH}/1"):
             assert meshcat.HasPath(path), path
         assert len(meshcat.StaticHtml()) > 100_000  # the scene and the recording are embedded
+        page = replay_html(meshcat, "Replay of perturb_x")
+        legend = page.index("seds-drake-replay-legend")
+        assert legend < page.rindex("</body>") and "Replay of perturb_x" in page[legend:]
+        for _, text in LEGEND:  # every colour named, once
+            assert page.count(text.split(":")[0]) == 1
     finally:
         meshcat.Delete()

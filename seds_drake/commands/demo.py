@@ -124,8 +124,10 @@ def stage_rollouts(ctx: DemoContext) -> None:
         arrows=False,
         title="Demonstrations and SEDS rollouts from their starts (red)",
     )
-    for track in roll.x:
-        ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2)
+    for k, track in enumerate(roll.x):
+        ax.plot(track[:, 0], track[:, 1], track[:, 2], color="tab:red", lw=1.2,
+                label="SEDS rollouts" if k == 0 else None)
+    ax.legend(loc="upper right", fontsize=8)
     ctx.files.append(ctx.outputs.figure(fig, ctx.out / "seds_rollouts.png"))
     ctx.summary["rollouts converged"] = f"{int(np.sum(roll.converged))}/{len(starts)} within 10 s"
 
@@ -158,7 +160,9 @@ def stage_simulate(ctx: DemoContext) -> None:
                 scenario, ctx.model, meshcat=use_meshcat, progress=progress
             )
         if use_meshcat is not None:
-            html = meshcat.StaticHtml()
+            from seds_drake.diagrams.replay import replay_html
+
+            html = replay_html(meshcat, f"Replay of {name}")
             ctx.files.append(
                 ctx.outputs.save(ctx.out / "replay_fast_all.html",
                                  lambda p, html=html: write_text(p, html))

@@ -81,6 +81,7 @@ def write_quatds_plot(
         model.dt_,
         title=f"QuatDS (K={len(model.priors_)}) on {task}: reproductions vs demonstrations",
         fig=blank_figure((8, 7)),
+        labels=[f"demonstration {i}" for i in demos],
     )
     from seds_drake.commands._io import Outputs
 

@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="synthetic",
         help="the model's demonstrations: synthetic | lasa:NAME | lpvds:PATH (default synthetic)",
     )
-    jerk.add_argument("--data-dir", default=None)
+    jerk.add_argument("--data-dir", default=None,
+                      help="folder of the lasa:/lpvds: data (default: the data folder)")
     jerk.add_argument(
         "--max-speed",
         default="demos",
@@ -233,15 +234,17 @@ def _plot_overshoot(rows: list[dict]):
         right.barh(y + offset, speed, height, color=colour, label=run)
         for i, note in enumerate(notes):
             if note:
-                # x in axes fraction, y in data: readable on the log axis whatever the bar.
-                right.text(0.99, y[i] + offset, note, va="center", ha="right", fontsize=7,
-                           transform=right.get_yaxis_transform())
+                # Just right of the axes (x in axes fraction, y in data): clear of every bar.
+                right.text(1.01, y[i] + offset, note, va="center", ha="left", fontsize=7,
+                           color=colour, transform=right.get_yaxis_transform(),
+                           clip_on=False)
     left.axvline(100.0, color="tab:orange", ls="--", lw=1, label="thesis, velocity only (10 cm)")
     left.set_xscale("log")
     left.set_xlabel("largest overshoot past the target along an axis [mm]")
     right.axvline(1.43, color="tab:orange", ls="--", lw=1, label="thesis, velocity only")
     right.axvline(1.63, color="tab:blue", ls="--", lw=1, label="thesis, all references")
     right.set_xlabel("peak TCP speed [m/s]")
+    left.set_ylabel("case (effect added to the simulated arm)")
     left.set_yticks(y, cases, fontsize=8)
     left.invert_yaxis()
     for ax in (left, right):

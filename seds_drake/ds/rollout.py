@@ -169,6 +169,7 @@ def plot_streamlines(
     demonstrations=None,
     scale: float = 1.0,
     show_attractor: bool = True,
+    unit: str = "m",
     **streamplot_kwargs,
 ):
     """Streamlines of a 2-D model's velocity field, like the thesis's Fig. 2.7.
@@ -189,6 +190,10 @@ def plot_streamlines(
         Speed factor s (colours the speed).
     show_attractor : bool
         Mark the attractor.
+    unit : str
+        Length unit of the model's data, for the axis labels and the speed
+        colour bar (e.g. ``"mm"`` for LASA).  Labels and a title already on
+        ``ax`` are kept.
     **streamplot_kwargs
         Passed to ``ax.streamplot`` (e.g. ``density``, ``color``).
 
@@ -230,11 +235,24 @@ def plot_streamlines(
     u, w = v[:, 0].reshape(n, n), v[:, 1].reshape(n, n)
     kwargs = {"density": 1.5, "color": np.hypot(u, w), "cmap": "viridis", "linewidth": 0.8}
     kwargs.update(streamplot_kwargs)
-    ax.streamplot(gx, gy, u, w, **kwargs)
-    for arr in demos:
-        ax.plot(arr[:, 0], arr[:, 1], color="tab:red", linewidth=1.5)
+    stream = ax.streamplot(gx, gy, u, w, **kwargs)
+    if "color" not in streamplot_kwargs:  # coloured by speed: say so
+        ax.figure.colorbar(stream.lines, ax=ax, label=f"speed [{unit}/s]")
+    for k, arr in enumerate(demos):
+        ax.plot(arr[:, 0], arr[:, 1], color="tab:red", linewidth=1.5,
+                label="demonstrations" if k == 0 else None)
     if show_attractor:
-        ax.plot(attractor[0], attractor[1], marker="*", color="k", markersize=12, linestyle="none")
+        ax.plot(attractor[0], attractor[1], marker="*", color="k", markersize=12, linestyle="none",
+                label="attractor")
+    if not ax.get_xlabel():
+        ax.set_xlabel(f"x1 [{unit}]")
+    if not ax.get_ylabel():
+        ax.set_ylabel(f"x2 [{unit}]")
+    if not ax.get_title():
+        at = f" at scale {scale:g}" if scale != 1 else ""
+        ax.set_title(f"Streamlines of the learned flow{at}")
+    if demos or show_attractor:
+        ax.legend(loc="best", fontsize=8)
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal", adjustable="box")

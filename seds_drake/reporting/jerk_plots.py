@@ -14,6 +14,9 @@ import numpy as np
 from seds_drake.reporting.plotting import new_figure, save_figure
 from seds_drake.studies.jerk_study import JerkMap, jerk_slice, spike_ratios
 
+#: What each map's colour is the log10 of, with its unit.
+_UNITS = {"v": "|v| / (m/s)", "a": "|a| / (m/s^2)", "j": "|j| / (m/s^3)"}
+
 
 def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Path:
     """PNG of log10 |jerk| over a slice through each model's worst Gaussian mean.
@@ -30,17 +33,24 @@ def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Pat
     Path
         ``path``, written atomically.
     """
-    fig, axs = new_figure(1, len(models), figsize=(5 * len(models), 4.2))
+    fig, axs = new_figure(1, len(models), figsize=(5 * len(models), 4.4))
     for ax, (label, model) in zip(axs[0], models.items(), strict=True):
+        unit = getattr(model, "units_", None) or "m"
         worst = spike_ratios(model)["worst_gaussian"]
         center = model.means_[worst, : model.n_features_in_]
         u, v, j = jerk_slice(model, center, half_width, n)
         im = ax.pcolormesh(u, v, np.log10(np.maximum(j, 1e-300)), shading="auto")
-        ax.plot(center[0], center[1], "w+", ms=10)
-        ax.set_title(f"{label}: log10 |jerk| near Gaussian {worst}")
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
-        fig.colorbar(im, ax=ax)
+        ax.plot(center[0], center[1], "w+", ms=10, mew=1.5, label=f"mean of Gaussian {worst}")
+        ax.set_title(f"{label}: |jerk| near Gaussian {worst}")
+        ax.set_xlabel(f"x [{unit}]")
+        ax.set_ylabel(f"y [{unit}]")
+        ax.set_aspect("equal", adjustable="box")
+        legend = ax.legend(loc="upper right", fontsize=8, facecolor="0.3", labelcolor="w")
+        legend.get_frame().set_alpha(0.8)
+        bar = fig.colorbar(im, ax=ax)
+        bar.set_label(f"log10 |jerk / ({unit}/s³)|")
+    fig.suptitle("Jerk of the flow on the x-y slice through each model's worst Gaussian mean "
+                 "(other coordinates at the mean)")
     fig.tight_layout()
     return save_figure(fig, path, dpi=110, bbox_inches=None)
 
@@ -72,17 +82,17 @@ def plot_jerk_map(jmap: JerkMap, path, limited: bool = False) -> Path:
     if limited:
         lim = f"limited to {jmap.max_speed:.3g} m/s"
         bottom = [
-            (f"|v|, {lim}", jmap.limited_speed, "v"),
-            (f"|a|, {lim}", jmap.limited_acceleration, "a"),
-            (f"|j|, {lim}", jmap.limited_jerk, "j"),
+            (f"|v| [m/s], {lim}", jmap.limited_speed, "v"),
+            (f"|a| [m/s^2], {lim}", jmap.limited_acceleration, "a"),
+            (f"|j| [m/s^3], {lim}", jmap.limited_jerk, "j"),
         ]
     else:
         bottom = [
-            ("|j_A|: weights frozen", jmap.mixture, "j"),
-            ("|j_h|: weight transitions", jmap.transitions, "j"),
+            ("|j_A| [m/s^3]: weights frozen", jmap.mixture, "j"),
+            ("|j_h| [m/s^3]: weight transitions", jmap.transitions, "j"),
         ]
         if jmap.max_speed is not None:
-            title = f"|j|, speed limited to {jmap.max_speed:.3g} m/s"
+            title = f"|j| [m/s^3], speed limited to {jmap.max_speed:.3g} m/s"
             bottom.append((title, jmap.limited_jerk, "j"))
     panels = [top, bottom]
     limits = {}
@@ -116,22 +126,26 @@ def plot_jerk_map(jmap: JerkMap, path, limited: bool = False) -> Path:
                 vmax=np.log10(high),
                 cmap="magma",
             )
-            for demo in jmap.demos:
-                ax.plot(demo[:, 0], demo[:, 1], color="white", lw=0.6, alpha=0.8)
-            ax.plot(jmap.means[:, 0], jmap.means[:, 1], "c+", ms=7)
-            ax.plot(*jmap.attractor, "w*", ms=8)
+            for k, demo in enumerate(jmap.demos):
+                ax.plot(demo[:, 0], demo[:, 1], color="white", lw=0.6, alpha=0.8,
+                        label="demonstrations (projected)" if k == 0 else None)
+            ax.plot(jmap.means[:, 0], jmap.means[:, 1], "c+", ms=7, ls="none",
+                    label="Gaussian means")
+            ax.plot(*jmap.attractor, "w*", ms=8, ls="none", label="attractor")
             ax.set_title(title, fontsize=9)
             ax.set_aspect("equal")
             ax.set_xlabel(f"e0 = {np.round(jmap.basis[0], 2).tolist()} [m]", fontsize=8)
             ax.set_ylabel(f"e1 = {np.round(jmap.basis[1], 2).tolist()} [m]", fontsize=8)
             ax.tick_params(labelsize=7)
             bar = fig.colorbar(image, ax=ax, shrink=0.8)
-            bar.set_label("log10", fontsize=7)
+            bar.set_label(f"log10 of {_UNITS[key]}", fontsize=7)
             bar.ax.tick_params(labelsize=7)
+    handles, names = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8,
+               facecolor="0.35", labelcolor="w")
     fig.suptitle(
-        f"scale {jmap.scale:g}: plane of the demonstrations' starts "
-        "(white: demonstrations projected, +: Gaussian means, *: attractor)",
+        f"Jerk map at scale {jmap.scale:g} on the plane of the demonstrations' starts",
         fontsize=10,
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     return save_figure(fig, path, dpi=90, bbox_inches=None)

@@ -73,6 +73,7 @@ def plot_demonstrations(
     unit : str
         Length unit for the axis labels (m for robot data, mm for LASA).
     title : str or None
+        The axes' title; None: what is drawn (e.g. "Demonstrations (7, coloured in order)").
 
     Returns
     -------
@@ -99,22 +100,26 @@ def plot_demonstrations(
     v_max = max(float(np.linalg.norm(np.vstack(vs), axis=1).max()), 1e-12)
     scale = 0.08 * span / v_max  # the fastest arrow is 8% of the picture
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(xs)))
-    for x, v, colour in zip(xs, vs, colours, strict=True):
+    # One legend entry per kind of mark (the demonstrations differ only by colour, in order).
+    what = f"demonstrations ({len(xs)}, coloured in order)" if len(xs) > 1 else "demonstration"
+    for k, (x, v, colour) in enumerate(zip(xs, vs, colours, strict=True)):
+        first = k == 0
         idx = np.linspace(0, len(x) - 1, n_arrows + 2).astype(int)[1:-1]
         if view == "3d":
-            ax.plot(x[:, 0], x[:, 1], x[:, 2], color=colour, lw=1.2)
-            ax.scatter(*x[0], color=colour, s=12)
+            ax.plot(x[:, 0], x[:, 1], x[:, 2], color=colour, lw=1.2, label=what if first else None)
+            ax.scatter(*x[0], color=colour, s=12, label="starts" if first else None)
             if arrows:
                 p, d = x[idx], v[idx] * scale
                 ax.quiver(p[:, 0], p[:, 1], p[:, 2], d[:, 0], d[:, 1], d[:, 2], color=colour,
-                          linewidth=0.8)
+                          linewidth=0.8, label="velocity (arrows)" if first else None)
         else:
             h, w, _, _ = _PLANES.get(view, (0, 1, False, None))
-            ax.plot(x[:, h], x[:, w], color=colour, lw=1.2)
-            ax.plot(x[0, h], x[0, w], "o", color=colour, ms=3)
+            ax.plot(x[:, h], x[:, w], color=colour, lw=1.2, label=what if first else None)
+            ax.plot(x[0, h], x[0, w], "o", color=colour, ms=3, label="starts" if first else None)
             if arrows:
                 ax.quiver(x[idx, h], x[idx, w], v[idx, h] * scale, v[idx, w] * scale,
-                          color=colour, angles="xy", scale_units="xy", scale=1.0, width=0.004)
+                          color=colour, angles="xy", scale_units="xy", scale=1.0, width=0.004,
+                          label="velocity (arrows)" if first else None)
     end = np.mean([x[-1] for x in xs], axis=0)
     if view == "3d":
         ax.scatter(*end, marker="*", s=120, color="crimson", label="attractor")
@@ -131,8 +136,8 @@ def plot_demonstrations(
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, lw=0.3)
     ax.legend(loc="best", fontsize=8)
-    if title:
-        ax.set_title(title)
+    ax.set_title(title or f"{what[0].upper()}{what[1:]}"
+                 + (", velocities as arrows" if arrows else ""))
     return fig, ax
 
 
@@ -176,3 +181,52 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 120, **savefig: Any) ->
 
         plt.close(fig)
     return path
+
+
+#: Line styles of the runs of one comparison, in order (solid first, widest).
+_RUN_LINESTYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
+
+
+def run_styles(labels: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Colour, line style, width and z-order per run of a comparison plot.
+
+    Each run gets its own colour (Matplotlib's default cycle) and line
+    style; later runs are drawn thinner and above earlier ones, so two runs
+    that nearly coincide both stay visible (a dashed line over a solid one).
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The runs, in drawing order.
+
+    Returns
+    -------
+    dict
+        label -> keyword arguments for ``Axes.plot``.
+    """
+    import matplotlib as mpl
+
+    colours = mpl.rcParams["axes.prop_cycle"].by_key()["color"]
+    styles = {}
+    for k, label in enumerate(labels):
+        styles[label] = {
+            "color": colours[k % len(colours)],
+            "linestyle": _RUN_LINESTYLES[k % len(_RUN_LINESTYLES)],
+            "linewidth": max(2.4 - 0.5 * k, 1.0),
+            "zorder": 2 + k,
+        }
+    return styles
+
+
+def log_axis_floor(values, percentile: float = 1.0, margin: float = 0.5) -> float | None:
+    """Lower limit for a log axis: ``margin`` times the ``percentile`` of the positive values.
+
+    A few tiny values (an error that starts at zero) would otherwise stretch
+    the axis over many decades and squash the rest of the data.  Returns
+    None when no value is positive and finite.
+    """
+    values = np.asarray(values, dtype=float).ravel()
+    positive = values[np.isfinite(values) & (values > 0)]
+    if positive.size == 0:
+        return None
+    return margin * float(np.percentile(positive, percentile))

@@ -26,6 +26,7 @@ def plot_quaternion_reproduction(
     *,
     title: str | None = None,
     fig=None,
+    labels: Sequence[str] | None = None,
 ):
     """Quaternion components of reproductions (solid) and demonstrations (black dashed), Fig. 4.8.
 
@@ -40,8 +41,12 @@ def plot_quaternion_reproduction(
     dt : float
         Sample period of both, in seconds (the time axis).
     title : str, optional
+        The figure's title; default "QuatDS reproductions vs demonstrations".
     fig : matplotlib Figure, optional
         Drawn into (cleared) if given.
+    labels : sequence of str, optional
+        Names of the pairs for the legend (default ``demonstration 0, 1, ...``);
+        each reproduction is listed with its own colour.
 
     Returns
     -------
@@ -54,6 +59,13 @@ def plot_quaternion_reproduction(
             f"need as many reproductions as demonstrations (>= 1), got "
             f"{len(reproductions)} and {len(demonstrations)}"
         )
+    names = [f"demonstration {i}" for i in range(len(demonstrations))]
+    if labels is not None:
+        names = [str(name) for name in labels]
+        if len(names) != len(demonstrations):
+            raise ValueError(
+                f"labels: need one per demonstration ({len(demonstrations)}), got {len(names)}"
+            )
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be positive, got {dt!r}")
     demos = [Q.validate_unit(d, f"demonstration {i}") for i, d in enumerate(demonstrations)]
@@ -78,21 +90,20 @@ def plot_quaternion_reproduction(
                 r[:, c],
                 color=color,
                 lw=1.6,
-                label="reproduction" if (i == 0 and c == 0) else None,
+                label=f"reproduction from {names[i]}" if c == 0 else None,
             )
             ax.plot(
                 np.arange(len(d)) * dt,
                 d[:, c],
                 "k--",
                 lw=1.0,
-                label="demonstration" if (i == 0 and c == 0) else None,
+                label="demonstrations" if (i == 0 and c == 0) else None,
             )
     for c, ax in enumerate(axes):
-        ax.set_ylabel(f"$q_{_COMPONENTS[c]}$")
+        ax.set_ylabel(f"$q_{_COMPONENTS[c]}$ (unitless)")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     axes[0].legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
+    fig.suptitle(title or "QuatDS reproductions vs demonstrations")
     fig.tight_layout()
     return fig
