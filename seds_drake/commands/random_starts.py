@@ -209,12 +209,14 @@ def _plot_final_errors(result: dict):
     if finite.size:
         low = max(finite.min(), 1e-4)
         high = max(finite.max(), 1000 * RANDOM_START_TOLERANCE_M) * 1.2
-        ax.hist(finite, bins=np.geomspace(low * 0.8, high, 40), color="tab:blue")
+        ax.hist(finite, bins=np.geomspace(low * 0.8, high, 40), color="tab:blue",
+                label=f"runs that finished ({finite.size})")
         ax.set_xscale("log")
-    ax.axvline(1000 * RANDOM_START_TOLERANCE_M, color="k", ls="--", lw=1, label="5 mm")
+    ax.axvline(1000 * RANDOM_START_TOLERANCE_M, color="k", ls="--", lw=1,
+               label="5 mm: converged below")
     stopped = int(np.sum(~np.isfinite(finals)))
     ax.set_xlabel("final distance to the target [mm]")
-    ax.set_ylabel("runs")
+    ax.set_ylabel("number of runs")
     ax.set_title(_title(result) + (f"; {stopped} did not finish" if stopped else ""), fontsize=9)
     ax.legend()
     fig.tight_layout()
@@ -229,9 +231,10 @@ def _plot_convergence_times(result: dict):
     finite = times[np.isfinite(times)]
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     if finite.size:
-        ax.hist(finite, bins=40, color="tab:blue")
+        ax.hist(finite, bins=40, color="tab:blue", label=f"runs within 5 mm ({finite.size})")
+        ax.legend(fontsize=8)
     ax.set_xlabel("convergence time (within 5 mm for good) [s]")
-    ax.set_ylabel("runs")
+    ax.set_ylabel("number of runs")
     never = int(np.sum(~np.isfinite(times)))
     ax.set_title(_title(result) + (f"; {never} never within 5 mm" if never else ""), fontsize=9)
     fig.tight_layout()
@@ -264,7 +267,7 @@ def _plot_starts(result: dict):
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     axes[0].set_title("start positions, top view", fontsize=9)
-    axes[1].set_title("side view", fontsize=9)
+    axes[1].set_title("start positions, side view", fontsize=9)
     axes[1].legend(fontsize=8, loc="best")
     fig.suptitle(_title(result), fontsize=10)
     fig.tight_layout()

@@ -104,6 +104,7 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
     from tqdm import tqdm
 
     from seds_drake.core.files import write_text
+    from seds_drake.diagrams.replay import replay_html
     from seds_drake.diagrams.scenarios import run_scenario
 
     meshcat = StartMeshcat()
@@ -117,7 +118,7 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
                 meshcat=meshcat,
                 progress=lambda t, _d, bar=bar: bar.update(t - bar.n),
             )
-        html = meshcat.StaticHtml()
+        html = replay_html(meshcat, f"Replay of {s.name}")
         path = outputs.save(out / f"replay_{s.name}.html", lambda p, html=html: write_text(p, html))
         print(f"wrote {path}")
         meshcat.Delete()
