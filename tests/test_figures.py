@@ -236,8 +236,8 @@ def test_quaternion_reproductions_each_have_a_legend_colour():
                                        labels=["demonstration 0", "demonstration 4", "d8"])
     _check_figure(fig)
     shown = _check_legend(fig.axes[0])
-    assert shown == ["reproduction from demonstration 0", "demonstrations",
-                     "reproduction from demonstration 4", "reproduction from d8"]
+    assert shown == ["reproduction from demonstration 0", "reproduction from demonstration 4",
+                     "reproduction from d8", "demonstrations"]
     with pytest.raises(ValueError, match="labels"):
         plot_quaternion_reproduction(demos, demos, 0.1, fig=blank_figure(), labels=["a"])
 

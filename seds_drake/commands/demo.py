@@ -184,8 +184,9 @@ def stage_report(ctx: DemoContext) -> None:
     ctx.files.append(
         save(ctx.out / "tcp_scale5.png", lambda p: plot_tcp_comparison(res, p, title=title))
     )
+    joints = "Scale 5: joint tracking errors, |measured - reference| (thesis Fig. 5.9)"
     ctx.files.append(save(ctx.out / "joint_errors_scale5.png",
-                          lambda p: plot_joint_errors(res, p)))
+                          lambda p: plot_joint_errors(res, p, title=joints)))
     metrics = {
         **provenance(ctx.argv),
         "summary": {k: v for k, v in ctx.summary.items() if k != "notes"},

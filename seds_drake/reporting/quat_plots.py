@@ -103,7 +103,11 @@ def plot_quaternion_reproduction(
         ax.set_ylabel(f"$q_{_COMPONENTS[c]}$ (unitless)")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    axes[0].legend(loc="best", fontsize=8)
+    handles, names_shown = axes[0].get_legend_handles_labels()
+    last = [k for k, name in enumerate(names_shown) if name == "demonstrations"]
+    order = [k for k in range(len(names_shown)) if k not in last] + last
+    axes[0].legend([handles[k] for k in order], [names_shown[k] for k in order],
+                   loc="best", fontsize=8)
     fig.suptitle(title or "QuatDS reproductions vs demonstrations")
     fig.tight_layout()
     return fig
