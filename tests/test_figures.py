@@ -254,6 +254,8 @@ def test_jerk_slices_have_units(captured):
     for ax in _data_axes(fig):
         assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
     assert any("m/s³" in ax.get_ylabel() for ax in fig.axes)  # the colour bars
+    jerk_plots.plot_jerk_slices({"a": model}, "unused.png", 0.2, n=11, unit="mm")
+    assert _data_axes(figures[1])[0].get_xlabel() == "x [mm]"
 
 
 @pytest.mark.parametrize("limited", [False, True])

@@ -61,7 +61,8 @@ def _run(args: argparse.Namespace) -> int:
               f"training velocity MSE {res.info.mse:.4g})")
     half_width = 20 * args.edge if args.half_width is None else args.half_width
     with Outputs() as outputs:
-        png = outputs.save(args.png, lambda p: plot_jerk_slices(models, p, half_width))
+        png = outputs.save(args.png, lambda p: plot_jerk_slices(
+            models, p, half_width, unit=getattr(ds, "units", None)))
         print(f"wrote {png}")
         if args.json:
             result = {**provenance(args.argv), **out}

@@ -18,7 +18,9 @@ from seds_drake.studies.jerk_study import JerkMap, jerk_slice, spike_ratios
 _UNITS = {"v": "|v| / (m/s)", "a": "|a| / (m/s^2)", "j": "|j| / (m/s^3)"}
 
 
-def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Path:
+def plot_jerk_slices(
+    models: dict, path, half_width: float, n: int = 121, unit: str | None = None
+) -> Path:
     """PNG of log10 |jerk| over a slice through each model's worst Gaussian mean.
 
     Parameters
@@ -27,6 +29,11 @@ def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Pat
     path : output file
     half_width : float
         Half side of each slice (data units).
+    n : int
+        Grid points per side.
+    unit : str, optional
+        Length unit of the data, for the labels; default each model's
+        ``units_``, else metres.
 
     Returns
     -------
@@ -35,20 +42,20 @@ def plot_jerk_slices(models: dict, path, half_width: float, n: int = 121) -> Pat
     """
     fig, axs = new_figure(1, len(models), figsize=(5 * len(models), 4.4))
     for ax, (label, model) in zip(axs[0], models.items(), strict=True):
-        unit = getattr(model, "units_", None) or "m"
+        unit_ = unit or getattr(model, "units_", None) or "m"
         worst = spike_ratios(model)["worst_gaussian"]
         center = model.means_[worst, : model.n_features_in_]
         u, v, j = jerk_slice(model, center, half_width, n)
         im = ax.pcolormesh(u, v, np.log10(np.maximum(j, 1e-300)), shading="auto")
         ax.plot(center[0], center[1], "w+", ms=10, mew=1.5, label=f"mean of Gaussian {worst}")
         ax.set_title(f"{label}: |jerk| near Gaussian {worst}")
-        ax.set_xlabel(f"x [{unit}]")
-        ax.set_ylabel(f"y [{unit}]")
+        ax.set_xlabel(f"x [{unit_}]")
+        ax.set_ylabel(f"y [{unit_}]")
         ax.set_aspect("equal", adjustable="box")
         legend = ax.legend(loc="upper right", fontsize=8, facecolor="0.3", labelcolor="w")
         legend.get_frame().set_alpha(0.8)
         bar = fig.colorbar(im, ax=ax)
-        bar.set_label(f"log10 |jerk / ({unit}/s³)|")
+        bar.set_label(f"log10 |jerk / ({unit_}/s³)|")
     fig.suptitle("Jerk of the flow on the x-y slice through each model's worst Gaussian mean "
                  "(other coordinates at the mean)")
     fig.tight_layout()
