@@ -61,6 +61,10 @@ CONVERGENCE_TOLERANCE_M = 0.02
 GRASP_OPEN_DISTANCE_M = 0.15
 GRASP_CLOSED_DISTANCE_M = 0.01
 
+#: The unit suffix of the joint RMS error keys of :func:`summarize`
+#: (``joint_velocity_rms_error_rad_s`` is in rad/s, and so on).
+JOINT_ERROR_UNITS = {"velocity": "rad_s", "acceleration": "rad_s2", "jerk": "rad_s3"}
+
 #: The scenario table shipped with the package.
 SCENARIOS_FILE = Path(__file__).with_name("scenarios.yaml")
 
@@ -226,6 +230,36 @@ def _bad_field(schema, defaults, raw: dict) -> str | None:
     return None
 
 
+def unknown_key(schema, raw: dict, prefix: str = "") -> str | None:
+    """The first key of ``raw`` (dotted, recursing into mappings) that ``schema`` lacks.
+
+    Returns a line such as ``"config.scal: unknown field; did you mean 'scale'?"``
+    (the nearest field by :func:`difflib.get_close_matches`), or None.
+    """
+    import difflib
+
+    types = _field_types(schema)
+    for key, value in raw.items():
+        path = f"{prefix}{key}"
+        if key not in types:
+            near = difflib.get_close_matches(str(key), list(types), n=1, cutoff=0.6)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; the fields are {sorted(types)}"
+            return f"{path}: unknown field{hint}"
+        sub = types[key]
+        if isinstance(value, dict) and _field_types(sub):
+            inner = unknown_key(sub, value, f"{path}.")
+            if inner:
+                return inner
+        (item,) = typing.get_args(sub) if typing.get_origin(sub) is list else (None,)
+        if isinstance(value, list) and _field_types(item):
+            for k, entry in enumerate(value):
+                inner = unknown_key(item, entry, f"{path}[{k}].") if isinstance(
+                    entry, dict) else None
+                if inner:
+                    return inner
+    return None
+
+
 def load_scenarios(path: str | os.PathLike = SCENARIOS_FILE) -> dict[str, Scenario]:
     """Read a scenario file: a mapping from scenario names to :class:`Scenario` fields.
 
@@ -269,6 +303,9 @@ def load_scenarios(path: str | os.PathLike = SCENARIOS_FILE) -> dict[str, Scenar
             raise ValueError(f"{where}: missing field(s) {missing}")
         if "name" in entry:
             raise ValueError(f"{where}: the key is the name; remove the 'name' field")
+        unknown = unknown_key(Scenario, entry)
+        if unknown:
+            raise ValueError(f"{where}: {unknown}")
         # The placeholders are overwritten: the entry gives every required field.
         blank = Scenario(name, "", ReachingConfig(), duration=1.0)
         try:
@@ -386,7 +423,8 @@ def summarize(
     for name, actual in measured.items():
         key = f"joint_{name}_reference"
         if key in run.signals:
-            out[f"joint_{name}_rms_error"] = float(np.sqrt(np.mean((actual - run[key]) ** 2)))
+            error = float(np.sqrt(np.mean((actual - run[key]) ** 2)))
+            out[f"joint_{name}_rms_error_{JOINT_ERROR_UNITS[name]}"] = error
     for k, event in enumerate(events):
         # Reaction to each event: the largest distance from the (current) target after
         # it and how long until the hand is back within the tolerance for good.

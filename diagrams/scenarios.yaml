@@ -14,7 +14,15 @@
 #                     {time: s, kind: wrench, value: [torque; force] at the hand, world, N m / N}
 #   thesis            the thesis's numbers, for reports
 #
-# Root keys starting with "_" are not scenarios: they hold the anchors used below.
+# Root keys starting with "_" are not scenarios: they hold the anchors used below,
+# and _defaults, the first layer of a scenario of your own (seds-drake scenario
+# --scenario-file FILE --scenario-name NAME, --scenario-text YAML, --target X Y Z):
+# a file's entry gives only what differs from these (docs/guide.md lists every field).
+
+_defaults:
+  description: a scenario of your own
+  config: {scale: 2.0, reference_orders: 3}
+  duration: 4.0
 
 _scales:
   fast: &fast 5.0          # the fast reaches (5.3.2, 5.3.3, 5.3.6)

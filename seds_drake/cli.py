@@ -56,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in COMMANDS:
         importlib.import_module(f"seds_drake.commands.{name}").register(sub)
-    return parser
+    from seds_drake.commands._help import show_defaults
+
+    return show_defaults(parser)  # every option's help states its default
 
 
 def _message(err: Exception) -> str:

@@ -50,8 +50,9 @@ def test_full_references_track_joint_velocity_better(fast_runs):
     vel = fast_runs["fast_velocity_only"].metrics
     full = fast_runs["fast_all"].metrics
     # About half the error of the velocity-only run in both (thesis Fig. 5.9).
-    assert full["joint_velocity_rms_error"] < 0.7 * vel["joint_velocity_rms_error"]
-    assert full["joint_acceleration_rms_error"] < 0.75 * vel["joint_acceleration_rms_error"]
+    assert full["joint_velocity_rms_error_rad_s"] < 0.7 * vel["joint_velocity_rms_error_rad_s"]
+    assert (full["joint_acceleration_rms_error_rad_s2"]
+            < 0.75 * vel["joint_acceleration_rms_error_rad_s2"])
 
 
 def test_target_moved_mid_run_is_reached(seds_model):

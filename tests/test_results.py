@@ -249,9 +249,21 @@ def test_bench_training_renders_any_row_dicts_in_first_seen_order(tmp_path):
 
 def _run_metrics(speed, overshoot, final, rms, thesis=None, **extra):
     return {"peak_tcp_speed_m_s": speed, "overshoot_m": overshoot, "final_error_m": final,
-            "convergence_time_s": 0.5, "joint_velocity_rms_error": rms[0],
-            "joint_acceleration_rms_error": rms[1], "joint_jerk_rms_error": rms[2],
+            "convergence_time_s": 0.5, "joint_velocity_rms_error_rad_s": rms[0],
+            "joint_acceleration_rms_error_rad_s2": rms[1], "joint_jerk_rms_error_rad_s3": rms[2],
             "finite": True, "thesis": thesis or {}, **extra}
+
+
+def test_demo_metrics_written_before_the_unit_keys_render_the_same(tmp_path):
+    new = _run_metrics(1.18, [1.7e-4, 1e-4, 3e-5], 2e-4, (0.033, 1.48, 53.0))
+    old = {k.rsplit("_", 2)[0] if "_rms_error_" in k else k: v for k, v in new.items()}
+    assert "joint_velocity_rms_error" in old and "joint_velocity_rms_error_rad_s" not in old
+    pages = [_page(tmp_path / name, "demo.json",
+                   {**_made("seds-drake demo --out report"), "scenarios": {"fast_all": m}})
+             for name, m in (("new", new), ("old", old))]
+    rows = [[line for line in page.splitlines() if line.startswith("| velocity")]
+            for page in pages]
+    assert rows[0] == rows[1] and "| 0.033 | 1.48 | 53 |" in rows[0][0]
 
 
 def test_demo_metrics_give_the_scale_5_comparison(tmp_path):

@@ -206,3 +206,104 @@ def test_overshoot_study_on_tiny_settings(model, tmp_path):
     assert "1-tick delay" in text and "overshoot x / y / z" in text
     with pytest.raises(ValueError, match="unknown overshoot case"):
         St.overshoot_study(model, cases=["nope"])
+
+
+# ------------------------------------------------------------ where the starts are drawn
+
+
+@pytest.fixture(scope="module")
+def task_model(model):
+    """The module's model with the task a trained model file records (region, attractor, m)."""
+    import copy
+
+    from seds_drake.data import record_task
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = preprocess(synthetic_reaching())
+    return record_task(copy.deepcopy(model), ds)
+
+
+def test_the_starts_come_from_the_models_own_region(task_model, tmp_path):
+    from seds_drake.data.synthetic import TARGET
+
+    box = St.start_box(task_model)
+    assert box.source == "model" and box.margin == St.START_MARGIN_M == 0.05
+    np.testing.assert_array_equal(box.target, task_model.data_attractor_)
+    np.testing.assert_array_equal(box.points, task_model.start_region_)
+    corners = task_model.start_region_ + task_model.data_attractor_ + [[-0.05], [0.05]]
+    np.testing.assert_allclose(box.corners, corners, rtol=0, atol=1e-15)
+    # The region is that of the preprocessed starts, not the raw synthetic box.
+    assert not np.allclose(box.points, St.demonstration_start_offsets()[[0, 1]])
+    result = St.random_start_study(task_model, n=3, seed=0, duration=SHORT,
+                                   out=tmp_path / "rs.jsonl")
+    starts = np.array(result["start_offsets_m"]) + result["target_m"]
+    assert np.all((starts >= corners[0]) & (starts <= corners[1]))
+    assert result["start_box_source"] == "model"
+    np.testing.assert_allclose(result["start_box_m"], corners, atol=1e-15)
+    for run in result["runs"]:
+        rng = St.random_start_rng(0, run["index"])
+        draws = St.random_start_offsets(run["draws"], rng, task_model.start_region_)
+        np.testing.assert_array_equal(run["start_offset_m"], draws[-1])
+    key = json.loads((tmp_path / "rs.jsonl").read_text().splitlines()[1])["key"]
+    assert key["target"] == task_model.data_attractor_.tolist() != list(TARGET)
+    assert "start_margin_m" not in key
+
+
+def test_a_model_without_a_region_draws_in_the_synthetic_box_with_a_warning(model):
+    from seds_drake.data.synthetic import TARGET
+
+    assert getattr(model, "start_region_", None) is None
+    with pytest.warns(St.StartBoxWarning, match="records no start region.*--box"):
+        box = St.start_box(model)
+    assert box.source == "synthetic" and box.margin == 0.05
+    np.testing.assert_array_equal(box.points, St.demonstration_start_offsets())
+    np.testing.assert_array_equal(box.target, TARGET)
+
+
+def test_a_given_box_overrides_the_region(task_model, tmp_path):
+    lower, upper = [0.3, -0.45, 0.0], [0.45, -0.25, 0.2]
+    box = St.start_box(task_model, box=[*lower, *upper])
+    assert box.source == "box" and box.margin == 0.0
+    np.testing.assert_allclose(box.corners, [lower, upper], atol=1e-15)
+    out = tmp_path / "box.jsonl"
+    result = St.random_start_study(task_model, n=4, seed=1, duration=SHORT, out=out,
+                                   box=[*lower, *upper])
+    starts = np.array(result["start_offsets_m"]) + result["target_m"]
+    assert np.all((starts >= lower) & (starts <= upper))
+    assert json.loads(out.read_text().splitlines()[1])["key"]["start_margin_m"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("box", "match"),
+    [
+        ([0.3, -0.4, 0.0, 0.2, -0.2, 0.2], "minimum must be below the maximum along x"),
+        ([0.3, -0.4, 0.0, 0.4, -0.4, 0.2], "along y"),
+        ([0.3, -0.4, 0.0, 0.4, -0.2], "6 finite numbers"),
+        ([0.3, -0.4, np.nan, 0.4, -0.2, 0.2], "6 finite numbers"),
+    ],
+)
+def test_a_bad_box_is_refused(task_model, box, match):
+    with pytest.raises(ValueError, match=match):
+        St.start_box(task_model, box=box)
+
+
+def test_a_box_beyond_reach_is_refused_and_one_partly_beyond_warned_about(task_model,
+                                                                           monkeypatch):
+    monkeypatch.setattr(RS, "run_tasks", lambda *a, **k: _fail())
+    with pytest.raises(ValueError, match="wholly beyond the arm's reach"):
+        St.random_start_study(task_model, n=1, box=[3, 3, 3, 4, 4, 4])
+    monkeypatch.setattr(RS, "run_tasks", lambda *a, **k: [])
+    monkeypatch.setattr(RS, "summarize_random_starts",
+                        lambda records: St.RandomStartSummary.of([], []))
+    with pytest.warns(UserWarning, match="beyond its reach of"):
+        St.random_start_study(task_model, n=1, box=[0.3, -0.4, 0.0, 1.5, -0.2, 0.2])
+
+
+def test_a_model_in_millimetres_is_refused(task_model):
+    import copy
+
+    mm = copy.deepcopy(task_model)
+    mm.units_ = "mm"
+    with pytest.raises(ValueError, match="the model is in mm"):
+        St.start_box(mm)

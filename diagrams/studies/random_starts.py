@@ -1,4 +1,15 @@
-"""Reaching from random starts: draw start positions in the demonstrations' box, reach, classify.
+"""Reaching from random starts: draw start positions in the model's own region, reach, classify.
+
+Where the starts are drawn (:func:`start_box`): in the box a model file
+records of its demonstrations' starts (``start_region``, relative to its
+attractor, grown by :data:`START_MARGIN_M`), towards the attractor it records
+(``data_attractor``, robot frame, m); or in a box the caller gives (robot
+frame, m; ``seds-drake random-starts --box``).  A model without a recorded
+region (a file from before model format 2, or fitted in Python without
+:func:`seds_drake.data.record_task`, like the demo's) falls back to the
+built-in synthetic set's box and target with a :class:`StartBoxWarning`: the
+box those models were trained on, so the packaged studies draw the same starts
+as before.
 
 Each start is one task of :func:`seds_drake.studies.parallel.run_tasks`; its
 record is a :class:`~seds_drake.studies.random_start_records.RandomStartRun`
@@ -10,7 +21,9 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from seds_drake.diagrams.reaching import (
@@ -41,18 +54,151 @@ __all__ = [
     "RANDOM_START_MAX_SPEED_M_S",
     "RANDOM_START_STATUSES",
     "RANDOM_START_TOLERANCE_M",
+    "START_MARGIN_M",
     "STOPPED_BY_LIMIT",
+    "as_box",
+    "StartBox",
+    "StartBoxWarning",
     "demonstration_start_offsets",
     "demonstrations_top_speed",
     "random_start_offsets",
     "random_start_rng",
     "random_start_run",
     "random_start_study",
+    "start_box",
     "summarize_random_starts",
 ]
 
 #: How often a random start is drawn again when its position is out of the arm's reach.
 MAX_START_DRAWS = 100
+
+#: How far the box of the demonstrations' starts is grown on every side, m.
+START_MARGIN_M = 0.05
+
+
+class StartBoxWarning(UserWarning):
+    """The model records no start region: the starts come from the synthetic set's box."""
+
+
+@dataclass(frozen=True)
+class StartBox:
+    """Where the random starts are drawn: a box around ``points`` grown by ``margin``.
+
+    Attributes
+    ----------
+    points : array (m, 3)
+        Start offsets from the target (robot frame, m) whose axis-aligned box,
+        grown by ``margin`` on every side, the starts are drawn in uniformly.
+    margin : float
+        m.
+    target : array (3,)
+        The target the runs reach, robot frame, m.
+    source : {"box", "model", "synthetic"}
+        Where the box comes from: given, the model file's start region, or the
+        built-in synthetic set (the model records none).
+    """
+
+    points: np.ndarray
+    margin: float
+    target: np.ndarray
+    source: str
+
+    @property
+    def corners(self) -> np.ndarray:
+        """The box's lower and upper corners (2, 3), robot frame, m (absolute, not offsets)."""
+        return np.vstack([self.points.min(axis=0) - self.margin,
+                          self.points.max(axis=0) + self.margin]) + self.target
+
+
+def as_box(box) -> np.ndarray:
+    """``box`` (6 numbers, robot frame, m) as its corners (2, 3); ValueError naming --box."""
+    values = np.asarray(box, dtype=float).reshape(-1)
+    if values.shape != (6,) or not np.all(np.isfinite(values)):
+        raise ValueError(f"--box must be 6 finite numbers XMIN YMIN ZMIN XMAX YMAX ZMAX (robot "
+                         f"frame, m), got {np.asarray(box).tolist()!r}")
+    lower, upper = values[:3], values[3:]
+    bad = [a for a, lo, hi in zip("xyz", lower, upper, strict=True) if not lo < hi]
+    if bad:
+        raise ValueError(f"--box: the minimum must be below the maximum along {', '.join(bad)} "
+                         f"(got {lower.tolist()} .. {upper.tolist()}, robot frame, m)")
+    return np.vstack([lower, upper])
+
+
+def start_box(seds, box=None, target=None) -> StartBox:
+    """Where :func:`random_start_study` draws the starts of ``seds`` (see the module's text).
+
+    Parameters
+    ----------
+    seds : SEDS
+        The model; its ``start_region_``, ``data_attractor_`` and ``units_`` are read.
+    box : 6 numbers, optional
+        ``XMIN YMIN ZMIN XMAX YMAX ZMAX``, robot frame, m: overrides the model's region.
+    target : 3 numbers, optional
+        The target, robot frame, m (default: the attractor the model file
+        records, else the synthetic set's).  The model's region stays
+        relative to the target.
+
+    Raises
+    ------
+    ValueError
+        For a box that is not 6 finite numbers with min < max, or a model in
+        other units than metres.
+    """
+    from seds_drake.core.units import require_metres
+
+    require_metres(seds, "the random starts (robot frame)")
+    attractor = getattr(seds, "data_attractor_", None)
+    if target is not None:
+        target = np.asarray(target, dtype=float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"target must be 3 finite numbers (robot frame, m), got "
+                             f"{target.tolist()!r}")
+    elif attractor is not None:
+        target = np.asarray(attractor, dtype=float)
+    if target is not None and target.shape != (3,):
+        raise ValueError(f"random starts need a 3-D position model, the model's attractor is "
+                         f"{target.shape[0]}-D")
+    if box is not None:
+        target = np.asarray(TARGET, dtype=float) if target is None else target
+        return StartBox(as_box(box) - target, 0.0, target, "box")
+    region = getattr(seds, "start_region_", None)
+    if region is not None:
+        target = np.asarray(TARGET, dtype=float) if target is None else target
+        return StartBox(np.asarray(region, dtype=float), START_MARGIN_M, target, "model")
+    warnings.warn(
+        "the model file records no start region (a file from before model format 2, or "
+        "fitted without seds_drake.data.record_task): the starts are drawn in the built-in "
+        "synthetic set's box towards its target; give --box (API: box=) for another",
+        StartBoxWarning, stacklevel=2)
+    return StartBox(demonstration_start_offsets(), START_MARGIN_M,
+                    np.asarray(TARGET, dtype=float) if target is None else target, "synthetic")
+
+
+def _check_reach(starts: StartBox, n_dof: int) -> None:
+    """Refuse a box wholly beyond the arm's reach; warn when a part of a given box is."""
+    from seds_drake.diagrams.arm import make_arm_plant
+
+    from seds_drake.control.targets import check_target, reach_sphere
+
+    arm = make_arm_plant(n_dof)[0]
+    origin = robot_frame_origin(arm)
+    check_target(arm, starts.target + origin, name="the random starts' target")
+    centre, radius = reach_sphere(arm)
+    lower, upper = starts.corners + origin
+    nearest = np.clip(centre, lower, upper)
+    corners = np.array([[a, b, c] for a in (lower[0], upper[0]) for b in (lower[1], upper[1])
+                        for c in (lower[2], upper[2])])
+    farthest = float(np.linalg.norm(corners - centre, axis=1).max())
+    where = (f"the start box {np.round(starts.corners, 4).tolist()} (robot frame, m; "
+             f"{starts.source})")
+    if np.linalg.norm(nearest - centre) > radius:
+        raise ValueError(f"{where} lies wholly beyond the arm's reach ({radius:.3g} m from its "
+                         "first joint): no start could be reached")
+    if farthest > radius and starts.source == "box":
+        # (The demonstrations' own region has corners beyond the sphere too: not warned about.)
+        warnings.warn(f"{where} reaches {farthest:.3g} m from the arm's first joint, beyond its "
+                      f"reach of {radius:.3g} m: starts drawn there are drawn again",
+                      stacklevel=3)
 
 
 def random_start_offsets(
@@ -167,12 +313,17 @@ def random_start_run(
     duration: float,
     demo_starts: np.ndarray,
     max_draws: int = MAX_START_DRAWS,
+    margin: float = START_MARGIN_M,
+    target=None,
 ) -> dict:
     """One task of :func:`random_start_study`: draw start ``index``, solve its IK, reach.
 
-    The start offset is drawn from :func:`random_start_rng` ``(seed, index)``;
-    a draw out of reach is replaced by the next draw of the same stream, up
-    to ``max_draws`` draws.
+    The start offset is drawn from :func:`random_start_rng` ``(seed, index)``
+    in the box of ``demo_starts`` (offsets from the target, robot frame, m)
+    grown by ``margin`` m (:func:`random_start_offsets`); a draw out of reach
+    is replaced by the next draw of the same stream, up to ``max_draws``
+    draws.  ``target`` is the robot-frame target, m (default: the synthetic
+    set's).
 
     Returns
     -------
@@ -188,15 +339,16 @@ def random_start_run(
         finished).
     """
     return _random_start(model, config, seed, index, duration, demo_starts,
-                         max_draws).to_dict()
+                         max_draws, margin, target).to_dict()
 
 
-def _random_start(model, config, seed, index, duration, demo_starts, max_draws):
+def _random_start(model, config, seed, index, duration, demo_starts, max_draws, margin, target):
     reaching = build_reaching_diagram(config, load_model(model))
-    target = np.asarray(TARGET) + robot_frame_origin(reaching.arm)
+    goal = np.asarray(TARGET if target is None else target, dtype=float)
+    target = goal + robot_frame_origin(reaching.arm)
     rng = random_start_rng(seed, index)
     for draws in range(1, max_draws + 1):
-        offset = random_start_offsets(1, rng, demo_starts)[0]
+        offset = random_start_offsets(1, rng, demo_starts, margin)[0]
         try:
             q0 = solve_configuration(reaching.arm, target + offset)
         except ValueError as err:
@@ -253,11 +405,15 @@ def random_start_study(
     scheduler=None,
     out: str | os.PathLike | None = None,
     max_draws: int = MAX_START_DRAWS,
+    box=None,
+    target=None,
 ) -> RandomStartSummary:
     """Reach from ``n`` random arm configurations in the workspace; every run must converge.
 
-    Start TCP positions are drawn in the box of the synthetic demonstrations'
-    starts (grown by 5 cm), start i from its own stream
+    Start TCP positions are drawn in the model's own start region grown by
+    :data:`START_MARGIN_M` towards its attractor, or in ``box``
+    (:func:`start_box`; a model without a region: the synthetic set's box,
+    with a :class:`StartBoxWarning`), start i from its own stream
     :func:`random_start_rng` ``(seed, i)`` (draws out of reach are replaced
     within that stream); the arm configuration for each is the
     inverse-kinematics solution nearest the nominal posture.  A run converges
@@ -286,12 +442,20 @@ def random_start_study(
         Results file (JSON lines), one record per run, resumed.
     max_draws : int
         Draws per start before it is recorded as unreachable.
+    box : 6 numbers, optional
+        ``XMIN YMIN ZMIN XMAX YMAX ZMAX`` (robot frame, m), instead of the
+        model's region.  A box partly beyond the arm's reach is warned about
+        (those draws are drawn again), one wholly beyond it refused.
+    target : 3 numbers, optional
+        The target, robot frame, m (default: the model's recorded attractor,
+        else the synthetic set's).
 
     Returns
     -------
     RandomStartSummary
         (:func:`summarize_random_starts`); it also reads like the dict of its
-        JSON keys.
+        JSON keys, with ``target_m``, ``start_box_m`` (the box's corners,
+        robot frame, m) and ``start_box_source`` added.
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
@@ -303,27 +467,35 @@ def random_start_study(
         max_speed=RANDOM_START_MAX_SPEED_M_S,
         joint_speed_fraction=RANDOM_START_JOINT_SPEED_FRACTION,
     )
+    starts = start_box(seds, box, target)
+    _check_reach(starts, config.n_dof)
     model = ModelFile.of(seds)
-    demo_starts = demonstration_start_offsets()
-    base = plain({
+    key = {
         "study": "random-starts",
         "model": model_digest(model),
         "config": config,
         "seed": int(seed),
         "duration_s": float(duration),
         "max_draws": int(max_draws),
-        "start_box": array_digest(demo_starts),
-        "target": list(TARGET),
+        "start_box": array_digest(starts.points),
+        "target": starts.target.tolist(),
         "tolerance_m": RANDOM_START_TOLERANCE_M,
-    })
+    }
+    if starts.margin != START_MARGIN_M:
+        # Only then, so that the keys of earlier run logs (always 5 cm) still resume.
+        key["start_margin_m"] = float(starts.margin)
+    base = plain(key)
     tasks = [
-        Task({**base, "index": i}, (config, int(seed), i, float(duration), demo_starts,
-                                    int(max_draws)))
+        Task({**base, "index": i}, (config, int(seed), i, float(duration), starts.points,
+                                    int(max_draws), float(starts.margin), starts.target))
         for i in range(int(n))
     ]
     records = run_tasks(random_start_run, tasks, shared=(model,), out=out, n_jobs=n_jobs,
                         scheduler=scheduler, progress=progress, desc="random starts")
-    return summarize_random_starts(records)
+    summary = summarize_random_starts(records)
+    summary.extra.update(target_m=starts.target.tolist(),
+                         start_box_m=starts.corners.tolist(), start_box_source=starts.source)
+    return summary
 
 
 def _starts_on_a_joint_limit(runs: Sequence[RandomStartRun]) -> list[int]:

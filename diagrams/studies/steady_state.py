@@ -25,6 +25,7 @@ def steady_state_study(
     progress: Progress = None,
     *,
     config: ReachingConfig | None = None,
+    target=None,
     n_jobs: int = 1,
     scheduler=None,
     out: str | os.PathLike | None = None,
@@ -39,7 +40,9 @@ def steady_state_study(
 
     Every (scale, reference order) pair is one run, with ``config``
     (default ``ReachingConfig()``) whose ``scale``, ``reference_orders`` and
-    ``link_friction`` are replaced and every other field kept; ``progress``,
+    ``link_friction`` are replaced and every other field kept; ``target``
+    (robot frame, m; default the scenarios' default, the synthetic set's) is
+    the target and ``start_offset`` (m) the start relative to it; ``progress``,
     ``n_jobs``, ``scheduler`` and ``out`` (results file, resumed) are as in
     :func:`random_start_study`.
 
@@ -63,6 +66,7 @@ def steady_state_study(
                 run_config,
                 duration=duration,
                 start_offset=tuple(start_offset),
+                **({} if target is None else {"target": list(target)}),
             ))
     tasks, shared = scenario_tasks(scenarios, seds, None, signals=False)
     records = run_tasks(scenario_run, tasks, shared=shared, out=out, n_jobs=n_jobs,

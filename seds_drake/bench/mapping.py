@@ -42,8 +42,10 @@ from seds_drake.core.constants import ORDER_NAMES
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-dof", type=int, choices=(5, 7), default=5, help="arm joints")
-    parser.add_argument("--max-order", type=int, choices=(1, 2, 3, 4), default=4)
-    parser.add_argument("--task", choices=("position", "pose"), default="position")
+    parser.add_argument("--max-order", type=int, choices=(1, 2, 3, 4), default=4,
+                        help="highest reference order mapped (1 velocity ... 4 snap)")
+    parser.add_argument("--task", choices=("position", "pose"), default="position",
+                        help="the mapped task: TCP position (3) or pose (6)")
     parser.add_argument("--calls", type=int, default=200, help="calls per timing block")
     parser.add_argument("--repeats", type=int, default=5, help="timing blocks (median)")
     parser.add_argument(

@@ -34,9 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--data-dir", type=Path, default=_DEFAULT_DATA, help="folder holding pos_ori/"
     )
-    parser.add_argument("--tasks", nargs="+", default=["bottle2shelf", "openbox"])
+    parser.add_argument("--tasks", nargs="+", default=["bottle2shelf", "openbox"],
+                        help="pos_ori tasks to fit")
     parser.add_argument("--components", type=int, nargs="+", default=[4], help="K values")
-    parser.add_argument("--fit-repeats", type=int, default=3)
+    parser.add_argument("--fit-repeats", type=int, default=3,
+                        help="timed fits per task and K (the median is reported)")
     parser.add_argument("--calls", type=int, default=2000, help="calls per latency repeat")
     parser.add_argument("--repeats", type=int, default=5, help="latency repeats (median reported)")
 

@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calls", type=int, default=5000, help="calls per latency repeat")
     parser.add_argument("--repeats", type=int, default=7, help="repeats (the median is reported)")
     parser.add_argument("--batch-size", type=int, default=100_000, help="points per batch call")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random model and points")
 
 
 def _latency(fn, points: np.ndarray, calls: int, repeats: int) -> float:

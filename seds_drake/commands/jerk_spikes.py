@@ -12,14 +12,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("jerk-spikes", help="jerk/acceleration spike ratios near Gaussians (4.4)")
     add_data_options(p)
-    p.add_argument("--components", type=int, default=15)
+    p.add_argument("--components", type=int, default=15, help="number of Gaussians K")
     p.add_argument("--alpha", type=_types.positive, default=1e-3, help="lower bound (data units^2)")
     p.add_argument("--edge", type=_types.positive, default=1e-3,
                    help="cube edge (data units; 1 mm = 1e-3 m)")
-    p.add_argument("--solver", default=None)
-    p.add_argument("--max-iterations", type=int, default=500)
-    p.add_argument("--png", type=Path, default=Path("jerk_spikes.png"))
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--solver", default=None,
+                   help="training solver: em, ipopt, snopt or nlopt (default: the objective's)")
+    p.add_argument("--max-iterations", type=int, default=500, help="solver iteration limit")
+    p.add_argument("--png", type=Path, default=Path("jerk_spikes.png"),
+                   help="the plot of |jerk| over the slice (PNG)")
+    p.add_argument("--json", type=Path, default=None,
+                   help="also write the numbers here (JSON; default: none)")
     p.add_argument("--half-width", type=_types.positive, default=None,
                    help="half side of the plotted slice, > 0 (default 20 cube edges)")
     p.set_defaults(func=_run)

@@ -3,6 +3,14 @@
 Writes the summary (JSON) and three pictures: histograms of the final error
 and of the convergence time, and the start positions in the robot frame
 coloured by outcome.
+
+The starts are drawn in the model's own start region (recorded in its file,
+grown by 5 cm) towards its attractor, or in ``--box`` (robot frame, m); a
+model that records no region falls back to the built-in synthetic set's box
+with a warning (:func:`seds_drake.diagrams.studies.start_box`).  A scenario of
+your own (``--scenario-file/--scenario-name/--scenario-text``) gives the runs'
+``config``, and its ``duration`` and ``target`` when it sets them; the options
+given on the command line win over it.
 """
 
 from __future__ import annotations
@@ -17,32 +25,48 @@ MAX_DEFAULT_DURATION_S = 600.0
 def register(sub: argparse._SubParsersAction) -> None:
     from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
+    from seds_drake.commands._scenario_options import add_scenario_options, finite
 
     parser = sub.add_parser(
-        "random-starts", help="closed-loop reaching from random start configurations"
+        "random-starts", help="closed-loop reaching from random start configurations",
+        description="Reach from random start positions in the model's own start region "
+        "(or --box) and check that every run converges. Exit status 1 when a reachable "
+        "start did not converge.",
     )
-    parser.add_argument("--model", type=Path, required=True, help="SEDS model file (.npz)")
+    parser.add_argument("--model", type=Path, required=True,
+                        help="SEDS model file (.npz, in metres; required)")
     parser.add_argument("-n", type=int, default=200, help="number of runs (default 200)")
-    parser.add_argument("--scale", type=_types.positive, default=2.0,
-                        help="motion-generator scale, > 0")
+    parser.add_argument("--scale", type=_types.positive, default=None,
+                        help=f"motion-generator scale, > 0 (default {DEFAULT_SCALE:g}, or the "
+                        "scenario's config.scale; the guide's studies also use 1 and 5)")
     parser.add_argument("--duration", type=_types.positive, default=None,
-                        help="simulated seconds per run (default: max(6, 20 / scale), the time "
-                        f"the slowest starts need, at most {MAX_DEFAULT_DURATION_S:g} s)")
-    parser.add_argument("--seed", type=_types.seed, default=0)
+                        help="simulated seconds per run (default: the scenario's duration if it "
+                        "sets one, else max(6, 20 / scale) s, the time the slowest starts "
+                        f"need, at most {MAX_DEFAULT_DURATION_S:g} s)")
+    parser.add_argument("--seed", type=_types.seed, default=0,
+                        help="seed of the starts; start i is drawn from the stream (seed, i) "
+                        "(default 0)")
+    parser.add_argument("--box", type=finite, nargs=6, default=None,
+                        metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
+                        help="draw the start positions uniformly in this box: robot frame, m "
+                        "(default: the model's own start region grown by 5 cm; a model file "
+                        "that records none: the synthetic set's, with a warning)")
     parser.add_argument(
         "--max-speed",
-        default="arm",
+        default=None,
         help="speed limit of the motion generator, m/s: a number, 'arm' (the absolute TCP "
         "speed at which random starts stay within the arm's velocity limits, "
-        "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S; default), 'demos' (the "
-        "built-in demonstrations' top speed times --scale) or 'none'",
+        "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S = 0.35 m/s; default, or the "
+        "scenario's config.max_speed), 'demos' (the built-in demonstrations' top speed times "
+        "--scale) or 'none'",
     )
     parser.add_argument(
         "--joint-speed",
-        default="arm",
+        default=None,
         help="speed limit of the joint references as a fraction of the URDF's joint velocity "
         "limits: a number > 0, 'arm' (seds_drake.diagrams.studies."
-        "RANDOM_START_JOINT_SPEED_FRACTION; default) or 'none'",
+        "RANDOM_START_JOINT_SPEED_FRACTION = 0.8; default, or the scenario's "
+        "config.joint_speed_fraction) or 'none'",
     )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
@@ -50,7 +74,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="folder of the pictures (default: beside --out)")
     add_runs_option(parser, "--out with the suffix .jsonl")
     add_parallel_options(parser)
+    add_scenario_options(parser, "random-starts takes its config, and its duration and target "
+                         "when it sets them (the command-line options win)")
     parser.set_defaults(func=run)
+
+
+#: The default --scale of random-starts.
+DEFAULT_SCALE = 2.0
 
 
 def default_duration(scale: float) -> float:
@@ -101,11 +131,44 @@ def joint_speed_of(text: str) -> float | None:
     })
 
 
+def _base_config():
+    """The random starts' default configuration (scale 2, references up to jerk, both limits)."""
+    from seds_drake.diagrams import studies
+    from seds_drake.diagrams.reaching import ReachingConfig
+
+    return ReachingConfig(scale=DEFAULT_SCALE, reference_orders=3,
+                          max_speed=studies.RANDOM_START_MAX_SPEED_M_S,
+                          joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION)
+
+
+def _settings(args: argparse.Namespace):
+    """The runs' config, duration (None: the default) and target (None: the model's)."""
+    from seds_drake.commands._scenario_options import given, scenario_of
+    from seds_drake.diagrams.scenarios import Scenario
+
+    config, duration, target = _base_config(), None, None
+    if given(args):
+        base = Scenario("random-starts", "random starts", config, duration=1.0)
+        scenario, fields = scenario_of(args, base)
+        config = scenario.config
+        duration = scenario.duration if "duration" in fields else None
+        target = scenario.target if "target" in fields else None
+    scale = config.scale if args.scale is None else args.scale
+    changes = {"scale": scale}
+    if args.max_speed is not None:
+        changes["max_speed"] = max_speed_of(args.max_speed, scale)
+    if args.joint_speed is not None:
+        changes["joint_speed_fraction"] = joint_speed_of(args.joint_speed)
+    config = config.replace(**changes)
+    if args.duration is not None:
+        duration = args.duration
+    return config, duration, target
+
+
 def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.commands._types import check_duration
     from seds_drake.core.provenance import provenance
-    from seds_drake.diagrams.reaching import ReachingConfig
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
     from seds_drake.ds.seds import SEDS
@@ -113,6 +176,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.n < 1:
         raise ValueError(f"-n must be >= 1, got {args.n}")
+    # Before any work: a typo'd scenario key or a bad value ends the command here.
+    config, duration, target = _settings(args)
+    if args.box is not None:
+        from seds_drake.diagrams.studies.random_starts import as_box
+
+        as_box(args.box)
     runs = Path(args.runs) if args.runs else args.out.with_suffix(".jsonl")
     if runs.resolve() == args.out.resolve():
         raise ValueError(f"--runs and --out must be different files, both are {runs}")
@@ -122,17 +191,10 @@ def run(args: argparse.Namespace) -> int:
     pictures = [images / f"{stem}_{name}.png" for name in ("final_error", "convergence_time",
                                                             "starts")]
     check_writable(args.out, runs, *pictures)
-    max_speed = max_speed_of(args.max_speed, args.scale)
-    joint_speed = joint_speed_of(args.joint_speed)
-    duration = default_duration(args.scale) if args.duration is None else args.duration
-    model = SEDS.load(args.model)
-    config = ReachingConfig(
-        scale=args.scale,
-        reference_orders=3,
-        max_speed=max_speed,
-        joint_speed_fraction=joint_speed,
-    )
+    max_speed, joint_speed, scale = config.max_speed, config.joint_speed_fraction, config.scale
+    duration = default_duration(scale) if duration is None else duration
     check_duration(duration, config)
+    model = SEDS.load(args.model)
     result = random_start_study(
         model,
         n=args.n,
@@ -143,14 +205,16 @@ def run(args: argparse.Namespace) -> int:
         n_jobs=args.n_jobs,
         scheduler=args.scheduler,
         out=runs,
+        box=args.box,
+        target=target,
     )
     result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
-                        scale=args.scale, duration_s=duration)
+                        scale=scale, duration_s=duration)
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
     print(
-        f"scale {args.scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
+        f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
         f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {duration:g} s; "
         f"worst final error {1000 * result['worst_final_error_m']:.2f} mm "
         f"(median {1000 * result['median_final_error_m']:.2f} mm), "
@@ -248,7 +312,8 @@ def _plot_starts(result: dict):
     from seds_drake.data.synthetic import TARGET
 
     runs = result["runs"]
-    starts = np.array([r["start_offset_m"] for r in runs], dtype=float) + np.asarray(TARGET)
+    target = np.asarray(result.get("target_m", TARGET), dtype=float)
+    starts = np.array([r["start_offset_m"] for r in runs], dtype=float) + target
     status = np.array([r["status"] for r in runs])
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
     for ax, (i, j), (a, b) in zip(axes, ((0, 1), (0, 2)), (("x", "y"), ("x", "z")), strict=True):
@@ -260,7 +325,7 @@ def _plot_starts(result: dict):
             ax.scatter(starts[chosen, i], starts[chosen, j], s=28 if big else 8, c=colour,
                        label=f"{name} ({int(chosen.sum())})", zorder=3 if big else 2,
                        edgecolors="k" if big else "none", linewidths=0.5)
-        ax.scatter(*np.asarray(TARGET)[[i, j]], marker="*", s=200, c="gold", edgecolors="k",
+        ax.scatter(*target[[i, j]], marker="*", s=200, c="gold", edgecolors="k",
                    zorder=4, label="target")
         ax.set_xlabel(f"{a} [m] (robot frame)")
         ax.set_ylabel(f"{b} [m]")

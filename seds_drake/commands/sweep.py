@@ -21,18 +21,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("sweep", help="train SEDS over a (K, eigenvalue bound) grid (Table 4.1)")
     add_data_options(p)
-    p.add_argument("--components", type=int, nargs="+", default=[5, 10, 15, 25, 35, 45])
+    p.add_argument("--components", type=int, nargs="+", default=[5, 10, 15, 25, 35, 45],
+                   help="numbers of Gaussians K to train")
     p.add_argument("--bounds", type=_alpha, nargs="+", default=[None, 1e-3, 1e-2],
                    help="lower eigenvalue bounds alpha (data units^2) or 'none'; beta = 100 alpha")
-    p.add_argument("--restarts", type=int, default=4)
+    p.add_argument("--restarts", type=int, default=4,
+                   help="random restarts per (K, bound); the best is kept")
     p.add_argument("--out", default="sweep.jsonl",
                    help="results file (JSON lines), resumed; locked while the sweep runs")
     add_parallel_options(p)
     p.add_argument("--solver", default=None, help="ipopt | snopt | nlopt (default: fit_seds's)")
-    p.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"])
-    p.add_argument("--max-iterations", type=int, default=1000)
-    p.add_argument("--seed", type=_types.seed, default=0)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--objective", default="likelihood", choices=["likelihood", "mse"],
+                   help="training objective (thesis 4.17a likelihood or mse)")
+    p.add_argument("--max-iterations", type=int, default=1000,
+                   help="solver iteration limit per fit")
+    p.add_argument("--seed", type=_types.seed, default=0, help="seed of the first restart")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=_run)
 
 

@@ -35,6 +35,17 @@ _DEMO_SUMMARY = ("demonstrations", "raw samples", "training tuples", "model",
                  "rollouts converged", "training")
 
 
+#: The unit suffixes of the joint RMS error keys (metrics.json); files written before the
+#: keys carried their units have the bare ``joint_<order>_rms_error`` (same units).
+_JOINT_ERROR_UNITS = {"velocity": "rad_s", "acceleration": "rad_s2", "jerk": "rad_s3"}
+
+
+def _joint_error(metrics: dict, name: str):
+    """A run's joint RMS error of one order, rad/s^k, under its new or its older key."""
+    key = f"joint_{name}_rms_error"
+    return metrics.get(f"{key}_{_JOINT_ERROR_UNITS[name]}", metrics.get(key))
+
+
 def render_demo(data: dict) -> Section:
     runs = data.get("scenarios", {})
     rows = []
@@ -47,9 +58,7 @@ def render_demo(data: dict) -> Section:
             thesis.get("peak_tcp_speed_m_s"),
             scaled(m.get("overshoot_m"), 1e3),
             scaled(m.get("final_error_m"), 1e2),
-            m.get("joint_velocity_rms_error"),
-            m.get("joint_acceleration_rms_error"),
-            m.get("joint_jerk_rms_error"),
+            *(_joint_error(m, name) for name in ("velocity", "acceleration", "jerk")),
         ])
     head = [
         "run (scale 5)", "peak TCP speed [m/s]", "thesis [m/s]", "overshoot x / y / z [mm]",
