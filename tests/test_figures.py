@@ -347,7 +347,7 @@ def _reaching_diagram():
 
 
 def test_diagram_summary_is_readable():
-    from seds_drake.commands.draw_diagram import MAX_WIDTH_IN, summary_dot
+    from seds_drake.commands.draw_diagram import MAX_WIDTH_IN, full_dot, summary_dot
 
     diagram = _reaching_diagram()
     source = summary_dot(diagram, "Closed-loop reaching")
@@ -356,6 +356,8 @@ def test_diagram_summary_is_readable():
         assert f"<B>{system.get_name()}</B>" in source
     assert source.count("->") >= len({(id(s), id(d)) for (d, _), (s, _) in
                                       diagram.connection_map().items()})
+    full = full_dot(diagram)
+    assert "rankdir=TB" in full and "rankdir=LR" not in full
     dot = shutil.which("dot")
     if dot is None:
         pytest.skip("Graphviz 'dot' not installed")
