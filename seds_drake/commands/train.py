@@ -100,6 +100,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="train without eigenvalue bounds (default: bounded, see --alpha)",
     )
     parser.add_argument(
+        "--temperature",
+        type=_temperature,
+        default=1.0,
+        help="gating temperature beta in (0, 1] of the mixture weights, h_k ~ (pi_k N_k)^beta, "
+        "saved in the model: beta < 1 widens the transitions between the Gaussians (a smoother "
+        "flow, the same stability proof; docs/design/motor-limits.md) (default: %(default)s, "
+        "the thesis's weights)",
+    )
+    parser.add_argument(
         "--objective",
         choices=OBJECTIVE_CHOICES,
         default="likelihood",
@@ -137,6 +146,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     parser.set_defaults(func=run)
+
+
+def _temperature(text: str) -> float:
+    from seds_drake.commands import _types
+
+    value = _types.positive(text)
+    if value > 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {text}")
+    return value
 
 
 def bounds_of(args: argparse.Namespace, units: str) -> tuple[float, float] | None:
@@ -182,11 +200,14 @@ def run(args: argparse.Namespace) -> int:
         max_iterations=args.max_iterations,
         random_state=args.seed,
         verbose=not args.quiet,
+        temperature=args.temperature,
     ).fit(ds.x, ds.x_dot)
     record_task(model, ds)
     elapsed = time.perf_counter() - start
     pred = model.predict(ds.x)
     bound_text = "no bounds" if bounds is None else f"alpha {bounds[0]:g} {ds.units}^2"
+    if args.temperature != 1.0:
+        bound_text += f", temperature {args.temperature:g}"
     print(
         f"trained K={args.components} ({bound_text}) by {model.fit_info_.solver} in "
         f"{elapsed:.1f} s (KKT error {model.fit_info_.kkt_error:.2g}): stability margin "

@@ -71,7 +71,7 @@ from seds_drake.core.validation import (
 )
 from seds_drake.kernels.seds import batch_derivatives, point_derivatives
 from seds_drake.training.bounds import EigenvalueBounds
-from seds_drake.training.fit import FitSettings, fit_seds
+from seds_drake.training.fit import FitSettings, as_temperature, fit_seds
 from seds_drake.training.info import TrainingInfo
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
@@ -296,6 +296,21 @@ class SEDS(BaseEstimator):
         self._prec_xx = prec
         log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
         self._log_norm = np.log(self.priors_) - 0.5 * (d * np.log(2.0 * np.pi) + log_det)
+        self._mu_xx = mu_x
+        self._apply_temperature()
+
+    def _apply_temperature(self) -> None:
+        """The gating arrays for the temperature beta: ``h_k ~ (pi_k N_k)^beta``.
+
+        ``beta log(pi_k N_k)`` is the log-weight of a mixture with the precisions and the log
+        normalisers times beta, so every evaluation (and the kernels) reads tempered arrays;
+        beta = 1 leaves them as they are, bit for bit.
+        """
+        beta = as_temperature(self.temperature)
+        self._beta = beta
+        mu_x, K, d = self._mu_xx, *self._mu_xx.shape
+        prec = self._prec_xx if beta == 1.0 else beta * self._prec_xx
+        log_norm = self._log_norm if beta == 1.0 else beta * self._log_norm
         p_mu = np.einsum("kij,kj->ki", prec, mu_x)
         mu_p_mu = np.einsum("ki,ki->k", mu_x, p_mu)
         # log-weights l_k(xi) = phi(xi) @ W_l with phi = (1, xi, xi_i xi_j for i <= j):
@@ -304,7 +319,7 @@ class SEDS(BaseEstimator):
         tri_weight = np.where(self._tri[0] == self._tri[1], 1.0, 2.0)
         self._w_log = np.vstack(
             [
-                (self._log_norm - 0.5 * mu_p_mu)[None, :],
+                (log_norm - 0.5 * mu_p_mu)[None, :],
                 p_mu.T,
                 -0.5 * (prec[:, self._tri[0], self._tri[1]] * tri_weight).T,
             ]
@@ -317,13 +332,15 @@ class SEDS(BaseEstimator):
             np.ascontiguousarray(prec),
             np.ascontiguousarray(self.A_),
             np.ascontiguousarray(self.b_),
-            np.ascontiguousarray(self._log_norm),
+            np.ascontiguousarray(log_norm),
             _BINOM,
         )
 
     def kernel_arrays(self) -> SedsKernelArrays:
         """The fitted model's arrays as the compiled kernels take them (a SedsKernelArrays)."""
         require_fitted(self, "A_", _HOW_TO_FIT)
+        if self.temperature != self._beta:
+            self._apply_temperature()
         return SedsKernelArrays(*self._kernel_args)
 
     # ------------------------------------------------------------- evaluation
@@ -335,6 +352,8 @@ class SEDS(BaseEstimator):
         except AttributeError:
             require_fitted(self, "A_", _HOW_TO_FIT)
             raise
+        if self.temperature != self._beta:  # set_params after the fit
+            self._apply_temperature()
         return as_points(x, "x", d)
 
     def _finite_result(self, out: np.ndarray, x: np.ndarray, single: bool, what: str):
@@ -393,6 +412,8 @@ class SEDS(BaseEstimator):
         x, single = self._points(x)
         X = x[None, :] if single else x
         l = self._log_weights(X)
+        if self._beta != 1.0:  # the tempered log-weights are beta times the density's
+            l = l / self._beta
         m = l.max(axis=1)
         out = m + np.log(np.exp(l - m[:, None]).sum(axis=1))
         out = self._finite_result(out, x, single, "log_density")

@@ -108,6 +108,15 @@ class FitSettings:
         at most the data's RMS speed over RMS distance to the attractor
         (above, every model would outrun the demonstrations); built into
         the parameterisation.
+    temperature : float
+        The gating temperature beta in (0, 1]: the model's weights are
+        ``h_k ~ (pi_k N(xi | mu_k, Sigma_k))^beta`` (1, the default: (4.5) as
+        it is). beta < 1 widens every transition between the Gaussians'
+        linear systems 1 / beta-fold, which lowers the flow's jerk there;
+        SEDS's stability conditions do not involve the weights
+        (docs/design/motor-limits.md). It acts on the evaluation only:
+        the likelihood the fit maximises is the joint density's, in which
+        the weights do not appear.
     solver_options : dict or None
         Solver options by name (e.g. ``{"limited_memory_max_history": 30}``
         for IPOPT), overriding :mod:`seds_drake.training.solve`'s defaults;
@@ -133,6 +142,7 @@ class FitSettings:
     verbose: bool = False
     margin: float = DEFAULT_MARGIN
     solver_options: dict | None = None
+    temperature: float = 1.0
 
     def __post_init__(self) -> None:
         objective = _choice(self.objective, OBJECTIVES, "objective")
@@ -149,6 +159,9 @@ class FitSettings:
         n_jobs = as_int(self.n_jobs, "n_jobs")
         if n_jobs == 0:
             raise ValueError("n_jobs must not be 0 (1: serial, -1: every core)")
+        if objective == "mse" and as_temperature(self.temperature) != 1.0:
+            raise ValueError("temperature < 1 needs objective='likelihood': the MSE fit would "
+                             "optimise the untempered flow, not the model's")
         options = {} if self.solver_options is None else self.solver_options
         if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
             raise ValueError("solver_options must be a dict of option names to values")
@@ -164,6 +177,7 @@ class FitSettings:
             ("verbose", bool(self.verbose)),
             ("margin", as_positive(self.margin, "margin")),
             ("solver_options", dict(options)),
+            ("temperature", as_temperature(self.temperature)),
         ):
             object.__setattr__(self, name, value)
 
@@ -185,6 +199,14 @@ class FitSettings:
         else:
             base = int(self.random_state)
         return [base + r for r in range(self.n_restarts)]
+
+
+def as_temperature(value) -> float:
+    """The gating temperature as a float in (0, 1]; ValueError naming ``temperature`` otherwise."""
+    beta = as_positive(value, "temperature")
+    if beta > 1.0:
+        raise ValueError(f"temperature must be in (0, 1], got {value!r}")
+    return beta
 
 
 @dataclass
