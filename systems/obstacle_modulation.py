@@ -45,6 +45,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, as_scale, require_stable_model
 from seds_drake.ds.modulation import DEFAULT_GAMMA_CUTOFF, ModulatedSEDS
 from seds_drake.ds.obstacles import ObstacleField
@@ -53,26 +54,31 @@ from seds_drake.ds.speed_limit import SpeedLimitedSEDS, check_max_speed
 
 __all__ = ["AddObstacleModulationSystem", "ObstacleModulationSystem"]
 
-_OUTPUT_NAMES = ("velocity", "acceleration", "jerk", "snap")
-
 
 class ObstacleModulationSystem(LeafSystem):
     """Reference signals of a SEDS flow modulated around obstacles, as a Drake system.
 
-    Args:
-        model: a stable SEDS model with d = 3.
-        obstacles: an :class:`~seds_drake.ds.obstacles.ObstacleField` (grown by
-            the TCP radius plus the margin), robot frame.
-        scale: default speed factor s (finite, > 0), the numeric parameter "scale".
-        max_order: highest derivative output, 1 (velocity) to 4 (snap).
-        max_speed: bound on the speed (m/s) of the modulated flow, by the time
-            scaling of :mod:`seds_drake.ds.speed_limit` applied after the
-            modulation; None for none.
-        rho, gamma_cutoff, allow_overlap: as for
-            :class:`~seds_drake.ds.modulation.ModulatedSEDS`.
-        target: a target position checked at construction (not inside a grown
-            obstacle); None (default) checks it only when the outputs are
-            evaluated.
+    Parameters
+    ----------
+    model : SEDS
+        A stable SEDS model with d = 3.
+    obstacles : ObstacleField
+        An :class:`~seds_drake.ds.obstacles.ObstacleField` (grown by
+        the TCP radius plus the margin), robot frame.
+    scale : float
+        Default speed factor s (finite, > 0), the numeric parameter "scale".
+    max_order : int
+        Highest derivative output, 1 (velocity) to 4 (snap).
+    max_speed : float, optional
+        Bound on the speed (m/s) of the modulated flow, by the time
+        scaling of :mod:`seds_drake.ds.speed_limit` applied after the
+        modulation; None for none.
+    rho, gamma_cutoff, allow_overlap
+        As for :class:`~seds_drake.ds.modulation.ModulatedSEDS`.
+    target : array of shape (3,), optional
+        A target position checked at construction (not inside a grown
+        obstacle); None (default) checks it only when the outputs are
+        evaluated.
 
     Ports: inputs ``position`` and ``target_position`` (3 each); outputs
     ``velocity``, ``acceleration``, ``jerk``, ``snap`` (3 each, up to ``max_order``).
@@ -123,7 +129,7 @@ class ObstacleModulationSystem(LeafSystem):
         self._outputs: list[OutputPort] = []
         for n in range(self._order):
             port = self.DeclareVectorOutputPort(
-                _OUTPUT_NAMES[n],
+                ORDER_NAMES[n],
                 3,
                 lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
                 prerequisites_of_calc={self._cache.ticket()},
@@ -179,7 +185,7 @@ class ObstacleModulationSystem(LeafSystem):
         if n > self._order:
             raise ValueError(
                 f"this ObstacleModulationSystem has outputs up to order {self._order}; "
-                f"{_OUTPUT_NAMES[n - 1]!r} needs max_order >= {n}"
+                f"{ORDER_NAMES[n - 1]!r} needs max_order >= {n}"
             )
         return self._outputs[n - 1]
 

@@ -66,10 +66,13 @@ def _quaternion(value: np.ndarray, name: str) -> np.ndarray:
 class QuatDSSystem(LeafSystem):
     """Angular-velocity reference of a learned QuatDS, as a Drake system.
 
-    Args:
-        model: a fitted (or loaded) :class:`~seds_drake.ds.quatds.QuatDS` that
-            passes its stability check.
-        frame: ``"world"`` (default) or ``"body"``: the frame of the output.
+    Parameters
+    ----------
+    model : QuatDS
+        A fitted (or loaded) :class:`~seds_drake.ds.quatds.QuatDS` that
+        passes its stability check.
+    frame : str
+        ``"world"`` (default) or ``"body"``: the frame of the output.
 
     Ports: inputs ``orientation`` (4) and ``target_orientation`` (4, optional);
     output ``angular_velocity`` (3, rad/s).

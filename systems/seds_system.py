@@ -40,27 +40,31 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, as_scale, require_stable_model
 from seds_drake.ds.seds import SEDS
 from seds_drake.ds.speed_limit import check_max_speed, speed_limited_derivatives
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 
-_OUTPUT_NAMES = ("velocity", "acceleration", "jerk", "snap")
-
 
 class SedsSystem(LeafSystem):
     """Reference signals of a learned SEDS motion generator, as a Drake system.
 
-    Args:
-        model: a SEDS model with parameters (fitted, from a GMM, or loaded)
-            that satisfies the stability conditions (4.6).
-        scale: default speed factor s (finite, > 0); stored as the numeric
-            parameter "scale" of each context (see :meth:`set_scale`).
-        max_order: highest derivative output, 1 (velocity only) to 4 (snap).
-        max_speed: bound on the speed of the velocity output (m/s, > 0) by
-            the time scaling of :mod:`seds_drake.ds.speed_limit`; None (default)
-            for the unlimited flow.
+    Parameters
+    ----------
+    model : SEDS
+        A SEDS model with parameters (fitted, from a GMM, or loaded)
+        that satisfies the stability conditions (4.6).
+    scale : float
+        Default speed factor s (finite, > 0); stored as the numeric
+        parameter "scale" of each context (see :meth:`set_scale`).
+    max_order : int
+        Highest derivative output, 1 (velocity only) to 4 (snap).
+    max_speed : float, optional
+        Bound on the speed of the velocity output (m/s, > 0) by
+        the time scaling of :mod:`seds_drake.ds.speed_limit`; None (default)
+        for the unlimited flow.
 
     Ports: inputs ``position`` and ``target_position`` (d each); outputs
     ``velocity``, ``acceleration``, ``jerk``, ``snap`` (d each, up to
@@ -99,7 +103,7 @@ class SedsSystem(LeafSystem):
         self._outputs: list[OutputPort] = []
         for n in range(self._order):
             port = self.DeclareVectorOutputPort(
-                _OUTPUT_NAMES[n],
+                ORDER_NAMES[n],
                 d,
                 lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
                 prerequisites_of_calc={self._cache.ticket()},
@@ -155,7 +159,7 @@ class SedsSystem(LeafSystem):
         if n > self._order:
             raise ValueError(
                 f"this SedsSystem has outputs up to order {self._order}; "
-                f"{_OUTPUT_NAMES[n - 1]!r} needs max_order >= {n}"
+                f"{ORDER_NAMES[n - 1]!r} needs max_order >= {n}"
             )
         return self._outputs[n - 1]
 
