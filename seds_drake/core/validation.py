@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from seds_drake.core.constants import ORDER_NAMES
+
 #: Largest accepted deviation of a quaternion's norm from 1 (quaternions are renormalised).
 UNIT_QUATERNION_TOLERANCE = 1e-3
 
@@ -479,17 +481,17 @@ def require_bounded_flow(model: Any, max_order: int = 4) -> Any:
         (mu[:, None, :] + steps.transpose(0, 2, 1)).reshape(-1, d),
         (mu[:, None, :] - steps.transpose(0, 2, 1)).reshape(-1, d),
     ])
-    names = ("velocity", "acceleration", "jerk", "snap")
     try:
         flow = np.asarray(model.derivatives(points, order=max_order), dtype=float)
     except ValueError:
         flow = np.full((max_order, 1, d), np.inf)
     for n in range(max_order):
         if not np.all(np.isfinite(flow[n])):
-            raise ValueError(f"the model's flow's {names[n] if n < 4 else f'derivative {n + 1}'} is not "
-                             "finite over its data region (means +- 2 sigma)")
+            name = ORDER_NAMES[n] if n < 4 else f"derivative {n + 1}"
+            raise ValueError(f"the model's flow's {name} is not finite over its data region "
+                             "(means +- 2 sigma)")
     speed = float(np.linalg.norm(flow[0], axis=-1).max())
     if not speed <= limit:
-        raise ValueError(f"the model's velocity reaches {speed:.3g} over its data region (means +- 2 "
-                         f"sigma), beyond {limit:g} (data units per second)")
+        raise ValueError(f"the model's velocity reaches {speed:.3g} over its data region "
+                         f"(means +- 2 sigma), beyond {limit:g} (data units per second)")
     return model
