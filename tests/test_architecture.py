@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -205,3 +206,10 @@ def test_argparse_only_in_the_command_line():
         )
 
     assert _violations(not_command_line, ("argparse",)) == []
+
+
+def test_the_order_names_are_written_out_once():
+    # core.constants.ORDER_NAMES is the one tuple of derivative-order names; the rest import it.
+    tuple_ = re.compile(r'"velocity",\s*"acceleration",\s*"jerk",\s*"snap"')
+    found = [name for name, path in MODULES.items() if tuple_.search(path.read_text())]
+    assert found == ["seds_drake.core.constants"]
