@@ -115,3 +115,12 @@ def test_the_code_points_to_docs_that_exist():
             if not (ROOT / doc).is_file():
                 dangling.append(f"{path.relative_to(ROOT)}: {doc}")
     assert dangling == []
+
+
+def test_docstrings_are_numpy_style():
+    # One style: "Parameters\n----------", not Google's "Args:" / "Returns:".
+    sections = "Args|Arguments|Returns|Raises|Yields|Attributes|Example|Examples"
+    google = re.compile(rf"^\s+({sections}):\s*$", re.MULTILINE)
+    found = [str(p.relative_to(ROOT)) for folder in ("seds_drake", "systems", "diagrams")
+             for p in sorted((ROOT / folder).rglob("*.py")) if google.search(p.read_text())]
+    assert found == []
