@@ -182,6 +182,8 @@ FIELD_UNITS = {
     "target": "m (robot frame)",
     "target_orientation": "unit quaternion (w, x, y, z)",
     "start_tilt_deg": "deg",
+    "obstacles": "m (robot frame)",
+    "obstacle_margin_m": "m",
     "events[].time": "s",
     "events[].value": "m (target: offset from the target) or N m, N (wrench)",
     "config.scale": "1 (multiplies the flow)",
@@ -190,6 +192,10 @@ FIELD_UNITS = {
     "config.link_friction": "multiple of the per-joint defaults",
     "config.torque_limit_scale": "multiple of the URDF's effort limits",
     "config.max_speed": "m/s",
+    "config.max_acceleration": "m/s^2",
+    "config.max_jerk": "m/s^3",
+    "config.obstacle_margin_m": "m",
+    "config.obstacles": "m (robot frame)",
     "config.joint_speed_fraction": "fraction of the URDF's velocity limits",
     "config.actuation_delay_ticks": "control ticks",
     "config.spring_stiffness_scale": "multiple of k0",
@@ -305,6 +311,26 @@ def scenario_fields_markdown() -> str:
     return "\n".join(lines)
 
 
+#: The markers around the table in ``docs/guide.md``.
+TABLE_MARKERS = ("<!-- scenario-fields:start -->\n", "\n<!-- scenario-fields:end -->")
+
+
+def update_guide_table(path: str | os.PathLike) -> bool:
+    """Write :func:`scenario_fields_markdown` between the markers of ``path``; True if changed.
+
+    Run ``python -m seds_drake.diagrams.scenario_files docs/guide.md`` after adding a field.
+    """
+    path = Path(path)
+    text = path.read_text()
+    start, end = TABLE_MARKERS
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    new = head + start + scenario_fields_markdown() + end + tail
+    if new != text:
+        path.write_text(new)
+    return new != text
+
+
 __all__ = [
     "DEFAULTS_KEY",
     "FIELD_UNITS",
@@ -314,4 +340,12 @@ __all__ = [
     "scenario_entry",
     "scenario_fields",
     "scenario_fields_markdown",
+    "update_guide_table",
 ]
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    for name in sys.argv[1:]:
+        print(f"{name}: {'updated' if update_guide_table(name) else 'up to date'}")

@@ -147,7 +147,9 @@ def test_the_guide_lists_every_field_with_its_unit_and_default():
     assert len(rows) == len(_schema_fields())
     text = GUIDE.read_text()
     table = text.split("<!-- scenario-fields:start -->\n")[1].split("\n<!-- scenario-fields:end")[0]
-    assert table == SF.scenario_fields_markdown()
+    assert table == SF.scenario_fields_markdown(), (
+        "the guide's table is out of date: python -m seds_drake.diagrams.scenario_files "
+        "docs/guide.md")
     for name in _schema_fields():
         assert f"| `{name}` |" in table, name
     units = {name: unit for name, unit, *_ in rows}
