@@ -15,7 +15,7 @@ has 5 positions, 5 velocities and 5 actuators.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.multibody.parsing import Parser
@@ -55,6 +55,10 @@ class ArmPlant:
         Number of free joints, 7 or 5.
     joint_names : tuple of str
         Names of the free joints in the plant's position/velocity/actuation order.
+    scene_additions : dict
+        What other builders registered with this arm's scene graph, by their own
+        key (e.g. :func:`seds_drake.diagrams.obstacles.add_link_collision_geometry`'s
+        ids), so that each is added once.
     """
 
     plant: MultibodyPlant
@@ -63,6 +67,7 @@ class ArmPlant:
     tcp_frame: Frame
     n_dof: int
     joint_names: tuple[str, ...]
+    scene_additions: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def arm_urdf_text(n_dof: int = 7) -> str:

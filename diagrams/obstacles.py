@@ -129,7 +129,7 @@ def add_link_collision_geometry(arm: ArmPlant) -> tuple[tuple, dict]:
     Returns the geometry ids and a dict id -> link name.  Idempotent for an
     ``arm``: a second call returns the first call's result.
     """
-    done = getattr(arm, "_link_collision", None)
+    done = arm.scene_additions.get("link_collision")
     if done is not None:
         return done
     plant, scene_graph = arm.plant, arm.scene_graph
@@ -156,7 +156,7 @@ def add_link_collision_geometry(arm: ArmPlant) -> tuple[tuple, dict]:
             CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids))
         )
     result = (tuple(ids), names)
-    object.__setattr__(arm, "_link_collision", result)
+    arm.scene_additions["link_collision"] = result
     return result
 
 
@@ -192,13 +192,13 @@ def add_obstacles(
         obstacle_field = obstacles
     else:
         obstacle_field = ObstacleField(obstacles, margin_m=margin_m, tcp_radius_m=tcp_radius_m)
-    if getattr(arm, "_obstacles_added", False):
+    if arm.scene_additions.get("obstacles"):
         raise ValueError("obstacles were already added to this arm's scene graph")
     scene_graph = arm.scene_graph
     link_ids, names = add_link_collision_geometry(arm)
     names = dict(names)
     source = scene_graph.RegisterSource("obstacles")
-    object.__setattr__(arm, "_obstacles_added", True)
+    arm.scene_additions["obstacles"] = True
     ids = []
     for obstacle in obstacle_field.obstacles:
         shape, pose = obstacle_shape(obstacle)

@@ -234,7 +234,7 @@ class JacobianReferenceMapper(LeafSystem):
         if not math.isfinite(self._inputs.sum()):
             self._raise_if_not_finite(context, has_null)
         # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
-        J = self._kin._derivatives(self._q_buf, self._rates)
+        J = self._kin.derivatives_unchecked(self._q_buf, self._rates)
         weighted = self._limits is not None
         if weighted:
             self._weights = joint_limit_weights(self._q_buf, *self._limits)

@@ -50,7 +50,7 @@ class TcpPose(LeafSystem):
         self._nq = plant.num_positions()
         kinematics = TcpKinematics(plant, frame) if plant.num_positions() == nx // 2 else None
         self._kinematics = (
-            kinematics if kinematics is not None and kinematics._pose_args is not None else None
+            kinematics if kinematics is not None and kinematics.compiled_pose else None
         )
         self._state = self.DeclareVectorInputPort("link_state", nx)
         cache = self.DeclareCacheEntry(
@@ -84,7 +84,7 @@ class TcpPose(LeafSystem):
         if self._kinematics is not None:
             # One compiled call on the plant's chain parameters (Drake's results to round-off).
             n = self._nq
-            p, quaternion, J = self._kinematics._pose_and_jacobian(x[:n])
+            p, quaternion, J = self._kinematics.pose_and_jacobian_unchecked(x[:n])
             cache.position = p
             cache.quaternion = quaternion
             cache.velocity = J[3:] @ x[n:]

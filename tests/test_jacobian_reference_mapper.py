@@ -144,8 +144,10 @@ def test_one_cached_computation_for_all_outputs(arm, monkeypatch):
     mapper = JacobianReferenceMapper(arm.plant, arm.tcp_frame)
     context = mapper.CreateDefaultContext()
     calls = []
-    original = mapper._kin._derivatives
-    monkeypatch.setattr(mapper._kin, "_derivatives", lambda *a: calls.append(1) or original(*a))
+    original = mapper._kin.derivatives_unchecked
+    monkeypatch.setattr(
+        mapper._kin, "derivatives_unchecked", lambda *a: calls.append(1) or original(*a)
+    )
     fix_inputs(mapper, context, joint_trajectory(arm.n_dof), 0.1, cartesian_signal(3))
     outputs(mapper, context)
     assert len(calls) == 1

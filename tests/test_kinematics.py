@@ -120,7 +120,7 @@ def test_compiled_pose_and_jacobian_match_drake(arm):
     """The chain kernel's TCP pose and Jacobian against Drake's CalcPoseInWorld and Jacobian."""
     plant = arm.plant
     kin = TcpKinematics(plant, arm.tcp_frame)
-    assert kin._pose_args is not None
+    assert kin.compiled_pose
     context = plant.CreateDefaultContext()
     rng = np.random.default_rng(3)
     low, high = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()

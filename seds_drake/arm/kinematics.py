@@ -216,9 +216,19 @@ class TcpKinematics:
         frame (:func:`compiled_pose_arguments`), else Drake's.
         """
         q = as_vector(q, self.n, "q")
-        return self._pose_and_jacobian(q)
+        return self.pose_and_jacobian_unchecked(q)
 
-    def _pose_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    @property
+    def compiled_pose(self) -> bool:
+        """Whether the pose and Jacobian are one compiled call (a revolute chain ending at the
+        frame, :func:`compiled_pose_arguments`) rather than Drake's."""
+        return self._pose_args is not None
+
+    def pose_and_jacobian_unchecked(
+        self, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`pose_and_jacobian` without checking ``q`` (float64, shape (n,)): a hot path
+        whose caller has checked it (TcpPose)."""
         if self._pose_args is not None:
             J = np.empty((6, self.n))
             p = np.empty(3)
@@ -278,10 +288,10 @@ class TcpKinematics:
         q = as_vector(q, self.n, "q")
         names = ("q_dot", "q_ddot", "q_dddot")
         qd = [as_vector(v, self.n, names[k]) for k, v in enumerate(link_derivatives)]
-        return list(self._derivatives(q, qd))
+        return list(self.derivatives_unchecked(q, qd))
 
-    def _derivatives(self, q: np.ndarray, qd) -> list[np.ndarray] | np.ndarray:
-        """Unchecked core of :meth:`derivatives`.
+    def derivatives_unchecked(self, q: np.ndarray, qd) -> list[np.ndarray] | np.ndarray:
+        """Unchecked core of :meth:`derivatives`, the reference mapper's hot path.
 
         ``qd`` is a sequence of ``K`` arrays of shape (n,) or an array of
         shape (K, n).  Returns ``[J, ..., J^(K)]`` as a list or, from the
@@ -298,7 +308,7 @@ class TcpKinematics:
     def _serial_compiled(self, q: np.ndarray, qd) -> np.ndarray:
         """:meth:`_serial_numpy` by the compiled kernels; array of shape (K + 1, 6, n)."""
         if self._pose_args is not None:
-            J0 = self._pose_and_jacobian(q)[2]
+            J0 = self.pose_and_jacobian_unchecked(q)[2]
         else:
             self._set_positions(q)
             J0 = self._jacobian()

@@ -11,7 +11,7 @@ numba kernels the mapper uses by default:
   TCP pose, the second Drake call the recursion used to need;
 - ``propagation``: J', ..., J^(K-1) from a given J by the serial-chain
   recursion (no Drake);
-- ``J..J^(K-1)``: both together, :meth:`TcpKinematics._derivatives`;
+- ``J..J^(K-1)``: both together, :meth:`TcpKinematics.derivatives_unchecked`;
 - ``mapping math``: (5.1)-(5.5) with null-space terms (5.3) from given
   J..J^(K-1) (no Drake);
 - ``mapper system``: one evaluation of all outputs of a
@@ -147,14 +147,14 @@ def run(args: argparse.Namespace) -> dict:
     )
     kin._compiled = False
     numpy_t["J..J^(K-1)"] = _time(
-        lambda i: kin._derivatives(states[i][0], list(rates[i])), calls, repeats
+        lambda i: kin.derivatives_unchecked(states[i][0], list(rates[i])), calls, repeats
     )
     kin._compiled = True
     compiled_t["J..J^(K-1)"] = _time(
-        lambda i: kin._derivatives(states[i][0], rates[i]), calls, repeats
+        lambda i: kin.derivatives_unchecked(states[i][0], rates[i]), calls, repeats
     )
 
-    J_full = [kin._derivatives(s[0], r) for s, r in zip(states, rates, strict=True)]
+    J_full = [kin.derivatives_unchecked(s[0], r) for s, r in zip(states, rates, strict=True)]
     J_rows = [list(J[:, r0 : r0 + m]) for J in J_full]
     numpy_t["mapping math"] = _time(
         lambda i: _map_numpy(J_rows[i], list(x[i]), list(null[i]), 1e-4, "thesis"),
@@ -208,7 +208,7 @@ def run(args: argparse.Namespace) -> dict:
     if args.autodiff:
         autodiff = TcpKinematics(plant, frame, "autodiff")
         other["J..J^(K-1) autodiff"] = _time(
-            lambda i: autodiff._derivatives(states[i][0], list(rates[i])),
+            lambda i: autodiff.derivatives_unchecked(states[i][0], list(rates[i])),
             max(1, calls // 4),
             repeats,
         )

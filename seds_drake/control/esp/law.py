@@ -54,6 +54,7 @@ class EspLaw:
         self.damping = as_damping(damping, n)
         self.kp = as_per_joint(kp, n, "K_P", nonnegative=True)
         self.kd = as_per_joint(kd, n, "K_D", nonnegative=True)
+        self._zeros = np.zeros(n)  # q_d in velocity mode (the kernel ignores it)
 
     def _inputs(self, q, v, theta, theta_dot, q_d, references, validate: bool):
         """The checked inputs; q_d is None in velocity mode."""
@@ -74,7 +75,7 @@ class EspLaw:
         """The compiled law on checked inputs: every EspTerms field into ``out`` (ROWS, n)."""
         model = self.model
         status = _kernels.law(
-            *model._packed,
+            *model.chain_arguments,
             *model.springs.packed(),
             *damping_arguments(self.damping),
             model.step,
@@ -86,7 +87,7 @@ class EspLaw:
             v,
             theta,
             theta_dot,
-            model._zeros if q_d is None else q_d,
+            self._zeros if q_d is None else q_d,
             references,
             out,
         )
@@ -123,7 +124,7 @@ class EspLaw:
         EspTerms
         """
         inputs = self._inputs(q, v, theta, theta_dot, q_d, references, validate)
-        if self.model._packed is not None:
+        if self.model.chain_arguments is not None:
             out = self._compiled(*inputs, np.empty((_kernels.ROWS, self.n)))
             return EspTerms(*out[: len(_kernels.FIELDS)])
         return self._evaluate_plant(*inputs)
@@ -144,7 +145,7 @@ class EspLaw:
         the EspTerms record.
         """
         inputs = self._inputs(q, v, theta, theta_dot, q_d, references, validate)
-        if self.model._packed is not None:
+        if self.model.chain_arguments is not None:
             return self._compiled(*inputs, np.empty((_kernels.ROWS, self.n)))[_kernels.U]
         return self._evaluate_plant(*inputs).u
 
@@ -153,7 +154,7 @@ class EspLaw:
         model, springs, n = self.model, self.model.springs, self.n
         q_tilde = np.zeros(n) if q_d is None else q - q_d
         spring = springs.evaluate(theta - q)
-        q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model._plant_backend.terms(
+        q_ddot, q_dddot, n0, n_dot, n_ddot, psi = model.plant_backend.terms(
             q, v, theta, theta_dot, references, self.damping, spring
         )
         qd1, qd2 = references[0], references[1]

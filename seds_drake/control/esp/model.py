@@ -132,6 +132,17 @@ class ElasticArmModel:
         self._packed = None if chain is None else chain.packed()
         self._plant_backend = PlantBackend(plant, springs, self.step) if chain is None else None
 
+    @property
+    def chain_arguments(self) -> tuple | None:
+        """The compiled backend's first kernel arguments (``ChainDynamics.packed()``), or None
+        on the plant backend.  The ESP law hands them to its compiled call."""
+        return self._packed
+
+    @property
+    def plant_backend(self) -> PlantBackend | None:
+        """The plant backend (None on the compiled backend)."""
+        return self._plant_backend
+
     def not_positive_definite_error(self, status: int, q, v, q_ddot) -> ValueError:
         """The plant backend's error for a kernel status (the state where M was not SPD)."""
         at = q
