@@ -54,52 +54,36 @@ from typing import Any, NamedTuple
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from seds_drake.core.jsonio import to_jsonable
-from seds_drake.core.model_io import load_model, require_array, save_model
 from seds_drake.core.validation import (
     as_array,
     as_covariances,
     as_int,
     as_points,
-    as_positive,
     as_priors,
     as_scale,
     as_vector,
-    require_bounded_flow,
     require_finite,
     require_fitted,
 )
+from seds_drake.ds.random_gmm import random_stable_gmm
+from seds_drake.ds.seds_file import read_seds_file, write_seds_file
+from seds_drake.ds.seds_stability import (
+    StabilityReport,
+    attractor_residual,
+    stability_failure,
+    stability_margin,
+)
 from seds_drake.kernels.seds import batch_derivatives, point_derivatives
-from seds_drake.training.bounds import EigenvalueBounds
 from seds_drake.training.fit import FitSettings, as_temperature, fit_seds
-from seds_drake.training.info import TrainingInfo
 
 __all__ = ["SEDS", "StabilityReport", "random_stable_seds"]
 
-_KIND = "SEDS"
-_VERSION = 2  # 2: optional units (meta), start_region and data_attractor (arrays)
-_READABLE_VERSIONS = frozenset({1, 2})
 _MAX_ORDER = 4
 _HOW_TO_FIT = "fit, from_gmm or load"
 #: The hyperparameters of SEDS and their defaults: the fields of FitSettings.
 _HYPERPARAMETERS = {
     f.name: (None if f.default is MISSING else f.default) for f in fields(FitSettings)
 }
-
-
-class StabilityReport(NamedTuple):
-    """Stability conditions (4.6) of a SEDS model.
-
-    Attributes
-    ----------
-    margin : float
-        ``max_k lambda_max(A_k + A_k^T)``; negative means (4.6b) holds.
-    attractor_residual : float
-        ``max_k ||b_k + A_k xi*||_inf``; zero (to rounding) means (4.6a) holds.
-    """
-
-    margin: float
-    attractor_residual: float
 
 
 class SedsKernelArrays(NamedTuple):
@@ -141,11 +125,8 @@ class SEDS(BaseEstimator):
         Number of Gaussians K (the one positional hyperparameter).
     **hyperparameters
         The other fields of :class:`~seds_drake.training.fit.FitSettings`
-        by name, with its defaults: ``objective``, ``eigenvalue_bounds``
-        (``(alpha, beta)`` in data units squared, or None), ``solver``,
-        ``n_restarts``, ``max_iterations``, ``tol``, ``random_state``,
-        ``n_jobs``, ``verbose``, ``margin`` and ``solver_options``.
-        FitSettings documents and validates each; here they are stored as
+        by name, with its defaults (``eigenvalue_bounds`` in data units
+        squared).  FitSettings documents and validates each; here they are stored as
         given (scikit-learn's rule), and :attr:`fit_settings` validates
         them.  ``get_params``, ``set_params`` and ``sklearn.base.clone``
         work as for any scikit-learn estimator.
@@ -518,13 +499,12 @@ class SEDS(BaseEstimator):
     def stability_margin(self) -> float:
         """``max_k lambda_max(A_k + A_k^T)``; negative means (4.6b) holds for every k."""
         require_fitted(self, "A_", _HOW_TO_FIT)
-        sym = self.A_ + self.A_.transpose(0, 2, 1)
-        return float(np.linalg.eigvalsh(sym)[:, -1].max())
+        return stability_margin(self.A_)
 
     def attractor_residual(self) -> float:
         """``max_k ||b_k + A_k xi*||_inf``: how far condition (4.6a) is from holding."""
         require_fitted(self, "A_", _HOW_TO_FIT)
-        return float(np.abs(self.b_ + self.A_ @ self.attractor_).max())
+        return attractor_residual(self.A_, self.b_, self.attractor_)
 
     def is_stable(self, atol: float = 1e-9) -> bool:
         """True when (4.6b) holds strictly and (4.6a) to ``atol`` relative to the velocity scale."""
@@ -545,78 +525,16 @@ class SEDS(BaseEstimator):
 
     def _stability_failure(self, atol: float) -> str | None:
         require_fitted(self, "A_", _HOW_TO_FIT)
-        d = self.n_features_in_
-        lam = np.linalg.eigvalsh(self.A_ + self.A_.transpose(0, 2, 1))[:, -1]
-        bad = np.flatnonzero(~(lam < 0.0))
-        if bad.size:
-            k = int(bad[np.argmax(np.where(np.isnan(lam[bad]), np.inf, lam[bad]))])
-            return (
-                f"A_[{k}] + A_[{k}]^T has eigenvalue {lam[k]:.3g} >= 0, so (4.6b) fails "
-                f"({bad.size} of {len(lam)} Gaussians)"
-            )
-        residual = np.abs(self.b_ + self.A_ @ self.attractor_).max(axis=1)
-        tol = atol * max(1.0, float(np.abs(self.means_[:, d:]).max()))
-        bad = np.flatnonzero(~(residual <= tol))
-        if bad.size:
-            k = int(bad[np.argmax(residual[bad])])
-            return (
-                f"the attractor residual ||b_[{k}] + A_[{k}] xi*||_inf = {residual[k]:.3g} "
-                f"exceeds {tol:.3g}, so (4.6a) fails ({bad.size} of {len(residual)} Gaussians)"
-            )
-        return None
+        velocity_scale = float(np.abs(self.means_[:, self.n_features_in_ :]).max())
+        return stability_failure(self.A_, self.b_, self.attractor_, velocity_scale, atol)
 
     # --------------------------------------------------------------- file I/O
 
     def save(self, path: str | os.PathLike) -> os.PathLike:
-        """Write the model to an ``.npz`` model file (kind "SEDS", version 2).
-
-        File format (see :mod:`seds_drake.core.model_io` for the container):
-
-        ===============  ==================  ===================================
-        array            shape               content
-        ===============  ==================  ===================================
-        ``priors``       (K,)                positive, summing to 1
-        ``means``        (K, 2d)             joint means (mu_xi, mu_xi_dot)
-        ``covariances``  (K, 2d, 2d)         SPD joint covariances
-        ``attractor``    (d,)                xi* in model coordinates
-        ===============  ==================  ===================================
-
-        Optional arrays (version 2): ``start_region`` (2, d), the box of the
-        demonstrations' start points in model coordinates (row 0 the lower,
-        row 1 the upper corner), and ``data_attractor`` (d,), the attractor in
-        the data's own frame.
-
-        ``meta`` (JSON) holds ``params`` (the hyperparameters),
-        ``fit_info`` (:meth:`TrainingInfo.to_dict`) and ``units``
-        (the data's length unit, "m", "cm" or "mm"; null when unknown).  The
-        optional entries come from ``units_``, ``start_region_`` and
-        ``data_attractor_`` (:func:`seds_drake.data.record_task`); version 1
-        files lack them and load with None.  ``A_`` and
-        ``b_`` are derived on load, so a file cannot hold an inconsistent
-        pair.  Returns the path written.
-        """
+        """Write the model to an ``.npz`` model file (the format of
+        :mod:`seds_drake.ds.seds_file`, kind "SEDS", version 2); returns the path written."""
         require_fitted(self, "A_", _HOW_TO_FIT)
-        params = self.get_params()
-        if isinstance(params["eigenvalue_bounds"], EigenvalueBounds):
-            params["eigenvalue_bounds"] = params["eigenvalue_bounds"].as_tuple()
-        info = getattr(self, "fit_info_", None)
-        meta = {
-            "params": to_jsonable(params, fallback=str),
-            "fit_info": None if info is None else info.to_dict(),
-            "dim": int(self.n_features_in_),
-            "n_components": int(self.priors_.shape[0]),
-            "units": getattr(self, "units_", None),
-        }
-        arrays = {
-            "priors": self.priors_,
-            "means": self.means_,
-            "covariances": self.covariances_,
-            "attractor": self.attractor_,
-        }
-        for key in ("start_region", "data_attractor"):
-            if getattr(self, key + "_", None) is not None:
-                arrays[key] = getattr(self, key + "_")
-        return save_model(path, _KIND, _VERSION, arrays, meta)
+        return write_seds_file(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SEDS:
@@ -635,45 +553,7 @@ class SEDS(BaseEstimator):
             whose parameters or flow over its data region are not finite and
             bounded (:func:`~seds_drake.core.validation.require_bounded_flow`).
         """
-        _, arrays, meta = load_model(path, _KIND, _READABLE_VERSIONS)
-        priors = require_array(arrays, "priors", (None,), path)
-        K = priors.shape[0]
-        means = require_array(arrays, "means", (K, None), path)
-        D = means.shape[1]
-        if D == 0 or D % 2:
-            raise ValueError(f"{path}: means have {D} columns; expected an even number 2d > 0")
-        covariances = require_array(arrays, "covariances", (K, D, D), path)
-        attractor = require_array(arrays, "attractor", (D // 2,), path)
-        region = (require_array(arrays, "start_region", (2, D // 2), path)
-                  if "start_region" in arrays else None)
-        data_attractor = (require_array(arrays, "data_attractor", (D // 2,), path)
-                          if "data_attractor" in arrays else None)
-        units = meta.get("units")
-        if units is not None and units not in ("m", "cm", "mm"):
-            raise ValueError(f"{path}: metadata 'units' must be m, cm or mm, got {units!r}")
-        params = meta.get("params", {})
-        if not isinstance(params, dict) or set(params) - set(_HYPERPARAMETERS):
-            raise ValueError(f"{path}: metadata 'params' is malformed")
-        if isinstance(params.get("eigenvalue_bounds"), list):
-            params["eigenvalue_bounds"] = tuple(params["eigenvalue_bounds"])
-        try:
-            FitSettings(**params)
-        except ValueError as err:
-            raise ValueError(f"{path}: metadata 'params' is invalid: {err}") from None
-        model = cls(**params)
-        try:
-            model._set_gmm(priors, means, covariances, attractor)
-            model.require_stable()
-            require_bounded_flow(model)  # finite and bounded over its data region
-        except ValueError as err:
-            raise ValueError(f"{path}: {err}") from None
-        if meta.get("fit_info") is not None:
-            try:
-                model.fit_info_ = TrainingInfo.from_dict(meta["fit_info"])
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"{path}: metadata 'fit_info' is malformed: {err}") from None
-        model.units_, model.start_region_, model.data_attractor_ = units, region, data_attractor
-        return model
+        return read_seds_file(cls, path)
 
 
 # The binomial coefficients C(n, j) of the derivative recursion (the kernel's too).
@@ -708,63 +588,11 @@ def random_stable_seds(
 ) -> SEDS:
     """A random SEDS model that satisfies the stability conditions (4.6).
 
-    For each Gaussian: ``mu_xi`` uniform in ``[-extent, extent]^d``;
-    ``Sigma_xi,xi = R diag(lambda) R^T`` with standard deviations
-    ``sqrt(lambda)`` uniform in ``width * extent``; a stable
-    ``A_k = -(S_k + c_k I) + W_k`` with ``S_k`` SPD, ``c_k`` uniform in
-    ``contraction`` and ``W_k`` skew (so ``A_k + A_k^T = -2 (S_k + c_k I)``);
-    ``Sigma_xi_dot,xi = A_k Sigma_xi,xi``, ``Sigma_xi_dot,xi_dot =
-    A_k Sigma_xi,xi A_k^T + Q_k`` with ``Q_k`` SPD (so the joint covariance
-    is SPD by its Schur complement) and ``mu_xi_dot = A_k (mu_xi - xi*)``.
-
-    Parameters
-    ----------
-    n_components : int
-        K >= 1.
-    dim : int
-        d >= 1.
-    rng : numpy Generator, int seed or None
-    extent : float
-        Half-width of the box holding the means.
-    attractor : array of shape (d,), optional
-        xi* (default zeros).
-    width : (float, float)
-        Range of the Gaussians' standard deviations, relative to ``extent``.
-    contraction : (float, float)
-        Range of ``c_k``, the guaranteed contraction rate (1/s).
-    rotation : float
-        Magnitude of the skew part ``W_k`` relative to ``c_k``.
-
-    Returns
-    -------
-    SEDS
+    The joint GMM of :func:`seds_drake.ds.random_gmm.random_stable_gmm` (same
+    arguments, which its docstring explains) through :meth:`SEDS.from_gmm`.
     """
-    K = as_int(n_components, "n_components", minimum=1)
-    d = as_int(dim, "dim", minimum=1)
-    as_positive(extent, "extent")
-    for name, (low, high) in (("width", width), ("contraction", contraction)):
-        if not as_positive(low, f"{name}[0]") <= as_positive(high, f"{name}[1]"):
-            raise ValueError(f"{name} must be a range (low, high), low <= high, got {low, high}")
-    rng = np.random.default_rng(rng)
-    xs = np.zeros(d) if attractor is None else as_vector(attractor, d, "attractor")
-    mu_x = rng.uniform(-extent, extent, size=(K, d))
-    Q, _ = np.linalg.qr(rng.standard_normal((K, d, d)))
-    std = rng.uniform(width[0], width[1], size=(K, d)) * extent
-    s_xx = (Q * std[:, None, :] ** 2) @ Q.transpose(0, 2, 1)
-    G = rng.standard_normal((K, d, d)) / np.sqrt(d)
-    S = 0.5 * G @ G.transpose(0, 2, 1)
-    c = rng.uniform(contraction[0], contraction[1], size=K)
-    Wr = rng.standard_normal((K, d, d))
-    W = 0.5 * rotation * c[:, None, None] * (Wr - Wr.transpose(0, 2, 1)) / np.sqrt(d)
-    A = -(S + c[:, None, None] * np.eye(d)) + W
-    s_vx = A @ s_xx
-    noise = rng.standard_normal((K, d, d)) * (0.1 * extent * c[:, None, None])
-    s_vv = A @ s_xx @ A.transpose(0, 2, 1) + noise @ noise.transpose(0, 2, 1)
-    s_vv += (0.01 * extent * c[:, None, None]) ** 2 * np.eye(d)
-    cov = np.block([[s_xx, s_vx.transpose(0, 2, 1)], [s_vx, s_vv]])
-    cov = 0.5 * (cov + cov.transpose(0, 2, 1))
-    mu_v = np.einsum("kij,kj->ki", A, mu_x - xs)
-    priors = rng.dirichlet(np.full(K, 2.0))
-    priors = np.maximum(priors, 1e-3)
-    priors /= priors.sum()
-    return SEDS.from_gmm(priors, np.hstack([mu_x, mu_v]), cov, attractor=xs)
+    priors, means, covariances, xs = random_stable_gmm(
+        n_components, dim, rng, extent=extent, attractor=attractor, width=width,
+        contraction=contraction, rotation=rotation,
+    )  # fmt: skip
+    return SEDS.from_gmm(priors, means, covariances, attractor=xs)
