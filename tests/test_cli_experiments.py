@@ -178,10 +178,16 @@ def test_random_starts_box_and_scenario_options(model_file, tmp_path, capsys):
     box = ["--box", "0.3", "-0.4", "0.0", "0.45", "-0.25", "0.2"]
     main([*base, *box, "--scenario-text", "{duration: 0.3, config: {scale: 3}}"])
     result = json.loads(out.read_text())
+    out.unlink()
+    out.with_suffix(".jsonl").unlink()
     starts = np.array(result["start_offsets_m"]) + result["target_m"]
     assert np.all((starts >= [0.3, -0.4, 0.0]) & (starts <= [0.45, -0.25, 0.2]))
     assert (result["scale"], result["duration_s"], result["start_box_source"]) == (3.0, 0.3, "box")
-    assert result["max_speed_m_s"] == 0.35  # the random starts' default, kept under the scenario
+    main([*base, *box, "--scale", "3", "--duration", "0.3"])
+    plain = json.loads(out.read_text())
+    assert plain["scale"] == 3.0
+    # The random starts' default speed limit is kept under a scenario that sets none.
+    assert result["max_speed_m_s"] == plain["max_speed_m_s"] is not None
     main([*base, *box, "--scale", "4", "--duration", "0.3", "--max-speed", "none",
           "--scenario-text", "{config: {scale: 3}}"])
     result = json.loads(out.read_text())
