@@ -85,6 +85,23 @@ def test_runs_that_is_a_device_or_a_fifo_is_refused_before_it_is_read(device, mo
     assert kind in err[0]
 
 
+@pytest.mark.parametrize("device", ["/dev/full", "fifo"])
+def test_out_that_is_a_device_or_a_fifo_is_refused_before_it_is_opened(device, model_file,
+                                                                       tmp_path):
+    out = tmp_path / "fifo" if device == "fifo" else Path(device)
+    if device == "fifo":
+        os.mkfifo(out)
+    argv = ["random-starts", "--model", str(model_file), "-n", "2", "--out", str(out)]
+    try:
+        done = subprocess.run([sys.executable, "-c", _NO_WORK_THEN_MAIN, *argv], timeout=120,
+                              capture_output=True, text=True, preexec_fn=_limited)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"--out {device} blocked")
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert len(err) == 1 and "not a regular file" in err[0] and str(out) in err[0], err
+
+
 @pytest.mark.parametrize("text", [
     "notes of Tuesday's runs\nthe last line has no newline",
     "scale,converged\n2,991",

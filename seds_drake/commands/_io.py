@@ -73,8 +73,11 @@ def check_writable(*paths: str | os.PathLike | None, folder: bool = False) -> No
                 raise IsADirectoryError(errno.EISDIR, "it is a folder, not a file", str(path))
             _probe_folder(path.parent)
             if path.exists():
-                with open(path, "ab"):  # write permission on the file itself; changes nothing
-                    pass
+                if not path.is_file():
+                    # A FIFO, a device or a socket: opening it could block or never end.
+                    raise OSError(errno.EINVAL, "it is not a regular file", str(path))
+                if not os.access(path, os.W_OK):
+                    raise PermissionError(errno.EACCES, "permission denied", str(path))
         except OSError as err:
             what = "folder" if folder else "file"
             raise UnwritableOutput(f"cannot write the output {what} {path}: {_reason(err)}") \
