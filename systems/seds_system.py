@@ -43,7 +43,12 @@ from pydrake.systems.framework import (
 from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, as_scale, require_stable_model
 from seds_drake.ds.seds import SEDS
-from seds_drake.ds.speed_limit import check_max_speed, speed_limited_derivatives
+from seds_drake.ds.speed_limit import (
+    bounded_derivatives,
+    check_limit,
+    check_max_speed,
+    speed_limited_derivatives,
+)
 
 __all__ = ["SedsSystem", "AddSedsSystem"]
 
@@ -65,6 +70,10 @@ class SedsSystem(LeafSystem):
         Bound on the speed of the velocity output (m/s, > 0) by
         the time scaling of :mod:`seds_drake.ds.speed_limit`; None (default)
         for the unlimited flow.
+    max_acceleration, max_jerk : float, optional
+        Bounds (m/s^2, m/s^3) of the frozen acceleration and jerk beside
+        ``max_speed`` (:func:`seds_drake.ds.speed_limit.bounded_derivatives`);
+        None (default) for none.
 
     Ports: inputs ``position`` and ``target_position`` (d each); outputs
     ``velocity``, ``acceleration``, ``jerk``, ``snap`` (d each, up to
@@ -72,7 +81,8 @@ class SedsSystem(LeafSystem):
     """
 
     def __init__(
-        self, model: SEDS, scale: float = 1.0, max_order: int = 4, max_speed: float | None = None
+        self, model: SEDS, scale: float = 1.0, max_order: int = 4, max_speed: float | None = None,
+        max_acceleration: float | None = None, max_jerk: float | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(model, SEDS):
@@ -84,6 +94,10 @@ class SedsSystem(LeafSystem):
         scale = as_scale(scale)
         max_speed = check_max_speed(max_speed)
         self._max_speed = None if math.isinf(max_speed) else max_speed
+        self._bounds = (check_limit(max_acceleration, "max_acceleration"),
+                        check_limit(max_jerk, "max_jerk"))
+        if math.isinf(self._bounds[0]) and math.isinf(self._bounds[1]):
+            self._bounds = None
         self._model = model
         d = model.n_features_in_
         self._dim = d
@@ -116,7 +130,10 @@ class SedsSystem(LeafSystem):
         xi = self._position.Eval(context) - self._target.Eval(context) + self._offset
         scale = context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
         # derivatives() validates xi (NaN inputs raise ValueError naming the problem).
-        if self._max_speed is None:
+        if self._bounds is not None:
+            value.set_value(bounded_derivatives(
+                self._model, xi, self._order, scale, self._max_speed, *self._bounds))
+        elif self._max_speed is None:
             value.set_value(self._model.derivatives(xi, self._order, scale))
         else:
             value.set_value(
@@ -183,10 +200,13 @@ def AddSedsSystem(
     max_order: int = 4,
     name: str = "seds",
     max_speed: float | None = None,
+    max_acceleration: float | None = None,
+    max_jerk: float | None = None,
 ) -> SedsSystem:
     """Add a :class:`SedsSystem` named ``name`` to ``builder`` and return it (ports unconnected)."""
     system = builder.AddSystem(
-        SedsSystem(model, scale=scale, max_order=max_order, max_speed=max_speed)
+        SedsSystem(model, scale=scale, max_order=max_order, max_speed=max_speed,
+                   max_acceleration=max_acceleration, max_jerk=max_jerk)
     )
     system.set_name(name)
     return system

@@ -306,6 +306,8 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
         max_order=computed_orders,
         name="seds",
         max_speed=config.max_speed,
+        max_acceleration=config.max_acceleration,
+        max_jerk=config.max_jerk,
     )
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")

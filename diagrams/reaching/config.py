@@ -32,7 +32,7 @@ from seds_drake.arm.springs import JointSprings, default_joint_springs
 from seds_drake.control.esp import ModalDamping
 from seds_drake.control.reaching_parameters import ReachingParameters
 from seds_drake.core import constants
-from seds_drake.ds.speed_limit import check_max_speed
+from seds_drake.ds.speed_limit import check_limit, check_max_speed
 
 ORDER_NAMES = constants.ORDER_NAMES
 
@@ -143,6 +143,12 @@ class ReachingConfig:
         Speed limit of the motion generator, m/s: the flow is time-scaled so that
         the reference speed stays below it, with exact derivatives
         (:mod:`seds_drake.ds.speed_limit`); None: off.
+    max_acceleration, max_jerk : float or None
+        Bounds of the motion generator's acceleration (m/s^2) and jerk (m/s^3)
+        beside ``max_speed``: the factor of
+        :func:`seds_drake.ds.speed_limit.bounded_derivatives`, which bounds the
+        frozen acceleration and jerk, not the exact ones that are sent
+        (docs/design/speed-limit.md); None: off.
     joint_speed_fraction : float or None
         Speed limit of the joint references as a fraction (> 0) of the URDF's
         joint velocity limits: the joint reference curve is time-scaled so that
@@ -186,6 +192,8 @@ class ReachingConfig:
     actuator_limits: bool = True
     torque_limit_scale: float = 1.0
     max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
+    max_acceleration: typing.Optional[float] = None  # noqa: UP045
+    max_jerk: typing.Optional[float] = None  # noqa: UP045
     joint_speed_fraction: typing.Optional[float] = None  # noqa: UP045
     link_damping: str = "modal"
     actuation_delay_ticks: int = 0
@@ -220,6 +228,8 @@ class ReachingConfig:
             )
         if self.max_speed is not None:
             check_max_speed(self.max_speed)
+        for name in ("max_acceleration", "max_jerk"):
+            check_limit(getattr(self, name), name)
         if self.joint_speed_fraction is not None and not (
             np.isfinite(self.joint_speed_fraction) and self.joint_speed_fraction > 0
         ):
@@ -424,6 +434,8 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
         torque_limits=torque_limits(config, arm),
         joint_speed_limits=joint_speed_limits(config, arm),
         max_speed=config.max_speed,
+        max_acceleration=config.max_acceleration,
+        max_jerk=config.max_jerk,
         max_joint_speed=MAX_JOINT_SPEED_RAD_S,
         ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
         null_space=default_null_space_gains(n) if config.null_space else None,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from seds_drake.commands import _types
     from seds_drake.commands._parallel_options import add_parallel_options, add_runs_option
     from seds_drake.commands._scenario_options import add_scenario_options, finite
 
@@ -43,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="reach this target: robot frame, m (default: the scenario's "
                         "target; a scenario of your own: the model's attractor, else the "
                         "synthetic set's 0.4 -0.3 0.1)")
+    parser.add_argument("--max-acceleration", type=_types.positive, default=None,
+                        help="bound of the motion generator's frozen acceleration, m/s^2, "
+                        "beside config.max_speed (docs/design/speed-limit.md; default: the "
+                        "scenario's config.max_acceleration)")
+    parser.add_argument("--max-jerk", type=_types.positive, default=None,
+                        help="bound of its frozen jerk, m/s^3 (default: the scenario's "
+                        "config.max_jerk)")
     parser.add_argument("--out", type=Path, default=Path("report/scenarios"),
                         help="output folder (default: report/scenarios)")
     parser.add_argument(
@@ -119,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
             scenario.target = [float(v) for v in attractor]
         if args.target is not None:
             scenario.target = [float(v) for v in args.target]
+        bounds = {name: getattr(args, name) for name in ("max_acceleration", "max_jerk")
+                  if getattr(args, name) is not None}
+        if bounds:
+            scenario.config = scenario.config.replace(**bounds)
         scenario.validate()
     quatds = None
     if any(s.config.orientation for s in scenarios):

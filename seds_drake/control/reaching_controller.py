@@ -50,7 +50,7 @@ from seds_drake.core.validation import (
     require_fitted,
     require_stable_model,
 )
-from seds_drake.ds.speed_limit import check_joint_speed_limits, check_max_speed
+from seds_drake.ds.speed_limit import check_joint_speed_limits, check_limit, check_max_speed
 from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels import reaching as step_kernels
 from seds_drake.kernels.reaching import packed_step
@@ -99,6 +99,11 @@ class ControllerSettings:
         Speed limit of the motion generator, m/s (:mod:`seds_drake.ds.speed_limit`:
         the flow is time-scaled so that its speed stays below it, with exact
         derivatives); None: off.
+    max_acceleration, max_jerk : float or None
+        Bounds of the motion generator's frozen acceleration (m/s^2) and jerk (m/s^3)
+        beside ``max_speed`` (:func:`seds_drake.ds.speed_limit.bounded_derivatives`:
+        the speed is bounded exactly, the sent acceleration and jerk only through
+        the frozen factor); None: off.
     joint_speed_limits : array of shape (n,) or None
         Speed limits of the joint references, rad/s: the joint reference curve is
         time-scaled so that ``sum_i (q'_i / limit_i)^2`` stays below 1, with exact
@@ -123,6 +128,8 @@ class ControllerSettings:
     step: float = DEFAULT_STEP_S
     max_joint_speed: float = math.inf
     max_speed: float | None = None
+    max_acceleration: float | None = None
+    max_jerk: float | None = None
     joint_speed_limits: np.ndarray | None = None
     ramp_start_time: float = field(default=0.0)
 
@@ -148,7 +155,7 @@ class SignalLayout:
         ]
         parts += [(f"cartesian_{ORDER_NAMES[k]}", m) for k in range(computed_orders)]
         parts += [(f"joint_{ORDER_NAMES[k]}_reference", n) for k in range(computed_orders)]
-        parts += [("saturated", n)]
+        parts += [("saturated", n), ("motor_velocity_reference", n)]
         slices, start = {}, 0
         for name, size in parts:
             slices[name] = slice(start, start + size)
@@ -170,6 +177,7 @@ class SignalLayout:
             "saturated",
             "link_state",
             "motor_state",
+            "motor_velocity_reference",
         )
         return np.array([s[name].start for name in names], dtype=np.int64)
 
@@ -420,6 +428,9 @@ def _seds_arguments(seds, settings, scale, joints, scalars, flags) -> dict:
     arrays = seds.kernel_arrays()
     scalars[k.SCALE] = scale
     scalars[k.MAX_REFERENCE_SPEED] = check_max_speed(settings.max_speed)
+    scalars[k.MAX_REFERENCE_ACCELERATION] = check_limit(settings.max_acceleration,
+                                                        "max_acceleration")
+    scalars[k.MAX_REFERENCE_JERK] = check_limit(settings.max_jerk, "max_jerk")
     if settings.joint_speed_limits is not None:
         limits = settings.joint_speed_limits
         joints[k.JOINT_SPEED] = check_joint_speed_limits(limits, joints.shape[1])

@@ -58,6 +58,8 @@ class ReachingParameters:
         Speed limits of the joint references, rad/s; None: off.
     max_speed : float or None
         Speed limit of the motion generator, m/s; None: off.
+    max_acceleration, max_jerk : float or None
+        Its frozen acceleration (m/s^2) and jerk (m/s^3) bounds; None: off.
     max_joint_speed : float
         Link speed (rad/s) at which a run stops as diverged (the default of a
         run; a simulation may set another).
@@ -89,6 +91,8 @@ class ReachingParameters:
     torque_limits: np.ndarray | None = None
     joint_speed_limits: np.ndarray | None = None
     max_speed: float | None = None
+    max_acceleration: float | None = None
+    max_jerk: float | None = None
     max_joint_speed: float = math.inf
     ramp_rates: tuple[float, float, float, float] | None = None
     null_space: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -127,6 +131,8 @@ class ReachingParameters:
             torque_limits=self.torque_limits,
             max_joint_speed=self.max_joint_speed,
             max_speed=self.max_speed,
+            max_acceleration=self.max_acceleration,
+            max_jerk=self.max_jerk,
             joint_speed_limits=self.joint_speed_limits,
         )
 

@@ -11,7 +11,8 @@ torque is the modular chain's to round-off:
    (:func:`seds_drake.kernels.kinematics.tcp_from_rotations` on the link model's joint
    rotations, as TcpPose and the mapper do from q);
 3. SEDS derivatives at xi = x - target + x*, time-scaled by the optional speed
-   limit (:func:`seds_drake.kernels.speed_limit.point_derivatives`), and the
+   limit and the optional acceleration and jerk bounds
+   (:func:`seds_drake.kernels.speed_limit.bounded_point_derivatives`), and the
    QuatDS angular velocity (world frame) for the pose task;
 4. ramp-up factors min(1, rho_k t) per order (5.10);
 5. the null-space PD (5.6)-(5.9), ramped up like the task references, and the
@@ -56,7 +57,7 @@ from seds_drake.kernels.kinematics import (
 )
 from seds_drake.kernels.mapping import map_references
 from seds_drake.kernels.quatds import angular_velocity_toward
-from seds_drake.kernels.speed_limit import joint_time_scaling, point_derivatives
+from seds_drake.kernels.speed_limit import bounded_point_derivatives, joint_time_scaling
 
 __all__ = [
     "controller_step",
@@ -104,7 +105,8 @@ JOINT_ROWS = 13
 # Entries of its scalar and flag vectors.
 H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
 EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
-SCALARS = 10
+MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 10, 11  # inf: unbounded
+SCALARS = 12
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
 FLAGS = 10
@@ -153,10 +155,11 @@ def controller_step(
     them; ``joints`` (JOINT_ROWS,
     n), ``scalars`` (SCALARS,) and ``flags`` (FLAGS,) hold the settings (the
     row and entry names above); ``linear`` (n,) the springs' kind.
-    ``offsets`` (11,) int64: where u, tcp_position, tcp_velocity,
+    ``offsets`` (12,) int64: where u, tcp_position, tcp_velocity,
     tcp_orientation, link_acceleration, link_jerk, cartesian references
     (computed_orders, m), joint references (computed_orders, n), the
-    saturation flags (n), the link state and the motor state start in
+    saturation flags (n), the link state, the motor state and the motor velocity
+    reference start in
     ``signals``.  ``terms_out`` (ROWS, n) is the ESP law's work array.
     Returns the ESP status code, NOT_FINITE_INPUT or SPEED_EXCEEDED (nothing
     computed), or NOT_FINITE_TORQUE.
@@ -218,11 +221,14 @@ def controller_step(
     for i in range(3):
         xi[i] = p_E[i] - target[i] + attractor[i]
     seds_out = np.empty((K, 3))
-    point_derivatives(
+    # both bounds inf: the speed limit's point_derivatives exactly
+    bounded_point_derivatives(
         xi,
         K,
         scalars[SCALE],
         scalars[MAX_REFERENCE_SPEED],
+        scalars[MAX_REFERENCE_ACCELERATION],
+        scalars[MAX_REFERENCE_JERK],
         mu,
         prec,
         A,
@@ -378,6 +384,7 @@ def controller_step(
         signals[o[9] + n + i] = v[i]
         signals[o[10] + i] = theta[i]
         signals[o[10] + n + i] = theta_dot[i]
+        signals[o[11] + i] = terms_out[esp.SA, i]  # ESP's motor velocity reference a (2.5)
     for i in range(3):
         signals[o[1] + i] = p_E[i]
         acc = 0.0
@@ -402,7 +409,7 @@ FLOAT_ARGUMENTS = (
     "q_log_norm", "q_mats", "rates",
 )  # fmt: skip
 INT_ARGUMENTS = ("dof", "flags", "offsets", "linear")
-N_OFFSETS = 11
+N_OFFSETS = 12
 # ints = [n, K (SEDS), K (QuatDS), binom_seds's side, the float blocks' starts (one more
 # than blocks), dof (n), flags (FLAGS), offsets (N_OFFSETS), linear (n, 0 or 1)]
 _HEADER = 4 + len(FLOAT_ARGUMENTS) + 1
