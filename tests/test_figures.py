@@ -72,11 +72,28 @@ def _check_legend(ax, legend=None):
     assert legend is not None, f"no legend in {ax.get_title()!r}"
     handles, labels = ax.get_legend_handles_labels()
     shown = [t.get_text() for t in legend.get_texts()]
+    if not labels:  # a legend of proxy artists: each in the colour of something drawn
+        drawn = _drawn_colours(ax)
+        for handle, text in zip(legend.legend_handles, shown, strict=True):
+            assert _style(handle)[1] in drawn, f"legend entry {text!r} matches nothing drawn"
+        handles, labels = legend.legend_handles, shown
     assert shown and set(shown) <= set(labels), (shown, labels)
     assert len(set(shown)) == len(shown), f"repeated legend entries {shown}"
     styles = [_style(h) for h, label in zip(handles, labels, strict=True) if label in shown]
     assert len(set(styles)) == len(styles), f"legend entries share a style: {shown} {styles}"
     return shown
+
+
+def _drawn_colours(ax) -> set[str]:
+    colours = set()
+    for artist in [*ax.lines, *ax.patches]:
+        for get in ("get_color", "get_facecolor", "get_markerfacecolor"):
+            if hasattr(artist, get):
+                colours.add(mcolors.to_hex(getattr(artist, get)()))
+    for artist in ax.collections:
+        for rgba in [*artist.get_edgecolor(), *artist.get_facecolor()]:
+            colours.add(mcolors.to_hex(rgba))
+    return colours
 
 
 def _check_figure(fig, legends=1):
@@ -380,3 +397,41 @@ def test_replay_legend_names_the_drawn_colours():
     page = SimpleNamespace(StaticHtml=lambda: "<html><body><div>scene</div></body></html>")
     html = replay.replay_html(page, "t")
     assert html.index("seds-drake-replay-legend") < html.index("</body>")
+
+
+# ----------------------------------------------------------------------------- obstacles
+_OBSTACLES = [
+    {"name": "ball", "shape": "sphere", "center": [0.45, -0.2, 0.1], "radius": 0.05},
+    {"name": "board", "shape": "box", "center": [0.25, -0.45, 0.05], "size": [0.1, 0.1, 0.04]},
+]
+
+
+def test_obstacle_paths_picture():
+    import matplotlib.pyplot as plt
+
+    from seds_drake.reporting.obstacle_plots import plot_obstacle_paths
+
+    target = np.array([0.4, -0.3, 0.1])
+    runs = []
+    for k, status in enumerate(["converged", "converged", "collision"]):
+        start = target + np.array([-0.2, -0.1 + 0.1 * k, 0.1])
+        runs.append({"status": status,
+                     "tcp_path_m": np.linspace(start, target, 20).tolist()})
+    result = {"runs": runs, "n_runs": 3, "scale": 2.0, "target_m": target.tolist()}
+    fig = plot_obstacle_paths(result, _OBSTACLES, margin_m=0.02, tcp_radius_m=0.03)
+    _check_figure(fig)
+    shown = _check_legend(fig.axes[1])
+    assert {"converged (2)", "collision (1)", "target"} <= set(shown)
+    plt.close(fig)
+
+
+def test_obstacle_streamlines_picture():
+    import matplotlib.pyplot as plt
+
+    from seds_drake.reporting.obstacle_plots import plot_streamlines
+
+    model = random_stable_seds(3, 3, 0)
+    fig = plot_streamlines(model, _OBSTACLES, 0.02, 0.03, target=[0.4, -0.3, 0.1], n=15)
+    _check_figure(fig)
+    assert any("m/s" in ax.get_ylabel() for ax in fig.axes)  # the speed colour bar
+    plt.close(fig)
