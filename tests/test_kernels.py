@@ -866,6 +866,45 @@ def _(kernel, samples):
                     assert np.all(error <= 1e-10 * scale), (limit, order, x, out, expected)
 
 
+@case("reaching.obstacle_derivatives")
+def _(kernel, samples):
+    # the tick's obstacle table (world frame, moved with the target at each call) against
+    # ModulatedSEDS.reference_derivatives for the field of that target
+    from seds_drake.control.reaching_controller import _obstacle_arguments
+    from seds_drake.ds.modulation import ModulatedSEDS
+    from seds_drake.ds.obstacles import ObstacleField
+    from seds_drake.ds.speed_limit import SpeedLimitedSEDS
+    from seds_drake.kernels import reaching as step_kernels
+
+    obstacles = [
+        {"name": "s", "shape": "sphere", "center": [0.65, 0.1, 1.0], "radius": 0.05},
+        {"name": "b", "shape": "box", "center": [0.25, 0.25, 1.1], "size": [0.2, 0.1, 0.04],
+         "rpy_deg": [10, 20, 30]},
+    ]  # fmt: skip
+    model = random_stable_seds(4, 3, rng=0, extent=0.3)
+    model.attractor_ = np.array([0.05, -0.02, 0.01])
+    field = ObstacleField(obstacles, margin_m=0.03, tcp_radius_m=0.045)
+    scalars, flags = np.zeros(step_kernels.SCALARS), np.zeros(step_kernels.FLAGS, dtype=np.int64)
+    table = _obstacle_arguments(field, None, scalars, flags)["obstacle_table"]
+    assert flags[step_kernels.OBSTACLES] == 2
+    mu, prec, A, b, log_norm, _ = model._kernel_args
+    for target in (np.array([0.4, 0.0, 1.0]), np.array([0.45, 0.05, 0.95])):
+        for limit in (0.3, np.inf):
+            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), field, target=target)
+            for x in (np.array([0.55, 0.12, 1.02]), np.array([0.3, 0.2, 1.05])):
+                xi = x - target + model.attractor_
+                out = np.empty((4, 3))
+                kernel.compiled(xi, 4, 2.0, limit, 1.0, 3.0, target, model.attractor_, table,
+                                mu, prec, A, b, log_norm, out)  # fmt: skip
+                expected = flow.reference_derivatives(xi[None], 4, 2.0)[:, 0]
+                scale = np.abs(expected).max(axis=1)
+                assert np.all(np.abs(out - expected).max(axis=1) <= 1e-10 * scale), (target, x)
+                # near the obstacles: the modulation acts on these points
+                plain = ModulatedSEDS(SpeedLimitedSEDS(model, limit), ObstacleField([]),
+                                      target=target).reference_derivatives(xi[None], 1, 2.0)
+                assert np.abs(plain[0, 0] - expected[0]).max() > 1e-3 * scale[0]
+
+
 # ------------------------------------------------------------------------------------ quatds
 
 
@@ -1386,13 +1425,16 @@ def _unpacked(controller, step_kernels):
         "params": (n, -1), "R_LT": (3, 3), "joints": (-1, n), "binom": (4, 4), "mu": (k, 3),
         "prec": (k, 3, 3), "A": (k, 3, 3), "b": (k, 3), "binom_seds": (side, side),
         "q_means": (kq, 4), "q_chol_inv": (kq, 3, 3), "q_mats": (kq, 3, 3),
+        "obstacle_table": (-1, step_kernels.OBSTACLE_COLUMNS),
     }  # fmt: skip
     out = {}
     for i, name in enumerate(step_kernels.FLOAT_ARGUMENTS):
         block = floats[starts[i] : starts[i + 1]].copy()
         out[name] = block.reshape(shapes[name]) if name in shapes else block
     at = len(starts) + 4
-    for name, size in (("dof", n), ("flags", step_kernels.FLAGS), ("offsets", 11), ("linear", n)):
+    sizes = (("dof", n), ("flags", step_kernels.FLAGS), ("offsets", step_kernels.N_OFFSETS),
+             ("linear", n))
+    for name, size in sizes:
         out[name] = ints[at : at + size].copy()
         at += size
     return out

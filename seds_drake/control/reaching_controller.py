@@ -50,6 +50,8 @@ from seds_drake.core.validation import (
     require_fitted,
     require_stable_model,
 )
+from seds_drake.ds.modulation import DEFAULT_GAMMA_CUTOFF
+from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.ds.speed_limit import check_joint_speed_limits, check_limit, check_max_speed
 from seds_drake.kernels import esp as esp_kernels
 from seds_drake.kernels import reaching as step_kernels
@@ -103,12 +105,16 @@ class ControllerSettings:
         Bounds of the motion generator's frozen acceleration (m/s^2) and jerk (m/s^3)
         beside ``max_speed`` (:func:`seds_drake.ds.speed_limit.bounded_derivatives`:
         the speed is bounded exactly, the sent acceleration and jerk only through
-        the frozen factor); None: off.
+        the frozen factor); None: off. Not with obstacles.
     joint_speed_limits : array of shape (n,) or None
         Speed limits of the joint references, rad/s: the joint reference curve is
         time-scaled so that ``sum_i (q'_i / limit_i)^2`` stays below 1, with exact
         derivatives (:func:`seds_drake.ds.speed_limit.joint_speed_limited_references`);
         None: off.
+    obstacles : ObstacleField or None
+        Obstacles in the world frame, grown for the TCP: the position flow is
+        modulated around them (:mod:`seds_drake.ds.modulation`, its default rho and
+        cutoff), after which ``max_speed`` applies; None or empty: not modulated.
     """
 
     scale: float
@@ -132,6 +138,7 @@ class ControllerSettings:
     max_jerk: float | None = None
     joint_speed_limits: np.ndarray | None = None
     ramp_start_time: float = field(default=0.0)
+    obstacles: ObstacleField | None = None
 
 
 @dataclass(frozen=True)
@@ -272,6 +279,7 @@ class ReachingController:
         arguments.update(_esp_arguments(settings, self.law, self._model.step, *blocks))
         arguments.update(_seds_arguments(seds, settings, self.scale, *blocks))
         arguments.update(_quatds_arguments(quatds if self.pose else None, *blocks))
+        arguments.update(_obstacle_arguments(settings.obstacles, *blocks))
         arguments.update(
             _mapping_arguments(settings, self.computed_orders, self.reference_orders, *blocks)
         )
@@ -431,6 +439,12 @@ def _seds_arguments(seds, settings, scale, joints, scalars, flags) -> dict:
     scalars[k.MAX_REFERENCE_ACCELERATION] = check_limit(settings.max_acceleration,
                                                         "max_acceleration")
     scalars[k.MAX_REFERENCE_JERK] = check_limit(settings.max_jerk, "max_jerk")
+    obstacles = settings.obstacles
+    if obstacles is not None and len(obstacles) and not (
+            math.isinf(scalars[k.MAX_REFERENCE_ACCELERATION])
+            and math.isinf(scalars[k.MAX_REFERENCE_JERK])):
+        raise ValueError("max_acceleration and max_jerk are not available with obstacles "
+                         "(the modulated flow takes the speed limit only)")
     if settings.joint_speed_limits is not None:
         limits = settings.joint_speed_limits
         joints[k.JOINT_SPEED] = check_joint_speed_limits(limits, joints.shape[1])
@@ -444,6 +458,26 @@ def _seds_arguments(seds, settings, scale, joints, scalars, flags) -> dict:
         "log_norm": arrays.log_norm,
         "binom_seds": arrays.binom,
     }
+
+
+def _obstacle_arguments(obstacles, joints, scalars, flags) -> dict:
+    """The obstacle table of the modulated flow (world frame), or an empty one."""
+    k = step_kernels
+    scalars[k.OBSTACLE_RHO], scalars[k.OBSTACLE_CUTOFF] = 1.0, DEFAULT_GAMMA_CUTOFF
+    if obstacles is None or len(obstacles) == 0:
+        return {"obstacle_table": np.zeros((0, k.OBSTACLE_COLUMNS))}
+    if not isinstance(obstacles, ObstacleField):
+        raise ValueError(f"obstacles must be an ObstacleField, got {type(obstacles).__name__}")
+    kind, centre, rot, axes, power, size = obstacles.packed()
+    table = np.zeros((len(obstacles), k.OBSTACLE_COLUMNS))
+    table[:, k.OBSTACLE_CENTRE : k.OBSTACLE_CENTRE + 3] = centre
+    table[:, k.OBSTACLE_ROT : k.OBSTACLE_ROT + 9] = rot.reshape(-1, 9)
+    table[:, k.OBSTACLE_AXES : k.OBSTACLE_AXES + 3] = axes
+    table[:, k.OBSTACLE_SIZE] = size
+    table[:, k.OBSTACLE_KIND] = kind
+    table[:, k.OBSTACLE_POWER] = power
+    flags[k.OBSTACLES] = len(obstacles)
+    return {"obstacle_table": table}
 
 
 def _quatds_arguments(quatds, joints, scalars, flags) -> dict:

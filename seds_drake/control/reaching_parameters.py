@@ -26,6 +26,7 @@ from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp import ModalDamping
 from seds_drake.control.reaching_controller import ControllerSettings
 from seds_drake.core.constants import DLS_EPSILON
+from seds_drake.ds.obstacles import ObstacleField
 
 __all__ = ["ReachingParameters"]
 
@@ -75,6 +76,8 @@ class ReachingParameters:
         Unmodelled link friction; None: none.
     epsilon : float
         DLS damping of the mapping.
+    obstacles : ObstacleField or None
+        Obstacles in the world frame the position flow is modulated around; None: none.
     """
 
     n: int
@@ -100,6 +103,7 @@ class ReachingParameters:
     joint_stops: JointStopModel | None = None
     link_friction: LinkFrictionModel | None = None
     epsilon: float = DLS_EPSILON
+    obstacles: ObstacleField | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.springs, JointSprings):
@@ -134,6 +138,7 @@ class ReachingParameters:
             max_acceleration=self.max_acceleration,
             max_jerk=self.max_jerk,
             joint_speed_limits=self.joint_speed_limits,
+            obstacles=self.obstacles,
         )
 
     def drive_model(self, torque_limits: bool = True) -> DriveModel:

@@ -12,7 +12,8 @@ torque is the modular chain's to round-off:
    rotations, as TcpPose and the mapper do from q);
 3. SEDS derivatives at xi = x - target + x*, time-scaled by the optional speed
    limit and the optional acceleration and jerk bounds
-   (:func:`seds_drake.kernels.speed_limit.bounded_point_derivatives`), and the
+   (:func:`seds_drake.kernels.speed_limit.bounded_point_derivatives`) or, with
+   obstacles, those of the modulated flow (:func:`obstacle_derivatives`), and the
    QuatDS angular velocity (world frame) for the pose task;
 4. ramp-up factors min(1, rho_k t) per order (5.10);
 5. the null-space PD (5.6)-(5.9), ramped up like the task references, and the
@@ -39,6 +40,7 @@ import math
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
+from seds_drake.kernels import modulation as modulation_kernels
 from seds_drake.kernels import quatds as quatds_kernels
 from seds_drake.kernels import seds as seds_kernels
 from seds_drake.kernels import speed_limit as speed_limit_kernels
@@ -61,6 +63,7 @@ from seds_drake.kernels.speed_limit import bounded_point_derivatives, joint_time
 
 __all__ = [
     "controller_step",
+    "obstacle_derivatives",
     "joint_limit_weights",
     "null_space_references",
     "pack_step_arguments",
@@ -105,11 +108,51 @@ JOINT_ROWS = 13
 # Entries of its scalar and flag vectors.
 H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 2, 3, 4, 5, 6
 EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
-MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 10, 11  # inf: unbounded
-SCALARS = 12
+OBSTACLE_RHO, OBSTACLE_CUTOFF = 10, 11
+MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 12, 13  # inf: unbounded
+SCALARS = 14
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
-FLAGS = 10
+OBSTACLES = 10  # the number of obstacles (0: the flow is not modulated)
+FLAGS = 11
+#: Columns of the obstacle table (one row per obstacle, ObstacleField.packed's arrays in the
+#: robot = world frame): centre (3), R row by row (9), semi-axes (3), attractor size, kind, p.
+OBSTACLE_CENTRE, OBSTACLE_ROT, OBSTACLE_AXES, OBSTACLE_SIZE = 0, 3, 12, 15
+OBSTACLE_KIND, OBSTACLE_POWER = 16, 17
+OBSTACLE_COLUMNS = 18
+
+
+@jit
+def obstacle_derivatives(xi, K, scale, v_max, rho, cutoff, target, attractor, table,
+                         mu, prec, A, b, log_norm, out):  # fmt: skip
+    """The modulated flow's derivatives (K, 3) at the model point ``xi`` into ``out``.
+
+    ``table`` (N, OBSTACLE_COLUMNS) holds the obstacles in the world frame; their
+    centres go to model coordinates as ``xi`` does (centre - target + x*), so the
+    obstacles stay put when the target moves (ObstacleModulationSystem's rule).
+    """
+    N = table.shape[0]
+    kind = np.empty(N, dtype=np.int64)
+    power = np.empty(N, dtype=np.int64)
+    centre = np.empty((N, 3))
+    rot = np.empty((N, 3, 3))
+    axes = np.empty((N, 3))
+    size = np.empty(N)
+    for o in range(N):
+        kind[o] = int(table[o, OBSTACLE_KIND])
+        power[o] = int(table[o, OBSTACLE_POWER])
+        size[o] = table[o, OBSTACLE_SIZE]
+        for i in range(3):
+            centre[o, i] = table[o, OBSTACLE_CENTRE + i] - target[i] + attractor[i]
+            axes[o, i] = table[o, OBSTACLE_AXES + i]
+            for m in range(3):
+                rot[o, i, m] = table[o, OBSTACLE_ROT + 3 * i + m]
+    modulation_kernels.point_derivatives(
+        xi, K, scale, v_max, mu, prec, A, b, log_norm,
+        kind, centre, rot, axes, power, size, attractor, rho, cutoff, out,
+    )  # fmt: skip
+
+
 #: Status codes of controller_step besides the ESP kernels': a link speed reached the
 #: limit, an input was not finite (both before any work), the torque was not finite.
 SPEED_EXCEEDED = 100
@@ -144,6 +187,7 @@ def controller_step(
     q_log_norm,
     q_mats,
     rates,
+    obstacle_table,
     signals,
     offsets,
     terms_out,
@@ -155,6 +199,8 @@ def controller_step(
     them; ``joints`` (JOINT_ROWS,
     n), ``scalars`` (SCALARS,) and ``flags`` (FLAGS,) hold the settings (the
     row and entry names above); ``linear`` (n,) the springs' kind.
+    ``obstacle_table`` (flags[OBSTACLES], OBSTACLE_COLUMNS): the obstacles the
+    flow is modulated around (:func:`obstacle_derivatives`).
     ``offsets`` (12,) int64: where u, tcp_position, tcp_velocity,
     tcp_orientation, link_acceleration, link_jerk, cartesian references
     (computed_orders, m), joint references (computed_orders, n), the
@@ -221,22 +267,28 @@ def controller_step(
     for i in range(3):
         xi[i] = p_E[i] - target[i] + attractor[i]
     seds_out = np.empty((K, 3))
-    # both bounds inf: the speed limit's point_derivatives exactly
-    bounded_point_derivatives(
-        xi,
-        K,
-        scalars[SCALE],
-        scalars[MAX_REFERENCE_SPEED],
-        scalars[MAX_REFERENCE_ACCELERATION],
-        scalars[MAX_REFERENCE_JERK],
-        mu,
-        prec,
-        A,
-        b,
-        log_norm,
-        binom_seds,
-        seds_out,
-    )
+    if flags[OBSTACLES] > 0:  # the flow modulated around the obstacles
+        obstacle_derivatives(
+            xi, K, scalars[SCALE], scalars[MAX_REFERENCE_SPEED], scalars[OBSTACLE_RHO],
+            scalars[OBSTACLE_CUTOFF], target, attractor, obstacle_table,
+            mu, prec, A, b, log_norm, seds_out,
+        )  # fmt: skip
+    else:  # both inf: the speed limit's point_derivatives exactly
+        bounded_point_derivatives(
+            xi,
+            K,
+            scalars[SCALE],
+            scalars[MAX_REFERENCE_SPEED],
+            scalars[MAX_REFERENCE_ACCELERATION],
+            scalars[MAX_REFERENCE_JERK],
+            mu,
+            prec,
+            A,
+            b,
+            log_norm,
+            binom_seds,
+            seds_out,
+        )
     cart = np.zeros((K, msize))
     r_lin = 3 if pose else 0
     for k in range(K):
@@ -406,7 +458,7 @@ def controller_step(
 FLOAT_ARGUMENTS = (
     "params", "gravity", "R_LT", "p_LT", "joints", "scalars", "binom", "attractor", "mu",
     "prec", "A", "b", "log_norm", "binom_seds", "q_att", "q_means", "q_chol_inv",
-    "q_log_norm", "q_mats", "rates",
+    "q_log_norm", "q_mats", "rates", "obstacle_table",
 )  # fmt: skip
 INT_ARGUMENTS = ("dof", "flags", "offsets", "linear")
 N_OFFSETS = 12
@@ -489,6 +541,7 @@ def packed_step(t, inputs, floats, ints, signals, terms_out):
         floats[s[17] : s[18]],
         floats[s[18] : s[19]].reshape((kq, 3, 3)),
         floats[s[19] : s[20]],
+        floats[s[20] : s[21]].reshape((flags[OBSTACLES], OBSTACLE_COLUMNS)),
         signals,
         offsets,
         terms_out,
@@ -496,6 +549,7 @@ def packed_step(t, inputs, floats, ints, signals, terms_out):
 
 
 # The cache of these kernels holds the machine code of the kernels they call in other files.
+cache_keyed_on((obstacle_derivatives,), modulation_kernels)
 cache_keyed_on(
     (controller_step, packed_step),
     chain,
@@ -503,6 +557,7 @@ cache_keyed_on(
     kinematics,
     linalg,
     mapping,
+    modulation_kernels,
     quatds_kernels,
     seds_kernels,
     speed_limit_kernels,
