@@ -1395,15 +1395,16 @@ def _(kernel, samples):
         n = controller.n
         # Read back by name and packed again: the same two vectors.
         floats, ints, views = step_kernels.pack_step_arguments(_unpacked(controller, step_kernels))
-        np.testing.assert_array_equal(floats, controller._floats)
-        np.testing.assert_array_equal(ints, controller._ints)
+        controller_floats, controller_ints = controller.packed_arguments()
+        np.testing.assert_array_equal(floats, controller_floats)
+        np.testing.assert_array_equal(ints, controller_ints)
         q = np.full(n, 0.3)
         inputs = np.concatenate([q, np.full(n, 0.1), q + 0.01, np.zeros(n), [0.4, -0.3, 1.2]])
         if quatds is not None:
             inputs = np.r_[inputs, 1.0, 0.0, 0.0, 0.0]
         names = list(inspect.signature(step_kernels.controller_step.py_func).parameters)[2:-3]
         packed, direct = np.zeros(controller.layout.size), np.zeros(controller.layout.size)
-        terms = np.zeros_like(controller._terms)
+        terms = np.zeros((esp_kernels.ROWS, n))
         assert kernel.compiled(0.5, inputs, floats, ints, packed, terms) == 0
         status = step_kernels.controller_step(
             0.5, inputs, *[views[name] for name in names], direct, views["offsets"], terms
@@ -1411,14 +1412,14 @@ def _(kernel, samples):
         assert status == 0
         np.testing.assert_array_equal(packed, direct)
         controller.max_joint_speed = 0.05  # below |v| = 0.1
-        floats, ints = controller._floats, controller._ints
+        floats, ints = controller.packed_arguments()
         status = kernel.compiled(0.5, inputs, floats, ints, packed, terms)
         assert status == step_kernels.SPEED_EXCEEDED
 
 
 def _unpacked(controller, step_kernels):
     """The controller's packed arguments read back by name (through pack_step_arguments' views)."""
-    floats, ints = controller._floats, controller._ints
+    floats, ints = controller.packed_arguments()
     n, k, kq, side = (int(x) for x in ints[:4])
     starts = ints[4 : 4 + len(step_kernels.FLOAT_ARGUMENTS) + 1]
     shapes = {

@@ -351,6 +351,15 @@ class ReachingController:
             parts.append(as_unit_quaternions(target_orientation, "target_orientation"))
         return self.tick(as_number(t, "t"), np.concatenate(parts), self.signals).copy()
 
+    def packed_arguments(self) -> tuple[np.ndarray, np.ndarray]:
+        """The float and int vectors that :meth:`tick` passes to the compiled call.
+
+        The arrays themselves, not copies: a setting written through the
+        controller (``max_joint_speed``) shows in them.  Their layout is
+        :func:`seds_drake.kernels.reaching.pack_step_arguments`'s.
+        """
+        return self._floats, self._ints
+
     def input_names(self) -> list[tuple[str, int]]:
         """The blocks of :meth:`tick`'s ``inputs``: (name, size) in order."""
         n = self.n
