@@ -31,9 +31,10 @@ The package's modules: :mod:`~seds_drake.diagrams.reaching.config` (the
 run's :class:`ReachingConfig` and :class:`Event`, and the parameters they come
 to for an arm), :mod:`~seds_drake.diagrams.reaching.build` (the wiring,
 :class:`ReachingDiagram`), :mod:`~seds_drake.diagrams.reaching.simulate`
-(:class:`ReachingSimulation`, :func:`simulate_reaching`) and
-:mod:`~seds_drake.diagrams.reaching.signals` (the logged signals).  Every
-public name is importable from the package itself.
+(:class:`ReachingSimulation`, :func:`simulate_reaching`),
+:mod:`~seds_drake.diagrams.reaching.signals` (the logged signals) and
+:mod:`~seds_drake.diagrams.reaching.variants` (the typed ``controller`` and
+``drive`` switches).  Every public name is importable from the package itself.
 """
 
 from seds_drake.diagrams.reaching.build import (
@@ -42,8 +43,6 @@ from seds_drake.diagrams.reaching.build import (
     reaching_controller,
 )
 from seds_drake.diagrams.reaching.config import (
-    CONTROLLERS,
-    DRIVES,
     INTEGRATORS,
     LINK_DAMPINGS,
     MAX_JOINT_SPEED_RAD_S,
@@ -65,6 +64,15 @@ from seds_drake.diagrams.reaching.simulate import (
     ReachingSimulation,
     simulate_reaching,
 )
+from seds_drake.diagrams.reaching.variants import (
+    CONTROLLERS,
+    DRIVES,
+    ConfigVariant,
+    FastController,
+    ModularController,
+    PythonDrive,
+    SymbolicDrive,
+)
 
 __all__ = [
     "CONTROLLERS",
@@ -74,12 +82,17 @@ __all__ = [
     "MAX_JOINT_SPEED_RAD_S",
     "ORDER_NAMES",
     "SPRINGS",
+    "ConfigVariant",
     "Event",
+    "FastController",
+    "ModularController",
+    "PythonDrive",
     "ReachingConfig",
     "ReachingDiagram",
     "ReachingDiverged",
     "ReachingRun",
     "ReachingSimulation",
+    "SymbolicDrive",
     "build_reaching_diagram",
     "default_simulator_config",
     "joint_speed_limits",

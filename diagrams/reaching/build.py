@@ -27,6 +27,7 @@ from seds_drake.diagrams.reaching.config import (
     ReachingConfig,
     reaching_parameters,
 )
+from seds_drake.diagrams.reaching.variants import SymbolicDrive
 from seds_drake.systems.elastic_drive import AddSymbolicElasticDrive
 from seds_drake.systems.elastic_joints import AddPythonElasticDrive
 from seds_drake.systems.esp_controller import AddEspController
@@ -131,7 +132,7 @@ def build_reaching_diagram(
     parameters = reaching_parameters(config, arm)
     systems: dict[str, Any] = {"plant": plant}
     drive = _add_drive(builder, arm, config, parameters, systems)
-    if config.controller == "fast":
+    if config.fast:
         logged = _add_fast_chain(
             builder, arm, config, parameters, seds, quatds, drive, log, systems
         )
@@ -174,11 +175,11 @@ def _add_drive(builder, arm, config, parameters, systems):
     """The motors, springs, stops and friction: SymbolicElasticDrive or the Python reference."""
     plant = arm.plant
     n = arm.n_dof
-    if config.drive == "symbolic":
+    if isinstance(config.drive, SymbolicDrive):
         # The fast controller's tick clips its torque to these limits itself (and flags
         # it), so its drive takes them through unchanged: a PassThrough is evaluated only
         # when the torque changes, a Saturation at every integrator stage.
-        model = parameters.drive_model(torque_limits=config.controller != "fast")
+        model = parameters.drive_model(torque_limits=not config.fast)
         drive = AddSymbolicElasticDrive(builder, arm, model)
         systems["elastic_joints"] = drive
         return drive

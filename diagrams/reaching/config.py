@@ -25,6 +25,16 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
+from seds_drake.diagrams.reaching.variants import (
+    CONTROLLER_TYPES,
+    DRIVE_TYPES,
+    ConfigVariant,
+    FastController,
+    ModularController,
+    PythonDrive,
+    SymbolicDrive,
+    as_variant,
+)
 from seds_drake.systems.null_space_pd import default_null_space_gains
 
 from seds_drake.arm.elastic_drive import JointStopModel, LinkFrictionModel
@@ -39,12 +49,12 @@ ORDER_NAMES = constants.ORDER_NAMES
 #: Link speed that stops a run as diverged, rad/s (a human-size arm moves at a few rad/s).
 MAX_JOINT_SPEED_RAD_S = 20.0
 
+#: Fields added after the studies' run logs were first keyed by the configuration: its plain
+#: form (:meth:`ReachingConfig.json_value`) leaves them out at their defaults, so the keys of
+#: earlier logs still match.  A new field goes here too.
+KEYED_IF_SET = ("max_acceleration", "max_jerk")
+
 SPRINGS = ("progressive", "linear")
-#: "fast": one ReachingControllerSystem; "modular": one LeafSystem per module.
-CONTROLLERS = ("fast", "modular")
-#: "symbolic": the drive side in C++ (SymbolicElasticDrive);
-#: "python": PythonElasticDrive, JointStops and LinkFriction (the reference).
-DRIVES = ("symbolic", "python")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 #: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.control.esp.ModalDamping); "diagonal": the
 #: thesis's constant diagonal D (constants.ESP_LINK_DAMPING_NMS_PER_RAD).
@@ -124,16 +134,17 @@ class ReachingConfig:
         stays 0 because event times and durations count from the start.
         ``max_step_size`` is independent of ``control_period``: with a
         different control period, set it too if the step should follow.
-    controller : {"fast", "modular"}
+    controller : FastController or ModularController
         "fast": the control chain as one ReachingControllerSystem (one
         compiled call per tick, :mod:`seds_drake.control.reaching_controller`);
         "modular": one LeafSystem per module (TcpPose, SedsSystem, RampUpScaler,
         NullSpacePD, LinkDerivativeEstimator, JacobianReferenceMapper,
-        EspController).  Both compute the same torques.
-    drive : {"symbolic", "python"}
+        EspController).  Both compute the same torques.  A name is converted
+        to its typed variant on assignment; YAML and run-log keys hold the name.
+    drive : SymbolicDrive or PythonDrive
         The motors, springs, stops and friction as C++ symbolic systems
         (SymbolicElasticDrive) or as the Python reference systems (PythonElasticDrive,
-        JointStops, LinkFriction).
+        JointStops, LinkFriction).  Their names are ``"symbolic"`` and ``"python"``.
     actuator_limits : bool
         The motors saturate at their torque limits (the URDF's effort values
         times ``torque_limit_scale``), and the controller is told them.
@@ -187,8 +198,9 @@ class ReachingConfig:
     avoid_joint_limits: bool = True
     log_period: float = 2e-3
     simulator: SimulatorConfig = field(default_factory=default_simulator_config)
-    controller: str = "fast"
-    drive: str = "symbolic"
+    # A name loads from YAML (the str of the Union) and is converted on assignment.
+    controller: typing.Union[str, FastController, ModularController] = FastController()  # noqa: UP007
+    drive: typing.Union[str, SymbolicDrive, PythonDrive] = SymbolicDrive()  # noqa: UP007
     actuator_limits: bool = True
     torque_limit_scale: float = 1.0
     max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
@@ -201,6 +213,20 @@ class ReachingConfig:
 
     def __post_init__(self) -> None:
         self.validate()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        # Every assignment (the constructor, replace, pydrake's YAML loader) converts
+        # the switches' names into their typed variants.
+        if name == "controller":
+            value = as_variant(value, CONTROLLER_TYPES, "controller")
+        elif name == "drive":
+            value = as_variant(value, DRIVE_TYPES, "drive")
+        object.__setattr__(self, name, value)
+
+    @property
+    def fast(self) -> bool:
+        """Whether the control chain is the fast one (:class:`FastController`)."""
+        return isinstance(self.controller, FastController)
 
     def validate(self) -> None:
         """Raise ValueError naming the first field whose value is out of range."""
@@ -252,11 +278,9 @@ class ReachingConfig:
             raise ValueError(
                 f"spring_stiffness_scale must be a number > 0, got {self.spring_stiffness_scale!r}"
             )
-        if self.controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
-        if self.drive not in DRIVES:
-            raise ValueError(f"drive must be one of {DRIVES}, got {self.drive!r}")
-        if self.controller == "fast" and self.esp_mode != "velocity":
+        as_variant(self.controller, CONTROLLER_TYPES, "controller")
+        as_variant(self.drive, DRIVE_TYPES, "drive")
+        if self.fast and self.esp_mode != "velocity":
             raise ValueError("the fast controller runs velocity mode; use controller='modular'")
         self._validate_simulator()
 
@@ -307,7 +331,22 @@ class ReachingConfig:
         return {**self.__dict__, "simulator": _simulator_fields(self.simulator)}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update({**state, "simulator": SimulatorConfig(**state["simulator"])})
+        for name, value in {**state, "simulator": SimulatorConfig(**state["simulator"])}.items():
+            setattr(self, name, value)
+
+    def json_value(self) -> dict[str, Any]:
+        """The plain form of the fields (the switches by name), as YAML and run-log keys hold it.
+
+        A default :class:`FastController` is ``"fast"``, as the switch was
+        written before it was typed, so the keys of earlier run logs still match.
+        """
+        return {
+            f.name: getattr(self, f.name).json_value()
+            if isinstance(getattr(self, f.name), ConfigVariant)
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if not (f.name in KEYED_IF_SET and getattr(self, f.name) == f.default)
+        }
 
 
 

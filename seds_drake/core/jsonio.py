@@ -9,7 +9,8 @@ the strings back into floats with :func:`restore_nonfinite` (the run log and
 the results page do) or :func:`number` (one value).
 
 :func:`to_jsonable` converts NumPy values, tuples, paths, dataclasses and
-Drake's config structs;
+Drake's config structs, and an object with a ``json_value()`` method through it
+(``ReachingConfig`` writes its typed switches by name);
 :func:`write_json` writes the result through
 :func:`seds_drake.core.files.atomic_output`.
 """
@@ -44,7 +45,8 @@ def to_jsonable(value: Any, fallback: Callable[[Any], Any] | None = None) -> Any
     value
         Any nesting of dicts (keys become strings), lists, tuples, NumPy
         arrays and scalars, paths, dataclasses and Drake config structs
-        (which list their ``__fields__``; both become dicts of their fields).
+        (which list their ``__fields__``; both become dicts of their fields),
+        and objects with a ``json_value()`` method (converted through it).
     fallback : callable, optional
         Applied to any other object (e.g. ``str``); without it such an object
         raises ``TypeError``.
@@ -73,6 +75,8 @@ def to_jsonable(value: Any, fallback: Callable[[Any], Any] | None = None) -> Any
         return to_jsonable(value.item(), fallback)
     if isinstance(value, os.PathLike):
         return os.fspath(value)
+    if callable(getattr(type(value), "json_value", None)):
+        return to_jsonable(value.json_value(), fallback)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: to_jsonable(getattr(value, f.name), fallback)
                 for f in dataclasses.fields(value)}
