@@ -56,10 +56,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="speed limit of the motion generator, m/s: a number, 'arm' (the absolute TCP "
         "speed at which random starts stay within the arm's velocity limits, "
-        "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S = 0.35 m/s; default, or the "
-        "scenario's config.max_speed), 'demos' (the built-in demonstrations' top speed times "
-        "--scale) or 'none'",
+        "seds_drake.diagrams.studies.RANDOM_START_MAX_SPEED_M_S = 0.35 m/s), 'demos' (the "
+        "built-in demonstrations' top speed times --scale; default, or the scenario's "
+        "config.max_speed) or 'none' (from the command line only)",
     )
+    parser.add_argument("--max-acceleration", type=_types.positive, default=None,
+                        help="bound of the motion generator's frozen acceleration, m/s^2, beside "
+                        "--max-speed (docs/design/speed-limit.md: the sent acceleration is "
+                        "measured, not bounded; default: none, or the scenario's)")
+    parser.add_argument("--max-jerk", type=_types.positive, default=None,
+                        help="bound of its frozen jerk, m/s^3 (as --max-acceleration; default: "
+                        "none, or the scenario's)")
     parser.add_argument(
         "--joint-speed",
         default=None,
@@ -132,12 +139,12 @@ def joint_speed_of(text: str) -> float | None:
 
 
 def _base_config():
-    """The random starts' default configuration (scale 2, references up to jerk, both limits)."""
+    """The random starts' default configuration (scale 2, references up to jerk, joint limit;
+    the TCP limit, 'demos' at the run's scale, is set by :func:`_settings`)."""
     from seds_drake.diagrams import studies
     from seds_drake.diagrams.reaching import ReachingConfig
 
-    return ReachingConfig(scale=DEFAULT_SCALE, reference_orders=3,
-                          max_speed=studies.RANDOM_START_MAX_SPEED_M_S,
+    return ReachingConfig(scale=DEFAULT_SCALE, reference_orders=3, max_speed=None,
                           joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION)
 
 
@@ -157,6 +164,11 @@ def _settings(args: argparse.Namespace):
     changes = {"scale": scale}
     if args.max_speed is not None:
         changes["max_speed"] = max_speed_of(args.max_speed, scale)
+    elif config.max_speed is None:  # the default: demos (a scenario's null too; see --help)
+        changes["max_speed"] = max_speed_of("demos", scale)
+    for name in ("max_acceleration", "max_jerk"):
+        if getattr(args, name) is not None:
+            changes[name] = getattr(args, name)
     if args.joint_speed is not None:
         changes["joint_speed_fraction"] = joint_speed_of(args.joint_speed)
     config = config.replace(**changes)
@@ -209,8 +221,12 @@ def run(args: argparse.Namespace) -> int:
         target=target,
     )
     result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
-                        scale=scale, duration_s=duration)
+                        scale=scale, duration_s=duration,
+                        max_acceleration_m_s2=config.max_acceleration,
+                        max_jerk_m_s3=config.max_jerk)
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
+    for value, unit in ((config.max_acceleration, "m/s^2"), (config.max_jerk, "m/s^3")):
+        limit += "" if value is None else f", frozen bound {value:g} {unit}"
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
     print(

@@ -62,6 +62,15 @@ def _python(value: Any) -> Any:
     return value
 
 
+#: Measures added after the stored studies were written; to_dict() leaves each out while None.
+MEASURED_IF_SET = (
+    "peak_reference_speed_m_s",
+    "peak_reference_acceleration_m_s2",
+    "peak_reference_jerk_m_s3",
+    "peak_motor_velocity_reference_rad_s",
+)
+
+
 def _float(value: Any) -> float:
     """A run's measure as a float: None (older files) and "inf" strings as infinity."""
     return math.inf if value is None else float(value)
@@ -95,6 +104,13 @@ class RandomStartRun:
     limits : dict or None
         The run's :func:`~seds_drake.studies.reaching_metrics.limit_metrics`;
         None unless it finished.
+    peak_reference_speed_m_s, peak_reference_acceleration_m_s2, peak_reference_jerk_m_s3 : float
+        The largest norms of the TCP position reference's velocity (m/s), acceleration
+        (m/s^2) and jerk (m/s^3) as sent (ramped, time-scaled), over the logged samples;
+        None unless the run finished.
+    peak_motor_velocity_reference_rad_s : list of float or None
+        Per joint, the largest |a| of ESP's motor velocity reference (2.5), rad/s, over
+        the logged samples; None unless the run finished on the fast controller.
     """
 
     index: int
@@ -108,6 +124,10 @@ class RandomStartRun:
     convergence_time_s: float = math.inf
     peak_tcp_speed_m_s: float | None = None
     limits: dict | None = None
+    peak_reference_speed_m_s: float | None = None
+    peak_reference_acceleration_m_s2: float | None = None
+    peak_reference_jerk_m_s3: float | None = None
+    peak_motor_velocity_reference_rad_s: list | None = None
 
     def __post_init__(self) -> None:
         if self.status not in RANDOM_START_STATUSES:
@@ -116,8 +136,13 @@ class RandomStartRun:
             )
 
     def to_dict(self) -> dict:
-        """The record's JSON keys and values (lists and Python numbers; infinities kept)."""
-        return {f.name: _python(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        """The record's JSON keys and values (lists and Python numbers; infinities kept).
+
+        A measure of :data:`MEASURED_IF_SET` that is None (not measured) is left out, so that
+        a record written before it existed round-trips with its own keys.
+        """
+        return {f.name: _python(getattr(self, f.name)) for f in dataclasses.fields(self)
+                if not (f.name in MEASURED_IF_SET and getattr(self, f.name) is None)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RandomStartRun:

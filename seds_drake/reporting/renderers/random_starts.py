@@ -47,6 +47,8 @@ def render_random_starts(data: dict) -> Section:
                           max(values)])
     if quant:
         blocks.append(table(["", "finite runs", "median", "90 %", "worst"], quant))
+    if runs is not None:
+        blocks += _peaks(runs)
     # The reasons: in each run's record, or in the lists per outcome (older files).
     listed = {}
     for key in (status_key(s) for s in _LISTED_ORDER):
@@ -69,6 +71,10 @@ def render_random_starts(data: dict) -> Section:
     if is_number(speed):
         setting.append(f"the TCP speed limited to {cell(speed)} m/s")
     joint_speed = data.get("joint_speed_fraction")
+    for key, what, unit in (("max_acceleration_m_s2", "its frozen acceleration", "m/s^2"),
+                            ("max_jerk_m_s3", "its frozen jerk", "m/s^3")):
+        if is_number(data.get(key)):
+            setting.append(f"{what} bounded by {cell(data[key])} {unit}")
     if is_number(joint_speed):
         setting.append(f"the joint speeds to {cell(joint_speed)} of their limits")
     if is_number(duration):
@@ -82,6 +88,47 @@ def render_random_starts(data: dict) -> Section:
         "every other run is listed with its reason.",
         non_empty(*blocks),
     )
+
+
+#: The per-run peaks the page shows: (record key, row name, per joint as a ratio to the limit).
+_PEAKS = (
+    ("peak_reference_speed_m_s", "TCP reference speed [m/s]", False),
+    ("peak_reference_acceleration_m_s2", "TCP reference acceleration [m/s^2]", False),
+    ("peak_reference_jerk_m_s3", "TCP reference jerk [m/s^3]", False),
+    ("peak_link_speed_rad_s", "link speed / its URDF limit", True),
+    ("peak_motor_speed_rad_s", "motor speed / its URDF limit", True),
+    ("peak_motor_velocity_reference_rad_s", "motor velocity reference / the limit", True),
+)
+
+
+def _peaks(runs: list) -> list[str]:
+    """Median, 90 % and worst over the finished runs of each run's peak (records that have it)."""
+    rows = []
+    for key, name, per_joint in _PEAKS:
+        values = []
+        for r in runs:
+            limits = r.get("limits") if isinstance(r.get("limits"), dict) else {}
+            value = r.get(key, limits.get(key))
+            if per_joint:
+                bound = limits.get("velocity_limits_rad_s")
+                if not (isinstance(value, list) and isinstance(bound, list)
+                        and len(value) == len(bound) and all(map(is_number, value + bound))):
+                    continue
+                value = max(v / b for v, b in zip(value, bound, strict=True))
+            if is_number(value) and math.isfinite(value):
+                values.append(value)
+        if values:
+            rows.append([name, len(values), quantile(values, 0.5), quantile(values, 0.9),
+                         max(values)])
+    saturated = [r["limits"].get("saturated_ticks") for r in runs
+                 if isinstance(r.get("limits"), dict)]
+    if not rows:
+        return []
+    blocks = [table(["peak per run", "runs", "median", "90 %", "worst"], rows)]
+    if saturated:
+        blocks.append(f"Runs with a saturated tick: {sum(1 for t in saturated if t)} of "
+                      f"{len(saturated)} finished.")
+    return blocks
 
 
 def _pictures(command, scale) -> list[str]:

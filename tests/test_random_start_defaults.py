@@ -1,0 +1,59 @@
+"""random-starts: the 'demos' speed limit by default, the acceleration and jerk bounds as options,
+and the reference and motor-reference peaks in every record."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from seds_drake.diagrams import studies
+
+from seds_drake.cli import main
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("model") / "seds.npz"
+    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
+    assert main([*args, "--out", str(path)]) == 0
+    return path
+
+
+def _run(model_file, tmp_path, *options):
+    out = tmp_path / "r.json"
+    argv = ["random-starts", "--model", str(model_file), "-n", "2", "--scale", "3",
+            "--duration", "0.4", "--out", str(out), "--runs", str(tmp_path / "r.jsonl"), *options]
+    assert main(argv) in (0, 1)  # 1: not every run converged in so short a run
+    summary = json.loads(out.read_text())
+    out.unlink()
+    (tmp_path / "r.jsonl").unlink()
+    return summary
+
+
+def test_default_is_the_demonstrations_top_speed_times_the_scale(model_file, tmp_path):
+    summary = _run(model_file, tmp_path)
+    assert summary["max_speed_m_s"] == pytest.approx(3 * studies.demonstrations_top_speed())
+    assert summary["max_acceleration_m_s2"] is None and summary["max_jerk_m_s3"] is None
+    arm = _run(model_file, tmp_path, "--max-speed", "arm")
+    assert arm["max_speed_m_s"] == studies.RANDOM_START_MAX_SPEED_M_S
+
+
+def test_bounds_and_peaks_in_the_records(model_file, tmp_path):
+    summary = _run(model_file, tmp_path, "--max-acceleration", "10", "--max-jerk", "300")
+    assert (summary["max_acceleration_m_s2"], summary["max_jerk_m_s3"]) == (10.0, 300.0)
+    finished = [r for r in summary["runs"] if r["limits"]]
+    assert finished
+    for r in finished:
+        # the speed is bounded exactly; acceleration and jerk are reported as sent
+        assert 0 < r["peak_reference_speed_m_s"] < summary["max_speed_m_s"]
+        assert r["peak_reference_acceleration_m_s2"] > 0 and r["peak_reference_jerk_m_s3"] > 0
+        assert len(r["peak_motor_velocity_reference_rad_s"]) == 5
+        assert len(r["limits"]["peak_motor_speed_rad_s"]) == 5
+
+
+@pytest.mark.parametrize("option", ["--max-acceleration", "--max-jerk"])
+def test_bad_bound_is_refused_when_parsed(option, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["random-starts", "--model", "m.npz", option, "0"])
+    assert exc.value.code == 2
+    assert option in capsys.readouterr().err
