@@ -27,9 +27,11 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 from seds_drake.diagrams.arm import joint_velocity_limits
+from seds_drake.diagrams.obstacle_runs import check_clear, run_clearance
 from seds_drake.diagrams.reaching import (
     ORDER_NAMES,
     Event,
+    ObstacleSpec,
     ReachingConfig,
     ReachingRun,
     build_reaching_diagram,
@@ -126,6 +128,12 @@ class Scenario:
         the wrench ([torque; force], world frame, at the TCP).
     thesis : dict
         The thesis's measured values for this experiment, for reports.
+    obstacles : list of ObstacleSpec
+        Obstacles in the robot frame (``{name, shape, center, radius, size, length,
+        rpy_deg}``, :mod:`seds_drake.ds.obstacles`); moved into ``config.obstacles``
+        (write them here or there, not both).
+    obstacle_margin_m : float or None
+        Moved into ``config.obstacle_margin_m``; None: the config's.
     """
 
     name: str
@@ -140,6 +148,8 @@ class Scenario:
     start_tilt_deg: float = 30.0
     events: list[Event] = field(default_factory=list)
     thesis: dict[str, float | str] = field(default_factory=dict)
+    obstacles: list[ObstacleSpec] = field(default_factory=list)
+    obstacle_margin_m: float | None = None
 
     def __post_init__(self) -> None:
         self.start_offset = _float_list(self.start_offset, "start_offset")
@@ -155,6 +165,7 @@ class Scenario:
             raise ValueError(f"name must be a non-empty string, got {self.name!r}")
         if not isinstance(self.config, ReachingConfig):
             raise ValueError(f"config must be a ReachingConfig, got {self.config!r}")
+        self._move_obstacles()
         try:
             self.config.validate()
         except ValueError as err:
@@ -189,6 +200,23 @@ class Scenario:
                     f"the run (duration {self.duration:g} s; an event needs {shortest:g} s "
                     "after it to be measured)"
                 )
+
+
+    def _move_obstacles(self) -> None:
+        # The scenario's own obstacle fields go into its config (where the diagram reads them).
+        changes = {}
+        if self.obstacles:
+            if self.config.obstacles:
+                raise ValueError("obstacles: give them in the scenario or in its config, not both")
+            changes["obstacles"] = list(self.obstacles)
+        if self.obstacle_margin_m is not None:
+            changes["obstacle_margin_m"] = self.obstacle_margin_m
+        if changes:
+            try:
+                self.config = self.config.replace(**changes)
+            except ValueError as err:
+                raise ValueError(f"config: {err}") from None
+            self.obstacles, self.obstacle_margin_m = [], None
 
 
 #: What pydrake's loader raises for data that does not fit the schema: RuntimeError
@@ -473,10 +501,14 @@ def run_scenario(
     target = np.asarray(scenario.target, dtype=float) + origin
     start = target + np.asarray(scenario.start_offset, dtype=float)
     check_target(reaching.arm, target, name=f"scenario {scenario.name!r}: target")
+    where = f"scenario {scenario.name!r}"
+    clear = {f"{where}: target": target, f"{where}: start": start}
     for k, e in enumerate(scenario.events):
         if e.kind == "target":
             check_target(reaching.arm, target + np.asarray(e.value),
                          name=f"scenario {scenario.name!r}: events[{k}] target")
+            clear[f"{where}: events[{k}] target"] = target + np.asarray(e.value)
+    check_clear(reaching.parameters.obstacles, clear)
     start_orientation = target_orientation = None
     if scenario.config.orientation:
         from seds_drake.core import quaternion as quat
@@ -527,5 +559,7 @@ def run_scenario(
         torque_limits=torque_limits(config, reaching.arm),
         ticks_per_sample=config.log_period / config.control_period,
     )
+    link_positions = run["link_state"][:, : config.n_dof]
+    metrics.update(run_clearance(reaching.parameters.obstacles, config.n_dof, link_positions))
     metrics["thesis"] = dict(scenario.thesis)
     return ScenarioResult(scenario, run, target, start, metrics)

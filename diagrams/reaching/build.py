@@ -22,6 +22,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant
+from seds_drake.diagrams.obstacles import add_obstacles
 from seds_drake.diagrams.reaching.config import (
     ORDER_NAMES,
     ReachingConfig,
@@ -38,6 +39,7 @@ from seds_drake.systems.joint_stops import AddJointStops, JointStops
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
 from seds_drake.systems.null_space_pd import AddNullSpacePD
+from seds_drake.systems.obstacle_modulation import AddObstacleModulationSystem
 from seds_drake.systems.quatds_system import AddQuatDSSystem
 from seds_drake.systems.ramp_up_scaler import AddRampUpScaler
 from seds_drake.systems.reaching_controller_system import (
@@ -131,6 +133,9 @@ def build_reaching_diagram(
     plant = arm.plant
     parameters = reaching_parameters(config, arm)
     systems: dict[str, Any] = {"plant": plant}
+    if parameters.obstacles is not None:
+        # In the scene (Meshcat shows them) with the links' collision geometry.
+        systems["obstacles"] = add_obstacles(arm, parameters.obstacles)
     drive = _add_drive(builder, arm, config, parameters, systems)
     if config.fast:
         logged = _add_fast_chain(
@@ -300,16 +305,27 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
     tcp = AddTcpPose(builder, plant, arm.tcp_frame)
 
     computed_orders = max(3, config.reference_orders)
-    seds_sys = AddSedsSystem(
-        builder,
-        seds,
-        scale=config.scale,
-        max_order=computed_orders,
-        name="seds",
-        max_speed=config.max_speed,
-        max_acceleration=config.max_acceleration,
-        max_jerk=config.max_jerk,
-    )
+    if parameters.obstacles is None:
+        seds_sys = AddSedsSystem(
+            builder,
+            seds,
+            scale=config.scale,
+            max_order=computed_orders,
+            name="seds",
+            max_speed=config.max_speed,
+            max_acceleration=config.max_acceleration,
+            max_jerk=config.max_jerk,
+        )
+    else:  # the flow modulated around the obstacles (the fast tick's obstacle branch)
+        seds_sys = AddObstacleModulationSystem(
+            builder,
+            seds,
+            parameters.obstacles,
+            name="seds",
+            scale=config.scale,
+            max_order=computed_orders,
+            max_speed=config.max_speed,
+        )
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")
     cartesian = [seds_sys.GetOutputPort(name) for name in ORDER_NAMES[:computed_orders]]

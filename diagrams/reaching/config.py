@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
+from seds_drake.diagrams.obstacles import TCP_RADIUS_M
 from seds_drake.diagrams.reaching.variants import (
     CONTROLLER_TYPES,
     DRIVE_TYPES,
@@ -35,6 +36,7 @@ from seds_drake.diagrams.reaching.variants import (
     SymbolicDrive,
     as_variant,
 )
+from seds_drake.diagrams.workspace import robot_frame_origin
 from seds_drake.systems.null_space_pd import default_null_space_gains
 
 from seds_drake.arm.elastic_drive import JointStopModel, LinkFrictionModel
@@ -42,6 +44,7 @@ from seds_drake.arm.springs import JointSprings, default_joint_springs
 from seds_drake.control.esp import ModalDamping
 from seds_drake.control.reaching_parameters import ReachingParameters
 from seds_drake.core import constants
+from seds_drake.ds.obstacles import ObstacleField, parse_obstacles
 from seds_drake.ds.speed_limit import check_limit, check_max_speed
 
 ORDER_NAMES = constants.ORDER_NAMES
@@ -59,6 +62,43 @@ INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 #: "modal": D(q) = 2 zeta (M(q) # K) (seds_drake.control.esp.ModalDamping); "diagonal": the
 #: thesis's constant diagonal D (constants.ESP_LINK_DAMPING_NMS_PER_RAD).
 LINK_DAMPINGS = ("modal", "diagonal")
+
+
+
+
+#: Default ``obstacle_margin_m``: the clearance the modulation keeps between the TCP's
+#: sphere and an obstacle, which absorbs the tracked TCP's lag behind its reference, m.
+DEFAULT_OBSTACLE_MARGIN_M = 0.03
+
+
+@dataclass
+class ObstacleSpec:
+    """One obstacle of a run, as a scenario's YAML writes it (robot frame, metres, degrees).
+
+    ``{name, shape: sphere|box|cylinder, center: [x, y, z], radius, size: [lx, ly, lz],
+    length, rpy_deg: [r, p, y]}``; the fields a shape does not use stay None
+    (:func:`seds_drake.ds.obstacles.parse_obstacles` checks them, one line per bad field).
+    """
+
+    name: str = ""
+    shape: str = "sphere"
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    radius: typing.Optional[float] = None  # noqa: UP045
+    size: typing.Optional[list[float]] = None  # noqa: UP045
+    length: typing.Optional[float] = None  # noqa: UP045
+    rpy_deg: typing.Optional[list[float]] = None  # noqa: UP045
+
+    def as_dict(self) -> dict[str, Any]:
+        """The obstacle dict of :mod:`seds_drake.ds.obstacles` (the None fields left out)."""
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if getattr(self, f.name) is not None
+        }
+
+
+def _obstacle_dict(entry: Any) -> Any:
+    return entry.as_dict() if isinstance(entry, ObstacleSpec) else entry
 
 
 def default_simulator_config() -> SimulatorConfig:
@@ -159,7 +199,7 @@ class ReachingConfig:
         beside ``max_speed``: the factor of
         :func:`seds_drake.ds.speed_limit.bounded_derivatives`, which bounds the
         frozen acceleration and jerk, not the exact ones that are sent
-        (docs/design/speed-limit.md); None: off.
+        (docs/design/speed-limit.md); None: off. Not with obstacles.
     joint_speed_fraction : float or None
         Speed limit of the joint references as a fraction (> 0) of the URDF's
         joint velocity limits: the joint reference curve is time-scaled so that
@@ -181,6 +221,13 @@ class ReachingConfig:
     spring_stiffness_scale : float
         Multiple (> 0) of the springs' stiffness k0 (the progression is kept),
         for the arm's springs and the controller's model of them alike.
+    obstacles : list of ObstacleSpec (or obstacle dicts)
+        Convex obstacles in the robot frame (:mod:`seds_drake.ds.obstacles`):
+        the motion generator's flow is modulated around them, grown by the TCP's
+        radius plus ``obstacle_margin_m`` (fast tick and ObstacleModulationSystem
+        alike), the scene shows them and the runs measure the clearance.
+    obstacle_margin_m : float
+        Clearance (>= 0, m) kept between the TCP's sphere and each obstacle.
     """
 
     n_dof: int = 5
@@ -210,6 +257,8 @@ class ReachingConfig:
     link_damping: str = "modal"
     actuation_delay_ticks: int = 0
     spring_stiffness_scale: float = 1.0
+    obstacles: list[ObstacleSpec] = field(default_factory=list)
+    obstacle_margin_m: float = DEFAULT_OBSTACLE_MARGIN_M
 
     def __post_init__(self) -> None:
         self.validate()
@@ -256,6 +305,9 @@ class ReachingConfig:
             check_max_speed(self.max_speed)
         for name in ("max_acceleration", "max_jerk"):
             check_limit(getattr(self, name), name)
+            if getattr(self, name) is not None and self.obstacles:
+                raise ValueError(f"{name} is not available with obstacles (the modulated "
+                                 "flow takes max_speed only)")
         if self.joint_speed_fraction is not None and not (
             np.isfinite(self.joint_speed_fraction) and self.joint_speed_fraction > 0
         ):
@@ -283,6 +335,34 @@ class ReachingConfig:
         if self.fast and self.esp_mode != "velocity":
             raise ValueError("the fast controller runs velocity mode; use controller='modular'")
         self._validate_simulator()
+        self.obstacle_field()
+
+    def obstacle_field(self, offset=None) -> ObstacleField | None:
+        """The obstacles grown for the modulation (None without any), centres + ``offset``.
+
+        ``offset`` (3,) moves them from the robot frame into the world (the
+        robot frame's origin); the grown size is ``TCP_RADIUS_M + obstacle_margin_m``.
+        """
+        if not isinstance(self.obstacles, list | tuple):
+            raise ValueError(f"obstacles must be a list of obstacles, got {self.obstacles!r}")
+        entries = [_obstacle_dict(o) for o in self.obstacles]
+        if not entries:
+            return None
+        margin = self.obstacle_margin_m
+        if isinstance(margin, bool) or not (
+            isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0
+        ):
+            raise ValueError(f"obstacle_margin_m must be a number >= 0 (m), got {margin!r}")
+        obstacles = parse_obstacles(entries)
+        if offset is not None:
+            shift = np.asarray(offset, dtype=float)
+            moved = []
+            for o in obstacles:
+                entry = o.to_dict()
+                entry["center"] = (np.asarray(entry["center"], dtype=float) + shift).tolist()
+                moved.append(entry)
+            obstacles = parse_obstacles(moved)
+        return ObstacleField(obstacles, margin_m=margin, tcp_radius_m=TCP_RADIUS_M)
 
     def _validate_simulator(self) -> None:
         sim = self.simulator
@@ -340,13 +420,19 @@ class ReachingConfig:
         A default :class:`FastController` is ``"fast"``, as the switch was
         written before it was typed, so the keys of earlier run logs still match.
         """
-        return {
+        out = {
             f.name: getattr(self, f.name).json_value()
             if isinstance(getattr(self, f.name), ConfigVariant)
             else getattr(self, f.name)
             for f in dataclasses.fields(self)
             if not (f.name in KEYED_IF_SET and getattr(self, f.name) == f.default)
         }
+        # Without obstacles the keys are those of the runs before obstacles existed.
+        if self.obstacles:
+            out["obstacles"] = [_obstacle_dict(o) for o in self.obstacles]
+        else:
+            del out["obstacles"], out["obstacle_margin_m"]
+        return out
 
 
 
@@ -481,4 +567,21 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
         joint_limits=weights,
         joint_stops=stops,
         link_friction=friction,
+        obstacles=obstacle_field(config, arm),
     )
+
+
+def obstacle_field(config: ReachingConfig, arm: ArmPlant) -> ObstacleField | None:
+    """``config``'s obstacles in the world frame of ``arm`` (None without any), grown by the
+    TCP radius plus the margin; overlapping grown obstacles are refused (one line)."""
+    obstacles = config.obstacle_field(robot_frame_origin(arm))
+    if obstacles is None:
+        return None
+    pairs = obstacles.overlapping_pairs()
+    if pairs:
+        a, b = pairs[0]
+        raise ValueError(
+            f"obstacles: {a!r} and {b!r} overlap once grown by {obstacles.grow_m:g} m (TCP "
+            "radius + obstacle_margin_m): move them apart, merge them or reduce the margin"
+        )
+    return obstacles

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from seds_drake.diagrams.obstacle_runs import check_clear, run_clearance
 from seds_drake.diagrams.reaching import (
     ReachingConfig,
     ReachingDiverged,
@@ -291,6 +292,19 @@ def _reference_peaks(run: ReachingRun) -> dict:
     return peaks
 
 
+def _collision(measures: dict) -> str:
+    """Which link (or the TCP's sphere) touched which obstacle, and how deep ("" if none)."""
+    parts = []
+    if measures["link_collision"]:
+        parts.append(f"link {measures['collision_link']} touched obstacle "
+                     f"{measures['collision_obstacle']!r} (signed distance "
+                     f"{1000 * measures['min_link_clearance_m']:.1f} mm)")
+    if measures["tcp_penetrated"]:
+        parts.append(f"the TCP's sphere touched an obstacle (TCP clearance "
+                     f"{1000 * measures['min_tcp_clearance_m']:.1f} mm < its radius)")
+    return "; ".join(parts)
+
+
 def _speed_breaches(reaching, run: ReachingRun, limits: dict) -> str:
     """Which joints went faster than their velocity limit, how fast and when first."""
     n = reaching.arm.n_dof
@@ -363,8 +377,13 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
     goal = np.asarray(TARGET if target is None else target, dtype=float)
     target = goal + robot_frame_origin(reaching.arm)
     rng = random_start_rng(seed, index)
+    obstacles = reaching.parameters.obstacles
     for draws in range(1, max_draws + 1):
         offset = random_start_offsets(1, rng, demo_starts, margin)[0]
+        inside = None if obstacles is None else obstacles.inside(target + offset, "start")
+        if inside is not None:  # a start inside an obstacle or its margin is drawn again
+            reason = inside
+            continue
         try:
             q0 = solve_configuration(reaching.arm, target + offset)
         except ValueError as err:
@@ -398,6 +417,14 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         "limits": limits,
         **_reference_peaks(run),
     }
+    if obstacles is not None:
+        n = reaching.arm.n_dof
+        measures.update(run_clearance(obstacles, n, run["link_state"][:, :n]))
+        path = run["tcp_position"] - robot_frame_origin(reaching.arm)
+        measures["tcp_path_m"] = np.vstack([path[::20], path[-1:]]).tolist()
+        hit = _collision(measures)
+        if hit:
+            return record("collision", hit, **measures)
     if limits["velocity_limit_exceeded"]:
         return record("velocity limit", _speed_breaches(reaching, run, limits), **measures)
     if final < RANDOM_START_TOLERANCE_M:
@@ -486,6 +513,7 @@ def random_start_study(
     )
     starts = start_box(seds, box, target)
     _check_reach(starts, config.n_dof)
+    check_clear(config.obstacle_field(), {"random starts' target": starts.target})
     model = ModelFile.of(seds)
     key = {
         "study": "random-starts",

@@ -202,6 +202,8 @@ def run(args: argparse.Namespace) -> int:
     stem = args.out.stem
     pictures = [images / f"{stem}_{name}.png" for name in ("final_error", "convergence_time",
                                                             "starts")]
+    if config.obstacles:
+        pictures += [images / f"{stem}_{name}.png" for name in ("paths", "streamlines")]
     check_writable(args.out, runs, *pictures)
     max_speed, joint_speed, scale = config.max_speed, config.joint_speed_fraction, config.scale
     duration = default_duration(scale) if duration is None else duration
@@ -224,6 +226,11 @@ def run(args: argparse.Namespace) -> int:
                         scale=scale, duration_s=duration,
                         max_acceleration_m_s2=config.max_acceleration,
                         max_jerk_m_s3=config.max_jerk)
+    if config.obstacles:
+        from seds_drake.diagrams.obstacles import TCP_RADIUS_M
+
+        result.extra.update(obstacles=[o.to_dict() for o in config.obstacle_field().obstacles],
+                            obstacle_margin_m=config.obstacle_margin_m, tcp_radius_m=TCP_RADIUS_M)
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     for value, unit in ((config.max_acceleration, "m/s^2"), (config.max_jerk, "m/s^3")):
         limit += "" if value is None else f", frozen bound {value:g} {unit}"
@@ -242,15 +249,24 @@ def run(args: argparse.Namespace) -> int:
         f"{len(result['starts_on_a_joint_limit'])} started with a joint on a limit "
         f"({result['starts_on_a_joint_limit_converged']} of them converged)"
     )
-    for status in ("not_converged", "joint_limit", "diverged", "velocity_limit", "unreachable"):
+    if config.obstacles:
+        print(f"obstacles: {result['tcp_penetrations']} TCP penetrations, "
+              f"{result['link_collisions']} link collisions "
+              f"{result['link_collisions_by_link'] or ''}; smallest TCP clearance "
+              f"{result['min_tcp_clearance_m']} m, smallest link clearance "
+              f"{result['min_link_clearance_m']} m")
+    for status in ("not_converged", "joint_limit", "diverged", "velocity_limit", "unreachable",
+                   "collision"):
         for r in result[status]:
             print(f"run {r['index']} {status.replace('_', ' ')}: {r['reason']}")
     print(f"runs in {runs}")
     summary = {**provenance(args.argv), **result.to_dict()}
     with Outputs() as outputs:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
-        for path, plot in zip(pictures, (_plot_final_errors, _plot_convergence_times,
-                                         _plot_starts), strict=True):
+        plots = [_plot_final_errors, _plot_convergence_times, _plot_starts]
+        if config.obstacles:
+            plots += [_plot_paths, lambda r: _plot_streamlines(r, model)]
+        for path, plot in zip(pictures, plots, strict=True):
             fig = plot(result)
             print(f"wrote {outputs.figure(fig, path, dpi=120)}")
     reachable = result["n_runs"] - result["statuses"]["unreachable"]
@@ -265,7 +281,22 @@ _COLOURS = {
     "diverged": "tab:red",
     "velocity limit": "tab:pink",
     "unreachable": "tab:gray",
+    "collision": "black",
 }
+
+
+def _plot_paths(result: dict):
+    from seds_drake.reporting.obstacle_plots import plot_obstacle_paths
+
+    return plot_obstacle_paths(result, result["obstacles"], result["obstacle_margin_m"],
+                               result["tcp_radius_m"])
+
+
+def _plot_streamlines(result: dict, model):
+    from seds_drake.reporting.obstacle_plots import plot_streamlines
+
+    return plot_streamlines(model, result["obstacles"], result["obstacle_margin_m"],
+                            result["tcp_radius_m"], result["target_m"], scale=1.0)
 
 
 def _title(result: dict) -> str:

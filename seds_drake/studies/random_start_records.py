@@ -23,7 +23,8 @@ import numpy as np
 #: than its URDF velocity limit, where a real arm's safety monitor would have stopped it
 #: (the run goes on and keeps its final error); "joint limit": not converged with a joint
 #: resting at a limit; "unreachable": no start configuration within the joint limits was
-#: found.
+#: found; "collision": a link's collision geometry or the TCP's sphere touched an obstacle
+#: (the reason names the link and the obstacle).
 RANDOM_START_STATUSES = (
     "converged",
     "not converged",
@@ -31,6 +32,7 @@ RANDOM_START_STATUSES = (
     "diverged",
     "velocity limit",
     "unreachable",
+    "collision",
 )
 
 #: The statuses that count as "stopped by a limit".
@@ -111,6 +113,18 @@ class RandomStartRun:
     peak_motor_velocity_reference_rad_s : list of float or None
         Per joint, the largest |a| of ESP's motor velocity reference (2.5), rad/s, over
         the logged samples; None unless the run finished on the fast controller.
+    min_tcp_clearance_m, min_link_clearance_m : float or None
+        With obstacles: the smallest signed distance (m) from the TCP point, and from
+        any link's collision geometry, to a real obstacle over the run (SceneGraph);
+        None without obstacles or unless the run finished.
+    tcp_penetrated, tcp_margin_violated, link_collision : bool or None
+        The TCP's sphere touched an obstacle; the TCP came inside the grown
+        boundary; a link touched one.  None as above.
+    collision_link, collision_obstacle, closest_link : str or None
+        The colliding pair, and the link that came closest to an obstacle.
+    tcp_path_m : list or None
+        With obstacles: the TCP's path (robot frame, m), every 20th logged sample
+        and the last, for the pictures.
     """
 
     index: int
@@ -128,6 +142,15 @@ class RandomStartRun:
     peak_reference_acceleration_m_s2: float | None = None
     peak_reference_jerk_m_s3: float | None = None
     peak_motor_velocity_reference_rad_s: list | None = None
+    min_tcp_clearance_m: float | None = None
+    tcp_penetrated: bool | None = None
+    tcp_margin_violated: bool | None = None
+    min_link_clearance_m: float | None = None
+    link_collision: bool | None = None
+    collision_link: str | None = None
+    collision_obstacle: str | None = None
+    closest_link: str | None = None
+    tcp_path_m: list | None = None
 
     def __post_init__(self) -> None:
         if self.status not in RANDOM_START_STATUSES:
@@ -177,8 +200,9 @@ class RandomStartSummary:
         Indices of the runs whose start configuration has a joint on a limit.
     starts_on_a_joint_limit_converged : int
         How many of those converged.
-    not_converged, joint_limit, diverged, velocity_limit, unreachable : list of dict
-        The runs of each status (:data:`LISTED_FIELDS` of each).
+    not_converged, joint_limit, diverged, velocity_limit, unreachable, collision : list of dict
+        The runs of each status (:data:`LISTED_FIELDS` of each; ``collision`` is
+        empty in files from before obstacles).
     worst_final_error_m, median_final_error_m : float
     worst_convergence_time_s, median_convergence_time_s : float
         Over every run (infinite for runs that did not finish).
@@ -190,6 +214,12 @@ class RandomStartSummary:
         Per run, in index order.
     start_offsets_m : list
         Per run, in index order.
+    tcp_penetrations, link_collisions : int
+        Runs whose TCP sphere, and whose links, touched an obstacle (0 without obstacles).
+    min_tcp_clearance_m, min_link_clearance_m : float or None
+        The smallest of the runs' clearances (None without obstacles).
+    link_collisions_by_link : dict of str -> int
+        Colliding runs per link.
     runs : list of RandomStartRun
         In index order.
     extra : dict
@@ -222,6 +252,12 @@ class RandomStartSummary:
     final_errors_m: list
     convergence_times_s: list
     start_offsets_m: list
+    collision: list = field(default_factory=list)
+    tcp_penetrations: int = 0
+    link_collisions: int = 0
+    min_tcp_clearance_m: float | None = None
+    min_link_clearance_m: float | None = None
+    link_collisions_by_link: dict = field(default_factory=dict)
     runs: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)
 
@@ -248,6 +284,12 @@ class RandomStartSummary:
         listed = {status_key(s): [r.listed() for r in runs if r.status == s]
                   for s in RANDOM_START_STATUSES if s != "converged"}
         empty = not runs
+        tcp = [r.min_tcp_clearance_m for r in runs if r.min_tcp_clearance_m is not None]
+        link = [r.min_link_clearance_m for r in runs if r.min_link_clearance_m is not None]
+        by_link: dict[str, int] = {}
+        for r in runs:
+            if r.link_collision:
+                by_link[r.collision_link] = by_link.get(r.collision_link, 0) + 1
         return cls(
             n_runs=len(runs),
             converged=statuses["converged"],
@@ -269,6 +311,11 @@ class RandomStartSummary:
             final_errors_m=finals.tolist(),
             convergence_times_s=times.tolist(),
             start_offsets_m=[_python(r.start_offset_m) for r in runs],
+            tcp_penetrations=sum(bool(r.tcp_penetrated) for r in runs),
+            link_collisions=sum(bool(r.link_collision) for r in runs),
+            min_tcp_clearance_m=float(min(tcp)) if tcp else None,
+            min_link_clearance_m=float(min(link)) if link else None,
+            link_collisions_by_link=by_link,
             runs=list(runs),
         )
 
@@ -292,8 +339,13 @@ class RandomStartSummary:
         from seds_drake.core.jsonio import restore_nonfinite
 
         data = restore_nonfinite(dict(data))
-        names = [f.name for f in dataclasses.fields(cls) if f.name != "extra"]
-        missing = [n for n in names if n not in data]
+        fields = [f for f in dataclasses.fields(cls) if f.name != "extra"]
+        names = [f.name for f in fields if f.name in data or f.name == "runs"]
+        missing = [
+            f.name for f in fields
+            if f.name not in data and f.default is dataclasses.MISSING
+            and f.default_factory is dataclasses.MISSING
+        ] + ([] if "runs" in data else ["runs"])
         if missing:
             raise ValueError(f"not a random-start summary: missing {missing}")
         kwargs = {n: data[n] for n in names}

@@ -8,6 +8,7 @@ import shlex
 from pathlib import PurePosixPath
 
 from seds_drake.reporting.renderers.base import Section, and_list, in_order, non_empty
+from seds_drake.reporting.renderers.obstacles import obstacle_blocks
 from seds_drake.reporting.result_tables import cell, is_number, quantile, table
 from seds_drake.studies.random_start_records import (
     RANDOM_START_STATUSES,
@@ -16,7 +17,8 @@ from seds_drake.studies.random_start_records import (
 )
 
 #: The outcomes whose runs older summaries list (with their reasons), in the page's order.
-_LISTED_ORDER = ("diverged", "unreachable", "joint limit", "velocity limit", "not converged")
+_LISTED_ORDER = ("diverged", "unreachable", "joint limit", "velocity limit", "not converged",
+                 "collision")
 
 
 def render_random_starts(data: dict) -> Section:
@@ -64,6 +66,7 @@ def render_random_starts(data: dict) -> Section:
     if failed:
         blocks.append(table(["run", "status", "reason"], failed))
     blocks += _pictures(data.get("command"), data.get("scale"))
+    blocks += obstacle_blocks(data, *_picture_folder(data.get("command"), data.get("scale")))
     scale = data.get("scale")
     speed = data.get("max_speed_m_s")
     duration = data.get("duration_s")
@@ -80,7 +83,8 @@ def render_random_starts(data: dict) -> Section:
     if is_number(duration):
         setting.append(f"{cell(duration)} s simulated per run")
     return Section(
-        "Reaching from random starts" + (f" at scale {cell(scale)}" if is_number(scale) else ""),
+        "Reaching from random starts" + (f" at scale {cell(scale)}" if is_number(scale) else "")
+        + (" around obstacles" if data.get("obstacles") else ""),
         "Closed-loop reaches from random start positions in the box of the demonstrations' "
         "starts (the arm's configuration by inverse kinematics), with all references"
         + (", " + and_list(setting) if setting else "")
@@ -129,6 +133,28 @@ def _peaks(runs: list) -> list[str]:
         blocks.append(f"Runs with a saturated tick: {sum(1 for t in saturated if t)} of "
                       f"{len(saturated)} finished.")
     return blocks
+
+
+def _picture_folder(command, scale) -> tuple:
+    """(folder relative to ``docs/``, the --out stem, a label) of the pictures, or Nones."""
+    if not isinstance(command, str):
+        return None, "", ""
+    try:
+        words = shlex.split(command)
+    except ValueError:
+        return None, "", ""
+
+    def option(name):
+        i = words.index(name) if name in words else -1
+        return PurePosixPath(words[i + 1]) if 0 <= i < len(words) - 1 else None
+
+    out = option("--out")
+    if out is None:
+        return None, "", ""
+    folder = option("--images") or out.parent
+    if folder.parts[:1] == ("docs",):
+        folder = PurePosixPath(*folder.parts[1:])
+    return folder, out.stem, f"scale {scale:g}" if is_number(scale) else out.stem
 
 
 def _pictures(command, scale) -> list[str]:
