@@ -161,7 +161,6 @@ class JacobianReferenceMapper(LeafSystem):
             # Checked once here; the weights are then computed at every evaluation.
             joint_limit_weights(lower, lower, upper, limit_buffer, limit_floor)
             self._limits = (lower, upper, float(limit_buffer), float(limit_floor))
-        self._weights = np.ones(n)
         m = 3 if task == "position" else 6
         self._n, self._m = n, m
         self._rows = TASKS[task]
@@ -235,9 +234,9 @@ class JacobianReferenceMapper(LeafSystem):
             self._raise_if_not_finite(context, has_null)
         # J^(k) for k < K: J^(K-1) needs q' ... q^(K-1).
         J = self._kin.derivatives_unchecked(self._q_buf, self._rates)
-        weighted = self._limits is not None
-        if weighted:
-            self._weights = joint_limit_weights(self._q_buf, *self._limits)
+        weights = None
+        if self._limits is not None:
+            weights = joint_limit_weights(self._q_buf, *self._limits)
         out = map_task_references(
             J,
             self._rows,
@@ -245,7 +244,7 @@ class JacobianReferenceMapper(LeafSystem):
             self._null_buf if has_null else None,
             self._epsilon,
             self._form,
-            self._weights if weighted else None,
+            weights,
             compiled=self._compiled,
         )
         value.set_value(out)
