@@ -292,3 +292,15 @@ def test_the_results_page_shows_the_obstacles_the_counts_and_the_pictures():
     assert "(images/rs_paths.png)" in text and "(images/rs_streamlines.png)" in text
     del data["obstacles"]
     assert "TCP penetrations" not in "\n".join(RENDERERS["random-starts"](data).blocks)
+
+
+def test_a_run_that_rests_inside_a_margin_names_the_obstacle():
+    from seds_drake.diagrams.studies.random_starts import _inside_margin
+
+    from seds_drake.ds.obstacles import ObstacleField
+
+    field = ObstacleField([{"name": "ball", "shape": "sphere", "center": [0, 0, 0],
+                            "radius": 0.05}], margin_m=0.03, tcp_radius_m=0.045)
+    assert "obstacle 'ball' (Gamma = 0.9" in _inside_margin(field, [0.0, 0.0, 0.12])
+    assert _inside_margin(field, [0.0, 0.0, 0.13]) == ""
+    assert _inside_margin(None, [0.0, 0.0, 0.0]) == ""

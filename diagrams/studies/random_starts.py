@@ -292,6 +292,19 @@ def _reference_peaks(run: ReachingRun) -> dict:
     return peaks
 
 
+def _inside_margin(obstacles, tcp) -> str:
+    """", resting inside the grown margin of obstacle X (Gamma = g)" when the TCP ends inside
+    one (a rest point of the modulated flow there: docs/design/obstacles.md), else ""."""
+    if obstacles is None:
+        return ""
+    gamma = obstacles.gamma(np.asarray(tcp, dtype=float))
+    i = int(np.argmin(gamma))
+    if not gamma[i] < 1.0:
+        return ""
+    return (f", resting inside the grown margin of obstacle {obstacles.obstacles[i].name!r} "
+            f"(Gamma = {gamma[i]:.3f}), where the modulated flow has rest points")
+
+
 def _collision(measures: dict) -> str:
     """Which link (or the TCP's sphere) touched which obstacle, and how deep ("" if none)."""
     parts = []
@@ -426,11 +439,16 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         if hit:
             return record("collision", hit, **measures)
     if limits["velocity_limit_exceeded"]:
-        return record("velocity limit", _speed_breaches(reaching, run, limits), **measures)
+        resting = "" if final < RANDOM_START_TOLERANCE_M else (
+            f"; final error {1000 * final:.2f} mm"
+            + _inside_margin(obstacles, run["tcp_position"][-1]))
+        return record("velocity limit", _speed_breaches(reaching, run, limits) + resting,
+                      **measures)
     if final < RANDOM_START_TOLERANCE_M:
         return record("converged", None, **measures)
     short = (f"final error {1000 * final:.2f} mm >= {1000 * RANDOM_START_TOLERANCE_M:g} mm "
              f"after {duration:g} s")
+    short += _inside_margin(obstacles, run["tcp_position"][-1])
     at_limits = _joints_at_limits(reaching, run["link_state"][-1, : reaching.arm.n_dof])
     if at_limits:
         return record("joint limit", f"{short}, {at_limits}", **measures)
