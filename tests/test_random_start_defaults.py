@@ -51,6 +51,23 @@ def test_bounds_and_peaks_in_the_records(model_file, tmp_path):
         assert len(r["limits"]["peak_motor_speed_rad_s"]) == 5
 
 
+def test_reference_peaks_of_logged_signals():
+    import numpy as np
+
+    from seds_drake.studies.reaching_metrics import reference_peaks
+
+    # the pose task logs the angular part first: only the last 3 columns count
+    velocity = np.array([[9.0, 9.0, 9.0, 3.0, 4.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
+    signals = {"cartesian_velocity": velocity, "cartesian_acceleration": 2 * velocity[:, 3:],
+               "cartesian_jerk": np.zeros((2, 3)),
+               "motor_velocity_reference": np.array([[1.0, -5.0], [-2.0, 0.5]])}
+    peaks = reference_peaks(signals)
+    assert peaks == {"peak_reference_speed_m_s": 5.0, "peak_reference_acceleration_m_s2": 10.0,
+                     "peak_reference_jerk_m_s3": 0.0,
+                     "peak_motor_velocity_reference_rad_s": [2.0, 5.0]}
+    assert reference_peaks({}) == {}
+
+
 @pytest.mark.parametrize("option", ["--max-acceleration", "--max-jerk"])
 def test_bad_bound_is_refused_when_parsed(option, capsys):
     with pytest.raises(SystemExit) as exc:

@@ -276,22 +276,6 @@ def _run_limits(reaching, run: ReachingRun) -> dict:
     )
 
 
-def _reference_peaks(run: ReachingRun) -> dict:
-    """The largest sent TCP reference speed, acceleration and jerk (the logged samples' norms of
-    the position part) and, per joint, the largest |motor velocity reference| (fast tick only)."""
-    peaks = {}
-    for order, key in (("velocity", "peak_reference_speed_m_s"),
-                       ("acceleration", "peak_reference_acceleration_m_s2"),
-                       ("jerk", "peak_reference_jerk_m_s3")):
-        rows = run.signals.get(f"cartesian_{order}")
-        if rows is not None and len(rows):
-            peaks[key] = float(np.linalg.norm(rows[:, -3:], axis=1).max())
-    motor = run.signals.get("motor_velocity_reference")
-    if motor is not None and len(motor):
-        peaks["peak_motor_velocity_reference_rad_s"] = np.abs(motor).max(axis=0).tolist()
-    return peaks
-
-
 def _inside_margin(obstacles, tcp) -> str:
     """", resting inside the grown margin of obstacle X (Gamma = g)" when the TCP ends inside
     one (a rest point of the modulated flow there: docs/design/obstacles.md), else ""."""
@@ -428,7 +412,7 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
             run.t, run["tcp_position"], target, RANDOM_START_TOLERANCE_M),
         "peak_tcp_speed_m_s": rm.peak_speed(run.t, run["tcp_velocity"])[0],
         "limits": limits,
-        **_reference_peaks(run),
+        **rm.reference_peaks(run.signals),
     }
     if obstacles is not None:
         n = reaching.arm.n_dof

@@ -135,3 +135,26 @@ def limit_metrics(
         "motor_speed_exceeded": motor_over.tolist(),
         "velocity_limit_exceeded": bool(link_over.any() or motor_over.any()),
     }
+
+
+def reference_peaks(signals) -> dict:
+    """The largest sent references of a run, from its logged signals (a mapping by name).
+
+    Returns ``peak_reference_speed_m_s``, ``peak_reference_acceleration_m_s2`` and
+    ``peak_reference_jerk_m_s3`` (the largest norms of the position part, the last 3 columns,
+    of ``cartesian_velocity``, ``cartesian_acceleration`` and ``cartesian_jerk``) and
+    ``peak_motor_velocity_reference_rad_s`` (per joint, the largest |a| of
+    ``motor_velocity_reference``), each only if its signal was logged.
+    """
+    peaks = {}
+    for order, key in (("velocity", "peak_reference_speed_m_s"),
+                       ("acceleration", "peak_reference_acceleration_m_s2"),
+                       ("jerk", "peak_reference_jerk_m_s3")):
+        rows = signals.get(f"cartesian_{order}")
+        if rows is not None and len(rows):
+            peaks[key] = float(np.linalg.norm(np.asarray(rows)[:, -3:], axis=1).max())
+    motor = signals.get("motor_velocity_reference")
+    if motor is not None and len(motor):
+        peaks["peak_motor_velocity_reference_rad_s"] = (
+            np.abs(np.asarray(motor)).max(axis=0).tolist())
+    return peaks
