@@ -70,7 +70,22 @@ MEASURED_IF_SET = (
     "peak_reference_acceleration_m_s2",
     "peak_reference_jerk_m_s3",
     "peak_motor_velocity_reference_rad_s",
+    # the obstacle measures (a study with obstacles)
+    "min_tcp_clearance_m",
+    "tcp_penetrated",
+    "tcp_margin_violated",
+    "min_link_clearance_m",
+    "link_collision",
+    "collision_link",
+    "collision_obstacle",
+    "closest_link",
+    "tcp_path_m",
 )
+
+#: The summary's obstacle fields: written only by a study with obstacles, so that a summary
+#: without any keeps the keys of the files from before obstacles.
+OBSTACLE_SUMMARY_FIELDS = ("collision", "tcp_penetrations", "link_collisions",
+                           "min_tcp_clearance_m", "min_link_clearance_m", "link_collisions_by_link")
 
 
 def _float(value: Any) -> float:
@@ -325,8 +340,13 @@ class RandomStartSummary:
     def to_dict(self) -> dict:
         """The summary's JSON keys and values, then :attr:`extra`'s."""
         out = {}
+        measured = self.min_tcp_clearance_m is not None or bool(self.collision)
         for name in self._own():
+            if name in OBSTACLE_SUMMARY_FIELDS and not measured:
+                continue
             value = getattr(self, name)
+            if name == "statuses" and not measured and not value.get("collision"):
+                value = {k: v for k, v in value.items() if k != "collision"}
             out[name] = [r.to_dict() for r in value] if name == "runs" else _python(value)
         return {**out, **self.extra}
 
