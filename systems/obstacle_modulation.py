@@ -36,17 +36,12 @@ import math
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
-    BasicVector,
     Context,
     DiagramBuilder,
-    InputPort,
-    LeafSystem,
-    OutputPort,
-    ValueProducer,
 )
+from seds_drake.systems.seds_system import FlowReferenceSystem
 
-from seds_drake.core.constants import ORDER_NAMES
-from seds_drake.core.validation import as_int, as_scale, require_stable_model
+from seds_drake.core.validation import require_stable_model
 from seds_drake.ds.modulation import DEFAULT_GAMMA_CUTOFF, ModulatedSEDS
 from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.ds.seds import SEDS
@@ -55,7 +50,7 @@ from seds_drake.ds.speed_limit import SpeedLimitedSEDS, check_max_speed
 __all__ = ["AddObstacleModulationSystem", "ObstacleModulationSystem"]
 
 
-class ObstacleModulationSystem(LeafSystem):
+class ObstacleModulationSystem(FlowReferenceSystem):
     """Reference signals of a SEDS flow modulated around obstacles, as a Drake system.
 
     Parameters
@@ -103,8 +98,6 @@ class ObstacleModulationSystem(LeafSystem):
                 f"{type(model).__name__}"
             )
         require_stable_model(model)
-        self._order = as_int(max_order, "max_order", minimum=1, maximum=4)
-        scale = as_scale(scale)
         limit = check_max_speed(max_speed)
         self._max_speed = None if math.isinf(limit) else limit
         flow_model = model if self._max_speed is None else SpeedLimitedSEDS(model, limit)
@@ -114,27 +107,7 @@ class ObstacleModulationSystem(LeafSystem):
             allow_overlap=allow_overlap, check_target=target is not None,
         )  # fmt: skip
         self._offset = np.array(model.attractor_, dtype=float)
-
-        self._position = self.DeclareVectorInputPort("position", 3)
-        self._target = self.DeclareVectorInputPort("target_position", 3)
-        self._scale_index = self.DeclareNumericParameter(BasicVector([scale]))
-        self._cache = self.DeclareCacheEntry(
-            "modulated_derivatives",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros((self._order, 3))),
-                calc=self._calc_derivatives,
-            ),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self.all_parameters_ticket()},
-        )
-        self._outputs: list[OutputPort] = []
-        for n in range(self._order):
-            port = self.DeclareVectorOutputPort(
-                ORDER_NAMES[n],
-                3,
-                lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
-                prerequisites_of_calc={self._cache.ticket()},
-            )
-            self._outputs.append(port)
+        self._declare_flow_ports(3, scale, max_order, "modulated_derivatives")
 
     def _calc_derivatives(self, context: Context, value: AbstractValue) -> None:
         position = self._position.Eval(context)
@@ -151,55 +124,10 @@ class ObstacleModulationSystem(LeafSystem):
         packed = self._flow.shifted(target)
         value.set_value(self._flow.point_derivatives(xi, packed, self._order, scale))
 
-    # ------------------------------------------------------------------ parameters
-
     @property
     def flow(self) -> ModulatedSEDS:
         """The modulated flow (obstacles, rho, cutoff)."""
         return self._flow
-
-    @property
-    def max_order(self) -> int:
-        return self._order
-
-    @property
-    def max_speed(self) -> float | None:
-        return self._max_speed
-
-    def get_scale(self, context: Context) -> float:
-        return context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
-
-    def set_scale(self, context: Context, scale: float) -> None:
-        scale = as_scale(scale)
-        context.get_mutable_numeric_parameter(self._scale_index).SetAtIndex(0, scale)
-
-    # ----------------------------------------------------------------------- ports
-
-    def get_position_input_port(self) -> InputPort:
-        return self._position
-
-    def get_target_position_input_port(self) -> InputPort:
-        return self._target
-
-    def _output(self, n: int) -> OutputPort:
-        if n > self._order:
-            raise ValueError(
-                f"this ObstacleModulationSystem has outputs up to order {self._order}; "
-                f"{ORDER_NAMES[n - 1]!r} needs max_order >= {n}"
-            )
-        return self._outputs[n - 1]
-
-    def get_velocity_output_port(self) -> OutputPort:
-        return self._output(1)
-
-    def get_acceleration_output_port(self) -> OutputPort:
-        return self._output(2)
-
-    def get_jerk_output_port(self) -> OutputPort:
-        return self._output(3)
-
-    def get_snap_output_port(self) -> OutputPort:
-        return self._output(4)
 
 
 def AddObstacleModulationSystem(

@@ -50,10 +50,97 @@ from seds_drake.ds.speed_limit import (
     speed_limited_derivatives,
 )
 
-__all__ = ["SedsSystem", "AddSedsSystem"]
+__all__ = ["AddSedsSystem", "FlowReferenceSystem", "SedsSystem"]
 
 
-class SedsSystem(LeafSystem):
+class FlowReferenceSystem(LeafSystem):
+    """The ports, the ``scale`` parameter and the accessors of a Cartesian reference flow.
+
+    The base of :class:`SedsSystem` and
+    :class:`~seds_drake.systems.obstacle_modulation.ObstacleModulationSystem`: inputs
+    ``position`` and ``target_position``, a numeric parameter ``scale`` and outputs
+    ``velocity`` ... up to ``max_order``, all read from one cache entry that a subclass fills
+    in ``_calc_derivatives(context, value)`` with an array of shape (max_order, d).
+    """
+
+    def _declare_flow_ports(self, d: int, scale: float, max_order: int, cache: str) -> None:
+        self._order = as_int(max_order, "max_order", minimum=1, maximum=4)
+        scale = as_scale(scale)
+        self._position = self.DeclareVectorInputPort("position", d)
+        self._target = self.DeclareVectorInputPort("target_position", d)
+        self._scale_index = self.DeclareNumericParameter(BasicVector([scale]))
+        order = self._order
+        self._cache = self.DeclareCacheEntry(
+            cache,
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros((order, d))),
+                calc=self._calc_derivatives,
+            ),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.all_parameters_ticket()},
+        )
+        self._outputs: list[OutputPort] = []
+        for n in range(self._order):
+            port = self.DeclareVectorOutputPort(
+                ORDER_NAMES[n],
+                d,
+                lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
+                prerequisites_of_calc={self._cache.ticket()},
+            )
+            self._outputs.append(port)
+
+    def _calc_derivatives(self, context: Context, value: AbstractValue) -> None:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------ parameters
+
+    @property
+    def max_order(self) -> int:
+        return self._order
+
+    @property
+    def max_speed(self) -> float | None:
+        """The speed bound (m/s), or None for the unlimited flow."""
+        return self._max_speed
+
+    def get_scale(self, context: Context) -> float:
+        """The speed factor s stored in ``context``."""
+        return context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
+
+    def set_scale(self, context: Context, scale: float) -> None:
+        """Set the speed factor s (finite, > 0) in ``context``."""
+        scale = as_scale(scale)
+        context.get_mutable_numeric_parameter(self._scale_index).SetAtIndex(0, scale)
+
+    # ----------------------------------------------------------------- ports
+
+    def get_position_input_port(self) -> InputPort:
+        return self._position
+
+    def get_target_position_input_port(self) -> InputPort:
+        return self._target
+
+    def _output(self, n: int) -> OutputPort:
+        if n > self._order:
+            raise ValueError(
+                f"this {type(self).__name__} has outputs up to order {self._order}; "
+                f"{ORDER_NAMES[n - 1]!r} needs max_order >= {n}"
+            )
+        return self._outputs[n - 1]
+
+    def get_velocity_output_port(self) -> OutputPort:
+        return self._output(1)
+
+    def get_acceleration_output_port(self) -> OutputPort:
+        return self._output(2)
+
+    def get_jerk_output_port(self) -> OutputPort:
+        return self._output(3)
+
+    def get_snap_output_port(self) -> OutputPort:
+        return self._output(4)
+
+
+class SedsSystem(FlowReferenceSystem):
     """Reference signals of a learned SEDS motion generator, as a Drake system.
 
     Parameters
@@ -90,8 +177,6 @@ class SedsSystem(LeafSystem):
                 f"SedsSystem needs a SEDS model with parameters, got {type(model).__name__}"
             )
         require_stable_model(model)
-        self._order = as_int(max_order, "max_order", minimum=1, maximum=4)
-        scale = as_scale(scale)
         max_speed = check_max_speed(max_speed)
         self._max_speed = None if math.isinf(max_speed) else max_speed
         self._bounds = (check_limit(max_acceleration, "max_acceleration"),
@@ -102,27 +187,7 @@ class SedsSystem(LeafSystem):
         d = model.n_features_in_
         self._dim = d
         self._offset = np.array(model.attractor_, dtype=float)
-
-        self._position = self.DeclareVectorInputPort("position", d)
-        self._target = self.DeclareVectorInputPort("target_position", d)
-        self._scale_index = self.DeclareNumericParameter(BasicVector([scale]))
-        self._cache = self.DeclareCacheEntry(
-            "seds_derivatives",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros((self._order, d))),
-                calc=self._calc_derivatives,
-            ),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self.all_parameters_ticket()},
-        )
-        self._outputs: list[OutputPort] = []
-        for n in range(self._order):
-            port = self.DeclareVectorOutputPort(
-                ORDER_NAMES[n],
-                d,
-                lambda context, output, n=n: output.SetFromVector(self._cache.Eval(context)[n]),
-                prerequisites_of_calc={self._cache.ticket()},
-            )
-            self._outputs.append(port)
+        self._declare_flow_ports(d, scale, max_order, "seds_derivatives")
 
     # ------------------------------------------------------------- computing
 
@@ -140,57 +205,9 @@ class SedsSystem(LeafSystem):
                 speed_limited_derivatives(self._model, xi, self._order, scale, self._max_speed)
             )
 
-    # ------------------------------------------------------------ parameters
-
     @property
     def model(self) -> SEDS:
         return self._model
-
-    @property
-    def max_order(self) -> int:
-        return self._order
-
-    @property
-    def max_speed(self) -> float | None:
-        """The speed bound (m/s), or None for the unlimited flow."""
-        return self._max_speed
-
-    def get_scale(self, context: Context) -> float:
-        """The speed factor s stored in ``context``."""
-        return context.get_numeric_parameter(self._scale_index).GetAtIndex(0)
-
-    def set_scale(self, context: Context, scale: float) -> None:
-        """Set the speed factor s (finite, > 0) in ``context``."""
-        scale = as_scale(scale)
-        context.get_mutable_numeric_parameter(self._scale_index).SetAtIndex(0, scale)
-
-    # ----------------------------------------------------------------- ports
-
-    def get_position_input_port(self) -> InputPort:
-        return self._position
-
-    def get_target_position_input_port(self) -> InputPort:
-        return self._target
-
-    def _output(self, n: int) -> OutputPort:
-        if n > self._order:
-            raise ValueError(
-                f"this SedsSystem has outputs up to order {self._order}; "
-                f"{ORDER_NAMES[n - 1]!r} needs max_order >= {n}"
-            )
-        return self._outputs[n - 1]
-
-    def get_velocity_output_port(self) -> OutputPort:
-        return self._output(1)
-
-    def get_acceleration_output_port(self) -> OutputPort:
-        return self._output(2)
-
-    def get_jerk_output_port(self) -> OutputPort:
-        return self._output(3)
-
-    def get_snap_output_port(self) -> OutputPort:
-        return self._output(4)
 
 
 def AddSedsSystem(

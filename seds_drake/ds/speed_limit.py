@@ -21,6 +21,7 @@ from seds_drake.ds.time_scaling import (
     SHARPNESS,
     check_joint_speed_limits,
     check_max_speed,
+    compose_time_derivatives,
     joint_speed_limited_references,
     speed_factor,
     time_scaled_derivatives,
@@ -256,21 +257,7 @@ def _compose(y: np.ndarray, sigma: list, order: int) -> np.ndarray:
         tau.append(s0 * (sigma[1] ** 2 + s0 * sigma[2]))
     if order > 3:
         tau.append(s0 * (sigma[1] ** 3 + 4.0 * s0 * sigma[1] * sigma[2] + s0**2 * sigma[3]))
-    t = [t_n[..., None] for t_n in tau]
-    out = np.empty((order,) + y.shape[1:])
-    out[0] = t[0] * y[0]
-    if order > 1:
-        out[1] = t[0] ** 2 * y[1] + t[1] * y[0]
-    if order > 2:
-        out[2] = t[0] ** 3 * y[2] + 3.0 * t[0] * t[1] * y[1] + t[2] * y[0]
-    if order > 3:
-        out[3] = (
-            t[0] ** 4 * y[3]
-            + 6.0 * t[0] ** 2 * t[1] * y[2]
-            + (4.0 * t[0] * t[2] + 3.0 * t[1] ** 2) * y[1]
-            + t[3] * y[0]
-        )
-    return out
+    return compose_time_derivatives(y, tau, order)
 
 
 def bounded_factor(flow_derivatives, max_speed=None, max_acceleration=None, max_jerk=None):

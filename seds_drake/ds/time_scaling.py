@@ -139,9 +139,17 @@ def time_scaled_derivatives(flow_derivatives, max_speed) -> np.ndarray:
     if math.isinf(v_max):
         return y.copy()
     order = y.shape[0]
-    tau = _time_derivatives(y, order, v_max)
-    out = np.empty_like(y)
+    return compose_time_derivatives(y, _time_derivatives(y, order, v_max), order)
+
+
+def compose_time_derivatives(y: np.ndarray, tau: list[np.ndarray], order: int) -> np.ndarray:
+    """Derivatives of ``xi(t) = y(tau(t))`` from those of y and tau (Faa di Bruno), (order, .., d).
+
+    ``y[n - 1]`` is the n-th derivative of the path in its own time, ``tau[n - 1]`` the n-th
+    time derivative of the new time, each of the points' shape without the last axis.
+    """
     t = [t_n[..., None] for t_n in tau]
+    out = np.empty((order,) + y.shape[1:])
     out[0] = t[0] * y[0]
     if order > 1:
         out[1] = t[0] ** 2 * y[1] + t[1] * y[0]
