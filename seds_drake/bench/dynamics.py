@@ -10,7 +10,7 @@ Times, in microseconds per call on the arm at random states (median of
   parameters (numba's argument unboxing and result boxing included);
 - ``method``: the public :class:`~seds_drake.arm.dynamics.ChainDynamics` method
   (input validation + the kernel);
-- ``numpy``: the method on the numpy reference (the fallback without numba);
+- ``numpy``: the method on the numpy reference (the compiled kernels' test reference);
 - ``pydrake``: the pydrake call it replaces, including writing the state
   into the plant context (a new state each call, so Drake's caches
   recompute, as in a control loop): ``CalcGravityGeneralizedForces``,

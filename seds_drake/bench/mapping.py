@@ -2,9 +2,8 @@
 
 Times, in microseconds per evaluation on the arm at random states (median of
 ``--repeats`` blocks of ``--calls`` calls each).  Column ``numpy`` is the
-numpy implementation (the reference, and the fallback without numba; it is
-what the mapper ran before the compiled kernels), column ``compiled`` the
-numba kernels the mapper uses by default:
+numpy implementation (the compiled kernels' test reference), column
+``compiled`` the numba kernels the mapper runs:
 
 - ``Drake call``: writing q into the plant context and
   ``CalcJacobianSpatialVelocity``; the ``numpy`` column also evaluates the
@@ -16,7 +15,7 @@ numba kernels the mapper uses by default:
   J..J^(K-1) (no Drake);
 - ``mapper system``: one evaluation of all outputs of a
   JacobianReferenceMapper whose ``link_state`` input is re-fixed each call
-  (the cache recomputes); the fix costs ~5 us of it;
+  (the cache recomputes), the fix of the input included;
 - ``mapper in diagram``: the same mapper in a Diagram fed by the plant's
   state output and constant sources: the plant positions change each call
   and all outputs are evaluated through the diagram, i.e. what a
