@@ -28,20 +28,9 @@ from seds_drake.diagrams.arm import add_arm_plant
 from seds_drake.diagrams.obstacles import QUERY_DISTANCE_M, add_obstacles
 
 from seds_drake.ds.obstacles import ObstacleField
+from seds_drake.studies.random_start_records import CLEARANCE_KEYS
 
 __all__ = ["CLEARANCE_KEYS", "check_clear", "run_clearance"]
-
-#: The clearance metrics every run with obstacles reports.
-CLEARANCE_KEYS = (
-    "min_tcp_clearance_m",
-    "tcp_penetrated",
-    "tcp_margin_violated",
-    "min_link_clearance_m",
-    "link_collision",
-    "collision_link",
-    "collision_obstacle",
-    "closest_link",
-)
 
 #: Pairs within this distance are measured at every recorded sample (m); the full query
 #: (every pair) runs at every :data:`FULL_QUERY_EVERY`-th sample.  A clearance below it is

@@ -45,7 +45,8 @@ def test_closed_forms():
     np.testing.assert_allclose(linear.torque(np.array([0.1, -0.2])), [25.0, -50.0])
     np.testing.assert_allclose(linear.stiffness_slope(np.array([0.1, -0.2])), [0.0, 0.0])
     prog = ProgressiveSpring(200.0, 8.0, n=1)
-    # docs/design/esp.md: k0 = 200, a = 8 gives ~200 -> ~800 Nm/rad over +-0.25 rad (k0 cosh 2 = 752).
+    # docs/design/esp.md: k0 = 200, a = 8 gives ~200 -> ~800 Nm/rad over +-0.25 rad
+    # (k0 cosh 2 = 752).
     np.testing.assert_allclose(prog.stiffness_at(np.array([0.25])), [200 * np.cosh(2.0)])
     np.testing.assert_allclose(prog.torque(np.array([0.1])), [25.0 * np.sinh(0.8)])
     # Small progression tends to the linear spring.

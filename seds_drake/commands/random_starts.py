@@ -273,18 +273,6 @@ def run(args: argparse.Namespace) -> int:
     return 0 if result["converged"] == reachable else 1
 
 
-#: Colours of the outcomes in the pictures.
-_COLOURS = {
-    "converged": "tab:green",
-    "not converged": "tab:orange",
-    "joint limit": "tab:purple",
-    "diverged": "tab:red",
-    "velocity limit": "tab:pink",
-    "unreachable": "tab:gray",
-    "collision": "black",
-}
-
-
 def _plot_paths(result: dict):
     from seds_drake.reporting.obstacle_plots import plot_obstacle_paths
 
@@ -357,6 +345,7 @@ def _plot_starts(result: dict):
     import numpy as np
 
     from seds_drake.data.synthetic import TARGET
+    from seds_drake.reporting.obstacle_plots import OUTCOME_COLOURS
 
     runs = result["runs"]
     target = np.asarray(result.get("target_m", TARGET), dtype=float)
@@ -364,7 +353,7 @@ def _plot_starts(result: dict):
     status = np.array([r["status"] for r in runs])
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
     for ax, (i, j), (a, b) in zip(axes, ((0, 1), (0, 2)), (("x", "y"), ("x", "z")), strict=True):
-        for name, colour in _COLOURS.items():
+        for name, colour in OUTCOME_COLOURS.items():
             chosen = status == name
             if not chosen.any():
                 continue

@@ -24,6 +24,7 @@ from seds_drake.ds.time_scaling import (
     compose_time_derivatives,
     joint_speed_limited_references,
     speed_factor,
+    time_derivatives_of_factor,
     time_scaled_derivatives,
 )
 from seds_drake.kernels import seds as _seds_kernels
@@ -249,15 +250,7 @@ def _bounded_sigma(y: np.ndarray, k_max: int, v_max: float, a_max: float, j_max:
 
 def _compose(y: np.ndarray, sigma: list, order: int) -> np.ndarray:
     """The Faa di Bruno composition ``xi(t) = y(tau(t))``, ``tau' = sigma``: (order, .., d)."""
-    s0 = sigma[0]
-    tau = [s0]
-    if order > 1:
-        tau.append(s0 * sigma[1])
-    if order > 2:
-        tau.append(s0 * (sigma[1] ** 2 + s0 * sigma[2]))
-    if order > 3:
-        tau.append(s0 * (sigma[1] ** 3 + 4.0 * s0 * sigma[1] * sigma[2] + s0**2 * sigma[3]))
-    return compose_time_derivatives(y, tau, order)
+    return compose_time_derivatives(y, time_derivatives_of_factor(sigma, order), order)
 
 
 def bounded_factor(flow_derivatives, max_speed=None, max_acceleration=None, max_jerk=None):

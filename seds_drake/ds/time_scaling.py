@@ -236,6 +236,16 @@ def _time_derivatives(y: np.ndarray, order: int, v_max: float) -> list[np.ndarra
         sigma.append(phi[2] * z[1] ** 2 + phi[1] * z[2])
     if order > 3:
         sigma.append(phi[3] * z[1] ** 3 + 3.0 * phi[2] * z[1] * z[2] + phi[1] * z[3])
+    return time_derivatives_of_factor(sigma, order)
+
+
+def time_derivatives_of_factor(sigma: list[np.ndarray], order: int) -> list[np.ndarray]:
+    """``tau', ..., tau^(order)`` of the new time, from ``tau' = sigma(y(tau))``.
+
+    ``sigma[k]`` is the k-th derivative of the factor along the path in its own time;
+    by the chain rule ``tau'' = sigma sigma'``, ``tau''' = sigma (sigma'^2 + sigma
+    sigma'')`` and ``tau'''' = sigma (sigma'^3 + 4 sigma sigma' sigma'' + sigma^2 sigma''')``.
+    """
     s0 = sigma[0]
     tau = [s0]
     if order > 1:

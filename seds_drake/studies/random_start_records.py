@@ -64,13 +64,8 @@ def _python(value: Any) -> Any:
     return value
 
 
-#: Measures added after the stored studies were written; to_dict() leaves each out while None.
-MEASURED_IF_SET = (
-    "peak_reference_speed_m_s",
-    "peak_reference_acceleration_m_s2",
-    "peak_reference_jerk_m_s3",
-    "peak_motor_velocity_reference_rad_s",
-    # the obstacle measures (a study with obstacles)
+#: The clearance metrics every run with obstacles reports.
+CLEARANCE_KEYS = (
     "min_tcp_clearance_m",
     "tcp_penetrated",
     "tcp_margin_violated",
@@ -79,6 +74,15 @@ MEASURED_IF_SET = (
     "collision_link",
     "collision_obstacle",
     "closest_link",
+)
+
+#: Measures added after the stored studies were written; to_dict() leaves each out while None.
+MEASURED_IF_SET = (
+    "peak_reference_speed_m_s",
+    "peak_reference_acceleration_m_s2",
+    "peak_reference_jerk_m_s3",
+    "peak_motor_velocity_reference_rad_s",
+    *CLEARANCE_KEYS,  # a study with obstacles
     "tcp_path_m",
 )
 
