@@ -192,6 +192,7 @@ FIELD_UNITS = {
     "config.link_friction": "multiple of the per-joint defaults",
     "config.torque_limit_scale": "multiple of the URDF's effort limits",
     "config.max_speed": "m/s",
+    "config.null_space_nominal": "rad (one per joint)",
     "config.max_acceleration": "m/s^2",
     "config.max_jerk": "m/s^3",
     "config.obstacle_margin_m": "m",

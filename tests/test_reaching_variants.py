@@ -121,7 +121,11 @@ def test_a_variant_with_changed_options_is_written_with_them():
 
 
 #: A valid value other than the default of each field of KEYED_IF_SET.
-SET_VALUES = {"max_acceleration": 5.0, "max_jerk": 50.0}
+SET_VALUES = {
+    "max_acceleration": 5.0,
+    "max_jerk": 50.0,
+    "null_space_nominal": [0.1, 0.5, 0.0, 0.5, 0.0],
+}
 
 
 def test_later_fields_are_keyed_once_set():

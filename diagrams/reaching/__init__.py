@@ -28,8 +28,9 @@ joint velocity reference (thesis 5.3.2), 2 adds acceleration, 3 jerk (5.3.3),
 computed up to jerk and logged, so tracking errors can be compared (Fig. 5.9).
 
 The package's modules: :mod:`~seds_drake.diagrams.reaching.config` (the
-run's :class:`ReachingConfig` and :class:`Event`, and the parameters they come
-to for an arm), :mod:`~seds_drake.diagrams.reaching.build` (the wiring,
+run's :class:`ReachingConfig` and :class:`Event`),
+:mod:`~seds_drake.diagrams.reaching.parameters` (the parameters they come to
+for an arm), :mod:`~seds_drake.diagrams.reaching.build` (the wiring,
 :class:`ReachingDiagram`), :mod:`~seds_drake.diagrams.reaching.simulate`
 (:class:`ReachingSimulation`, :func:`simulate_reaching`),
 :mod:`~seds_drake.diagrams.reaching.signals` (the logged signals) and
@@ -52,9 +53,12 @@ from seds_drake.diagrams.reaching.config import (
     ObstacleSpec,
     ReachingConfig,
     default_simulator_config,
+)
+from seds_drake.diagrams.reaching.parameters import (
     joint_speed_limits,
     joint_springs,
     link_damping,
+    null_space_gains,
     reaching_parameters,
     torque_limits,
 )
@@ -101,6 +105,7 @@ __all__ = [
     "joint_springs",
     "link_damping",
     "logged_signals",
+    "null_space_gains",
     "reaching_controller",
     "reaching_parameters",
     "simulate_reaching",

@@ -23,11 +23,8 @@ from pydrake.systems.primitives import (
 )
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant
 from seds_drake.diagrams.obstacles import add_obstacles
-from seds_drake.diagrams.reaching.config import (
-    ORDER_NAMES,
-    ReachingConfig,
-    reaching_parameters,
-)
+from seds_drake.diagrams.reaching.config import ORDER_NAMES, ReachingConfig
+from seds_drake.diagrams.reaching.parameters import reaching_parameters
 from seds_drake.diagrams.reaching.variants import SymbolicDrive
 from seds_drake.systems.elastic_drive import AddSymbolicElasticDrive
 from seds_drake.systems.elastic_joints import AddPythonElasticDrive
@@ -374,8 +371,15 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
         builder.Connect(port, mapper.GetInputPort(f"cartesian_{name}"))
     systems["mapper"] = mapper
     if config.null_space:
+        stiffness, damping, nominal = parameters.null_space
         pd = AddNullSpacePD(
-            builder, arm, link_derivatives=estimator, mapper=None if config.ramp_up else mapper
+            builder,
+            arm,
+            stiffness,
+            damping,
+            nominal,
+            link_derivatives=estimator,
+            mapper=None if config.ramp_up else mapper,
         )
         systems["null_space_pd"] = pd
         if config.ramp_up:

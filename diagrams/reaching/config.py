@@ -1,16 +1,15 @@
-"""A reaching run's configuration (:class:`ReachingConfig`, :class:`Event`) and what it comes to.
+"""A reaching run's configuration (:class:`ReachingConfig`, :class:`Event`).
 
 :class:`ReachingConfig` names a run's choices as plain values and a Drake
-``SimulatorConfig`` (YAML-loadable, ``diagrams/scenarios.yaml``).
-:func:`reaching_parameters` derives, once per diagram, what they come to for
-one arm: :class:`~seds_drake.control.reaching_parameters.ReachingParameters`,
-the typed object the controller, the drive and the modular systems read.
-:func:`joint_springs`, :func:`link_damping`, :func:`torque_limits` and
-:func:`joint_speed_limits` are its parts.
+``SimulatorConfig`` (YAML-loadable, ``diagrams/scenarios.yaml``).  What they
+come to for one arm (the typed
+:class:`~seds_drake.control.reaching_parameters.ReachingParameters`) is
+derived in :mod:`seds_drake.diagrams.reaching.parameters`.
 
 A new setting is a field of :class:`ReachingConfig` (with its default and a
 check in :meth:`ReachingConfig.validate`) and, when it is derived for the arm,
-a field of ``ReachingParameters`` set in :func:`reaching_parameters`.
+a field of ``ReachingParameters`` set in
+:func:`~seds_drake.diagrams.reaching.parameters.reaching_parameters`.
 """
 
 # No ``from __future__ import annotations`` here: pydrake's yaml_load_typed
@@ -24,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
-from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
+from seds_drake.diagrams.arm import make_arm_plant
 from seds_drake.diagrams.obstacles import TCP_RADIUS_M
 from seds_drake.diagrams.reaching.variants import (
     CONTROLLER_TYPES,
@@ -36,13 +35,7 @@ from seds_drake.diagrams.reaching.variants import (
     SymbolicDrive,
     as_variant,
 )
-from seds_drake.diagrams.workspace import robot_frame_origin
-from seds_drake.systems.null_space_pd import default_null_space_gains
 
-from seds_drake.arm.elastic_drive import JointStopModel, LinkFrictionModel
-from seds_drake.arm.springs import JointSprings, default_joint_springs
-from seds_drake.control.esp import ModalDamping
-from seds_drake.control.reaching_parameters import ReachingParameters
 from seds_drake.core import constants
 from seds_drake.ds.obstacles import ObstacleField, parse_obstacles
 from seds_drake.ds.speed_limit import check_limit, check_max_speed
@@ -55,7 +48,7 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: Fields added after the studies' run logs were first keyed by the configuration: its plain
 #: form (:meth:`ReachingConfig.json_value`) leaves them out at their defaults, so the keys of
 #: earlier logs still match.  A new field goes here too.
-KEYED_IF_SET = ("max_acceleration", "max_jerk")
+KEYED_IF_SET = ("max_acceleration", "max_jerk", "null_space_nominal")
 
 SPRINGS = ("progressive", "linear")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -125,6 +118,35 @@ def _simulator_fields(config: SimulatorConfig) -> dict[str, Any]:
     return {f.name: getattr(config, f.name) for f in SimulatorConfig.__fields__}
 
 
+def joint_position_limits(n_dof: int) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's joint position limits (lower, upper), rad, each (n_dof,), from its URDF."""
+    arm, _ = make_arm_plant(n_dof)
+    return arm.plant.GetPositionLowerLimits(), arm.plant.GetPositionUpperLimits()
+
+
+def check_null_space_nominal(value: Any, n_dof: int) -> None:
+    """Raise ValueError (one line) unless ``value`` is None or a posture of ``n_dof`` finite
+    angles inside the joint limits, rad (``null_space_nominal``)."""
+    if value is None:
+        return
+    try:
+        q = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        q = None
+    if q is None or q.shape != (n_dof,) or not np.all(np.isfinite(q)):
+        raise ValueError(
+            f"null_space_nominal must be {n_dof} finite joint angles (rad) or None, got {value!r}"
+        )
+    lower, upper = joint_position_limits(n_dof)
+    outside = np.flatnonzero((q < lower) | (q > upper))
+    if outside.size:
+        i = int(outside[0])
+        raise ValueError(
+            f"null_space_nominal: joint {i + 1} at {q[i]:g} rad is outside its limits "
+            f"[{lower[i]:g}, {upper[i]:g}] rad"
+        )
+
+
 @dataclass(eq=False)
 class ReachingConfig:
     """What a reaching run is made of: plain values and a Drake SimulatorConfig (YAML-loadable).
@@ -147,6 +169,13 @@ class ReachingConfig:
         Scale references by psi(t) = min(1, rho t) at start (5.10).
     null_space : bool
         Add the null-space PD (5.6).
+    null_space_nominal : list of float or None
+        The null-space PD's nominal posture q_nominal (5.6a), rad, one value per
+        joint inside the joint limits; None: the defaults of
+        :mod:`seds_drake.core.constants` (thesis (5.9)).  A posture in the IK
+        branch the arm reaches the target in
+        (:func:`seds_drake.diagrams.postures.branch_posture`) keeps the PD from
+        pulling the arm towards another branch (docs/design/joint-limits.md).
     control_period : float
         Sampling period of the controller chain, s.
     esp_mode : {"velocity", "tracking"}
@@ -236,6 +265,7 @@ class ReachingConfig:
     spring: str = "progressive"
     ramp_up: bool = True
     null_space: bool = True
+    null_space_nominal: typing.Optional[list[float]] = None  # noqa: UP045
     control_period: float = 1e-3
     esp_mode: str = "velocity"
     mapper_form: str = "thesis"
@@ -270,6 +300,8 @@ class ReachingConfig:
             value = as_variant(value, CONTROLLER_TYPES, "controller")
         elif name == "drive":
             value = as_variant(value, DRIVE_TYPES, "drive")
+        elif name == "null_space_nominal" and isinstance(value, np.ndarray | tuple):
+            value = np.asarray(value).tolist()  # kept as a list, as YAML and run logs hold it
         object.__setattr__(self, name, value)
 
     @property
@@ -314,6 +346,7 @@ class ReachingConfig:
             raise ValueError(
                 f"joint_speed_fraction must be a number > 0, got {self.joint_speed_fraction!r}"
             )
+        check_null_space_nominal(self.null_space_nominal, self.n_dof)
         if self.link_damping not in LINK_DAMPINGS:
             raise ValueError(
                 f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"
@@ -470,118 +503,3 @@ class Event:
             raise ValueError(f"a {self.kind} event's value must be finite, got {self.value!r}")
         if not (math.isfinite(self.time) and self.time >= 0):
             raise ValueError(f"event time must be a finite number >= 0 s, got {self.time!r}")
-
-
-
-def joint_springs(config: ReachingConfig, n: int) -> JointSprings:
-    """The springs of a run (the arm's and the controller's model): ``config.spring``'s
-    default springs with their stiffness k0 times ``config.spring_stiffness_scale``."""
-    springs = default_joint_springs(n, linear=config.spring == "linear")
-    if config.spring_stiffness_scale == 1.0:
-        return springs
-    return JointSprings(config.spring_stiffness_scale * springs.stiffness, springs.progression)
-
-
-def link_damping(config: ReachingConfig, springs: JointSprings) -> np.ndarray | ModalDamping:
-    """The link damping D the ESP controller injects in a run (``config.link_damping``)."""
-    if config.link_damping == "diagonal":
-        n = springs.n
-        return math.sqrt(config.spring_stiffness_scale) * constants.ESP_LINK_DAMPING_NMS_PER_RAD[:n]
-    return ModalDamping.for_springs(springs, constants.ESP_LINK_DAMPING_RATIO)
-
-
-def torque_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
-    """The motors' torque limits of a run, N m: the URDF's effort limits times
-    ``config.torque_limit_scale``, or None with ``actuator_limits`` off."""
-    if not config.actuator_limits:
-        return None
-    return config.torque_limit_scale * motor_effort_limits(arm)
-
-
-def joint_speed_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | None:
-    """The joint references' speed limits of a run, rad/s: the URDF's joint velocity
-    limits times ``config.joint_speed_fraction``, or None with it off."""
-    if config.joint_speed_fraction is None:
-        return None
-    return config.joint_speed_fraction * joint_velocity_limits(arm)
-
-
-
-def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParameters:
-    """What ``config`` comes to for ``arm``, derived once (:class:`ReachingParameters`).
-
-    The springs, motor inertia, gains and damping of the ESP law, the torque
-    and speed limits, the null-space gains, the joint-limit weights of the
-    projector, the stops and the link friction, from
-    :mod:`seds_drake.core.constants` and the arm's URDF limits.
-    """
-    config.validate()
-    plant = arm.plant
-    n = arm.n_dof
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    springs = joint_springs(config, n)
-    weights = None
-    if config.avoid_joint_limits:
-        weights = (
-            lower,
-            upper,
-            constants.JOINT_LIMIT_BUFFER_RAD,
-            constants.JOINT_LIMIT_WEIGHT_FLOOR,
-        )
-    stops = None
-    if config.joint_stops:
-        stops = JointStopModel.create(
-            lower,
-            upper,
-            constants.JOINT_STOP_STIFFNESS_NM_PER_RAD[:n],
-            constants.JOINT_STOP_DAMPING_NMS_PER_RAD2[:n],
-        )
-    friction = None
-    if config.link_friction:
-        friction = LinkFrictionModel.create(
-            config.link_friction * constants.LINK_VISCOUS_FRICTION_NMS_PER_RAD[:n],
-            config.link_friction * constants.LINK_COULOMB_FRICTION_NM[:n],
-            constants.LINK_COULOMB_SMOOTHING_RAD_PER_S,
-            n,
-        )
-    return ReachingParameters(
-        n=n,
-        scale=config.scale,
-        reference_orders=config.reference_orders,
-        task="pose" if config.orientation else "position",
-        mapper_form=config.mapper_form,
-        control_period=config.control_period,
-        springs=springs,
-        motor_inertia=constants.MOTOR_INERTIA_KGM2[:n],
-        K_P=constants.ESP_KP_NM_PER_RAD[:n],
-        K_D=constants.ESP_KD_NMS_PER_RAD[:n],
-        damping=link_damping(config, springs),
-        torque_limits=torque_limits(config, arm),
-        joint_speed_limits=joint_speed_limits(config, arm),
-        max_speed=config.max_speed,
-        max_acceleration=config.max_acceleration,
-        max_jerk=config.max_jerk,
-        max_joint_speed=MAX_JOINT_SPEED_RAD_S,
-        ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
-        null_space=default_null_space_gains(n) if config.null_space else None,
-        joint_limits=weights,
-        joint_stops=stops,
-        link_friction=friction,
-        obstacles=obstacle_field(config, arm),
-    )
-
-
-def obstacle_field(config: ReachingConfig, arm: ArmPlant) -> ObstacleField | None:
-    """``config``'s obstacles in the world frame of ``arm`` (None without any), grown by the
-    TCP radius plus the margin; overlapping grown obstacles are refused (one line)."""
-    obstacles = config.obstacle_field(robot_frame_origin(arm))
-    if obstacles is None:
-        return None
-    pairs = obstacles.overlapping_pairs()
-    if pairs:
-        a, b = pairs[0]
-        raise ValueError(
-            f"obstacles: {a!r} and {b!r} overlap once grown by {obstacles.grow_m:g} m (TCP "
-            "radius + obstacle_margin_m): move them apart, merge them or reduce the margin"
-        )
-    return obstacles
