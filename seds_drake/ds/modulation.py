@@ -233,7 +233,7 @@ def modulate(
         gam.append(series_pow(s, 0.5 / p))
     dx = _shifted(X, attractor)
     d2 = series_mul(dx, dx).sum(axis=-1)
-    mus = []
+    mus, was, srhos = [], [], []
     for i in range(n_obs):
         g1 = gam[i] - _const(1.0, gam[i])
         g1sq = series_mul(g1, g1)
@@ -249,8 +249,15 @@ def modulate(
         psi = _const(1.0, t) - _smooth_step(t)
         psi = np.where(t[0] < 1.0, psi, 0.0)  # beyond the cutoff
         psi = np.where(t[0] > 0.0, psi, _const(1.0, t))  # inside the grown surface
-        mu = series_mul(series_mul(w, a), series_mul(psi, series_pow(S[i], -rho * 0.5 / power[i])))
+        wa = series_mul(w, a)
+        srho = series_pow(S[i], -rho * 0.5 / power[i])
+        mu = series_mul(wa, series_mul(psi, srho))
         mus.append(mu)
+        was.append(wa)
+        srhos.append(srho)
+    # M_1 ... M_N, innermost first; an obstacle whose margin holds the point (Gamma_i < 1:
+    # one at most for disjoint grown obstacles) is applied last, by its margin map
+    inside = [gam[i][0] < 1.0 for i in range(n_obs)]
     for i in reversed(range(n_obs)):
         p = int(power[i])
         u = (R[i] @ rot[i]) / axes[i]
@@ -265,8 +272,62 @@ def modulate(
             num = sum(series_mul(_ipow(u[..., k], 2 * p - 1), vt[..., k]) for k in range(3))
         ndot = series_div(num, S[i])  # (n_i . v) / Gamma_i
         mu = mus[i][..., None]
-        V = V + series_mul(mu, V) - 2.0 * series_mul(series_mul(mu, ndot[..., None]), R[i])
+        step = V + series_mul(mu, V) - 2.0 * series_mul(series_mul(mu, ndot[..., None]), R[i])
+        V = np.where(inside[i][..., None], V, step) if inside[i].any() else step
+    for i in reversed(range(n_obs)):
+        if inside[i].any():
+            with np.errstate(all="ignore"):  # the rows outside the margin are discarded
+                step = margin_map(
+                    R[i], V, S[i], mus[i], was[i], srhos[i], kind[i], int(power[i]), rot[i],
+                    axes[i], rho,
+                )  # fmt: skip
+            V = np.where(inside[i][..., None], step, V)
     return V
+
+
+def margin_map(R, V, S, mu, wa, srho, kind, p, rot, axes, rho) -> np.ndarray:
+    """One obstacle's map of a series V inside its grown margin (Gamma < 1), on series.
+
+    ``(1 + mu) (v - r s / Gamma) + nu r / Gamma`` with ``s = n . v``: the tangent part
+    of ``M_i``, and the normal velocity ``nu = d Gamma / dt > 0`` of
+    :data:`~seds_drake.kernels.modulation.MARGIN_BLEND` (docs/design/obstacles.md):
+
+        nu = (1 - beta) (-l_in s) + beta l_out sqrt(s^2 + eps^2 |n|^2 |v|^2),
+        l_in = mu - 1 + Gamma^-rho u^4 / (e^3 + u^3),  e = 1 - Gamma^rho,  u = 1 - w a,
+
+    ``beta`` a smooth step of ``cos(n, v)`` from 0 (at or below ``MARGIN_BLEND[0]``) to
+    1 (from ``MARGIN_BLEND[1]`` on).  ``R``, ``V`` (n, N, 3); ``S``, ``mu``, ``wa``
+    (= w a), ``srho`` (= Gamma^-rho) (n, N); the obstacle's kind, p, R and semi-axes.
+    """
+    u = (R @ rot) / axes
+    vb = V @ rot  # v in body axes
+    if kind == 2:
+        q = series_mul(u[..., 0], u[..., 0]) + series_mul(u[..., 1], u[..., 1])
+        g = [u[..., 0], u[..., 1]]
+        if p > 1:
+            g = [series_mul(_ipow(q, p - 1), gk) for gk in g]
+        g.append(_ipow(u[..., 2], 2 * p - 1))
+    else:
+        g = [_ipow(u[..., k], 2 * p - 1) for k in range(3)]
+    g = [gk / axes[k] for k, gk in enumerate(g)]  # grad S / (2p) in body axes
+    num = sum(series_mul(gk, vb[..., k]) for k, gk in enumerate(g))  # = S (n . v) / Gamma
+    gg = sum(series_mul(gk, gk) for gk in g)
+    P = series_mul(gg, series_mul(V, V).sum(axis=-1))  # (S |n| |v| / Gamma)^2
+    cos = series_mul(num, series_pow(P, -0.5))
+    lo, hi = _kernel.MARGIN_BLEND
+    tb = (cos - _const(lo, cos)) / (hi - lo)
+    beta = _smooth_step(tb)
+    beta = np.where(tb[0] > 0.0, beta, 0.0)
+    beta = np.where(tb[0] < 1.0, beta, _const(1.0, tb))
+    e = _const(1.0, S) - series_pow(S, rho * 0.5 / p)
+    un = _const(1.0, wa) - wa
+    u3 = _ipow(un, 3)
+    l_in = mu - _const(1.0, mu) + series_div(series_mul(srho, series_mul(u3, un)), _ipow(e, 3) + u3)
+    root = series_pow(series_mul(num, num) + _kernel.MARGIN_TANGENT**2 * P, 0.5)
+    nu = series_mul(_const(1.0, beta) - beta, -series_mul(l_in, num))
+    nu = nu + _kernel.MARGIN_OUT * series_mul(beta, root)
+    coef = series_div(series_mul(_const(1.0, mu) + mu, num) - nu, S)  # ((1 + mu) s - nu) / Gamma
+    return V + series_mul(mu[..., None], V) - series_mul(coef[..., None], R)
 
 
 # ------------------------------------------------------------------------------ the model

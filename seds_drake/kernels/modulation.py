@@ -24,10 +24,27 @@ import numpy as np
 from seds_drake.kernels import jit
 from seds_drake.kernels.speed_limit import SHARPNESS
 
-__all__ = ["DEFAULT_GAMMA_CUTOFF", "cdiv", "cexp", "cmul", "cpow", "point_derivatives"]
+__all__ = [
+    "DEFAULT_GAMMA_CUTOFF",
+    "MARGIN_BLEND",
+    "MARGIN_OUT",
+    "MARGIN_TANGENT",
+    "cdiv",
+    "cexp",
+    "cmul",
+    "cpow",
+    "point_derivatives",
+]
 
 #: Gamma at which an obstacle's modulation reaches exactly 0 (see seds_drake.ds.modulation).
 DEFAULT_GAMMA_CUTOFF = 3.0
+#: Inside a grown margin (Gamma < 1): the cosine of (n, v) over which the normal velocity
+#: blends from the reversing map (at and below the first) to the non-reversing one (from the
+#: second on), ``MARGIN_OUT`` its gain and ``MARGIN_TANGENT`` the share of ``|n| |v|`` it keeps
+#: for a tangent v (docs/design/obstacles.md, ``seds_drake.ds.modulation.margin_map``).
+MARGIN_BLEND = (-0.5, -0.25)
+MARGIN_OUT = 1.0
+MARGIN_TANGENT = 0.25
 
 
 @jit
@@ -72,6 +89,7 @@ def cexp(a, e, k):
 
 @jit
 def point_derivatives(
+
     x, order, s, v_max, mu, prec, A, b, log_norm,
     kind, centre, rot, axes, power, size, attractor, rho, cutoff, out,
 ):  # fmt: skip
@@ -125,6 +143,36 @@ def point_derivatives(
     nd = np.empty((N, n))
     c = np.empty((N, n))
     active = np.ones(N, dtype=np.bool_)
+    # inside a grown margin (margin_map of seds_drake.ds.modulation)
+    inside = np.zeros(N, dtype=np.bool_)
+    seq = np.empty(N, dtype=np.int64)  # the order M_o are applied in, innermost first
+    gb = np.empty((N, 3, n))  # grad S / (2p), body axes
+    gg = np.empty((N, n))
+    grho = np.empty((N, n))
+    ee = np.empty((N, 4, n))  # e^1 .. e^3, e = 1 - Gamma^rho
+    uu = np.empty((N, 5, n))  # u^1 .. u^4, u = 1 - w a
+    den3 = np.empty((N, n))
+    top3 = np.empty((N, n))
+    dl = np.empty((N, n))
+    lin = np.empty((N, n))
+    vb = np.empty((N, 3, n))
+    mnum = np.empty((N, n))
+    vv = np.empty((N, n))
+    PP = np.empty((N, n))
+    rP = np.empty((N, n))
+    cs = np.empty((N, n))
+    tb = np.empty((N, 6, n))  # tb^1 .. tb^5
+    bpoly = np.empty((N, n))
+    beta = np.empty((N, n))
+    omb = np.empty((N, n))
+    QQ = np.empty((N, n))
+    rq = np.empty((N, n))
+    lnum = np.empty((N, n))
+    nus = np.empty((N, n))
+    opm = np.empty((N, n))
+    top = np.empty((N, n))
+    coef = np.empty((N, n))
+    lo, hi = MARGIN_BLEND
     ref = 0
     inv_v2 = 0.0 if np.isinf(v_max) else 1.0 / (v_max * v_max)
     for i in range(d):
@@ -232,13 +280,98 @@ def point_derivatives(
             wa[o, k] = cmul(wchain[o, m_at], att[o], k)
             wap[o, k] = cmul(wa[o], psi[o], k)
             mus[o, k] = cmul(wap[o], srho[o], k)
-        # ------------------------------------ M_1 ... M_N applied, innermost first
-        for o in range(N - 1, -1, -1):
+        # ----------------- inside a margin: the normal gain l_in (margin_map's terms of X)
+        if k == 0:
+            j = 0
+            for o in range(N - 1, -1, -1):
+                inside[o] = gam[o, 0] < 1.0
+                if not inside[o]:
+                    seq[j] = o
+                    j += 1
+            for o in range(N - 1, -1, -1):
+                if inside[o]:
+                    seq[j] = o
+                    j += 1
+        for o in range(N):
+            if not inside[o]:
+                continue
             p = power[o]
+            for i in range(3):
+                if kind[o] == 2 and i < 2:
+                    if p > 1:
+                        gb[o, i, k] = cmul(q[o, p - 1], U[o, i, 1], k) / axes[o, i]
+                    else:
+                        gb[o, i, k] = U[o, i, 1, k] / axes[o, i]
+                else:
+                    gb[o, i, k] = U[o, i, 2 * p - 1, k] / axes[o, i]
+            acc = 0.0
+            for i in range(3):
+                acc += cmul(gb[o, i], gb[o, i], k)
+            gg[o, k] = acc
+            grho[o, k] = cpow(S[o], rho * 0.5 / p, grho[o], k)
+            ee[o, 1, k] = (1.0 if k == 0 else 0.0) - grho[o, k]
+            uu[o, 1, k] = (1.0 if k == 0 else 0.0) - wa[o, k]
+            for m in range(2, 4):
+                ee[o, m, k] = cmul(ee[o, m - 1], ee[o, 1], k)
+            for m in range(2, 5):
+                uu[o, m, k] = cmul(uu[o, m - 1], uu[o, 1], k)
+            den3[o, k] = ee[o, 3, k] + uu[o, 3, k]
+            top3[o, k] = cmul(srho[o], uu[o, 4], k)
+            dl[o, k] = cdiv(top3[o], den3[o], dl[o], k)
+            lin[o, k] = mus[o, k] - (1.0 if k == 0 else 0.0) + dl[o, k]
+            opm[o, k] = mus[o, k] + (1.0 if k == 0 else 0.0)
+        # ------------------------------------ M_1 ... M_N applied, innermost first
+        for jj in range(N):
+            o = seq[jj]
+            at = N - 1 - jj  # V[at] = M_o V[at + 1]
+            p = power[o]
+            if inside[o]:
+                for i in range(3):
+                    acc = 0.0
+                    for m in range(3):
+                        acc += V[at + 1, m, k] * rot[o, m, i]
+                    vb[o, i, k] = acc
+                acc = 0.0
+                acc2 = 0.0
+                for i in range(3):
+                    acc += cmul(gb[o, i], vb[o, i], k)
+                    acc2 += cmul(V[at + 1, i], V[at + 1, i], k)
+                mnum[o, k] = acc  # S (n . v) / Gamma
+                vv[o, k] = acc2
+                PP[o, k] = cmul(gg[o], vv[o], k)
+                rP[o, k] = cpow(PP[o], -0.5, rP[o], k)
+                cs[o, k] = cmul(mnum[o], rP[o], k)  # cos(n, v)
+                tb[o, 1, k] = (cs[o, k] - (lo if k == 0 else 0.0)) / (hi - lo)
+                for m in range(2, 6):
+                    tb[o, m, k] = cmul(tb[o, m - 1], tb[o, 1], k)
+                bpoly[o, k] = (
+                    (126.0 if k == 0 else 0.0)
+                    - 420.0 * tb[o, 1, k]
+                    + 540.0 * tb[o, 2, k]
+                    - 315.0 * tb[o, 3, k]
+                    + 70.0 * tb[o, 4, k]
+                )
+                if tb[o, 1, 0] <= 0.0:
+                    beta[o, k] = 0.0
+                elif tb[o, 1, 0] >= 1.0:
+                    beta[o, k] = 1.0 if k == 0 else 0.0
+                else:
+                    beta[o, k] = cmul(tb[o, 5], bpoly[o], k)
+                omb[o, k] = (1.0 if k == 0 else 0.0) - beta[o, k]
+                QQ[o, k] = cmul(mnum[o], mnum[o], k) + MARGIN_TANGENT * MARGIN_TANGENT * PP[o, k]
+                rq[o, k] = cpow(QQ[o], 0.5, rq[o], k)
+                lnum[o, k] = cmul(lin[o], mnum[o], k)
+                nus[o, k] = MARGIN_OUT * cmul(beta[o], rq[o], k) - cmul(omb[o], lnum[o], k)
+                top[o, k] = cmul(opm[o], mnum[o], k) - nus[o, k]
+                coef[o, k] = cdiv(top[o], S[o], coef[o], k)  # ((1 + mu) s - nu) / Gamma
+                for i in range(3):
+                    scaled = cmul(mus[o], V[at + 1, i], k)
+                    V[at, i, k] = V[at + 1, i, k] + scaled - cmul(coef[o], r[o, i], k)
+                continue
             for i in range(3):
                 acc = 0.0
                 for m in range(3):
-                    acc += V[o + 1, m, k] * rot[o, m, i]
+                    acc += V[at + 1, m, k] * rot[o, m, i]
                 Vt[o, i, k] = acc / axes[o, i]
             if kind[o] == 2:
                 inner[o, k] = cmul(U[o, 0, 1], Vt[o, 0], k) + cmul(U[o, 1, 1], Vt[o, 1], k)
@@ -255,8 +388,8 @@ def point_derivatives(
             nd[o, k] = cdiv(num[o], S[o], nd[o], k)  # (n_o . V) / Gamma_o
             c[o, k] = cmul(mus[o], nd[o], k)
             for i in range(3):
-                scaled = cmul(mus[o], V[o + 1, i], k)
-                V[o, i, k] = V[o + 1, i, k] + scaled - 2.0 * cmul(c[o], r[o, i], k)
+                scaled = cmul(mus[o], V[at + 1, i], k)
+                V[at, i, k] = V[at + 1, i, k] + scaled - 2.0 * cmul(c[o], r[o, i], k)
         # ------------------------- speed limit: a time scaling of the modulated flow
         if inv_v2 == 0.0:
             for i in range(d):
