@@ -1,6 +1,7 @@
 """Reaching from random starts: draw start positions in the model's own region, reach, classify.
 
-Where the starts are drawn (:func:`start_box`): in the box a model file
+Where the starts are drawn (:func:`start_box`, from
+:mod:`seds_drake.diagrams.studies.random_start_box`): in the box a model file
 records of its demonstrations' starts (``start_region``, relative to its
 attractor, grown by :data:`START_MARGIN_M`), towards the attractor it records
 (``data_attractor``, robot frame, m); or in a box the caller gives (robot
@@ -19,14 +20,13 @@ and the study's result a
 
 from __future__ import annotations
 
-import functools
 import os
-import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
+from seds_drake.diagrams.arm import make_arm_plant
 from seds_drake.diagrams.obstacle_runs import check_clear, run_clearance
+from seds_drake.diagrams.postures import branch_posture
 from seds_drake.diagrams.reaching import (
     ReachingConfig,
     ReachingDiverged,
@@ -34,8 +34,25 @@ from seds_drake.diagrams.reaching import (
     build_reaching_diagram,
     simulate_reaching,
 )
+from seds_drake.diagrams.reaching.parameters import obstacle_field
 from seds_drake.diagrams.studies.model_file import ModelFile, load_model, model_digest
-from seds_drake.diagrams.workspace import robot_frame_origin, solve_configuration
+from seds_drake.diagrams.studies.random_start_box import (
+    START_MARGIN_M,
+    StartBox,
+    StartBoxWarning,
+    as_box,
+    check_reach,
+    demonstration_start_offsets,
+    demonstrations_top_speed,
+    random_start_offsets,
+    random_start_rng,
+    start_box,
+)
+from seds_drake.diagrams.workspace import (
+    nominal_configuration,
+    robot_frame_origin,
+    solve_configuration,
+)
 
 from seds_drake.data.synthetic import TARGET
 from seds_drake.studies import reaching_metrics as rm
@@ -51,6 +68,7 @@ from seds_drake.studies.run_log import array_digest, plain
 __all__ = [
     "AT_LIMIT_RAD",
     "MAX_START_DRAWS",
+    "NULL_SPACE_POSTURES",
     "RANDOM_START_JOINT_SPEED_FRACTION",
     "RANDOM_START_MAX_SPEED_M_S",
     "RANDOM_START_STATUSES",
@@ -73,176 +91,6 @@ __all__ = [
 #: How often a random start is drawn again when its position is out of the arm's reach.
 MAX_START_DRAWS = 100
 
-#: How far the box of the demonstrations' starts is grown on every side, m.
-START_MARGIN_M = 0.05
-
-
-class StartBoxWarning(UserWarning):
-    """The model records no start region: the starts come from the synthetic set's box."""
-
-
-@dataclass(frozen=True)
-class StartBox:
-    """Where the random starts are drawn: a box around ``points`` grown by ``margin``.
-
-    Attributes
-    ----------
-    points : array (m, 3)
-        Start offsets from the target (robot frame, m) whose axis-aligned box,
-        grown by ``margin`` on every side, the starts are drawn in uniformly.
-    margin : float
-        m.
-    target : array (3,)
-        The target the runs reach, robot frame, m.
-    source : {"box", "model", "synthetic"}
-        Where the box comes from: given, the model file's start region, or the
-        built-in synthetic set (the model records none).
-    """
-
-    points: np.ndarray
-    margin: float
-    target: np.ndarray
-    source: str
-
-    @property
-    def corners(self) -> np.ndarray:
-        """The box's lower and upper corners (2, 3), robot frame, m (absolute, not offsets)."""
-        return np.vstack([self.points.min(axis=0) - self.margin,
-                          self.points.max(axis=0) + self.margin]) + self.target
-
-
-def as_box(box) -> np.ndarray:
-    """``box`` (6 numbers, robot frame, m) as its corners (2, 3); ValueError naming --box."""
-    values = np.asarray(box, dtype=float).reshape(-1)
-    if values.shape != (6,) or not np.all(np.isfinite(values)):
-        raise ValueError(f"--box must be 6 finite numbers XMIN YMIN ZMIN XMAX YMAX ZMAX (robot "
-                         f"frame, m), got {np.asarray(box).tolist()!r}")
-    lower, upper = values[:3], values[3:]
-    bad = [a for a, lo, hi in zip("xyz", lower, upper, strict=True) if not lo < hi]
-    if bad:
-        raise ValueError(f"--box: the minimum must be below the maximum along {', '.join(bad)} "
-                         f"(got {lower.tolist()} .. {upper.tolist()}, robot frame, m)")
-    return np.vstack([lower, upper])
-
-
-def start_box(seds, box=None, target=None) -> StartBox:
-    """Where :func:`random_start_study` draws the starts of ``seds`` (see the module's text).
-
-    Parameters
-    ----------
-    seds : SEDS
-        The model; its ``start_region_``, ``data_attractor_`` and ``units_`` are read.
-    box : 6 numbers, optional
-        ``XMIN YMIN ZMIN XMAX YMAX ZMAX``, robot frame, m: overrides the model's region.
-    target : 3 numbers, optional
-        The target, robot frame, m (default: the attractor the model file
-        records, else the synthetic set's).  The model's region stays
-        relative to the target.
-
-    Raises
-    ------
-    ValueError
-        For a box that is not 6 finite numbers with min < max, or a model in
-        other units than metres.
-    """
-    from seds_drake.core.units import require_metres
-
-    require_metres(seds, "the random starts (robot frame)")
-    attractor = getattr(seds, "data_attractor_", None)
-    if target is not None:
-        target = np.asarray(target, dtype=float)
-        if target.shape != (3,) or not np.all(np.isfinite(target)):
-            raise ValueError(f"target must be 3 finite numbers (robot frame, m), got "
-                             f"{target.tolist()!r}")
-    elif attractor is not None:
-        target = np.asarray(attractor, dtype=float)
-    if target is not None and target.shape != (3,):
-        raise ValueError(f"random starts need a 3-D position model, the model's attractor is "
-                         f"{target.shape[0]}-D")
-    if box is not None:
-        target = np.asarray(TARGET, dtype=float) if target is None else target
-        return StartBox(as_box(box) - target, 0.0, target, "box")
-    region = getattr(seds, "start_region_", None)
-    if region is not None:
-        target = np.asarray(TARGET, dtype=float) if target is None else target
-        return StartBox(np.asarray(region, dtype=float), START_MARGIN_M, target, "model")
-    warnings.warn(
-        "the model file records no start region (a file from before model format 2, or "
-        "fitted without seds_drake.data.record_task): the starts are drawn in the built-in "
-        "synthetic set's box towards its target; give --box (API: box=) for another",
-        StartBoxWarning, stacklevel=2)
-    return StartBox(demonstration_start_offsets(), START_MARGIN_M,
-                    np.asarray(TARGET, dtype=float) if target is None else target, "synthetic")
-
-
-def _check_reach(starts: StartBox, n_dof: int) -> None:
-    """Refuse a box wholly beyond the arm's reach; warn when a part of a given box is."""
-    from seds_drake.diagrams.arm import make_arm_plant
-
-    from seds_drake.control.targets import check_target, reach_sphere
-
-    arm = make_arm_plant(n_dof)[0]
-    origin = robot_frame_origin(arm)
-    check_target(arm, starts.target + origin, name="the random starts' target")
-    centre, radius = reach_sphere(arm)
-    lower, upper = starts.corners + origin
-    nearest = np.clip(centre, lower, upper)
-    corners = np.array([[a, b, c] for a in (lower[0], upper[0]) for b in (lower[1], upper[1])
-                        for c in (lower[2], upper[2])])
-    farthest = float(np.linalg.norm(corners - centre, axis=1).max())
-    where = (f"the start box {np.round(starts.corners, 4).tolist()} (robot frame, m; "
-             f"{starts.source})")
-    if np.linalg.norm(nearest - centre) > radius:
-        raise ValueError(f"{where} lies wholly beyond the arm's reach ({radius:.3g} m from its "
-                         "first joint): no start could be reached")
-    if farthest > radius and starts.source == "box":
-        # (The demonstrations' own region has corners beyond the sphere too: not warned about.)
-        warnings.warn(f"{where} reaches {farthest:.3g} m from the arm's first joint, beyond its "
-                      f"reach of {radius:.3g} m: starts drawn there are drawn again",
-                      stacklevel=3)
-
-
-def random_start_offsets(
-    n: int, rng: np.random.Generator, demos_x0: np.ndarray, margin: float = 0.05
-) -> np.ndarray:
-    """``n`` start offsets (n, 3) drawn uniformly in the box spanned by the demonstrations'
-    start offsets ``demos_x0`` (robot frame, relative to the target), grown by ``margin`` m."""
-    lo = demos_x0.min(axis=0) - margin
-    hi = demos_x0.max(axis=0) + margin
-    return rng.uniform(lo, hi, size=(n, 3))
-
-
-def random_start_rng(seed: int, index: int) -> np.random.Generator:
-    """The random stream of start ``index`` of a study seeded ``seed``.
-
-    Each start has its own stream, so start i is the same whether it runs
-    alone, resumed or in parallel with others.
-    """
-    return np.random.default_rng([int(seed), int(index)])
-
-
-@functools.lru_cache(maxsize=1)
-def demonstrations_top_speed() -> float:
-    """The synthetic demonstrations' top speed after preprocessing (5.1.3), m/s."""
-    import warnings
-
-    from seds_drake.data import preprocess, synthetic_reaching
-
-    with warnings.catch_warnings():
-        # The speed thresholds' cut is the preprocessing's, as in training.
-        warnings.simplefilter("ignore")
-        data = preprocess(synthetic_reaching())
-    return float(np.linalg.norm(data.x_dot, axis=1).max())
-
-
-def demonstration_start_offsets() -> np.ndarray:
-    """The synthetic demonstrations' start offsets from their ends (n_demos, 3), robot frame, m:
-    the box :func:`random_start_offsets` draws in."""
-    from seds_drake.data import synthetic_reaching
-
-    return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
-
-
 #: A random start counts as converged when its run ends this close to the target, m.
 RANDOM_START_TOLERANCE_M = 0.005
 
@@ -256,6 +104,15 @@ RANDOM_START_MAX_SPEED_M_S = 0.35
 #: leaves the runs that pass near the shoulder singularity, where a slow TCP needs fast
 #: joints, above a velocity limit (docs/design/fast-reaching.md).
 RANDOM_START_JOINT_SPEED_FRACTION = 0.8
+
+#: Where each run's null-space posture target comes from (``null_space_posture``):
+#: "branch", the IK solution at the target nearest the start configuration, inside the
+#: limits shrunk by :data:`~seds_drake.diagrams.postures.BRANCH_POSTURE_MARGIN_RAD`
+#: (:func:`~seds_drake.diagrams.postures.branch_posture`), so that the pull vanishes at the
+#: target in the arm's own IK branch; "default", the configuration's
+#: ``null_space_nominal`` (None: the thesis's (5.9)), which can stall a start in the other
+#: branch short of the target (docs/design/joint-limits.md).
+NULL_SPACE_POSTURES = ("branch", "default")
 
 #: A joint closer than this to a limit at the end of a run is "at the limit", rad: the
 #: joint stops are compliant, so a joint pushed into one rests a little beyond it.
@@ -342,6 +199,7 @@ def random_start_run(
     max_draws: int = MAX_START_DRAWS,
     margin: float = START_MARGIN_M,
     target=None,
+    null_space_posture: str = "branch",
 ) -> dict:
     """One task of :func:`random_start_study`: draw start ``index``, solve its IK, reach.
 
@@ -350,7 +208,8 @@ def random_start_run(
     grown by ``margin`` m (:func:`random_start_offsets`); a draw out of reach
     is replaced by the next draw of the same stream, up to ``max_draws``
     draws.  ``target`` is the robot-frame target, m (default: the synthetic
-    set's).
+    set's).  ``null_space_posture`` (one of :data:`NULL_SPACE_POSTURES`)
+    chooses the null-space PD's nominal posture of the run.
 
     Returns
     -------
@@ -363,18 +222,44 @@ def random_start_run(
         :data:`RANDOM_START_TOLERANCE_M`; infinite unless the run finished),
         ``peak_tcp_speed_m_s`` and ``limits`` (the run's
         :func:`~seds_drake.studies.reaching_metrics.limit_metrics`; None unless it
-        finished).
+        finished), ``null_space_nominal_rad`` and ``null_space_posture`` (the
+        posture the run used and where it came from).
     """
     return _random_start(model, config, seed, index, duration, demo_starts,
-                         max_draws, margin, target).to_dict()
+                         max_draws, margin, target, null_space_posture).to_dict()
 
 
-def _random_start(model, config, seed, index, duration, demo_starts, max_draws, margin, target):
-    reaching = build_reaching_diagram(config, load_model(model))
+def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
+    """The null-space posture of one run: (nominal (n,) or None, where it came from).
+
+    ``policy`` "branch": :func:`~seds_drake.diagrams.postures.branch_posture` at
+    ``target`` (world, m) from ``q0``; when none exists, the configuration's
+    posture ("default (no branch posture)").  "default": the configuration's
+    (``null_space_nominal``, else the thesis's (5.9)).  Without the null-space PD:
+    (None, None).
+    """
+    if policy not in NULL_SPACE_POSTURES:
+        raise ValueError(
+            f"null_space_posture must be one of {NULL_SPACE_POSTURES}, got {policy!r}")
+    if not config.null_space:
+        return None, None
+    default = (nominal_configuration(config.n_dof) if config.null_space_nominal is None
+               else np.array(config.null_space_nominal, dtype=float))
+    if policy == "default":
+        return default, "default"
+    try:
+        return branch_posture(arm, target, q0), "branch"
+    except ValueError:
+        return default, "default (no branch posture)"
+
+
+def _random_start(model, config, seed, index, duration, demo_starts, max_draws, margin, target,
+                  null_space_posture="branch"):
+    arm = make_arm_plant(config.n_dof)[0]
     goal = np.asarray(TARGET if target is None else target, dtype=float)
-    target = goal + robot_frame_origin(reaching.arm)
+    target = goal + robot_frame_origin(arm)
     rng = random_start_rng(seed, index)
-    obstacles = reaching.parameters.obstacles
+    obstacles = obstacle_field(config, arm)  # as the diagram's (reaching.parameters.obstacles)
     for draws in range(1, max_draws + 1):
         offset = random_start_offsets(1, rng, demo_starts, margin)[0]
         inside = None if obstacles is None else obstacles.inside(target + offset, "start")
@@ -382,7 +267,7 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
             reason = inside
             continue
         try:
-            q0 = solve_configuration(reaching.arm, target + offset)
+            q0 = solve_configuration(arm, target + offset)
         except ValueError as err:
             reason = str(err)
             continue
@@ -393,12 +278,17 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
             index=int(index), status="unreachable", stopped_by_limit=False,
             start_offset_m=offset, q0=None, draws=max_draws,
             reason=f"{max_draws} draws out of reach, the last: {reason}")
+    nominal, posture = run_posture(arm, config, target, q0, null_space_posture)
+    if posture == "branch":
+        config = config.replace(null_space_nominal=nominal)
+    reaching = build_reaching_diagram(config, load_model(model))
 
     def record(status: str, reason: str | None, **measures) -> RandomStartRun:
         return RandomStartRun(
             index=int(index), status=status, reason=reason,
             stopped_by_limit=status in STOPPED_BY_LIMIT, start_offset_m=offset, q0=q0,
-            draws=used, **measures)
+            draws=used, null_space_nominal_rad=nominal, null_space_posture=posture,
+            **measures)
 
     try:
         run = simulate_reaching(reaching, q0, target, duration)
@@ -453,6 +343,8 @@ def random_start_study(
     max_draws: int = MAX_START_DRAWS,
     box=None,
     target=None,
+    null_space_posture: str = "branch",
+    indices: Sequence[int] | None = None,
 ) -> RandomStartSummary:
     """Reach from ``n`` random arm configurations in the workspace; every run must converge.
 
@@ -495,16 +387,28 @@ def random_start_study(
     target : 3 numbers, optional
         The target, robot frame, m (default: the model's recorded attractor,
         else the synthetic set's).
+    null_space_posture : {"branch", "default"}
+        Each run's null-space posture target (:data:`NULL_SPACE_POSTURES`):
+        "branch" (the default) the IK solution at the target in the branch of
+        the start configuration, "default" the configuration's.
+    indices : sequence of int, optional
+        Run only these starts (each from its own stream, as in a study of
+        ``n`` > index) instead of starts 0 to ``n`` - 1.
 
     Returns
     -------
     RandomStartSummary
         (:func:`summarize_random_starts`); it also reads like the dict of its
         JSON keys, with ``target_m``, ``start_box_m`` (the box's corners,
-        robot frame, m) and ``start_box_source`` added.
+        robot frame, m), ``start_box_source`` and ``null_space_posture`` (the
+        policy) added.
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
+    if indices is not None:
+        indices = [int(i) for i in indices]
+        if not indices or min(indices) < 0 or len(set(indices)) != len(indices):
+            raise ValueError(f"indices must be distinct integers >= 0, got {indices}")
     if int(max_draws) < 1:
         raise ValueError(f"max_draws must be >= 1, got {max_draws}")
     config = config or ReachingConfig(
@@ -513,8 +417,14 @@ def random_start_study(
         max_speed=RANDOM_START_MAX_SPEED_M_S,
         joint_speed_fraction=RANDOM_START_JOINT_SPEED_FRACTION,
     )
+    if null_space_posture not in NULL_SPACE_POSTURES:
+        raise ValueError(f"null_space_posture must be one of {NULL_SPACE_POSTURES}, "
+                         f"got {null_space_posture!r}")
+    if null_space_posture == "branch" and config.orientation:
+        raise ValueError("null_space_posture 'branch' solves a position task: use 'default' "
+                         "with orientation")
     starts = start_box(seds, box, target)
-    _check_reach(starts, config.n_dof)
+    check_reach(starts, config.n_dof)
     check_clear(config.obstacle_field(), {"random starts' target": starts.target})
     model = ModelFile.of(seds)
     key = {
@@ -531,17 +441,22 @@ def random_start_study(
     if starts.margin != START_MARGIN_M:
         # Only then, so that the keys of earlier run logs (always 5 cm) still resume.
         key["start_margin_m"] = float(starts.margin)
+    if null_space_posture != "default":
+        # The runs before the policy existed used the configuration's posture: their keys stay.
+        key["null_space_posture"] = null_space_posture
     base = plain(key)
     tasks = [
         Task({**base, "index": i}, (config, int(seed), i, float(duration), starts.points,
-                                    int(max_draws), float(starts.margin), starts.target))
-        for i in range(int(n))
+                                    int(max_draws), float(starts.margin), starts.target,
+                                    null_space_posture))
+        for i in (range(int(n)) if indices is None else indices)
     ]
     records = run_tasks(random_start_run, tasks, shared=(model,), out=out, n_jobs=n_jobs,
                         scheduler=scheduler, progress=progress, desc="random starts")
     summary = summarize_random_starts(records)
     summary.extra.update(target_m=starts.target.tolist(),
-                         start_box_m=starts.corners.tolist(), start_box_source=starts.source)
+                         start_box_m=starts.corners.tolist(), start_box_source=starts.source,
+                         null_space_posture=null_space_posture)
     return summary
 
 
@@ -552,8 +467,6 @@ def _starts_on_a_joint_limit(runs: Sequence[RandomStartRun]) -> list[int]:
     the inverse kinematics within the limits pins the joint on it, so the
     null-space PD is not at rest at the start.
     """
-    from seds_drake.diagrams.arm import make_arm_plant
-
     starts = [r for r in runs if r.q0 is not None]
     if not starts:
         return []

@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", type=Path, required=True,
                         help="SEDS model file (.npz, in metres; required)")
     parser.add_argument("-n", type=int, default=200, help="number of runs (default 200)")
+    parser.add_argument("--index", type=_types.seed, nargs="+", default=None, metavar="I",
+                        help="run only these starts (start I is the same as in a study of "
+                        "more than I runs) instead of starts 0 to n - 1")
     parser.add_argument("--scale", type=_types.positive, default=None,
                         help=f"motion-generator scale, > 0 (default {DEFAULT_SCALE:g}, or the "
                         "scenario's config.scale; the guide's studies also use 1 and 5)")
@@ -74,6 +77,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "limits: a number > 0, 'arm' (seds_drake.diagrams.studies."
         "RANDOM_START_JOINT_SPEED_FRACTION = 0.8; default, or the scenario's "
         "config.joint_speed_fraction) or 'none'",
+    )
+    parser.add_argument(
+        "--null-space-posture",
+        choices=("branch", "default"),
+        default="branch",
+        help="each run's null-space posture target: 'branch' (default) the IK solution at "
+        "the target nearest the start configuration, 1 mrad inside the joint limits, so the "
+        "null-space pull vanishes at the target in the arm's own IK branch; 'default' the "
+        "config's null_space_nominal, else the thesis's (5.9), which stalls a few starts "
+        "short of the target (docs/design/joint-limits.md)",
     )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
@@ -221,6 +234,8 @@ def run(args: argparse.Namespace) -> int:
         out=runs,
         box=args.box,
         target=target,
+        null_space_posture=args.null_space_posture,
+        indices=args.index,
     )
     result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
                         scale=scale, duration_s=duration,
@@ -236,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
         limit += "" if value is None else f", frozen bound {value:g} {unit}"
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
+    limit += f", null-space posture {args.null_space_posture}"
     print(
         f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
         f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {duration:g} s; "

@@ -84,6 +84,8 @@ MEASURED_IF_SET = (
     "peak_motor_velocity_reference_rad_s",
     *CLEARANCE_KEYS,  # a study with obstacles
     "tcp_path_m",
+    "null_space_nominal_rad",
+    "null_space_posture",
 )
 
 #: The summary's obstacle fields: written only by a study with obstacles, so that a summary
@@ -144,6 +146,11 @@ class RandomStartRun:
     tcp_path_m : list or None
         With obstacles: the TCP's path (robot frame, m), every 20th logged sample
         and the last, for the pictures.
+    null_space_nominal_rad : list of float or None
+        The null-space PD's nominal posture the run used, rad (None in files from before).
+    null_space_posture : str or None
+        Where it came from: "branch" (the start's IK branch at the target), "default"
+        (the configuration's), or "default (no branch posture)" (none was found).
     """
 
     index: int
@@ -170,6 +177,8 @@ class RandomStartRun:
     collision_obstacle: str | None = None
     closest_link: str | None = None
     tcp_path_m: list | None = None
+    null_space_nominal_rad: list | None = None
+    null_space_posture: str | None = None
 
     def __post_init__(self) -> None:
         if self.status not in RANDOM_START_STATUSES:
