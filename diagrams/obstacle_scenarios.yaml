@@ -50,3 +50,10 @@ sphere_between:
   config: {scale: 2.0, reference_orders: 3, obstacles: *sphere_between,
            obstacle_margin_m: 0.03}
   duration: 4.0
+
+sphere_between_7dof:
+  description: The 7-DoF arm past a 6 cm sphere between the default start and the target, scale 2
+  # its forearm touches the ball unless link_clearance is on (docs/design/link-clearance.md)
+  config: {n_dof: 7, scale: 2.0, reference_orders: 3, obstacle_margin_m: 0.03,
+           obstacles: [{name: ball, shape: sphere, center: [0.30, -0.45, 0.125], radius: 0.06}]}
+  duration: 4.0

@@ -324,6 +324,14 @@ class ClearanceMeter:
         arm.plant.SetPositions(arm.plant.GetMyMutableContextFromRoot(context), np.asarray(q))
         return clearance(scene, arm.plant, context)
 
+    def point_clearance(self, p_W) -> tuple[float, str | None]:
+        """Signed distance from the world point ``p_W`` (3,) to the nearest obstacle, its name."""
+        _, scene, _, context = self._built
+        query = scene.scene_graph.get_query_output_port().Eval(
+            scene.scene_graph.GetMyContextFromRoot(context)
+        )
+        return tcp_clearance(query, scene, p_W)
+
     def measure(self, q_samples) -> dict:
         """Run metrics over joint positions ``q_samples`` (T, n), one row per recorded time."""
         q_samples = np.atleast_2d(np.asarray(q_samples, dtype=float))

@@ -905,6 +905,16 @@ def _(kernel, samples):
                 assert np.abs(plain[0, 0] - expected[0]).max() > 1e-3 * scale[0]
 
 
+# ---------------------------------------------------------------------------- link clearance
+# (the cases live in link_clearance_cases.py, beside the link-clearance tests)
+
+import link_clearance_cases  # noqa: E402
+
+case("link_clearance.signed_distance")(link_clearance_cases.case_signed_distance)
+case("link_clearance.clearance_velocity")(link_clearance_cases.case_clearance_velocity)
+case("link_clearance.clearance_derivatives")(link_clearance_cases.case_clearance_derivatives)
+
+
 # ------------------------------------------------------------------------------------ quatds
 
 

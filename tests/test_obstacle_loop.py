@@ -43,18 +43,23 @@ def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
     }
 
 
-@pytest.mark.parametrize("max_speed", [None, 0.8])
-def test_fast_and_modular_give_the_same_torques_with_obstacles(seds_model, max_speed):
+@pytest.mark.parametrize(("max_speed", "link_clearance"), [(None, False), (0.8, False),
+                                                        (None, True)])
+def test_fast_and_modular_give_the_same_torques_with_obstacles(
+    seds_model, max_speed, link_clearance
+):
     torques, refs = {}, {}
-    for controller in ("fast", "modular", "free"):
+    runs = ("fast", "modular", "free") + (("unprotected",) if link_clearance else ())
+    for controller in runs:
         scenario = get_scenario("fast_all")
         scenario.duration = 0.6
         obstacles = [] if controller == "free" else _sphere_between(scenario.start_offset)
         scenario.config = scenario.config.replace(
-            controller="fast" if controller == "free" else controller,
+            controller="modular" if controller == "modular" else "fast",
             max_speed=max_speed,
             log_period=CONTROL_PERIOD,
             obstacles=obstacles,
+            link_clearance=link_clearance and controller != "unprotected",
         )
         run = run_scenario(scenario, seds_model).run
         torques[controller] = _tick_torques(run, controller != "modular")
@@ -67,6 +72,9 @@ def test_fast_and_modular_give_the_same_torques_with_obstacles(seds_model, max_s
     # The obstacle acts: the references differ from the free run's by far more than round-off.
     gap = np.abs(refs["fast"] - refs["free"]).max()
     assert gap > 0.05, gap
+    if link_clearance:  # the links' clearance task acts (docs/design/link-clearance.md)
+        off = torques["unprotected"]
+        assert max(np.abs(torques["fast"][k] - off[k]).max() for k in common) > 1e-3 * scale
 
 
 def test_the_obstacles_are_in_the_scene_graph(seds_model):
@@ -177,7 +185,8 @@ def test_scenario_yaml_obstacles_at_the_top_or_in_config_with_typos_named(tmp_pa
 
 
 def test_the_packaged_obstacle_scenarios_load_with_the_target_clear():
-    for name in ("shelf", "shelf_below", "shelf_above", "table", "sphere_between"):
+    for name in ("shelf", "shelf_below", "shelf_above", "table", "sphere_between",
+                 "sphere_between_7dof"):
         scenario = _obstacle_scenario(name)
         field = scenario.config.obstacle_field()
         assert len(field) > 0
@@ -191,10 +200,13 @@ def test_the_packaged_obstacle_scenarios_load_with_the_target_clear():
 
 
 def test_a_run_reports_its_clearance_and_names_the_colliding_link(seds_model):
-    # The sphere between start and target keeps the TCP clear, but the forearm hits it.
+    # The sphere between start and target keeps the TCP clear, but the forearm hits it
+    # (without the links' clearance task; on the 5-DoF arm it does not clear it either,
+    # docs/design/link-clearance.md).
     from seds_drake.diagrams.obstacles import ClearanceMeter
 
     scenario = _obstacle_scenario("sphere_between")
+    scenario.config = scenario.config.replace(link_clearance=False)
     result = run_scenario(scenario, seds_model)
     m = result.metrics
     assert m["tcp_penetrated"] is False and m["min_tcp_clearance_m"] > 0.045

@@ -33,6 +33,7 @@ from seds_drake.systems.hand_wrench import AddHandWrench
 from seds_drake.systems.jacobian_reference_mapper import AddJacobianReferenceMapper
 from seds_drake.systems.joint_speed_limiter import AddJointSpeedLimiter
 from seds_drake.systems.joint_stops import AddJointStops, JointStops
+from seds_drake.systems.link_clearance import AddLinkClearance
 from seds_drake.systems.link_derivatives import LinkDerivativeEstimator
 from seds_drake.systems.link_friction import AddLinkFriction
 from seds_drake.systems.null_space_pd import AddNullSpacePD
@@ -379,13 +380,20 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
             damping,
             nominal,
             link_derivatives=estimator,
-            mapper=None if config.ramp_up else mapper,
+            mapper=None if config.ramp_up or parameters.link_clearance else mapper,
         )
         systems["null_space_pd"] = pd
+        sources = [pd.GetOutputPort(f"null_{name}") for name in ORDER_NAMES[:computed_orders]]
+        if parameters.link_clearance is not None:  # q'_c and its derivatives added (5.6)
+            clear = AddLinkClearance(builder, arm, parameters.link_clearance, sources, estimator)
+            systems["link_clearance"] = clear
+            sources = [clear.GetOutputPort(f"null_{o}") for o in ORDER_NAMES[:computed_orders]]
+            for name, port in zip(ORDER_NAMES, sources, strict=False):
+                if not config.ramp_up:
+                    builder.Connect(port, mapper.GetInputPort(f"null_{name}"))
         if config.ramp_up:
             # The null-space motion is ramped up like the task references: at t = 0 a start
             # near a joint limit would otherwise get the weighted projector's motion as a step.
-            sources = [pd.GetOutputPort(f"null_{name}") for name in ORDER_NAMES[:computed_orders]]
             null_ramp = AddRampUpScaler(
                 builder, arm.n_dof, n_orders=computed_orders, sources=sources, name="null_ramp_up"
             )

@@ -257,6 +257,9 @@ class ReachingConfig:
         alike), the scene shows them and the runs measure the clearance.
     obstacle_margin_m : float
         Clearance (>= 0, m) kept between the TCP's sphere and each obstacle.
+    link_clearance : bool
+        With obstacles (and the null space), add the links' clearance task to the
+        null-space motion (docs/design/link-clearance.md); no effect without obstacles.
     """
 
     n_dof: int = 5
@@ -289,6 +292,7 @@ class ReachingConfig:
     spring_stiffness_scale: float = 1.0
     obstacles: list[ObstacleSpec] = field(default_factory=list)
     obstacle_margin_m: float = DEFAULT_OBSTACLE_MARGIN_M
+    link_clearance: bool = False
 
     def __post_init__(self) -> None:
         self.validate()
@@ -368,6 +372,8 @@ class ReachingConfig:
         if self.fast and self.esp_mode != "velocity":
             raise ValueError("the fast controller runs velocity mode; use controller='modular'")
         self._validate_simulator()
+        if not isinstance(self.link_clearance, bool):
+            raise ValueError(f"link_clearance must be true or false, got {self.link_clearance!r}")
         self.obstacle_field()
 
     def obstacle_field(self, offset=None) -> ObstacleField | None:
@@ -464,7 +470,7 @@ class ReachingConfig:
         if self.obstacles:
             out["obstacles"] = [_obstacle_dict(o) for o in self.obstacles]
         else:
-            del out["obstacles"], out["obstacle_margin_m"]
+            del out["obstacles"], out["obstacle_margin_m"], out["link_clearance"]
         return out
 
 

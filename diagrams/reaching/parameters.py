@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
+from seds_drake.diagrams.link_clearance import link_clearance_of
 from seds_drake.diagrams.reaching.config import MAX_JOINT_SPEED_RAD_S, ReachingConfig
 from seds_drake.diagrams.workspace import robot_frame_origin
 from seds_drake.systems.null_space_pd import default_null_space_gains
@@ -138,7 +139,8 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
         joint_limits=weights,
         joint_stops=stops,
         link_friction=friction,
-        obstacles=obstacle_field(config, arm),
+        obstacles=(field := obstacle_field(config, arm)),
+        link_clearance=link_clearance_of(config, arm, field),
     )
 
 

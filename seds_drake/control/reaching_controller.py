@@ -36,6 +36,7 @@ from seds_drake.arm.dynamics import ChainDynamics
 from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp import DEFAULT_STEP_S, ElasticArmModel, EspLaw, ModalDamping
 from seds_drake.control.esp.damping import damping_arguments
+from seds_drake.control.link_clearance import LinkClearance
 from seds_drake.control.reference_mapping import FORMS
 from seds_drake.core.constants import DLS_EPSILON, ORDER_NAMES, RAMP_UP_RATES
 from seds_drake.core.validation import (
@@ -115,6 +116,10 @@ class ControllerSettings:
         Obstacles in the world frame, grown for the TCP: the position flow is
         modulated around them (:mod:`seds_drake.ds.modulation`, its default rho and
         cutoff), after which ``max_speed`` applies; None or empty: not modulated.
+    link_clearance : LinkClearance or None
+        The links' clearance task (:mod:`seds_drake.control.link_clearance`): its
+        velocity and derivatives are added to the null-space PD's (needs
+        ``null_space``); None: off.
     """
 
     scale: float
@@ -139,6 +144,7 @@ class ControllerSettings:
     joint_speed_limits: np.ndarray | None = None
     ramp_start_time: float = field(default=0.0)
     obstacles: ObstacleField | None = None
+    link_clearance: LinkClearance | None = None
 
 
 @dataclass(frozen=True)
@@ -280,6 +286,7 @@ class ReachingController:
         arguments.update(_seds_arguments(seds, settings, self.scale, *blocks))
         arguments.update(_quatds_arguments(quatds if self.pose else None, *blocks))
         arguments.update(_obstacle_arguments(settings.obstacles, *blocks))
+        arguments.update(_clearance_arguments(settings, *blocks))
         arguments.update(
             _mapping_arguments(settings, self.computed_orders, self.reference_orders, *blocks)
         )
@@ -487,6 +494,22 @@ def _obstacle_arguments(obstacles, joints, scalars, flags) -> dict:
     table[:, k.OBSTACLE_POWER] = power
     flags[k.OBSTACLES] = len(obstacles)
     return {"obstacle_table": table}
+
+
+def _clearance_arguments(settings, joints, scalars, flags) -> dict:
+    """The link-clearance task's tables (one flat block) and gains, or an empty block."""
+    k = step_kernels
+    task = settings.link_clearance
+    if task is None or len(task.spheres) == 0 or len(task.obstacles) == 0:
+        return {"link_clearance": np.zeros(0)}
+    if not isinstance(task, LinkClearance):
+        raise ValueError(f"link_clearance must be a LinkClearance, got {type(task).__name__}")
+    if settings.null_space is None:
+        raise ValueError("link_clearance needs the null space (null_space)")
+    scalars[k.CLEARANCE_GAIN], scalars[k.CLEARANCE_INFLUENCE] = task.gain, task.influence_m
+    scalars[k.CLEARANCE_STEP] = task.step_s
+    flags[k.LINK_SPHERES], flags[k.CLEARANCE_OBSTACLES] = len(task.spheres), len(task.obstacles)
+    return {"link_clearance": np.concatenate([task.spheres.ravel(), task.obstacles.ravel()])}
 
 
 def _quatds_arguments(quatds, joints, scalars, flags) -> dict:

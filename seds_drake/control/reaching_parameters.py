@@ -24,6 +24,7 @@ import numpy as np
 from seds_drake.arm.elastic_drive import DriveModel, JointStopModel, LinkFrictionModel
 from seds_drake.arm.springs import JointSprings
 from seds_drake.control.esp import ModalDamping
+from seds_drake.control.link_clearance import LinkClearance
 from seds_drake.control.reaching_controller import ControllerSettings
 from seds_drake.core.constants import DLS_EPSILON
 from seds_drake.ds.obstacles import ObstacleField
@@ -78,6 +79,8 @@ class ReachingParameters:
         DLS damping of the mapping.
     obstacles : ObstacleField or None
         Obstacles in the world frame the position flow is modulated around; None: none.
+    link_clearance : LinkClearance or None
+        The links' clearance task (:mod:`seds_drake.control.link_clearance`); None: off.
     """
 
     n: int
@@ -104,6 +107,7 @@ class ReachingParameters:
     link_friction: LinkFrictionModel | None = None
     epsilon: float = DLS_EPSILON
     obstacles: ObstacleField | None = None
+    link_clearance: LinkClearance | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.springs, JointSprings):
@@ -139,6 +143,7 @@ class ReachingParameters:
             max_jerk=self.max_jerk,
             joint_speed_limits=self.joint_speed_limits,
             obstacles=self.obstacles,
+            link_clearance=self.link_clearance,
         )
 
     def drive_model(self, torque_limits: bool = True) -> DriveModel:

@@ -16,8 +16,9 @@ torque is the modular chain's to round-off:
    obstacles, those of the modulated flow (:func:`obstacle_derivatives`), and the
    QuatDS angular velocity (world frame) for the pose task;
 4. ramp-up factors min(1, rho_k t) per order (5.10);
-5. the null-space PD (5.6)-(5.9), ramped up like the task references, and the
-   joint-limit weights;
+5. the null-space PD (5.6)-(5.9) plus the optional link-clearance velocity
+   (:func:`seds_drake.kernels.link_clearance.clearance_derivatives`), ramped up
+   like the task references, and the joint-limit weights;
 6. J', J'', J''' along the measured motion and the mapping (5.1)-(5.5)
    (:func:`seds_drake.kernels.mapping.map_references`), then the optional joint
    speed limit (:func:`seds_drake.kernels.speed_limit.joint_time_scaling`);
@@ -40,6 +41,7 @@ import math
 import numpy as np
 
 from seds_drake.kernels import cache_keyed_on, chain, esp, jit, kinematics, linalg, mapping, springs
+from seds_drake.kernels import link_clearance as clearance_kernels
 from seds_drake.kernels import modulation as modulation_kernels
 from seds_drake.kernels import quatds as quatds_kernels
 from seds_drake.kernels import seds as seds_kernels
@@ -110,11 +112,14 @@ H, TWICE_RATIO, SCALE, QUATDS_DT, RAMP_START, LIMIT_BUFFER, LIMIT_FLOOR = 0, 1, 
 EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
 OBSTACLE_RHO, OBSTACLE_CUTOFF = 10, 11
 MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 12, 13  # inf: unbounded
-SCALARS = 14
+CLEARANCE_GAIN, CLEARANCE_INFLUENCE, CLEARANCE_STEP = 14, 15, 16  # the link-clearance task
+SCALARS = 17
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
 OBSTACLES = 10  # the number of obstacles (0: the flow is not modulated)
-FLAGS = 11
+# the link-clearance task's spheres and obstacles (0: no clearance velocity)
+LINK_SPHERES, CLEARANCE_OBSTACLES = 11, 12
+FLAGS = 13
 #: Columns of the obstacle table (one row per obstacle, ObstacleField.packed's arrays in the
 #: robot = world frame): centre (3), R row by row (9), semi-axes (3), attractor size, kind, p.
 OBSTACLE_CENTRE, OBSTACLE_ROT, OBSTACLE_AXES, OBSTACLE_SIZE = 0, 3, 12, 15
@@ -188,6 +193,7 @@ def controller_step(
     q_mats,
     rates,
     obstacle_table,
+    link_clearance,
     signals,
     offsets,
     terms_out,
@@ -201,6 +207,10 @@ def controller_step(
     row and entry names above); ``linear`` (n,) the springs' kind.
     ``obstacle_table`` (flags[OBSTACLES], OBSTACLE_COLUMNS): the obstacles the
     flow is modulated around (:func:`obstacle_derivatives`).
+    ``link_clearance`` (flat): the link-clearance task's sphere rows
+    (flags[LINK_SPHERES], 5) then its obstacle rows (flags[CLEARANCE_OBSTACLES], 16)
+    (:mod:`seds_drake.control.link_clearance`); its velocity and derivatives are
+    added to the null-space PD's before the ramp-up.
     ``offsets`` (12,) int64: where u, tcp_position, tcp_velocity,
     tcp_orientation, link_acceleration, link_jerk, cartesian references
     (computed_orders, m), joint references (computed_orders, n), the
@@ -334,6 +344,26 @@ def controller_step(
             K,
             null,
         )
+        n_spheres = flags[LINK_SPHERES]
+        n_clear = flags[CLEARANCE_OBSTACLES]
+        if n_spheres > 0 and n_clear > 0:
+            # 5b. the link-clearance velocity and its time derivatives (stencils), added
+            rates = np.empty((3, n))
+            for i in range(n):
+                rates[0, i] = v[i]
+                rates[1, i] = q_ddot[i]
+                rates[2, i] = q_dddot[i]
+            clear = np.zeros((K, n))
+            clearance_kernels.clearance_derivatives(
+                params, dof, q, rates, K,
+                link_clearance[: 5 * n_spheres].reshape((n_spheres, 5)),
+                link_clearance[5 * n_spheres :].reshape((n_clear, 16)),
+                scalars[CLEARANCE_GAIN], scalars[CLEARANCE_INFLUENCE], scalars[CLEARANCE_STEP],
+                clear,
+            )  # fmt: skip
+            for k in range(K):
+                for i in range(n):
+                    null[k, i] += clear[k, i]
         if ramp:
             # Ramped like the task references: at t = 0 a start near a joint limit would
             # otherwise get the weighted projector's null-space motion as a step.
@@ -458,7 +488,7 @@ def controller_step(
 FLOAT_ARGUMENTS = (
     "params", "gravity", "R_LT", "p_LT", "joints", "scalars", "binom", "attractor", "mu",
     "prec", "A", "b", "log_norm", "binom_seds", "q_att", "q_means", "q_chol_inv",
-    "q_log_norm", "q_mats", "rates", "obstacle_table",
+    "q_log_norm", "q_mats", "rates", "obstacle_table", "link_clearance",
 )  # fmt: skip
 INT_ARGUMENTS = ("dof", "flags", "offsets", "linear")
 N_OFFSETS = 12
@@ -542,6 +572,7 @@ def packed_step(t, inputs, floats, ints, signals, terms_out):
         floats[s[18] : s[19]].reshape((kq, 3, 3)),
         floats[s[19] : s[20]],
         floats[s[20] : s[21]].reshape((flags[OBSTACLES], OBSTACLE_COLUMNS)),
+        floats[s[21] : s[22]],
         signals,
         offsets,
         terms_out,
@@ -553,6 +584,7 @@ cache_keyed_on((obstacle_derivatives,), modulation_kernels)
 cache_keyed_on(
     (controller_step, packed_step),
     chain,
+    clearance_kernels,
     esp,
     kinematics,
     linalg,
