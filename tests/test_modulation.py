@@ -20,7 +20,7 @@ from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.ds.rollout import rollout
 from seds_drake.ds.seds import random_stable_seds
 from seds_drake.ds.speed_limit import SpeedLimitedSEDS, speed_limited_derivatives
-from seds_drake.kernels.modulation import MARGIN_BLEND, MARGIN_TANGENT
+from seds_drake.kernels.modulation import MARGIN_BLEND, MARGIN_OUT, MARGIN_TANGENT
 
 OBSTACLES = [
     {"name": "ball", "shape": "sphere", "center": [0.25, 0.1, 0.0], "radius": 0.05},
@@ -255,10 +255,11 @@ def test_inside_a_grown_margin_the_flow_pushes_out_and_stays_smooth():
             assert np.abs(Dp - Dm).max() <= 1e-4 * np.abs(Dp).max()
             inward += 1
         elif cos > MARGIN_BLEND[1] and outward < 10:
-            # heading out, or along: tangent on the surface, out at F's normal speed (or
-            # MARGIN_TANGENT |F|) inside, so a point inside the margin leaves it
+            # heading out, or along: tangent on the surface, out at MARGIN_OUT times F's normal
+            # speed (or MARGIN_TANGENT |F|) inside, so a point inside the margin leaves it
             assert abs(Dp[0] @ e) <= 1e-5 * np.linalg.norm(F)
-            assert Dm[0] @ e >= max(cos, MARGIN_TANGENT) * np.linalg.norm(F) * (1 - 1e-6)
+            floor = MARGIN_OUT * max(cos, MARGIN_TANGENT) * np.linalg.norm(F)
+            assert Dm[0] @ e >= floor * (1 - 1e-6)
             outward += 1
     # inside one margin next to another obstacle: the squared weights stay in [0, 1]
     y = flow.packed[1][0] + 0.97 * f.grown[0].semi_axes * np.array([0.0, -1.0, 0.0])
@@ -389,7 +390,7 @@ def test_inside_one_margin_the_normal_velocity_is_the_blend():
     t = np.clip((cos - MARGIN_BLEND[0]) / (MARGIN_BLEND[1] - MARGIN_BLEND[0]), 0.0, 1.0)
     beta = t**5 * (126 - 420 * t + 540 * t**2 - 315 * t**3 + 70 * t**4)
     root = np.sqrt(s**2 + MARGIN_TANGENT**2 * np.linalg.norm(F, axis=1) ** 2 / a**2)
-    nu = (1 - beta) * (-l_in * s) + beta * root
+    nu = (1 - beta) * (-l_in * s) + beta * MARGIN_OUT * root
     np.testing.assert_allclose(np.einsum("ni,ni->n", v, e) / a, nu, rtol=1e-10)
     assert (cos < MARGIN_BLEND[0]).sum() > 20 and (cos > MARGIN_BLEND[1]).sum() > 20
     # the tangent part is (1 + mu) F's

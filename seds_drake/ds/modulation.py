@@ -27,8 +27,11 @@ eigenvalues ``lambda_n = 1 - mu_i``, ``lambda_e = 1 + mu_i``,
   degree-9 smooth step (C^4 at both ends), beyond which the modulation
   vanishes exactly: far from every obstacle the flow is F itself.
 
-Inside a grown surface (a tracked TCP in its margin) ``mu_i > 1`` as
-``Gamma_i^-rho > 1``: ``lambda_n < 0`` turns an inward normal velocity outward.
+Inside a grown surface (a tracked TCP in its margin, ``Gamma_i < 1``) ``M_i`` is
+replaced by :func:`margin_map`, applied after the other obstacles' maps: the
+tangent part of ``M_i`` and a normal velocity ``d Gamma_i / dt > 0`` for every
+``F != 0``, blended on ``cos(n_i, v)`` from the reversal of an inward v to a
+non-reversing map for an outward one; at ``Gamma >= 1`` nothing changes.
 
 With a speed limit (a :class:`~seds_drake.ds.speed_limit.SpeedLimitedSEDS`), its time
 scaling of :mod:`seds_drake.ds.speed_limit` is applied to the modulated flow:

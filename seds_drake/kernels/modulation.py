@@ -4,8 +4,10 @@
 :mod:`seds_drake.ds.modulation` for one point in model coordinates: the SEDS
 flow ``F = s f`` on a series (the model's arrays ``SEDS._kernel_args``), the
 modulation ``M_1 ... M_N`` of the obstacles packed by ``ObstacleField.packed``
-(kind, centre, R, semi-axes, p, size), and the speed limit's time scaling of
-the modulated flow, ``sigma(|M F|) M F`` (``v_max`` = inf for none).
+(kind, centre, R, semi-axes, p, size), an obstacle whose grown margin holds the
+point (Gamma < 1) applied last, by its margin map (``margin_map`` there), and
+the speed limit's time scaling of the modulated flow, ``sigma(|M F|) M F``
+(``v_max`` = inf for none).
 
 Unlike its reference (``ModulatedSEDS.reference_derivatives``, which
 re-evaluates the whole flow on the series truncated at each order), the
@@ -43,7 +45,7 @@ DEFAULT_GAMMA_CUTOFF = 3.0
 #: second on), ``MARGIN_OUT`` its gain and ``MARGIN_TANGENT`` the share of ``|n| |v|`` it keeps
 #: for a tangent v (docs/design/obstacles.md, ``seds_drake.ds.modulation.margin_map``).
 MARGIN_BLEND = (-0.5, -0.25)
-MARGIN_OUT = 1.0
+MARGIN_OUT = 0.25
 MARGIN_TANGENT = 0.25
 
 
