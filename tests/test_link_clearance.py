@@ -131,6 +131,11 @@ def test_without_obstacles_the_option_changes_nothing_bit_for_bit(seds_model):
         torques.append(run_scenario(scenario, seds_model).run["motor_torque"])
         assert "link_clearance" not in scenario.config.json_value()
     np.testing.assert_array_equal(torques[0], torques[1])
+    # with obstacles the run logs' keys name it when on, and stay the earlier ones when off
+    ball = [{"name": "b", "shape": "sphere", "center": [0.6, 0.2, 0.3], "radius": 0.05}]
+    config = get_scenario("fast_all").config.replace(obstacles=ball)
+    assert "link_clearance" not in config.json_value()
+    assert config.replace(link_clearance=True).json_value()["link_clearance"] is True
 
 
 def test_a_bad_value_is_one_line_naming_the_option():

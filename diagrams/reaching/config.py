@@ -48,7 +48,7 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: Fields added after the studies' run logs were first keyed by the configuration: its plain
 #: form (:meth:`ReachingConfig.json_value`) leaves them out at their defaults, so the keys of
 #: earlier logs still match.  A new field goes here too.
-KEYED_IF_SET = ("max_acceleration", "max_jerk", "null_space_nominal")
+KEYED_IF_SET = ("max_acceleration", "max_jerk", "null_space_nominal", "link_clearance")
 
 SPRINGS = ("progressive", "linear")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -470,7 +470,8 @@ class ReachingConfig:
         if self.obstacles:
             out["obstacles"] = [_obstacle_dict(o) for o in self.obstacles]
         else:
-            del out["obstacles"], out["obstacle_margin_m"], out["link_clearance"]
+            del out["obstacles"], out["obstacle_margin_m"]
+            out.pop("link_clearance", None)  # no effect without obstacles
         return out
 
 
