@@ -129,9 +129,9 @@ def test_without_obstacles_the_option_changes_nothing_bit_for_bit(seds_model):
         scenario.duration = 0.3
         scenario.config = scenario.config.replace(link_clearance=on)
         torques.append(run_scenario(scenario, seds_model).run["motor_torque"])
-        assert "link_clearance" not in scenario.config.json_value()
     np.testing.assert_array_equal(torques[0], torques[1])
-    # with obstacles the run logs' keys name it when on, and stay the earlier ones when off
+    # the run logs' keys name it when on, and stay the earlier ones when off
+    assert "link_clearance" not in get_scenario("fast_all").config.json_value()
     ball = [{"name": "b", "shape": "sphere", "center": [0.6, 0.2, 0.3], "radius": 0.05}]
     config = get_scenario("fast_all").config.replace(obstacles=ball)
     assert "link_clearance" not in config.json_value()

@@ -125,6 +125,7 @@ SET_VALUES = {
     "max_acceleration": 5.0,
     "max_jerk": 50.0,
     "null_space_nominal": [0.1, 0.5, 0.0, 0.5, 0.0],
+    "link_clearance": True,
 }
 
 

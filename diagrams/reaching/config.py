@@ -471,7 +471,6 @@ class ReachingConfig:
             out["obstacles"] = [_obstacle_dict(o) for o in self.obstacles]
         else:
             del out["obstacles"], out["obstacle_margin_m"]
-            out.pop("link_clearance", None)  # no effect without obstacles
         return out
 
 
