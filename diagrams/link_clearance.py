@@ -7,8 +7,8 @@ clearance of) by spheres fixed on the link's chain body:
 - a sphere by itself;
 - a cylinder (radius r, length L) by ``k = ceil(L / r)`` spheres on its axis,
   spacing ``s = L / k``, radius ``sqrt(r^2 + (s/2)^2)``;
-- a box by spheres along its longest edge, spacing at most its second edge,
-  radius the half diagonal of its cross-section and half the spacing.
+- a box by spheres along its longest edge, spacing at most its shortest edge,
+  radius ``sqrt(c^2 + (s/2)^2)``, c the half diagonal of its cross-section.
 
 Each cylinder's or box's points lie within ``s/2`` along the axis of a centre
 and within the cross-section's half diagonal across it, so the spheres hold
