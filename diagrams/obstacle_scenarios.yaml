@@ -8,8 +8,8 @@
 # (4.5 cm) plus obstacle_margin_m for the modulation, and the runs measure the TCP's and
 # the links' clearance.  The shelf's boards are 38 cm apart, so that their grown covers
 # (13.9 cm above and below each board's centre with the shelf's 5 cm margin) leave the
-# target's compartment open; the margin is above the default (docs/design/obstacles.md: a TCP that
-# overshoots into its margin is not pushed out when the flow points away from the obstacle).
+# target's compartment open; the margin is above the default (docs/design/obstacles.md: it absorbs
+# the tracked TCP's overshoot, and a TCP that overshoots into it is pushed back out).
 _obstacles:
   shelf: &shelf
     - {name: shelf_bottom, shape: box, center: [0.47, -0.30, -0.08], size: [0.34, 0.60, 0.02]}
