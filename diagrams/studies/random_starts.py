@@ -134,16 +134,17 @@ def _run_limits(reaching, run: ReachingRun) -> dict:
 
 
 def _inside_margin(obstacles, tcp) -> str:
-    """", resting inside the grown margin of obstacle X (Gamma = g)" when the TCP ends inside
-    one (a rest point of the modulated flow there: docs/design/obstacles.md), else ""."""
+    """", ending inside the grown margin of obstacle X (Gamma = g)" when the TCP ends inside
+    one, else "".  The modulated flow has no rest point there (docs/design/obstacles.md,
+    "Inside a grown margin"), so such a run was stopped or ran out of time on its way out."""
     if obstacles is None:
         return ""
     gamma = obstacles.gamma(np.asarray(tcp, dtype=float))
     i = int(np.argmin(gamma))
     if not gamma[i] < 1.0:
         return ""
-    return (f", resting inside the grown margin of obstacle {obstacles.obstacles[i].name!r} "
-            f"(Gamma = {gamma[i]:.3f}), where the modulated flow has rest points")
+    return (f", ending inside the grown margin of obstacle {obstacles.obstacles[i].name!r} "
+            f"(Gamma = {gamma[i]:.3f})")
 
 
 def _collision(measures: dict) -> str:

@@ -245,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
         from seds_drake.diagrams.obstacles import TCP_RADIUS_M
 
         result.extra.update(obstacles=[o.to_dict() for o in config.obstacle_field().obstacles],
-                            obstacle_margin_m=config.obstacle_margin_m, tcp_radius_m=TCP_RADIUS_M)
+                            obstacle_margin_m=config.obstacle_margin_m, tcp_radius_m=TCP_RADIUS_M,
+                            link_clearance=bool(config.link_clearance))
     limit = "no speed limit" if max_speed is None else f"speed limit {max_speed:.3g} m/s"
     for value, unit in ((config.max_acceleration, "m/s^2"), (config.max_jerk, "m/s^3")):
         limit += "" if value is None else f", frozen bound {value:g} {unit}"
