@@ -77,3 +77,20 @@ def test_limit_metrics_count_saturated_ticks_and_flag_speeds_above_the_limits():
         rm.limit_metrics(link, motor, [4.0, 5.0])
     with pytest.raises(ValueError, match="alike"):
         rm.limit_metrics(link, motor[:, :2], [4.0, 5.0, 5.0])
+
+
+def test_thinned_path_keeps_the_ends_and_a_sample_every_spacing():
+    t = np.linspace(0.0, 1.0, 2001)
+    # 0.3 m along x in the first half, then at rest
+    x = np.column_stack([0.3 * np.minimum(2 * t, 1.0), 0.0 * t, 0.1 + 0.0 * t])
+    kept = np.asarray(rm.thinned_path(x, spacing=0.005, decimals=4))
+    np.testing.assert_allclose(kept[0], x[0]) and np.testing.assert_allclose(kept[-1], x[-1])
+    steps = np.linalg.norm(np.diff(kept, axis=0), axis=1)
+    assert np.all(steps[:-1] >= 0.005 - 1e-4) and np.all(steps <= 0.005 + 0.3 / 1000 + 1e-4)
+    assert 55 <= len(kept) <= 62  # 0.3 m / 5 mm, plus the ends; the rest costs nothing
+    # every logged sample lies within a spacing of the polyline's kept points
+    gaps = np.min(np.linalg.norm(x[:, None, :] - kept[None, :, :], axis=2), axis=1)
+    assert gaps.max() <= 0.005
+    assert rm.thinned_path(x[:2], spacing=1.0) == np.round(x[:2], 4).tolist()
+    with pytest.raises(ValueError, match="spacing"):
+        rm.thinned_path(x, spacing=0.0)

@@ -309,7 +309,7 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         n = reaching.arm.n_dof
         measures.update(run_clearance(obstacles, n, run["link_state"][:, :n]))
         path = run["tcp_position"] - robot_frame_origin(reaching.arm)
-        measures["tcp_path_m"] = np.vstack([path[::20], path[-1:]]).tolist()
+        measures["tcp_path_m"] = rm.thinned_path(path, spacing=0.005, decimals=4)
         hit = _collision(measures)
         if hit:
             return record("collision", hit, **measures)

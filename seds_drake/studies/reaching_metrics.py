@@ -158,3 +158,38 @@ def reference_peaks(signals) -> dict:
         peaks["peak_motor_velocity_reference_rad_s"] = (
             np.abs(np.asarray(motor)).max(axis=0).tolist())
     return peaks
+
+
+def thinned_path(x, spacing: float = 0.005, decimals: int = 4) -> list[list[float]]:
+    """A logged path (T, d) thinned for a record: the first sample, every sample at least
+    ``spacing`` (data units) from the last one kept, and the last sample, rounded to
+    ``decimals`` places.
+
+    Between two kept samples the path stays within ``spacing`` of the first of them, so
+    the thinned polyline is a faithful picture at that resolution while a run that rests
+    for seconds costs one point.
+
+    Parameters
+    ----------
+    x : array (T, d)
+    spacing : float
+        > 0, the distance between kept samples.
+    decimals : int
+        >= 0, rounding of the kept coordinates.
+
+    Returns
+    -------
+    list of lists
+        The kept samples, in order.
+    """
+    x = as_samples(x, "x")
+    spacing = as_positive(spacing, "spacing")
+    kept = [0]
+    last = x[0]
+    for i in range(1, len(x)):
+        if np.linalg.norm(x[i] - last) >= spacing:
+            kept.append(i)
+            last = x[i]
+    if kept[-1] != len(x) - 1:
+        kept.append(len(x) - 1)
+    return np.round(x[kept], int(decimals)).tolist()
