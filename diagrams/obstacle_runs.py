@@ -1,10 +1,11 @@
 """Obstacles in the closed-loop runs: the checks before a run and the clearance measured after.
 
-:func:`check_clear` refuses a target or a start inside a grown obstacle (its
-margin included) with one line naming the point and the obstacle, before any
-simulation.  :func:`run_clearance` measures a recorded run with SceneGraph's
-signed-distance queries (as :class:`~seds_drake.diagrams.obstacles.ClearanceMeter`
-does, with a near-pair query at every sample) and gives the run metrics:
+:func:`check_clear` refuses overlapping grown obstacles, and a target or a
+start inside a grown obstacle (its margin included), with one line naming the
+pair, or the point and the obstacle, before any simulation.  :func:`run_clearance`
+measures a recorded run with SceneGraph's signed-distance queries (as
+:class:`~seds_drake.diagrams.obstacles.ClearanceMeter` does, with a near-pair
+query at every sample) and gives the run metrics:
 
 - ``min_tcp_clearance_m`` and ``tcp_penetrated`` (the TCP's sphere of radius
   ``TCP_RADIUS_M`` touched an obstacle), ``tcp_margin_violated`` (the tracked
@@ -30,7 +31,7 @@ from seds_drake.diagrams.obstacles import QUERY_DISTANCE_M, add_obstacles
 from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.studies.random_start_records import CLEARANCE_KEYS
 
-__all__ = ["CLEARANCE_KEYS", "check_clear", "run_clearance"]
+__all__ = ["CLEARANCE_KEYS", "check_clear", "refuse_overlaps", "run_clearance"]
 
 #: Pairs within this distance are measured at every recorded sample (m); the full query
 #: (every pair) runs at every :data:`FULL_QUERY_EVERY`-th sample.  A clearance below it is
@@ -42,11 +43,28 @@ FULL_QUERY_EVERY = 10
 _SCENES: dict[tuple, tuple] = {}
 
 
+def refuse_overlaps(obstacles: ObstacleField | None) -> None:
+    """Raise ValueError (one line naming the first pair) if two grown obstacles overlap.
+
+    The modulation's weights assume disjoint grown obstacles (docs/design/obstacles.md,
+    "Overlapping obstacles"); touching counts as overlapping.
+    """
+    pairs = [] if obstacles is None else obstacles.overlapping_pairs()
+    if pairs:
+        a, b = pairs[0]
+        raise ValueError(
+            f"obstacles: {a!r} and {b!r} overlap once grown by {obstacles.grow_m:g} m (TCP "
+            "radius + obstacle_margin_m): move them apart, merge them or reduce the margin"
+        )
+
+
 def check_clear(obstacles: ObstacleField | None, points: dict) -> None:
-    """Raise ValueError (one line) if a point (name -> (3,) world, m) is not finite or lies
-    inside a grown obstacle; nothing without obstacles."""
+    """Raise ValueError (one line) if two grown obstacles overlap (:func:`refuse_overlaps`), or
+    a point (name -> (3,) world, m) is not finite or lies inside a grown obstacle; nothing
+    without obstacles."""
     if obstacles is None or len(obstacles) == 0:
         return
+    refuse_overlaps(obstacles)
     for name, point in points.items():
         p = np.asarray(point, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):

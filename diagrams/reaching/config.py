@@ -69,13 +69,14 @@ class ObstacleSpec:
     """One obstacle of a run, as a scenario's YAML writes it (robot frame, metres, degrees).
 
     ``{name, shape: sphere|box|cylinder, center: [x, y, z], radius, size: [lx, ly, lz],
-    length, rpy_deg: [r, p, y]}``; the fields a shape does not use stay None
-    (:func:`seds_drake.ds.obstacles.parse_obstacles` checks them, one line per bad field).
+    length, rpy_deg: [r, p, y]}``; the fields a shape does not use stay None, as do a
+    missing shape or center (no defaults: :func:`seds_drake.ds.obstacles.parse_obstacles`
+    checks them, one line per bad or missing field).
     """
 
     name: str = ""
-    shape: str = "sphere"
-    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    shape: typing.Optional[str] = None  # noqa: UP045  (required: no default shape)
+    center: typing.Optional[list[float]] = None  # noqa: UP045  (required: no default centre)
     radius: typing.Optional[float] = None  # noqa: UP045
     size: typing.Optional[list[float]] = None  # noqa: UP045
     length: typing.Optional[float] = None  # noqa: UP045

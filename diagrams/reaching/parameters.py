@@ -17,6 +17,7 @@ import math
 import numpy as np
 from seds_drake.diagrams.arm import ArmPlant, joint_velocity_limits, motor_effort_limits
 from seds_drake.diagrams.link_clearance import link_clearance_of
+from seds_drake.diagrams.obstacle_runs import refuse_overlaps
 from seds_drake.diagrams.reaching.config import MAX_JOINT_SPEED_RAD_S, ReachingConfig
 from seds_drake.diagrams.workspace import robot_frame_origin
 from seds_drake.systems.null_space_pd import default_null_space_gains
@@ -150,11 +151,5 @@ def obstacle_field(config: ReachingConfig, arm: ArmPlant) -> ObstacleField | Non
     obstacles = config.obstacle_field(robot_frame_origin(arm))
     if obstacles is None:
         return None
-    pairs = obstacles.overlapping_pairs()
-    if pairs:
-        a, b = pairs[0]
-        raise ValueError(
-            f"obstacles: {a!r} and {b!r} overlap once grown by {obstacles.grow_m:g} m (TCP "
-            "radius + obstacle_margin_m): move them apart, merge them or reduce the margin"
-        )
+    refuse_overlaps(obstacles)
     return obstacles

@@ -305,6 +305,9 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         "limits": limits,
         **rm.reference_peaks(run.signals),
     }
+    resting = "" if final < RANDOM_START_TOLERANCE_M else (  # how a run stopped short ended
+        f"; final error {1000 * final:.2f} mm"
+        + _inside_margin(obstacles, run["tcp_position"][-1]))
     if obstacles is not None:
         n = reaching.arm.n_dof
         measures.update(run_clearance(obstacles, n, run["link_state"][:, :n]))
@@ -312,11 +315,8 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         measures["tcp_path_m"] = rm.thinned_path(path, spacing=0.005, decimals=4)
         hit = _collision(measures)
         if hit:
-            return record("collision", hit, **measures)
+            return record("collision", hit + resting, **measures)
     if limits["velocity_limit_exceeded"]:
-        resting = "" if final < RANDOM_START_TOLERANCE_M else (
-            f"; final error {1000 * final:.2f} mm"
-            + _inside_margin(obstacles, run["tcp_position"][-1]))
         return record("velocity limit", _speed_breaches(reaching, run, limits) + resting,
                       **measures)
     if final < RANDOM_START_TOLERANCE_M:

@@ -167,6 +167,8 @@ def _one(entry, index: int) -> Obstacle:
             f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(_ALL_KEYS))})"
         )
     shape = entry.get("shape")
+    if shape is None:
+        raise ValueError(f"{where}: shape is missing (one of {', '.join(SHAPES)})")
     if shape not in SHAPES:
         raise ValueError(f"{where}: shape must be one of {', '.join(SHAPES)}, got {shape!r}")
     for key in ("radius", "size", "length"):
