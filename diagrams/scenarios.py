@@ -508,7 +508,7 @@ def run_scenario(
             check_target(reaching.arm, target + np.asarray(e.value),
                          name=f"scenario {scenario.name!r}: events[{k}] target")
             clear[f"{where}: events[{k}] target"] = target + np.asarray(e.value)
-    check_clear(reaching.parameters.obstacles, clear)
+    check_clear(scenario.config.obstacle_field(), {k: p - origin for k, p in clear.items()})
     start_orientation = target_orientation = None
     if scenario.config.orientation:
         from seds_drake.core import quaternion as quat

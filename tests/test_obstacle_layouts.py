@@ -133,3 +133,15 @@ def test_a_colliding_run_that_stops_short_says_how_it_ended(seds_model):
     assert "touched obstacle 'ball'" in record["reason"]
     assert f"; final error {1000 * record['final_error_m']:.2f} mm" in record["reason"]
     json.dumps(record)  # the record stays plain JSON
+
+
+def test_scenario_names_a_target_inside_an_obstacle_in_the_robot_frame(tmp_path, capsys,
+                                                                       seds_model):
+    """The obstacles are written in the robot frame, so is the target the refusal names."""
+    model = seds_model.save(tmp_path / "m.npz")
+    status = main(["scenario", "--scenario-file", _layouts(tmp_path), "--scenario-name",
+                   "target_in_margin", "--model", str(model), "--out", str(tmp_path / "out")])
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert status == 2 and len(errors) == 1, errors
+    robot = f"target {np.round(np.asarray(TARGET, float), 4).tolist()} lies inside obstacle 'ball'"
+    assert robot in errors[0], errors[0]
