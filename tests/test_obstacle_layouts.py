@@ -145,3 +145,29 @@ def test_scenario_names_a_target_inside_an_obstacle_in_the_robot_frame(tmp_path,
     assert status == 2 and len(errors) == 1, errors
     robot = f"target {np.round(np.asarray(TARGET, float), 4).tolist()} lies inside obstacle 'ball'"
     assert robot in errors[0], errors[0]
+
+
+@pytest.mark.parametrize("obstacle, extent", [
+    # an upright cylinder through the plane y = -0.45: the rectangle 2 r by its length
+    ({"name": "pole", "shape": "cylinder", "center": [0.30, -0.45, 0.10], "radius": 0.03,
+      "length": 0.40}, [[0.27, -0.10], [0.33, 0.30]]),
+    # a box turned 90 degrees about x: its y and z sizes swap in the section
+    ({"name": "slab", "shape": "box", "center": [0.25, -0.45, 0.05], "size": [0.10, 0.20, 0.04],
+      "rpy_deg": [90.0, 0.0, 0.0]}, [[0.20, -0.05], [0.30, 0.15]]),
+])
+def test_the_streamlines_picture_fills_each_obstacles_section(obstacle, extent, seds_model):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from seds_drake.reporting.obstacle_plots import plot_streamlines
+
+    fig = plot_streamlines(seds_model, [obstacle], 0.03, 0.045, target=TARGET, n=15)
+    for ax in fig.axes[:2]:  # before and after
+        filled = [c for c in ax.collections if getattr(c, "filled", False)]
+        assert len(filled) == 1, ax.get_title()
+        corners = np.vstack([p.vertices for p in filled[0].get_paths()])
+        step = 0.7 / 149  # the fine grid's spacing (half_width 0.35, 10 n points)
+        assert np.allclose([corners.min(axis=0), corners.max(axis=0)], extent, atol=step)
+    plt.close(fig)

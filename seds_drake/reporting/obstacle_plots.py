@@ -137,6 +137,17 @@ def plot_obstacle_paths(result: dict, obstacles, margin_m: float, tcp_radius_m: 
     return fig
 
 
+def _solid(obstacle, points: np.ndarray) -> np.ndarray:
+    """Which ``points`` (N, 3) lie in ``obstacle`` itself (not grown), as booleans (N,)."""
+    y = (np.asarray(points, dtype=float) - obstacle.center) @ obstacle.rotation
+    if obstacle.shape == "sphere":
+        return np.linalg.norm(y, axis=1) <= obstacle.radius
+    if obstacle.shape == "box":
+        return np.all(np.abs(y) <= 0.5 * obstacle.size, axis=1)
+    return (np.hypot(y[:, 0], y[:, 1]) <= obstacle.radius) & (
+        np.abs(y[:, 2]) <= 0.5 * obstacle.length)
+
+
 def plot_streamlines(model, obstacles, margin_m: float, tcp_radius_m: float, target,
                      scale: float = 1.0, axis: int = 1, through: str | None = None,
                      half_width: float = 0.35, n: int = 41):
@@ -144,10 +155,11 @@ def plot_streamlines(model, obstacles, margin_m: float, tcp_radius_m: float, tar
 
     The plane is normal to ``axis`` (0, 1, 2 = x, y, z of the robot frame) through the
     centre of obstacle ``through`` (default: the first), spanning ``half_width`` m
-    around the target; the arrows are the flow's components in the plane (m/s).
+    around the target; the arrows are the flow's components in the plane (m/s), the
+    obstacles' sections by the plane are filled (every obstacle that the plane cuts), and the
+    grown boundaries in it are dashed.
     """
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Polygon
 
     field = ObstacleField(obstacles, margin_m=margin_m, tcp_radius_m=tcp_radius_m)
     target = np.asarray(target, dtype=float)
@@ -167,6 +179,12 @@ def plot_streamlines(model, obstacles, margin_m: float, tcp_radius_m: float, tar
     mod = np.array([modulated.predict(p, scale) for p in xi])
     fig, axes = plt.subplots(1, 2, figsize=(11, 5), sharey=True)
     grown = field.gamma(points).min(axis=1).reshape(U.shape)
+    FU, FV = np.meshgrid(np.linspace(u[0], u[-1], 10 * n), np.linspace(v[0], v[-1], 10 * n))
+    fine = np.zeros((FU.size, 3))
+    fine[:, axis] = chosen.center[axis]
+    fine[:, a], fine[:, b] = FU.ravel(), FV.ravel()
+    solid = np.any([_solid(o, fine) for o in field.obstacles], axis=0).reshape(FU.shape)
+    solid = solid.astype(float)
     for ax, flow, title in ((axes[0], free, "SEDS flow (before)"),
                             (axes[1], mod, "modulated flow (after)")):
         hide = inside & (flow is mod)  # the free flow is drawn through the obstacles
@@ -177,18 +195,8 @@ def plot_streamlines(model, obstacles, margin_m: float, tcp_radius_m: float, tar
                              linewidth=0.8, arrowsize=0.8)
         ax.contour(U, V, grown, levels=[1.0], colors="tab:red", linestyles="--",
                    linewidths=1.2)
-        for o in field.obstacles:
-            if abs(o.center[axis] - chosen.center[axis]) > 1e-9:
-                continue
-            if o.shape == "sphere":
-                ax.add_patch(Circle((o.center[a], o.center[b]), o.radius, color="tab:brown",
-                                    alpha=0.6))
-            elif o.shape == "box":
-                corners = [f[:, [a, b]] for f in _box_faces(o)]
-                hull = np.vstack(corners)
-                lo, hi = hull.min(axis=0), hull.max(axis=0)
-                ax.add_patch(Polygon([lo, [hi[0], lo[1]], hi, [lo[0], hi[1]]], color="tab:brown",
-                                     alpha=0.6))
+        if solid.any():  # every obstacle's section by the plane, exactly (to the fine grid)
+            ax.contourf(FU, FV, solid, levels=[0.5, 1.5], colors=["tab:brown"], alpha=0.6)
         ax.plot(*target[[a, b]], marker="*", ms=14, color="gold", mec="k", ls="none")
         ax.set_title(title, fontsize=10)
         ax.set_xlabel(f"{names[a]} [m] (robot frame)")
