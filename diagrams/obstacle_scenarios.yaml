@@ -1,8 +1,10 @@
 # Scenarios with obstacles (docs/design/obstacles.md), for --scenario-file:
 #   seds-drake scenario --scenario-file diagrams/obstacle_scenarios.yaml --scenario-name shelf
 #   seds-drake random-starts --scenario-file diagrams/obstacle_scenarios.yaml --scenario-name shelf ...
-# Each entry is layered over the _defaults of scenarios.yaml beside this file, like any scenario
-# file of your own (docs/guide.md lists every field).
+# Like any scenario file of your own, wherever it lies, each entry is layered over the _defaults of
+# the packaged scenarios.yaml beside this file (seds-drake scenario; random-starts over its own
+# defaults, see its --help); a _defaults block in your own file is not read. docs/guide.md lists
+# every field.
 #
 # Obstacles: robot frame, m; each is grown by the TCP's radius
 # (4.5 cm) plus obstacle_margin_m for the modulation, and the runs measure the TCP's and
