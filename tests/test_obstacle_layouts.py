@@ -7,7 +7,9 @@
 - a missing ``center`` or ``shape`` is named (it was a sphere at the robot
   frame's origin, or a message about a sphere);
 - overlapping grown obstacles are refused before the first run is started;
-- a run that touches an obstacle and does not converge says how it ended.
+- a run that touches an obstacle and does not converge says how it ended;
+- ``scenario`` names a target inside an obstacle in the robot frame;
+- the streamlines picture fills each obstacle's section by its plane (cylinders too).
 """
 
 from __future__ import annotations
