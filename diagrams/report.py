@@ -97,8 +97,9 @@ def plot_joint_errors(results: dict[str, ScenarioResult], path: Path, title: str
 
 def write_metrics(path: Path, metrics: dict) -> Path:
     """Write ``metrics`` as JSON, keys sorted (:func:`seds_drake.core.jsonio.write_json`:
-    valid JSON with non-finite floats as strings, arrays as lists, written atomically)."""
-    return write_json(path, metrics, sort_keys=True)
+    valid JSON with non-finite floats as strings, arrays as lists, written atomically),
+    indented for three levels (a study's records: one field per line, each value on one)."""
+    return write_json(path, metrics, sort_keys=True, flat_below=3)
 
 
 def comparison_table(results: dict[str, ScenarioResult]) -> str:

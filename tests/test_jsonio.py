@@ -13,6 +13,7 @@ import pytest
 
 from seds_drake.core.jsonio import (
     dumps,
+    layered_dumps,
     loads_strict,
     number,
     restore_nonfinite,
@@ -178,3 +179,17 @@ def test_random_starts_writes_a_strict_summary(tmp_path, monkeypatch):
     assert data["worst_convergence_time_s"] == "inf" and data["final_errors_m"] == ["inf"] * 2
     for picture in ("final_error", "convergence_time", "starts"):
         assert (tmp_path / f"rs_{picture}.png").stat().st_size > 1000
+
+
+def test_layered_text_is_the_same_json_and_flattens_below_its_depth(tmp_path):
+    value = {"runs": [{"path": [[0.1, 0.2], [0.3, math.inf]], "status": "ok", "empty": []}],
+             "n": 1, "b": {"c": {"d": [1, 2]}}}
+    for depth in range(5):
+        text = layered_dumps(to_jsonable(value), 2, depth, sort_keys=True)
+        assert loads_strict(text) == loads_strict(dumps(value, sort_keys=True))
+    text = layered_dumps(to_jsonable(value), 2, 3, sort_keys=True)
+    assert '      "path": [[0.1, 0.2], [0.3, "inf"]],' in text.splitlines()
+    assert text.splitlines()[0] == "{" and '  "n": 1,' in text.splitlines()
+    assert layered_dumps(to_jsonable(value), 2, 0) == json.dumps(to_jsonable(value))
+    out = write_json(tmp_path / "x.json", value, sort_keys=True, flat_below=3)
+    assert restore_nonfinite(json.loads(out.read_text()))["runs"][0]["path"][1][1] == math.inf

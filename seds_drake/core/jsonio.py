@@ -93,6 +93,28 @@ def dumps(value: Any, *, fallback: Callable[[Any], Any] | None = None, **kwargs:
     return json.dumps(to_jsonable(value, fallback), allow_nan=False, **kwargs)
 
 
+def layered_dumps(value: Any, indent: int, depth: int, sort_keys: bool = False) -> str:
+    """JSON text of a JSON value (:func:`to_jsonable`'s output) indented for its first
+    ``depth`` levels of nesting, every container below them on one line.
+
+    ``json.dumps(..., indent=2)`` puts every number of a long array on a line of its own;
+    a study's records (a list of dicts of short arrays) stay readable, and a few times
+    smaller, with their fields one per line and each field's value on one.
+    """
+
+    def text(v: Any, level: int) -> str:
+        if level >= depth or not isinstance(v, (dict, list)) or not v:
+            return json.dumps(v, allow_nan=False, sort_keys=sort_keys)
+        pad, end = " " * (indent * (level + 1)), " " * (indent * level)
+        if isinstance(v, dict):
+            items = sorted(v.items()) if sort_keys else v.items()
+            body = [f"{pad}{json.dumps(k)}: {text(x, level + 1)}" for k, x in items]
+            return "{\n" + ",\n".join(body) + "\n" + end + "}"
+        return "[\n" + ",\n".join(pad + text(x, level + 1) for x in v) + "\n" + end + "]"
+
+    return text(value, 0)
+
+
 def write_json(
     path: str | os.PathLike,
     value: Any,
@@ -100,13 +122,19 @@ def write_json(
     indent: int | None = 2,
     sort_keys: bool = False,
     fallback: Callable[[Any], Any] | None = None,
+    flat_below: int | None = None,
 ) -> Path:
     """Write ``value`` as JSON to ``path`` atomically; returns ``path``.
 
     Non-finite floats become strings (see the module's rule); a symbolic link
-    is written through to its target; the file gets the umask's mode.
+    is written through to its target; the file gets the umask's mode.  With
+    ``flat_below`` (and an ``indent``) the containers nested deeper than that many
+    levels are written on one line each (:func:`layered_dumps`).
     """
-    text = dumps(value, fallback=fallback, indent=indent, sort_keys=sort_keys)
+    if flat_below is not None and indent is not None:
+        text = layered_dumps(to_jsonable(value, fallback), indent, int(flat_below), sort_keys)
+    else:
+        text = dumps(value, fallback=fallback, indent=indent, sort_keys=sort_keys)
     return write_text(path, text + "\n")
 
 
