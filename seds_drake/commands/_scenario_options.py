@@ -17,8 +17,9 @@ def add_scenario_options(parser: argparse.ArgumentParser, what: str) -> None:
     """Add the three scenario options; ``what`` says which fields the command takes."""
     group = parser.add_argument_group(
         "your own scenario",
-        "layered over the packaged defaults (the _defaults block of the packaged "
-        f"scenarios.yaml), as Drake's hardware_sim takes its scenarios; {what}. "
+        "layered over the command's base (the _defaults block of the packaged "
+        "scenarios.yaml; random-starts' and steady-state's own settings where they have "
+        f"them), as Drake's hardware_sim takes its scenarios; {what}. "
         "The fields, units and defaults are listed in docs/guide.md, 'Scenario files'.")
     group.add_argument("--scenario-file", metavar="FILE", default=None,
                        help="a YAML file of named scenarios, with the fields of the packaged "
