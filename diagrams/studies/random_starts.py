@@ -314,8 +314,11 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         path = run["tcp_position"] - robot_frame_origin(reaching.arm)
         measures["tcp_path_m"] = rm.thinned_path(path, spacing=0.005, decimals=4)
         hit = _collision(measures)
-        if hit:
-            return record("collision", hit + resting, **measures)
+        if hit:  # a run that also broke a speed limit says which (the arm may have left
+            # its reference there)
+            breach = ("; also " + _speed_breaches(reaching, run, limits)
+                      if limits["velocity_limit_exceeded"] else "")
+            return record("collision", hit + breach + resting, **measures)
     if limits["velocity_limit_exceeded"]:
         return record("velocity limit", _speed_breaches(reaching, run, limits) + resting,
                       **measures)
