@@ -248,3 +248,29 @@ def test_a_start_without_a_branch_posture_runs_with_the_configuration_s(arm_and_
     np.testing.assert_array_equal(nominal, constants.NULL_SPACE_NOMINAL_5DOF_RAD)
     assert random_starts.run_posture(arm, config.replace(null_space=False), target, q0,
                                      "branch") == (None, None)
+
+
+SAME = "default (same branch)"
+
+
+@pytest.mark.parametrize("index, source", [(42, "branch"), (316, "branch"), (0, SAME), (1, SAME)])
+def test_other_branch_takes_the_branch_posture_only_for_a_start_in_another_branch(
+    arm_and_target, index, source
+):
+    from seds_drake.diagrams.postures import branch_posture
+    from seds_drake.diagrams.studies import random_starts
+    from seds_drake.diagrams.workspace import solve_configuration
+
+    arm, target = arm_and_target
+    q0 = _start(arm, target, index)
+    nominal, got = random_starts.run_posture(arm, ReachingConfig(), target, q0, "other-branch")
+    assert got == source
+    default = constants.NULL_SPACE_NOMINAL_5DOF_RAD
+    own = solve_configuration(arm, target, q_preferred=default, q_guess=default)
+    gap = np.abs(branch_posture(arm, target, q0) - own).max()
+    if source == "branch":  # the stall starts' branch: joint 2 high, far from the default's
+        assert gap > 2.0
+        np.testing.assert_array_equal(nominal, branch_posture(arm, target, q0))
+    else:
+        assert gap < 0.5
+        np.testing.assert_array_equal(nominal, default)

@@ -112,7 +112,16 @@ RANDOM_START_JOINT_SPEED_FRACTION = 0.8
 #: target in the arm's own IK branch; "default", the configuration's
 #: ``null_space_nominal`` (None: the thesis's (5.9)), which can stall a start in the other
 #: branch short of the target (docs/design/joint-limits.md).
-NULL_SPACE_POSTURES = ("branch", "default")
+#: "other-branch": the branch posture only for a start whose branch differs from the one of the
+#: default posture's own solution at the target (their largest joint difference above
+#: :data:`OTHER_BRANCH_RAD`), else the default; a start in the default's branch keeps its
+#: pull towards an open elbow, which long detours around obstacles need.
+NULL_SPACE_POSTURES = ("branch", "default", "other-branch")
+
+#: Two IK solutions at the target lie in different branches when a joint differs by more
+#: than this, rad.  Measured on the demo's target (docs/design/joint-limits.md): 2.155 rad
+#: for the nine stall starts' branch, at most 0.46 rad for the others sampled.
+OTHER_BRANCH_RAD = 1.0
 
 #: A joint closer than this to a limit at the end of a run is "at the limit", rad: the
 #: joint stops are compliant, so a joint pushed into one rests a little beyond it.
@@ -235,7 +244,10 @@ def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
 
     ``policy`` "branch": :func:`~seds_drake.diagrams.postures.branch_posture` at
     ``target`` (world, m) from ``q0``; when none exists, the configuration's
-    posture ("default (no branch posture)").  "default": the configuration's
+    posture ("default (no branch posture)").  "other-branch": that posture only
+    when it lies in another branch than the configuration's posture's own solution
+    at the target (:data:`OTHER_BRANCH_RAD`), else the configuration's ("default
+    (same branch)").  "default": the configuration's
     (``null_space_nominal``, else the thesis's (5.9)).  Without the null-space PD:
     (None, None).
     """
@@ -249,9 +261,14 @@ def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
     if policy == "default":
         return default, "default"
     try:
-        return branch_posture(arm, target, q0), "branch"
+        branch = branch_posture(arm, target, q0)
     except ValueError:
         return default, "default (no branch posture)"
+    if policy == "other-branch":
+        own = solve_configuration(arm, target, q_preferred=default, q_guess=default)
+        if np.abs(branch - own).max() <= OTHER_BRANCH_RAD:
+            return default, "default (same branch)"
+    return branch, "branch"
 
 
 def _random_start(model, config, seed, index, duration, demo_starts, max_draws, margin, target,
@@ -391,10 +408,11 @@ def random_start_study(
     target : 3 numbers, optional
         The target, robot frame, m (default: the model's recorded attractor,
         else the synthetic set's).
-    null_space_posture : {"branch", "default"}
+    null_space_posture : {"branch", "default", "other-branch"}
         Each run's null-space posture target (:data:`NULL_SPACE_POSTURES`):
         "branch" (the default) the IK solution at the target in the branch of
-        the start configuration, "default" the configuration's.
+        the start configuration, "default" the configuration's, "other-branch"
+        the first for a start in another branch than the second's, else the second.
     indices : sequence of int, optional
         Run only these starts (each from its own stream, as in a study of
         ``n`` > index) instead of starts 0 to ``n`` - 1.
@@ -424,9 +442,9 @@ def random_start_study(
     if null_space_posture not in NULL_SPACE_POSTURES:
         raise ValueError(f"null_space_posture must be one of {NULL_SPACE_POSTURES}, "
                          f"got {null_space_posture!r}")
-    if null_space_posture == "branch" and config.orientation:
-        raise ValueError("null_space_posture 'branch' solves a position task: use 'default' "
-                         "with orientation")
+    if null_space_posture != "default" and config.orientation:
+        raise ValueError(f"null_space_posture {null_space_posture!r} solves a position task: "
+                         "use 'default' with orientation")
     starts = start_box(seds, box, target)
     check_reach(starts, config.n_dof)
     check_clear(config.obstacle_field(), {"random starts' target": starts.target})

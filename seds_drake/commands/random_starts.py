@@ -80,13 +80,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--null-space-posture",
-        choices=("branch", "default"),
+        choices=("branch", "default", "other-branch"),
         default="branch",
         help="each run's null-space posture target: 'branch' (default) the IK solution at "
         "the target nearest the start configuration, 1 mrad inside the joint limits, so the "
         "null-space pull vanishes at the target in the arm's own IK branch; 'default' the "
         "config's null_space_nominal, else the thesis's (5.9), which stalls a few starts "
-        "short of the target (docs/design/joint-limits.md)",
+        "short of the target; 'other-branch' the first for a start in another IK branch "
+        "than the second's, else the second (docs/design/joint-limits.md)",
     )
     parser.add_argument("--out", type=Path, default=Path("report/random_starts.json"),
                         help="summary (JSON; default report/random_starts.json)")
