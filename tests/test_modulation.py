@@ -107,8 +107,16 @@ def test_derivatives_along_exact_rollouts(name):
     x0 = near_points(flow, 3, seed=1)
     dt = 1e-4
     traj = rollout(flow, x0, dt=dt, n_steps=400, method="rk4", scale=2.0).x  # (M, T, 3)
-    M, T, _ = traj.shape
     assert flow.gamma(traj).min() > 1.0
+    _check_orders_along(flow, traj, dt)
+
+
+
+def _check_orders_along(flow, traj, dt):
+    """Each order of ``flow`` (scale 2) along the rollouts ``traj`` (M, T, 3) against a
+    4th-order central difference in time of the order below (relative error <= 1e-6), and
+    the velocity against the rollout's own derivative."""
+    M, T, _ = traj.shape
     D = flow.derivatives(traj.reshape(-1, 3), order=4, scale=2.0).reshape(4, M, T, 3)
     for n in range(1, 4):
         g = D[n - 1]
@@ -119,11 +127,9 @@ def test_derivatives_along_exact_rollouts(name):
             np.linalg.norm(exact, axis=-1), floor
         )
         assert err.max() <= 1e-6, (n + 1, err.max())
-    # the velocity is the rollout's own derivative
     v = D[0][:, 2:-2]
     fd = (traj[:, :-4] - 8 * traj[:, 1:-3] + 8 * traj[:, 3:-1] - traj[:, 4:]) / (12 * dt)
     assert np.abs(fd - v).max() <= 1e-8 * np.abs(v).max()
-
 
 @pytest.mark.parametrize("name", ["seds", "limited"])
 def test_kernel_matches_numpy_reference(name):
@@ -310,21 +316,8 @@ def test_derivatives_along_exact_rollouts_inside_a_margin(name):
     x0 = x0[np.concatenate(picks)]
     dt = 2.5e-5  # the p = 4 covers bend sharply inside: a finer step than outside
     traj = rollout(flow, x0, dt=dt, n_steps=80, method="rk4", scale=2.0).x  # (M, T, 3)
-    M, T, _ = traj.shape
     assert flow.gamma(traj).min(axis=-1).max() < 1.0  # every sample inside a margin
-    D = flow.derivatives(traj.reshape(-1, 3), order=4, scale=2.0).reshape(4, M, T, 3)
-    for n in range(1, 4):
-        g = D[n - 1]
-        fd = (g[:, :-4] - 8 * g[:, 1:-3] + 8 * g[:, 3:-1] - g[:, 4:]) / (12 * dt)
-        exact = D[n][:, 2:-2]
-        floor = 1e-3 * np.median(np.linalg.norm(exact, axis=-1))
-        err = np.linalg.norm(fd - exact, axis=-1) / np.maximum(
-            np.linalg.norm(exact, axis=-1), floor
-        )
-        assert err.max() <= 1e-6, (n + 1, err.max())
-    v = D[0][:, 2:-2]
-    fd = (traj[:, :-4] - 8 * traj[:, 1:-3] + 8 * traj[:, 3:-1] - traj[:, 4:]) / (12 * dt)
-    assert np.abs(fd - v).max() <= 1e-8 * np.abs(v).max()
+    _check_orders_along(flow, traj, dt)
 
 
 @pytest.mark.parametrize("name", ["seds", "limited"])
