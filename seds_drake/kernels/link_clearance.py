@@ -105,31 +105,27 @@ def clearance_velocity(params, dof, rotations, spheres, obstacles, gain, influen
     ``obstacles`` (N, 16) the tables of :mod:`seds_drake.control.link_clearance`.
     """
     n = params.shape[0]
-    Rw = np.eye(3)
-    frames = np.zeros((n, 3, 3))
-    origins = np.zeros((n, 3))
-    axes = np.zeros((n, 3))
-    o = np.zeros(3)
+    frames = np.empty((n, 3, 3))  # body i's frame; its parent's is frames[i - 1] (world: I)
+    origins = np.empty((n, 3))
+    axes = np.empty((n, 3))
+    eye = np.eye(3)
     for i in range(n):
+        Rw = eye if i == 0 else frames[i - 1]
         for r in range(3):
             acc = 0.0
             for c in range(3):
                 acc += Rw[r, c] * params[i, _P + c]
-            origins[i, r] = o[r] + acc
-        Rn = np.zeros((3, 3))
+            origins[i, r] = acc if i == 0 else origins[i - 1, r] + acc
         for r in range(3):
             for c in range(3):
                 acc = 0.0
                 for k in range(3):
                     acc += Rw[r, k] * rotations[i, k, c]
-                Rn[r, c] = acc
-        Rw = Rn
+                frames[i, r, c] = acc
         for r in range(3):
-            o[r] = origins[i, r]
             acc = 0.0
             for c in range(3):
-                frames[i, r, c] = Rw[r, c]
-                acc += Rw[r, c] * params[i, _AX + c]
+                acc += frames[i, r, c] * params[i, _AX + c]
             axes[i, r] = acc
     p = np.empty(3)
     grad = np.empty(3)
