@@ -195,6 +195,7 @@ FIELD_UNITS = {
     "config.null_space_nominal": "rad (one per joint)",
     "config.max_acceleration": "m/s^2",
     "config.max_jerk": "m/s^3",
+    "config.temperature": "1 (gating temperature, in (0, 1])",
     "config.obstacle_margin_m": "m",
     "config.obstacles": "m (robot frame)",
     "config.joint_speed_fraction": "fraction of the URDF's velocity limits",

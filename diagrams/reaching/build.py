@@ -51,6 +51,7 @@ from seds_drake.control.reaching_controller import ReachingController
 from seds_drake.control.reaching_parameters import ReachingParameters
 from seds_drake.core.units import require_metres
 from seds_drake.core.validation import require_stable_model
+from seds_drake.ds.tempered import tempered
 
 
 @dataclass
@@ -109,7 +110,8 @@ def build_reaching_diagram(
     ----------
     config : ReachingConfig
     seds : SEDS
-        The position motion generator, in xi = x - x* coordinates (d = 3).
+        The position motion generator, in xi = x - x* coordinates (d = 3),
+        evaluated with ``config.temperature`` when that is set.
     quatds : QuatDS, optional
         The orientation motion generator; needed when ``config.orientation``.
     meshcat : pydrake.geometry.Meshcat, optional
@@ -122,6 +124,7 @@ def build_reaching_diagram(
     if getattr(seds, "n_features_in_", None) != 3:
         raise ValueError("the position motion generator must be a fitted 3-D SEDS model")
     require_metres(seds, "the arm")
+    seds = tempered(seds, config.temperature)  # the model itself unless config.temperature
     if config.orientation:
         if quatds is None:
             raise ValueError("config.orientation is set but no QuatDS model was given")

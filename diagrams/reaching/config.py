@@ -39,6 +39,7 @@ from seds_drake.diagrams.reaching.variants import (
 from seds_drake.core import constants
 from seds_drake.ds.obstacles import ObstacleField, parse_obstacles
 from seds_drake.ds.speed_limit import check_limit, check_max_speed
+from seds_drake.training.fit import as_temperature
 
 ORDER_NAMES = constants.ORDER_NAMES
 
@@ -48,7 +49,9 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: Fields added after the studies' run logs were first keyed by the configuration: its plain
 #: form (:meth:`ReachingConfig.json_value`) leaves them out at their defaults, so the keys of
 #: earlier logs still match.  A new field goes here too.
-KEYED_IF_SET = ("max_acceleration", "max_jerk", "null_space_nominal", "link_clearance")
+KEYED_IF_SET = (
+    "max_acceleration", "max_jerk", "null_space_nominal", "link_clearance", "temperature",
+)
 
 SPRINGS = ("progressive", "linear")
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -230,6 +233,13 @@ class ReachingConfig:
         :func:`seds_drake.ds.speed_limit.bounded_derivatives`, which bounds the
         frozen acceleration and jerk, not the exact ones that are sent
         (docs/design/speed-limit.md); None: off. Not with obstacles.
+    temperature : float or None
+        The gating temperature beta in (0, 1] the SEDS model is evaluated with,
+        ``h_k ~ (pi_k N_k)^beta`` (:func:`seds_drake.ds.tempered.tempered`): the
+        same Gaussians and stability proof, transitions 1 / beta times as wide,
+        so the reference's jerk at them falls (docs/design/motor-limits.md);
+        None: the model file's own (1 unless it was trained with
+        ``--temperature``).
     joint_speed_fraction : float or None
         Speed limit of the joint references as a fraction (> 0) of the URDF's
         joint velocity limits: the joint reference curve is time-scaled so that
@@ -287,6 +297,7 @@ class ReachingConfig:
     max_speed: typing.Optional[float] = None  # noqa: UP045 (yaml_load_typed reads typing.Optional)
     max_acceleration: typing.Optional[float] = None  # noqa: UP045
     max_jerk: typing.Optional[float] = None  # noqa: UP045
+    temperature: typing.Optional[float] = None  # noqa: UP045
     joint_speed_fraction: typing.Optional[float] = None  # noqa: UP045
     link_damping: str = "modal"
     actuation_delay_ticks: int = 0
@@ -345,6 +356,8 @@ class ReachingConfig:
             if getattr(self, name) is not None and self.obstacles:
                 raise ValueError(f"{name} is not available with obstacles (the modulated "
                                  "flow takes max_speed only)")
+        if self.temperature is not None:
+            as_temperature(self.temperature)
         if self.joint_speed_fraction is not None and not (
             np.isfinite(self.joint_speed_fraction) and self.joint_speed_fraction > 0
         ):

@@ -45,7 +45,12 @@ class ModelFile:
             data = path.read_bytes()
             with np.load(path, allow_pickle=False) as npz:
                 arrays = [npz[k] for k in sorted(npz.files) if not k.startswith("__")]
-        # The digest covers the numbers only: the file also holds training times.
+        # The digest covers the numbers only: the file also holds training times.  A SEDS
+        # model's gating temperature is a number of its flow (the Gaussians alone do not
+        # name it); at 1 it is left out, so the digests of earlier models stay as they were.
+        beta = float(getattr(model, "temperature", 1.0))
+        if beta != 1.0:
+            arrays.append(np.array([beta]))
         return cls(type(model).__name__, data, array_digest(*arrays))
 
 

@@ -72,6 +72,7 @@ __all__ = [
     "RANDOM_START_JOINT_SPEED_FRACTION",
     "RANDOM_START_MAX_SPEED_M_S",
     "RANDOM_START_STATUSES",
+    "RANDOM_START_TEMPERATURE",
     "RANDOM_START_TOLERANCE_M",
     "START_MARGIN_M",
     "STOPPED_BY_LIMIT",
@@ -104,6 +105,14 @@ RANDOM_START_MAX_SPEED_M_S = 0.35
 #: leaves the runs that pass near the shoulder singularity, where a slow TCP needs fast
 #: joints, above a velocity limit (docs/design/fast-reaching.md).
 RANDOM_START_JOINT_SPEED_FRACTION = 0.8
+
+#: The random starts' gating temperature (ReachingConfig.temperature) at most: the model's
+#: own when that is lower.  From starts the demonstrations never covered the flow crosses the
+#: GMM's sharp weight transitions, whose jerk, fed forward to the motors through
+#: kappa^-1 M q_d''', breaks the motors' velocity limits at the thesis's speed; beta = 0.1
+#: makes them ten times as wide with the same Gaussians and the same stability proof
+#: (docs/design/motor-limits.md).
+RANDOM_START_TEMPERATURE = 0.1
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the

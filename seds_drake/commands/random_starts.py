@@ -71,6 +71,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="bound of its frozen jerk, m/s^3 (as --max-acceleration; default: "
                         "none, or the scenario's)")
     parser.add_argument(
+        "--temperature",
+        default=None,
+        help="gating temperature beta in (0, 1] the model is evaluated with, h_k ~ "
+        "(pi_k N_k)^beta (the same Gaussians and stability proof, transitions 1 / beta times "
+        "as wide): a number, 'smooth' (seds_drake.diagrams.studies.RANDOM_START_TEMPERATURE "
+        "= 0.1, or the model's own if lower; default, or the scenario's config.temperature), "
+        "or 'model' (the model file's own) (docs/design/motor-limits.md)",
+    )
+    parser.add_argument(
         "--joint-speed",
         default=None,
         help="speed limit of the joint references as a fraction of the URDF's joint velocity "
@@ -152,6 +161,32 @@ def joint_speed_of(text: str) -> float | None:
     })
 
 
+def temperature_of(text: str, model) -> float | None:
+    """The gating temperature ``--temperature`` names for ``model`` (None: the model's own).
+
+    'smooth' is :data:`~seds_drake.diagrams.studies.RANDOM_START_TEMPERATURE`, or the
+    model's own temperature if that is lower (None: the model's); with ``model`` None
+    (the options checked before the model is loaded) it is 'smooth' as given.
+    """
+    from seds_drake.diagrams import studies
+
+    if text == "model":
+        return None
+    if text == "smooth":
+        if model is None:
+            return text
+        own = float(model.temperature)
+        return None if own <= studies.RANDOM_START_TEMPERATURE else studies.RANDOM_START_TEMPERATURE
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--temperature must be a number in (0, 1], 'smooth' or 'model', "
+                         f"got {text!r}") from None
+    if not 0.0 < value <= 1.0:
+        raise ValueError(f"--temperature must be in (0, 1], got {text}")
+    return value
+
+
 def _base_config():
     """The random starts' default configuration (scale 2, references up to jerk, joint limit;
     the TCP limit, 'demos' at the run's scale, is set by :func:`_settings`)."""
@@ -163,7 +198,8 @@ def _base_config():
 
 
 def _settings(args: argparse.Namespace):
-    """The runs' config, duration (None: the default) and target (None: the model's)."""
+    """The runs' config, duration (None: the default), target (None: the model's) and the
+    ``--temperature`` to set once the model is loaded (None: the config's)."""
     from seds_drake.commands._scenario_options import given, scenario_of
     from seds_drake.diagrams.scenarios import Scenario
 
@@ -185,10 +221,17 @@ def _settings(args: argparse.Namespace):
             changes[name] = getattr(args, name)
     if args.joint_speed is not None:
         changes["joint_speed_fraction"] = joint_speed_of(args.joint_speed)
+    # The temperature: the option's (checked here), else the scenario's, else 'smooth';
+    # 'smooth' depends on the model's own and is set once the model is loaded (run).
+    temperature = args.temperature
+    if temperature is None and config.temperature is None:
+        temperature = "smooth"
+    if temperature is not None:
+        temperature_of(temperature, None)
     config = config.replace(**changes)
     if args.duration is not None:
         duration = args.duration
-    return config, duration, target
+    return config, duration, target, temperature
 
 
 def run(args: argparse.Namespace) -> int:
@@ -198,12 +241,13 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
     from seds_drake.ds.seds import SEDS
+    from seds_drake.ds.tempered import tempered
     from seds_drake.studies.run_log import check_run_log
 
     if args.n < 1:
         raise ValueError(f"-n must be >= 1, got {args.n}")
     # Before any work: a typo'd scenario key or a bad value ends the command here.
-    config, duration, target = _settings(args)
+    config, duration, target, temperature = _settings(args)
     if args.box is not None:
         from seds_drake.diagrams.studies.random_starts import as_box
 
@@ -223,6 +267,8 @@ def run(args: argparse.Namespace) -> int:
     duration = default_duration(scale) if duration is None else duration
     check_duration(duration, config)
     model = SEDS.load(args.model)
+    if temperature is not None:
+        config = config.replace(temperature=temperature_of(temperature, model))
     result = random_start_study(
         model,
         n=args.n,
@@ -241,7 +287,8 @@ def run(args: argparse.Namespace) -> int:
     result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
                         scale=scale, duration_s=duration,
                         max_acceleration_m_s2=config.max_acceleration,
-                        max_jerk_m_s3=config.max_jerk)
+                        max_jerk_m_s3=config.max_jerk,
+                        temperature=float(tempered(model, config.temperature).temperature))
     if config.obstacles:
         from seds_drake.diagrams.obstacles import TCP_RADIUS_M
 
@@ -254,6 +301,7 @@ def run(args: argparse.Namespace) -> int:
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
     limit += f", null-space posture {args.null_space_posture}"
+    limit += f", temperature {result.extra['temperature']:g}"
     print(
         f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "
         f"{1000 * RANDOM_START_TOLERANCE_M:g} mm after {duration:g} s; "
@@ -283,7 +331,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
         plots = [_plot_final_errors, _plot_convergence_times, _plot_starts]
         if config.obstacles:
-            plots += [_plot_paths, lambda r: _plot_streamlines(r, model)]
+            plots += [_plot_paths,
+                      lambda r: _plot_streamlines(r, tempered(model, config.temperature))]
         for path, plot in zip(pictures, plots, strict=True):
             fig = plot(result)
             print(f"wrote {outputs.figure(fig, path, dpi=120)}")

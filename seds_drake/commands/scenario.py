@@ -12,6 +12,7 @@ packaged scenario.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 
@@ -51,6 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-jerk", type=_types.positive, default=None,
                         help="bound of its frozen jerk, m/s^3 (default: the scenario's "
                         "config.max_jerk)")
+    parser.add_argument("--temperature", type=_temperature, default=None,
+                        help="gating temperature beta in (0, 1] the model is evaluated with "
+                        "(docs/design/motor-limits.md), or 'model' (the model file's own; "
+                        "default: the scenario's config.temperature, else the model's own)")
     parser.add_argument("--out", type=Path, default=Path("report/scenarios"),
                         help="output folder (default: report/scenarios)")
     parser.add_argument(
@@ -129,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
             scenario.target = [float(v) for v in args.target]
         bounds = {name: getattr(args, name) for name in ("max_acceleration", "max_jerk")
                   if getattr(args, name) is not None}
+        if args.temperature is not None:
+            bounds["temperature"] = None if args.temperature == "model" else args.temperature
         if bounds:
             scenario.config = scenario.config.replace(**bounds)
         scenario.validate()
@@ -190,3 +197,16 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
         print(f"wrote {path}")
         meshcat.Delete()
     return results
+
+
+def _temperature(text: str):
+    """``--temperature``: 'model' or a number in (0, 1]."""
+    if text == "model":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be a number in (0, 1] or 'model', got {text!r}")
+    return value
