@@ -238,3 +238,49 @@ def gap_to_polyline(points: np.ndarray, path: np.ndarray) -> float:
     )
     foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
     return float(np.linalg.norm(points[:, None, :] - foot, axis=2).min(axis=1).max())
+
+
+# -------------------------------------------------------------- the certificate of a run
+
+
+@pytest.mark.parametrize("beta", [0.1, 1.0])
+def test_certificate_over_the_start_box_and_along_rollouts(seds_model, beta):
+    """The certificate random-starts prints: the exact maxima over 10^5 states of the start box
+    at the runs' bounds.  A smooth flow (beta = 0.1) sends no more than the bounds, there and
+    along rollouts from the box; the untempered model's sharp transitions break them (the
+    frozen bound is not a bound on what is sent)."""
+    from seds_drake.diagrams.reaching import ReachingConfig
+    from seds_drake.diagrams.studies.random_start_box import (
+        StartBox,
+        demonstration_start_offsets,
+        reference_certificate,
+    )
+
+    from seds_drake.ds.tempered import tempered
+
+    v, a, j, s = 1.32, 10.0, 300.0, 5.0
+    config = ReachingConfig(scale=s, max_speed=v, max_acceleration=a, max_jerk=j,
+                            temperature=beta)
+    box = StartBox(demonstration_start_offsets(), 0.05, np.zeros(3), "synthetic")
+    certificate = reference_certificate(seds_model, box, config)
+    assert certificate["samples"] == 100_000
+    assert certificate["frozen_acceleration_m_s2"] <= a and certificate["frozen_jerk_m_s3"] <= j
+    holds = certificate["within_bounds"]
+    if beta < 1.0:
+        assert holds == {"speed_m_s": True, "acceleration_m_s2": True, "jerk_m_s3": True}
+        model = tempered(seds_model, beta)
+        lower, upper = np.array(certificate["box_offsets_m"])
+        x = np.random.default_rng(3).uniform(lower, upper, (40, 3))
+        dt, peak = 2e-4, np.zeros(3)
+        for _ in range(int(1.5 / dt)):  # RK4 of the bounded flow from 40 starts, 1.5 s
+            k1 = bounded_derivatives(model, x, 1, s, v, a, j)[0]
+            k2 = bounded_derivatives(model, x + dt / 2 * k1, 1, s, v, a, j)[0]
+            k3 = bounded_derivatives(model, x + dt / 2 * k2, 1, s, v, a, j)[0]
+            k4 = bounded_derivatives(model, x + dt * k3, 1, s, v, a, j)[0]
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            orders = bounded_derivatives(model, x, 3, s, v, a, j)
+            peak = np.maximum(peak, np.linalg.norm(orders, axis=-1).max(axis=-1))
+        assert np.all(peak <= [v, a, j]), peak
+        assert np.linalg.norm(x, axis=1).max() < 0.01  # and they arrive
+    else:
+        assert not holds["acceleration_m_s2"] and not holds["jerk_m_s3"]

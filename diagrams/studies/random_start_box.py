@@ -199,3 +199,41 @@ def demonstration_start_offsets() -> np.ndarray:
     from seds_drake.data import synthetic_reaching
 
     return np.array([d.x[0] - d.x[-1] for d in synthetic_reaching()])
+
+
+#: States sampled by :func:`reference_certificate`.
+CERTIFICATE_SAMPLES = 100_000
+
+
+def reference_certificate(seds, starts: StartBox, config, n: int = CERTIFICATE_SAMPLES,
+                          seed: int = 0) -> dict | None:
+    """The largest exact speed, acceleration and jerk the runs' flow sends, over ``n`` states.
+
+    The states are uniform in the box spanned by the start box and the target (model
+    coordinates: offsets from the target), where every run's TCP starts and ends; the flow
+    is the runs' own (``config.temperature``, ``scale``, ``max_speed``, ``max_acceleration``,
+    ``max_jerk``), its exact derivatives by
+    :func:`seds_drake.ds.speed_limit.derivative_peaks`.  The reference a run sends is this
+    flow's at the measured TCP, times the ramp-up's psi_k <= 1, so while the TCP stays in
+    the box it sends no more than these maxima (docs/design/speed-limit.md).
+
+    Returns None with obstacles (the modulated flow is another one).  Else a dict:
+    ``samples``, ``box_offsets_m`` (lower and upper corner), the maxima
+    ``speed_m_s``, ``acceleration_m_s2``, ``jerk_m_s3`` (and the frozen terms), and
+    ``within_bounds``: per bound set in ``config``, whether the maximum is at or below it.
+    """
+    from seds_drake.ds.speed_limit import derivative_peaks
+    from seds_drake.ds.tempered import tempered
+
+    if config.obstacles:
+        return None
+    lower = np.minimum(starts.points.min(axis=0) - starts.margin, 0.0)
+    upper = np.maximum(starts.points.max(axis=0) + starts.margin, 0.0)
+    x = np.random.default_rng(seed).uniform(lower, upper, size=(int(n), 3))
+    peaks = derivative_peaks(tempered(seds, config.temperature), x, config.scale,
+                             config.max_speed, config.max_acceleration, config.max_jerk)
+    bounds = {"speed_m_s": config.max_speed, "acceleration_m_s2": config.max_acceleration,
+              "jerk_m_s3": config.max_jerk}
+    return {"samples": int(n), "box_offsets_m": [lower.tolist(), upper.tolist()], **peaks,
+            "within_bounds": {key: bool(peaks[key] <= bound) for key, bound in bounds.items()
+                              if bound is not None}}

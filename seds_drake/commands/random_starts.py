@@ -269,6 +269,7 @@ def run(args: argparse.Namespace) -> int:
     model = SEDS.load(args.model)
     if temperature is not None:
         config = config.replace(temperature=temperature_of(temperature, model))
+    certificate = _certificate(model, args.box, target, config)
     result = random_start_study(
         model,
         n=args.n,
@@ -288,7 +289,8 @@ def run(args: argparse.Namespace) -> int:
                         scale=scale, duration_s=duration,
                         max_acceleration_m_s2=config.max_acceleration,
                         max_jerk_m_s3=config.max_jerk,
-                        temperature=float(tempered(model, config.temperature).temperature))
+                        temperature=float(tempered(model, config.temperature).temperature),
+                        reference_certificate=certificate)
     if config.obstacles:
         from seds_drake.diagrams.obstacles import TCP_RADIUS_M
 
@@ -338,6 +340,32 @@ def run(args: argparse.Namespace) -> int:
             print(f"wrote {outputs.figure(fig, path, dpi=120)}")
     reachable = result["n_runs"] - result["statuses"]["unreachable"]
     return 0 if result["converged"] == reachable else 1
+
+
+def _certificate(model, box, target, config) -> dict | None:
+    """The runs' flow's exact maxima over the start box (printed; None with obstacles)."""
+    import warnings
+
+    from seds_drake.diagrams.studies.random_start_box import reference_certificate, start_box
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the study warns about the box itself
+        starts = start_box(model, box, target)
+    certificate = reference_certificate(model, starts, config)
+    if certificate is None:
+        return None
+    units = {"speed_m_s": "m/s", "acceleration_m_s2": "m/s^2", "jerk_m_s3": "m/s^3"}
+    peaks = ", ".join(f"{key.split('_')[0]} {certificate[key]:.3g} {unit}"
+                      for key, unit in units.items())
+    print(f"reference over {certificate['samples']} states of the start box and target: "
+          f"largest exact {peaks}")
+    for key, ok in certificate["within_bounds"].items():
+        if not ok:
+            print(f"warning: the reference's {key.split('_')[0]} reaches {certificate[key]:.3g} "
+                  f"{units[key]} there, above its bound: a bound on the frozen value does not "
+                  "bound what is sent where the flow is sharp; a lower --temperature smooths it "
+                  "(docs/design/speed-limit.md)")
+    return certificate
 
 
 def _plot_paths(result: dict):
