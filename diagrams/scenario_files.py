@@ -193,6 +193,7 @@ FIELD_UNITS = {
     "config.torque_limit_scale": "multiple of the URDF's effort limits",
     "config.max_speed": "m/s",
     "config.null_space_nominal": "rad (one per joint)",
+    "config.null_space_max_speed": "rad/s",
     "config.max_acceleration": "m/s^2",
     "config.max_jerk": "m/s^3",
     "config.temperature": "1 (gating temperature, in (0, 1])",

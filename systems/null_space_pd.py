@@ -17,6 +17,9 @@
   taken as zero: nothing in the loop measures or estimates it, and a
   numerical derivative of the estimated jerk would inject noise at the
   highest order for a term the weak damping D makes small.
+- ``max_speed`` c (optional) saturates the pull ``p = K (q_nominal - q)`` per
+  joint, ``c p / sqrt(c^2 + p^2)``, and the outputs are its exact derivatives
+  (the same kernel as the fast tick's, ``seds_drake.kernels.reaching``).
 
 The gains default to the thesis's (5.7)-(5.9) for the 5-DoF arm and to their
 7-DoF generalisation (``seds_drake.core.constants``); the outputs feed the
@@ -38,6 +41,8 @@ from pydrake.systems.framework import (
 from seds_drake.core import constants
 from seds_drake.core.constants import ORDER_NAMES
 from seds_drake.core.validation import as_int, as_per_joint, as_vector, require_finite
+from seds_drake.ds.speed_limit import check_limit
+from seds_drake.kernels.reaching import null_space_references
 
 __all__ = ["NullSpacePD", "AddNullSpacePD", "default_null_space_gains"]
 
@@ -79,6 +84,12 @@ class NullSpacePD(LeafSystem):
         Number of joints when all three are left None: 5 or 7 take
         the defaults of ``seds_drake.core.constants``; a missing one of the
         three is also taken from there (by n).
+    max_speed : float, optional
+        Saturate the pull ``p = K (q_nominal - q)`` per joint at this speed c,
+        rad/s: ``c phi(p / c)``, ``phi(u) = u / sqrt(1 + u^2)``, with the
+        outputs its exact time derivatives
+        (:func:`seds_drake.kernels.reaching.null_space_references`, as the fast
+        tick computes them); None: the linear PD (5.6).
 
     Ports: see the module docstring.
     """
@@ -89,8 +100,10 @@ class NullSpacePD(LeafSystem):
         damping: np.ndarray | None = None,
         q_nominal: np.ndarray | None = None,
         n_dof: int | None = None,
+        max_speed: float | None = None,
     ) -> None:
         super().__init__()
+        self._max_speed = check_limit(max_speed, "max_speed")
         given = [np.asarray(g).size for g in (stiffness, damping, q_nominal) if g is not None]
         if n_dof is None:
             if not given:
@@ -110,41 +123,33 @@ class NullSpacePD(LeafSystem):
         self._state = self.DeclareVectorInputPort("link_state", 2 * n)
         self._acc = self.DeclareVectorInputPort("link_acceleration", n)
         self._jerk = self.DeclareVectorInputPort("link_jerk", n)
-        K, D, qn = self._K, self._D, self._q_nominal
+        zeros = np.zeros(n)
+        state, acc, jerk = self._state, self._acc, self._jerk
 
-        def state(context: Context) -> np.ndarray:
-            return self._finite(self._state, context)
+        def calc(order: int, reads_acc: bool, reads_jerk: bool):
+            # Output `order` (0: velocity ... 3: snap) from the inputs it reads (others zero).
+            def output(context: Context, out) -> None:
+                x = self._finite(state, context)
+                q_ddot = self._finite(acc, context) if reads_acc else zeros
+                q_dddot = self._finite(jerk, context) if reads_jerk else zeros
+                values = np.empty((order + 1, n))
+                null_space_references(x[:n], x[n:], q_ddot, q_dddot, self._K, self._D,
+                                      self._q_nominal, self._max_speed, order + 1, values)
+                out.SetFromVector(values[order])
 
-        self._outputs = [
-            self.DeclareVectorOutputPort(
-                "null_velocity",
-                n,
-                lambda c, out: out.SetFromVector(K * (qn - state(c)[:n]) - D * state(c)[n:]),
-                {self._state.ticket()},
-            ),
-            self.DeclareVectorOutputPort(
-                "null_acceleration",
-                n,
-                lambda c, out: out.SetFromVector(
-                    -K * state(c)[n:] - D * self._finite(self._acc, c)
-                ),
-                {self._state.ticket(), self._acc.ticket()},
-            ),
-            self.DeclareVectorOutputPort(
-                "null_jerk",
-                n,
-                lambda c, out: out.SetFromVector(
-                    -K * self._finite(self._acc, c) - D * self._finite(self._jerk, c)
-                ),
-                {self._acc.ticket(), self._jerk.ticket()},
-            ),
-            self.DeclareVectorOutputPort(
-                "null_snap",
-                n,
-                lambda c, out: out.SetFromVector(-K * self._finite(self._jerk, c)),
-                {self._jerk.ticket()},
-            ),
-        ]
+            return output
+
+        # Each order reads the state (the saturated pull's derivatives hold q and q') and
+        # the link derivatives up to its own: (5.6a)-(5.6c), the snap with q^(4) = 0.
+        wiring = (("null_velocity", False, False), ("null_acceleration", True, False),
+                  ("null_jerk", True, True), ("null_snap", True, True))
+        self._outputs = []
+        for order, (name, reads_acc, reads_jerk) in enumerate(wiring):
+            tickets = {state.ticket()}
+            tickets |= {acc.ticket()} if reads_acc else set()
+            tickets |= {jerk.ticket()} if reads_jerk else set()
+            self._outputs.append(self.DeclareVectorOutputPort(
+                name, n, calc(order, reads_acc, reads_jerk), tickets))
 
     def _finite(self, port: InputPort, context: Context) -> np.ndarray:
         # Every output's Calc: the input's value, checked without a copy.
@@ -196,6 +201,7 @@ def AddNullSpacePD(
     link_derivatives: System | None = None,
     mapper: System | None = None,
     name: str = "null_space_pd",
+    max_speed: float | None = None,
 ) -> NullSpacePD:
     """Add a :class:`NullSpacePD` for an arm and connect what is given.
 
@@ -216,6 +222,8 @@ def AddNullSpacePD(
         (JacobianReferenceMapper), fed from the outputs.
     name : str
         The system's name in the diagram.
+    max_speed : float, optional
+        As in :class:`NullSpacePD`.
 
     Returns
     -------
@@ -223,7 +231,8 @@ def AddNullSpacePD(
         The added system.
     """
     plant = arm_plant.plant
-    pd = builder.AddSystem(NullSpacePD(stiffness, damping, q_nominal, n_dof=plant.num_velocities()))
+    pd = builder.AddSystem(NullSpacePD(stiffness, damping, q_nominal, n_dof=plant.num_velocities(),
+                                       max_speed=max_speed))
     pd.set_name(name)
     builder.Connect(plant.get_state_output_port(), pd.get_link_state_input_port())
     if link_derivatives is not None:

@@ -1296,9 +1296,15 @@ def _(kernel, samples):
     q, v, a, j, k, d, nominal = rng.normal(size=(7, n))
     for order in range(1, 5):
         out = np.full((order, n), np.nan)
-        kernel.compiled(q, v, a, j, k, d, nominal, order, out)
+        kernel.compiled(q, v, a, j, k, d, nominal, np.inf, order, out)
         expected = [k * (nominal - q) - d * v, -k * v - d * a, -k * a - d * j, -k * j]
         np.testing.assert_allclose(out, np.array(expected[:order]), rtol=1e-15, atol=0)
+    # saturated at c: c p / sqrt(c^2 + p^2) with p = K (q_nom - q), the rest as above
+    c = 0.7
+    out = np.empty((1, n))
+    kernel.compiled(q, v, a, j, k, d, nominal, c, 1, out)
+    p = k * (nominal - q)
+    np.testing.assert_allclose(out[0], c * p / np.sqrt(c * c + p * p) - d * v, rtol=1e-14)
 
 
 @case("reaching.joint_limit_weights")

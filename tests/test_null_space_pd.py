@@ -97,3 +97,53 @@ def test_bad_input_is_rejected():
         pd.get_null_velocity_output_port().Eval(context)
     with pytest.raises((RuntimeError, ValueError), match="size"):
         pd.get_link_jerk_input_port().FixValue(context, np.zeros(7))
+
+
+def test_saturated_pull_is_bounded_and_its_outputs_are_exact_time_derivatives():
+    """With max_speed c the pull c phi(K e / c) stays below c, is (5.6) for small errors, and
+    every output is the time derivative of the one before along a smooth q(t) (4th-order
+    central differences; q, q', q'', q''' exact, so the snap's q^(4) = 0 is the only gap)."""
+    n, c, h = 5, 1.0, 1e-4
+    rng = np.random.default_rng(4)
+    amp, w, phase = rng.uniform(0.3, 1.2, n), rng.uniform(0.5, 3, n), rng.uniform(0, 6, n)
+    K, D = np.full(n, 5.0), np.full(n, 0.5)
+    qn = np.zeros(n)
+
+    def q(s, k):  # the k-th derivative of a sum of a sine and a cubic (q'''' = 6 * 0 ...)
+        sine = amp * w**k * np.sin(w * s + phase + k * np.pi / 2)
+        cubic = [s**3, 3 * s**2, 6 * s, 6.0 + 0 * s][k] * 0.05
+        return sine + cubic
+
+    pd = NullSpacePD(K, D, qn, max_speed=c)
+    linear = NullSpacePD(K, D, qn)
+
+    def outs(system, s):
+        return evaluate(system, q(s, 0), q(s, 1), q(s, 2), q(s, 3))
+
+    for t in np.linspace(0.0, 3.0, 13):
+        o = outs(pd, t)
+        pull = o[0] + D * q(t, 1)
+        assert np.all(np.abs(pull) < c)
+        np.testing.assert_allclose(pull, c * np.tanh(np.arcsinh(K * (qn - q(t, 0)) / c)),
+                                   rtol=1e-12)
+        for k in (1, 2, 3):
+            f = [outs(pd, t + m * h)[k - 1] for m in (-2, -1, 1, 2)]
+            fd = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
+            # the snap's exact value adds -D q^(4), which the port leaves out (q^(4) unmeasured)
+            exact = o[k] if k < 3 else o[3] - D * _q4(amp, w, phase, t)
+            np.testing.assert_allclose(fd, exact, rtol=1e-6, atol=1e-6 * np.abs(exact).max())
+    # small errors: the saturation is the linear PD up to (K e / c)^2 / 2 relative
+    small = 1e-4 * np.ones(n)
+    o, o_lin = (evaluate(system, small, small, small, small) for system in (pd, linear))
+    np.testing.assert_allclose(o[0], o_lin[0], rtol=1e-6)
+    np.testing.assert_array_equal(evaluate(NullSpacePD(K, D, qn, max_speed=None), small, small,
+                                           small, small)[3], o_lin[3])
+
+
+def _q4(amp, w, phase, t):
+    return amp * w**4 * np.sin(w * t + phase)  # the cubic's 4th derivative is 0
+
+
+def test_bad_max_speed_is_refused():
+    with pytest.raises(ValueError, match="max_speed"):
+        NullSpacePD(n_dof=5, max_speed=0.0)

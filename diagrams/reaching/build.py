@@ -384,6 +384,7 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
             nominal,
             link_derivatives=estimator,
             mapper=None if config.ramp_up or parameters.link_clearance else mapper,
+            max_speed=parameters.null_space_max_speed,
         )
         systems["null_space_pd"] = pd
         sources = [pd.GetOutputPort(f"null_{name}") for name in ORDER_NAMES[:computed_orders]]

@@ -51,6 +51,7 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: earlier logs still match.  A new field goes here too.
 KEYED_IF_SET = (
     "max_acceleration", "max_jerk", "null_space_nominal", "link_clearance", "temperature",
+    "null_space_max_speed",
 )
 
 SPRINGS = ("progressive", "linear")
@@ -180,6 +181,13 @@ class ReachingConfig:
         branch the arm reaches the target in
         (:func:`seds_drake.diagrams.postures.branch_posture`) keeps the PD from
         pulling the arm towards another branch (docs/design/joint-limits.md).
+    null_space_max_speed : float or None
+        The null-space PD's pull ``K (q_nominal - q)`` saturated smoothly per
+        joint at this speed, rad/s (``c u / sqrt(1 + u^2)``, u the pull over c;
+        exact derivatives), so a start far from the posture, or near a joint
+        limit where the weighted projector passes a joint its whole pull, gets
+        no fast null-space motion (docs/design/joint-limits.md); None: the
+        thesis's linear PD (5.6).
     control_period : float
         Sampling period of the controller chain, s.
     esp_mode : {"velocity", "tracking"}
@@ -280,6 +288,7 @@ class ReachingConfig:
     ramp_up: bool = True
     null_space: bool = True
     null_space_nominal: typing.Optional[list[float]] = None  # noqa: UP045
+    null_space_max_speed: typing.Optional[float] = None  # noqa: UP045
     control_period: float = 1e-3
     esp_mode: str = "velocity"
     mapper_form: str = "thesis"
@@ -365,6 +374,7 @@ class ReachingConfig:
                 f"joint_speed_fraction must be a number > 0, got {self.joint_speed_fraction!r}"
             )
         check_null_space_nominal(self.null_space_nominal, self.n_dof)
+        check_limit(self.null_space_max_speed, "null_space_max_speed")
         if self.link_damping not in LINK_DAMPINGS:
             raise ValueError(
                 f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"

@@ -137,6 +137,7 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
         max_joint_speed=MAX_JOINT_SPEED_RAD_S,
         ramp_rates=tuple(constants.RAMP_UP_RATES) if config.ramp_up else None,
         null_space=null_space_gains(config, n),
+        null_space_max_speed=config.null_space_max_speed,
         joint_limits=weights,
         joint_stops=stops,
         link_friction=friction,

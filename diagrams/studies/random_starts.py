@@ -71,6 +71,7 @@ __all__ = [
     "NULL_SPACE_POSTURES",
     "RANDOM_START_JOINT_SPEED_FRACTION",
     "RANDOM_START_MAX_SPEED_M_S",
+    "RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S",
     "RANDOM_START_STATUSES",
     "RANDOM_START_TEMPERATURE",
     "RANDOM_START_TOLERANCE_M",
@@ -113,6 +114,12 @@ RANDOM_START_JOINT_SPEED_FRACTION = 0.8
 #: makes them ten times as wide with the same Gaussians and the same stability proof
 #: (docs/design/motor-limits.md).
 RANDOM_START_TEMPERATURE = 0.1
+
+#: The random starts' saturation of the null-space pull (ReachingConfig.null_space_max_speed),
+#: rad/s per joint.  A start just off a joint limit gets that joint's whole pull through the
+#: weighted projector while the other joints keep the TCP still, fast; saturated, no start
+#: drives its motors past their limits that way (docs/design/joint-limits.md).
+RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 1.0
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the

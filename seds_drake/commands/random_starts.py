@@ -88,6 +88,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "config.joint_speed_fraction) or 'none'",
     )
     parser.add_argument(
+        "--null-space-speed",
+        default=None,
+        help="saturation of the null-space pull K (q_nominal - q) per joint, rad/s: a number "
+        "> 0 (default seds_drake.diagrams.studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 1, "
+        "or the scenario's config.null_space_max_speed) or 'none' (the thesis's linear PD "
+        "(5.6)) (docs/design/joint-limits.md)",
+    )
+    parser.add_argument(
         "--null-space-posture",
         choices=("branch", "default", "other-branch"),
         default="branch",
@@ -188,13 +196,16 @@ def temperature_of(text: str, model) -> float | None:
 
 
 def _base_config():
-    """The random starts' default configuration (scale 2, references up to jerk, joint limit;
-    the TCP limit, 'demos' at the run's scale, is set by :func:`_settings`)."""
+    """The random starts' default configuration (scale 2, references up to jerk, joint limit,
+    the null-space pull saturated; the TCP limit, 'demos' at the run's scale, is set by
+    :func:`_settings`)."""
     from seds_drake.diagrams import studies
     from seds_drake.diagrams.reaching import ReachingConfig
 
-    return ReachingConfig(scale=DEFAULT_SCALE, reference_orders=3, max_speed=None,
-                          joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION)
+    return ReachingConfig(
+        scale=DEFAULT_SCALE, reference_orders=3, max_speed=None,
+        joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION,
+        null_space_max_speed=studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S)
 
 
 def _settings(args: argparse.Namespace):
@@ -221,6 +232,11 @@ def _settings(args: argparse.Namespace):
             changes[name] = getattr(args, name)
     if args.joint_speed is not None:
         changes["joint_speed_fraction"] = joint_speed_of(args.joint_speed)
+    if args.null_space_speed is not None:
+        from seds_drake.commands._choices import number_or_named
+
+        changes["null_space_max_speed"] = number_or_named(
+            args.null_space_speed, "--null-space-speed", {"none": lambda: None})
     # The temperature: the option's (checked here), else the scenario's, else 'smooth';
     # 'smooth' depends on the model's own and is set once the model is loaded (run).
     temperature = args.temperature
@@ -289,6 +305,7 @@ def run(args: argparse.Namespace) -> int:
                         scale=scale, duration_s=duration,
                         max_acceleration_m_s2=config.max_acceleration,
                         max_jerk_m_s3=config.max_jerk,
+                        null_space_max_speed_rad_s=config.null_space_max_speed,
                         temperature=float(tempered(model, config.temperature).temperature),
                         reference_certificate=certificate)
     if config.obstacles:
@@ -303,6 +320,8 @@ def run(args: argparse.Namespace) -> int:
     if joint_speed is not None:
         limit += f", joint speeds {joint_speed:g} of their limits"
     limit += f", null-space posture {args.null_space_posture}"
+    if config.null_space_max_speed is not None:
+        limit += f", null-space pull at most {config.null_space_max_speed:g} rad/s"
     limit += f", temperature {result.extra['temperature']:g}"
     print(
         f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "

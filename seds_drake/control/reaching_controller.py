@@ -86,6 +86,10 @@ class ControllerSettings:
         rho per order (5.10), 1/s; None: no ramp-up.
     null_space : (stiffness, damping, nominal) arrays of shape (n,), or None
         The null-space PD (5.6); None: no null-space motion.
+    null_space_max_speed : float or None
+        The null-space PD's pull K (q_nom - q) saturated smoothly at this speed per
+        joint, rad/s (:class:`~seds_drake.systems.null_space_pd.NullSpacePD`); None:
+        the linear PD (5.6).
     joint_limits : (lower, upper, buffer, floor) or None
         Joint-limit weights of the null-space projector; None: unweighted.
     epsilon : float
@@ -131,6 +135,7 @@ class ControllerSettings:
     K_D: np.ndarray
     ramp_rates: tuple[float, ...] | None = tuple(RAMP_UP_RATES)
     null_space: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    null_space_max_speed: float | None = None
     joint_limits: tuple[np.ndarray, np.ndarray, float, float] | None = None
     epsilon: float = DLS_EPSILON
     mapper_form: str = "thesis"
@@ -550,6 +555,7 @@ def _mapping_arguments(
         joints[k.NS_DAMPING] = as_per_joint(damping_ns, n, "null-space damping", nonnegative=True)
         joints[k.NS_NOMINAL] = as_vector(nominal, n, "null-space nominal posture")
         flags[k.NULL_SPACE] = 1
+    scalars[k.NS_MAX_SPEED] = check_limit(settings.null_space_max_speed, "null_space_max_speed")
     joints[k.UPPER] = 1.0
     scalars[k.LIMIT_BUFFER] = scalars[k.LIMIT_FLOOR] = 1.0
     if settings.joint_limits is not None:

@@ -69,6 +69,8 @@ class ReachingParameters:
         rho per order (5.10), 1/s; None: no ramp-up.
     null_space : (stiffness, damping, nominal) arrays of shape (n,), or None
         The null-space PD (5.6); None: none.
+    null_space_max_speed : float or None
+        Saturation of its pull, rad/s per joint; None: the linear PD.
     joint_limits : (lower, upper, buffer, floor) or None
         The projector's joint-limit weights; None: unweighted.
     joint_stops : JointStopModel or None
@@ -102,6 +104,7 @@ class ReachingParameters:
     max_joint_speed: float = math.inf
     ramp_rates: tuple[float, float, float, float] | None = None
     null_space: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    null_space_max_speed: float | None = None
     joint_limits: tuple[np.ndarray, np.ndarray, float, float] | None = None
     joint_stops: JointStopModel | None = None
     link_friction: LinkFrictionModel | None = None
@@ -132,6 +135,7 @@ class ReachingParameters:
             K_D=self.K_D,
             ramp_rates=self.ramp_rates,
             null_space=self.null_space,
+            null_space_max_speed=self.null_space_max_speed,
             joint_limits=self.joint_limits,
             epsilon=self.epsilon,
             mapper_form=self.mapper_form,

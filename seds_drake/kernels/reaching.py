@@ -74,23 +74,48 @@ __all__ = [
 
 
 @jit
-def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, order, out):
+def null_space_references(q, v, q_ddot, q_dddot, stiffness, damping, nominal, max_speed, order,
+                          out):
     """Null-space motion (5.6) and its derivatives into ``out`` (>= order, n).
 
     v_null = K (q_nom - q) - D q', then -K q' - D q'', -K q'' - D q''', and
-    -K q''' for the snap (q'''' taken as zero, as in NullSpacePD).
+    -K q''' for the snap (q'''' taken as zero, as in NullSpacePD).  With a finite
+    ``max_speed`` c (rad/s) the pull p = K (q_nom - q) is saturated per joint,
+    ``c phi(p / c)`` with ``phi(u) = u / sqrt(1 + u^2)``, and its derivatives follow
+    by the chain rule (Faa di Bruno to the third order); inf: (5.6) as printed.
     """
     n = q.shape[0]
     for i in range(n):
         k = stiffness[i]
         d = damping[i]
-        out[0, i] = k * (nominal[i] - q[i]) - d * v[i]
+        p0 = k * (nominal[i] - q[i])
+        if max_speed == np.inf:
+            out[0, i] = p0 - d * v[i]
+            if order > 1:
+                out[1, i] = -k * v[i] - d * q_ddot[i]
+            if order > 2:
+                out[2, i] = -k * q_ddot[i] - d * q_dddot[i]
+            if order > 3:
+                out[3, i] = -k * q_dddot[i]
+            continue
+        c = max_speed
+        u = p0 / c
+        w = 1.0 / (1.0 + u * u)
+        root = np.sqrt(w)
+        f1 = w * root  # phi'(u) = (1 + u^2)^(-3/2)
+        f2 = -3.0 * u * w * f1  # phi''(u)
+        f3 = (12.0 * u * u - 3.0) * w * w * f1  # phi'''(u)
+        p1 = -k * v[i]
+        out[0, i] = c * u * root - d * v[i]
         if order > 1:
-            out[1, i] = -k * v[i] - d * q_ddot[i]
+            out[1, i] = f1 * p1 - d * q_ddot[i]
         if order > 2:
-            out[2, i] = -k * q_ddot[i] - d * q_dddot[i]
+            p2 = -k * q_ddot[i]
+            out[2, i] = f2 * p1 * p1 / c + f1 * p2 - d * q_dddot[i]
         if order > 3:
-            out[3, i] = -k * q_dddot[i]
+            p2 = -k * q_ddot[i]
+            p3 = -k * q_dddot[i]
+            out[3, i] = f3 * p1 * p1 * p1 / (c * c) + 3.0 * f2 * p1 * p2 / c + f1 * p3
 
 
 @jit
@@ -113,7 +138,8 @@ EPSILON, MAX_SPEED, MAX_REFERENCE_SPEED = 7, 8, 9
 OBSTACLE_RHO, OBSTACLE_CUTOFF = 10, 11
 MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 12, 13  # inf: unbounded
 CLEARANCE_GAIN, CLEARANCE_INFLUENCE, CLEARANCE_STEP = 14, 15, 16  # the link-clearance task
-SCALARS = 17
+NS_MAX_SPEED = 17  # the null-space pull's saturation, rad/s (inf: the linear PD (5.6))
+SCALARS = 18
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
 OBSTACLES = 10  # the number of obstacles (0: the flow is not modulated)
@@ -341,6 +367,7 @@ def controller_step(
             joints[NS_STIFFNESS],
             joints[NS_DAMPING],
             joints[NS_NOMINAL],
+            scalars[NS_MAX_SPEED],
             K,
             null,
         )

@@ -63,6 +63,7 @@ def render_random_starts(data: dict) -> Section:
                   for r in runs if r.get("status") != "converged"]
     else:
         failed = [[index, status, reason] for index, (status, reason) in listed.items()]
+    blocks += _certificate(data.get("reference_certificate"))
     if failed:
         blocks.append(table(["run", "status", "reason"], failed))
     blocks += _pictures(data.get("command"), data.get("scale"))
@@ -80,6 +81,8 @@ def render_random_starts(data: dict) -> Section:
             setting.append(f"{what} bounded by {cell(data[key])} {unit}")
     if is_number(joint_speed):
         setting.append(f"the joint speeds to {cell(joint_speed)} of their limits")
+    if is_number(data.get("temperature")):
+        setting.append(f"the model's gating temperature {cell(data['temperature'])}")
     if is_number(duration):
         setting.append(f"{cell(duration)} s simulated per run")
     return Section(
@@ -133,6 +136,23 @@ def _peaks(runs: list) -> list[str]:
         blocks.append(f"Runs with a saturated tick: {sum(1 for t in saturated if t)} of "
                       f"{len(saturated)} finished.")
     return blocks
+
+
+def _certificate(certificate) -> list[str]:
+    """The largest exact reference over the start box's sample states, against its bounds."""
+    if not isinstance(certificate, dict) or not is_number(certificate.get("samples")):
+        return []
+    within = certificate.get("within_bounds") or {}
+    parts = []
+    for key, name, unit in (("speed_m_s", "speed", "m/s"),
+                            ("acceleration_m_s2", "acceleration", "m/s^2"),
+                            ("jerk_m_s3", "jerk", "m/s^3")):
+        if is_number(certificate.get(key)):
+            verdict = ("" if key not in within
+                       else " (within its bound)" if within[key] else " (above its bound)")
+            parts.append(f"{name} {cell(certificate[key])} {unit}{verdict}")
+    return [f"The runs' reference over {cell(certificate['samples'])} states of the start box "
+            f"and the target: largest exact {and_list(parts)}."]
 
 
 def _picture_folder(command, scale) -> tuple:
