@@ -43,12 +43,39 @@ results: venv
 	$(SEDS) steady-state --model $(MODEL) --out $(RESULTS)/steady_state.json \
 		--runs report/steady_state_runs.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_fast_scale5.json --images docs/images \
+		--runs report/random_starts_fast_scale5.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
+		--max-acceleration 10 --max-jerk 300 \
+		--out $(RESULTS)/random_starts_bounded_scale5.json --images docs/images \
+		--runs report/random_starts_bounded_scale5.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 2 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_fast_scale2.json --images docs/images \
+		--runs report/random_starts_fast_scale2.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 1 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_fast_scale1.json --images docs/images \
+		--runs report/random_starts_fast_scale1.jsonl
+	-$(SEDS) random-starts --scenario-file diagrams/obstacle_scenarios.yaml \
+		--scenario-name shelf --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_shelf_scale5.json --images docs/images \
+		--runs report/random_starts_shelf_scale5.jsonl
+	-$(SEDS) random-starts --scenario-file diagrams/obstacle_scenarios.yaml \
+		--scenario-name shelf --model $(MODEL) --scale 2 --duration 10 -n 1000 --n-jobs 2 \
+		--out $(RESULTS)/random_starts_shelf_scale2.json --images docs/images \
+		--runs report/random_starts_shelf_scale2.jsonl
+	-$(SEDS) random-starts --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
+		--max-speed arm --temperature model --null-space-speed none \
+		--null-space-posture default \
 		--out $(RESULTS)/random_starts_scale5.json --images docs/images \
 		--runs report/random_starts_scale5_runs.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 2 -n 1000 --n-jobs 2 \
+		--max-speed arm --temperature model --null-space-speed none \
+		--null-space-posture default \
 		--out $(RESULTS)/random_starts_scale2.json --images docs/images \
 		--runs report/random_starts_scale2_runs.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 1 -n 1000 --n-jobs 2 \
+		--max-speed arm --temperature model --null-space-speed none \
+		--null-space-posture default \
 		--out $(RESULTS)/random_starts_scale1.json --images docs/images \
 		--runs report/random_starts_scale1_runs.jsonl
 	$(SEDS) study overshoot --model $(MODEL) --out report/overshoot

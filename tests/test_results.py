@@ -366,6 +366,39 @@ def test_random_starts_link_the_pictures_the_command_wrote(tmp_path):
         assert f"(images/rs5_{name}.png)" in text
 
 
+def test_random_start_studies_side_by_side_with_their_certificate(tmp_path):
+    limits = {"velocity_limits_rad_s": [4.0, 4.0], "peak_link_speed_rad_s": [2.0, 3.0],
+              "peak_motor_speed_rad_s": [2.0, 5.0], "saturated_ticks": 0}
+
+    def study(name, statuses, **extra):
+        runs = [{"index": i, "status": s, "convergence_time_s": 0.5 + i if s == "converged"
+                 else None, "limits": limits, "peak_reference_acceleration_m_s2": 3.0 + i,
+                 "peak_reference_jerk_m_s3": 100.0} for i, s in enumerate(statuses)]
+        counts = {s: statuses.count(s) for s in dict.fromkeys(statuses)}
+        data = {**_made(f"seds-drake random-starts --model m.npz --out docs/results/{name}"),
+                "n_runs": len(runs), "converged": counts.get("converged", 0), "scale": 5.0,
+                "max_speed_m_s": 1.32, "statuses": counts, "runs": runs,
+                "final_errors_m": [0.0] * len(runs), "convergence_times_s": [1.0], **extra}
+        (tmp_path / "results").mkdir(exist_ok=True)
+        (tmp_path / "results" / name).write_text(json.dumps(data))
+
+    study("a.json", ["converged", "converged"], temperature=0.1,
+          null_space_max_speed_rad_s=1.0, null_space_posture="branch",
+          reference_certificate={"samples": 100000, "speed_m_s": 1.3, "acceleration_m_s2": 7.8,
+                                 "jerk_m_s3": 143.0, "within_bounds": {"jerk_m_s3": True}})
+    study("b.json", ["converged", "velocity limit"])
+    text = R.build_page(tmp_path / "results").text
+    assert "## Reaching from random starts: the studies side by side" in text
+    a, b = _rows(text, "`a.json`")[0], _rows(text, "`b.json`")[0]
+    assert a[3] == "TCP 1.32 m/s, beta 0.1, pull 1 rad/s, posture branch" and a[4] == "2/2"
+    assert b[3] == "TCP 1.32 m/s, beta of the model, linear pull" and b[5] == "1 velocity limit"
+    assert b[7] == "not reached"  # the 90 % time falls on the run that never reached 5 mm
+    assert a[9] == "1.25" and a[11] == "4"  # worst motor speed / limit, worst acceleration
+    assert text.index("side by side") < text.index("## Reaching from random starts at scale 5")
+    assert "largest exact speed 1.3 m/s, acceleration 7.8 m/s^2, and jerk 143 m/s^3 " \
+        "(within its bound)" in text
+
+
 def _sweep_record(k, alpha, mse, **extra):
     return {"data": "synthetic", "n_components": k, "alpha": alpha, "mse": mse,
             "dtw": 0.5 + k / 100, "direction_error": 0.01, "train_time_s": 6.2 + k,

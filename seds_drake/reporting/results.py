@@ -301,7 +301,18 @@ def render_page(results: Sequence[Result], folder: str | os.PathLike = DEFAULT_D
     ordered = sorted(results, key=_order)
     if not ordered:
         head += [f"No results in `{where}` yet: `make results` writes them.", ""]
-    return "\n".join(head) + "".join("\n" + render_result(r) for r in ordered)
+    sections = [render_result(r) for r in ordered]
+    studies = [i for i, r in enumerate(ordered) if r.kind == "random-starts"]
+    if len(studies) > 1:  # the studies side by side, before the first of them
+        sections.insert(studies[0], _comparison([ordered[i] for i in studies]))
+    return "\n".join(head) + "".join("\n" + s for s in sections)
+
+
+def _comparison(results: Sequence[Result]) -> str:
+    from seds_drake.reporting.renderers.random_starts import render_random_start_comparison
+
+    section = render_random_start_comparison([(r.path.name, r.data) for r in results])
+    return "\n".join([f"## {section.title}", "", section.what, "", *section.blocks, ""])
 
 
 @dataclass

@@ -202,3 +202,86 @@ def _pictures(command, scale) -> list[str]:
              ("convergence_time", "convergence times"))
     return [" ".join(f"![{label}: {what}]({folder / f'{out.stem}_{name}.png'})"
                      for name, what in names)]
+
+
+def _policy(data: dict) -> str:
+    """The run settings that tell the studies apart, in a few words."""
+    parts = []
+    speed = data.get("max_speed_m_s")
+    parts.append(f"TCP {cell(speed)} m/s" if is_number(speed) else "no TCP limit")
+    for key, unit in (("max_acceleration_m_s2", "m/s^2"), ("max_jerk_m_s3", "m/s^3")):
+        if is_number(data.get(key)):
+            parts.append(f"{cell(data[key])} {unit}")
+    parts.append(f"beta {cell(data['temperature'])}" if is_number(data.get("temperature"))
+                 else "beta of the model")
+    pull = data.get("null_space_max_speed_rad_s")
+    parts.append(f"pull {cell(pull)} rad/s" if is_number(pull) else "linear pull")
+    if data.get("null_space_posture"):
+        parts.append(f"posture {data['null_space_posture']}")
+    return ", ".join(parts)
+
+
+def _worst_ratio(runs: list, key: str) -> float | None:
+    ratios = []
+    for r in runs:
+        limits = r.get("limits") if isinstance(r.get("limits"), dict) else {}
+        value, bound = limits.get(key), limits.get("velocity_limits_rad_s")
+        if isinstance(value, list) and isinstance(bound, list) and len(value) == len(bound):
+            ratios.append(max(v / b for v, b in zip(value, bound, strict=True)))
+    return max(ratios) if ratios else None
+
+
+def _scene(data: dict) -> str:
+    """"free", or the obstacles' scenario name (from the command), else "obstacles"."""
+    if not data.get("obstacles"):
+        return "free"
+    words = shlex.split(data["command"]) if isinstance(data.get("command"), str) else []
+    if "--scenario-name" in words[:-1]:
+        return words[words.index("--scenario-name") + 1]
+    return "obstacles"
+
+
+def _time_quantile(times: list, q: float):
+    """The q-quantile of the times, or "not reached" where it falls on runs that never did."""
+    if not times:
+        return None
+    value = quantile(times, q)
+    return value if math.isfinite(value) else "not reached"
+
+
+def render_random_start_comparison(studies: list[tuple[str, dict]]) -> Section:
+    """One row per random-start study (file name, summary): the outcomes and the peaks."""
+    rows = []
+    for name, data in studies:
+        runs = [r for r in data.get("runs") or [] if isinstance(r, dict)]
+        times = [r["convergence_time_s"] if r.get("status") == "converged"
+                 and is_number(r.get("convergence_time_s")) else math.inf for r in runs]
+        statuses = data.get("statuses") or {}
+        failed = ", ".join(f"{count} {status}" for status, count in statuses.items()
+                           if status != "converged" and count)
+        peak = {key: max((r[key] for r in runs if is_number(r.get(key))), default=None)
+                for key in ("peak_reference_acceleration_m_s2", "peak_reference_jerk_m_s3")}
+        saturated = sum(1 for r in runs if isinstance(r.get("limits"), dict)
+                        and r["limits"].get("saturated_ticks"))
+        scene = _scene(data)
+        rows.append([f"`{name}`", cell(data.get("scale")), scene, _policy(data),
+                     f"{data.get('converged')}/{data.get('n_runs')}", failed or "-",
+                     _time_quantile(times, 0.5), _time_quantile(times, 0.9),
+                     _worst_ratio(runs, "peak_link_speed_rad_s"),
+                     _worst_ratio(runs, "peak_motor_speed_rad_s"), saturated,
+                     peak["peak_reference_acceleration_m_s2"], peak["peak_reference_jerk_m_s3"],
+                     data.get("tcp_penetrations", "-")])
+    header = ["study", "scale", "scene", "policy", "within 5 mm", "other outcomes",
+              "median time [s]", "90 % time [s]", "worst link speed / limit",
+              "worst motor speed / limit", "runs with a saturated tick",
+              "worst TCP reference acceleration [m/s^2]", "worst TCP reference jerk [m/s^3]",
+              "TCP penetrations"]
+    return Section(
+        "Reaching from random starts: the studies side by side",
+        "Every random-start study of this page in one table, with its policy (the TCP speed "
+        "limit and the frozen acceleration and jerk bounds, the model's gating temperature "
+        "beta, the null-space pull's saturation and the posture target). The times count a run "
+        "that did not reach 5 mm as infinite; the speeds are each run's peak over its URDF "
+        "limit, the worst joint; the reference peaks are the largest of any run.",
+        [table(header, rows)],
+    )
