@@ -62,3 +62,17 @@ def seds_model():
         )
     assert model.stability_margin() < 0
     return model
+
+
+@pytest.fixture(scope="session")
+def model_file(tmp_path_factory):
+    """A small model file written by ``seds-drake train`` (K = 4) for the command-line tests.
+
+    Read-only; a module may shadow it with a model of its own.
+    """
+    from seds_drake.cli import main
+
+    path = tmp_path_factory.mktemp("model") / "seds.npz"
+    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
+    assert main([*args, "--out", str(path)]) == 0
+    return path

@@ -10,14 +10,6 @@ import pytest
 from seds_drake.cli import main
 
 
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("model") / "seds.npz"
-    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
-    assert main([*args, "--out", str(path)]) == 0
-    return path
-
-
 def test_train_writes_a_stable_model(model_file, capsys):
     from seds_drake.ds.seds import SEDS
 

@@ -11,14 +11,6 @@ from seds_drake.diagrams import studies
 from seds_drake.cli import main
 
 
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("model") / "seds.npz"
-    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
-    assert main([*args, "--out", str(path)]) == 0
-    return path
-
-
 def _run(model_file, tmp_path, *options):
     out = tmp_path / "r.json"
     argv = ["random-starts", "--model", str(model_file), "-n", "2", "--scale", "3",

@@ -81,14 +81,6 @@ def test_temperature_option_values():
             temperature_of(bad, None)
 
 
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("model") / "seds.npz"
-    args = ["train", "-K", "4", "--alpha", "1e-3", "--max-iterations", "100", "--quiet"]
-    assert main([*args, "--out", str(path)]) == 0
-    return path
-
-
 def _summary(model_file, tmp_path, *options):
     out = tmp_path / "r.json"
     argv = ["random-starts", "--model", str(model_file), "-n", "1", "--scale", "3",
