@@ -118,8 +118,9 @@ RANDOM_START_TEMPERATURE = 0.1
 #: The random starts' saturation of the null-space pull (ReachingConfig.null_space_max_speed),
 #: rad/s per joint.  A start just off a joint limit gets that joint's whole pull through the
 #: weighted projector while the other joints keep the TCP still, fast; saturated, no start
-#: drives its motors past their limits that way (docs/design/joint-limits.md).
-RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 1.0
+#: drives its motors past their limits that way.  Not lower: at 1-2 rad/s the pull no longer
+#: takes some starts out of the joint-limit branch (docs/design/joint-limits.md).
+RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 3.0
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the
