@@ -119,8 +119,9 @@ RANDOM_START_TEMPERATURE = 0.1
 #: rad/s per joint.  A start just off a joint limit gets that joint's whole pull through the
 #: weighted projector while the other joints keep the TCP still, fast; saturated, no start
 #: drives its motors past their limits that way.  Not lower: at 1-2 rad/s the pull no longer
-#: takes some starts out of the joint-limit branch (docs/design/joint-limits.md).
-RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 3.0
+#: takes some starts out of the joint-limit branch; not higher: at 3 rad/s a start 0.2 rad off
+#: joint 1's limit reaches its motor limit (docs/design/joint-limits.md).
+RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 2.5
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the

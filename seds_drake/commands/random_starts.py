@@ -91,7 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--null-space-speed",
         default=None,
         help="saturation of the null-space pull K (q_nominal - q) per joint, rad/s: a number "
-        "> 0 (default seds_drake.diagrams.studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 3, "
+        "> 0 (default seds_drake.diagrams.studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 2.5, "
         "or the scenario's config.null_space_max_speed) or 'none' (the thesis's linear PD "
         "(5.6)) (docs/design/joint-limits.md)",
     )
