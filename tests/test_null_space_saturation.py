@@ -1,5 +1,5 @@
-"""ReachingConfig.null_space_max_speed: the null-space pull saturated per joint, in the fast tick
-and the modular diagram alike, keyed only when set, and random-starts' default."""
+"""ReachingConfig.null_space_max_speed: the null-space pull saturated per joint, keyed only when
+set, and random-starts' default (fast and modular torques: tests/test_reaching_controller.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ from seds_drake.diagrams import studies
 from seds_drake.diagrams.reaching import ReachingConfig
 from seds_drake.diagrams.scenarios import get_scenario, run_scenario
 
-CONTROL_PERIOD = 1e-3
 #: A posture far from the scenario's start (joint 1 by 0.8 rad): the pull saturates.
 FAR_POSTURE = [0.8, 0.52, 0.3, 0.52, 0.0]
 
@@ -17,28 +16,9 @@ FAR_POSTURE = [0.8, 0.52, 0.3, 0.52, 0.0]
 def _run(seds_model, **changes):
     scenario = get_scenario("fast_all")
     scenario.duration = 0.3
-    scenario.config = scenario.config.replace(log_period=CONTROL_PERIOD,
+    scenario.config = scenario.config.replace(log_period=1e-3,
                                               null_space_nominal=FAR_POSTURE, **changes)
     return run_scenario(scenario, seds_model).run
-
-
-def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
-    # as tests/test_reaching_controller.py: the modular logger at t holds the tick at t - T
-    times = run.t if fast else run.t - CONTROL_PERIOD
-    return {round(t * 1e6): u for t, u in zip(times, run["motor_torque"], strict=True)
-            if fast or t >= 0}
-
-
-def test_fast_and_modular_give_the_same_torques_with_a_saturated_pull(seds_model):
-    torques = {}
-    for controller in ("fast", "modular"):
-        run = _run(seds_model, controller=controller, null_space_max_speed=0.3)
-        torques[controller] = _tick_torques(run, controller == "fast")
-    common = sorted(set(torques["fast"]) & set(torques["modular"]))
-    assert len(common) > 250
-    scale = max(np.abs(torques["modular"][k]).max() for k in common)
-    worst = max(np.abs(torques["fast"][k] - torques["modular"][k]).max() for k in common)
-    assert worst <= 1e-9 * scale, (worst, scale)
 
 
 def test_it_acts_and_none_is_the_linear_pd(seds_model):

@@ -350,8 +350,11 @@ def test_two_ticks_of_delay_shift_by_two(seds_model):
     np.testing.assert_allclose(applied[0], hold, rtol=1e-12)  # the buffer's start torque
 
 
-@pytest.mark.parametrize("options", [{"link_damping": "diagonal"}, {"spring_stiffness_scale": 0.5},
-                                     {"actuation_delay_ticks": 1}])
+@pytest.mark.parametrize("options", [
+    {"link_damping": "diagonal"}, {"spring_stiffness_scale": 0.5}, {"actuation_delay_ticks": 1},
+    # the null-space pull saturated, towards a posture 0.8 rad off in joint 1 (it saturates)
+    {"null_space_max_speed": 0.3, "null_space_nominal": [0.8, 0.52, 0.3, 0.52, 0.0]},
+])
 def test_fidelity_options_give_the_same_torques_in_both_controllers(seds_model, options):
     torques = {}
     for controller in ("fast", "modular"):
