@@ -126,6 +126,8 @@ SET_VALUES = {
     "max_jerk": 50.0,
     "null_space_nominal": [0.1, 0.5, 0.0, 0.5, 0.0],
     "link_clearance": True,
+    "temperature": 0.1,
+    "null_space_max_speed": 2.5,
 }
 
 
