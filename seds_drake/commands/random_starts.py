@@ -286,6 +286,7 @@ def run(args: argparse.Namespace) -> int:
     if temperature is not None:
         config = config.replace(temperature=temperature_of(temperature, model))
     certificate = _certificate(model, args.box, target, config)
+    evaluated = tempered(model, config.temperature)  # the flow the runs evaluate
     result = random_start_study(
         model,
         n=args.n,
@@ -306,7 +307,7 @@ def run(args: argparse.Namespace) -> int:
                         max_acceleration_m_s2=config.max_acceleration,
                         max_jerk_m_s3=config.max_jerk,
                         null_space_max_speed_rad_s=config.null_space_max_speed,
-                        temperature=float(tempered(model, config.temperature).temperature),
+                        temperature=float(evaluated.temperature),
                         reference_certificate=certificate)
     if config.obstacles:
         from seds_drake.diagrams.obstacles import TCP_RADIUS_M
@@ -352,8 +353,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {outputs.save(args.out, lambda p: write_metrics(p, summary))}")
         plots = [_plot_final_errors, _plot_convergence_times, _plot_starts]
         if config.obstacles:
-            plots += [_plot_paths,
-                      lambda r: _plot_streamlines(r, tempered(model, config.temperature))]
+            plots += [_plot_paths, lambda r: _plot_streamlines(r, evaluated)]
         for path, plot in zip(pictures, plots, strict=True):
             fig = plot(result)
             print(f"wrote {outputs.figure(fig, path, dpi=120)}")

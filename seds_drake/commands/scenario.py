@@ -12,7 +12,6 @@ packaged scenario.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 
@@ -200,13 +199,7 @@ def _run_with_replay(scenarios, model, quatds, out: Path, outputs) -> dict:
 
 
 def _temperature(text: str):
-    """``--temperature``: 'model' or a number in (0, 1]."""
-    if text == "model":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0.0 < value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be a number in (0, 1] or 'model', got {text!r}")
-    return value
+    """``--temperature``: 'model' or a number in (0, 1] (checked as ``train --temperature``)."""
+    from seds_drake.commands.train import _temperature as number
+
+    return text if text == "model" else number(text)
