@@ -337,6 +337,7 @@ def AddJacobianReferenceMapper(
     controller: System | None = None,
     name: str = "jacobian_reference_mapper",
     avoid_joint_limits: bool = False,
+    limit_floor: float = JOINT_LIMIT_WEIGHT_FLOOR,
 ) -> JacobianReferenceMapper:
     """Add a :class:`JacobianReferenceMapper` for an arm and connect what is given.
 
@@ -367,6 +368,8 @@ def AddJacobianReferenceMapper(
     avoid_joint_limits : bool
         Weight the joints by their distance to the
         plant's position limits (``joint_limits`` of the mapper).
+    limit_floor : float
+        The weights' value at a limit (the mapper's ``limit_floor``).
 
     Returns
     -------
@@ -379,7 +382,14 @@ def AddJacobianReferenceMapper(
         limits = (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits())
     mapper = builder.AddSystem(
         JacobianReferenceMapper(
-            plant, arm_plant.tcp_frame, task, epsilon, max_order, form, joint_limits=limits
+            plant,
+            arm_plant.tcp_frame,
+            task,
+            epsilon,
+            max_order,
+            form,
+            joint_limits=limits,
+            limit_floor=limit_floor,
         )
     )
     mapper.set_name(name)

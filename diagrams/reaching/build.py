@@ -24,7 +24,7 @@ from pydrake.systems.primitives import (
 from seds_drake.diagrams.arm import ArmPlant, add_arm_plant, make_arm_plant
 from seds_drake.diagrams.obstacles import add_obstacles
 from seds_drake.diagrams.reaching.config import ORDER_NAMES, ReachingConfig
-from seds_drake.diagrams.reaching.parameters import reaching_parameters
+from seds_drake.diagrams.reaching.parameters import joint_limit_weight_floor, reaching_parameters
 from seds_drake.diagrams.reaching.variants import SymbolicDrive
 from seds_drake.systems.elastic_drive import AddSymbolicElasticDrive
 from seds_drake.systems.elastic_joints import AddPythonElasticDrive
@@ -370,6 +370,7 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
         form=config.mapper_form,
         link_derivatives=estimator,
         avoid_joint_limits=config.avoid_joint_limits,
+        limit_floor=joint_limit_weight_floor(config),
     )
     for name, port in zip(ORDER_NAMES, cartesian, strict=False):
         builder.Connect(port, mapper.GetInputPort(f"cartesian_{name}"))

@@ -37,6 +37,7 @@ from seds_drake.diagrams.reaching.variants import (
 )
 
 from seds_drake.core import constants
+from seds_drake.core.validation import as_number
 from seds_drake.ds.obstacles import ObstacleField, parse_obstacles
 from seds_drake.ds.speed_limit import check_limit, check_max_speed
 from seds_drake.training.fit import as_temperature
@@ -51,7 +52,7 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: earlier logs still match.  A new field goes here too.
 KEYED_IF_SET = (
     "max_acceleration", "max_jerk", "null_space_nominal", "link_clearance", "temperature",
-    "null_space_max_speed",
+    "null_space_max_speed", "joint_limit_weight_floor",
 )
 
 SPRINGS = ("progressive", "linear")
@@ -206,6 +207,11 @@ class ReachingConfig:
     avoid_joint_limits : bool
         The mapper projects the null-space motion with joint weights that fall
         near a limit, so a joint at its stop is not pushed further into it.
+    joint_limit_weight_floor : float or None
+        Those weights' value at a limit, in (0, 1]; None:
+        ``constants.JOINT_LIMIT_WEIGHT_FLOOR`` (0.01).  A higher floor keeps
+        ``J W J^T`` better conditioned, so a joint entering the band near its
+        limit makes the other joints move less fast (docs/design/joint-limits.md).
     log_period : float
         Logging period, s.
     simulator : pydrake.systems.analysis.SimulatorConfig
@@ -296,6 +302,7 @@ class ReachingConfig:
     link_friction: float = 0.0
     joint_stops: bool = True
     avoid_joint_limits: bool = True
+    joint_limit_weight_floor: typing.Optional[float] = None  # noqa: UP045
     log_period: float = 2e-3
     simulator: SimulatorConfig = field(default_factory=default_simulator_config)
     # A name loads from YAML (the str of the Union) and is converted on assignment.
@@ -375,6 +382,9 @@ class ReachingConfig:
             )
         check_null_space_nominal(self.null_space_nominal, self.n_dof)
         check_limit(self.null_space_max_speed, "null_space_max_speed")
+        if self.joint_limit_weight_floor is not None:
+            as_number(self.joint_limit_weight_floor, "joint_limit_weight_floor", minimum=0.0,
+                      strict_minimum=True, maximum=1.0)
         if self.link_damping not in LINK_DAMPINGS:
             raise ValueError(
                 f"link_damping must be one of {LINK_DAMPINGS}, got {self.link_damping!r}"

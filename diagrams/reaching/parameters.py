@@ -80,6 +80,12 @@ def joint_speed_limits(config: ReachingConfig, arm: ArmPlant) -> np.ndarray | No
 
 
 
+def joint_limit_weight_floor(config: ReachingConfig) -> float:
+    """The projector's joint-limit weight at a limit: the config's, else the constant's."""
+    floor = config.joint_limit_weight_floor
+    return constants.JOINT_LIMIT_WEIGHT_FLOOR if floor is None else float(floor)
+
+
 def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParameters:
     """What ``config`` comes to for ``arm``, derived once (:class:`ReachingParameters`).
 
@@ -99,7 +105,7 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
             lower,
             upper,
             constants.JOINT_LIMIT_BUFFER_RAD,
-            constants.JOINT_LIMIT_WEIGHT_FLOOR,
+            joint_limit_weight_floor(config),
         )
     stops = None
     if config.joint_stops:

@@ -72,6 +72,7 @@ __all__ = [
     "RANDOM_START_JOINT_SPEED_FRACTION",
     "RANDOM_START_MAX_SPEED_M_S",
     "RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S",
+    "RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR",
     "RANDOM_START_STATUSES",
     "RANDOM_START_TEMPERATURE",
     "RANDOM_START_TOLERANCE_M",
@@ -122,6 +123,12 @@ RANDOM_START_TEMPERATURE = 0.1
 #: takes some starts out of the joint-limit branch; not higher: at 3 rad/s a start 0.2 rad off
 #: joint 1's limit reaches its motor limit (docs/design/joint-limits.md).
 RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 2.5
+
+#: The random starts' joint-limit weight at a limit (ReachingConfig.joint_limit_weight_floor).
+#: With 0.01 a joint entering the 0.2 rad band before its limit makes ``J W J^T`` nearly
+#: singular and the other joints compensate its null-space motion fast: two of 1000 free
+#: starts at scale 2 broke a motor limit so (docs/design/joint-limits.md).
+RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 0.1
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the

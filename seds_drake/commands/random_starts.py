@@ -96,6 +96,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(5.6)) (docs/design/joint-limits.md)",
     )
     parser.add_argument(
+        "--joint-limit-floor",
+        type=_types.positive,
+        default=None,
+        help="the null-space projector's joint weight at a joint limit, in (0, 1] (default "
+        "seds_drake.diagrams.studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 0.1, or the "
+        "scenario's config.joint_limit_weight_floor; the scenarios' is 0.01) "
+        "(docs/design/joint-limits.md)",
+    )
+    parser.add_argument(
         "--null-space-posture",
         choices=("branch", "default", "other-branch"),
         default="branch",
@@ -205,7 +214,8 @@ def _base_config():
     return ReachingConfig(
         scale=DEFAULT_SCALE, reference_orders=3, max_speed=None,
         joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION,
-        null_space_max_speed=studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S)
+        null_space_max_speed=studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S,
+        joint_limit_weight_floor=studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR)
 
 
 def _settings(args: argparse.Namespace):
@@ -237,6 +247,12 @@ def _settings(args: argparse.Namespace):
 
         changes["null_space_max_speed"] = number_or_named(
             args.null_space_speed, "--null-space-speed", {"none": lambda: None})
+    if args.joint_limit_floor is not None:
+        from seds_drake.core.validation import as_number
+
+        changes["joint_limit_weight_floor"] = as_number(
+            args.joint_limit_floor, "--joint-limit-floor", minimum=0.0, strict_minimum=True,
+            maximum=1.0)
     # The temperature: the option's (checked here), else the scenario's, else 'smooth';
     # 'smooth' depends on the model's own and is set once the model is loaded (run).
     temperature = args.temperature
@@ -254,6 +270,7 @@ def run(args: argparse.Namespace) -> int:
     from seds_drake.commands._io import Outputs, check_writable
     from seds_drake.commands._types import check_duration
     from seds_drake.core.provenance import provenance
+    from seds_drake.diagrams.reaching.parameters import joint_limit_weight_floor
     from seds_drake.diagrams.report import write_metrics
     from seds_drake.diagrams.studies import RANDOM_START_TOLERANCE_M, random_start_study
     from seds_drake.ds.seds import SEDS
@@ -307,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
                         max_acceleration_m_s2=config.max_acceleration,
                         max_jerk_m_s3=config.max_jerk,
                         null_space_max_speed_rad_s=config.null_space_max_speed,
+                        joint_limit_weight_floor=joint_limit_weight_floor(config),
                         temperature=float(evaluated.temperature),
                         reference_certificate=certificate)
     if config.obstacles:
@@ -323,6 +341,7 @@ def run(args: argparse.Namespace) -> int:
     limit += f", null-space posture {args.null_space_posture}"
     if config.null_space_max_speed is not None:
         limit += f", null-space pull at most {config.null_space_max_speed:g} rad/s"
+    limit += f", joint-limit weight floor {joint_limit_weight_floor(config):g}"
     limit += f", temperature {result.extra['temperature']:g}"
     print(
         f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "

@@ -106,9 +106,10 @@ LINK_COULOMB_SMOOTHING_RAD_PER_S = 0.05
 JOINT_STOP_STIFFNESS_NM_PER_RAD = np.array([1000.0, 1000.0, 1000.0, 1000.0, 200.0, 200.0, 200.0])
 JOINT_STOP_DAMPING_NMS_PER_RAD2 = JOINT_STOP_STIFFNESS_NM_PER_RAD * 1.0
 
-#: Joint-limit weighting of the reference mapper's task inverse
+#: Joint-limit weighting of the reference mapper's null-space projector
 #: (seds_drake.control.reference_mapping.joint_limit_weights): a joint's weight falls
-#: from 1 to the floor over the last buffer before a limit, so that the other
-#: joints take over the task there.
+#: from 1 to the floor over the last buffer before a limit, so that the other joints'
+#: null-space motion is not mixed into it there (ReachingConfig.joint_limit_weight_floor
+#: sets another floor).
 JOINT_LIMIT_BUFFER_RAD = 0.2
 JOINT_LIMIT_WEIGHT_FLOOR = 0.01
