@@ -194,6 +194,7 @@ FIELD_UNITS = {
     "config.max_speed": "m/s",
     "config.null_space_nominal": "rad (one per joint)",
     "config.null_space_max_speed": "rad/s",
+    "config.obstacle_speed": "m/s (the speed limit on a grown obstacle surface)",
     "config.joint_limit_weight_floor": "1 (the projector's joint weight at a limit, in (0, 1])",
     "config.max_acceleration": "m/s^2",
     "config.max_jerk": "m/s^3",

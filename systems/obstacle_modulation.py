@@ -70,6 +70,10 @@ class ObstacleModulationSystem(FlowReferenceSystem):
         modulation; None for none.
     rho, gamma_cutoff, allow_overlap
         As for :class:`~seds_drake.ds.modulation.ModulatedSEDS`.
+    surface_speed : float, optional
+        The speed limit on a grown surface, m/s, blended to ``max_speed`` at the
+        cutoff (:class:`~seds_drake.ds.modulation.ModulatedSEDS`); None for the
+        constant ``max_speed``.
     target : array of shape (3,), optional
         A target position checked at construction (not inside a grown
         obstacle); None (default) checks it only when the outputs are
@@ -90,6 +94,7 @@ class ObstacleModulationSystem(FlowReferenceSystem):
         gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
         allow_overlap: bool = False,
         target=None,
+        surface_speed: float | None = None,
     ) -> None:
         super().__init__()
         if not isinstance(model, SEDS):
@@ -105,6 +110,7 @@ class ObstacleModulationSystem(FlowReferenceSystem):
         self._flow = ModulatedSEDS(
             flow_model, obstacles, nominal, rho=rho, gamma_cutoff=gamma_cutoff,
             allow_overlap=allow_overlap, check_target=target is not None,
+            surface_speed=surface_speed,
         )  # fmt: skip
         self._offset = np.array(model.attractor_, dtype=float)
         self._declare_flow_ports(3, scale, max_order, "modulated_derivatives")

@@ -56,7 +56,16 @@ def flows():
     return {
         "seds": ModulatedSEDS(m, f, target=[0.0, 0.0, 0.0]),
         "limited": ModulatedSEDS(SpeedLimitedSEDS(m, 0.3), f, target=[0.0, 0.0, 0.0]),
+        # the speed limit falls to surface_speed near the obstacles (with and without a
+        # limit far from them)
+        "slowed": ModulatedSEDS(
+            SpeedLimitedSEDS(m, 0.3), f, target=[0.0, 0.0, 0.0], surface_speed=0.1
+        ),
+        "slowed only": ModulatedSEDS(m, f, target=[0.0, 0.0, 0.0], surface_speed=0.1),
     }
+
+
+ALL_FLOWS = ["seds", "limited", "slowed", "slowed only"]
 
 
 def near_points(flow, count=12, seed=0):
@@ -101,7 +110,7 @@ def test_series_arithmetic_matches_closed_forms():
 # --------------------------------------------------------------------------- derivatives
 
 
-@pytest.mark.parametrize("name", ["seds", "limited"])
+@pytest.mark.parametrize("name", ALL_FLOWS)
 def test_derivatives_along_exact_rollouts(name):
     flow = flows()[name]
     x0 = near_points(flow, 3, seed=1)
@@ -131,7 +140,7 @@ def _check_orders_along(flow, traj, dt):
     fd = (traj[:, :-4] - 8 * traj[:, 1:-3] + 8 * traj[:, 3:-1] - traj[:, 4:]) / (12 * dt)
     assert np.abs(fd - v).max() <= 1e-8 * np.abs(v).max()
 
-@pytest.mark.parametrize("name", ["seds", "limited"])
+@pytest.mark.parametrize("name", ALL_FLOWS)
 def test_kernel_matches_numpy_reference(name):
     flow = flows()[name]
     for x in near_points(flow, 10, seed=2):
@@ -142,7 +151,7 @@ def test_kernel_matches_numpy_reference(name):
             assert np.abs(kernel[n] - ref[n]).max() <= 1e-10 * scale, (n, kernel[n], ref[n])
 
 
-@pytest.mark.parametrize("name", ["seds", "limited"])
+@pytest.mark.parametrize("name", ALL_FLOWS)
 def test_unmodulated_far_from_every_obstacle(name):
     flow = flows()[name]
     rng = np.random.default_rng(3)
@@ -233,6 +242,33 @@ def test_speed_limit_holds_near_obstacles_and_keeps_the_paths():
     np.testing.assert_allclose(cos, 1.0, atol=1e-12)
 
 
+def test_speed_limit_near_obstacles_falls_to_the_surface_speed_and_keeps_the_paths():
+    """With surface_speed: |v| < v(xi), 1 / v = (1 - near) / v_max + near / v_s with near from
+    Gamma in closed form; v parallel to M F; at Gamma >= cutoff the constant limit's flow."""
+    m = model()
+    f = field()
+    free = ModulatedSEDS(m, f, target=[0.0, 0.0, 0.0])
+    for v_max in (0.3, np.inf):
+        base = m if np.isinf(v_max) else SpeedLimitedSEDS(m, v_max)
+        slowed = ModulatedSEDS(base, f, target=[0.0, 0.0, 0.0], surface_speed=0.1)
+        x, _ = margin_points(slowed, 40, seed=21, low=0.8, high=1.0)
+        x = np.concatenate([x, near_points(slowed, 40, seed=22)])
+        t = np.clip((slowed.gamma(x) - 1.0) / (slowed.gamma_cutoff - 1.0), 0.0, 1.0)
+        psi = 1.0 - t**5 * (126 - 420 * t + 540 * t**2 - 315 * t**3 + 70 * t**4)
+        near = 1.0 - np.prod(1.0 - psi, axis=1)
+        np.testing.assert_allclose(
+            mod.nearness(x[None], slowed.packed, slowed.gamma_cutoff)[0], near, rtol=1e-12,
+            atol=1e-15,
+        )  # fmt: skip
+        limit = 1.0 / ((1.0 - near) / v_max + near / 0.1)
+        v, u = slowed.predict(x, 4.0), free.predict(x, 4.0)
+        speed = np.linalg.norm(v, axis=1)
+        assert np.all(speed < limit)
+        assert (speed > 0.9 * limit).sum() > 10  # the limit is active
+        cos = np.einsum("ni,ni->n", v, u) / speed / np.linalg.norm(u, axis=1)
+        np.testing.assert_allclose(cos, 1.0, atol=1e-12)
+
+
 def test_inside_a_grown_margin_the_flow_pushes_out_and_stays_smooth():
     """A tracked TCP may dip into the margin: pushed out, no NaN, C^4 across Gamma = 1 inward."""
     m = model()
@@ -303,7 +339,7 @@ def normal_cosines(flow, x, which, scale):
     return np.einsum("ni,ni->n", n, F) / np.linalg.norm(n, axis=1) / np.linalg.norm(F, axis=1)
 
 
-@pytest.mark.parametrize("name", ["seds", "limited"])
+@pytest.mark.parametrize("name", ALL_FLOWS)
 def test_derivatives_along_exact_rollouts_inside_a_margin(name):
     """5-point differences of each order along RK4 paths that stay inside a margin."""
     flow = flows()[name]
@@ -320,7 +356,7 @@ def test_derivatives_along_exact_rollouts_inside_a_margin(name):
     _check_orders_along(flow, traj, dt)
 
 
-@pytest.mark.parametrize("name", ["seds", "limited"])
+@pytest.mark.parametrize("name", ALL_FLOWS)
 def test_kernel_matches_numpy_reference_inside_a_margin(name):
     flow = flows()[name]
     x, _ = margin_points(flow, 40, seed=8, low=0.7, high=1.0)
@@ -339,7 +375,7 @@ CLOSE_PAIR = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize("name", ["seds", "limited", "close pair"])
+@pytest.mark.parametrize("name", [*ALL_FLOWS, "close pair"])
 def test_inside_a_margin_gamma_increases_whatever_the_sign_of_n_dot_f(name):
     """d Gamma_i / dt = nu > 0 inside margin i, for any F, next to other obstacles too."""
     if name == "close pair":  # each inside the other's cutoff: both weights act

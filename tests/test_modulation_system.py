@@ -29,14 +29,16 @@ def outputs(system, position, target, scale=2.0):
     return np.array([p.Eval(context) for p in ports])
 
 
-@pytest.mark.parametrize("max_speed", [None, 0.3])
-def test_outputs_are_the_modulated_derivatives_for_any_target(max_speed):
+@pytest.mark.parametrize(("max_speed", "surface_speed"), [(None, None), (0.3, None), (0.3, 0.1)])
+def test_outputs_are_the_modulated_derivatives_for_any_target(max_speed, surface_speed):
     m = model()
     field = ObstacleField(OBSTACLES, margin_m=0.02)
-    system = ObstacleModulationSystem(m, field, max_speed=max_speed)
+    system = ObstacleModulationSystem(
+        m, field, max_speed=max_speed, surface_speed=surface_speed
+    )
     flow_model = m if max_speed is None else SpeedLimitedSEDS(m, max_speed)
     for target in (np.zeros(3), np.array([0.05, -0.04, 0.02])):
-        flow = ModulatedSEDS(flow_model, field, target)
+        flow = ModulatedSEDS(flow_model, field, target, surface_speed=surface_speed)
         position = np.array([0.15, 0.15, 0.05])
         expected = flow.reference_derivatives(flow.to_model(position)[None], 4, 2.0)[:, 0]
         got = outputs(system, position, target)

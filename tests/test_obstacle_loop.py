@@ -43,10 +43,11 @@ def _tick_torques(run, fast: bool) -> dict[int, np.ndarray]:
     }
 
 
-@pytest.mark.parametrize(("max_speed", "link_clearance"), [(None, False), (0.8, False),
-                                                        (None, True)])
+@pytest.mark.parametrize(("max_speed", "link_clearance", "obstacle_speed"),
+                         [(None, False, None), (0.8, False, None), (None, True, None),
+                          (0.8, False, 0.15)])  # fmt: skip
 def test_fast_and_modular_give_the_same_torques_with_obstacles(
-    seds_model, max_speed, link_clearance
+    seds_model, max_speed, link_clearance, obstacle_speed
 ):
     torques, refs = {}, {}
     runs = ("fast", "modular", "free") + (("unprotected",) if link_clearance else ())
@@ -60,6 +61,7 @@ def test_fast_and_modular_give_the_same_torques_with_obstacles(
             log_period=CONTROL_PERIOD,
             obstacles=obstacles,
             link_clearance=link_clearance and controller != "unprotected",
+            obstacle_speed=obstacle_speed if obstacles else None,
         )
         run = run_scenario(scenario, seds_model).run
         torques[controller] = _tick_torques(run, controller != "modular")

@@ -326,6 +326,7 @@ def _add_modular_chain(builder, arm, config, parameters, seds, quatds, drive, sy
             scale=config.scale,
             max_order=computed_orders,
             max_speed=config.max_speed,
+            surface_speed=config.obstacle_speed,
         )
     builder.Connect(tcp.get_tcp_position_output_port(), seds_sys.get_position_input_port())
     builder.ExportInput(seds_sys.get_target_position_input_port(), "target_position")

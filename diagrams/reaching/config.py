@@ -52,7 +52,7 @@ MAX_JOINT_SPEED_RAD_S = 20.0
 #: earlier logs still match.  A new field goes here too.
 KEYED_IF_SET = (
     "max_acceleration", "max_jerk", "null_space_nominal", "link_clearance", "temperature",
-    "null_space_max_speed", "joint_limit_weight_floor",
+    "null_space_max_speed", "joint_limit_weight_floor", "obstacle_speed",
 )
 
 SPRINGS = ("progressive", "linear")
@@ -285,6 +285,12 @@ class ReachingConfig:
     link_clearance : bool
         With obstacles (and the null space), add the links' clearance task to the
         null-space motion (docs/design/link-clearance.md); no effect without obstacles.
+    obstacle_speed : float or None
+        With obstacles: the speed limit of the modulated flow on a grown surface,
+        m/s, blended smoothly to ``max_speed`` where the modulation ends
+        (``1 / v = (1 - near) / max_speed + near / obstacle_speed``,
+        :func:`seds_drake.ds.modulation.nearness`; the paths stay those of the
+        modulated flow, docs/design/obstacles.md); None: ``max_speed`` everywhere.
     """
 
     n_dof: int = 5
@@ -303,6 +309,7 @@ class ReachingConfig:
     joint_stops: bool = True
     avoid_joint_limits: bool = True
     joint_limit_weight_floor: typing.Optional[float] = None  # noqa: UP045
+    obstacle_speed: typing.Optional[float] = None  # noqa: UP045
     log_period: float = 2e-3
     simulator: SimulatorConfig = field(default_factory=default_simulator_config)
     # A name loads from YAML (the str of the Union) and is converted on assignment.
@@ -382,6 +389,8 @@ class ReachingConfig:
             )
         check_null_space_nominal(self.null_space_nominal, self.n_dof)
         check_limit(self.null_space_max_speed, "null_space_max_speed")
+        if self.obstacle_speed is not None:
+            as_number(self.obstacle_speed, "obstacle_speed", minimum=0.0, strict_minimum=True)
         if self.joint_limit_weight_floor is not None:
             as_number(self.joint_limit_weight_floor, "joint_limit_weight_floor", minimum=0.0,
                       strict_minimum=True, maximum=1.0)

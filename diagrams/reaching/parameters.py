@@ -148,6 +148,7 @@ def reaching_parameters(config: ReachingConfig, arm: ArmPlant) -> ReachingParame
         joint_stops=stops,
         link_friction=friction,
         obstacles=(field := obstacle_field(config, arm)),
+        obstacle_speed=config.obstacle_speed,
         link_clearance=link_clearance_of(config, arm, field),
     )
 

@@ -73,6 +73,7 @@ __all__ = [
     "RANDOM_START_MAX_SPEED_M_S",
     "RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S",
     "RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR",
+    "RANDOM_START_OBSTACLE_SPEED_M_S",
     "RANDOM_START_STATUSES",
     "RANDOM_START_TEMPERATURE",
     "RANDOM_START_TOLERANCE_M",
@@ -129,6 +130,12 @@ RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 2.5
 #: singular and the other joints compensate its null-space motion fast: two of 1000 free
 #: starts at scale 2 broke a motor limit so (docs/design/joint-limits.md).
 RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 0.1
+
+#: The random starts' speed limit on a grown obstacle surface (ReachingConfig.obstacle_speed),
+#: m/s, blended to the TCP limit where the modulation ends.  Near the boards the modulation
+#: bends the flow sharply, its acceleration ~ v^2 curvature, and at the thesis's speed the
+#: tracked TCP lagged its reference into the boards (docs/design/obstacles.md).
+RANDOM_START_OBSTACLE_SPEED_M_S = 0.5
 
 #: Where each run's null-space posture target comes from (``null_space_posture``):
 #: "branch", the IK solution at the target nearest the start configuration, inside the

@@ -96,6 +96,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(5.6)) (docs/design/joint-limits.md)",
     )
     parser.add_argument(
+        "--obstacle-speed",
+        default=None,
+        help="with obstacles: the speed limit on a grown obstacle surface, m/s, blended to "
+        "--max-speed where the modulation ends: a number > 0 (default seds_drake.diagrams."
+        "studies.RANDOM_START_OBSTACLE_SPEED_M_S = 0.5, or the scenario's config.obstacle_speed) "
+        "or 'none' (--max-speed everywhere) (docs/design/obstacles.md)",
+    )
+    parser.add_argument(
         "--joint-limit-floor",
         type=_types.positive,
         default=None,
@@ -215,7 +223,8 @@ def _base_config():
         scale=DEFAULT_SCALE, reference_orders=3, max_speed=None,
         joint_speed_fraction=studies.RANDOM_START_JOINT_SPEED_FRACTION,
         null_space_max_speed=studies.RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S,
-        joint_limit_weight_floor=studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR)
+        joint_limit_weight_floor=studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR,
+        obstacle_speed=studies.RANDOM_START_OBSTACLE_SPEED_M_S)
 
 
 def _settings(args: argparse.Namespace):
@@ -247,6 +256,11 @@ def _settings(args: argparse.Namespace):
 
         changes["null_space_max_speed"] = number_or_named(
             args.null_space_speed, "--null-space-speed", {"none": lambda: None})
+    if args.obstacle_speed is not None:
+        from seds_drake.commands._choices import number_or_named
+
+        changes["obstacle_speed"] = number_or_named(
+            args.obstacle_speed, "--obstacle-speed", {"none": lambda: None})
     if args.joint_limit_floor is not None:
         from seds_drake.core.validation import as_number
 
@@ -325,6 +339,7 @@ def run(args: argparse.Namespace) -> int:
                         max_jerk_m_s3=config.max_jerk,
                         null_space_max_speed_rad_s=config.null_space_max_speed,
                         joint_limit_weight_floor=joint_limit_weight_floor(config),
+                        obstacle_speed_m_s=config.obstacle_speed if config.obstacles else None,
                         temperature=float(evaluated.temperature),
                         reference_certificate=certificate)
     if config.obstacles:
@@ -342,6 +357,8 @@ def run(args: argparse.Namespace) -> int:
     if config.null_space_max_speed is not None:
         limit += f", null-space pull at most {config.null_space_max_speed:g} rad/s"
     limit += f", joint-limit weight floor {joint_limit_weight_floor(config):g}"
+    if config.obstacles and config.obstacle_speed is not None:
+        limit += f", {config.obstacle_speed:g} m/s on a grown obstacle surface"
     limit += f", temperature {result.extra['temperature']:g}"
     print(
         f"scale {scale:g}, {limit}: {result['converged']}/{result['n_runs']} runs within "

@@ -120,6 +120,11 @@ class ControllerSettings:
         Obstacles in the world frame, grown for the TCP: the position flow is
         modulated around them (:mod:`seds_drake.ds.modulation`, its default rho and
         cutoff), after which ``max_speed`` applies; None or empty: not modulated.
+    obstacle_speed : float or None
+        With obstacles: the speed limit on a grown surface, m/s, blended to
+        ``max_speed`` at the modulation's cutoff
+        (:class:`~seds_drake.ds.modulation.ModulatedSEDS` ``surface_speed``); None: the
+        constant ``max_speed``.
     link_clearance : LinkClearance or None
         The links' clearance task (:mod:`seds_drake.control.link_clearance`): its
         velocity and derivatives are added to the null-space PD's (needs
@@ -149,6 +154,7 @@ class ControllerSettings:
     joint_speed_limits: np.ndarray | None = None
     ramp_start_time: float = field(default=0.0)
     obstacles: ObstacleField | None = None
+    obstacle_speed: float | None = None
     link_clearance: LinkClearance | None = None
 
 
@@ -290,7 +296,7 @@ class ReachingController:
         arguments.update(_esp_arguments(settings, self.law, self._model.step, *blocks))
         arguments.update(_seds_arguments(seds, settings, self.scale, *blocks))
         arguments.update(_quatds_arguments(quatds if self.pose else None, *blocks))
-        arguments.update(_obstacle_arguments(settings.obstacles, *blocks))
+        arguments.update(_obstacle_arguments(settings, *blocks))
         arguments.update(_clearance_arguments(settings, *blocks))
         arguments.update(
             _mapping_arguments(settings, self.computed_orders, self.reference_orders, *blocks)
@@ -481,10 +487,14 @@ def _seds_arguments(seds, settings, scale, joints, scalars, flags) -> dict:
     }
 
 
-def _obstacle_arguments(obstacles, joints, scalars, flags) -> dict:
+def _obstacle_arguments(settings, joints, scalars, flags) -> dict:
     """The obstacle table of the modulated flow (world frame), or an empty one."""
     k = step_kernels
+    obstacles = settings.obstacles
     scalars[k.OBSTACLE_RHO], scalars[k.OBSTACLE_CUTOFF] = 1.0, DEFAULT_GAMMA_CUTOFF
+    scalars[k.OBSTACLE_SPEED] = math.inf
+    if settings.obstacle_speed is not None:
+        scalars[k.OBSTACLE_SPEED] = as_positive(settings.obstacle_speed, "obstacle_speed")
     if obstacles is None or len(obstacles) == 0:
         return {"obstacle_table": np.zeros((0, k.OBSTACLE_COLUMNS))}
     if not isinstance(obstacles, ObstacleField):

@@ -81,6 +81,8 @@ class ReachingParameters:
         DLS damping of the mapping.
     obstacles : ObstacleField or None
         Obstacles in the world frame the position flow is modulated around; None: none.
+    obstacle_speed : float or None
+        The speed limit on a grown surface, m/s; None: ``max_speed`` everywhere.
     link_clearance : LinkClearance or None
         The links' clearance task (:mod:`seds_drake.control.link_clearance`); None: off.
     """
@@ -110,6 +112,7 @@ class ReachingParameters:
     link_friction: LinkFrictionModel | None = None
     epsilon: float = DLS_EPSILON
     obstacles: ObstacleField | None = None
+    obstacle_speed: float | None = None
     link_clearance: LinkClearance | None = None
 
     def __post_init__(self) -> None:
@@ -147,6 +150,7 @@ class ReachingParameters:
             max_jerk=self.max_jerk,
             joint_speed_limits=self.joint_speed_limits,
             obstacles=self.obstacles,
+            obstacle_speed=self.obstacle_speed,
             link_clearance=self.link_clearance,
         )
 

@@ -65,7 +65,14 @@ import math
 
 import numpy as np
 
-from seds_drake.core.validation import as_int, as_number, as_points, as_scale, as_vector
+from seds_drake.core.validation import (
+    as_int,
+    as_number,
+    as_points,
+    as_positive,
+    as_scale,
+    as_vector,
+)
 from seds_drake.ds.obstacles import ObstacleField
 from seds_drake.ds.seds import SEDS
 from seds_drake.ds.speed_limit import SHARPNESS, SpeedLimitedSEDS, check_max_speed
@@ -76,6 +83,7 @@ __all__ = [
     "ModulatedSEDS",
     "modulated_derivatives",
     "modulate",
+    "nearness",
     "series_div",
     "series_exp",
     "series_mul",
@@ -183,11 +191,23 @@ def seds_series(model: SEDS, X: np.ndarray, s: float) -> np.ndarray:
     return s * series_mul(h[..., None], Y).sum(axis=2)
 
 
-def speed_limit_series(F: np.ndarray, v_max: float) -> np.ndarray:
-    """``sigma F`` with ``sigma = (1 + (|F|^2 / v_max^2)^p)^(-1/(2p))`` on a series F."""
-    if math.isinf(v_max):
+def speed_limit_series(
+    F: np.ndarray, v_max: float, near: np.ndarray | None = None, v_surface: float = math.inf
+) -> np.ndarray:
+    """``sigma F`` with ``sigma = (1 + (|F|^2 / v^2)^p)^(-1/(2p))`` on a series F.
+
+    ``v = v_max``, or with ``near`` (the series of :func:`nearness`) and a finite
+    ``v_surface``: ``1 / v = (1 - near) / v_max + near / v_surface``.
+    """
+    if near is not None and math.isfinite(v_surface):
+        inv_max = 0.0 if math.isinf(v_max) else 1.0 / v_max
+        inv = (1.0 / v_surface - inv_max) * near
+        inv[0] += inv_max
+        z = series_mul(series_mul(F, F).sum(axis=-1), series_mul(inv, inv))
+    elif math.isinf(v_max):
         return F
-    z = series_mul(F, F).sum(axis=-1) / (v_max * v_max)
+    else:
+        z = series_mul(F, F).sum(axis=-1) / (v_max * v_max)
     w = _ipow(z, SHARPNESS)
     w[0] += 1.0
     sigma = series_pow(w, -0.5 / SHARPNESS)
@@ -219,21 +239,7 @@ def modulate(
     n_obs = len(kind)
     if n_obs == 0:
         return V
-    R = []  # r_i series
-    S = []
-    gam = []
-    for i in range(n_obs):
-        r = _shifted(X, centre[i])
-        u = (r @ rot[i]) / axes[i]
-        p = int(power[i])
-        if kind[i] == 2:
-            q = series_mul(u[..., 0], u[..., 0]) + series_mul(u[..., 1], u[..., 1])
-            s = _ipow(q, p) + _ipow(u[..., 2], 2 * p)
-        else:
-            s = sum(_ipow(u[..., k], 2 * p) for k in range(3))
-        R.append(r)
-        S.append(s)
-        gam.append(series_pow(s, 0.5 / p))
+    R, S, gam = _gamma_series(X, packed)
     dx = _shifted(X, attractor)
     d2 = series_mul(dx, dx).sum(axis=-1)
     mus, was, srhos = [], [], []
@@ -248,10 +254,7 @@ def modulate(
                 w = series_mul(w, series_div(gjsq, g1sq + gjsq))
         gl = g1 * size[i]
         a = series_div(d2, d2 + series_mul(gl, gl))
-        t = g1 / (gamma_cutoff - 1.0)
-        psi = _const(1.0, t) - _smooth_step(t)
-        psi = np.where(t[0] < 1.0, psi, 0.0)  # beyond the cutoff
-        psi = np.where(t[0] > 0.0, psi, _const(1.0, t))  # inside the grown surface
+        psi = _psi_series(gam[i], gamma_cutoff)
         wa = series_mul(w, a)
         srho = series_pow(S[i], -rho * 0.5 / power[i])
         mu = series_mul(wa, series_mul(psi, srho))
@@ -286,6 +289,46 @@ def modulate(
                 )  # fmt: skip
             V = np.where(inside[i][..., None], step, V)
     return V
+
+
+def _gamma_series(X: np.ndarray, packed) -> tuple[list, list, list]:
+    """Per obstacle: the series of ``r_i = xi - c_i``, ``S_i`` and ``Gamma_i = S_i^(1/(2p))``."""
+    kind, centre, rot, axes, power, _ = packed
+    R, S, gam = [], [], []
+    for i in range(len(kind)):
+        r = _shifted(X, centre[i])
+        u = (r @ rot[i]) / axes[i]
+        p = int(power[i])
+        if kind[i] == 2:
+            q = series_mul(u[..., 0], u[..., 0]) + series_mul(u[..., 1], u[..., 1])
+            s = _ipow(q, p) + _ipow(u[..., 2], 2 * p)
+        else:
+            s = sum(_ipow(u[..., k], 2 * p) for k in range(3))
+        R.append(r)
+        S.append(s)
+        gam.append(series_pow(s, 0.5 / p))
+    return R, S, gam
+
+
+def _psi_series(gam: np.ndarray, gamma_cutoff: float) -> np.ndarray:
+    """``psi(Gamma)``: 1 at Gamma <= 1, a degree-9 smooth step down to 0 at the cutoff."""
+    g1 = gam - _const(1.0, gam)
+    t = g1 / (gamma_cutoff - 1.0)
+    psi = _const(1.0, t) - _smooth_step(t)
+    psi = np.where(t[0] < 1.0, psi, 0.0)  # beyond the cutoff
+    return np.where(t[0] > 0.0, psi, _const(1.0, t))  # inside the grown surface
+
+
+def nearness(X: np.ndarray, packed, gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF) -> np.ndarray:
+    """``near = 1 - prod_i (1 - psi(Gamma_i))`` on a series X (n, N, 3): (n, N).
+
+    1 on and inside every grown surface, 0 from ``Gamma_i = gamma_cutoff`` of every
+    obstacle on, smooth (C^4) in between; the speed limit's blend near the obstacles.
+    """
+    far = _const(1.0, X[..., 0])
+    for g in _gamma_series(X, packed)[2]:
+        far = series_mul(far, _const(1.0, g) - _psi_series(g, gamma_cutoff))
+    return _const(1.0, far) - far
 
 
 def margin_map(R, V, S, mu, wa, srho, kind, p, rot, axes, rho) -> np.ndarray:
@@ -365,6 +408,13 @@ class ModulatedSEDS:
     check_target : bool
         Refuse a ``target`` inside a grown obstacle (default); False for a
         nominal target that callers replace (:meth:`shifted`) and check themselves.
+    surface_speed : float or None
+        The speed limit on a grown surface, m/s in model units (> 0): the limit
+        of the time scaling becomes ``v(xi)`` with
+        ``1 / v = (1 - near) / max_speed + near / surface_speed`` and ``near``
+        of :func:`nearness` (1 on a grown surface, 0 from ``gamma_cutoff`` on),
+        so the flow slows where the modulation bends it most; the paths are
+        those of ``M F`` still.  None: the constant ``max_speed``.
     """
 
     def __init__(
@@ -376,6 +426,7 @@ class ModulatedSEDS:
         gamma_cutoff: float = DEFAULT_GAMMA_CUTOFF,
         allow_overlap: bool = False,
         check_target: bool = True,
+        surface_speed: float | None = None,
     ) -> None:
         max_speed = math.inf
         if isinstance(model, SpeedLimitedSEDS):
@@ -394,6 +445,9 @@ class ModulatedSEDS:
             raise ValueError("field must be an ObstacleField")
         self.model = model
         self.max_speed = check_max_speed(max_speed)
+        self.surface_speed = (
+            math.inf if surface_speed is None else as_positive(surface_speed, "surface_speed")
+        )
         self.field = field
         self.target = as_vector(target, 3, "target")
         self.rho = as_number(rho, "rho", minimum=0.0, strict_minimum=True)
@@ -436,7 +490,10 @@ class ModulatedSEDS:
         packed = self.packed if packed is None else packed
         F = seds_series(self.model, X, scale)
         V = modulate(X, F, packed, self.model.attractor_, self.rho, self.gamma_cutoff)
-        return speed_limit_series(V, self.max_speed)
+        if math.isinf(self.surface_speed):
+            return speed_limit_series(V, self.max_speed)
+        near = nearness(X, packed, self.gamma_cutoff)
+        return speed_limit_series(V, self.max_speed, near, self.surface_speed)
 
     def predict(self, x, scale: float = 1.0) -> np.ndarray:
         """Velocity of the modulated flow at ``x`` (N, 3) or (3,)."""
@@ -473,7 +530,7 @@ class ModulatedSEDS:
         mu, prec, A, b, log_norm, _ = self.model.kernel_arrays()
         _kernel.point_derivatives(
             np.ascontiguousarray(x, dtype=float), order, scale, self.max_speed,
-            mu, prec, A, b, log_norm, *packed, self.model.attractor_,
+            self.surface_speed, mu, prec, A, b, log_norm, *packed, self.model.attractor_,
             self.rho, self.gamma_cutoff, out,
         )  # fmt: skip
         return out

@@ -7,7 +7,9 @@ modulation ``M_1 ... M_N`` of the obstacles packed by ``ObstacleField.packed``
 (kind, centre, R, semi-axes, p, size), an obstacle whose grown margin holds the
 point (Gamma < 1) applied last, by its margin map (``margin_map`` there), and
 the speed limit's time scaling of the modulated flow, ``sigma(|M F|) M F``
-(``v_max`` = inf for none).
+(``v_max`` = inf for none), whose limit falls to ``v_surface`` near the
+obstacles (``1 / v = (1 - near) / v_max + near / v_surface`` with
+``near = 1 - prod_i (1 - psi_i)``; ``v_surface`` = inf for a constant limit).
 
 Unlike its reference (``ModulatedSEDS.reference_derivatives``, which
 re-evaluates the whole flow on the series truncated at each order), the
@@ -92,7 +94,7 @@ def cexp(a, e, k):
 @jit
 def point_derivatives(
 
-    x, order, s, v_max, mu, prec, A, b, log_norm,
+    x, order, s, v_max, v_surface, mu, prec, A, b, log_norm,
     kind, centre, rot, axes, power, size, attractor, rho, cutoff, out,
 ):  # fmt: skip
     """Velocity .. snap (order, 3) of the modulated flow at x (3,) into out."""
@@ -174,6 +176,15 @@ def point_derivatives(
     opm = np.empty((N, n))
     top = np.empty((N, n))
     coef = np.empty((N, n))
+    # the speed limit near the obstacles: prod_i (1 - psi_i), then 1 / v and 1 / v^2
+    slow = not np.isinf(v_surface)
+    far = np.empty((N + 1, n))
+    omp = np.empty((N, n))
+    iv = np.empty(n)
+    iv2 = np.empty(n)
+    vsq = np.empty(n)
+    inv_m = 0.0 if np.isinf(v_max) else 1.0 / v_max
+    inv_s = 1.0 / v_surface
     lo, hi = MARGIN_BLEND
     ref = 0
     inv_v2 = 0.0 if np.isinf(v_max) else 1.0 / (v_max * v_max)
@@ -252,6 +263,7 @@ def point_derivatives(
                 active[o] = g1[o, 0] / (cutoff - 1.0) < 1.0
             if not active[o]:
                 mus[o, k] = 0.0
+                psi[o, k] = 0.0
                 continue
             wchain[o, 0, k] = 1.0 if k == 0 else 0.0
             m_at = 0
@@ -393,7 +405,25 @@ def point_derivatives(
                 scaled = cmul(mus[o], V[at + 1, i], k)
                 V[at, i, k] = V[at + 1, i, k] + scaled - 2.0 * cmul(c[o], r[o, i], k)
         # ------------------------- speed limit: a time scaling of the modulated flow
-        if inv_v2 == 0.0:
+        if slow:  # its limit v(xi) falls from v_max far away to v_surface near an obstacle
+            far[0, k] = 1.0 if k == 0 else 0.0
+            for o in range(N):
+                omp[o, k] = (1.0 if k == 0 else 0.0) - psi[o, k]
+                far[o + 1, k] = cmul(far[o], omp[o], k)
+            iv[k] = -far[N, k] * (inv_s - inv_m) + (inv_s if k == 0 else 0.0)
+            iv2[k] = cmul(iv, iv, k)
+            acc = 0.0
+            for i in range(d):
+                acc += cmul(V[0, i], V[0, i], k)
+            vsq[k] = acc
+            z[1, k] = cmul(vsq, iv2, k)
+            for m in range(2, SHARPNESS + 1):
+                z[m, k] = cmul(z[m - 1], z[1], k)
+            wsl[k] = z[SHARPNESS, k] + (1.0 if k == 0 else 0.0)
+            sig[k] = cpow(wsl, -0.5 / SHARPNESS, sig, k)
+            for i in range(d):
+                G[i, k] = cmul(sig, V[0, i], k)
+        elif inv_v2 == 0.0:
             for i in range(d):
                 G[i, k] = V[0, i, k]
         else:

@@ -139,7 +139,8 @@ OBSTACLE_RHO, OBSTACLE_CUTOFF = 10, 11
 MAX_REFERENCE_ACCELERATION, MAX_REFERENCE_JERK = 12, 13  # inf: unbounded
 CLEARANCE_GAIN, CLEARANCE_INFLUENCE, CLEARANCE_STEP = 14, 15, 16  # the link-clearance task
 NS_MAX_SPEED = 17  # the null-space pull's saturation, rad/s (inf: the linear PD (5.6))
-SCALARS = 18
+OBSTACLE_SPEED = 18  # the speed limit on a grown obstacle surface, m/s (inf: MAX_REFERENCE_SPEED)
+SCALARS = 19
 MODAL, LIMITED, POSE, RAMP, NULL_SPACE, WEIGHTED, DERIVATIVE_FORM = 0, 1, 2, 3, 4, 5, 6
 COMPUTED_ORDERS, REFERENCE_ORDERS, JOINT_LIMITED = 7, 8, 9
 OBSTACLES = 10  # the number of obstacles (0: the flow is not modulated)
@@ -154,7 +155,7 @@ OBSTACLE_COLUMNS = 18
 
 
 @jit
-def obstacle_derivatives(xi, K, scale, v_max, rho, cutoff, target, attractor, table,
+def obstacle_derivatives(xi, K, scale, v_max, v_surface, rho, cutoff, target, attractor, table,
                          mu, prec, A, b, log_norm, out):  # fmt: skip
     """The modulated flow's derivatives (K, 3) at the model point ``xi`` into ``out``.
 
@@ -179,7 +180,7 @@ def obstacle_derivatives(xi, K, scale, v_max, rho, cutoff, target, attractor, ta
             for m in range(3):
                 rot[o, i, m] = table[o, OBSTACLE_ROT + 3 * i + m]
     modulation_kernels.point_derivatives(
-        xi, K, scale, v_max, mu, prec, A, b, log_norm,
+        xi, K, scale, v_max, v_surface, mu, prec, A, b, log_norm,
         kind, centre, rot, axes, power, size, attractor, rho, cutoff, out,
     )  # fmt: skip
 
@@ -305,8 +306,8 @@ def controller_step(
     seds_out = np.empty((K, 3))
     if flags[OBSTACLES] > 0:  # the flow modulated around the obstacles
         obstacle_derivatives(
-            xi, K, scalars[SCALE], scalars[MAX_REFERENCE_SPEED], scalars[OBSTACLE_RHO],
-            scalars[OBSTACLE_CUTOFF], target, attractor, obstacle_table,
+            xi, K, scalars[SCALE], scalars[MAX_REFERENCE_SPEED], scalars[OBSTACLE_SPEED],
+            scalars[OBSTACLE_RHO], scalars[OBSTACLE_CUTOFF], target, attractor, obstacle_table,
             mu, prec, A, b, log_norm, seds_out,
         )  # fmt: skip
     else:  # both inf: the speed limit's point_derivatives exactly
