@@ -65,17 +65,17 @@ results: venv
 		--runs report/random_starts_shelf_scale2.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 5 -n 1000 --n-jobs 2 \
 		--max-speed arm --temperature model --null-space-speed none \
-		--null-space-posture default \
+		--null-space-posture default --joint-limit-floor 0.01 \
 		--out $(RESULTS)/random_starts_scale5.json --images docs/images \
 		--runs report/random_starts_scale5_runs.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 2 -n 1000 --n-jobs 2 \
 		--max-speed arm --temperature model --null-space-speed none \
-		--null-space-posture default \
+		--null-space-posture default --joint-limit-floor 0.01 \
 		--out $(RESULTS)/random_starts_scale2.json --images docs/images \
 		--runs report/random_starts_scale2_runs.jsonl
 	-$(SEDS) random-starts --model $(MODEL) --scale 1 -n 1000 --n-jobs 2 \
 		--max-speed arm --temperature model --null-space-speed none \
-		--null-space-posture default \
+		--null-space-posture default --joint-limit-floor 0.01 \
 		--out $(RESULTS)/random_starts_scale1.json --images docs/images \
 		--runs report/random_starts_scale1_runs.jsonl
 	$(SEDS) study overshoot --model $(MODEL) --out report/overshoot

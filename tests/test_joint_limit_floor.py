@@ -3,6 +3,8 @@ both controllers, keyed only when set, and random-starts' default."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from seds_drake.diagrams import studies
@@ -85,5 +87,11 @@ def test_random_starts_default_and_option():
     assert command._settings(args)[0].joint_limit_weight_floor == 0.1
     args = parser.parse_args(["random-starts", "--model", "m.npz", "--obstacle-speed", "none"])
     assert command._settings(args)[0].obstacle_speed is None
-    args = parser.parse_args(["random-starts", "--model", "m.npz"])
+    import seds_drake.diagrams.scenarios as scenarios_module
+
+    layouts = Path(scenarios_module.__file__).with_name("obstacle_scenarios.yaml")
+    shelf = ["--scenario-file", str(layouts), "--scenario-name", "shelf"]
+    args = parser.parse_args(["random-starts", "--model", "m.npz", *shelf])
     assert command._settings(args)[0].obstacle_speed == studies.RANDOM_START_OBSTACLE_SPEED_M_S
+    args = parser.parse_args(["random-starts", "--model", "m.npz"])
+    assert command._settings(args)[0].obstacle_speed is None  # inert without obstacles

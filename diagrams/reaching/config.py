@@ -208,7 +208,7 @@ class ReachingConfig:
         The mapper projects the null-space motion with joint weights that fall
         near a limit, so a joint at its stop is not pushed further into it.
     joint_limit_weight_floor : float or None
-        Those weights' value at a limit, in (0, 1]; None:
+        The value at a limit of the joint weights of ``avoid_joint_limits``, in (0, 1]; None:
         ``constants.JOINT_LIMIT_WEIGHT_FLOOR`` (0.01).  A higher floor keeps
         ``J W J^T`` better conditioned, so a joint entering the band near its
         limit makes the other joints move less fast (docs/design/joint-limits.md).

@@ -261,6 +261,8 @@ def _settings(args: argparse.Namespace):
 
         changes["obstacle_speed"] = number_or_named(
             args.obstacle_speed, "--obstacle-speed", {"none": lambda: None})
+    if not config.obstacles:  # inert without obstacles: kept out of the runs' keys
+        changes["obstacle_speed"] = None
     if args.joint_limit_floor is not None:
         from seds_drake.core.validation import as_number
 
