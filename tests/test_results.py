@@ -384,14 +384,18 @@ def test_random_start_studies_side_by_side_with_their_certificate(tmp_path):
 
     study("a.json", ["converged", "converged"], temperature=0.1,
           null_space_max_speed_rad_s=1.0, null_space_posture="branch",
+          joint_limit_weight_floor=0.1, obstacle_speed_m_s=0.5,
           reference_certificate={"samples": 100000, "speed_m_s": 1.3, "acceleration_m_s2": 7.8,
                                  "jerk_m_s3": 143.0, "within_bounds": {"jerk_m_s3": True}})
     study("b.json", ["converged", "velocity limit"])
     text = R.build_page(tmp_path / "results").text
     assert "## Reaching from random starts: the studies side by side" in text
     a, b = _rows(text, "`a.json`")[0], _rows(text, "`b.json`")[0]
-    assert a[3] == "TCP 1.32 m/s, beta 0.1, pull 1 rad/s, posture branch" and a[4] == "2/2"
-    assert b[3] == "TCP 1.32 m/s, beta of the model, linear pull" and b[5] == "1 velocity limit"
+    assert a[3] == ("TCP 1.32 m/s, beta 0.1, pull 1 rad/s, posture branch, weight floor 0.1, "
+                    "0.5 m/s at an obstacle") and a[4] == "2/2"
+    # a study from before the floor was an option: 0.01
+    assert b[3] == "TCP 1.32 m/s, beta of the model, linear pull, weight floor 0.01"
+    assert b[5] == "1 velocity limit"
     assert b[7] == "not reached"  # the 90 % time falls on the run that never reached 5 mm
     assert a[9] == "1.25" and a[11] == "4"  # worst motor speed / limit, worst acceleration
     assert text.index("side by side") < text.index("## Reaching from random starts at scale 5")

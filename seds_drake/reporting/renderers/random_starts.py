@@ -218,6 +218,11 @@ def _policy(data: dict) -> str:
     parts.append(f"pull {cell(pull)} rad/s" if is_number(pull) else "linear pull")
     if data.get("null_space_posture"):
         parts.append(f"posture {data['null_space_posture']}")
+    # a study from before the floor was an option ran with 0.01
+    floor = data.get("joint_limit_weight_floor", 0.01)
+    parts.append(f"weight floor {cell(floor)}" if is_number(floor) else "weight floor 0.01")
+    if is_number(data.get("obstacle_speed_m_s")):
+        parts.append(f"{cell(data['obstacle_speed_m_s'])} m/s at an obstacle")
     return ", ".join(parts)
 
 
@@ -280,7 +285,8 @@ def render_random_start_comparison(studies: list[tuple[str, dict]]) -> Section:
         "Reaching from random starts: the studies side by side",
         "Every random-start study of this page in one table, with its policy (the TCP speed "
         "limit and the frozen acceleration and jerk bounds, the model's gating temperature "
-        "beta, the null-space pull's saturation and the posture target). The times count a run "
+        "beta, the null-space pull's saturation, the posture target, the joint-limit weights' "
+        "floor and, with obstacles, the speed limit on a grown surface). The times count a run "
         "that did not reach 5 mm as infinite; the speeds are each run's peak over its URDF "
         "limit, the worst joint; the reference peaks are the largest of any run.",
         [table(header, rows)],
