@@ -19,6 +19,7 @@ is keyed on those files.
 from __future__ import annotations
 
 import sys
+import types
 from collections.abc import Callable
 from functools import cached_property
 from types import ModuleType
@@ -852,14 +853,16 @@ def _(kernel, samples):
     field = ObstacleField(obstacles, margin_m=0.03)
     mu, prec, A, b, log_norm, _ = model._kernel_args
     points = (np.array([0.15, 0.15, 0.05]), np.array([0.0, -0.12, 0.05]), np.array([2.0, 1, 1]))
-    for limit in (0.3, np.inf):
+    # the limit constant, or falling to 0.1 near the obstacles (ModulatedSEDS surface_speed)
+    for limit, surface in ((0.3, np.inf), (np.inf, np.inf), (0.3, 0.1), (np.inf, 0.1)):
         for subset in (field, ObstacleField([]), ObstacleField(obstacles[1:], margin_m=0.03)):
-            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), subset, target=np.zeros(3))
+            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), subset, target=np.zeros(3),
+                                 surface_speed=None if np.isinf(surface) else surface)
             for x in points:
                 for order in range(1, 5):
                     out = np.empty((order, 3))
-                    kernel.compiled(x, order, 2.0, limit, mu, prec, A, b, log_norm, *flow.packed,
-                                    model.attractor_, 1.0, 3.0, out)  # fmt: skip
+                    kernel.compiled(x, order, 2.0, limit, surface, mu, prec, A, b, log_norm,
+                                    *flow.packed, model.attractor_, 1.0, 3.0, out)  # fmt: skip
                     expected = flow.reference_derivatives(x[None], order, 2.0)[:, 0]
                     scale = np.abs(expected).max(axis=1)
                     error = np.abs(out - expected).max(axis=1)
@@ -885,17 +888,20 @@ def _(kernel, samples):
     model.attractor_ = np.array([0.05, -0.02, 0.01])
     field = ObstacleField(obstacles, margin_m=0.03, tcp_radius_m=0.045)
     scalars, flags = np.zeros(step_kernels.SCALARS), np.zeros(step_kernels.FLAGS, dtype=np.int64)
-    table = _obstacle_arguments(field, None, scalars, flags)["obstacle_table"]
+    settings = types.SimpleNamespace(obstacles=field, obstacle_speed=0.1)
+    table = _obstacle_arguments(settings, None, scalars, flags)["obstacle_table"]
     assert flags[step_kernels.OBSTACLES] == 2
+    assert scalars[step_kernels.OBSTACLE_SPEED] == 0.1
     mu, prec, A, b, log_norm, _ = model._kernel_args
     for target in (np.array([0.4, 0.0, 1.0]), np.array([0.45, 0.05, 0.95])):
-        for limit in (0.3, np.inf):
-            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), field, target=target)
+        for limit, surface in ((0.3, np.inf), (np.inf, np.inf), (0.3, 0.1)):
+            flow = ModulatedSEDS(SpeedLimitedSEDS(model, limit), field, target=target,
+                                 surface_speed=None if np.isinf(surface) else surface)
             for x in (np.array([0.55, 0.12, 1.02]), np.array([0.3, 0.2, 1.05])):
                 xi = x - target + model.attractor_
                 out = np.empty((4, 3))
-                kernel.compiled(xi, 4, 2.0, limit, 1.0, 3.0, target, model.attractor_, table,
-                                mu, prec, A, b, log_norm, out)  # fmt: skip
+                kernel.compiled(xi, 4, 2.0, limit, surface, 1.0, 3.0, target, model.attractor_,
+                                table, mu, prec, A, b, log_norm, out)  # fmt: skip
                 expected = flow.reference_derivatives(xi[None], 4, 2.0)[:, 0]
                 scale = np.abs(expected).max(axis=1)
                 assert np.all(np.abs(out - expected).max(axis=1) <= 1e-10 * scale), (target, x)

@@ -128,6 +128,8 @@ SET_VALUES = {
     "link_clearance": True,
     "temperature": 0.1,
     "null_space_max_speed": 2.5,
+    "joint_limit_weight_floor": 0.1,
+    "obstacle_speed": 0.5,
 }
 
 
