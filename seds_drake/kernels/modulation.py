@@ -405,32 +405,24 @@ def point_derivatives(
                 scaled = cmul(mus[o], V[at + 1, i], k)
                 V[at, i, k] = V[at + 1, i, k] + scaled - 2.0 * cmul(c[o], r[o, i], k)
         # ------------------------- speed limit: a time scaling of the modulated flow
-        if slow:  # its limit v(xi) falls from v_max far away to v_surface near an obstacle
-            far[0, k] = 1.0 if k == 0 else 0.0
-            for o in range(N):
-                omp[o, k] = (1.0 if k == 0 else 0.0) - psi[o, k]
-                far[o + 1, k] = cmul(far[o], omp[o], k)
-            iv[k] = -far[N, k] * (inv_s - inv_m) + (inv_s if k == 0 else 0.0)
-            iv2[k] = cmul(iv, iv, k)
-            acc = 0.0
-            for i in range(d):
-                acc += cmul(V[0, i], V[0, i], k)
-            vsq[k] = acc
-            z[1, k] = cmul(vsq, iv2, k)
-            for m in range(2, SHARPNESS + 1):
-                z[m, k] = cmul(z[m - 1], z[1], k)
-            wsl[k] = z[SHARPNESS, k] + (1.0 if k == 0 else 0.0)
-            sig[k] = cpow(wsl, -0.5 / SHARPNESS, sig, k)
-            for i in range(d):
-                G[i, k] = cmul(sig, V[0, i], k)
-        elif inv_v2 == 0.0:
+        if inv_v2 == 0.0 and not slow:
             for i in range(d):
                 G[i, k] = V[0, i, k]
         else:
             acc = 0.0
             for i in range(d):
                 acc += cmul(V[0, i], V[0, i], k)
-            z[1, k] = acc * inv_v2
+            if slow:  # the limit v(xi) falls from v_max far away to v_surface near an obstacle
+                far[0, k] = 1.0 if k == 0 else 0.0
+                for o in range(N):
+                    omp[o, k] = (1.0 if k == 0 else 0.0) - psi[o, k]
+                    far[o + 1, k] = cmul(far[o], omp[o], k)
+                iv[k] = -far[N, k] * (inv_s - inv_m) + (inv_s if k == 0 else 0.0)
+                iv2[k] = cmul(iv, iv, k)
+                vsq[k] = acc
+                z[1, k] = cmul(vsq, iv2, k)
+            else:
+                z[1, k] = acc * inv_v2
             for m in range(2, SHARPNESS + 1):
                 z[m, k] = cmul(z[m - 1], z[1], k)
             wsl[k] = z[SHARPNESS, k] + (1.0 if k == 0 else 0.0)
