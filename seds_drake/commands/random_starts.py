@@ -214,8 +214,9 @@ def temperature_of(text: str, model) -> float | None:
 
 def _base_config():
     """The random starts' default configuration (scale 2, references up to jerk, joint limit,
-    the null-space pull saturated; the TCP limit, 'demos' at the run's scale, is set by
-    :func:`_settings`)."""
+    the null-space pull saturated, the joint-limit weights' floor and the obstacle speed; the
+    TCP limit, 'demos' at the run's scale, is set by :func:`_settings`, which also drops the
+    obstacle speed when there are no obstacles)."""
     from seds_drake.diagrams import studies
     from seds_drake.diagrams.reaching import ReachingConfig
 

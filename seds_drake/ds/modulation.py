@@ -490,9 +490,7 @@ class ModulatedSEDS:
         packed = self.packed if packed is None else packed
         F = seds_series(self.model, X, scale)
         V = modulate(X, F, packed, self.model.attractor_, self.rho, self.gamma_cutoff)
-        if math.isinf(self.surface_speed):
-            return speed_limit_series(V, self.max_speed)
-        near = nearness(X, packed, self.gamma_cutoff)
+        near = None if math.isinf(self.surface_speed) else nearness(X, packed, self.gamma_cutoff)
         return speed_limit_series(V, self.max_speed, near, self.surface_speed)
 
     def predict(self, x, scale: float = 1.0) -> np.ndarray:

@@ -219,8 +219,7 @@ def _policy(data: dict) -> str:
     if data.get("null_space_posture"):
         parts.append(f"posture {data['null_space_posture']}")
     # a study from before the floor was an option ran with 0.01
-    floor = data.get("joint_limit_weight_floor", 0.01)
-    parts.append(f"weight floor {cell(floor)}" if is_number(floor) else "weight floor 0.01")
+    parts.append(f"weight floor {cell(data.get('joint_limit_weight_floor', 0.01))}")
     if is_number(data.get("obstacle_speed_m_s")):
         parts.append(f"{cell(data['obstacle_speed_m_s'])} m/s at an obstacle")
     return ", ".join(parts)
