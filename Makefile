@@ -3,13 +3,15 @@
 #   make test   -- create .venv, install with test extras, run the test suite
 # and one that measures everything again on this machine (a long run, not part of the tests):
 #   make results -- rerun the commands behind docs/results.md into docs/results/, then the page
+# and one that checks the random-start policy on starts no result has seen:
+#   make unseen  -- 200 random starts at scales 5, 2 and 1 from a fresh seed, into report/unseen/
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test results venv clean
+.PHONY: demo test results unseen venv clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -101,6 +103,19 @@ results: venv
 		--json $(RESULTS)/bench_mapping_7dof_pose_4.json
 	$(SEDS) bench reaching --model $(MODEL) --json $(RESULTS)/bench_reaching.json
 	$(SEDS) results --dir $(RESULTS) --out docs/results.md
+
+# A fresh seed each time (printed, and kept in each summary's command line): the same
+# commands as the random-start studies of docs/results.md on starts they never drew.
+UNSEEN_N ?= 200
+unseen: venv
+	test -f $(MODEL) || $(SEDS) demo --out report
+	mkdir -p report/unseen
+	seed=$${SEED:-$$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}; echo "seed $$seed"; \
+	for scale in 5 2 1; do \
+		$(SEDS) random-starts --model $(MODEL) --scale $$scale -n $(UNSEEN_N) --n-jobs 2 \
+			--seed $$seed --out report/unseen/scale$$scale.json --images report/unseen \
+			|| status=1; \
+	done; exit $${status:-0}
 
 clean:
 	rm -rf $(VENV) report build *.egg-info

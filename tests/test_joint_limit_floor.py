@@ -56,6 +56,18 @@ def test_fast_and_modular_agree_and_the_floor_acts(seds_model):
     assert all(np.array_equal(explicit[k], default[k]) for k in default)  # None: the constant
 
 
+@pytest.mark.parametrize("controller", ["fast", "modular"])
+def test_the_floor_1_is_the_unweighted_projector(seds_model, controller):
+    """random-starts' default floor: every weight is 1, the law without joint-limit weights."""
+    floor_1 = _torques(seds_model, joint_limit_weight_floor=1.0, controller=controller)
+    unweighted = _torques(seds_model, avoid_joint_limits=False, controller=controller)
+    worst, scale = _worst(floor_1, unweighted)
+    assert worst <= 1e-9 * scale, (worst, scale)
+    weighted = _torques(seds_model, joint_limit_weight_floor=0.1, controller=controller)
+    gap, _ = _worst(floor_1, weighted)
+    assert gap > 1e-3 * scale, gap
+
+
 def test_config_checks_it_and_keys_it_only_when_set():
     from seds_drake.diagrams.arm import make_arm_plant
 
@@ -77,14 +89,14 @@ def test_random_starts_default_and_option():
 
     from seds_drake.commands import random_starts as command
 
-    assert command._base_config().joint_limit_weight_floor == 0.1
-    assert studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR == 0.1
+    assert command._base_config().joint_limit_weight_floor == 1.0
+    assert studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR == 1.0
     parser = argparse.ArgumentParser()
     command.register(parser.add_subparsers())
     args = parser.parse_args(["random-starts", "--model", "m.npz", "--joint-limit-floor", "0.3"])
     assert command._settings(args)[0].joint_limit_weight_floor == 0.3
     args = parser.parse_args(["random-starts", "--model", "m.npz"])
-    assert command._settings(args)[0].joint_limit_weight_floor == 0.1
+    assert command._settings(args)[0].joint_limit_weight_floor == 1.0
     args = parser.parse_args(["random-starts", "--model", "m.npz", "--obstacle-speed", "none"])
     assert command._settings(args)[0].obstacle_speed is None
     import seds_drake.diagrams.scenarios as scenarios_module

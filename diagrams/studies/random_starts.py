@@ -125,11 +125,13 @@ RANDOM_START_TEMPERATURE = 0.1
 #: joint 1's limit reaches its motor limit (docs/design/joint-limits.md).
 RANDOM_START_NULL_SPACE_MAX_SPEED_RAD_S = 2.5
 
-#: The random starts' joint-limit weight at a limit (ReachingConfig.joint_limit_weight_floor).
-#: With 0.01 a joint entering the 0.2 rad band before its limit makes ``J W J^T`` nearly
-#: singular and the other joints compensate its null-space motion fast: two of 1000 free
-#: starts at scale 2 broke a motor limit so (docs/design/joint-limits.md).
-RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 0.1
+#: The random starts' joint-limit weight at a limit (ReachingConfig.joint_limit_weight_floor):
+#: 1, the unweighted projector.  The branch posture, which makes the target an equilibrium of
+#: the whole law, already keeps a joint at its stop from stalling the task; a weight falling
+#: across the 0.2 rad band before a limit only conditions ``J W J^T`` worse, and the other
+#: joints then take over the task fast: with 0.01 two of 1000 free starts at scale 2 broke a
+#: motor limit, with 0.1 three at scale 1 (docs/design/joint-limits.md).
+RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 1.0
 
 #: The random starts' speed limit on a grown obstacle surface (ReachingConfig.obstacle_speed),
 #: m/s, blended to the TCP limit where the modulation ends.  Near the boards the modulation

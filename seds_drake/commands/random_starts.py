@@ -108,8 +108,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=_types.positive,
         default=None,
         help="the null-space projector's joint weight at a joint limit, in (0, 1] (default "
-        "seds_drake.diagrams.studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 0.1, or the "
-        "scenario's config.joint_limit_weight_floor; the scenarios' is 0.01) "
+        "seds_drake.diagrams.studies.RANDOM_START_JOINT_LIMIT_WEIGHT_FLOOR = 1, no weighting, or "
+        "the scenario's config.joint_limit_weight_floor; the scenarios' is 0.01) "
         "(docs/design/joint-limits.md)",
     )
     parser.add_argument(
