@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from seds_drake.diagrams.arm import make_arm_plant
@@ -54,6 +55,7 @@ from seds_drake.diagrams.workspace import (
     solve_configuration,
 )
 
+from seds_drake.core.files import atomic_output
 from seds_drake.data.synthetic import TARGET
 from seds_drake.studies import reaching_metrics as rm
 from seds_drake.studies.parallel import Progress, Task, run_tasks
@@ -88,6 +90,7 @@ __all__ = [
     "random_start_rng",
     "random_start_run",
     "random_start_study",
+    "save_run_signals",
     "start_box",
     "summarize_random_starts",
 ]
@@ -244,6 +247,7 @@ def random_start_run(
     margin: float = START_MARGIN_M,
     target=None,
     null_space_posture: str = "branch",
+    signals_dir: str | None = None,
 ) -> dict:
     """One task of :func:`random_start_study`: draw start ``index``, solve its IK, reach.
 
@@ -253,7 +257,9 @@ def random_start_run(
     is replaced by the next draw of the same stream, up to ``max_draws``
     draws.  ``target`` is the robot-frame target, m (default: the synthetic
     set's).  ``null_space_posture`` (one of :data:`NULL_SPACE_POSTURES`)
-    chooses the null-space PD's nominal posture of the run.
+    chooses the null-space PD's nominal posture of the run.  With ``signals_dir``
+    a run that was simulated also writes its logged signals there
+    (:func:`save_run_signals`).
 
     Returns
     -------
@@ -270,7 +276,35 @@ def random_start_run(
         posture the run used and where it came from).
     """
     return _random_start(model, config, seed, index, duration, demo_starts,
-                         max_draws, margin, target, null_space_posture).to_dict()
+                         max_draws, margin, target, null_space_posture, signals_dir).to_dict()
+
+
+def save_run_signals(folder: str | os.PathLike, index: int, reaching, run) -> Path:
+    """Write one random-start run's logged signals to ``folder/run_<index>.npz``.
+
+    The archive (no pickle) holds ``t`` and every logged signal under its own name
+    (``link_state``, ``motor_velocity_reference``, ``joint_jerk_reference``, ...),
+    the arm's ``lower_limits_rad`` and ``upper_limits_rad``, and
+    ``task_sigma_min``: the smallest singular value of the TCP's translational
+    Jacobian at each logged link configuration, which falls towards 0 where the
+    arm nears a singularity of its position task (docs/design/joint-limits.md).
+    """
+    from seds_drake.arm.kinematics import TcpKinematics
+    arm = reaching.arm
+    n = arm.n_dof
+    kinematics = TcpKinematics(arm.plant, arm.tcp_frame)
+    q = np.asarray(run["link_state"])[:, :n]
+    sigma = np.array([np.linalg.svd(kinematics.jacobian(qi)[3:], compute_uv=False)[-1]
+                      for qi in q])
+    arrays = {"t": np.asarray(run.t), **{k: np.asarray(run[k]) for k in run.signals},
+              "lower_limits_rad": arm.plant.GetPositionLowerLimits(),
+              "upper_limits_rad": arm.plant.GetPositionUpperLimits(),
+              "task_sigma_min": sigma}
+    path = Path(folder) / f"run_{int(index)}.npz"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as fh:
+        np.savez(fh, **arrays)
+    return path
 
 
 def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
@@ -306,7 +340,7 @@ def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
 
 
 def _random_start(model, config, seed, index, duration, demo_starts, max_draws, margin, target,
-                  null_space_posture="branch"):
+                  null_space_posture="branch", signals_dir=None):
     arm = make_arm_plant(config.n_dof)[0]
     goal = np.asarray(TARGET if target is None else target, dtype=float)
     target = goal + robot_frame_origin(arm)
@@ -346,6 +380,8 @@ def _random_start(model, config, seed, index, duration, demo_starts, max_draws, 
         run = simulate_reaching(reaching, q0, target, duration)
     except ReachingDiverged as err:
         return record("diverged", str(err))
+    if signals_dir is not None:
+        save_run_signals(signals_dir, index, reaching, run)
     final = rm.final_error(run["tcp_position"], target)
     limits = _run_limits(reaching, run)
     measures = {
@@ -400,6 +436,7 @@ def random_start_study(
     target=None,
     null_space_posture: str = "branch",
     indices: Sequence[int] | None = None,
+    signals_dir: str | os.PathLike | None = None,
 ) -> RandomStartSummary:
     """Reach from ``n`` random arm configurations in the workspace; every run must converge.
 
@@ -450,6 +487,10 @@ def random_start_study(
     indices : sequence of int, optional
         Run only these starts (each from its own stream, as in a study of
         ``n`` > index) instead of starts 0 to ``n`` - 1.
+    signals_dir : path, optional
+        Write each simulated run's logged signals to ``signals_dir/run_<index>.npz``
+        (:func:`save_run_signals`).  A run resumed from ``out`` is not simulated
+        again and writes none; the folder is not part of the runs' keys.
 
     Returns
     -------
@@ -504,7 +545,8 @@ def random_start_study(
     tasks = [
         Task({**base, "index": i}, (config, int(seed), i, float(duration), starts.points,
                                     int(max_draws), float(starts.margin), starts.target,
-                                    null_space_posture))
+                                    null_space_posture,
+                                    None if signals_dir is None else str(signals_dir)))
         for i in (range(int(n)) if indices is None else indices)
     ]
     records = run_tasks(random_start_run, tasks, shared=(model,), out=out, n_jobs=n_jobs,

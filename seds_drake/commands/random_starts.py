@@ -127,6 +127,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="summary (JSON; default report/random_starts.json)")
     parser.add_argument("--images", type=Path, default=None,
                         help="folder of the pictures (default: beside --out)")
+    parser.add_argument("--signals", type=Path, default=None, metavar="DIR",
+                        help="also write each simulated run's logged signals, with the smallest "
+                        "singular value of the TCP's position Jacobian along it "
+                        "(task_sigma_min), to DIR/run_<index>.npz; runs already in the --runs "
+                        "file are not simulated again and write none (to look into a few runs "
+                        "tick by tick: --index I ... with a new --out)")
     add_runs_option(parser, "--out with the suffix .jsonl")
     add_parallel_options(parser)
     add_scenario_options(parser, "random-starts takes its config, and its duration and target "
@@ -334,6 +340,7 @@ def run(args: argparse.Namespace) -> int:
         box=args.box,
         target=target,
         null_space_posture=args.null_space_posture,
+        signals_dir=args.signals,
         indices=args.index,
     )
     result.extra.update(max_speed_m_s=max_speed, joint_speed_fraction=joint_speed,
