@@ -4,7 +4,8 @@
 # and one that measures everything again on this machine (a long run, not part of the tests):
 #   make results -- rerun the commands behind docs/results.md into docs/results/, then the page
 # and one that checks the random-start policy on starts no result has seen:
-#   make unseen  -- 200 random starts at scales 5, 2 and 1 from a fresh seed, into report/unseen/
+#   make unseen  -- 200 random starts at scales 5, 2 and 1 (and 5 with the acceleration and jerk
+#                   bounds) from a fresh seed, into report/unseen/
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -115,7 +116,11 @@ unseen: venv
 		$(SEDS) random-starts --model $(MODEL) --scale $$scale -n $(UNSEEN_N) --n-jobs 2 \
 			--seed $$seed --out report/unseen/scale$$scale.json --images report/unseen \
 			|| status=1; \
-	done; exit $${status:-0}
+	done; \
+	$(SEDS) random-starts --model $(MODEL) --scale 5 -n $(UNSEEN_N) --n-jobs 2 --seed $$seed \
+		--max-acceleration 10 --max-jerk 300 --out report/unseen/bounded_scale5.json \
+		--images report/unseen || status=1; \
+	exit $${status:-0}
 
 clean:
 	rm -rf $(VENV) report build *.egg-info
