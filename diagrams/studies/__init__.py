@@ -34,6 +34,7 @@ from seds_drake.diagrams.studies.overshoot import (
     overshoot_run,
     overshoot_study,
 )
+from seds_drake.diagrams.studies.random_start_signals import save_run_signals
 from seds_drake.diagrams.studies.random_starts import (
     AT_LIMIT_RAD,
     MAX_START_DRAWS,
@@ -54,7 +55,6 @@ from seds_drake.diagrams.studies.random_starts import (
     random_start_offsets,
     random_start_rng,
     random_start_run,
-    save_run_signals,
     random_start_study,
     start_box,
     summarize_random_starts,

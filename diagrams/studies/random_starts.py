@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 from seds_drake.diagrams.arm import make_arm_plant
@@ -49,13 +48,13 @@ from seds_drake.diagrams.studies.random_start_box import (
     random_start_rng,
     start_box,
 )
+from seds_drake.diagrams.studies.random_start_signals import save_run_signals
 from seds_drake.diagrams.workspace import (
     nominal_configuration,
     robot_frame_origin,
     solve_configuration,
 )
 
-from seds_drake.core.files import atomic_output
 from seds_drake.data.synthetic import TARGET
 from seds_drake.studies import reaching_metrics as rm
 from seds_drake.studies.parallel import Progress, Task, run_tasks
@@ -90,7 +89,6 @@ __all__ = [
     "random_start_rng",
     "random_start_run",
     "random_start_study",
-    "save_run_signals",
     "start_box",
     "summarize_random_starts",
 ]
@@ -277,34 +275,6 @@ def random_start_run(
     """
     return _random_start(model, config, seed, index, duration, demo_starts,
                          max_draws, margin, target, null_space_posture, signals_dir).to_dict()
-
-
-def save_run_signals(folder: str | os.PathLike, index: int, reaching, run) -> Path:
-    """Write one random-start run's logged signals to ``folder/run_<index>.npz``.
-
-    The archive (no pickle) holds ``t`` and every logged signal under its own name
-    (``link_state``, ``motor_velocity_reference``, ``joint_jerk_reference``, ...),
-    the arm's ``lower_limits_rad`` and ``upper_limits_rad``, and
-    ``task_sigma_min``: the smallest singular value of the TCP's translational
-    Jacobian at each logged link configuration, which falls towards 0 where the
-    arm nears a singularity of its position task (docs/design/joint-limits.md).
-    """
-    from seds_drake.arm.kinematics import TcpKinematics
-    arm = reaching.arm
-    n = arm.n_dof
-    kinematics = TcpKinematics(arm.plant, arm.tcp_frame)
-    q = np.asarray(run["link_state"])[:, :n]
-    sigma = np.array([np.linalg.svd(kinematics.jacobian(qi)[3:], compute_uv=False)[-1]
-                      for qi in q])
-    arrays = {"t": np.asarray(run.t), **{k: np.asarray(run[k]) for k in run.signals},
-              "lower_limits_rad": arm.plant.GetPositionLowerLimits(),
-              "upper_limits_rad": arm.plant.GetPositionUpperLimits(),
-              "task_sigma_min": sigma}
-    path = Path(folder) / f"run_{int(index)}.npz"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as fh:
-        np.savez(fh, **arrays)
-    return path
 
 
 def run_posture(arm, config: ReachingConfig, target, q0, policy: str):
