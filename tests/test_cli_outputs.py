@@ -51,6 +51,8 @@ def _commands(blocked, model_file):
                           [(studies, "random_start_study")]),
         "random-starts --runs": (["random-starts", *model, "--runs", str(blocked / "r.jsonl")],
                                  [(studies, "random_start_study")]),
+        "random-starts --signals": (["random-starts", *model, "--signals", str(blocked / "s")],
+                                    [(studies, "random_start_study")]),
         "steady-state": (["steady-state", *model, "--out", str(blocked / "ss.json")],
                          [(studies, "steady_state_study")]),
         "scenario": (["scenario", "fast_all", *model, "--out", str(blocked)],
@@ -69,7 +71,8 @@ def _commands(blocked, model_file):
     }
 
 
-COMMANDS = ("train", "sweep", "random-starts", "random-starts --runs", "steady-state",
+COMMANDS = ("train", "sweep", "random-starts", "random-starts --runs",
+            "random-starts --signals", "steady-state",
             "scenario", "plot-data", "plot-quatds", "demo", "jerk-spikes", "jerk-spikes --json",
             "bench --json")
 

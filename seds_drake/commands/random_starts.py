@@ -319,6 +319,7 @@ def run(args: argparse.Namespace) -> int:
     if config.obstacles:
         pictures += [images / f"{stem}_{name}.png" for name in ("paths", "streamlines")]
     check_writable(args.out, runs, *pictures)
+    check_writable(args.signals, folder=True)
     max_speed, joint_speed, scale = config.max_speed, config.joint_speed_fraction, config.scale
     duration = default_duration(scale) if duration is None else duration
     check_duration(duration, config)
